@@ -1,0 +1,24 @@
+//! ductile: soft, elasto-plastic, breakable objects for robotics stacks, simulated by
+//! corotated tetrahedral FEM.
+//!
+//! [`sim`] is the pure simulation core; [`config`] reads the ROS 2 parameter file shared by
+//! the node and the headless commands; [`vtk`] writes results for ParaView.
+//!
+//! ```
+//! use ductile::sim::{SimParams, Simulation, TetMesh};
+//! use nalgebra::Vector3;
+//!
+//! // A 0.2 m bar clamped at x = 0, sagging under gravity.
+//! let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::new(0.2, 0.02, 0.02), [10, 1, 1]).unwrap();
+//! let clamp = mesh.vertices_in_box(&Vector3::repeat(-1e-9), &Vector3::new(1e-9, 1.0, 1.0));
+//! let mut sim = Simulation::new(mesh, &clamp, SimParams::default()).unwrap();
+//! for _ in 0..10 {
+//!     let report = sim.step(&[]).unwrap();
+//!     assert!(report.cg.unwrap().converged());
+//! }
+//! assert!(sim.positions().iter().all(|p| p.z <= 0.02 + 1e-12));
+//! ```
+
+pub mod config;
+pub mod sim;
+pub mod vtk;

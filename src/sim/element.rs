@@ -1,0 +1,81 @@
+//! Per-tet rest data of the linear (constant-strain) tetrahedron.
+//!
+//! With rest edge matrix `Dm = [X1−X0, X2−X0, X3−X0]` and current `Ds = [x1−x0, x2−x0, x3−x0]`,
+//! the deformation gradient is `F = Ds·Dm⁻¹ = Σ_a x_a ⊗ b_a`, where the shape-function
+//! gradients `b_a` are the rows of `Dm⁻¹` for a = 1..3 and `b_0 = −(b_1 + b_2 + b_3)`.
+//! The nodal force of a first Piola–Kirchhoff stress `P` is `f_a = V·P·b_a`.
+
+use super::material::Material;
+use nalgebra::{Matrix3, SMatrix, Vector3};
+
+/// Rest data of one tet, computed once from the rest positions.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RestElement {
+    /// `Dm⁻¹`.
+    pub dm_inv: Matrix3<f64>,
+    /// Rest volume V [m³] (> 0).
+    pub volume: f64,
+    /// Shape-function gradients `b_a` [1/m].
+    pub grads: [Vector3<f64>; 4],
+}
+
+impl RestElement {
+    /// Computes rest data; the caller has checked that the volume is positive.
+    pub fn new(x: [Vector3<f64>; 4]) -> Self {
+        let dm = Matrix3::from_columns(&[x[1] - x[0], x[2] - x[0], x[3] - x[0]]);
+        let volume = dm.determinant() / 6.0;
+        let dm_inv = dm.try_inverse().unwrap_or_else(Matrix3::zeros);
+        let b1 = dm_inv.row(0).transpose();
+        let b2 = dm_inv.row(1).transpose();
+        let b3 = dm_inv.row(2).transpose();
+        Self { dm_inv, volume, grads: [-(b1 + b2 + b3), b1, b2, b3] }
+    }
+
+    /// Deformation gradient `F = Σ_a x_a ⊗ b_a` for current vertex positions.
+    #[inline(always)]
+    pub fn deformation_gradient(&self, x: &[Vector3<f64>; 4]) -> Matrix3<f64> {
+        let ds = Matrix3::from_columns(&[x[1] - x[0], x[2] - x[0], x[3] - x[0]]);
+        ds * self.dm_inv
+    }
+
+    /// Strain–displacement matrix `B ∈ R^{6×12}`: Voigt strain `ε = B·u` with engineering
+    /// shear, `u = [u0x u0y u0z u1x …]`.
+    pub fn b_matrix(&self) -> SMatrix<f64, 6, 12> {
+        let mut b = SMatrix::<f64, 6, 12>::zeros();
+        for a in 0..4 {
+            let g = self.grads[a];
+            let c = 3 * a;
+            b[(0, c)] = g.x;
+            b[(1, c + 1)] = g.y;
+            b[(2, c + 2)] = g.z;
+            b[(3, c)] = g.y;
+            b[(3, c + 1)] = g.x;
+            b[(4, c + 1)] = g.z;
+            b[(4, c + 2)] = g.y;
+            b[(5, c)] = g.z;
+            b[(5, c + 2)] = g.x;
+        }
+        b
+    }
+
+    /// Element stiffness `Ke = V·Bᵀ·E·B ∈ R^{12×12}` (symmetric PSD, 6 zero modes).
+    pub fn stiffness(&self, material: &Material) -> SMatrix<f64, 12, 12> {
+        let b = self.b_matrix();
+        b.transpose() * material.hooke_voigt() * b * self.volume
+    }
+
+    /// 3×3 block `(a, b)` of the element stiffness, rotated by `R`:
+    /// `R·Ke_ab·Rᵀ = V·[λ c_a c_bᵀ + μ (b_a·b_b) I + μ c_b c_aᵀ]` with `c = R·b`.
+    /// With `R = I` this is the block of [`RestElement::stiffness`].
+    #[inline(always)]
+    pub fn rotated_block(&self, c: &[Vector3<f64>; 4], a: usize, b: usize, lambda: f64, mu: f64) -> Matrix3<f64> {
+        let vl = self.volume * lambda;
+        let vm = self.volume * mu;
+        let mut k = c[a] * c[b].transpose() * vl + c[b] * c[a].transpose() * vm;
+        let d = vm * self.grads[a].dot(&self.grads[b]);
+        k[(0, 0)] += d;
+        k[(1, 1)] += d;
+        k[(2, 2)] += d;
+        k
+    }
+}

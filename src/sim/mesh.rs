@@ -1,0 +1,250 @@
+//! Tetrahedral meshes: validation, boundary surface, generated boxes.
+//!
+//! Orientation convention: a tet `(x0, x1, x2, x3)` is positively oriented when
+//! `V = det([x1-x0, x2-x0, x3-x0]) / 6 > 0` (the Gmsh convention). Its four faces,
+//! listed so that their right-hand normals point out of the tet, are
+//! `(0,2,1)`, `(0,1,3)`, `(0,3,2)` and `(1,2,3)`.
+
+use nalgebra::{Matrix3, Vector3};
+use std::collections::BTreeMap;
+
+/// Faces of a positively oriented tet, outward right-hand orientation.
+pub const TET_FACES: [[usize; 3]; 4] = [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]];
+
+/// A tet whose volume is below this fraction of (longest edge)³ is degenerate.
+/// A regular tet has V/L³ = 0.118; 1e-10 only rejects tets that no solver can use.
+pub const DEGENERATE_RELATIVE_VOLUME: f64 = 1e-10;
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MeshError {
+    #[error("mesh has no tetrahedra")]
+    Empty,
+    #[error("vertex {vertex} has a non-finite coordinate {coords:?}")]
+    NonFiniteVertex { vertex: usize, coords: [f64; 3] },
+    #[error("tet {tet} refers to vertex {vertex}, but the mesh has only {count} vertices")]
+    IndexOutOfRange { tet: usize, vertex: usize, count: usize },
+    #[error("tet {tet} uses vertex {vertex} twice")]
+    RepeatedVertex { tet: usize, vertex: usize },
+    #[error("tet {tet} is inverted: rest volume {volume:e} m^3 (must be > 0)")]
+    Inverted { tet: usize, volume: f64 },
+    #[error("tet {tet} is degenerate: rest volume {volume:e} m^3 for longest edge {edge:e} m")]
+    Degenerate { tet: usize, volume: f64, edge: f64 },
+    #[error("vertex {vertex} belongs to no tet")]
+    OrphanVertex { vertex: usize },
+    #[error("box mesh needs positive finite size and at least one cell per axis, got size {size:?}, cells {cells:?}")]
+    BadBox { size: [f64; 3], cells: [usize; 3] },
+}
+
+/// A validated tetrahedral mesh in its rest configuration [m].
+#[derive(Debug, Clone, PartialEq)]
+pub struct TetMesh {
+    vertices: Vec<Vector3<f64>>,
+    tets: Vec<[usize; 4]>,
+}
+
+/// Signed volume of the tet `(a, b, c, d)`: `det([b-a, c-a, d-a]) / 6`.
+pub fn signed_volume(a: &Vector3<f64>, b: &Vector3<f64>, c: &Vector3<f64>, d: &Vector3<f64>) -> f64 {
+    Matrix3::from_columns(&[b - a, c - a, d - a]).determinant() / 6.0
+}
+
+impl TetMesh {
+    /// Builds a mesh and checks it: finite coordinates, indices in range, no repeated
+    /// vertex in a tet, every rest volume positive and non-degenerate, no orphan vertex.
+    pub fn new(vertices: Vec<Vector3<f64>>, tets: Vec<[usize; 4]>) -> Result<Self, MeshError> {
+        if tets.is_empty() {
+            return Err(MeshError::Empty);
+        }
+        for (i, v) in vertices.iter().enumerate() {
+            if !(v.x.is_finite() && v.y.is_finite() && v.z.is_finite()) {
+                return Err(MeshError::NonFiniteVertex { vertex: i, coords: [v.x, v.y, v.z] });
+            }
+        }
+        let mut used = vec![false; vertices.len()];
+        for (t, tet) in tets.iter().enumerate() {
+            for (k, &i) in tet.iter().enumerate() {
+                if i >= vertices.len() {
+                    return Err(MeshError::IndexOutOfRange { tet: t, vertex: i, count: vertices.len() });
+                }
+                if tet[..k].contains(&i) {
+                    return Err(MeshError::RepeatedVertex { tet: t, vertex: i });
+                }
+                used[i] = true;
+            }
+            check_tet_volume(t, tet.map(|i| vertices[i]))?;
+        }
+        if let Some(vertex) = used.iter().position(|u| !u) {
+            return Err(MeshError::OrphanVertex { vertex });
+        }
+        Ok(Self { vertices, tets })
+    }
+
+    /// Generates the box `[origin, origin + size]` from an `nx × ny × nz` hex grid, each hex
+    /// split into 6 tets around its main diagonal (the Kuhn split, conforming between hexes).
+    /// Vertex `(i, j, k)` has index `i + (nx+1)·(j + (ny+1)·k)`.
+    pub fn generate_box(origin: Vector3<f64>, size: Vector3<f64>, cells: [usize; 3]) -> Result<Self, MeshError> {
+        let bad = MeshError::BadBox { size: [size.x, size.y, size.z], cells };
+        if cells.iter().any(|&c| c == 0) || size.iter().any(|s| !(s.is_finite() && *s > 0.0)) || !origin.iter().all(|o| o.is_finite()) {
+            return Err(bad);
+        }
+        let [nx, ny, nz] = cells;
+        let idx = |i: usize, j: usize, k: usize| i + (nx + 1) * (j + (ny + 1) * k);
+        let mut vertices = Vec::with_capacity((nx + 1) * (ny + 1) * (nz + 1));
+        for k in 0..=nz {
+            for j in 0..=ny {
+                for i in 0..=nx {
+                    vertices.push(
+                        origin
+                            + Vector3::new(
+                                size.x * i as f64 / nx as f64,
+                                size.y * j as f64 / ny as f64,
+                                size.z * k as f64 / nz as f64,
+                            ),
+                    );
+                }
+            }
+        }
+        // The six monotone paths from corner 000 to corner 111, one per axis permutation.
+        const PERMS: [[usize; 3]; 6] = [[0, 1, 2], [0, 2, 1], [1, 0, 2], [1, 2, 0], [2, 0, 1], [2, 1, 0]];
+        let mut tets = Vec::with_capacity(6 * nx * ny * nz);
+        for k in 0..nz {
+            for j in 0..ny {
+                for i in 0..nx {
+                    for perm in PERMS {
+                        let mut c = [i, j, k];
+                        let mut tet = [idx(c[0], c[1], c[2]); 4];
+                        for (s, &axis) in perm.iter().enumerate() {
+                            c[axis] += 1;
+                            tet[s + 1] = idx(c[0], c[1], c[2]);
+                        }
+                        let [a, b, cc, d] = tet.map(|v| vertices[v]);
+                        if signed_volume(&a, &b, &cc, &d) < 0.0 {
+                            tet.swap(1, 2);
+                        }
+                        tets.push(tet);
+                    }
+                }
+            }
+        }
+        Self::new(vertices, tets)
+    }
+
+    pub fn vertices(&self) -> &[Vector3<f64>] {
+        &self.vertices
+    }
+
+    pub fn tets(&self) -> &[[usize; 4]] {
+        &self.tets
+    }
+
+    pub fn num_vertices(&self) -> usize {
+        self.vertices.len()
+    }
+
+    pub fn num_tets(&self) -> usize {
+        self.tets.len()
+    }
+
+    /// Rest volume of tet `t` [m³].
+    pub fn rest_volume(&self, t: usize) -> f64 {
+        let [a, b, c, d] = self.tets[t].map(|i| self.vertices[i]);
+        signed_volume(&a, &b, &c, &d)
+    }
+
+    /// Total rest volume [m³].
+    pub fn total_volume(&self) -> f64 {
+        (0..self.tets.len()).map(|t| self.rest_volume(t)).sum()
+    }
+
+    /// Returns a copy scaled by `s` about the origin (s > 0).
+    pub fn scaled(&self, s: f64) -> Result<Self, MeshError> {
+        Self::new(self.vertices.iter().map(|v| v * s).collect(), self.tets.clone())
+    }
+
+    /// Boundary triangles: faces that belong to exactly one tet, oriented so that their
+    /// right-hand normal points out of the body. Sorted deterministically (by tet, then face).
+    pub fn boundary_faces(&self) -> Vec<[usize; 3]> {
+        boundary_faces(&self.tets)
+    }
+
+    /// Vertices on the boundary surface, ascending.
+    pub fn boundary_vertices(&self) -> Vec<usize> {
+        let mut v: Vec<usize> = self.boundary_faces().iter().flatten().copied().collect();
+        v.sort_unstable();
+        v.dedup();
+        v
+    }
+
+    /// Indices of vertices inside the axis-aligned box `[min, max]` (inclusive).
+    pub fn vertices_in_box(&self, min: &Vector3<f64>, max: &Vector3<f64>) -> Vec<usize> {
+        (0..self.vertices.len())
+            .filter(|&i| {
+                let p = &self.vertices[i];
+                (0..3).all(|a| p[a] >= min[a] && p[a] <= max[a])
+            })
+            .collect()
+    }
+
+    /// Axis-aligned bounding box `(min, max)` of the rest shape.
+    pub fn bounding_box(&self) -> (Vector3<f64>, Vector3<f64>) {
+        let mut lo = Vector3::repeat(f64::INFINITY);
+        let mut hi = Vector3::repeat(f64::NEG_INFINITY);
+        for v in &self.vertices {
+            lo = lo.inf(v);
+            hi = hi.sup(v);
+        }
+        (lo, hi)
+    }
+}
+
+fn check_tet_volume(t: usize, p: [Vector3<f64>; 4]) -> Result<(), MeshError> {
+    let volume = signed_volume(&p[0], &p[1], &p[2], &p[3]);
+    let mut edge: f64 = 0.0;
+    for a in 0..4 {
+        for b in a + 1..4 {
+            edge = edge.max((p[a] - p[b]).norm());
+        }
+    }
+    if volume < 0.0 {
+        return Err(MeshError::Inverted { tet: t, volume });
+    }
+    if volume <= DEGENERATE_RELATIVE_VOLUME * edge.powi(3) {
+        return Err(MeshError::Degenerate { tet: t, volume, edge });
+    }
+    Ok(())
+}
+
+/// Boundary triangles of a tet list (see [`TetMesh::boundary_faces`]).
+pub fn boundary_faces(tets: &[[usize; 4]]) -> Vec<[usize; 3]> {
+    let mut keyed: Vec<([usize; 3], u32, u8)> = Vec::with_capacity(tets.len() * 4);
+    for (t, tet) in tets.iter().enumerate() {
+        for (f, face) in TET_FACES.iter().enumerate() {
+            let mut key = face.map(|k| tet[k]);
+            key.sort_unstable();
+            keyed.push((key, t as u32, f as u8));
+        }
+    }
+    keyed.sort_unstable();
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < keyed.len() {
+        let mut j = i + 1;
+        while j < keyed.len() && keyed[j].0 == keyed[i].0 {
+            j += 1;
+        }
+        if j - i == 1 {
+            let (_, t, f) = keyed[i];
+            out.push((t, f, TET_FACES[f as usize].map(|k| tets[t as usize][k])));
+        }
+        i = j;
+    }
+    out.sort_unstable_by_key(|&(t, f, _)| (t, f));
+    out.into_iter().map(|(_, _, tri)| tri).collect()
+}
+
+/// A mesh loaded from a file, with named vertex groups (Gmsh physical groups).
+#[derive(Debug, Clone)]
+pub struct LoadedMesh {
+    pub mesh: TetMesh,
+    /// Physical group name → sorted vertex indices of the elements in that group.
+    pub groups: BTreeMap<String, Vec<usize>>,
+}

@@ -1,0 +1,21 @@
+//! The simulation core: meshes, elements, material models, assembly, solvers, integrators and
+//! stress. It knows nothing of ROS, MCAP, async runtimes, clocks or logging: it takes a step
+//! input and returns a step report.
+
+pub mod element;
+pub mod material;
+pub mod mesh;
+pub mod meshio;
+pub mod model;
+pub mod simulation;
+pub mod solver;
+pub mod sparse;
+pub mod stress;
+
+pub use material::Material;
+pub use mesh::{LoadedMesh, MeshError, TetMesh};
+pub use meshio::{MeshFileError, load_mesh};
+pub use model::{ModelKind, Tangent};
+pub use simulation::{Integrator, NewtonParams, Rayleigh, SimError, SimParams, Simulation, StaticReport, StaticSolver, StepReport};
+pub use solver::{CgOutcome, CgParams, CgStop};
+pub use stress::TetStress;

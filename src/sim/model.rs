@@ -1,0 +1,220 @@
+//! Element force models: first Piola–Kirchhoff stress `P(F)`, energy density `ψ(F)` and
+//! tangents `∂P/∂F` for the three models of `solver.model`.
+//!
+//! Sign convention (Vega's): `f_el = ∂Ψ/∂x` is the internal elastic force that appears as
+//! `M·ẍ + C·ẋ + f_el(x) = f_ext`; per tet `f_a = V·P·b_a` and `K_ab = ∂f_a/∂x_b`.
+//!
+//! - `Linear`: `ε = sym(F) − I`, `P = σ(ε) = λ tr(ε) I + 2μ ε`. Equals `Ke·(x − x0)`.
+//! - `Corotated`: `F = R·S` (polar), `ε = S − I`, `P = R·σ(ε) = 2μ(F − R) + λ tr(S − I) R`,
+//!   which is `R·Ke·(Rᵀx − x0)`; warped stiffness `R·Ke·Rᵀ`. A rotation `R` with det +1 is
+//!   used for inverted tets too, so `S` then has a negative eigenvalue and pushes back.
+//! - `Stvk`: Green strain `E = ½(FᵀF − I)`, `P = F·σ(E)`.
+
+use super::element::RestElement;
+use super::material::{hooke, hooke_energy};
+use nalgebra::{Matrix3, Unit, UnitQuaternion, Vector3};
+
+/// Constitutive model (`solver.model`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ModelKind {
+    /// Small-strain linear elasticity: cheap, inflates under large rotation.
+    Linear,
+    /// Corotated linear elasticity (rotation by polar decomposition).
+    #[default]
+    Corotated,
+    /// St. Venant–Kirchhoff (Green–Saint-Venant strain).
+    Stvk,
+}
+
+impl ModelKind {
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "linear" => Some(Self::Linear),
+            "corotated" => Some(Self::Corotated),
+            "stvk" => Some(Self::Stvk),
+            _ => None,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Linear => "linear",
+            Self::Corotated => "corotated",
+            Self::Stvk => "stvk",
+        }
+    }
+}
+
+/// Which stiffness to assemble.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Tangent {
+    /// For `Corotated`: the warped stiffness `R·Ke·Rᵀ` (SPD, ignores `∂R/∂x`). Exact for the others.
+    #[default]
+    Warped,
+    /// The exact derivative `∂f/∂x` (may be indefinite under large compression).
+    Exact,
+}
+
+/// Convergence settings of the rotation extraction.
+pub const ROTATION_TOLERANCE: f64 = 1e-13;
+pub const ROTATION_MAX_ITERATIONS: usize = 40;
+
+/// Rotation of the polar decomposition of `F`, robust to inversion: the proper rotation `R`
+/// that maximises `tr(RᵀF)`, found by the iteration of Müller et al. (2016), "A robust method
+/// to extract the rotational part of deformations", started from `guess`. Without a guess the
+/// start is `U·Vᵀ` from an SVD, with the column of the smallest singular value flipped when
+/// `det F < 0`. Returns the rotation and the number of iterations.
+pub fn extract_rotation(f: &Matrix3<f64>, guess: Option<UnitQuaternion<f64>>) -> (UnitQuaternion<f64>, usize) {
+    let mut q = match guess {
+        Some(q) => q,
+        None => svd_rotation(f),
+    };
+    let scale = f.norm().max(1e-300);
+    for it in 0..ROTATION_MAX_ITERATIONS {
+        let r = q.to_rotation_matrix();
+        let r = r.matrix();
+        let mut num = Vector3::zeros();
+        let mut den = 0.0;
+        for i in 0..3 {
+            let (rc, fc) = (r.column(i), f.column(i));
+            num += rc.cross(&fc);
+            den += rc.dot(&fc);
+        }
+        let omega = num / (den.abs() + 1e-9 * scale);
+        let w = omega.norm();
+        if !w.is_finite() {
+            return (q, it);
+        }
+        if w < ROTATION_TOLERANCE {
+            return (q, it);
+        }
+        q = UnitQuaternion::from_axis_angle(&Unit::new_unchecked(omega / w), w) * q;
+        q.renormalize();
+    }
+    (q, ROTATION_MAX_ITERATIONS)
+}
+
+fn svd_rotation(f: &Matrix3<f64>) -> UnitQuaternion<f64> {
+    if !f.iter().all(|v| v.is_finite()) {
+        return UnitQuaternion::identity();
+    }
+    let svd = f.svd(true, true);
+    let (Some(mut u), Some(v_t)) = (svd.u, svd.v_t) else {
+        return UnitQuaternion::identity();
+    };
+    if (u * v_t).determinant() < 0.0 {
+        let k = svd.singular_values.imin();
+        let mut col = u.column_mut(k);
+        col *= -1.0;
+    }
+    UnitQuaternion::from_matrix(&(u * v_t))
+}
+
+/// Per-tet kinematics needed by every model.
+#[derive(Debug, Clone, Copy)]
+pub struct TetState {
+    pub f: Matrix3<f64>,
+    /// Rotation (identity for `Linear` and `Stvk`).
+    pub r: Matrix3<f64>,
+}
+
+/// Strain measure of the model: `sym(F) − I`, `sym(RᵀF) − I` or `½(FᵀF − I)`.
+#[inline(always)]
+pub fn strain(model: ModelKind, s: &TetState) -> Matrix3<f64> {
+    match model {
+        ModelKind::Linear => (s.f + s.f.transpose()) * 0.5 - Matrix3::identity(),
+        ModelKind::Corotated => {
+            let rf = s.r.transpose() * s.f;
+            (rf + rf.transpose()) * 0.5 - Matrix3::identity()
+        }
+        ModelKind::Stvk => (s.f.transpose() * s.f - Matrix3::identity()) * 0.5,
+    }
+}
+
+/// First Piola–Kirchhoff stress `P` [Pa] and energy density `ψ` [J/m³] of a state whose
+/// (plastic-corrected) model strain is `eps`.
+#[inline(always)]
+pub fn piola(model: ModelKind, lambda: f64, mu: f64, s: &TetState, eps: &Matrix3<f64>) -> (Matrix3<f64>, f64) {
+    let sigma = hooke(lambda, mu, eps);
+    let psi = hooke_energy(lambda, mu, eps);
+    let p = match model {
+        ModelKind::Linear => sigma,
+        ModelKind::Corotated => s.r * sigma,
+        ModelKind::Stvk => s.f * sigma,
+    };
+    (p, psi)
+}
+
+/// Directional derivative `dP = (∂P/∂F)[dF]` (exact, elastic part only).
+pub fn piola_differential(model: ModelKind, lambda: f64, mu: f64, s: &TetState, df: &Matrix3<f64>) -> Matrix3<f64> {
+    match model {
+        ModelKind::Linear => hooke(lambda, mu, &((df + df.transpose()) * 0.5)),
+        ModelKind::Stvk => {
+            let e = (s.f.transpose() * s.f - Matrix3::identity()) * 0.5;
+            let fdf = s.f.transpose() * df;
+            let de = (fdf + fdf.transpose()) * 0.5;
+            df * hooke(lambda, mu, &e) + s.f * hooke(lambda, mu, &de)
+        }
+        ModelKind::Corotated => {
+            // P = 2μ(F − R) + λ tr(S − I) R, so dP = 2μ dF + λ tr(RᵀdF) R + (λ tr(S − I) − 2μ) dR,
+            // with dR = R [w]× and (tr(S) I − S) w = axial(RᵀdF − dFᵀR).
+            let rt = s.r.transpose();
+            let sm = rt * s.f;
+            let sm = (sm + sm.transpose()) * 0.5;
+            let a = rt * df;
+            let skew = a - a.transpose();
+            let rhs = Vector3::new(skew[(2, 1)], skew[(0, 2)], skew[(1, 0)]);
+            let mut g = Matrix3::identity() * sm.trace() - sm;
+            // tr(S)I − S is singular only when two singular values sum to zero (a tet flattened
+            // onto a line); regularise there, where the rotation itself is undefined.
+            let reg = 1e-12 * sm.norm().max(1.0);
+            g += Matrix3::identity() * reg;
+            let w = g.try_inverse().map(|gi| gi * rhs).unwrap_or_else(Vector3::zeros);
+            let dr = s.r * w.cross_matrix();
+            df * (2.0 * mu) + s.r * (lambda * a.trace()) + dr * (lambda * (sm.trace() - 3.0) - 2.0 * mu)
+        }
+    }
+}
+
+/// Element tangent blocks `K_ab = ∂f_a/∂x_b = V·(∂P/∂F)[e_m ⊗ b_b]·b_a` (column m).
+pub fn tangent_blocks(
+    model: ModelKind,
+    tangent: Tangent,
+    lambda: f64,
+    mu: f64,
+    rest: &RestElement,
+    s: &TetState,
+) -> [[Matrix3<f64>; 4]; 4] {
+    let mut k = [[Matrix3::zeros(); 4]; 4];
+    let fast = match model {
+        ModelKind::Linear => Some(Matrix3::identity()),
+        ModelKind::Corotated if tangent == Tangent::Warped => Some(s.r),
+        _ => None,
+    };
+    if let Some(r) = fast {
+        let c = rest.grads.map(|g| r * g);
+        for a in 0..4 {
+            for b in a..4 {
+                k[a][b] = rest.rotated_block(&c, a, b, lambda, mu);
+                k[b][a] = k[a][b].transpose();
+            }
+        }
+        return k;
+    }
+    for b in 0..4 {
+        for m in 0..3 {
+            let mut df = Matrix3::zeros();
+            for l in 0..3 {
+                df[(m, l)] = rest.grads[b][l];
+            }
+            let dp = piola_differential(model, lambda, mu, s, &df) * rest.volume;
+            for a in 0..4 {
+                let col = dp * rest.grads[a];
+                for i in 0..3 {
+                    k[a][b][(i, m)] = col[i];
+                }
+            }
+        }
+    }
+    k
+}

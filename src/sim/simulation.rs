@@ -1,0 +1,854 @@
+//! The deformable body and its time integration and statics.
+//!
+//! Equation of motion (Vega's sign convention): `M·ẍ + C·ẋ + f_el(x) = f_ext + M·g`,
+//! lumped mass `M` (each tet gives `ρV/4` to each vertex), Rayleigh damping `C = αM + βK`.
+//! Fixed vertices are eliminated (they keep their rest position and zero velocity).
+//!
+//! [`Simulation::step`] runs the stages: rotations (corotated only) → element forces →
+//! stiffness refill → solve → update; each stage is timed in [`StageTimes`] for profiling
+//! (the timings never influence results).
+
+use super::element::RestElement;
+use super::material::{Material, MaterialError};
+use super::mesh::TetMesh;
+use super::model::{ModelKind, Tangent, TetState, extract_rotation, piola, strain, tangent_blocks};
+use super::solver::{CgOutcome, CgParams, CgStop, CgWorkspace, DirectError, ShiftedOperator, cholesky_solve, pcg};
+use super::sparse::{BlockCsr, DofMap, NO_SLOT, SharedMut, as_vec3, as_vec3_mut, chunked_sum, color_tets, for_each_colored};
+use super::stress::{TetStress, vertex_average};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use rayon::prelude::*;
+use std::time::{Duration, Instant};
+
+/// Time integrator (`solver.integrator`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Integrator {
+    /// Backward Euler, one linear solve per step with the warped stiffness.
+    #[default]
+    ImplicitEuler,
+    /// Symplectic Euler: no solve, stable only below the element time-step limit.
+    ExplicitEuler,
+}
+
+impl Integrator {
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "implicit_euler" => Some(Self::ImplicitEuler),
+            "explicit_euler" => Some(Self::ExplicitEuler),
+            _ => None,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::ImplicitEuler => "implicit_euler",
+            Self::ExplicitEuler => "explicit_euler",
+        }
+    }
+}
+
+/// Rayleigh damping `C = α·M + β·K`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Rayleigh {
+    /// Mass-proportional coefficient α [1/s] (`damping.mass`).
+    pub mass: f64,
+    /// Stiffness-proportional coefficient β [s] (`damping.stiffness`).
+    pub stiffness: f64,
+}
+
+/// Newton–Raphson settings for statics.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NewtonParams {
+    /// Stop when `‖f_ext + Mg − f_el‖ ≤ tolerance · ‖f_ext + Mg‖` (`solver.newton_tolerance`).
+    pub tolerance: f64,
+    /// Iteration cap (`solver.newton_max_iterations`).
+    pub max_iterations: usize,
+}
+
+impl Default for NewtonParams {
+    fn default() -> Self {
+        Self { tolerance: 1e-8, max_iterations: 50 }
+    }
+}
+
+/// Everything the simulation needs besides the mesh.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimParams {
+    pub material: Material,
+    pub model: ModelKind,
+    pub integrator: Integrator,
+    /// Fixed time step h [s].
+    pub time_step: f64,
+    /// Gravity [m/s²].
+    pub gravity: Vector3<f64>,
+    pub damping: Rayleigh,
+    pub cg: CgParams,
+    pub newton: NewtonParams,
+}
+
+impl Default for SimParams {
+    fn default() -> Self {
+        Self {
+            material: Material::default(),
+            model: ModelKind::default(),
+            integrator: Integrator::default(),
+            time_step: 1e-3,
+            gravity: Vector3::new(0.0, 0.0, -9.81),
+            damping: Rayleigh::default(),
+            cg: CgParams::default(),
+            newton: NewtonParams::default(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    #[error(transparent)]
+    Material(#[from] MaterialError),
+    #[error("solver.time_step must be a finite value > 0 s, got {0}")]
+    TimeStep(f64),
+    #[error("gravity must be finite, got {0:?}")]
+    Gravity([f64; 3]),
+    #[error("damping.{name} must be finite and >= 0, got {value}")]
+    Damping { name: &'static str, value: f64 },
+    #[error("solver.{name} must be finite and > 0, got {value}")]
+    Tolerance { name: &'static str, value: f64 },
+    #[error("solver.{name} must be >= 1, got {value}")]
+    IterationCap { name: &'static str, value: usize },
+    #[error("fixed vertex {vertex} is out of range (mesh has {count} vertices)")]
+    FixedOutOfRange { vertex: usize, count: usize },
+    #[error("every vertex is fixed: nothing to simulate")]
+    AllFixed,
+    #[error("external forces: expected {expected} vectors (one per vertex) or none, got {got}")]
+    ForceCount { expected: usize, got: usize },
+    #[error("external force on vertex {vertex} is not finite: {force:?}")]
+    NonFiniteForce { vertex: usize, force: [f64; 3] },
+    #[error(
+        "explicit integration is unstable at time step {time_step} s (step {step}): mechanical energy {energy:e} J exceeds {limit:e} J; the step was not taken (estimated stable step {stable:e} s)"
+    )]
+    Unstable { step: u64, time_step: f64, energy: f64, limit: f64, stable: f64 },
+    #[error("the step produced a non-finite state ({0}); the step was not taken")]
+    NonFinite(&'static str),
+    #[error("linear solve failed: {0:?}; the step was not taken")]
+    Solve(CgOutcome),
+    #[error(transparent)]
+    Direct(#[from] DirectError),
+}
+
+/// Wall time spent in each stage of the last step (profiling only).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StageTimes {
+    pub rotations: Duration,
+    pub forces: Duration,
+    pub refill: Duration,
+    pub solve: Duration,
+    pub update: Duration,
+}
+
+impl StageTimes {
+    pub fn total(&self) -> Duration {
+        self.rotations + self.forces + self.refill + self.solve + self.update
+    }
+}
+
+/// Energies at the start of a step [J].
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Energy {
+    pub kinetic: f64,
+    pub elastic: f64,
+    /// `−Σ m·g·(x − x0)`.
+    pub gravity: f64,
+}
+
+impl Energy {
+    pub fn total(&self) -> f64 {
+        self.kinetic + self.elastic + self.gravity
+    }
+}
+
+/// What one step did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepReport {
+    /// Simulation time after the step [s].
+    pub time: f64,
+    /// Linear solve outcome (implicit only). A capped solve is applied as it stands.
+    pub cg: Option<CgOutcome>,
+    pub energy: Energy,
+    pub times: StageTimes,
+}
+
+/// What a static solve did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StaticReport {
+    pub newton_iterations: usize,
+    /// CG iterations summed over Newton iterations (0 when the direct solver was used).
+    pub cg_iterations: usize,
+    /// `‖f_ext + Mg − f_el‖ / ‖f_ext + Mg‖` at the end.
+    pub relative_residual: f64,
+    pub converged: bool,
+    /// True when every linear solve used the sparse Cholesky factorisation.
+    pub direct: bool,
+}
+
+/// Linear solver used by statics.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum StaticSolver {
+    /// Sparse Cholesky; falls back to CG when the matrix is singular or indefinite.
+    #[default]
+    Direct,
+    /// Preconditioned CG only (works for self-equilibrated loads on free bodies).
+    Cg,
+}
+
+/// Monitors explicit integration: the mechanical energy `KE + Ψ` may not exceed
+/// `ENERGY_GROWTH_LIMIT ×` its budget, the initial mechanical energy plus the largest work done so
+/// far by external forces and gravity. A stable symplectic Euler run stays within a factor
+/// `1/(1 − (hω/2)²)` of the budget (about 10 at `hω = 1.9`, near the limit of 2); an unstable
+/// one grows geometrically and crosses the limit within a few steps.
+pub const ENERGY_GROWTH_LIMIT: f64 = 10.0;
+
+#[derive(Debug, Clone, Copy, Default)]
+struct ExplicitMonitor {
+    initial: Option<f64>,
+    work: f64,
+    max_work: f64,
+}
+
+/// Reusable scratch space (no allocation per step after the first).
+#[derive(Debug, Default, Clone)]
+struct Workspace {
+    forces: Vec<Vector3<f64>>,
+    tet_energy: Vec<f64>,
+    rot: Vec<Matrix3<f64>>,
+    vel: Vec<f64>,
+    kv: Vec<f64>,
+    rhs: Vec<f64>,
+    dv: Vec<f64>,
+    cg: CgWorkspace,
+    backup_x: Vec<Vector3<f64>>,
+    backup_v: Vec<Vector3<f64>>,
+}
+
+/// A deformable tet-mesh body with its simulation state.
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    params: SimParams,
+    mesh: TetMesh,
+    rest: Vec<RestElement>,
+    fixed: Vec<bool>,
+    /// Lumped mass per vertex [kg].
+    mass: Vec<f64>,
+    /// Lumped mass per free row [kg].
+    mass_free: Vec<f64>,
+    dofs: DofMap,
+    k: BlockCsr,
+    slots: Vec<[u32; 16]>,
+    colors: Vec<Vec<u32>>,
+    x: Vec<Vector3<f64>>,
+    v: Vec<Vector3<f64>>,
+    rotations: Vec<UnitQuaternion<f64>>,
+    rotations_valid: bool,
+    time: f64,
+    steps: u64,
+    monitor: ExplicitMonitor,
+    ws: Workspace,
+}
+
+impl SimParams {
+    pub fn validate(&self) -> Result<(), SimError> {
+        self.material.validate()?;
+        if !(self.time_step.is_finite() && self.time_step > 0.0) {
+            return Err(SimError::TimeStep(self.time_step));
+        }
+        if !self.gravity.iter().all(|g| g.is_finite()) {
+            return Err(SimError::Gravity([self.gravity.x, self.gravity.y, self.gravity.z]));
+        }
+        for (name, value) in [("mass", self.damping.mass), ("stiffness", self.damping.stiffness)] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(SimError::Damping { name, value });
+            }
+        }
+        for (name, value) in [("cg_tolerance", self.cg.tolerance), ("newton_tolerance", self.newton.tolerance)] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(SimError::Tolerance { name, value });
+            }
+        }
+        for (name, value) in [("cg_max_iterations", self.cg.max_iterations), ("newton_max_iterations", self.newton.max_iterations)] {
+            if value == 0 {
+                return Err(SimError::IterationCap { name, value });
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Simulation {
+    /// Creates a body at rest in its rest shape. `fixed` lists vertices held in place.
+    pub fn new(mesh: TetMesh, fixed: &[usize], params: SimParams) -> Result<Self, SimError> {
+        params.validate()?;
+        let nv = mesh.num_vertices();
+        let mut fixed_mask = vec![false; nv];
+        for &f in fixed {
+            if f >= nv {
+                return Err(SimError::FixedOutOfRange { vertex: f, count: nv });
+            }
+            fixed_mask[f] = true;
+        }
+        if fixed_mask.iter().all(|&f| f) {
+            return Err(SimError::AllFixed);
+        }
+        let rest: Vec<RestElement> = mesh.tets().iter().map(|t| RestElement::new(t.map(|i| mesh.vertices()[i]))).collect();
+        let dofs = DofMap::new(&fixed_mask);
+        let (k, slots) = BlockCsr::from_tets(mesh.tets(), &dofs);
+        let colors = color_tets(mesh.tets(), nv);
+        let x = mesh.vertices().to_vec();
+        let nt = mesh.num_tets();
+        let mut sim = Self {
+            params,
+            rest,
+            fixed: fixed_mask,
+            mass: Vec::new(),
+            mass_free: Vec::new(),
+            dofs,
+            k,
+            slots,
+            colors,
+            v: vec![Vector3::zeros(); nv],
+            x,
+            rotations: vec![UnitQuaternion::identity(); nt],
+            rotations_valid: false,
+            time: 0.0,
+            steps: 0,
+            monitor: ExplicitMonitor::default(),
+            ws: Workspace::default(),
+            mesh,
+        };
+        sim.update_mass();
+        Ok(sim)
+    }
+
+    fn update_mass(&mut self) {
+        let rho = self.params.material.density;
+        self.mass = vec![0.0; self.mesh.num_vertices()];
+        for (tet, r) in self.mesh.tets().iter().zip(&self.rest) {
+            for &i in tet {
+                self.mass[i] += 0.25 * rho * r.volume;
+            }
+        }
+        self.mass_free = self.dofs.vertex_of.iter().map(|&v| self.mass[v as usize]).collect();
+    }
+
+    pub fn params(&self) -> &SimParams {
+        &self.params
+    }
+
+    /// Changes parameters between steps (material, damping, time step, solver settings, …).
+    /// Invalid parameters are refused and change nothing.
+    pub fn set_params(&mut self, params: SimParams) -> Result<(), SimError> {
+        params.validate()?;
+        let density_changed = params.material.density != self.params.material.density;
+        self.params = params;
+        if density_changed {
+            self.update_mass();
+        }
+        self.monitor = ExplicitMonitor::default();
+        Ok(())
+    }
+
+    pub fn mesh(&self) -> &TetMesh {
+        &self.mesh
+    }
+    pub fn rest_elements(&self) -> &[RestElement] {
+        &self.rest
+    }
+    /// Current positions [m].
+    pub fn positions(&self) -> &[Vector3<f64>] {
+        &self.x
+    }
+    /// Current velocities [m/s].
+    pub fn velocities(&self) -> &[Vector3<f64>] {
+        &self.v
+    }
+    pub fn masses(&self) -> &[f64] {
+        &self.mass
+    }
+    pub fn fixed(&self) -> &[bool] {
+        &self.fixed
+    }
+    /// Simulation time [s].
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+    pub fn step_count(&self) -> u64 {
+        self.steps
+    }
+    /// Number of tet colours of the parallel scatter.
+    pub fn num_colors(&self) -> usize {
+        self.colors.len()
+    }
+    /// The stiffness assembled by the last step or [`Simulation::assemble_stiffness`].
+    pub fn stiffness(&self) -> &BlockCsr {
+        &self.k
+    }
+    pub fn dof_map(&self) -> &DofMap {
+        &self.dofs
+    }
+
+    /// Sets positions and velocities (e.g. a test's initial condition). Fixed vertices keep
+    /// their rest position and zero velocity. Lengths must match the vertex count.
+    pub fn set_state(&mut self, x: &[Vector3<f64>], v: &[Vector3<f64>]) {
+        assert_eq!(x.len(), self.x.len());
+        assert_eq!(v.len(), self.v.len());
+        for i in 0..self.x.len() {
+            if self.fixed[i] {
+                self.x[i] = self.mesh.vertices()[i];
+                self.v[i] = Vector3::zeros();
+            } else {
+                self.x[i] = x[i];
+                self.v[i] = v[i];
+            }
+        }
+        self.monitor = ExplicitMonitor::default();
+    }
+
+    /// Back to the rest shape, at rest, time 0.
+    pub fn reset(&mut self) {
+        self.x.copy_from_slice(self.mesh.vertices());
+        self.v.fill(Vector3::zeros());
+        self.rotations.fill(UnitQuaternion::identity());
+        self.rotations_valid = false;
+        self.time = 0.0;
+        self.steps = 0;
+        self.monitor = ExplicitMonitor::default();
+        self.ws.dv.fill(0.0);
+    }
+
+    fn check_forces(&self, ext: &[Vector3<f64>]) -> Result<(), SimError> {
+        if !ext.is_empty() && ext.len() != self.x.len() {
+            return Err(SimError::ForceCount { expected: self.x.len(), got: ext.len() });
+        }
+        if let Some(i) = ext.iter().position(|f| !f.iter().all(|c| c.is_finite())) {
+            return Err(SimError::NonFiniteForce { vertex: i, force: [ext[i].x, ext[i].y, ext[i].z] });
+        }
+        Ok(())
+    }
+
+    #[inline(always)]
+    fn tet_positions(&self, t: usize) -> [Vector3<f64>; 4] {
+        self.mesh.tets()[t].map(|i| self.x[i])
+    }
+
+    /// Stage 1: per-tet rotations of the polar decomposition (warm-started; corotated only).
+    pub fn update_rotations(&mut self) {
+        let nt = self.mesh.num_tets();
+        self.ws.rot.resize(nt, Matrix3::identity());
+        if self.params.model != ModelKind::Corotated {
+            self.ws.rot.fill(Matrix3::identity());
+            return;
+        }
+        let valid = self.rotations_valid;
+        let (tets, x, rest) = (self.mesh.tets(), &self.x, &self.rest);
+        let work = |t: usize, q: &mut UnitQuaternion<f64>, r: &mut Matrix3<f64>| {
+            let p = tets[t].map(|i| x[i]);
+            let f = rest[t].deformation_gradient(&p);
+            let (nq, _) = extract_rotation(&f, valid.then_some(*q));
+            *q = nq;
+            *r = nq.to_rotation_matrix().into_inner();
+        };
+        if nt >= 1024 {
+            self.rotations.par_iter_mut().zip(self.ws.rot.par_iter_mut()).enumerate().with_min_len(256).for_each(|(t, (q, r))| work(t, q, r));
+        } else {
+            self.rotations.iter_mut().zip(self.ws.rot.iter_mut()).enumerate().for_each(|(t, (q, r))| work(t, q, r));
+        }
+        self.rotations_valid = true;
+    }
+
+    /// Stage 2: elastic forces `f_el` per vertex (into the workspace) and the elastic energy.
+    /// Uses the rotations of the last [`Simulation::update_rotations`].
+    fn compute_forces(&mut self) -> f64 {
+        let nt = self.mesh.num_tets();
+        let nv = self.x.len();
+        self.ws.forces.clear();
+        self.ws.forces.resize(nv, Vector3::zeros());
+        self.ws.tet_energy.resize(nt, 0.0);
+        let (lambda, mu) = self.params.material.lame();
+        let model = self.params.model;
+        let forces = SharedMut(self.ws.forces.as_mut_ptr());
+        let energy = SharedMut(self.ws.tet_energy.as_mut_ptr());
+        let (tets, x, rest, rot) = (self.mesh.tets(), &self.x, &self.rest, &self.ws.rot);
+        for_each_colored(&self.colors, |t| {
+            let p = tets[t].map(|i| x[i]);
+            let re = &rest[t];
+            let s = TetState { f: re.deformation_gradient(&p), r: rot[t] };
+            let eps = strain(model, &s);
+            let (pk, psi) = piola(model, lambda, mu, &s, &eps);
+            let pv = pk * re.volume;
+            // SAFETY: tets of one colour share no vertex; each tet writes only its own energy slot.
+            unsafe {
+                for a in 0..4 {
+                    *forces.get(tets[t][a]) += pv * re.grads[a];
+                }
+                *energy.get(t) = psi * re.volume;
+            }
+        });
+        chunked_sum(nt, |r| self.ws.tet_energy[r].iter().sum())
+    }
+
+    /// Stage 3: refills the stiffness values (pattern fixed) with the model's tangent.
+    fn refill(&mut self, tangent: Tangent) {
+        self.k.fill_zero();
+        let (lambda, mu) = self.params.material.lame();
+        let model = self.params.model;
+        let vals = SharedMut(self.k.vals.as_mut_ptr());
+        let (tets, x, rest, rot, slots) = (self.mesh.tets(), &self.x, &self.rest, &self.ws.rot, &self.slots);
+        for_each_colored(&self.colors, |t| {
+            let sl = &slots[t];
+            if sl.iter().all(|&s| s == NO_SLOT) {
+                return;
+            }
+            let re = &rest[t];
+            let s = if model == ModelKind::Stvk || tangent == Tangent::Exact {
+                TetState { f: re.deformation_gradient(&tets[t].map(|i| x[i])), r: rot[t] }
+            } else {
+                TetState { f: Matrix3::identity(), r: rot[t] }
+            };
+            let kb = tangent_blocks(model, tangent, lambda, mu, re, &s);
+            for a in 0..4 {
+                for b in 0..4 {
+                    let slot = sl[4 * a + b];
+                    if slot != NO_SLOT {
+                        // SAFETY: slots of tets of one colour are distinct (no shared vertex).
+                        unsafe { *vals.get(slot as usize) += kb[a][b] };
+                    }
+                }
+            }
+        });
+    }
+
+    /// Assembles the stiffness at the current state (for tests, eigen-analysis and statics).
+    pub fn assemble_stiffness(&mut self, tangent: Tangent) -> &BlockCsr {
+        self.update_rotations();
+        self.refill(tangent);
+        &self.k
+    }
+
+    /// Elastic forces `f_el(x)` at the current state and the elastic energy `Ψ(x)`.
+    pub fn elastic_forces(&mut self) -> (Vec<Vector3<f64>>, f64) {
+        self.update_rotations();
+        let e = self.compute_forces();
+        (self.ws.forces.clone(), e)
+    }
+
+    fn kinetic_energy(&self) -> f64 {
+        let n = self.v.len();
+        chunked_sum(n, |r| r.map(|i| 0.5 * self.mass[i] * self.v[i].norm_squared()).sum())
+    }
+
+    fn gravity_energy(&self) -> f64 {
+        let g = self.params.gravity;
+        let x0 = self.mesh.vertices();
+        chunked_sum(self.x.len(), |r| r.map(|i| -self.mass[i] * g.dot(&(self.x[i] - x0[i]))).sum())
+    }
+
+    /// Energies of the current state (computes rotations and forces).
+    pub fn energy(&mut self) -> Energy {
+        self.update_rotations();
+        let elastic = self.compute_forces();
+        Energy { kinetic: self.kinetic_energy(), elastic, gravity: self.gravity_energy() }
+    }
+
+    /// Advances one time step with external per-vertex forces `ext` [N] (empty = none).
+    /// On error the state is unchanged.
+    pub fn step(&mut self, ext: &[Vector3<f64>]) -> Result<StepReport, SimError> {
+        self.check_forces(ext)?;
+        match self.params.integrator {
+            Integrator::ImplicitEuler => self.step_implicit(ext),
+            Integrator::ExplicitEuler => self.step_explicit(ext),
+        }
+    }
+
+    /// Gathers free-vertex velocities into `ws.vel` and returns `K·v` in `ws.kv`.
+    fn gather_velocity_and_kv(&mut self) {
+        let n = self.dofs.num_rows();
+        self.ws.vel.resize(3 * n, 0.0);
+        self.ws.kv.resize(3 * n, 0.0);
+        let vel = as_vec3_mut(&mut self.ws.vel);
+        for (r, &v) in self.dofs.vertex_of.iter().enumerate() {
+            vel[r] = self.v[v as usize];
+        }
+        self.k.mul_shifted(&self.ws.vel, &mut self.ws.kv, 0.0, &self.mass_free, 1.0);
+    }
+
+    fn backup(&mut self) {
+        self.ws.backup_x.clone_from(&self.x);
+        self.ws.backup_v.clone_from(&self.v);
+    }
+
+    fn restore(&mut self) {
+        self.x.clone_from(&self.ws.backup_x);
+        self.v.clone_from(&self.ws.backup_v);
+    }
+
+    /// Backward Euler, linearised once per step (SPEC §1):
+    /// `(M + hC + h²K)·Δv = h·(f_ext + Mg − f_el − C·v − h·K·v)`, `v += Δv`, `x += h·v`,
+    /// with `K` the warped (corotated) or exact tangent at the start of the step.
+    fn step_implicit(&mut self, ext: &[Vector3<f64>]) -> Result<StepReport, SimError> {
+        let mut times = StageTimes::default();
+        let h = self.params.time_step;
+        let (alpha, beta) = (self.params.damping.mass, self.params.damping.stiffness);
+        let g = self.params.gravity;
+        let t0 = Instant::now();
+        let saved_rot = (self.params.model == ModelKind::Corotated).then(|| self.rotations.clone());
+        self.update_rotations();
+        let t1 = Instant::now();
+        times.rotations = t1 - t0;
+        let elastic = self.compute_forces();
+        let energy = Energy { kinetic: self.kinetic_energy(), elastic, gravity: self.gravity_energy() };
+        let t2 = Instant::now();
+        times.forces = t2 - t1;
+        self.refill(Tangent::Warped);
+        let t3 = Instant::now();
+        times.refill = t3 - t2;
+
+        self.gather_velocity_and_kv();
+        let n = self.dofs.num_rows();
+        self.ws.rhs.resize(3 * n, 0.0);
+        {
+            let rhs = as_vec3_mut(&mut self.ws.rhs);
+            let vel = as_vec3(&self.ws.vel);
+            let kv = as_vec3(&self.ws.kv);
+            for (r, &vi) in self.dofs.vertex_of.iter().enumerate() {
+                let i = vi as usize;
+                let m = self.mass[i];
+                let fe = if ext.is_empty() { Vector3::zeros() } else { ext[i] };
+                rhs[r] = (fe + g * m - self.ws.forces[i] - vel[r] * (alpha * m) - kv[r] * (beta + h)) * h;
+            }
+        }
+        if self.ws.dv.len() != 3 * n {
+            self.ws.dv = vec![0.0; 3 * n];
+        }
+        let op = ShiftedOperator { k: &self.k, mass: &self.mass_free, a: 1.0 + h * alpha, b: h * beta + h * h };
+        op.block_jacobi(&mut self.ws.cg.precond);
+        let outcome = pcg(&op, &self.ws.rhs, &mut self.ws.dv, &self.params.cg, &mut self.ws.cg);
+        let t4 = Instant::now();
+        times.solve = t4 - t3;
+        if matches!(outcome.stop, CgStop::NonFinite | CgStop::NegativeCurvature) {
+            self.ws.dv.fill(0.0);
+            if let Some(r) = saved_rot {
+                self.rotations = r;
+            }
+            return Err(SimError::Solve(outcome));
+        }
+        let dv = as_vec3(&self.ws.dv);
+        for (r, &vi) in self.dofs.vertex_of.iter().enumerate() {
+            let i = vi as usize;
+            self.v[i] += dv[r];
+            self.x[i] += self.v[i] * h;
+        }
+        self.time += h;
+        self.steps += 1;
+        times.update = t4.elapsed();
+        Ok(StepReport { time: self.time, cg: Some(outcome), energy, times })
+    }
+
+    /// Symplectic Euler: `v += h·M⁻¹(f_ext + Mg − f_el − C·v)`, `x += h·v`.
+    fn step_explicit(&mut self, ext: &[Vector3<f64>]) -> Result<StepReport, SimError> {
+        let mut times = StageTimes::default();
+        let h = self.params.time_step;
+        let (alpha, beta) = (self.params.damping.mass, self.params.damping.stiffness);
+        let g = self.params.gravity;
+        let t0 = Instant::now();
+        self.update_rotations();
+        let t1 = Instant::now();
+        times.rotations = t1 - t0;
+        let elastic = self.compute_forces();
+        let energy = Energy { kinetic: self.kinetic_energy(), elastic, gravity: self.gravity_energy() };
+        let t2 = Instant::now();
+        times.forces = t2 - t1;
+        let mech = energy.kinetic + energy.elastic;
+        let initial = *self.monitor.initial.get_or_insert(mech);
+        let limit = ENERGY_GROWTH_LIMIT * (initial + self.monitor.max_work) + 1e-300;
+        if !mech.is_finite() || mech > limit {
+            let stable = self.estimate_stable_time_step();
+            return Err(SimError::Unstable { step: self.steps, time_step: h, energy: mech, limit, stable });
+        }
+        if beta > 0.0 {
+            self.refill(Tangent::Warped);
+            self.gather_velocity_and_kv();
+        }
+        let t3 = Instant::now();
+        times.refill = t3 - t2;
+        self.backup();
+        let mut work = 0.0;
+        for (r, &vi) in self.dofs.vertex_of.iter().enumerate() {
+            let i = vi as usize;
+            let m = self.mass[i];
+            let fe = if ext.is_empty() { Vector3::zeros() } else { ext[i] };
+            let fload = fe + g * m;
+            let damp = if beta > 0.0 { as_vec3(&self.ws.kv)[r] * beta } else { Vector3::zeros() };
+            let acc = (fload - self.ws.forces[i] - damp) / m - self.v[i] * alpha;
+            self.v[i] += acc * h;
+            self.x[i] += self.v[i] * h;
+            work += fload.dot(&(self.v[i] * h));
+        }
+        if !work.is_finite() || self.x.iter().chain(&self.v).any(|p| !p.iter().all(|c| c.is_finite())) {
+            self.restore();
+            return Err(SimError::NonFinite("explicit update"));
+        }
+        self.monitor.work += work;
+        self.monitor.max_work = self.monitor.max_work.max(self.monitor.work);
+        self.time += h;
+        self.steps += 1;
+        times.update = t3.elapsed();
+        Ok(StepReport { time: self.time, cg: None, energy, times })
+    }
+
+    /// Estimated largest stable explicit time step `2/ω_max` [s], with `ω_max²` the largest
+    /// eigenvalue of `M⁻¹K` bounded per element (the element bound `max_e λ_max(M_e⁻¹K_e)`
+    /// is an upper bound of the global one, so the estimate is conservative).
+    pub fn estimate_stable_time_step(&self) -> f64 {
+        let (lambda, mu) = self.params.material.lame();
+        let rho = self.params.material.density;
+        let mut wmax2: f64 = 0.0;
+        for re in &self.rest {
+            // λ_max(K_e) ≤ trace bound: Σ_a ‖K_aa‖ ≤ V(λ + 2μ)Σ|b_a|²; M_e = ρV/4 per vertex.
+            let s: f64 = re.grads.iter().map(|b| b.norm_squared()).sum();
+            let kmax = re.volume * (lambda + 2.0 * mu) * s;
+            wmax2 = wmax2.max(kmax / (0.25 * rho * re.volume));
+        }
+        2.0 / wmax2.sqrt()
+    }
+
+    /// Solves static equilibrium `f_el(x) = f_ext + M·g` from the current state by
+    /// Newton–Raphson with a backtracking line search on `Π = Ψ(x) − (f_ext + Mg)·(x − x0)`.
+    /// The linear model converges in one iteration. Velocities are set to zero.
+    pub fn solve_static(&mut self, ext: &[Vector3<f64>], solver: StaticSolver) -> Result<StaticReport, SimError> {
+        self.check_forces(ext)?;
+        let n = self.dofs.num_rows();
+        let g = self.params.gravity;
+        let mut load = vec![0.0; 3 * n];
+        {
+            let l = as_vec3_mut(&mut load);
+            for (r, &vi) in self.dofs.vertex_of.iter().enumerate() {
+                let i = vi as usize;
+                l[r] = g * self.mass[i] + if ext.is_empty() { Vector3::zeros() } else { ext[i] };
+            }
+        }
+        let load_norm = super::solver::norm(&load);
+        let x0 = self.mesh.vertices().to_vec();
+        let potential = |sim: &mut Simulation| -> (f64, Vec<f64>) {
+            let (f, psi) = sim.elastic_forces();
+            let mut res = vec![0.0; 3 * n];
+            let mut work = 0.0;
+            let rv = as_vec3_mut(&mut res);
+            let l = as_vec3(&load);
+            for (r, &vi) in sim.dofs.vertex_of.iter().enumerate() {
+                let i = vi as usize;
+                rv[r] = l[r] - f[i];
+                work += l[r].dot(&(sim.x[i] - x0[i]));
+            }
+            (psi - work, res)
+        };
+        let (mut pi, mut res) = potential(self);
+        let mut report = StaticReport { newton_iterations: 0, cg_iterations: 0, relative_residual: 0.0, converged: false, direct: true };
+        let scale = if load_norm > 0.0 { load_norm } else { 1.0 };
+        let saved = self.x.clone();
+        for it in 0..=self.params.newton.max_iterations {
+            let rn = super::solver::norm(&res);
+            report.relative_residual = rn / scale;
+            if rn <= self.params.newton.tolerance * scale {
+                report.converged = true;
+                report.newton_iterations = it;
+                break;
+            }
+            if it == self.params.newton.max_iterations {
+                report.newton_iterations = it;
+                break;
+            }
+            let dx = self.static_direction(&res, solver, &mut report)?;
+            // Backtracking line search (Armijo on Π, or any decrease of the residual).
+            let slope = -super::sparse::dot(&res, &dx);
+            let start = self.x.clone();
+            let mut s = 1.0;
+            loop {
+                let dxv = as_vec3(&dx);
+                for (r, &vi) in self.dofs.vertex_of.iter().enumerate() {
+                    self.x[vi as usize] = start[vi as usize] + dxv[r] * s;
+                }
+                let (pi_new, res_new) = potential(self);
+                let ok = pi_new.is_finite()
+                    && (pi_new <= pi + 1e-4 * s * slope || super::solver::norm(&res_new) < rn);
+                if ok || s < 1e-6 {
+                    pi = pi_new;
+                    res = res_new;
+                    break;
+                }
+                s *= 0.5;
+            }
+            report.newton_iterations = it + 1;
+        }
+        if self.x.iter().any(|p| !p.iter().all(|c| c.is_finite())) {
+            self.x = saved;
+            return Err(SimError::NonFinite("static solve"));
+        }
+        self.v.fill(Vector3::zeros());
+        Ok(report)
+    }
+
+    /// Newton direction `K_T·Δx = r`: exact tangent by Cholesky, then the warped tangent, then CG.
+    fn static_direction(&mut self, res: &[f64], solver: StaticSolver, report: &mut StaticReport) -> Result<Vec<f64>, SimError> {
+        if solver == StaticSolver::Direct {
+            for tangent in [Tangent::Exact, Tangent::Warped] {
+                self.assemble_stiffness(tangent);
+                if let Ok(dx) = cholesky_solve(&self.k, &self.mass_free, 0.0, 1.0, res) {
+                    return Ok(dx);
+                }
+                if self.params.model != ModelKind::Corotated {
+                    break;
+                }
+            }
+        }
+        report.direct = false;
+        self.assemble_stiffness(Tangent::Warped);
+        let op = ShiftedOperator { k: &self.k, mass: &self.mass_free, a: 0.0, b: 1.0 };
+        op.block_jacobi(&mut self.ws.cg.precond);
+        let mut dx = vec![0.0; res.len()];
+        let cg = CgParams { tolerance: (self.params.newton.tolerance * 0.1).min(self.params.cg.tolerance), max_iterations: self.params.cg.max_iterations.max(20 * res.len()) };
+        let out = pcg(&op, res, &mut dx, &cg, &mut self.ws.cg);
+        report.cg_iterations += out.iterations;
+        if matches!(out.stop, CgStop::NonFinite | CgStop::NegativeCurvature) {
+            return Err(SimError::Solve(out));
+        }
+        Ok(dx)
+    }
+
+    /// Per-tet strain and stress of the current state (see [`TetStress`]).
+    pub fn tet_stresses(&mut self) -> Vec<TetStress> {
+        self.update_rotations();
+        let (lambda, mu) = self.params.material.lame();
+        let model = self.params.model;
+        (0..self.mesh.num_tets())
+            .map(|t| {
+                let re = &self.rest[t];
+                let s = TetState { f: re.deformation_gradient(&self.tet_positions(t)), r: self.ws.rot[t] };
+                let eps = strain(model, &s);
+                let sigma = super::material::hooke(lambda, mu, &eps);
+                match model {
+                    ModelKind::Linear => TetStress::new(eps, sigma),
+                    ModelKind::Corotated => TetStress::new(s.r * eps * s.r.transpose(), s.r * sigma * s.r.transpose()),
+                    ModelKind::Stvk => {
+                        let j = s.f.determinant();
+                        let cauchy = if j.abs() > 1e-300 { s.f * sigma * s.f.transpose() / j } else { Matrix3::zeros() };
+                        TetStress::new(eps, cauchy)
+                    }
+                }
+            })
+            .collect()
+    }
+
+    /// Volume-weighted average of per-tet von Mises stress at each vertex [Pa].
+    pub fn vertex_von_mises(&self, stresses: &[TetStress]) -> Vec<f64> {
+        let vm: Vec<f64> = stresses.iter().map(|s| s.von_mises).collect();
+        let vol: Vec<f64> = self.rest.iter().map(|r| r.volume).collect();
+        vertex_average(self.mesh.tets(), &vol, &vm, self.mesh.num_vertices())
+    }
+}

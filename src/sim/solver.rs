@@ -1,0 +1,239 @@
+//! Linear solvers for `A = a·M + b·K` on the free dofs: block-Jacobi preconditioned conjugate
+//! gradients (warm-started, relative-residual stop, iteration cap, partial result with reason)
+//! and a sparse Cholesky (faer) for statics.
+
+use super::sparse::{BlockCsr, CHUNK, as_vec3, as_vec3_mut, chunked_sum, dot};
+use nalgebra::{Matrix3, Vector3};
+use rayon::prelude::*;
+
+/// CG settings (`solver.cg_tolerance`, `solver.cg_max_iterations`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CgParams {
+    /// Stop when `‖b − A·x‖ ≤ tolerance·‖b‖`.
+    pub tolerance: f64,
+    /// Iteration cap.
+    pub max_iterations: usize,
+}
+
+impl Default for CgParams {
+    fn default() -> Self {
+        Self { tolerance: 1e-6, max_iterations: 500 }
+    }
+}
+
+/// Why CG stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CgStop {
+    Converged,
+    /// Hit `max_iterations`; the result is the last iterate.
+    MaxIterations,
+    /// `pᵀA·p ≤ 0`: the matrix is not positive definite along a search direction.
+    NegativeCurvature,
+    /// A NaN or infinity appeared (bad input or a blown-up state).
+    NonFinite,
+}
+
+/// Outcome of one CG solve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CgOutcome {
+    pub iterations: usize,
+    /// `‖b − A·x‖ / ‖b‖` of the returned `x` (0 when `b = 0`).
+    pub relative_residual: f64,
+    pub stop: CgStop,
+}
+
+impl CgOutcome {
+    pub fn converged(&self) -> bool {
+        self.stop == CgStop::Converged
+    }
+}
+
+/// The operator `a·diag(m) + b·K` (mass per free vertex row).
+#[derive(Clone, Copy)]
+pub struct ShiftedOperator<'a> {
+    pub k: &'a BlockCsr,
+    pub mass: &'a [f64],
+    pub a: f64,
+    pub b: f64,
+}
+
+impl ShiftedOperator<'_> {
+    pub fn apply(&self, x: &[f64], y: &mut [f64]) {
+        self.k.mul_shifted(x, y, self.a, self.mass, self.b);
+    }
+
+    /// Inverses of the 3×3 diagonal blocks (block-Jacobi preconditioner).
+    pub fn block_jacobi(&self, out: &mut Vec<Matrix3<f64>>) {
+        let n = self.k.num_rows();
+        out.resize(n, Matrix3::identity());
+        let f = |r: usize| {
+            let d = self.k.vals[self.k.diag[r]] * self.b + Matrix3::identity() * (self.a * self.mass[r]);
+            d.try_inverse().unwrap_or_else(|| {
+                // Singular block: fall back to the inverse of its diagonal (or identity).
+                Matrix3::from_diagonal(&d.diagonal().map(|v| if v.abs() > 0.0 { 1.0 / v } else { 1.0 }))
+            })
+        };
+        if n >= CHUNK {
+            out.par_iter_mut().enumerate().for_each(|(r, o)| *o = f(r));
+        } else {
+            out.iter_mut().enumerate().for_each(|(r, o)| *o = f(r));
+        }
+    }
+}
+
+/// Scratch vectors of [`pcg`], reused between solves.
+#[derive(Debug, Default, Clone)]
+pub struct CgWorkspace {
+    r: Vec<f64>,
+    z: Vec<f64>,
+    p: Vec<f64>,
+    ap: Vec<f64>,
+    pub precond: Vec<Matrix3<f64>>,
+}
+
+/// Solves `A·x = b` by block-Jacobi preconditioned CG, starting from the given `x` (warm
+/// start). The preconditioner `ws.precond` must have been set (see
+/// [`ShiftedOperator::block_jacobi`]). On failure `x` holds the last iterate.
+pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws: &mut CgWorkspace) -> CgOutcome {
+    let n = b.len();
+    for v in [&mut ws.r, &mut ws.z, &mut ws.p, &mut ws.ap] {
+        v.resize(n, 0.0);
+    }
+    let bnorm = dot(b, b).sqrt();
+    if !bnorm.is_finite() || x.iter().any(|v| !v.is_finite()) {
+        return CgOutcome { iterations: 0, relative_residual: f64::NAN, stop: CgStop::NonFinite };
+    }
+    if bnorm == 0.0 {
+        x.fill(0.0);
+        return CgOutcome { iterations: 0, relative_residual: 0.0, stop: CgStop::Converged };
+    }
+    let CgWorkspace { r, z, p, ap, precond } = ws;
+    // r = b − A·x
+    op.apply(x, ap);
+    r.iter_mut().zip(b).zip(ap.iter()).for_each(|((r, b), a)| *r = b - a);
+    let (mut rr, mut rz) = precondition(precond, r, z);
+    p.copy_from_slice(z);
+    let target = params.tolerance * bnorm;
+    let mut it = 0;
+    let stop = loop {
+        if rr.sqrt() <= target {
+            break CgStop::Converged;
+        }
+        if it >= params.max_iterations {
+            break CgStop::MaxIterations;
+        }
+        op.apply(p, ap);
+        let pap = dot(p, ap);
+        if !pap.is_finite() {
+            break CgStop::NonFinite;
+        }
+        if pap <= 0.0 {
+            break CgStop::NegativeCurvature;
+        }
+        let alpha = rz / pap;
+        // Fused: x += αp, r −= α·Ap, z = P⁻¹r, with r·r and r·z.
+        let (rr_new, rz_new) = fused_update(alpha, precond, x, r, z, p, ap);
+        it += 1;
+        rr = rr_new;
+        let beta = rz_new / rz;
+        rz = rz_new;
+        if !beta.is_finite() {
+            break CgStop::NonFinite;
+        }
+        axpby_into(p, z, beta);
+    };
+    CgOutcome { iterations: it, relative_residual: rr.sqrt() / bnorm, stop }
+}
+
+/// `z = P⁻¹·r`; returns `(r·r, r·z)`.
+fn precondition(pre: &[Matrix3<f64>], r: &[f64], z: &mut [f64]) -> (f64, f64) {
+    let rv = as_vec3(r);
+    let zv = as_vec3_mut(z);
+    for (i, zi) in zv.iter_mut().enumerate() {
+        *zi = pre[i] * rv[i];
+    }
+    (dot(r, r), dot(r, z))
+}
+
+fn fused_update(
+    alpha: f64,
+    pre: &[Matrix3<f64>],
+    x: &mut [f64],
+    r: &mut [f64],
+    z: &mut [f64],
+    p: &[f64],
+    ap: &[f64],
+) -> (f64, f64) {
+    let n = x.len();
+    let kernel = |c: usize, x: &mut [f64], r: &mut [f64], z: &mut [f64]| -> (f64, f64) {
+        let off = c * CHUNK;
+        let len = x.len();
+        let (p, ap) = (&p[off..off + len], &ap[off..off + len]);
+        for i in 0..len {
+            x[i] += alpha * p[i];
+            r[i] -= alpha * ap[i];
+        }
+        let (mut rr, mut rz) = (0.0, 0.0);
+        let rv = as_vec3(r);
+        let zv = as_vec3_mut(z);
+        for j in 0..rv.len() {
+            let zi: Vector3<f64> = pre[off / 3 + j] * rv[j];
+            zv[j] = zi;
+            rr += rv[j].norm_squared();
+            rz += rv[j].dot(&zi);
+        }
+        (rr, rz)
+    };
+    let parts: Vec<(f64, f64)> = if n >= 3 * CHUNK {
+        x.par_chunks_mut(CHUNK)
+            .zip(r.par_chunks_mut(CHUNK))
+            .zip(z.par_chunks_mut(CHUNK))
+            .enumerate()
+            .map(|(c, ((x, r), z))| kernel(c, x, r, z))
+            .collect()
+    } else {
+        x.chunks_mut(CHUNK)
+            .zip(r.chunks_mut(CHUNK))
+            .zip(z.chunks_mut(CHUNK))
+            .enumerate()
+            .map(|(c, ((x, r), z))| kernel(c, x, r, z))
+            .collect()
+    };
+    parts.iter().fold((0.0, 0.0), |(a, b), (c, d)| (a + c, b + d))
+}
+
+/// `p = z + β·p`.
+fn axpby_into(p: &mut [f64], z: &[f64], beta: f64) {
+    if p.len() >= 3 * CHUNK {
+        p.par_chunks_mut(CHUNK).zip(z.par_chunks(CHUNK)).for_each(|(p, z)| {
+            p.iter_mut().zip(z).for_each(|(p, z)| *p = z + beta * *p);
+        });
+    } else {
+        p.iter_mut().zip(z).for_each(|(p, z)| *p = z + beta * *p);
+    }
+}
+
+/// `‖v‖₂`, deterministic.
+pub fn norm(v: &[f64]) -> f64 {
+    chunked_sum(v.len(), |r| v[r].iter().map(|x| x * x).sum()).sqrt()
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DirectError {
+    #[error("sparse Cholesky failed: the system matrix is not positive definite ({0})")]
+    NotPositiveDefinite(String),
+}
+
+/// Solves `(a·M + b·K)·x = rhs` by sparse Cholesky (faer, fill-reducing ordering).
+pub fn cholesky_solve(k: &BlockCsr, mass: &[f64], a: f64, b: f64, rhs: &[f64]) -> Result<Vec<f64>, DirectError> {
+    use faer::linalg::solvers::Solve;
+    let m = k.to_faer_lower(a, mass, b);
+    let llt = m.sp_cholesky(faer::Side::Lower).map_err(|e| DirectError::NotPositiveDefinite(format!("{e:?}")))?;
+    let mut x = rhs.to_vec();
+    let n = x.len();
+    llt.solve_in_place(faer::MatMut::from_column_major_slice_mut(&mut x, n, 1));
+    if x.iter().any(|v| !v.is_finite()) {
+        return Err(DirectError::NotPositiveDefinite("non-finite solution".into()));
+    }
+    Ok(x)
+}

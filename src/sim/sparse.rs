@@ -1,0 +1,307 @@
+//! Block-sparse symmetric matrices of 3×3 blocks over the free vertices, the element→slot
+//! maps used to refill them, tet colouring for conflict-free parallel scatter, and
+//! deterministic parallel vector kernels.
+//!
+//! Determinism: every reduction sums fixed-size chunks in a fixed order, and every scatter
+//! runs colour by colour (no two tets of a colour share a vertex), so results are bitwise
+//! identical for any thread count.
+
+use nalgebra::{Matrix3, Vector3};
+use rayon::prelude::*;
+
+/// Entries per chunk of the deterministic reductions and of the parallel kernels (a multiple
+/// of 3, so a chunk holds whole vertices).
+pub const CHUNK: usize = 3072;
+/// Below this many entries the kernels run on the calling thread.
+const PARALLEL_MIN: usize = 3 * CHUNK;
+
+/// Marker for "no slot" (a block coupling a fixed vertex).
+pub const NO_SLOT: u32 = u32::MAX;
+
+/// Maps mesh vertices to rows of the reduced system (fixed vertices eliminated).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DofMap {
+    /// Row of each vertex, or `NO_SLOT` when fixed.
+    pub row_of: Vec<u32>,
+    /// Vertex of each row.
+    pub vertex_of: Vec<u32>,
+}
+
+impl DofMap {
+    pub fn new(fixed: &[bool]) -> Self {
+        let mut row_of = vec![NO_SLOT; fixed.len()];
+        let mut vertex_of = Vec::new();
+        for (v, &f) in fixed.iter().enumerate() {
+            if !f {
+                row_of[v] = vertex_of.len() as u32;
+                vertex_of.push(v as u32);
+            }
+        }
+        Self { row_of, vertex_of }
+    }
+
+    pub fn num_rows(&self) -> usize {
+        self.vertex_of.len()
+    }
+}
+
+/// Symmetric block-CSR matrix (both triangles stored), rows sorted by column.
+#[derive(Debug, Clone)]
+pub struct BlockCsr {
+    pub row_ptr: Vec<usize>,
+    pub cols: Vec<u32>,
+    /// Position of the diagonal block of each row.
+    pub diag: Vec<usize>,
+    pub vals: Vec<Matrix3<f64>>,
+}
+
+impl BlockCsr {
+    /// Builds the pattern from the tets (once per topology), returning the matrix (zeros)
+    /// and, per tet, the 16 slots of its blocks `(a, b)` at index `4a + b` (`NO_SLOT` where a
+    /// vertex is fixed).
+    pub fn from_tets(tets: &[[usize; 4]], dofs: &DofMap) -> (Self, Vec<[u32; 16]>) {
+        let n = dofs.num_rows();
+        let mut adj: Vec<Vec<u32>> = vec![Vec::new(); n];
+        for tet in tets {
+            for &a in tet {
+                let ra = dofs.row_of[a];
+                if ra == NO_SLOT {
+                    continue;
+                }
+                for &b in tet {
+                    let rb = dofs.row_of[b];
+                    if rb != NO_SLOT {
+                        adj[ra as usize].push(rb);
+                    }
+                }
+            }
+        }
+        let mut row_ptr = Vec::with_capacity(n + 1);
+        let mut cols = Vec::new();
+        let mut diag = Vec::with_capacity(n);
+        row_ptr.push(0);
+        for (r, row) in adj.iter_mut().enumerate() {
+            row.push(r as u32);
+            row.sort_unstable();
+            row.dedup();
+            diag.push(cols.len() + row.binary_search(&(r as u32)).unwrap_or(0));
+            cols.extend_from_slice(row);
+            row_ptr.push(cols.len());
+        }
+        let m = Self { vals: vec![Matrix3::zeros(); cols.len()], row_ptr, cols, diag };
+        let slots = tets
+            .iter()
+            .map(|tet| {
+                let mut s = [NO_SLOT; 16];
+                for a in 0..4 {
+                    for b in 0..4 {
+                        let (ra, rb) = (dofs.row_of[tet[a]], dofs.row_of[tet[b]]);
+                        if ra != NO_SLOT && rb != NO_SLOT {
+                            s[4 * a + b] = m.slot(ra as usize, rb).expect("pattern contains every tet coupling") as u32;
+                        }
+                    }
+                }
+                s
+            })
+            .collect();
+        (m, slots)
+    }
+
+    pub fn num_rows(&self) -> usize {
+        self.row_ptr.len() - 1
+    }
+
+    pub fn num_blocks(&self) -> usize {
+        self.cols.len()
+    }
+
+    fn slot(&self, row: usize, col: u32) -> Option<usize> {
+        let r = &self.cols[self.row_ptr[row]..self.row_ptr[row + 1]];
+        r.binary_search(&col).ok().map(|i| self.row_ptr[row] + i)
+    }
+
+    pub fn fill_zero(&mut self) {
+        if self.vals.len() >= PARALLEL_MIN {
+            self.vals.par_chunks_mut(CHUNK).for_each(|c| c.fill(Matrix3::zeros()));
+        } else {
+            self.vals.fill(Matrix3::zeros());
+        }
+    }
+
+    /// `y = a·diag(m)·x + b·(K·x)` for flat vectors of length `3·rows` (`m` per row).
+    pub fn mul_shifted(&self, x: &[f64], y: &mut [f64], a: f64, mass: &[f64], b: f64) {
+        let rows = self.num_rows();
+        debug_assert_eq!(x.len(), 3 * rows);
+        let xv = as_vec3(x);
+        let row_kernel = |r: usize, out: &mut [f64]| {
+            let mut acc = Vector3::zeros();
+            for k in self.row_ptr[r]..self.row_ptr[r + 1] {
+                acc += self.vals[k] * xv[self.cols[k] as usize];
+            }
+            let res = acc * b + xv[r] * (a * mass[r]);
+            out[0] = res.x;
+            out[1] = res.y;
+            out[2] = res.z;
+        };
+        if 3 * rows >= PARALLEL_MIN {
+            let rows_per = CHUNK / 3;
+            y.par_chunks_mut(3 * rows_per).enumerate().for_each(|(c, ys)| {
+                for (i, out) in ys.chunks_exact_mut(3).enumerate() {
+                    row_kernel(c * rows_per + i, out);
+                }
+            });
+        } else {
+            for (r, out) in y.chunks_exact_mut(3).enumerate() {
+                row_kernel(r, out);
+            }
+        }
+    }
+
+    /// Dense copy (for tests and small eigenvalue checks).
+    pub fn to_dense(&self) -> nalgebra::DMatrix<f64> {
+        let n = 3 * self.num_rows();
+        let mut d = nalgebra::DMatrix::zeros(n, n);
+        for r in 0..self.num_rows() {
+            for k in self.row_ptr[r]..self.row_ptr[r + 1] {
+                let c = self.cols[k] as usize;
+                d.fixed_view_mut::<3, 3>(3 * r, 3 * c).copy_from(&self.vals[k]);
+            }
+        }
+        d
+    }
+
+    /// `a·diag(m) + b·K` as a faer column-major sparse matrix (lower triangle only, for LLᵀ).
+    pub fn to_faer_lower(&self, a: f64, mass: &[f64], b: f64) -> faer::sparse::SparseColMat<usize, f64> {
+        use faer::sparse::Triplet;
+        let mut trip = Vec::with_capacity(self.vals.len() * 6);
+        for r in 0..self.num_rows() {
+            for k in self.row_ptr[r]..self.row_ptr[r + 1] {
+                let c = self.cols[k] as usize;
+                if c > r {
+                    continue;
+                }
+                let blk = self.vals[k];
+                for i in 0..3 {
+                    for j in 0..3 {
+                        let (gi, gj) = (3 * r + i, 3 * c + j);
+                        if gj > gi {
+                            continue;
+                        }
+                        let mut v = b * blk[(i, j)];
+                        if gi == gj {
+                            v += a * mass[r];
+                        }
+                        trip.push(Triplet::new(gi, gj, v));
+                    }
+                }
+            }
+        }
+        let n = 3 * self.num_rows();
+        faer::sparse::SparseColMat::try_new_from_triplets(n, n, &trip).expect("valid triplets")
+    }
+}
+
+/// Views a flat `[x0 y0 z0 x1 …]` slice as 3-vectors.
+pub fn as_vec3(x: &[f64]) -> &[Vector3<f64>] {
+    assert!(x.len() % 3 == 0);
+    // SAFETY: Vector3<f64> is repr(C) over [f64; 3] (nalgebra's ArrayStorage), same alignment as f64.
+    unsafe { std::slice::from_raw_parts(x.as_ptr() as *const Vector3<f64>, x.len() / 3) }
+}
+
+/// Mutable version of [`as_vec3`].
+pub fn as_vec3_mut(x: &mut [f64]) -> &mut [Vector3<f64>] {
+    assert!(x.len() % 3 == 0);
+    // SAFETY: see `as_vec3`.
+    unsafe { std::slice::from_raw_parts_mut(x.as_mut_ptr() as *mut Vector3<f64>, x.len() / 3) }
+}
+
+/// Greedy colouring of tets so that no two tets of one colour share a vertex.
+/// Colours are lists of tet indices in ascending order.
+pub fn color_tets(tets: &[[usize; 4]], num_vertices: usize) -> Vec<Vec<u32>> {
+    let mut vertex_tets: Vec<Vec<u32>> = vec![Vec::new(); num_vertices];
+    for (t, tet) in tets.iter().enumerate() {
+        for &v in tet {
+            vertex_tets[v].push(t as u32);
+        }
+    }
+    let mut color = vec![u32::MAX; tets.len()];
+    let mut mark: Vec<usize> = Vec::new();
+    let mut colors: Vec<Vec<u32>> = Vec::new();
+    for (t, tet) in tets.iter().enumerate() {
+        for &v in tet {
+            for &o in &vertex_tets[v] {
+                let c = color[o as usize];
+                if c != u32::MAX {
+                    if mark.len() <= c as usize {
+                        mark.resize(c as usize + 1, usize::MAX);
+                    }
+                    mark[c as usize] = t;
+                }
+            }
+        }
+        let c = (0..).find(|&c| c >= mark.len() || mark[c] != t).unwrap();
+        color[t] = c as u32;
+        if colors.len() <= c {
+            colors.resize(c + 1, Vec::new());
+        }
+        colors[c].push(t as u32);
+    }
+    colors
+}
+
+/// A raw pointer that may be shared across threads for disjoint writes.
+#[derive(Clone, Copy)]
+pub struct SharedMut<T>(pub *mut T);
+// SAFETY: users write through it only at indices that no other thread touches at the same
+// time (guaranteed by the tet colouring).
+unsafe impl<T> Send for SharedMut<T> {}
+unsafe impl<T> Sync for SharedMut<T> {}
+
+impl<T> SharedMut<T> {
+    /// # Safety
+    /// `i` must be in bounds and not accessed concurrently by another thread.
+    #[inline(always)]
+    pub unsafe fn get(&self, i: usize) -> &mut T {
+        unsafe { &mut *self.0.add(i) }
+    }
+}
+
+/// Runs `f(tet)` for every tet, colour by colour; tets of one colour may run in parallel.
+pub fn for_each_colored(colors: &[Vec<u32>], f: impl Fn(usize) + Sync) {
+    for c in colors {
+        if c.len() >= 256 {
+            c.par_chunks(64).for_each(|ch| ch.iter().for_each(|&t| f(t as usize)));
+        } else {
+            c.iter().for_each(|&t| f(t as usize));
+        }
+    }
+}
+
+/// Deterministic `Σ a_i·b_i` (fixed chunking, sequential sum of chunk sums).
+pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+    chunked_sum(a.len(), |r| a[r.clone()].iter().zip(&b[r]).map(|(x, y)| x * y).sum())
+}
+
+/// Deterministic sum of `part(range)` over fixed chunks of `0..n`.
+pub fn chunked_sum(n: usize, part: impl Fn(std::ops::Range<usize>) -> f64 + Sync) -> f64 {
+    let nchunks = n.div_ceil(CHUNK);
+    let range = |c: usize| c * CHUNK..((c + 1) * CHUNK).min(n);
+    if n >= PARALLEL_MIN {
+        let parts: Vec<f64> = (0..nchunks).into_par_iter().map(|c| part(range(c))).collect();
+        parts.iter().sum()
+    } else {
+        (0..nchunks).map(|c| part(range(c))).sum()
+    }
+}
+
+/// Applies `f(chunk_of_a, chunk_of_b, chunk_of_c, offset)` on aligned chunks, in parallel when large.
+pub fn zip3_mut(a: &mut [f64], b: &mut [f64], c: &mut [f64], f: impl Fn(&mut [f64], &mut [f64], &mut [f64]) + Sync) {
+    if a.len() >= PARALLEL_MIN {
+        a.par_chunks_mut(CHUNK)
+            .zip(b.par_chunks_mut(CHUNK))
+            .zip(c.par_chunks_mut(CHUNK))
+            .for_each(|((a, b), c)| f(a, b, c));
+    } else {
+        f(a, b, c);
+    }
+}
