@@ -58,7 +58,8 @@ pub struct Rayleigh {
 /// Newton–Raphson settings for statics.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NewtonParams {
-    /// Stop when `‖f_ext + Mg − f_el‖ ≤ tolerance · ‖f_ext + Mg‖` (`solver.newton_tolerance`).
+    /// Stop when `‖f_ext + Mg − f_el‖ ≤ tolerance · ‖f_ext + Mg‖` (`solver.newton_tolerance`);
+    /// without load, relative to the initial residual.
     pub tolerance: f64,
     /// Iteration cap (`solver.newton_max_iterations`).
     pub max_iterations: usize,
@@ -116,6 +117,8 @@ pub enum SimError {
     IterationCap { name: &'static str, value: usize },
     #[error("fixed vertex {vertex} is out of range (mesh has {count} vertices)")]
     FixedOutOfRange { vertex: usize, count: usize },
+    #[error("state has {positions} positions and {velocities} velocities, expected {expected} of each")]
+    StateLength { expected: usize, positions: usize, velocities: usize },
     #[error("every vertex is fixed: nothing to simulate")]
     AllFixed,
     #[error("external forces: expected {expected} vectors (one per vertex) or none, got {got}")]
@@ -371,6 +374,10 @@ impl Simulation {
     pub fn masses(&self) -> &[f64] {
         &self.mass
     }
+    /// Lumped mass per free row of the reduced system [kg].
+    pub fn free_masses(&self) -> &[f64] {
+        &self.mass_free
+    }
     pub fn fixed(&self) -> &[bool] {
         &self.fixed
     }
@@ -393,21 +400,21 @@ impl Simulation {
         &self.dofs
     }
 
-    /// Sets positions and velocities (e.g. a test's initial condition). Fixed vertices keep
-    /// their rest position and zero velocity. Lengths must match the vertex count.
-    pub fn set_state(&mut self, x: &[Vector3<f64>], v: &[Vector3<f64>]) {
-        assert_eq!(x.len(), self.x.len());
-        assert_eq!(v.len(), self.v.len());
+    /// Sets positions and velocities (an initial condition). Fixed vertices take the given
+    /// position as their prescribed (Dirichlet) position and get zero velocity.
+    pub fn set_state(&mut self, x: &[Vector3<f64>], v: &[Vector3<f64>]) -> Result<(), SimError> {
+        if x.len() != self.x.len() || v.len() != self.v.len() {
+            return Err(SimError::StateLength { expected: self.x.len(), positions: x.len(), velocities: v.len() });
+        }
+        if x.iter().chain(v).any(|p| !p.iter().all(|c| c.is_finite())) {
+            return Err(SimError::NonFinite("set_state input"));
+        }
         for i in 0..self.x.len() {
-            if self.fixed[i] {
-                self.x[i] = self.mesh.vertices()[i];
-                self.v[i] = Vector3::zeros();
-            } else {
-                self.x[i] = x[i];
-                self.v[i] = v[i];
-            }
+            self.x[i] = x[i];
+            self.v[i] = if self.fixed[i] { Vector3::zeros() } else { v[i] };
         }
         self.monitor = ExplicitMonitor::default();
+        Ok(())
     }
 
     /// Back to the rest shape, at rest, time 0.
@@ -750,7 +757,10 @@ impl Simulation {
         };
         let (mut pi, mut res) = potential(self);
         let mut report = StaticReport { newton_iterations: 0, cg_iterations: 0, relative_residual: 0.0, converged: false, direct: true };
-        let scale = if load_norm > 0.0 { load_norm } else { 1.0 };
+        // Relative to the load, or to the initial imbalance when there is no load (prescribed
+        // displacements only).
+        let initial = super::solver::norm(&res);
+        let scale = if load_norm > 0.0 { load_norm } else if initial > 0.0 { initial } else { 1.0 };
         let saved = self.x.clone();
         for it in 0..=self.params.newton.max_iterations {
             let rn = super::solver::norm(&res);

@@ -224,16 +224,32 @@ pub enum DirectError {
     NotPositiveDefinite(String),
 }
 
-/// Solves `(a·M + b·K)·x = rhs` by sparse Cholesky (faer, fill-reducing ordering).
-pub fn cholesky_solve(k: &BlockCsr, mass: &[f64], a: f64, b: f64, rhs: &[f64]) -> Result<Vec<f64>, DirectError> {
-    use faer::linalg::solvers::Solve;
-    let m = k.to_faer_lower(a, mass, b);
-    let llt = m.sp_cholesky(faer::Side::Lower).map_err(|e| DirectError::NotPositiveDefinite(format!("{e:?}")))?;
-    let mut x = rhs.to_vec();
-    let n = x.len();
-    llt.solve_in_place(faer::MatMut::from_column_major_slice_mut(&mut x, n, 1));
-    if x.iter().any(|v| !v.is_finite()) {
-        return Err(DirectError::NotPositiveDefinite("non-finite solution".into()));
+/// Sparse Cholesky factorisation `LLᵀ` of `a·M + b·K` (faer, fill-reducing ordering).
+pub struct CholeskyFactor {
+    llt: faer::sparse::linalg::solvers::Llt<usize, f64>,
+}
+
+impl CholeskyFactor {
+    pub fn new(k: &BlockCsr, mass: &[f64], a: f64, b: f64) -> Result<Self, DirectError> {
+        let m = k.to_faer_lower(a, mass, b);
+        let llt = m.sp_cholesky(faer::Side::Lower).map_err(|e| DirectError::NotPositiveDefinite(format!("{e:?}")))?;
+        Ok(Self { llt })
     }
-    Ok(x)
+
+    /// Solves for one right-hand side.
+    pub fn solve(&self, rhs: &[f64]) -> Result<Vec<f64>, DirectError> {
+        use faer::linalg::solvers::Solve;
+        let mut x = rhs.to_vec();
+        let n = x.len();
+        self.llt.solve_in_place(faer::MatMut::from_column_major_slice_mut(&mut x, n, 1));
+        if x.iter().any(|v| !v.is_finite()) {
+            return Err(DirectError::NotPositiveDefinite("non-finite solution".into()));
+        }
+        Ok(x)
+    }
+}
+
+/// Solves `(a·M + b·K)·x = rhs` by sparse Cholesky.
+pub fn cholesky_solve(k: &BlockCsr, mass: &[f64], a: f64, b: f64, rhs: &[f64]) -> Result<Vec<f64>, DirectError> {
+    CholeskyFactor::new(k, mass, a, b)?.solve(rhs)
 }
