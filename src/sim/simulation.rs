@@ -819,6 +819,13 @@ impl Simulation {
         }
         report.direct = false;
         self.assemble_stiffness(Tangent::Warped);
+        // A free body's stiffness is singular: solve in the complement of its rigid motions.
+        let free_body = self.fixed.iter().all(|f| !f);
+        let mut res = res.to_vec();
+        if free_body {
+            project_out_rigid_modes(&self.x, &mut res);
+        }
+        let res = &res[..];
         let op = ShiftedOperator { k: &self.k, mass: &self.mass_free, a: 0.0, b: 1.0 };
         op.block_jacobi(&mut self.ws.cg.precond);
         let mut dx = vec![0.0; res.len()];
@@ -827,6 +834,9 @@ impl Simulation {
         report.cg_iterations += out.iterations;
         if matches!(out.stop, CgStop::NonFinite | CgStop::NegativeCurvature) {
             return Err(SimError::Solve(out));
+        }
+        if free_body {
+            project_out_rigid_modes(&self.x, &mut dx);
         }
         Ok(dx)
     }
@@ -860,5 +870,38 @@ impl Simulation {
         let vm: Vec<f64> = stresses.iter().map(|s| s.von_mises).collect();
         let vol: Vec<f64> = self.rest.iter().map(|r| r.volume).collect();
         vertex_average(self.mesh.tets(), &vol, &vm, self.mesh.num_vertices())
+    }
+}
+
+/// Removes from the flat vector `v` (one 3-vector per vertex) its components along the six
+/// rigid motions of the point set `x` (translations and rotations about the centroid),
+/// orthonormalised by Gram–Schmidt.
+fn project_out_rigid_modes(x: &[Vector3<f64>], v: &mut [f64]) {
+    let n = x.len();
+    let c: Vector3<f64> = x.iter().sum::<Vector3<f64>>() / n as f64;
+    let mut basis: Vec<Vec<f64>> = Vec::with_capacity(6);
+    for k in 0..6 {
+        let mut m = vec![0.0; 3 * n];
+        for (i, p) in x.iter().enumerate() {
+            let mv = if k < 3 {
+                Vector3::ith(k, 1.0)
+            } else {
+                Vector3::<f64>::ith(k - 3, 1.0).cross(&(p - c))
+            };
+            m[3 * i..3 * i + 3].copy_from_slice(mv.as_slice());
+        }
+        for b in &basis {
+            let d = super::sparse::dot(&m, b);
+            m.iter_mut().zip(b).for_each(|(m, b)| *m -= d * b);
+        }
+        let norm = super::solver::norm(&m);
+        if norm > 1e-12 {
+            m.iter_mut().for_each(|m| *m /= norm);
+            basis.push(m);
+        }
+    }
+    for b in &basis {
+        let d = super::sparse::dot(v, b);
+        v.iter_mut().zip(b).for_each(|(v, b)| *v -= d * b);
     }
 }

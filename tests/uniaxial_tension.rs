@@ -1,0 +1,103 @@
+//! Uniaxial tension of a free bar: equal and opposite tractions ±σ on the end faces give the
+//! homogeneous solution ε_x = σ/E, ε_y = ε_z = −νσ/E, which linear tets represent exactly.
+
+mod common;
+use common::{distorted_box, quiet_params, traction_loads};
+use ductile::sim::{ModelKind, Simulation, StaticSolver};
+use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
+
+/// Least-squares affine fit `u ≈ G·X + c` of the displacement; returns sym(G).
+fn fitted_strain(x0: &[Vector3<f64>], x: &[Vector3<f64>]) -> Matrix3<f64> {
+    let mut ata = Matrix4::zeros();
+    let mut atb = [Vector4::zeros(); 3];
+    for (p, q) in x0.iter().zip(x) {
+        let row = Vector4::new(p.x, p.y, p.z, 1.0);
+        ata += row * row.transpose();
+        let u = q - p;
+        for k in 0..3 {
+            atb[k] += row * u[k];
+        }
+    }
+    let inv = ata.try_inverse().unwrap();
+    let mut g = Matrix3::zeros();
+    for k in 0..3 {
+        let sol = inv * atb[k];
+        for j in 0..3 {
+            g[(k, j)] = sol[j];
+        }
+    }
+    (g + g.transpose()) * 0.5
+}
+
+const SIGMA: f64 = 1.0e3; // Pa: strain 1e-3, small enough for the linear reference
+
+fn check_strain(eps: &Matrix3<f64>, e: f64, nu: f64, tol: f64, what: &str) {
+    let exx = SIGMA / e;
+    let lat = -nu * SIGMA / e;
+    let rel = |a: f64, b: f64| ((a - b) / b).abs();
+    assert!(rel(eps[(0, 0)], exx) < tol, "{what}: axial strain {} vs {exx}", eps[(0, 0)]);
+    assert!(rel(eps[(1, 1)], lat) < tol, "{what}: lateral y strain {} vs {lat}", eps[(1, 1)]);
+    assert!(rel(eps[(2, 2)], lat) < tol, "{what}: lateral z strain {} vs {lat}", eps[(2, 2)]);
+    for (i, j) in [(0, 1), (1, 2), (0, 2)] {
+        assert!(eps[(i, j)].abs() < tol * exx, "{what}: shear strain {i}{j} = {}", eps[(i, j)]);
+    }
+}
+
+const SIZE: Vector3<f64> = Vector3::new(0.2, 0.05, 0.04);
+
+/// Free bar, tractions ±σ on both ends, linear model, CG in the complement of the rigid modes.
+#[test]
+fn free_bar_in_uniaxial_tension_has_exact_axial_and_lateral_strain() {
+    let mesh = distorted_box(SIZE, [8, 3, 3], 0.3, 17);
+    let tx = |x: f64| move |p: &Vector3<f64>| (p.x - x).abs() < 1e-12;
+    let plus = traction_loads(&mesh, Vector3::new(SIGMA, 0.0, 0.0), tx(SIZE.x));
+    let minus = traction_loads(&mesh, Vector3::new(-SIGMA, 0.0, 0.0), tx(0.0));
+    let f: Vec<_> = plus.iter().zip(&minus).map(|(a, b)| a + b).collect();
+    let mut p = quiet_params();
+    p.model = ModelKind::Linear;
+    // CG on this singular (free-body, consistent) system is run to a relative residual of
+    // 1e-10, which bounds the strain error near 1e-9 relative; 1e-7 is the tolerance.
+    p.newton.tolerance = 1e-9;
+    p.cg.tolerance = 1e-10;
+    let (e, nu) = (p.material.youngs_modulus, p.material.poisson_ratio);
+    let mut sim = Simulation::new(mesh.clone(), &[], p).unwrap();
+    let rep = sim.solve_static(&f, StaticSolver::Cg).unwrap();
+    assert!(rep.converged, "{rep:?}");
+    check_strain(&fitted_strain(mesh.vertices(), sim.positions()), e, nu, 1e-7, "linear, free bar");
+}
+
+/// Every model: the x = 0 face carries the analytic small-strain displacement, σ pulls on
+/// x = L, and the strain of the free half (x > L/2) is fitted.
+#[test]
+fn every_model_reproduces_uniaxial_strain_with_a_prescribed_end() {
+    let mesh = distorted_box(SIZE, [8, 3, 3], 0.3, 23);
+    let f = traction_loads(&mesh, Vector3::new(SIGMA, 0.0, 0.0), |p| (p.x - SIZE.x).abs() < 1e-12);
+    let end = common::on_plane(&mesh, 0, 0.0);
+    for (model, tol) in [
+        // Linear: the FE solution is the exact homogeneous field; the direct solve leaves
+        // round-off only (1e-10 relative on strains of 1e-3).
+        (ModelKind::Linear, 1e-8),
+        // Corotated/StVK: finite-strain effects change strains by O(ε) = 1e-3 relative.
+        (ModelKind::Corotated, 3e-3),
+        (ModelKind::Stvk, 3e-3),
+    ] {
+        let mut p = quiet_params();
+        p.model = model;
+        p.newton.tolerance = 1e-11;
+        let (e, nu) = (p.material.youngs_modulus, p.material.poisson_ratio);
+        let lat = -nu * SIGMA / e;
+        let mut sim = Simulation::new(mesh.clone(), &end, p).unwrap();
+        let mut x = mesh.vertices().to_vec();
+        for &i in &end {
+            x[i].y += lat * x[i].y;
+            x[i].z += lat * x[i].z;
+        }
+        sim.set_state(&x, &vec![Vector3::zeros(); x.len()]).unwrap();
+        let rep = sim.solve_static(&f, StaticSolver::Direct).unwrap();
+        assert!(rep.converged, "{model:?}: {rep:?}");
+        let half: Vec<usize> = (0..mesh.num_vertices()).filter(|&i| mesh.vertices()[i].x > SIZE.x / 2.0).collect();
+        let x0: Vec<_> = half.iter().map(|&i| mesh.vertices()[i]).collect();
+        let x1: Vec<_> = half.iter().map(|&i| sim.positions()[i]).collect();
+        check_strain(&fitted_strain(&x0, &x1), e, nu, tol, model.name());
+    }
+}
