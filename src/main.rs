@@ -1,1 +1,175 @@
-fn main() {}
+//! `ductile` command line: headless statics and dynamics on a scene parameter file.
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand};
+use ductile::config::{Scene, load_params};
+use ductile::sim::{Simulation, StaticSolver};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(Parser)]
+#[command(name = "ductile", version, about = "Soft, elasto-plastic, breakable objects for robotics: tetrahedral FEM")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Args)]
+struct SceneArgs {
+    /// ROS 2 parameter file (`ductile: ros__parameters: …`); default: the built-in scene.
+    #[arg(long, value_name = "FILE")]
+    params_file: Option<PathBuf>,
+    /// Override a parameter, e.g. `-p material.youngs_modulus:=2.0e6` (repeatable).
+    #[arg(short = 'p', value_name = "NAME:=VALUE")]
+    param: Vec<String>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Solve static equilibrium under gravity and write a VTK unstructured grid.
+    Static {
+        #[command(flatten)]
+        scene: SceneArgs,
+        /// Output `.vtu` file.
+        #[arg(long, value_name = "FILE")]
+        out: PathBuf,
+    },
+    /// Run dynamics headless and write a ParaView `.pvd` series.
+    Simulate {
+        #[command(flatten)]
+        scene: SceneArgs,
+        /// Number of time steps.
+        #[arg(long)]
+        steps: u64,
+        /// Output directory (created) for `ductile.pvd` and its `.vtu` frames.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Write a frame every K steps (and the last one).
+        #[arg(long, default_value_t = 10, value_name = "K")]
+        every: u64,
+    },
+}
+
+fn build(scene: &SceneArgs) -> Result<Simulation> {
+    if let Some(n) = scene.threads {
+        rayon::ThreadPoolBuilder::new().num_threads(n.max(1)).build_global().context("setting the thread count")?;
+    }
+    let params = load_params(scene.params_file.as_deref(), &scene.param, "ductile")?;
+    let sc = Scene::from_params(&params)?;
+    let dir = scene.params_file.as_deref().and_then(Path::parent);
+    let (mesh, fixed) = sc.build_mesh(dir)?;
+    eprintln!(
+        "mesh: {} vertices, {} tets, {} fixed; model {}, integrator {}, h = {} s",
+        mesh.num_vertices(),
+        mesh.num_tets(),
+        fixed.len(),
+        sc.sim.model.name(),
+        sc.sim.integrator.name(),
+        sc.sim.time_step
+    );
+    if fixed.is_empty() {
+        eprintln!("note: no vertex is fixed; the body is free (it falls under gravity)");
+    }
+    Ok(Simulation::new(mesh, &fixed, sc.sim)?)
+}
+
+fn max_displacement(sim: &Simulation) -> f64 {
+    sim.positions().iter().zip(sim.mesh().vertices()).map(|(x, x0)| (x - x0).norm()).fold(0.0, f64::max)
+}
+
+fn run() -> Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Static { scene, out } => {
+            let mut sim = build(&scene)?;
+            let t = Instant::now();
+            let rep = sim.solve_static(&[], StaticSolver::Direct)?;
+            let elapsed = t.elapsed();
+            ductile::vtk::write_vtu(&mut sim, &out).with_context(|| format!("writing {}", out.display()))?;
+            let vm = sim.tet_stresses().iter().map(|s| s.von_mises).fold(0.0, f64::max);
+            println!("static equilibrium: {}", if rep.converged { "converged" } else { "NOT converged" });
+            println!("  Newton iterations     {}", rep.newton_iterations);
+            println!("  linear solver         {}", if rep.direct { "sparse Cholesky".to_string() } else { format!("CG, {} iterations", rep.cg_iterations) });
+            println!("  relative residual     {:.3e}", rep.relative_residual);
+            println!("  max displacement      {:.6e} m", max_displacement(&sim));
+            println!("  max von Mises stress  {:.6e} Pa", vm);
+            println!("  solve time            {:.1} ms", elapsed.as_secs_f64() * 1e3);
+            println!("wrote {}", out.display());
+            if !rep.converged {
+                bail!("static solve did not converge (relative residual {:.3e})", rep.relative_residual);
+            }
+        }
+        Command::Simulate { scene, steps, out, every } => {
+            if every == 0 {
+                bail!("--every must be at least 1");
+            }
+            let mut sim = build(&scene)?;
+            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+            let mut frames = Vec::new();
+            let frame = |sim: &mut Simulation, frames: &mut Vec<(f64, String)>| -> Result<()> {
+                let name = format!("frame_{:06}.vtu", sim.step_count());
+                ductile::vtk::write_vtu(sim, &out.join(&name)).with_context(|| format!("writing {name}"))?;
+                frames.push((sim.time(), name));
+                ductile::vtk::write_pvd(&out.join("ductile.pvd"), frames).context("writing ductile.pvd")
+            };
+            frame(&mut sim, &mut frames)?;
+            let bar = ProgressBar::new(steps);
+            bar.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} steps  {elapsed_precise} eta {eta}  {msg}").unwrap());
+            let mut step_ms = Vec::with_capacity(steps as usize);
+            let mut cg_iters = 0usize;
+            let mut capped = 0usize;
+            let mut failure = None;
+            for n in 1..=steps {
+                let t = Instant::now();
+                match sim.step(&[]) {
+                    Ok(r) => {
+                        step_ms.push(t.elapsed().as_secs_f64() * 1e3);
+                        if let Some(cg) = r.cg {
+                            cg_iters += cg.iterations;
+                            capped += usize::from(!cg.converged());
+                        }
+                    }
+                    Err(e) => {
+                        failure = Some(e);
+                        break;
+                    }
+                }
+                if n % every == 0 || n == steps {
+                    frame(&mut sim, &mut frames)?;
+                }
+                if n % 50 == 0 {
+                    bar.set_message(format!("t = {:.3} s", sim.time()));
+                }
+                bar.inc(1);
+            }
+            bar.finish_and_clear();
+            step_ms.sort_by(f64::total_cmp);
+            let done = step_ms.len();
+            let median = if done > 0 { step_ms[done / 2] } else { 0.0 };
+            let vm = sim.tet_stresses().iter().map(|s| s.von_mises).fold(0.0, f64::max);
+            println!("simulated {done} steps, t = {:.4} s", sim.time());
+            println!("  median step time      {median:.3} ms");
+            if done > 0 && sim.params().integrator == ductile::sim::Integrator::ImplicitEuler {
+                println!("  CG iterations/step    {:.1} ({capped} steps hit the cap)", cg_iters as f64 / done as f64);
+            }
+            println!("  max displacement      {:.6e} m", max_displacement(&sim));
+            println!("  max von Mises stress  {:.6e} Pa", vm);
+            println!("wrote {} frames to {}", frames.len(), out.join("ductile.pvd").display());
+            if let Some(e) = failure {
+                bail!("stopped at step {}: {e}", done + 1);
+            }
+        }
+    }
+    Ok(())
+}
+
+fn main() {
+    if let Err(e) = run() {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}

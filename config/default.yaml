@@ -1,0 +1,37 @@
+# ductile — default scene: a soft rubber-like beam clamped at one end, sagging under gravity.
+# ROS 2 parameter-file form: load with `--ros-args --params-file config/default.yaml`
+# (node) or `--params-file config/default.yaml` (headless commands); override any value with
+# `-p name:=value`, e.g. `-p material.youngs_modulus:=2.0e6`. Units are SI.
+ductile:
+  ros__parameters:
+    world_frame: world              # frame of every input and output
+
+    mesh:
+      file: ""                      # .msh (Gmsh 2.2/4.1 ASCII) or .node (TetGen); "" = generate a box
+      box_size: [0.3, 0.05, 0.05]   # [m] generated box size (x, y, z)
+      box_cells: [18, 3, 3]         # hex cells per axis, 6 tets each (972 tets)
+      box_origin: [0.0, -0.025, 0.5] # [m] min corner of the generated box
+      scale: 1.0                    # scale applied to a loaded mesh
+      fixed_group: ""               # Gmsh physical group whose vertices are fixed ("" = none)
+      fixed_box_min: [-0.001, -1.0, -1.0] # [m] vertices inside [min, max] are fixed ([] = none)
+      fixed_box_max: [0.001, 1.0, 2.0]    # [m]
+
+    material:
+      youngs_modulus: 1.0e6         # [Pa] E
+      poisson_ratio: 0.3            # [-] nu, -1 < nu < 0.5
+      density: 1000.0               # [kg/m^3] rho
+
+    damping:
+      mass: 0.5                     # [1/s] Rayleigh alpha (C = alpha*M + beta*K)
+      stiffness: 0.0                # [s] Rayleigh beta
+
+    gravity: [0.0, 0.0, -9.81]      # [m/s^2]
+
+    solver:
+      model: corotated              # corotated | linear | stvk
+      integrator: implicit_euler    # implicit_euler | explicit_euler
+      time_step: 0.001              # [s] fixed step h
+      cg_tolerance: 1.0e-6          # relative residual of the implicit step's CG
+      cg_max_iterations: 200        # CG iteration cap per step
+      newton_tolerance: 1.0e-8      # relative residual of nonlinear statics
+      newton_max_iterations: 50     # Newton iteration cap (statics)

@@ -1,0 +1,96 @@
+//! Scene parameter files: ROS 2 layout, defaults, overrides, and errors that name the key.
+
+use ductile::config::{ConfigError, Params, Scene, Value, load_params, param_specs};
+use ductile::sim::{Integrator, ModelKind};
+use std::path::Path;
+
+#[test]
+fn default_file_declares_every_parameter_and_builds_the_scene() {
+    let p = Params::defaults();
+    for s in param_specs() {
+        assert!(p.get(s.name).is_some(), "config/default.yaml lacks '{}'", s.name);
+    }
+    let scene = Scene::from_params(&p).unwrap();
+    assert_eq!(scene.world_frame, "world");
+    assert_eq!(scene.sim.model, ModelKind::Corotated);
+    assert_eq!(scene.sim.integrator, Integrator::ImplicitEuler);
+    let (mesh, fixed) = scene.build_mesh(None).unwrap();
+    assert_eq!(mesh.num_tets(), 6 * 18 * 3 * 3);
+    // The clamp box holds exactly the x = 0 face: 4 × 4 vertices.
+    assert_eq!(fixed.len(), 16);
+    assert!(fixed.iter().all(|&i| mesh.vertices()[i].x.abs() < 1e-12));
+}
+
+#[test]
+fn parameter_file_sections_and_overrides() {
+    let text = "/**:\n  ros__parameters:\n    material:\n      density: 500.0\nductile:\n  ros__parameters:\n    material: {youngs_modulus: 2000000}\n    solver:\n      model: linear\n";
+    let p = Params::parse_file_text(text, "t.yaml", "ductile", Some(&Params::defaults())).unwrap();
+    assert_eq!(p.get("material.density"), Some(&Value::Double(500.0)));
+    // An integer is accepted for a double.
+    assert_eq!(p.get("material.youngs_modulus"), Some(&Value::Double(2.0e6)));
+    let mut p = p;
+    p.apply_override("gravity:=[0, 0, -1.62]").unwrap();
+    p.apply_override("solver.integrator:=explicit_euler").unwrap();
+    p.apply_override("mesh.fixed_box_min:=[]").unwrap();
+    p.apply_override("mesh.fixed_box_max:=").unwrap();
+    let s = Scene::from_params(&p).unwrap();
+    assert_eq!(s.sim.gravity.z, -1.62);
+    assert_eq!(s.sim.model, ModelKind::Linear);
+    assert_eq!(s.sim.integrator, Integrator::ExplicitEuler);
+    assert_eq!(s.mesh.fixed_box, None);
+    // A renamed node reads its own section.
+    let q = Params::parse_file_text("arm_sim:\n  ros__parameters:\n    solver: {time_step: 0.002}\n", "t.yaml", "/arm_sim", Some(&Params::defaults())).unwrap();
+    assert_eq!(q.get("solver.time_step"), Some(&Value::Double(0.002)));
+}
+
+fn err(text: &str) -> ConfigError {
+    Params::parse_file_text(text, "bad.yaml", "ductile", Some(&Params::defaults())).unwrap_err()
+}
+
+#[test]
+fn bad_files_and_values_are_errors_naming_the_key() {
+    let cases: [(&str, &str); 10] = [
+        ("ductile:\n  ros__parameters:\n    material: {youngs_modulas: 1.0}\n", "'material.youngs_modulas' (did you mean 'material.youngs_modulus'?)"),
+        ("ductile:\n  ros__parameters:\n    material: {youngs_modulus: -1.0}\n", "'material.youngs_modulus' = -1 is out of range"),
+        ("ductile:\n  ros__parameters:\n    material: {poisson_ratio: 0.5}\n", "'material.poisson_ratio' = 0.5 is out of range"),
+        ("ductile:\n  ros__parameters:\n    material: {density: fast}\n", "'material.density' must be a double, got fast"),
+        ("ductile:\n  ros__parameters:\n    gravity: [0, 0]\n", "'gravity' must have 3 elements, got 2"),
+        ("ductile:\n  ros__parameters:\n    solver: {model: neohookean}\n", "'solver.model' = 'neohookean' is not one of"),
+        ("ductile:\n  ros__parameters:\n    solver: {time_step: 0.0}\n", "'solver.time_step' = 0 is out of range"),
+        ("ductile:\n  ros__parameters:\n    solver: {cg_max_iterations: 2.5}\n", "'solver.cg_max_iterations' must be a integer"),
+        ("other_node:\n  ros__parameters:\n    gravity: [0, 0, 0]\n", "no section for node 'ductile'"),
+        ("ductile:\n  parameters: {}\n", "no 'ros__parameters'"),
+    ];
+    for (text, expected) in cases {
+        let e = err(text).to_string();
+        assert!(e.contains(expected), "{text:?}\n  gave: {e}\n  expected to contain: {expected}");
+    }
+    assert!(matches!(err("ductile: [unclosed"), ConfigError::Yaml { .. }));
+    let mut p = Params::defaults();
+    let before = p.clone();
+    assert!(p.apply_override("material.youngs_modulus=5").is_err());
+    assert!(p.apply_override("material.youngs_modulus:=nan").is_err());
+    assert!(p.apply_override("material.youngs_modulus:=.inf").is_err());
+    assert_eq!(p, before, "a refused value changes nothing");
+    let e = load_params(Some(Path::new("/nonexistent.yaml")), &[], "ductile").unwrap_err();
+    assert!(e.to_string().contains("/nonexistent.yaml"));
+}
+
+#[test]
+fn scene_errors_name_the_key() {
+    let mut p = Params::defaults();
+    p.apply_override("mesh.fixed_group:=clamp").unwrap();
+    let e = Scene::from_params(&p).unwrap().build_mesh(None).unwrap_err().to_string();
+    assert!(e.contains("mesh.fixed_group") && e.contains("no physical group 'clamp'"), "{e}");
+    let mut p = Params::defaults();
+    p.apply_override("mesh.file:=missing.msh").unwrap();
+    let e = Scene::from_params(&p).unwrap().build_mesh(None).unwrap_err().to_string();
+    assert!(e.starts_with("mesh.file:") && e.contains("missing.msh"), "{e}");
+    let mut p = Params::defaults();
+    p.apply_override("mesh.fixed_box_min:=[0, 0]").unwrap();
+    assert!(Scene::from_params(&p).unwrap_err().to_string().contains("mesh.fixed_box_min"));
+    let mut p = Params::defaults();
+    p.apply_override("mesh.fixed_box_min:=[-10, -10, -10]").unwrap();
+    p.apply_override("mesh.fixed_box_max:=[10, 10, 10]").unwrap();
+    assert!(Scene::from_params(&p).unwrap().build_mesh(None).unwrap_err().to_string().contains("every vertex is fixed"));
+}
