@@ -1,0 +1,109 @@
+//! Implicit corotated step on the reference beam workload (1.0×0.1×0.1 m, clamped at x = 0,
+//! gravity −z, E = 1 MPa, ν = 0.3, ρ = 1000 kg/m³, h = 1 ms, CG relative residual 1e-6, no
+//! damping) at three resolutions, on one and two threads.
+//!
+//! Prints the median ms/step with the spread (p10–p90, the machine's noise), CG iterations per
+//! step, the median time of each stage, the ratio to the reference simulator's published times
+//! and to the 10× target, and the growth exponent of step cost with tet count.
+//!
+//! `cargo bench --bench implicit_step` (env `DUCTILE_BENCH_STEPS`, default 200 measured steps
+//! after 20 warm-up steps).
+
+use ductile::sim::{SimParams, Simulation, TetMesh};
+use nalgebra::Vector3;
+use std::time::Duration;
+
+/// The reference simulator's ms/step on this workload, and ductile's target (10× faster).
+const REFERENCE_MS: [f64; 3] = [1.82, 23.6, 110.0];
+
+struct Row {
+    tets: usize,
+    median: f64,
+    p10: f64,
+    p90: f64,
+    cg: f64,
+    stages: [f64; 4],
+}
+
+fn percentile(v: &mut [f64], q: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+fn run(cells: [usize; 3], threads: usize, warmup: usize, steps: usize) -> Row {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    pool.install(|| {
+        let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::new(1.0, 0.1, 0.1), cells).unwrap();
+        let clamp: Vec<usize> = (0..mesh.num_vertices()).filter(|&i| mesh.vertices()[i].x.abs() < 1e-9).collect();
+        let mut p = SimParams::default();
+        p.time_step = 1e-3;
+        p.cg.tolerance = 1e-6;
+        p.cg.max_iterations = 1000;
+        let tets = mesh.num_tets();
+        let mut sim = Simulation::new(mesh, &clamp, p).unwrap();
+        for _ in 0..warmup {
+            sim.step(&[]).unwrap();
+        }
+        let mut total = Vec::with_capacity(steps);
+        let mut st: [Vec<f64>; 4] = Default::default();
+        let mut iters = 0;
+        let ms = |d: Duration| d.as_secs_f64() * 1e3;
+        for _ in 0..steps {
+            let r = sim.step(&[]).unwrap();
+            let cg = r.cg.unwrap();
+            assert!(cg.converged(), "CG did not converge: {cg:?}");
+            iters += cg.iterations;
+            total.push(ms(r.times.total()));
+            st[0].push(ms(r.times.rotations));
+            st[1].push(ms(r.times.forces));
+            st[2].push(ms(r.times.refill));
+            st[3].push(ms(r.times.solve + r.times.update));
+        }
+        Row {
+            tets,
+            median: percentile(&mut total, 0.5),
+            p10: percentile(&mut total, 0.1),
+            p90: percentile(&mut total, 0.9),
+            cg: iters as f64 / steps as f64,
+            stages: st.map(|mut v| percentile(&mut v, 0.5)),
+        }
+    })
+}
+
+fn main() {
+    let steps: usize = std::env::var("DUCTILE_BENCH_STEPS").ok().and_then(|s| s.parse().ok()).unwrap_or(200);
+    let warmup = 20;
+    let grids = [[30, 3, 3], [60, 6, 6], [90, 9, 9]];
+    println!("implicit corotated step, beam 1.0x0.1x0.1 m, h = 1 ms, CG 1e-6; {warmup} warm-up + {steps} measured steps");
+    println!(
+        "{:>7} {:>3} {:>9} {:>17} {:>6} | {:>8} {:>8} {:>8} {:>8} | {:>8} {:>8}",
+        "tets", "thr", "ms/step", "p10-p90 ms", "CG it", "rot ms", "force ms", "refill", "solve", "vs ref", "target"
+    );
+    for threads in [1, 2] {
+        let mut rows = Vec::new();
+        for (g, cells) in grids.iter().enumerate() {
+            let r = run(*cells, threads, warmup, steps);
+            let target = REFERENCE_MS[g] / 10.0;
+            println!(
+                "{:>7} {:>3} {:>9.3} {:>8.3}-{:<8.3} {:>6.1} | {:>8.3} {:>8.3} {:>8.3} {:>8.3} | {:>7.2}x {:>7.2}x",
+                r.tets,
+                threads,
+                r.median,
+                r.p10,
+                r.p90,
+                r.cg,
+                r.stages[0],
+                r.stages[1],
+                r.stages[2],
+                r.stages[3],
+                REFERENCE_MS[g] / r.median,
+                target / r.median
+            );
+            rows.push(r);
+        }
+        let (a, b) = (&rows[0], &rows[2]);
+        let exponent = (b.median / a.median).ln() / (b.tets as f64 / a.tets as f64).ln();
+        println!("        step cost grows like tets^{exponent:.2} on {threads} thread(s) (target <= 1.15)");
+    }
+    println!("'vs ref': reference simulator ms/step divided by ductile's; 'target': 10x goal divided by ductile's (>= 1 meets it)");
+}
