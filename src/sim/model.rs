@@ -12,7 +12,7 @@
 
 use super::element::RestElement;
 use super::material::{hooke, hooke_energy};
-use nalgebra::{Matrix3, Unit, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 /// Constitutive model (`solver.model`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -60,10 +60,15 @@ pub const ROTATION_TOLERANCE: f64 = 1e-13;
 pub const ROTATION_MAX_ITERATIONS: usize = 40;
 
 /// Rotation of the polar decomposition of `F`, robust to inversion: the proper rotation `R`
-/// that maximises `tr(RᵀF)`, found by the iteration of Müller et al. (2016), "A robust method
-/// to extract the rotational part of deformations", started from `guess`. Without a guess the
-/// start is `U·Vᵀ` from an SVD, with the column of the smallest singular value flipped when
-/// `det F < 0`. Returns the rotation and the number of iterations.
+/// that maximises `tr(RᵀF)`, started from `guess` (the last step's rotation) and refined by
+/// updates `R ← exp([ω]×)·R`. With `B = F·Rᵀ`, the gradient of `tr(RᵀF)` in `ω` is
+/// `b = axial(B − Bᵀ)` and its Hessian is `−(tr(B)·I − sym(B))`; where that is definite the
+/// update is the Newton step `ω = (tr(B)·I − sym(B))⁻¹·b` (quadratic convergence), elsewhere
+/// the ascent step `ω = b/|tr B|` of Müller et al. (2016), "A robust method to extract the
+/// rotational part of deformations". Without a guess the start is `U·Vᵀ` from an SVD, with the
+/// column of the smallest singular value flipped when `det F < 0`. For an inverted tet the
+/// maximiser has `S = RᵀF` with one negative eigenvalue, which pushes the tet back.
+/// Returns the rotation and the number of updates.
 pub fn extract_rotation(f: &Matrix3<f64>, guess: Option<UnitQuaternion<f64>>) -> (UnitQuaternion<f64>, usize) {
     let mut q = match guess {
         Some(q) => q,
@@ -72,24 +77,21 @@ pub fn extract_rotation(f: &Matrix3<f64>, guess: Option<UnitQuaternion<f64>>) ->
     let scale = f.norm().max(1e-300);
     for it in 0..ROTATION_MAX_ITERATIONS {
         let r = q.to_rotation_matrix();
-        let r = r.matrix();
-        let mut num = Vector3::zeros();
-        let mut den = 0.0;
-        for i in 0..3 {
-            let (rc, fc) = (r.column(i), f.column(i));
-            num += rc.cross(&fc);
-            den += rc.dot(&fc);
-        }
-        let omega = num / (den.abs() + 1e-9 * scale);
+        let b = f * r.matrix().transpose();
+        let g = Vector3::new(b[(2, 1)] - b[(1, 2)], b[(0, 2)] - b[(2, 0)], b[(1, 0)] - b[(0, 1)]);
+        let tr = b.trace();
+        let h = Matrix3::identity() * tr - (b + b.transpose()) * 0.5;
+        let omega = match h.cholesky() {
+            Some(ch) => ch.solve(&g),
+            None => g / (tr.abs() + 1e-9 * scale),
+        };
         let w = omega.norm();
-        if !w.is_finite() {
+        if !w.is_finite() || w < ROTATION_TOLERANCE {
             return (q, it);
         }
-        if w < ROTATION_TOLERANCE {
-            return (q, it);
-        }
-        q = UnitQuaternion::from_axis_angle(&Unit::new_unchecked(omega / w), w) * q;
-        q.renormalize();
+        // Clamp huge steps (far from the maximum) to a quarter turn.
+        let omega = if w > 1.5 { omega * (1.5 / w) } else { omega };
+        q = UnitQuaternion::from_scaled_axis(omega) * q;
     }
     (q, ROTATION_MAX_ITERATIONS)
 }

@@ -13,7 +13,7 @@ use super::material::{Material, MaterialError};
 use super::mesh::TetMesh;
 use super::model::{ModelKind, Tangent, TetState, extract_rotation, piola, strain, tangent_blocks};
 use super::solver::{CgOutcome, CgParams, CgStop, CgWorkspace, DirectError, ShiftedOperator, cholesky_solve, pcg};
-use super::sparse::{BlockCsr, DofMap, NO_SLOT, SharedMut, as_vec3, as_vec3_mut, chunked_sum, color_tets, for_each_colored};
+use super::sparse::{BlockCsr, DofMap, NO_SLOT, SharedMut, as_vec3, as_vec3_mut, chunked_sum};
 use super::stress::{TetStress, vertex_average};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rayon::prelude::*;
@@ -220,6 +220,12 @@ struct ExplicitMonitor {
 #[derive(Debug, Default, Clone)]
 struct Workspace {
     forces: Vec<Vector3<f64>>,
+    /// Per tet: `V·P` (force stage).
+    pv: Vec<Matrix3<f64>>,
+    /// Per tet: rotated gradients `c_a = R·b_a` (warped refill).
+    c: Vec<[Vector3<f64>; 4]>,
+    /// Per tet: full tangent blocks (exact-tangent refill only).
+    blocks: Vec<[[Matrix3<f64>; 4]; 4]>,
     tet_energy: Vec<f64>,
     rot: Vec<Matrix3<f64>>,
     vel: Vec<f64>,
@@ -244,8 +250,7 @@ pub struct Simulation {
     mass_free: Vec<f64>,
     dofs: DofMap,
     k: BlockCsr,
-    slots: Vec<[u32; 16]>,
-    colors: Vec<Vec<u32>>,
+    inc: Incidence,
     x: Vec<Vector3<f64>>,
     v: Vec<Vector3<f64>>,
     rotations: Vec<UnitQuaternion<f64>>,
@@ -302,7 +307,7 @@ impl Simulation {
         let rest: Vec<RestElement> = mesh.tets().iter().map(|t| RestElement::new(t.map(|i| mesh.vertices()[i]))).collect();
         let dofs = DofMap::new(&fixed_mask);
         let (k, slots) = BlockCsr::from_tets(mesh.tets(), &dofs);
-        let colors = color_tets(mesh.tets(), nv);
+        let inc = Incidence::new(mesh.tets(), nv, &slots);
         let x = mesh.vertices().to_vec();
         let nt = mesh.num_tets();
         let mut sim = Self {
@@ -313,8 +318,7 @@ impl Simulation {
             mass_free: Vec::new(),
             dofs,
             k,
-            slots,
-            colors,
+            inc,
             v: vec![Vector3::zeros(); nv],
             x,
             rotations: vec![UnitQuaternion::identity(); nt],
@@ -388,10 +392,6 @@ impl Simulation {
     pub fn step_count(&self) -> u64 {
         self.steps
     }
-    /// Number of tet colours of the parallel scatter.
-    pub fn num_colors(&self) -> usize {
-        self.colors.len()
-    }
     /// The stiffness assembled by the last step or [`Simulation::assemble_stiffness`].
     pub fn stiffness(&self) -> &BlockCsr {
         &self.k
@@ -444,91 +444,130 @@ impl Simulation {
         self.mesh.tets()[t].map(|i| self.x[i])
     }
 
-    /// Stage 1: per-tet rotations of the polar decomposition (warm-started; corotated only).
+    /// Stage 1: per-tet rotations of the polar decomposition (warm-started; corotated only)
+    /// and the rotated shape gradients `c_a = R·b_a` used by the warped refill.
     pub fn update_rotations(&mut self) {
         let nt = self.mesh.num_tets();
         self.ws.rot.resize(nt, Matrix3::identity());
-        if self.params.model != ModelKind::Corotated {
-            self.ws.rot.fill(Matrix3::identity());
-            return;
-        }
+        self.ws.c.resize(nt, [Vector3::zeros(); 4]);
+        let corotated = self.params.model == ModelKind::Corotated;
         let valid = self.rotations_valid;
         let (tets, x, rest) = (self.mesh.tets(), &self.x, &self.rest);
-        let work = |t: usize, q: &mut UnitQuaternion<f64>, r: &mut Matrix3<f64>| {
-            let p = tets[t].map(|i| x[i]);
-            let f = rest[t].deformation_gradient(&p);
-            let (nq, _) = extract_rotation(&f, valid.then_some(*q));
-            *q = nq;
-            *r = nq.to_rotation_matrix().into_inner();
+        let work = |t: usize, q: &mut UnitQuaternion<f64>, r: &mut Matrix3<f64>, c: &mut [Vector3<f64>; 4]| {
+            if corotated {
+                let p = tets[t].map(|i| x[i]);
+                let f = rest[t].deformation_gradient(&p);
+                let (nq, _) = extract_rotation(&f, valid.then_some(*q));
+                *q = nq;
+                *r = nq.to_rotation_matrix().into_inner();
+            } else {
+                *r = Matrix3::identity();
+            }
+            *c = rest[t].grads.map(|g| *r * g);
         };
-        if nt >= 1024 {
-            self.rotations.par_iter_mut().zip(self.ws.rot.par_iter_mut()).enumerate().with_min_len(256).for_each(|(t, (q, r))| work(t, q, r));
+        let (q, r, c) = (&mut self.rotations, &mut self.ws.rot, &mut self.ws.c);
+        if nt >= PAR_TETS {
+            q.par_iter_mut().zip(r.par_iter_mut()).zip(c.par_iter_mut()).enumerate().with_min_len(256).for_each(|(t, ((q, r), c))| work(t, q, r, c));
         } else {
-            self.rotations.iter_mut().zip(self.ws.rot.iter_mut()).enumerate().for_each(|(t, (q, r))| work(t, q, r));
+            q.iter_mut().zip(r.iter_mut()).zip(c.iter_mut()).enumerate().for_each(|(t, ((q, r), c))| work(t, q, r, c));
         }
-        self.rotations_valid = true;
+        self.rotations_valid = corotated;
     }
 
-    /// Stage 2: elastic forces `f_el` per vertex (into the workspace) and the elastic energy.
-    /// Uses the rotations of the last [`Simulation::update_rotations`].
+    /// Stage 2: elastic forces `f_el,i = Σ_e V_e·P_e·b_{e,a(i)}` per vertex (into the workspace)
+    /// and the elastic energy. Per-tet stresses first, then a gather per vertex (no write
+    /// conflicts, a fixed summation order). Uses the rotations of the last
+    /// [`Simulation::update_rotations`].
     fn compute_forces(&mut self) -> f64 {
         let nt = self.mesh.num_tets();
         let nv = self.x.len();
-        self.ws.forces.clear();
-        self.ws.forces.resize(nv, Vector3::zeros());
+        self.ws.pv.resize(nt, Matrix3::zeros());
         self.ws.tet_energy.resize(nt, 0.0);
+        self.ws.forces.resize(nv, Vector3::zeros());
         let (lambda, mu) = self.params.material.lame();
         let model = self.params.model;
-        let forces = SharedMut(self.ws.forces.as_mut_ptr());
-        let energy = SharedMut(self.ws.tet_energy.as_mut_ptr());
         let (tets, x, rest, rot) = (self.mesh.tets(), &self.x, &self.rest, &self.ws.rot);
-        for_each_colored(&self.colors, |t| {
+        let per_tet = |t: usize, pv: &mut Matrix3<f64>, e: &mut f64| {
             let p = tets[t].map(|i| x[i]);
             let re = &rest[t];
             let s = TetState { f: re.deformation_gradient(&p), r: rot[t] };
             let eps = strain(model, &s);
             let (pk, psi) = piola(model, lambda, mu, &s, &eps);
-            let pv = pk * re.volume;
-            // SAFETY: tets of one colour share no vertex; each tet writes only its own energy slot.
-            unsafe {
-                for a in 0..4 {
-                    *forces.get(tets[t][a]) += pv * re.grads[a];
-                }
-                *energy.get(t) = psi * re.volume;
+            *pv = pk * re.volume;
+            *e = psi * re.volume;
+        };
+        let (pv, en) = (&mut self.ws.pv, &mut self.ws.tet_energy);
+        if nt >= PAR_TETS {
+            pv.par_iter_mut().zip(en.par_iter_mut()).enumerate().with_min_len(256).for_each(|(t, (p, e))| per_tet(t, p, e));
+        } else {
+            pv.iter_mut().zip(en.iter_mut()).enumerate().for_each(|(t, (p, e))| per_tet(t, p, e));
+        }
+        let (inc, pv) = (&self.inc, &self.ws.pv);
+        let gather = |i: usize, f: &mut Vector3<f64>| {
+            let mut acc = Vector3::zeros();
+            for &(t, a) in inc.of(i) {
+                acc += pv[t as usize] * rest[t as usize].grads[a as usize];
             }
-        });
+            *f = acc;
+        };
+        if nv >= PAR_TETS {
+            self.ws.forces.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, f)| gather(i, f));
+        } else {
+            self.ws.forces.iter_mut().enumerate().for_each(|(i, f)| gather(i, f));
+        }
         chunked_sum(nt, |r| self.ws.tet_energy[r].iter().sum())
     }
 
-    /// Stage 3: refills the stiffness values (pattern fixed) with the model's tangent.
+    /// Stage 3: refills the stiffness values (pattern fixed) with the model's tangent, row by
+    /// row: each free vertex's row sums the blocks `K_ab` of its incident tets (a = its local
+    /// index). Warped/linear blocks come straight from `c = R·b`:
+    /// `K_ab = V·[λ c_a c_bᵀ + μ c_b c_aᵀ + μ (b_a·b_b) I]`; exact tangents are formed per tet first.
     fn refill(&mut self, tangent: Tangent) {
-        self.k.fill_zero();
         let (lambda, mu) = self.params.material.lame();
         let model = self.params.model;
-        let vals = SharedMut(self.k.vals.as_mut_ptr());
-        let (tets, x, rest, rot, slots) = (self.mesh.tets(), &self.x, &self.rest, &self.ws.rot, &self.slots);
-        for_each_colored(&self.colors, |t| {
-            let sl = &slots[t];
-            if sl.iter().all(|&s| s == NO_SLOT) {
-                return;
-            }
-            let re = &rest[t];
-            let s = if model == ModelKind::Stvk || tangent == Tangent::Exact {
-                TetState { f: re.deformation_gradient(&tets[t].map(|i| x[i])), r: rot[t] }
-            } else {
-                TetState { f: Matrix3::identity(), r: rot[t] }
+        let exact = model == ModelKind::Stvk || (tangent == Tangent::Exact && model == ModelKind::Corotated);
+        let nt = self.mesh.num_tets();
+        if exact {
+            self.ws.blocks.resize(nt, [[Matrix3::zeros(); 4]; 4]);
+            let (tets, x, rest, rot) = (self.mesh.tets(), &self.x, &self.rest, &self.ws.rot);
+            let per_tet = |t: usize, kb: &mut [[Matrix3<f64>; 4]; 4]| {
+                let re = &rest[t];
+                let s = TetState { f: re.deformation_gradient(&tets[t].map(|i| x[i])), r: rot[t] };
+                *kb = tangent_blocks(model, Tangent::Exact, lambda, mu, re, &s);
             };
-            let kb = tangent_blocks(model, tangent, lambda, mu, re, &s);
-            for a in 0..4 {
+            if nt >= PAR_TETS {
+                self.ws.blocks.par_iter_mut().enumerate().with_min_len(128).for_each(|(t, kb)| per_tet(t, kb));
+            } else {
+                self.ws.blocks.iter_mut().enumerate().for_each(|(t, kb)| per_tet(t, kb));
+            }
+        }
+        let (inc, rest, c, blocks) = (&self.inc, &self.rest, &self.ws.c, &self.ws.blocks);
+        let (row_ptr, vertex_of) = (&self.k.row_ptr, &self.dofs.vertex_of);
+        let vals = SharedMut(self.k.vals.as_mut_ptr());
+        let row = |r: usize| {
+            let (lo, hi) = (row_ptr[r], row_ptr[r + 1]);
+            // SAFETY: row r owns the value range [row_ptr[r], row_ptr[r+1]); rows are disjoint.
+            let out = unsafe { vals.slice(lo, hi - lo) };
+            out.fill(Matrix3::zeros());
+            let i = vertex_of[r] as usize;
+            for (&(t, a), sl) in inc.of(i).iter().zip(inc.slots_of(i)) {
+                let (t, a) = (t as usize, a as usize);
                 for b in 0..4 {
-                    let slot = sl[4 * a + b];
-                    if slot != NO_SLOT {
-                        // SAFETY: slots of tets of one colour are distinct (no shared vertex).
-                        unsafe { *vals.get(slot as usize) += kb[a][b] };
+                    let slot = sl[b];
+                    if slot == NO_SLOT {
+                        continue;
                     }
+                    let k = if exact { blocks[t][a][b] } else { rest[t].rotated_block(&c[t], a, b, lambda, mu) };
+                    out[slot as usize - lo] += k;
                 }
             }
-        });
+        };
+        let n = self.dofs.num_rows();
+        if n >= PAR_TETS {
+            (0..n).into_par_iter().with_min_len(128).for_each(row);
+        } else {
+            (0..n).for_each(row);
+        }
     }
 
     /// Assembles the stiffness at the current state (for tests, eigen-analysis and statics).
@@ -903,5 +942,54 @@ fn project_out_rigid_modes(x: &[Vector3<f64>], v: &mut [f64]) {
     for b in &basis {
         let d = super::sparse::dot(v, b);
         v.iter_mut().zip(b).for_each(|(v, b)| *v -= d * b);
+    }
+}
+
+/// Below this many items the per-tet and per-vertex stages run on the calling thread.
+const PAR_TETS: usize = 2048;
+
+/// Vertex → incident (tet, local index) lists, with the stiffness slots of each incidence.
+#[derive(Debug, Clone)]
+struct Incidence {
+    ptr: Vec<usize>,
+    list: Vec<(u32, u8)>,
+    /// For incidence (t, a): slots of blocks (a, b), b = 0..3.
+    slots: Vec<[u32; 4]>,
+}
+
+impl Incidence {
+    fn new(tets: &[[usize; 4]], nv: usize, tet_slots: &[[u32; 16]]) -> Self {
+        let mut count = vec![0usize; nv + 1];
+        for t in tets {
+            for &v in t {
+                count[v + 1] += 1;
+            }
+        }
+        for i in 0..nv {
+            count[i + 1] += count[i];
+        }
+        let ptr = count.clone();
+        let mut fill = count;
+        let mut list = vec![(0u32, 0u8); ptr[nv]];
+        let mut slots = vec![[NO_SLOT; 4]; ptr[nv]];
+        for (t, tet) in tets.iter().enumerate() {
+            for (a, &v) in tet.iter().enumerate() {
+                let k = fill[v];
+                list[k] = (t as u32, a as u8);
+                slots[k] = [0, 1, 2, 3].map(|b| tet_slots[t][4 * a + b]);
+                fill[v] += 1;
+            }
+        }
+        Self { ptr, list, slots }
+    }
+
+    #[inline(always)]
+    fn of(&self, v: usize) -> &[(u32, u8)] {
+        &self.list[self.ptr[v]..self.ptr[v + 1]]
+    }
+
+    #[inline(always)]
+    fn slots_of(&self, v: usize) -> &[[u32; 4]] {
+        &self.slots[self.ptr[v]..self.ptr[v + 1]]
     }
 }

@@ -1,10 +1,8 @@
 //! Block-sparse symmetric matrices of 3×3 blocks over the free vertices, the element→slot
-//! maps used to refill them, tet colouring for conflict-free parallel scatter, and
-//! deterministic parallel vector kernels.
+//! maps used to refill them, and deterministic parallel vector kernels.
 //!
-//! Determinism: every reduction sums fixed-size chunks in a fixed order, and every scatter
-//! runs colour by colour (no two tets of a colour share a vertex), so results are bitwise
-//! identical for any thread count.
+//! Determinism: every reduction sums fixed-size chunks in a fixed order, and assembly gathers
+//! per row in a fixed order, so results are bitwise identical for any thread count.
 
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
@@ -215,45 +213,11 @@ pub fn as_vec3_mut(x: &mut [f64]) -> &mut [Vector3<f64>] {
     unsafe { std::slice::from_raw_parts_mut(x.as_mut_ptr() as *mut Vector3<f64>, x.len() / 3) }
 }
 
-/// Greedy colouring of tets so that no two tets of one colour share a vertex.
-/// Colours are lists of tet indices in ascending order.
-pub fn color_tets(tets: &[[usize; 4]], num_vertices: usize) -> Vec<Vec<u32>> {
-    let mut vertex_tets: Vec<Vec<u32>> = vec![Vec::new(); num_vertices];
-    for (t, tet) in tets.iter().enumerate() {
-        for &v in tet {
-            vertex_tets[v].push(t as u32);
-        }
-    }
-    let mut color = vec![u32::MAX; tets.len()];
-    let mut mark: Vec<usize> = Vec::new();
-    let mut colors: Vec<Vec<u32>> = Vec::new();
-    for (t, tet) in tets.iter().enumerate() {
-        for &v in tet {
-            for &o in &vertex_tets[v] {
-                let c = color[o as usize];
-                if c != u32::MAX {
-                    if mark.len() <= c as usize {
-                        mark.resize(c as usize + 1, usize::MAX);
-                    }
-                    mark[c as usize] = t;
-                }
-            }
-        }
-        let c = (0..).find(|&c| c >= mark.len() || mark[c] != t).unwrap();
-        color[t] = c as u32;
-        if colors.len() <= c {
-            colors.resize(c + 1, Vec::new());
-        }
-        colors[c].push(t as u32);
-    }
-    colors
-}
-
 /// A raw pointer that may be shared across threads for disjoint writes.
 #[derive(Clone, Copy)]
 pub struct SharedMut<T>(pub *mut T);
 // SAFETY: users write through it only at indices that no other thread touches at the same
-// time (guaranteed by the tet colouring).
+// time (each stiffness row owns a disjoint value range).
 unsafe impl<T> Send for SharedMut<T> {}
 unsafe impl<T> Sync for SharedMut<T> {}
 
@@ -264,16 +228,13 @@ impl<T> SharedMut<T> {
     pub unsafe fn get(&self, i: usize) -> &mut T {
         unsafe { &mut *self.0.add(i) }
     }
-}
 
-/// Runs `f(tet)` for every tet, colour by colour; tets of one colour may run in parallel.
-pub fn for_each_colored(colors: &[Vec<u32>], f: impl Fn(usize) + Sync) {
-    for c in colors {
-        if c.len() >= 256 {
-            c.par_chunks(64).for_each(|ch| ch.iter().for_each(|&t| f(t as usize)));
-        } else {
-            c.iter().for_each(|&t| f(t as usize));
-        }
+    /// # Safety
+    /// `lo..lo + len` must be in bounds and not accessed concurrently by another thread.
+    #[inline(always)]
+    #[allow(clippy::mut_from_ref)]
+    pub unsafe fn slice(&self, lo: usize, len: usize) -> &mut [T] {
+        unsafe { std::slice::from_raw_parts_mut(self.0.add(lo), len) }
     }
 }
 
