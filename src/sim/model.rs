@@ -58,6 +58,7 @@ pub enum Tangent {
 /// Convergence settings of the rotation extraction.
 pub const ROTATION_TOLERANCE: f64 = 1e-13;
 pub const ROTATION_MAX_ITERATIONS: usize = 40;
+const NEWTON_FINAL_STEP: f64 = 1e-7;
 
 /// Rotation of the polar decomposition of `F`, robust to inversion: the proper rotation `R`
 /// that maximises `tr(RᵀF)`, started from `guess` (the last step's rotation) and refined by
@@ -81,9 +82,9 @@ pub fn extract_rotation(f: &Matrix3<f64>, guess: Option<UnitQuaternion<f64>>) ->
         let g = Vector3::new(b[(2, 1)] - b[(1, 2)], b[(0, 2)] - b[(2, 0)], b[(1, 0)] - b[(0, 1)]);
         let tr = b.trace();
         let h = Matrix3::identity() * tr - (b + b.transpose()) * 0.5;
-        let omega = match h.cholesky() {
-            Some(ch) => ch.solve(&g),
-            None => g / (tr.abs() + 1e-9 * scale),
+        let (omega, newton) = match h.cholesky() {
+            Some(ch) => (ch.solve(&g), true),
+            None => (g / (tr.abs() + 1e-9 * scale), false),
         };
         let w = omega.norm();
         if !w.is_finite() || w < ROTATION_TOLERANCE {
@@ -92,6 +93,11 @@ pub fn extract_rotation(f: &Matrix3<f64>, guess: Option<UnitQuaternion<f64>>) ->
         // Clamp huge steps (far from the maximum) to a quarter turn.
         let omega = if w > 1.5 { omega * (1.5 / w) } else { omega };
         q = UnitQuaternion::from_scaled_axis(omega) * q;
+        // Newton converges quadratically: after a step of w < 1e-7 rad the error is ~w² ≈ 1e-14,
+        // below the tolerance, so the check iteration is skipped.
+        if newton && w < NEWTON_FINAL_STEP {
+            return (q, it + 1);
+        }
     }
     (q, ROTATION_MAX_ITERATIONS)
 }
@@ -219,4 +225,41 @@ pub fn tangent_blocks(
         }
     }
     k
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Rotation3, Unit};
+
+    fn is_symmetric(m: &Matrix3<f64>) -> bool {
+        (m - m.transpose()).norm() < 1e-12 * m.norm().max(1.0)
+    }
+
+    #[test]
+    fn rotation_of_stretch_times_rotation_is_recovered() {
+        let r = Rotation3::from_axis_angle(&Unit::new_normalize(Vector3::new(0.3, -1.0, 0.2)), 2.9);
+        let s = Matrix3::new(1.2, 0.1, 0.0, 0.1, 0.9, 0.05, 0.0, 0.05, 1.1);
+        let f = r.matrix() * s;
+        let (q, _) = extract_rotation(&f, None);
+        assert!((q.to_rotation_matrix().matrix() - r.matrix()).norm() < 1e-12);
+        // Warm start from a nearby rotation converges in a few Newton steps.
+        let near = UnitQuaternion::from_rotation_matrix(&r) * UnitQuaternion::from_scaled_axis(Vector3::new(0.01, -0.02, 0.005));
+        let (q2, it) = extract_rotation(&f, Some(near));
+        assert!(it <= 3, "{it} iterations");
+        assert!(q2.angle_to(&q) < 1e-12);
+    }
+
+    #[test]
+    fn inverted_deformation_gives_proper_rotation_and_negative_stretch() {
+        // A reflection through z composed with a stretch: det F < 0.
+        let f = Matrix3::new(1.1, 0.05, 0.0, 0.0, 0.95, 0.1, 0.0, 0.0, -0.3);
+        let (q, _) = extract_rotation(&f, None);
+        let r = q.to_rotation_matrix().into_inner();
+        assert!((r.determinant() - 1.0).abs() < 1e-12);
+        let s = r.transpose() * f;
+        assert!(is_symmetric(&s), "RᵀF must be symmetric at the maximum: {s}");
+        let ev = s.symmetric_eigenvalues();
+        assert_eq!(ev.iter().filter(|&&e| e < 0.0).count(), 1, "one negative stretch: {ev}");
+    }
 }
