@@ -82,8 +82,8 @@ pub fn extract_rotation(f: &Matrix3<f64>, guess: Option<UnitQuaternion<f64>>) ->
         let g = Vector3::new(b[(2, 1)] - b[(1, 2)], b[(0, 2)] - b[(2, 0)], b[(1, 0)] - b[(0, 1)]);
         let tr = b.trace();
         let h = Matrix3::identity() * tr - (b + b.transpose()) * 0.5;
-        let (omega, newton) = match h.cholesky() {
-            Some(ch) => (ch.solve(&g), true),
+        let (omega, newton) = match solve_spd3(&h, &g) {
+            Some(w) => (w, true),
             None => (g / (tr.abs() + 1e-9 * scale), false),
         };
         let w = omega.norm();
@@ -92,7 +92,10 @@ pub fn extract_rotation(f: &Matrix3<f64>, guess: Option<UnitQuaternion<f64>>) ->
         }
         // Clamp huge steps (far from the maximum) to a quarter turn.
         let omega = if w > 1.5 { omega * (1.5 / w) } else { omega };
-        q = UnitQuaternion::from_scaled_axis(omega) * q;
+        // Cayley update: the unit quaternion (1, ω/2)/‖·‖ rotates by 2·atan(|ω|/2) = |ω| + O(|ω|³)
+        // about ω, which keeps Newton's quadratic convergence without trigonometry.
+        let dq = nalgebra::Quaternion::new(1.0, 0.5 * omega.x, 0.5 * omega.y, 0.5 * omega.z);
+        q = UnitQuaternion::new_normalize(dq * q.into_inner());
         // Newton converges quadratically: after a step of w < 1e-7 rad the error is ~w² ≈ 1e-14,
         // below the tolerance, so the check iteration is skipped.
         if newton && w < NEWTON_FINAL_STEP {
@@ -100,6 +103,26 @@ pub fn extract_rotation(f: &Matrix3<f64>, guess: Option<UnitQuaternion<f64>>) ->
         }
     }
     (q, ROTATION_MAX_ITERATIONS)
+}
+
+/// Solves `H·w = g` for a symmetric 3×3 `H` if it is positive definite (Sylvester's criterion).
+#[inline(always)]
+fn solve_spd3(h: &Matrix3<f64>, g: &Vector3<f64>) -> Option<Vector3<f64>> {
+    let (a, b, c) = (h[(0, 0)], h[(0, 1)], h[(0, 2)]);
+    let (d, e, f) = (h[(1, 1)], h[(1, 2)], h[(2, 2)]);
+    // Cofactors of the symmetric matrix [[a b c] [b d e] [c e f]].
+    let (c00, c01, c02) = (d * f - e * e, c * e - b * f, b * e - c * d);
+    let det = a * c00 + b * c01 + c * c02;
+    if !(a > 0.0 && a * d - b * b > 0.0 && det > 0.0) {
+        return None;
+    }
+    let (c11, c12, c22) = (a * f - c * c, b * c - a * e, a * d - b * b);
+    let inv = 1.0 / det;
+    Some(Vector3::new(
+        (c00 * g.x + c01 * g.y + c02 * g.z) * inv,
+        (c01 * g.x + c11 * g.y + c12 * g.z) * inv,
+        (c02 * g.x + c12 * g.y + c22 * g.z) * inv,
+    ))
 }
 
 fn svd_rotation(f: &Matrix3<f64>) -> UnitQuaternion<f64> {
