@@ -171,3 +171,45 @@ fn damped_implicit_dynamics_settles_at_static_equilibrium() {
     assert!(defl > 1e-3, "the bar must sag visibly ({defl:e} m)");
     assert!(diff < 1e-4 * defl, "dynamic rest {diff:e} m away from the static solution (deflection {defl:e} m)");
 }
+
+/// The implicit step's single-precision operator (used for CG tolerances ≥ 1e-6) keeps the
+/// true double-precision residual within the requested tolerance: solve `(M + h²K)·x = b` with
+/// the f32 matrix to 1e-6 and measure `‖b − A·x‖/‖b‖` with the f64 matrix. The f32 rounding
+/// adds at most ~6e-7 (see `SINGLE_PRECISION_MIN_TOLERANCE`); the bound checked is 1.6e-6.
+#[test]
+fn single_precision_operator_meets_the_double_precision_residual() {
+    use ductile::sim::solver::{CgWorkspace, ShiftedOperator, pcg};
+    let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::new(1.0, 0.1, 0.1), [60, 6, 6]).unwrap();
+    let clamp = common::on_plane(&mesh, 0, 0.0);
+    let mut sim = Simulation::new(mesh, &clamp, ductile::sim::SimParams::default()).unwrap();
+    for _ in 0..50 {
+        sim.step(&[]).unwrap(); // a swinging, rotated state
+    }
+    let mut k64 = sim.assemble_stiffness(Tangent::Warped).clone();
+    let mut k32 = k64.clone();
+    k32.vals32 = k32.vals.iter().map(ductile::sim::sparse::narrow).collect();
+    k32.single = true;
+    k64.single = false;
+    let m = sim.free_masses().to_vec();
+    let h = 1e-3;
+    let n = 3 * m.len();
+    let mut rng = common::Lcg(99);
+    // A smooth right-hand side (gravity-like) plus a rough part.
+    let b: Vec<f64> = (0..n).map(|i| if i % 3 == 2 { -9.81e-3 * m[i / 3] } else { 0.0 } + 1e-4 * m[i / 3] * rng.next()).collect();
+    for (k, label) in [(&k32, "f32"), (&k64, "f64")] {
+        let op = ShiftedOperator { k, mass: &m, a: 1.0, b: h * h };
+        let mut ws = CgWorkspace::default();
+        op.block_jacobi(&mut ws.precond);
+        let mut x = vec![0.0; n];
+        let params = ductile::sim::CgParams { tolerance: 1e-6, max_iterations: 1000 };
+        let out = pcg(&op, &b, &mut x, &params, &mut ws);
+        assert!(out.converged(), "{label}: {out:?}");
+        let exact = ShiftedOperator { k: &k64, mass: &m, a: 1.0, b: h * h };
+        let mut ax = vec![0.0; n];
+        exact.apply(&x, &mut ax);
+        let r: f64 = b.iter().zip(&ax).map(|(b, a)| (b - a).powi(2)).sum::<f64>().sqrt();
+        let bn: f64 = b.iter().map(|v| v * v).sum::<f64>().sqrt();
+        println!("{label}: CG {} iterations, true relative residual {:.3e}", out.iterations, r / bn);
+        assert!(r / bn < 1.6e-6, "{label}: true residual {:e}", r / bn);
+    }
+}

@@ -522,7 +522,7 @@ impl Simulation {
     /// row: each free vertex's row sums the blocks `K_ab` of its incident tets (a = its local
     /// index). Warped/linear blocks come straight from `c = R·b`:
     /// `K_ab = V·[λ c_a c_bᵀ + μ c_b c_aᵀ + μ (b_a·b_b) I]`; exact tangents are formed per tet first.
-    fn refill(&mut self, tangent: Tangent) {
+    fn refill(&mut self, tangent: Tangent, single: bool) {
         let (lambda, mu) = self.params.material.lame();
         let model = self.params.model;
         let exact = model == ModelKind::Stvk || (tangent == Tangent::Exact && model == ModelKind::Corotated);
@@ -541,13 +541,24 @@ impl Simulation {
                 self.ws.blocks.iter_mut().enumerate().for_each(|(t, kb)| per_tet(t, kb));
             }
         }
+        self.k.single = single;
+        if single && self.k.vals32.len() != self.k.vals.len() {
+            self.k.vals32 = vec![[0.0; 9]; self.k.vals.len()];
+        }
         let (inc, rest, c, blocks) = (&self.inc, &self.rest, &self.ws.c, &self.ws.blocks);
         let (row_ptr, vertex_of) = (&self.k.row_ptr, &self.dofs.vertex_of);
         let vals = SharedMut(self.k.vals.as_mut_ptr());
+        let vals32 = SharedMut(self.k.vals32.as_mut_ptr());
         let row = |r: usize| {
             let (lo, hi) = (row_ptr[r], row_ptr[r + 1]);
-            // SAFETY: row r owns the value range [row_ptr[r], row_ptr[r+1]); rows are disjoint.
-            let out = unsafe { vals.slice(lo, hi - lo) };
+            // Single precision: sum in f64 in a row buffer, then round once.
+            let mut buf = [Matrix3::zeros(); ROW_BUFFER];
+            let out: &mut [Matrix3<f64>] = if single && hi - lo <= ROW_BUFFER {
+                &mut buf[..hi - lo]
+            } else {
+                // SAFETY: row r owns the value range [row_ptr[r], row_ptr[r+1]); rows are disjoint.
+                unsafe { vals.slice(lo, hi - lo) }
+            };
             out.fill(Matrix3::zeros());
             let i = vertex_of[r] as usize;
             for (&(t, a), sl) in inc.of(i).iter().zip(inc.slots_of(i)) {
@@ -559,6 +570,13 @@ impl Simulation {
                     }
                     let k = if exact { blocks[t][a][b] } else { rest[t].rotated_block(&c[t], a, b, lambda, mu) };
                     out[slot as usize - lo] += k;
+                }
+            }
+            if single {
+                // SAFETY: as above, for the single-precision copy.
+                let out32 = unsafe { vals32.slice(lo, hi - lo) };
+                for (o, m) in out32.iter_mut().zip(out.iter()) {
+                    *o = super::sparse::narrow(m);
                 }
             }
         };
@@ -573,7 +591,7 @@ impl Simulation {
     /// Assembles the stiffness at the current state (for tests, eigen-analysis and statics).
     pub fn assemble_stiffness(&mut self, tangent: Tangent) -> &BlockCsr {
         self.update_rotations();
-        self.refill(tangent);
+        self.refill(tangent, false);
         &self.k
     }
 
@@ -651,7 +669,8 @@ impl Simulation {
         let energy = Energy { kinetic: self.kinetic_energy(), elastic, gravity: self.gravity_energy() };
         let t2 = Instant::now();
         times.forces = t2 - t1;
-        self.refill(Tangent::Warped);
+        let single = self.params.cg.tolerance >= SINGLE_PRECISION_MIN_TOLERANCE;
+        self.refill(Tangent::Warped, single);
         let t3 = Instant::now();
         times.refill = t3 - t2;
 
@@ -718,7 +737,7 @@ impl Simulation {
             return Err(SimError::Unstable { step: self.steps, time_step: h, energy: mech, limit, stable });
         }
         if beta > 0.0 {
-            self.refill(Tangent::Warped);
+            self.refill(Tangent::Warped, false);
             self.gather_velocity_and_kv();
         }
         let t3 = Instant::now();
@@ -944,6 +963,16 @@ fn project_out_rigid_modes(x: &[Vector3<f64>], v: &mut [f64]) {
         v.iter_mut().zip(b).for_each(|(v, b)| *v -= d * b);
     }
 }
+
+/// Longest stiffness row summed in a stack buffer (longer rows go through the f64 values).
+const ROW_BUFFER: usize = 96;
+
+/// The implicit step stores its operator in single precision when CG is asked for a relative
+/// residual of at least this. f32 rounding (6e-8 relative per entry) perturbs `A·x` by about
+/// 6e-8·‖|A|·|x|‖, and `‖|A|·|x|‖` stays within ~10× `‖A·x‖` because the mass term, which has
+/// no cancellation, is not small against `h²K`; so the true residual stays below the requested
+/// 1e-6 (checked by a test). Tighter tolerances keep double precision.
+pub const SINGLE_PRECISION_MIN_TOLERANCE: f64 = 1e-6;
 
 /// Below this many items the per-tet and per-vertex stages run on the calling thread.
 const PAR_TETS: usize = 2048;

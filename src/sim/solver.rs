@@ -62,12 +62,17 @@ impl ShiftedOperator<'_> {
         self.k.mul_shifted(x, y, self.a, self.mass, self.b);
     }
 
+    /// `y = A·x`, returning `x·y`.
+    pub fn apply_dot(&self, x: &[f64], y: &mut [f64]) -> f64 {
+        self.k.mul_shifted_dot(x, y, self.a, self.mass, self.b)
+    }
+
     /// Inverses of the 3×3 diagonal blocks (block-Jacobi preconditioner).
     pub fn block_jacobi(&self, out: &mut Vec<Matrix3<f64>>) {
         let n = self.k.num_rows();
         out.resize(n, Matrix3::identity());
         let f = |r: usize| {
-            let d = self.k.vals[self.k.diag[r]] * self.b + Matrix3::identity() * (self.a * self.mass[r]);
+            let d = self.k.diag_block(r) * self.b + Matrix3::identity() * (self.a * self.mass[r]);
             d.try_inverse().unwrap_or_else(|| {
                 // Singular block: fall back to the inverse of its diagonal (or identity).
                 Matrix3::from_diagonal(&d.diagonal().map(|v| if v.abs() > 0.0 { 1.0 / v } else { 1.0 }))
@@ -122,8 +127,7 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
         if it >= params.max_iterations {
             break CgStop::MaxIterations;
         }
-        op.apply(p, ap);
-        let pap = dot(p, ap);
+        let pap = op.apply_dot(p, ap);
         if !pap.is_finite() {
             break CgStop::NonFinite;
         }

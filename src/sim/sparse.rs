@@ -50,7 +50,13 @@ pub struct BlockCsr {
     pub cols: Vec<u32>,
     /// Position of the diagonal block of each row.
     pub diag: Vec<usize>,
+    /// Block values in double precision (statics, tests, explicit damping).
     pub vals: Vec<Matrix3<f64>>,
+    /// Block values in single precision, column-major (the implicit step's operator when
+    /// [`BlockCsr::single`] is set: half the memory traffic of the CG matrix-vector products).
+    pub vals32: Vec<[f32; 9]>,
+    /// Which of `vals` / `vals32` holds the current values.
+    pub single: bool,
 }
 
 impl BlockCsr {
@@ -86,7 +92,7 @@ impl BlockCsr {
             cols.extend_from_slice(row);
             row_ptr.push(cols.len());
         }
-        let m = Self { vals: vec![Matrix3::zeros(); cols.len()], row_ptr, cols, diag };
+        let m = Self { vals: vec![Matrix3::zeros(); cols.len()], vals32: Vec::new(), single: false, row_ptr, cols, diag };
         let slots = tets
             .iter()
             .map(|tet| {
@@ -126,37 +132,61 @@ impl BlockCsr {
         }
     }
 
+    /// The current diagonal block of row `r` in double precision.
+    #[inline]
+    pub fn diag_block(&self, r: usize) -> Matrix3<f64> {
+        if self.single { widen(&self.vals32[self.diag[r]]) } else { self.vals[self.diag[r]] }
+    }
+
     /// `y = a·diag(m)·x + b·(K·x)` for flat vectors of length `3·rows` (`m` per row).
     pub fn mul_shifted(&self, x: &[f64], y: &mut [f64], a: f64, mass: &[f64], b: f64) {
+        self.mul_shifted_dot(x, y, a, mass, b);
+    }
+
+    /// As [`BlockCsr::mul_shifted`], and returns `x·y` (deterministic chunked sum).
+    pub fn mul_shifted_dot(&self, x: &[f64], y: &mut [f64], a: f64, mass: &[f64], b: f64) -> f64 {
         let rows = self.num_rows();
         debug_assert_eq!(x.len(), 3 * rows);
         let xv = as_vec3(x);
-        let row_kernel = |r: usize, out: &mut [f64]| {
-            let mut acc = Vector3::zeros();
-            for k in self.row_ptr[r]..self.row_ptr[r + 1] {
-                acc += self.vals[k] * xv[self.cols[k] as usize];
-            }
-            let res = acc * b + xv[r] * (a * mass[r]);
-            out[0] = res.x;
-            out[1] = res.y;
-            out[2] = res.z;
-        };
-        if 3 * rows >= PARALLEL_MIN {
-            let rows_per = CHUNK / 3;
-            y.par_chunks_mut(3 * rows_per).enumerate().for_each(|(c, ys)| {
-                for (i, out) in ys.chunks_exact_mut(3).enumerate() {
-                    row_kernel(c * rows_per + i, out);
+        let rows_per = CHUNK / 3;
+        let chunk = |c: usize, ys: &mut [f64]| -> f64 {
+            let mut d = 0.0;
+            for (i, out) in ys.chunks_exact_mut(3).enumerate() {
+                let r = c * rows_per + i;
+                let mut acc = Vector3::zeros();
+                let (lo, hi) = (self.row_ptr[r], self.row_ptr[r + 1]);
+                if self.single {
+                    for k in lo..hi {
+                        let m = &self.vals32[k];
+                        let v = xv[self.cols[k] as usize];
+                        acc.x += m[0] as f64 * v.x + m[3] as f64 * v.y + m[6] as f64 * v.z;
+                        acc.y += m[1] as f64 * v.x + m[4] as f64 * v.y + m[7] as f64 * v.z;
+                        acc.z += m[2] as f64 * v.x + m[5] as f64 * v.y + m[8] as f64 * v.z;
+                    }
+                } else {
+                    for k in lo..hi {
+                        acc += self.vals[k] * xv[self.cols[k] as usize];
+                    }
                 }
-            });
-        } else {
-            for (r, out) in y.chunks_exact_mut(3).enumerate() {
-                row_kernel(r, out);
+                let res = acc * b + xv[r] * (a * mass[r]);
+                out[0] = res.x;
+                out[1] = res.y;
+                out[2] = res.z;
+                d += res.dot(&xv[r]);
             }
-        }
+            d
+        };
+        let parts: Vec<f64> = if 3 * rows >= PARALLEL_MIN {
+            y.par_chunks_mut(CHUNK).enumerate().map(|(c, ys)| chunk(c, ys)).collect()
+        } else {
+            y.chunks_mut(CHUNK).enumerate().map(|(c, ys)| chunk(c, ys)).collect()
+        };
+        parts.iter().sum()
     }
 
     /// Dense copy (for tests and small eigenvalue checks).
     pub fn to_dense(&self) -> nalgebra::DMatrix<f64> {
+        assert!(!self.single, "dense copies are made from double-precision values");
         let n = 3 * self.num_rows();
         let mut d = nalgebra::DMatrix::zeros(n, n);
         for r in 0..self.num_rows() {
@@ -171,6 +201,7 @@ impl BlockCsr {
     /// `a·diag(m) + b·K` as a faer column-major sparse matrix (lower triangle only, for LLᵀ).
     pub fn to_faer_lower(&self, a: f64, mass: &[f64], b: f64) -> faer::sparse::SparseColMat<usize, f64> {
         use faer::sparse::Triplet;
+        assert!(!self.single, "factorisations are made from double-precision values");
         let mut trip = Vec::with_capacity(self.vals.len() * 6);
         for r in 0..self.num_rows() {
             for k in self.row_ptr[r]..self.row_ptr[r + 1] {
@@ -197,6 +228,22 @@ impl BlockCsr {
         let n = 3 * self.num_rows();
         faer::sparse::SparseColMat::try_new_from_triplets(n, n, &trip).expect("valid triplets")
     }
+}
+
+/// A column-major single-precision block as a double-precision matrix.
+#[inline(always)]
+pub fn widen(m: &[f32; 9]) -> Matrix3<f64> {
+    Matrix3::from_column_slice(&m.map(|v| v as f64))
+}
+
+/// A double-precision block rounded to single precision, column-major.
+#[inline(always)]
+pub fn narrow(m: &Matrix3<f64>) -> [f32; 9] {
+    let mut o = [0.0f32; 9];
+    for (o, v) in o.iter_mut().zip(m.as_slice()) {
+        *o = *v as f32;
+    }
+    o
 }
 
 /// Views a flat `[x0 y0 z0 x1 …]` slice as 3-vectors.
