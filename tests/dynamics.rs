@@ -206,7 +206,7 @@ fn single_precision_operator_meets_the_double_precision_residual() {
         assert!(out.converged(), "{label}: {out:?}");
         let exact = ShiftedOperator { k: &k64, mass: &m, a: 1.0, b: h * h };
         let mut ax = vec![0.0; n];
-        exact.apply(&x, &mut ax);
+        exact.apply(&x, &mut ax, &mut Vec::new());
         let r: f64 = b.iter().zip(&ax).map(|(b, a)| (b - a).powi(2)).sum::<f64>().sqrt();
         let bn: f64 = b.iter().map(|v| v * v).sum::<f64>().sqrt();
         println!("{label}: CG {} iterations, true relative residual {:.3e}", out.iterations, r / bn);

@@ -17,6 +17,17 @@ pub struct RestElement {
     pub volume: f64,
     /// Shape-function gradients `b_a` [1/m].
     pub grads: [Vector3<f64>; 4],
+    /// `V·(b_a·b_b)` for the pairs `a ≤ b` in the order of [`pair_index`] [m]: with `V`, `λ`,
+    /// `μ` and the gradients this is all of `Ke` (see [`RestElement::rotated_block`]).
+    pub gram: [f64; 10],
+}
+
+/// Index of the pair `(a, b)` (either order) in [`RestElement::gram`].
+#[inline(always)]
+pub const fn pair_index(a: usize, b: usize) -> usize {
+    let (i, j) = if a <= b { (a, b) } else { (b, a) };
+    // Rows of the upper triangle: (0,0..3) → 0..3, (1,1..3) → 4..6, (2,2..3) → 7..8, (3,3) → 9.
+    [0, 4, 7, 9][i] + (j - i)
 }
 
 impl RestElement {
@@ -28,7 +39,14 @@ impl RestElement {
         let b1 = dm_inv.row(0).transpose();
         let b2 = dm_inv.row(1).transpose();
         let b3 = dm_inv.row(2).transpose();
-        Self { dm_inv, volume, grads: [-(b1 + b2 + b3), b1, b2, b3] }
+        let grads = [-(b1 + b2 + b3), b1, b2, b3];
+        let mut gram = [0.0; 10];
+        for a in 0..4 {
+            for b in a..4 {
+                gram[pair_index(a, b)] = volume * grads[a].dot(&grads[b]);
+            }
+        }
+        Self { dm_inv, volume, grads, gram }
     }
 
     /// Deformation gradient `F = Σ_a x_a ⊗ b_a` for current vertex positions.
@@ -72,7 +90,7 @@ impl RestElement {
         let vl = self.volume * lambda;
         let vm = self.volume * mu;
         let mut k = c[a] * c[b].transpose() * vl + c[b] * c[a].transpose() * vm;
-        let d = vm * self.grads[a].dot(&self.grads[b]);
+        let d = mu * self.gram[pair_index(a, b)];
         k[(0, 0)] += d;
         k[(1, 1)] += d;
         k[(2, 2)] += d;

@@ -232,7 +232,9 @@ struct Workspace {
     kv: Vec<f64>,
     rhs: Vec<f64>,
     dv: Vec<f64>,
+    dv_prev: Vec<f64>,
     cg: CgWorkspace,
+    x32: Vec<[f32; 4]>,
     backup_x: Vec<Vector3<f64>>,
     backup_v: Vec<Vector3<f64>>,
 }
@@ -414,6 +416,8 @@ impl Simulation {
             self.v[i] = if self.fixed[i] { Vector3::zeros() } else { v[i] };
         }
         self.monitor = ExplicitMonitor::default();
+        self.ws.dv.fill(0.0);
+        self.ws.dv_prev.fill(0.0);
         Ok(())
     }
 
@@ -427,6 +431,7 @@ impl Simulation {
         self.steps = 0;
         self.monitor = ExplicitMonitor::default();
         self.ws.dv.fill(0.0);
+        self.ws.dv_prev.fill(0.0);
     }
 
     fn check_forces(&self, ext: &[Vector3<f64>]) -> Result<(), SimError> {
@@ -543,7 +548,7 @@ impl Simulation {
         }
         self.k.single = single;
         if single && self.k.vals32.len() != self.k.vals.len() {
-            self.k.vals32 = vec![[0.0; 9]; self.k.vals.len()];
+            self.k.vals32 = vec![[[0.0; 4]; 3]; self.k.vals.len()];
         }
         let (inc, rest, c, blocks) = (&self.inc, &self.rest, &self.ws.c, &self.ws.blocks);
         let (row_ptr, vertex_of) = (&self.k.row_ptr, &self.dofs.vertex_of);
@@ -639,7 +644,7 @@ impl Simulation {
         for (r, &v) in self.dofs.vertex_of.iter().enumerate() {
             vel[r] = self.v[v as usize];
         }
-        self.k.mul_shifted(&self.ws.vel, &mut self.ws.kv, 0.0, &self.mass_free, 1.0);
+        self.k.mul_shifted(&self.ws.vel, &mut self.ws.kv, 0.0, &self.mass_free, 1.0, &mut self.ws.x32);
     }
 
     fn backup(&mut self) {
@@ -690,6 +695,13 @@ impl Simulation {
         }
         if self.ws.dv.len() != 3 * n {
             self.ws.dv = vec![0.0; 3 * n];
+            self.ws.dv_prev = vec![0.0; 3 * n];
+        }
+        // Warm start: extrapolate the last two steps' Δv linearly (Δv varies smoothly in time).
+        for (d, p) in self.ws.dv.iter_mut().zip(self.ws.dv_prev.iter_mut()) {
+            let last = *d;
+            *d = 2.0 * last - *p;
+            *p = last;
         }
         let op = ShiftedOperator { k: &self.k, mass: &self.mass_free, a: 1.0 + h * alpha, b: h * beta + h * h };
         op.block_jacobi(&mut self.ws.cg.precond);
@@ -698,6 +710,7 @@ impl Simulation {
         times.solve = t4 - t3;
         if matches!(outcome.stop, CgStop::NonFinite | CgStop::NegativeCurvature) {
             self.ws.dv.fill(0.0);
+            self.ws.dv_prev.fill(0.0);
             if let Some(r) = saved_rot {
                 self.rotations = r;
             }

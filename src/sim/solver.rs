@@ -58,13 +58,13 @@ pub struct ShiftedOperator<'a> {
 }
 
 impl ShiftedOperator<'_> {
-    pub fn apply(&self, x: &[f64], y: &mut [f64]) {
-        self.k.mul_shifted(x, y, self.a, self.mass, self.b);
+    pub fn apply(&self, x: &[f64], y: &mut [f64], scratch: &mut Vec<[f32; 4]>) {
+        self.k.mul_shifted(x, y, self.a, self.mass, self.b, scratch);
     }
 
     /// `y = A·x`, returning `x·y`.
-    pub fn apply_dot(&self, x: &[f64], y: &mut [f64]) -> f64 {
-        self.k.mul_shifted_dot(x, y, self.a, self.mass, self.b)
+    pub fn apply_dot(&self, x: &[f64], y: &mut [f64], scratch: &mut Vec<[f32; 4]>) -> f64 {
+        self.k.mul_shifted_dot(x, y, self.a, self.mass, self.b, scratch)
     }
 
     /// Inverses of the 3×3 diagonal blocks (block-Jacobi preconditioner).
@@ -93,6 +93,7 @@ pub struct CgWorkspace {
     z: Vec<f64>,
     p: Vec<f64>,
     ap: Vec<f64>,
+    x32: Vec<[f32; 4]>,
     pub precond: Vec<Matrix3<f64>>,
 }
 
@@ -112,9 +113,9 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
         x.fill(0.0);
         return CgOutcome { iterations: 0, relative_residual: 0.0, stop: CgStop::Converged };
     }
-    let CgWorkspace { r, z, p, ap, precond } = ws;
+    let CgWorkspace { r, z, p, ap, x32, precond } = ws;
     // r = b − A·x
-    op.apply(x, ap);
+    op.apply(x, ap, x32);
     r.iter_mut().zip(b).zip(ap.iter()).for_each(|((r, b), a)| *r = b - a);
     let (mut rr, mut rz) = precondition(precond, r, z);
     p.copy_from_slice(z);
@@ -127,7 +128,7 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
         if it >= params.max_iterations {
             break CgStop::MaxIterations;
         }
-        let pap = op.apply_dot(p, ap);
+        let pap = op.apply_dot(p, ap, x32);
         if !pap.is_finite() {
             break CgStop::NonFinite;
         }

@@ -52,9 +52,10 @@ pub struct BlockCsr {
     pub diag: Vec<usize>,
     /// Block values in double precision (statics, tests, explicit damping).
     pub vals: Vec<Matrix3<f64>>,
-    /// Block values in single precision, column-major (the implicit step's operator when
-    /// [`BlockCsr::single`] is set: half the memory traffic of the CG matrix-vector products).
-    pub vals32: Vec<[f32; 9]>,
+    /// Block values in single precision as three columns padded to 4 lanes (the implicit
+    /// step's operator when [`BlockCsr::single`] is set: a block-vector product is then three
+    /// 4-wide multiply-adds, and half the memory traffic of f64).
+    pub vals32: Vec<Block32>,
     /// Which of `vals` / `vals32` holds the current values.
     pub single: bool,
 }
@@ -139,16 +140,27 @@ impl BlockCsr {
     }
 
     /// `y = a·diag(m)·x + b·(K·x)` for flat vectors of length `3·rows` (`m` per row).
-    pub fn mul_shifted(&self, x: &[f64], y: &mut [f64], a: f64, mass: &[f64], b: f64) {
-        self.mul_shifted_dot(x, y, a, mass, b);
+    /// `scratch` holds a single-precision copy of `x` when the values are single.
+    pub fn mul_shifted(&self, x: &[f64], y: &mut [f64], a: f64, mass: &[f64], b: f64, scratch: &mut Vec<[f32; 4]>) {
+        self.mul_shifted_dot(x, y, a, mass, b, scratch);
     }
 
     /// As [`BlockCsr::mul_shifted`], and returns `x·y` (deterministic chunked sum).
-    pub fn mul_shifted_dot(&self, x: &[f64], y: &mut [f64], a: f64, mass: &[f64], b: f64) -> f64 {
+    pub fn mul_shifted_dot(&self, x: &[f64], y: &mut [f64], a: f64, mass: &[f64], b: f64, scratch: &mut Vec<[f32; 4]>) -> f64 {
         let rows = self.num_rows();
         debug_assert_eq!(x.len(), 3 * rows);
         let xv = as_vec3(x);
         let rows_per = CHUNK / 3;
+        if self.single {
+            scratch.resize(rows, [0.0; 4]);
+            let conv = |(o, v): (&mut [f32; 4], &Vector3<f64>)| *o = [v.x as f32, v.y as f32, v.z as f32, 0.0];
+            if 3 * rows >= PARALLEL_MIN {
+                scratch.par_iter_mut().zip(xv.par_iter()).with_min_len(rows_per).for_each(conv);
+            } else {
+                scratch.iter_mut().zip(xv.iter()).for_each(conv);
+            }
+        }
+        let x32: &[[f32; 4]] = scratch;
         let chunk = |c: usize, ys: &mut [f64]| -> f64 {
             let mut d = 0.0;
             for (i, out) in ys.chunks_exact_mut(3).enumerate() {
@@ -156,13 +168,16 @@ impl BlockCsr {
                 let mut acc = Vector3::zeros();
                 let (lo, hi) = (self.row_ptr[r], self.row_ptr[r + 1]);
                 if self.single {
+                    // Each block product in f32 (4 lanes), the row sum in f64.
+                    let mut acc64 = [0.0f64; 4];
                     for k in lo..hi {
                         let m = &self.vals32[k];
-                        let v = xv[self.cols[k] as usize];
-                        acc.x += m[0] as f64 * v.x + m[3] as f64 * v.y + m[6] as f64 * v.z;
-                        acc.y += m[1] as f64 * v.x + m[4] as f64 * v.y + m[7] as f64 * v.z;
-                        acc.z += m[2] as f64 * v.x + m[5] as f64 * v.y + m[8] as f64 * v.z;
+                        let v = &x32[self.cols[k] as usize];
+                        for l in 0..4 {
+                            acc64[l] += (m[0][l] * v[0] + m[1][l] * v[1] + m[2][l] * v[2]) as f64;
+                        }
                     }
+                    acc = Vector3::new(acc64[0], acc64[1], acc64[2]);
                 } else {
                     for k in lo..hi {
                         acc += self.vals[k] * xv[self.cols[k] as usize];
@@ -230,20 +245,20 @@ impl BlockCsr {
     }
 }
 
-/// A column-major single-precision block as a double-precision matrix.
+/// A single-precision 3×3 block: three columns, each padded to 4 lanes.
+pub type Block32 = [[f32; 4]; 3];
+
+/// A single-precision block as a double-precision matrix.
 #[inline(always)]
-pub fn widen(m: &[f32; 9]) -> Matrix3<f64> {
-    Matrix3::from_column_slice(&m.map(|v| v as f64))
+pub fn widen(m: &Block32) -> Matrix3<f64> {
+    Matrix3::from_fn(|i, j| m[j][i] as f64)
 }
 
-/// A double-precision block rounded to single precision, column-major.
+/// A double-precision block rounded to single precision.
 #[inline(always)]
-pub fn narrow(m: &Matrix3<f64>) -> [f32; 9] {
-    let mut o = [0.0f32; 9];
-    for (o, v) in o.iter_mut().zip(m.as_slice()) {
-        *o = *v as f32;
-    }
-    o
+pub fn narrow(m: &Matrix3<f64>) -> Block32 {
+    let c = |j: usize| [m[(0, j)] as f32, m[(1, j)] as f32, m[(2, j)] as f32, 0.0];
+    [c(0), c(1), c(2)]
 }
 
 /// Views a flat `[x0 y0 z0 x1 …]` slice as 3-vectors.
