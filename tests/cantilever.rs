@@ -52,7 +52,7 @@ fn timoshenko(load: f64) -> f64 {
 /// the deflections reproduce it (1e-6: the table keeps 7 digits; the direct solve's round-off
 /// is ~1e-12), errors fall monotonically, the observed order between the two finest
 /// meshes lies between 1.3 and 2.2 and exceeds the coarser pair's, and the finest mesh is
-/// within 10% of Timoshenko.
+/// within 6% of Timoshenko (4.8% measured).
 #[test]
 fn cantilever_tip_deflection_converges_to_timoshenko() {
     let load = -1.0;
@@ -73,16 +73,17 @@ fn cantilever_tip_deflection_converges_to_timoshenko() {
     println!("observed order: {p1:.3} (coarse pair), {p2:.3} (fine pair)");
     assert!(errors[0] > errors[1] && errors[1] > errors[2]);
     assert!(p2 > p1 && (1.3..2.2).contains(&p2), "orders {p1}, {p2}");
-    assert!(errors[2] < 0.10, "finest error {}", errors[2]);
+    assert!(errors[2] < 0.06, "finest error {}", errors[2]);
 }
 
-const REF: [f64; 3] = [-2.030519e-2, -3.173102e-2, -3.747348e-2];
+const REF: [f64; 3] = [-2.434330e-2, -3.427782e-2, -3.837805e-2];
 
 /// First bending frequency of the refined cantilever (80×10×10 hexes, 48,000 tets) by inverse
 /// iteration `K·y = M·x` with the sparse Cholesky of K, against Euler–Bernoulli
 /// `f₁ = 1.8751²/(2πL²)·√(EI/ρA)`. The two (y and z) first modes are degenerate for a square
-/// section; the Rayleigh quotient converges to their common eigenvalue. Tolerance 3%: linear
-/// tets are slightly too stiff (+), shear and rotary inertia (−1% at L/b = 10) pull the other way.
+/// section; the Rayleigh quotient converges to their common eigenvalue. Tolerance 3% (1.3%
+/// measured): linear tets are slightly too stiff (+), shear and rotary inertia (−1% at
+/// L/b = 10) pull the other way.
 #[test]
 fn cantilever_first_bending_frequency_matches_euler_bernoulli() {
     let (mesh, clamp, p) = beam([80, 10, 10]);
@@ -100,12 +101,10 @@ fn cantilever_first_bending_frequency_matches_euler_bernoulli() {
         omega2.push(ymx / ymy);
         x = y.iter().map(|v| v / ymy.sqrt()).collect();
     }
-    // The second bending mode is 39× higher in ω², so after 10 iterations only the y/z pair
-    // is left; the Kuhn split is not symmetric in y and z, so the pair is split by ~1e-3 and
-    // the Rayleigh quotient settles between them: the last two agree to 1e-3, 30× below the
-    // tolerance of the check.
+    // The second bending mode is 39× higher in ω², so after 10 iterations only the degenerate
+    // y/z pair is left and the Rayleigh quotient has settled: the last two agree to 1e-9.
     let (a, b) = (omega2[omega2.len() - 2], omega2[omega2.len() - 1]);
-    assert!(((a - b) / b).abs() < 1e-3, "inverse iteration not converged: {a} {b}");
+    assert!(((a - b) / b).abs() < 1e-9, "inverse iteration not converged: {a} {b}");
     let f = b.sqrt() / (2.0 * PI);
     let eb = 1.8751f64.powi(2) / (2.0 * PI * L * L) * (E * B.powi(4) / 12.0 / (RHO * B * B)).sqrt();
     println!("first bending frequency {f:.5} Hz, Euler-Bernoulli {eb:.5} Hz ({:+.2}%)", 100.0 * (f / eb - 1.0));

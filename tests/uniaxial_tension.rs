@@ -99,5 +99,31 @@ fn every_model_reproduces_uniaxial_strain_with_a_prescribed_end() {
         let x0: Vec<_> = half.iter().map(|&i| mesh.vertices()[i]).collect();
         let x1: Vec<_> = half.iter().map(|&i| sim.positions()[i]).collect();
         check_strain(&fitted_strain(&x0, &x1), e, nu, tol, model.name());
+
+        // Stress of every tet in the free half: σ_xx = σ, the rest zero; von Mises = σ;
+        // principal stresses (σ, 0, 0) with the first direction along x.
+        let stresses = sim.tet_stresses();
+        let mut checked = 0;
+        for (t, st) in stresses.iter().enumerate() {
+            let c: Vector3<f64> = mesh.tets()[t].iter().map(|&i| mesh.vertices()[i]).sum::<Vector3<f64>>() / 4.0;
+            if c.x < SIZE.x / 2.0 {
+                continue;
+            }
+            checked += 1;
+            let what = format!("{} tet {t}", model.name());
+            assert!((st.stress[(0, 0)] - SIGMA).abs() < tol * SIGMA, "{what}: σxx = {}", st.stress[(0, 0)]);
+            for (i, j) in [(1, 1), (2, 2), (0, 1), (0, 2), (1, 2)] {
+                assert!(st.stress[(i, j)].abs() < 2.0 * tol * SIGMA, "{what}: σ{i}{j} = {}", st.stress[(i, j)]);
+            }
+            assert!((st.von_mises - SIGMA).abs() < 2.0 * tol * SIGMA, "{what}: von Mises {}", st.von_mises);
+            assert!((st.principal[0] - SIGMA).abs() < tol * SIGMA, "{what}: principal {:?}", st.principal);
+            assert!(st.principal[1].abs() < 2.0 * tol * SIGMA && st.principal[2].abs() < 2.0 * tol * SIGMA);
+            assert!(st.directions[0].x.abs() > 1.0 - tol, "{what}: direction {:?}", st.directions[0]);
+        }
+        assert!(checked > 100);
+        let vm = sim.vertex_von_mises(&stresses);
+        for i in (0..mesh.num_vertices()).filter(|&i| mesh.vertices()[i].x > SIZE.x / 2.0) {
+            assert!((vm[i] - SIGMA).abs() < 2.0 * tol * SIGMA, "vertex {i}: von Mises {}", vm[i]);
+        }
     }
 }

@@ -79,8 +79,10 @@ impl TetMesh {
     }
 
     /// Generates the box `[origin, origin + size]` from an `nx × ny × nz` hex grid, each hex
-    /// split into 6 tets around its main diagonal (the Kuhn split, conforming between hexes).
-    /// Vertex `(i, j, k)` has index `i + (nx+1)·(j + (ny+1)·k)`.
+    /// split into 6 tets around a main diagonal (the Kuhn split). The split is mirrored along
+    /// every axis whose cell index is odd, so that diagonals alternate like a checkerboard: the
+    /// mesh stays conforming and has no preferred diagonal direction, which would otherwise
+    /// couple bending in y and z. Vertex `(i, j, k)` has index `i + (nx+1)·(j + (ny+1)·k)`.
     pub fn generate_box(origin: Vector3<f64>, size: Vector3<f64>, cells: [usize; 3]) -> Result<Self, MeshError> {
         let bad = MeshError::BadBox { size: [size.x, size.y, size.z], cells };
         if cells.iter().any(|&c| c == 0) || size.iter().any(|s| !(s.is_finite() && *s > 0.0)) || !origin.iter().all(|o| o.is_finite()) {
@@ -109,12 +111,15 @@ impl TetMesh {
         for k in 0..nz {
             for j in 0..ny {
                 for i in 0..nx {
+                    let base = [i, j, k];
+                    let flip = [i % 2, j % 2, k % 2];
+                    let corner = |l: [usize; 3]| idx(base[0] + (l[0] ^ flip[0]), base[1] + (l[1] ^ flip[1]), base[2] + (l[2] ^ flip[2]));
                     for perm in PERMS {
-                        let mut c = [i, j, k];
-                        let mut tet = [idx(c[0], c[1], c[2]); 4];
+                        let mut l = [0usize; 3];
+                        let mut tet = [corner(l); 4];
                         for (s, &axis) in perm.iter().enumerate() {
-                            c[axis] += 1;
-                            tet[s + 1] = idx(c[0], c[1], c[2]);
+                            l[axis] = 1;
+                            tet[s + 1] = corner(l);
                         }
                         let [a, b, cc, d] = tet.map(|v| vertices[v]);
                         if signed_volume(&a, &b, &cc, &d) < 0.0 {

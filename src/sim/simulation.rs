@@ -780,19 +780,15 @@ impl Simulation {
         Ok(StepReport { time: self.time, cg: None, energy, times })
     }
 
-    /// Estimated largest stable explicit time step `2/ω_max` [s], with `ω_max²` the largest
-    /// eigenvalue of `M⁻¹K` bounded per element (the element bound `max_e λ_max(M_e⁻¹K_e)`
-    /// is an upper bound of the global one, so the estimate is conservative).
+    /// Estimated largest stable explicit time step `2/ω_max` [s], never above the true one.
+    /// With `K = Σ K_e` and `M = Σ M_e`, every Rayleigh quotient of `(K, M)` is bounded by the
+    /// largest element quotient, and `λ_max(K_e) ≤ tr(K_e) = V(λ + 4μ)Σ_a|b_a|²` with
+    /// `M_e = ρV/4` per vertex, so `ω_max² ≤ max_e 4(λ + 4μ)Σ_a|b_a|²/ρ`.
     pub fn estimate_stable_time_step(&self) -> f64 {
         let (lambda, mu) = self.params.material.lame();
         let rho = self.params.material.density;
-        let mut wmax2: f64 = 0.0;
-        for re in &self.rest {
-            // λ_max(K_e) ≤ trace bound: Σ_a ‖K_aa‖ ≤ V(λ + 2μ)Σ|b_a|²; M_e = ρV/4 per vertex.
-            let s: f64 = re.grads.iter().map(|b| b.norm_squared()).sum();
-            let kmax = re.volume * (lambda + 2.0 * mu) * s;
-            wmax2 = wmax2.max(kmax / (0.25 * rho * re.volume));
-        }
+        let s_max = self.rest.iter().map(|re| re.grads.iter().map(|b| b.norm_squared()).sum::<f64>()).fold(0.0, f64::max);
+        let wmax2 = 4.0 * (lambda + 4.0 * mu) * s_max / rho;
         2.0 / wmax2.sqrt()
     }
 

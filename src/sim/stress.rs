@@ -51,3 +51,28 @@ pub fn vertex_average(tets: &[[usize; 4]], volumes: &[f64], per_tet: &[f64], num
     }
     sum.iter().zip(&w).map(|(s, w)| if *w > 0.0 { s / w } else { 0.0 }).collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pure_shear_has_von_mises_sqrt3_tau_and_principal_axes_at_45_degrees() {
+        let tau = 2.0e3;
+        let s = Matrix3::new(0.0, tau, 0.0, tau, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let st = TetStress::new(Matrix3::zeros(), s);
+        assert!((st.von_mises - 3f64.sqrt() * tau).abs() < 1e-9 * tau);
+        assert!((st.principal[0] - tau).abs() < 1e-9 * tau && st.principal[1].abs() < 1e-9 * tau && (st.principal[2] + tau).abs() < 1e-9 * tau);
+        let d = st.directions[0];
+        assert!((d.x.abs() - 0.5f64.sqrt()).abs() < 1e-9 && (d.y.abs() - 0.5f64.sqrt()).abs() < 1e-9 && d.z.abs() < 1e-9);
+        // Hydrostatic stress has no von Mises stress.
+        assert!(von_mises(&(Matrix3::identity() * 5.0e4)) < 1e-9);
+    }
+
+    #[test]
+    fn vertex_average_is_volume_weighted() {
+        let tets = [[0, 1, 2, 3], [1, 2, 3, 4]];
+        let avg = vertex_average(&tets, &[1.0, 3.0], &[10.0, 20.0], 5);
+        assert_eq!(avg, vec![10.0, 17.5, 17.5, 17.5, 20.0]);
+    }
+}

@@ -1,0 +1,104 @@
+//! Linear and nonlinear solvers: CG against the direct solve, its stop reasons with partial
+//! results, Newton with line search on a large-deflection cantilever.
+
+mod common;
+use common::{quiet_params, traction_loads};
+use ductile::sim::solver::{CgWorkspace, CholeskyFactor, ShiftedOperator, pcg};
+use ductile::sim::{CgParams, CgStop, ModelKind, SimParams, Simulation, StaticSolver, Tangent, TetMesh};
+use nalgebra::Vector3;
+
+fn beam_system() -> (Simulation, Vec<f64>) {
+    let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::new(0.5, 0.05, 0.05), [20, 2, 2]).unwrap();
+    let clamp = common::on_plane(&mesh, 0, 0.0);
+    let mut sim = Simulation::new(mesh, &clamp, SimParams::default()).unwrap();
+    sim.assemble_stiffness(Tangent::Warped);
+    let m = sim.free_masses().to_vec();
+    let b: Vec<f64> = (0..3 * m.len()).map(|i| if i % 3 == 2 { -9.81e-3 * m[i / 3] } else { 1e-4 * ((i as f64) * 0.7).sin() }).collect();
+    (sim, b)
+}
+
+/// CG to 1e-12 agrees with the sparse Cholesky solution of `(M + h²K)·x = b` to 1e-9 relative
+/// (the residual bound times the condition number, ~1e3 here).
+#[test]
+fn cg_matches_the_direct_solution() {
+    let (sim, b) = beam_system();
+    let m = sim.free_masses();
+    let h2 = 1e-4;
+    let direct = CholeskyFactor::new(sim.stiffness(), m, 1.0, h2).unwrap().solve(&b).unwrap();
+    let op = ShiftedOperator { k: sim.stiffness(), mass: m, a: 1.0, b: h2 };
+    let mut ws = CgWorkspace::default();
+    op.block_jacobi(&mut ws.precond);
+    let mut x = vec![0.0; b.len()];
+    let out = pcg(&op, &b, &mut x, &CgParams { tolerance: 1e-12, max_iterations: 10_000 }, &mut ws);
+    assert!(out.converged() && out.relative_residual <= 1e-12, "{out:?}");
+    let err = x.iter().zip(&direct).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
+    let norm = direct.iter().map(|a| a * a).sum::<f64>().sqrt();
+    assert!(err <= 1e-9 * norm, "CG vs Cholesky: {:e}", err / norm);
+    // Warm start from the solution: converged with no iteration.
+    let out2 = pcg(&op, &b, &mut x, &CgParams { tolerance: 1e-9, max_iterations: 10 }, &mut ws);
+    assert_eq!(out2.iterations, 0, "{out2:?}");
+}
+
+/// Capped and failing solves return the partial result and the reason.
+#[test]
+fn cg_reports_partial_results_with_the_reason() {
+    let (sim, b) = beam_system();
+    let m = sim.free_masses();
+    let op = ShiftedOperator { k: sim.stiffness(), mass: m, a: 0.0, b: 1.0 };
+    let mut ws = CgWorkspace::default();
+    op.block_jacobi(&mut ws.precond);
+    let mut x = vec![0.0; b.len()];
+    let out = pcg(&op, &b, &mut x, &CgParams { tolerance: 1e-12, max_iterations: 5 }, &mut ws);
+    assert_eq!(out.stop, CgStop::MaxIterations);
+    assert_eq!(out.iterations, 5);
+    // (CG minimises the error in the A-norm; the residual need not fall monotonically.)
+    assert!(out.relative_residual.is_finite() && out.relative_residual > 1e-12, "{out:?}");
+    assert!(x.iter().any(|v| *v != 0.0), "the partial iterate is returned");
+    // An indefinite operator (M − K): negative curvature is detected, not hidden.
+    let neg = ShiftedOperator { k: sim.stiffness(), mass: m, a: 1.0, b: -1.0 };
+    let mut x = vec![0.0; b.len()];
+    let out = pcg(&neg, &b, &mut x, &CgParams { tolerance: 1e-12, max_iterations: 1000 }, &mut ws);
+    assert_eq!(out.stop, CgStop::NegativeCurvature, "{out:?}");
+    // A NaN right-hand side.
+    let mut bad = b.clone();
+    bad[4] = f64::NAN;
+    let out = pcg(&op, &bad, &mut x, &CgParams::default(), &mut ws);
+    assert_eq!(out.stop, CgStop::NonFinite);
+}
+
+/// Large deflection: a cantilever (L = 0.5 m, 50 mm square, E = 1 MPa) under a 6 N tip load
+/// that bends it by about half its length. Newton with line search converges for the corotated and
+/// StVK models; the tip moves back towards the clamp (a geometric effect the linear model
+/// cannot show: its axial tip displacement is zero to first order), and the nonlinear tip
+/// deflection is smaller than the linear one (the load turns relative to the bent beam).
+#[test]
+fn newton_solves_a_large_deflection_cantilever() {
+    let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::new(0.5, 0.05, 0.05), [20, 2, 2]).unwrap();
+    let clamp = common::on_plane(&mesh, 0, 0.0);
+    let load = traction_loads(&mesh, Vector3::new(0.0, 0.0, -6.0 / 0.0025), |p| (p.x - 0.5).abs() < 1e-9);
+    let tip = common::on_plane(&mesh, 0, 0.5);
+    let tip_disp = |sim: &Simulation| -> Vector3<f64> {
+        tip.iter().map(|&i| sim.positions()[i] - sim.mesh().vertices()[i]).sum::<Vector3<f64>>() / tip.len() as f64
+    };
+    let mut results = Vec::new();
+    for model in [ModelKind::Linear, ModelKind::Corotated, ModelKind::Stvk] {
+        let mut p = quiet_params();
+        p.model = model;
+        p.newton.tolerance = 1e-9;
+        let mut sim = Simulation::new(mesh.clone(), &clamp, p).unwrap();
+        let rep = sim.solve_static(&load, StaticSolver::Direct).unwrap();
+        assert!(rep.converged, "{model:?}: {rep:?}");
+        let d = tip_disp(&sim);
+        println!("{model:?}: tip displacement {d:?}, {} Newton iterations", rep.newton_iterations);
+        results.push((model, d, rep.newton_iterations));
+    }
+    let (_, lin, lin_it) = results[0];
+    assert_eq!(lin_it, 1, "the linear model converges in one Newton step");
+    assert!(lin.x.abs() < 1e-3 * lin.z.abs(), "linear: no axial tip motion to first order");
+    for &(model, d, it) in &results[1..] {
+        assert!(d.z < -0.1, "{model:?}: large deflection expected, got {}", d.z);
+        assert!(d.x < -0.1 * d.z.abs().powi(2), "{model:?}: the tip must move towards the clamp, u_x = {}", d.x);
+        assert!(d.z.abs() < lin.z.abs(), "{model:?}: nonlinear deflection below the linear one");
+        assert!(it > 1 && it < 30, "{model:?}: {it} Newton iterations");
+    }
+}
