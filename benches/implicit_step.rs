@@ -7,7 +7,7 @@
 //! and to the 10× target, and the growth exponent of step cost with tet count.
 //!
 //! `cargo bench --bench implicit_step` (env `DUCTILE_BENCH_STEPS`, default 200 measured steps
-//! after 20 warm-up steps).
+//! after 20 warm-up steps; `DUCTILE_BENCH_ONLY=0|1|2` runs one grid on one thread).
 
 use ductile::sim::{SimParams, Simulation, TetMesh};
 use nalgebra::Vector3;
@@ -74,6 +74,12 @@ fn main() {
     let steps: usize = std::env::var("DUCTILE_BENCH_STEPS").ok().and_then(|s| s.parse().ok()).unwrap_or(200);
     let warmup = 20;
     let grids = [[30, 3, 3], [60, 6, 6], [90, 9, 9]];
+    // DUCTILE_BENCH_ONLY=g runs only grid g (0, 1, 2) on one thread, for profiling.
+    if let Some(g) = std::env::var("DUCTILE_BENCH_ONLY").ok().and_then(|s| s.parse::<usize>().ok()) {
+        let r = run(grids[g.min(2)], 1, warmup, steps);
+        println!("{} tets: {:.3} ms/step, {:.1} CG iterations", r.tets, r.median, r.cg);
+        return;
+    }
     println!("implicit corotated step, beam 1.0x0.1x0.1 m, h = 1 ms, CG 1e-6; {warmup} warm-up + {steps} measured steps");
     println!(
         "{:>7} {:>3} {:>9} {:>17} {:>6} | {:>8} {:>8} {:>8} {:>8} | {:>8} {:>8}",

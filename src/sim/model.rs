@@ -58,7 +58,7 @@ pub enum Tangent {
 /// Convergence settings of the rotation extraction.
 pub const ROTATION_TOLERANCE: f64 = 1e-13;
 pub const ROTATION_MAX_ITERATIONS: usize = 40;
-const NEWTON_FINAL_STEP: f64 = 1e-7;
+const NEWTON_FINAL_STEP: f64 = 1e-5;
 
 /// Rotation of the polar decomposition of `F`, robust to inversion: the proper rotation `R`
 /// that maximises `tr(RᵀF)`, started from `guess` (the last step's rotation) and refined by
@@ -96,8 +96,10 @@ pub fn extract_rotation(f: &Matrix3<f64>, guess: Option<UnitQuaternion<f64>>) ->
         // about ω, which keeps Newton's quadratic convergence without trigonometry.
         let dq = nalgebra::Quaternion::new(1.0, 0.5 * omega.x, 0.5 * omega.y, 0.5 * omega.z);
         q = UnitQuaternion::new_normalize(dq * q.into_inner());
-        // Newton converges quadratically: after a step of w < 1e-7 rad the error is ~w² ≈ 1e-14,
-        // below the tolerance, so the check iteration is skipped.
+        // Newton converges quadratically: after a step of w < 1e-5 rad the error is ~w² ≈ 1e-10
+        // rad, which changes stresses by 1e-10/ε relative (1e-7 at a strain of 1e-3, below the
+        // CG tolerance), so the check iteration is skipped. Static perturbations (finite
+        // differences, Newton statics) take steps of 1e-7 or less and end near 1e-14.
         if newton && w < NEWTON_FINAL_STEP {
             return (q, it + 1);
         }

@@ -556,25 +556,41 @@ impl Simulation {
         let vals32 = SharedMut(self.k.vals32.as_mut_ptr());
         let row = |r: usize| {
             let (lo, hi) = (row_ptr[r], row_ptr[r + 1]);
-            // Single precision: sum in f64 in a row buffer, then round once.
-            let mut buf = [Matrix3::zeros(); ROW_BUFFER];
-            let out: &mut [Matrix3<f64>] = if single && hi - lo <= ROW_BUFFER {
-                &mut buf[..hi - lo]
-            } else {
-                // SAFETY: row r owns the value range [row_ptr[r], row_ptr[r+1]); rows are disjoint.
-                unsafe { vals.slice(lo, hi - lo) }
-            };
+            // Sums in f64 (for single precision: then rounded once, while the row is in cache).
+            // SAFETY: row r owns the value range [row_ptr[r], row_ptr[r+1]); rows are disjoint.
+            let out = unsafe { vals.slice(lo, hi - lo) };
             out.fill(Matrix3::zeros());
             let i = vertex_of[r] as usize;
             for (&(t, a), sl) in inc.of(i).iter().zip(inc.slots_of(i)) {
                 let (t, a) = (t as usize, a as usize);
+                if exact {
+                    for b in 0..4 {
+                        if sl[b] != NO_SLOT {
+                            out[sl[b] as usize - lo] += blocks[t][a][b];
+                        }
+                    }
+                    continue;
+                }
+                // K_ab = u·c_bᵀ + c_b·wᵀ + μ·V(b_a·b_b)·I with u = λV·c_a, w = μV·c_a
+                // (RestElement::rotated_block with the scalings hoisted out of the b loop).
+                let re = &rest[t];
+                let ct = &c[t];
+                let u = ct[a] * (lambda * re.volume);
+                let w = ct[a] * (mu * re.volume);
                 for b in 0..4 {
                     let slot = sl[b];
                     if slot == NO_SLOT {
                         continue;
                     }
-                    let k = if exact { blocks[t][a][b] } else { rest[t].rotated_block(&c[t], a, b, lambda, mu) };
-                    out[slot as usize - lo] += k;
+                    let cb = ct[b];
+                    let d = mu * re.gram[super::element::pair_index(a, b)];
+                    let o = &mut out[slot as usize - lo];
+                    for j in 0..3 {
+                        for ii in 0..3 {
+                            o[(ii, j)] += u[ii] * cb[j] + cb[ii] * w[j];
+                        }
+                        o[(j, j)] += d;
+                    }
                 }
             }
             if single {
@@ -972,9 +988,6 @@ fn project_out_rigid_modes(x: &[Vector3<f64>], v: &mut [f64]) {
         v.iter_mut().zip(b).for_each(|(v, b)| *v -= d * b);
     }
 }
-
-/// Longest stiffness row summed in a stack buffer (longer rows go through the f64 values).
-const ROW_BUFFER: usize = 96;
 
 /// The implicit step stores its operator in single precision when CG is asked for a relative
 /// residual of at least this. f32 rounding (6e-8 relative per entry) perturbs `A·x` by about
