@@ -82,38 +82,40 @@ impl TetMesh {
     /// split into 6 tets around a main diagonal (the Kuhn split). The split is mirrored along
     /// every axis whose cell index is odd, so that diagonals alternate like a checkerboard: the
     /// mesh stays conforming and has no preferred diagonal direction, which would otherwise
-    /// couple bending in y and z. Vertex `(i, j, k)` has index `i + (nx+1)·(j + (ny+1)·k)`.
+    /// couple bending in y and z. Vertices and cells are numbered with the axis of most cells
+    /// varying slowest (for `[90, 9, 9]`: y fastest, then z, then x).
     pub fn generate_box(origin: Vector3<f64>, size: Vector3<f64>, cells: [usize; 3]) -> Result<Self, MeshError> {
         let bad = MeshError::BadBox { size: [size.x, size.y, size.z], cells };
         if cells.iter().any(|&c| c == 0) || size.iter().any(|s| !(s.is_finite() && *s > 0.0)) || !origin.iter().all(|o| o.is_finite()) {
             return Err(bad);
         }
-        let [nx, ny, nz] = cells;
-        let idx = |i: usize, j: usize, k: usize| i + (nx + 1) * (j + (ny + 1) * k);
-        let mut vertices = Vec::with_capacity((nx + 1) * (ny + 1) * (nz + 1));
-        for k in 0..=nz {
-            for j in 0..=ny {
-                for i in 0..=nx {
-                    vertices.push(
-                        origin
-                            + Vector3::new(
-                                size.x * i as f64 / nx as f64,
-                                size.y * j as f64 / ny as f64,
-                                size.z * k as f64 / nz as f64,
-                            ),
-                    );
+        // Number along the axis with the most cells last (slowest): for a beam the vertex graph
+        // then has a narrow band, which keeps each stiffness row's neighbours and incident tets
+        // close in memory.
+        let mut order = [0usize, 1, 2];
+        order.sort_by_key(|&a| cells[a]);
+        let n = cells;
+        let idx = |p: [usize; 3]| p[order[0]] + (n[order[0]] + 1) * (p[order[1]] + (n[order[1]] + 1) * p[order[2]]);
+        let mut vertices = Vec::with_capacity((n[0] + 1) * (n[1] + 1) * (n[2] + 1));
+        for s2 in 0..=n[order[2]] {
+            for s1 in 0..=n[order[1]] {
+                for s0 in 0..=n[order[0]] {
+                    let mut p = [0usize; 3];
+                    (p[order[0]], p[order[1]], p[order[2]]) = (s0, s1, s2);
+                    vertices.push(origin + Vector3::from_fn(|a, _| size[a] * p[a] as f64 / n[a] as f64));
                 }
             }
         }
         // The six monotone paths from corner 000 to corner 111, one per axis permutation.
         const PERMS: [[usize; 3]; 6] = [[0, 1, 2], [0, 2, 1], [1, 0, 2], [1, 2, 0], [2, 0, 1], [2, 1, 0]];
-        let mut tets = Vec::with_capacity(6 * nx * ny * nz);
-        for k in 0..nz {
-            for j in 0..ny {
-                for i in 0..nx {
-                    let base = [i, j, k];
-                    let flip = [i % 2, j % 2, k % 2];
-                    let corner = |l: [usize; 3]| idx(base[0] + (l[0] ^ flip[0]), base[1] + (l[1] ^ flip[1]), base[2] + (l[2] ^ flip[2]));
+        let mut tets = Vec::with_capacity(6 * n[0] * n[1] * n[2]);
+        for s2 in 0..n[order[2]] {
+            for s1 in 0..n[order[1]] {
+                for s0 in 0..n[order[0]] {
+                    let mut base = [0usize; 3];
+                    (base[order[0]], base[order[1]], base[order[2]]) = (s0, s1, s2);
+                    let flip = base.map(|b| b % 2);
+                    let corner = |l: [usize; 3]| idx([0, 1, 2].map(|a| base[a] + (l[a] ^ flip[a])));
                     for perm in PERMS {
                         let mut l = [0usize; 3];
                         let mut tet = [corner(l); 4];
