@@ -220,8 +220,8 @@ struct ExplicitMonitor {
 #[derive(Debug, Default, Clone)]
 struct Workspace {
     forces: Vec<Vector3<f64>>,
-    /// Per tet: `V·P` (force stage).
-    pv: Vec<Matrix3<f64>>,
+    /// Per tet: nodal forces `V·P·b_a` (force stage).
+    pv: Vec<[Vector3<f64>; 4]>,
     /// Per tet: rotated gradients `c_a = R·b_a` (warped refill).
     c: Vec<[Vector3<f64>; 4]>,
     /// Per tet: full tangent blocks (exact-tangent refill only).
@@ -486,19 +486,20 @@ impl Simulation {
     fn compute_forces(&mut self) -> f64 {
         let nt = self.mesh.num_tets();
         let nv = self.x.len();
-        self.ws.pv.resize(nt, Matrix3::zeros());
+        self.ws.pv.resize(nt, [Vector3::zeros(); 4]);
         self.ws.tet_energy.resize(nt, 0.0);
         self.ws.forces.resize(nv, Vector3::zeros());
         let (lambda, mu) = self.params.material.lame();
         let model = self.params.model;
         let (tets, x, rest, rot) = (self.mesh.tets(), &self.x, &self.rest, &self.ws.rot);
-        let per_tet = |t: usize, pv: &mut Matrix3<f64>, e: &mut f64| {
+        let per_tet = |t: usize, fa: &mut [Vector3<f64>; 4], e: &mut f64| {
             let p = tets[t].map(|i| x[i]);
             let re = &rest[t];
             let s = TetState { f: re.deformation_gradient(&p), r: rot[t] };
             let eps = strain(model, &s);
             let (pk, psi) = piola(model, lambda, mu, &s, &eps);
-            *pv = pk * re.volume;
+            let pv = pk * re.volume;
+            *fa = re.grads.map(|g| pv * g);
             *e = psi * re.volume;
         };
         let (pv, en) = (&mut self.ws.pv, &mut self.ws.tet_energy);
@@ -511,7 +512,7 @@ impl Simulation {
         let gather = |i: usize, f: &mut Vector3<f64>| {
             let mut acc = Vector3::zeros();
             for &(t, a) in inc.of(i) {
-                acc += pv[t as usize] * rest[t as usize].grads[a as usize];
+                acc += pv[t as usize][a as usize];
             }
             *f = acc;
         };
