@@ -233,6 +233,7 @@ struct Workspace {
     rhs: Vec<f64>,
     dv: Vec<f64>,
     dv_prev: Vec<f64>,
+    dv_prev2: Vec<f64>,
     cg: CgWorkspace,
     x32: Vec<[f32; 4]>,
     backup_x: Vec<Vector3<f64>>,
@@ -418,6 +419,7 @@ impl Simulation {
         self.monitor = ExplicitMonitor::default();
         self.ws.dv.fill(0.0);
         self.ws.dv_prev.fill(0.0);
+        self.ws.dv_prev2.fill(0.0);
         Ok(())
     }
 
@@ -432,6 +434,7 @@ impl Simulation {
         self.monitor = ExplicitMonitor::default();
         self.ws.dv.fill(0.0);
         self.ws.dv_prev.fill(0.0);
+        self.ws.dv_prev2.fill(0.0);
     }
 
     fn check_forces(&self, ext: &[Vector3<f64>]) -> Result<(), SimError> {
@@ -713,11 +716,13 @@ impl Simulation {
         if self.ws.dv.len() != 3 * n {
             self.ws.dv = vec![0.0; 3 * n];
             self.ws.dv_prev = vec![0.0; 3 * n];
+            self.ws.dv_prev2 = vec![0.0; 3 * n];
         }
-        // Warm start: extrapolate the last two steps' Δv linearly (Δv varies smoothly in time).
-        for (d, p) in self.ws.dv.iter_mut().zip(self.ws.dv_prev.iter_mut()) {
+        // Warm start: extrapolate the last three steps' Δv quadratically (Δv varies smoothly).
+        for ((d, p), q) in self.ws.dv.iter_mut().zip(self.ws.dv_prev.iter_mut()).zip(self.ws.dv_prev2.iter_mut()) {
             let last = *d;
-            *d = 2.0 * last - *p;
+            *d = 3.0 * (last - *p) + *q;
+            *q = *p;
             *p = last;
         }
         let op = ShiftedOperator { k: &self.k, mass: &self.mass_free, a: 1.0 + h * alpha, b: h * beta + h * h };
@@ -728,6 +733,7 @@ impl Simulation {
         if matches!(outcome.stop, CgStop::NonFinite | CgStop::NegativeCurvature) {
             self.ws.dv.fill(0.0);
             self.ws.dv_prev.fill(0.0);
+            self.ws.dv_prev2.fill(0.0);
             if let Some(r) = saved_rot {
                 self.rotations = r;
             }
