@@ -187,8 +187,7 @@ fn single_precision_operator_meets_the_double_precision_residual() {
     }
     let mut k64 = sim.assemble_stiffness(Tangent::Warped).clone();
     let mut k32 = k64.clone();
-    k32.vals32 = k32.vals.iter().map(ductile::sim::sparse::narrow).collect();
-    k32.single = true;
+    k32.make_single();
     k64.single = false;
     let m = sim.free_masses().to_vec();
     let h = 1e-3;

@@ -551,8 +551,8 @@ impl Simulation {
             }
         }
         self.k.single = single;
-        if single && self.k.vals32.len() != self.k.vals.len() {
-            self.k.vals32 = vec![[[0.0; 4]; 3]; self.k.vals.len()];
+        if single && self.k.vals32.len() != 9 * self.k.vals.len() + 3 {
+            self.k.vals32 = vec![0.0; 9 * self.k.vals.len() + 3];
         }
         let (inc, rest, c, blocks) = (&self.inc, &self.rest, &self.ws.c, &self.ws.blocks);
         let (row_ptr, vertex_of) = (&self.k.row_ptr, &self.dofs.vertex_of);
@@ -598,11 +598,9 @@ impl Simulation {
                 }
             }
             if single {
-                // SAFETY: as above, for the single-precision copy.
-                let out32 = unsafe { vals32.slice(lo, hi - lo) };
-                for (o, m) in out32.iter_mut().zip(out.iter()) {
-                    *o = super::sparse::narrow(m);
-                }
+                // SAFETY: as above, for the single-precision copy (9 floats per block).
+                let out32 = unsafe { vals32.slice(9 * lo, 9 * (hi - lo)) };
+                super::sparse::narrow_into(out, out32);
             }
         };
         let n = self.dofs.num_rows();

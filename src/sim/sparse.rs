@@ -52,10 +52,11 @@ pub struct BlockCsr {
     pub diag: Vec<usize>,
     /// Block values in double precision (statics, tests, explicit damping).
     pub vals: Vec<Matrix3<f64>>,
-    /// Block values in single precision as three columns padded to 4 lanes (the implicit
-    /// step's operator when [`BlockCsr::single`] is set: a block-vector product is then three
-    /// 4-wide multiply-adds, and half the memory traffic of f64).
-    pub vals32: Vec<Block32>,
+    /// Block values in single precision, 9 per block column-major, then 3 floats of padding
+    /// (the implicit step's operator when [`BlockCsr::single`] is set: half the memory traffic
+    /// of f64). A block-vector product loads each column as 4 lanes (the 4th lane overlaps the
+    /// next column and is discarded), so it is three 4-wide multiply-adds.
+    pub vals32: Vec<f32>,
     /// Which of `vals` / `vals32` holds the current values.
     pub single: bool,
 }
@@ -136,7 +137,7 @@ impl BlockCsr {
     /// The current diagonal block of row `r` in double precision.
     #[inline]
     pub fn diag_block(&self, r: usize) -> Matrix3<f64> {
-        if self.single { widen(&self.vals32[self.diag[r]]) } else { self.vals[self.diag[r]] }
+        if self.single { widen(&self.vals32[9 * self.diag[r]..9 * self.diag[r] + 9]) } else { self.vals[self.diag[r]] }
     }
 
     /// `y = a·diag(m)·x + b·(K·x)` for flat vectors of length `3·rows` (`m` per row).
@@ -169,12 +170,22 @@ impl BlockCsr {
                 let (lo, hi) = (self.row_ptr[r], self.row_ptr[r + 1]);
                 if self.single {
                     // Each block product in f32 (4 lanes), the row sum in f64.
+                    assert!(self.vals32.len() >= 9 * hi + 3);
+                    let base = self.vals32.as_ptr();
                     let mut acc64 = [0.0f64; 4];
                     for k in lo..hi {
-                        let m = &self.vals32[k];
+                        // SAFETY: 9k + 6 + 4 ≤ 9·hi + 3 ≤ len (asserted above, padding of 3).
+                        let (c0, c1, c2) = unsafe {
+                            let p = base.add(9 * k);
+                            (
+                                std::ptr::read_unaligned(p as *const [f32; 4]),
+                                std::ptr::read_unaligned(p.add(3) as *const [f32; 4]),
+                                std::ptr::read_unaligned(p.add(6) as *const [f32; 4]),
+                            )
+                        };
                         let v = &x32[self.cols[k] as usize];
                         for l in 0..4 {
-                            acc64[l] += (m[0][l] * v[0] + m[1][l] * v[1] + m[2][l] * v[2]) as f64;
+                            acc64[l] += (c0[l] * v[0] + c1[l] * v[1] + c2[l] * v[2]) as f64;
                         }
                     }
                     acc = Vector3::new(acc64[0], acc64[1], acc64[2]);
@@ -245,20 +256,28 @@ impl BlockCsr {
     }
 }
 
-/// A single-precision 3×3 block: three columns, each padded to 4 lanes.
-pub type Block32 = [[f32; 4]; 3];
-
-/// A single-precision block as a double-precision matrix.
+/// A single-precision block (9 floats, column-major) as a double-precision matrix.
 #[inline(always)]
-pub fn widen(m: &Block32) -> Matrix3<f64> {
-    Matrix3::from_fn(|i, j| m[j][i] as f64)
+pub fn widen(m: &[f32]) -> Matrix3<f64> {
+    Matrix3::from_fn(|i, j| m[3 * j + i] as f64)
 }
 
-/// A double-precision block rounded to single precision.
-#[inline(always)]
-pub fn narrow(m: &Matrix3<f64>) -> Block32 {
-    let c = |j: usize| [m[(0, j)] as f32, m[(1, j)] as f32, m[(2, j)] as f32, 0.0];
-    [c(0), c(1), c(2)]
+/// Rounds double-precision blocks into the single-precision layout of [`BlockCsr::vals32`].
+pub fn narrow_into(vals: &[Matrix3<f64>], out: &mut [f32]) {
+    for (m, o) in vals.iter().zip(out.chunks_exact_mut(9)) {
+        for (o, v) in o.iter_mut().zip(m.as_slice()) {
+            *o = *v as f32;
+        }
+    }
+}
+
+impl BlockCsr {
+    /// Switches to single-precision values rounded from the current double-precision ones.
+    pub fn make_single(&mut self) {
+        self.vals32.resize(9 * self.vals.len() + 3, 0.0);
+        narrow_into(&self.vals, &mut self.vals32);
+        self.single = true;
+    }
 }
 
 /// Views a flat `[x0 y0 z0 x1 …]` slice as 3-vectors.
