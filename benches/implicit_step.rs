@@ -31,6 +31,10 @@ fn percentile(v: &mut [f64], q: f64) -> f64 {
 }
 
 fn run(cells: [usize; 3], threads: usize, warmup: usize, steps: usize) -> Row {
+    run_with(cells, threads, warmup, steps, true)
+}
+
+fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_level: bool) -> Row {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| {
         let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::new(1.0, 0.1, 0.1), cells).unwrap();
@@ -39,6 +43,7 @@ fn run(cells: [usize; 3], threads: usize, warmup: usize, steps: usize) -> Row {
         p.time_step = 1e-3;
         p.cg.tolerance = 1e-6;
         p.cg.max_iterations = 1000;
+        p.cg.two_level = two_level;
         let tets = mesh.num_tets();
         let mut sim = Simulation::new(mesh, &clamp, p).unwrap();
         for _ in 0..warmup {
@@ -77,7 +82,10 @@ fn main() {
     // DUCTILE_BENCH_ONLY=g runs only grid g (0, 1, 2) on one thread, for profiling.
     if let Some(g) = std::env::var("DUCTILE_BENCH_ONLY").ok().and_then(|s| s.parse::<usize>().ok()) {
         let r = run(grids[g.min(2)], 1, warmup, steps);
-        println!("{} tets: {:.3} ms/step, {:.1} CG iterations", r.tets, r.median, r.cg);
+        println!(
+            "{} tets: {:.3} ms/step (p10-p90 {:.3}-{:.3}), {:.1} CG iterations; rot {:.3} force {:.3} refill {:.3} solve {:.3}",
+            r.tets, r.median, r.p10, r.p90, r.cg, r.stages[0], r.stages[1], r.stages[2], r.stages[3]
+        );
         return;
     }
     println!("implicit corotated step, beam 1.0x0.1x0.1 m, h = 1 ms, CG 1e-6; {warmup} warm-up + {steps} measured steps");
@@ -112,4 +120,13 @@ fn main() {
         println!("        step cost grows like tets^{exponent:.2} on {threads} thread(s) (target <= 1.15)");
     }
     println!("'vs ref': reference simulator ms/step divided by ductile's; 'target': 10x goal divided by ductile's (>= 1 meets it)");
+    println!("block-Jacobi alone (solver.two_level = false), 2 threads:");
+    for (g, cells) in grids.iter().enumerate() {
+        let r = run_with(*cells, 2, warmup, steps, false);
+        println!(
+            "{:>7} {:>3} {:>9.3} {:>8.3}-{:<8.3} {:>6.1} | {:>8.3} {:>8.3} {:>8.3} {:>8.3} | {:>7.2}x {:>7.2}x",
+            r.tets, 2, r.median, r.p10, r.p90, r.cg, r.stages[0], r.stages[1], r.stages[2], r.stages[3],
+            REFERENCE_MS[g] / r.median, REFERENCE_MS[g] / 10.0 / r.median
+        );
+    }
 }

@@ -106,6 +106,7 @@ pub fn param_specs() -> Vec<ParamSpec> {
         r(spec("solver.time_step", Double, "fixed time step h [s]"), 1e-9, 1.0),
         r(spec("solver.cg_tolerance", Double, "CG relative residual tolerance"), 1e-16, 1.0),
         r(spec("solver.cg_max_iterations", Int, "CG iteration cap per solve"), 1.0, 1e7),
+        spec("solver.two_level", Bool, "add the two-level (aggregate rigid-motion) coarse correction to the implicit step's CG"),
         r(spec("solver.newton_tolerance", Double, "Newton relative residual tolerance (statics)"), 1e-16, 1.0),
         r(spec("solver.newton_max_iterations", Int, "Newton iteration cap (statics)"), 1.0, 1e4),
     ]
@@ -341,6 +342,12 @@ impl Params {
         ConfigError::Invalid { key: key.into(), message: "is required but not set".into() }
     }
 
+    pub fn bool(&self, key: &str) -> Result<bool, ConfigError> {
+        match self.get(key) {
+            Some(Value::Bool(b)) => Ok(*b),
+            _ => Err(Self::missing(key)),
+        }
+    }
     pub fn f64(&self, key: &str) -> Result<f64, ConfigError> {
         match self.get(key) {
             Some(Value::Double(d)) => Ok(*d),
@@ -418,7 +425,11 @@ pub fn sim_params(p: &Params) -> Result<SimParams, ConfigError> {
         time_step: p.f64("solver.time_step")?,
         gravity: p.vec3("gravity")?,
         damping: Rayleigh { mass: p.f64("damping.mass")?, stiffness: p.f64("damping.stiffness")? },
-        cg: CgParams { tolerance: p.f64("solver.cg_tolerance")?, max_iterations: p.i64("solver.cg_max_iterations")? as usize },
+        cg: CgParams {
+            tolerance: p.f64("solver.cg_tolerance")?,
+            max_iterations: p.i64("solver.cg_max_iterations")? as usize,
+            two_level: p.bool("solver.two_level")?,
+        },
         newton: NewtonParams {
             tolerance: p.f64("solver.newton_tolerance")?,
             max_iterations: p.i64("solver.newton_max_iterations")? as usize,

@@ -29,13 +29,13 @@ fn cg_matches_the_direct_solution() {
     let mut ws = CgWorkspace::default();
     op.block_jacobi(&mut ws.precond);
     let mut x = vec![0.0; b.len()];
-    let out = pcg(&op, &b, &mut x, &CgParams { tolerance: 1e-12, max_iterations: 10_000 }, &mut ws);
+    let out = pcg(&op, &b, &mut x, &CgParams { tolerance: 1e-12, max_iterations: 10_000, two_level: false }, &mut ws);
     assert!(out.converged() && out.relative_residual <= 1e-12, "{out:?}");
     let err = x.iter().zip(&direct).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
     let norm = direct.iter().map(|a| a * a).sum::<f64>().sqrt();
     assert!(err <= 1e-9 * norm, "CG vs Cholesky: {:e}", err / norm);
     // Warm start from the solution: converged with no iteration.
-    let out2 = pcg(&op, &b, &mut x, &CgParams { tolerance: 1e-9, max_iterations: 10 }, &mut ws);
+    let out2 = pcg(&op, &b, &mut x, &CgParams { tolerance: 1e-9, max_iterations: 10, two_level: false }, &mut ws);
     assert_eq!(out2.iterations, 0, "{out2:?}");
 }
 
@@ -48,7 +48,7 @@ fn cg_reports_partial_results_with_the_reason() {
     let mut ws = CgWorkspace::default();
     op.block_jacobi(&mut ws.precond);
     let mut x = vec![0.0; b.len()];
-    let out = pcg(&op, &b, &mut x, &CgParams { tolerance: 1e-12, max_iterations: 5 }, &mut ws);
+    let out = pcg(&op, &b, &mut x, &CgParams { tolerance: 1e-12, max_iterations: 5, two_level: false }, &mut ws);
     assert_eq!(out.stop, CgStop::MaxIterations);
     assert_eq!(out.iterations, 5);
     // (CG minimises the error in the A-norm; the residual need not fall monotonically.)
@@ -57,7 +57,7 @@ fn cg_reports_partial_results_with_the_reason() {
     // An indefinite operator (M − K): negative curvature is detected, not hidden.
     let neg = ShiftedOperator { k: sim.stiffness(), mass: m, a: 1.0, b: -1.0 };
     let mut x = vec![0.0; b.len()];
-    let out = pcg(&neg, &b, &mut x, &CgParams { tolerance: 1e-12, max_iterations: 1000 }, &mut ws);
+    let out = pcg(&neg, &b, &mut x, &CgParams { tolerance: 1e-12, max_iterations: 1000, two_level: false }, &mut ws);
     assert_eq!(out.stop, CgStop::NegativeCurvature, "{out:?}");
     // A NaN right-hand side.
     let mut bad = b.clone();
@@ -101,4 +101,45 @@ fn newton_solves_a_large_deflection_cantilever() {
         assert!(d.z.abs() < lin.z.abs(), "{model:?}: nonlinear deflection below the linear one");
         assert!(it > 1 && it < 30, "{model:?}: {it} Newton iterations");
     }
+}
+
+/// The two-level coarse correction (aggregate rigid motions, rotated with the body) solves the
+/// implicit step's system to the same tolerance in fewer iterations than block-Jacobi alone,
+/// and the two solutions agree within the tolerance (1e-8 here; the difference is bounded by
+/// the residuals times the condition number, ~1e2 for M + h²K).
+#[test]
+fn two_level_correction_cuts_iterations_and_gives_the_same_solution() {
+    use ductile::sim::coarse::CoarseSpace;
+    let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::new(1.0, 0.1, 0.1), [60, 6, 6]).unwrap();
+    let clamp = common::on_plane(&mesh, 0, 0.0);
+    let mut sim = Simulation::new(mesh, &clamp, SimParams::default()).unwrap();
+    for _ in 0..100 {
+        sim.step(&[]).unwrap(); // swinging: rotated, deformed
+    }
+    let k = sim.assemble_stiffness(Tangent::Warped).clone();
+    let m = sim.free_masses().to_vec();
+    let (a, h2) = (1.0, 1e-6);
+    let op = ShiftedOperator { k: &k, mass: &m, a, b: h2 };
+    let b: Vec<f64> = (0..3 * m.len()).map(|i| if i % 3 == 2 { -9.81e-3 * m[i / 3] } else { 0.0 }).collect();
+    let params = CgParams { tolerance: 1e-10, max_iterations: 10_000, two_level: false };
+    let mut plain = CgWorkspace::default();
+    op.block_jacobi(&mut plain.precond);
+    let mut x1 = vec![0.0; b.len()];
+    let o1 = pcg(&op, &b, &mut x1, &params, &mut plain);
+    let mut two = CgWorkspace::default();
+    op.block_jacobi(&mut two.precond);
+    let mut cs = CoarseSpace::new(&k);
+    // Reference state at rest, then rotations to the current (swung) positions.
+    cs.rebuild(&k, &m, a, h2, &sim.dof_map().vertex_of.iter().map(|&v| sim.mesh().vertices()[v as usize]).collect::<Vec<_>>());
+    cs.update_rotations(&sim.dof_map().vertex_of.iter().map(|&v| sim.positions()[v as usize]).collect::<Vec<_>>());
+    assert!(cs.is_factored() && cs.num_aggregates() > 10);
+    two.coarse = Some(cs);
+    let mut x2 = vec![0.0; b.len()];
+    let o2 = pcg(&op, &b, &mut x2, &params, &mut two);
+    println!("block-Jacobi: {} iterations; two-level: {} iterations", o1.iterations, o2.iterations);
+    assert!(o1.converged() && o2.converged());
+    assert!(o2.iterations * 4 < o1.iterations * 3, "two-level {} vs {}", o2.iterations, o1.iterations);
+    let d = x1.iter().zip(&x2).map(|(p, q)| (p - q).powi(2)).sum::<f64>().sqrt();
+    let nx = x1.iter().map(|p| p * p).sum::<f64>().sqrt();
+    assert!(d <= 1e-8 * nx, "solutions differ by {:e}", d / nx);
 }

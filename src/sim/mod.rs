@@ -2,6 +2,7 @@
 //! stress. It knows nothing of ROS, MCAP, async runtimes, clocks or logging: it takes a step
 //! input and returns a step report.
 
+pub mod coarse;
 pub mod element;
 pub mod material;
 pub mod mesh;

@@ -236,6 +236,8 @@ struct Workspace {
     dv_prev2: Vec<f64>,
     cg: CgWorkspace,
     x32: Vec<[f32; 4]>,
+    /// Free-vertex positions (coarse-space set-up).
+    xf: Vec<Vector3<f64>>,
     backup_x: Vec<Vector3<f64>>,
     backup_v: Vec<Vector3<f64>>,
 }
@@ -261,6 +263,7 @@ pub struct Simulation {
     time: f64,
     steps: u64,
     monitor: ExplicitMonitor,
+    last_cg_iterations: usize,
     ws: Workspace,
 }
 
@@ -329,6 +332,7 @@ impl Simulation {
             time: 0.0,
             steps: 0,
             monitor: ExplicitMonitor::default(),
+            last_cg_iterations: 0,
             ws: Workspace::default(),
             mesh,
         };
@@ -723,9 +727,18 @@ impl Simulation {
             *q = *p;
             *p = last;
         }
-        let op = ShiftedOperator { k: &self.k, mass: &self.mass_free, a: 1.0 + h * alpha, b: h * beta + h * h };
+        let (a_m, b_k) = (1.0 + h * alpha, h * beta + h * h);
+        self.prepare_coarse(a_m, b_k);
+        let op = ShiftedOperator { k: &self.k, mass: &self.mass_free, a: a_m, b: b_k };
         op.block_jacobi(&mut self.ws.cg.precond);
         let outcome = pcg(&op, &self.ws.rhs, &mut self.ws.dv, &self.params.cg, &mut self.ws.cg);
+        if let Some(c) = self.ws.cg.coarse.as_mut() {
+            if c.steps_since_rebuild == 0 {
+                c.baseline_iterations = outcome.iterations;
+            }
+            c.steps_since_rebuild += 1;
+        }
+        self.last_cg_iterations = outcome.iterations;
         let t4 = Instant::now();
         times.solve = t4 - t3;
         if matches!(outcome.stop, CgStop::NonFinite | CgStop::NegativeCurvature) {
@@ -747,6 +760,30 @@ impl Simulation {
         self.steps += 1;
         times.update = t4.elapsed();
         Ok(StepReport { time: self.time, cg: Some(outcome), energy, times })
+    }
+
+    /// Sets up the coarse correction of the implicit step's CG (meshes with at least
+    /// `COARSE_MIN_ROWS` free vertices): rebuilt from the current operator when the operator
+    /// scalings changed, every `COARSE_REBUILD_STEPS` steps, or when the iteration count has
+    /// grown by half since the last rebuild; otherwise only its aggregate rotations follow.
+    fn prepare_coarse(&mut self, a: f64, b: f64) {
+        if self.dofs.num_rows() < COARSE_MIN_ROWS || !self.params.cg.two_level {
+            self.ws.cg.coarse = None;
+            return;
+        }
+        let k = &self.k;
+        let cs = self.ws.cg.coarse.get_or_insert_with(|| super::coarse::CoarseSpace::new(k));
+        self.ws.xf.clear();
+        self.ws.xf.extend(self.dofs.vertex_of.iter().map(|&v| self.x[v as usize]));
+        let stale = !cs.is_factored()
+            || cs.scalings != (a, b)
+            || cs.steps_since_rebuild >= COARSE_REBUILD_STEPS
+            || (cs.baseline_iterations > 0 && self.last_cg_iterations > 2 * cs.baseline_iterations + 4);
+        if stale {
+            cs.rebuild(&self.k, &self.mass_free, a, b, &self.ws.xf);
+        } else {
+            cs.update_rotations(&self.ws.xf);
+        }
     }
 
     /// Symplectic Euler: `v += h·M⁻¹(f_ext + Mg − f_el − C·v)`, `x += h·v`.
@@ -917,8 +954,15 @@ impl Simulation {
         let op = ShiftedOperator { k: &self.k, mass: &self.mass_free, a: 0.0, b: 1.0 };
         op.block_jacobi(&mut self.ws.cg.precond);
         let mut dx = vec![0.0; res.len()];
-        let cg = CgParams { tolerance: (self.params.newton.tolerance * 0.1).min(self.params.cg.tolerance), max_iterations: self.params.cg.max_iterations.max(20 * res.len()) };
+        let cg = CgParams {
+            tolerance: (self.params.newton.tolerance * 0.1).min(self.params.cg.tolerance),
+            max_iterations: self.params.cg.max_iterations.max(20 * res.len()),
+            two_level: false,
+        };
+        // The statics CG runs on block-Jacobi alone (its operator has no mass term).
+        let coarse = self.ws.cg.coarse.take();
         let out = pcg(&op, res, &mut dx, &cg, &mut self.ws.cg);
+        self.ws.cg.coarse = coarse;
         report.cg_iterations += out.iterations;
         if matches!(out.stop, CgStop::NonFinite | CgStop::NegativeCurvature) {
             return Err(SimError::Solve(out));
@@ -1000,6 +1044,11 @@ fn project_out_rigid_modes(x: &[Vector3<f64>], v: &mut [f64]) {
 /// no cancellation, is not small against `h²K`; so the true residual stays below the requested
 /// 1e-6 (checked by a test). Tighter tolerances keep double precision.
 pub const SINGLE_PRECISION_MIN_TOLERANCE: f64 = 1e-6;
+
+/// Free vertices from which the implicit step uses the two-level coarse correction.
+const COARSE_MIN_ROWS: usize = 4 * super::coarse::AGGREGATE_SIZE;
+/// Steps between rebuilds of the coarse operator at most.
+const COARSE_REBUILD_STEPS: usize = 50;
 
 /// Below this many items the per-tet and per-vertex stages run on the calling thread.
 const PAR_TETS: usize = 2048;

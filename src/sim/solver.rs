@@ -13,11 +13,14 @@ pub struct CgParams {
     pub tolerance: f64,
     /// Iteration cap.
     pub max_iterations: usize,
+    /// Add the two-level coarse correction (`solver.two_level`) to block-Jacobi in the
+    /// implicit step (see [`super::coarse`]).
+    pub two_level: bool,
 }
 
 impl Default for CgParams {
     fn default() -> Self {
-        Self { tolerance: 1e-6, max_iterations: 500 }
+        Self { tolerance: 1e-6, max_iterations: 500, two_level: true }
     }
 }
 
@@ -95,6 +98,8 @@ pub struct CgWorkspace {
     ap: Vec<f64>,
     x32: Vec<[f32; 4]>,
     pub precond: Vec<Matrix3<f64>>,
+    /// Optional two-level coarse correction added to the block-Jacobi preconditioner.
+    pub coarse: Option<super::coarse::CoarseSpace>,
 }
 
 /// Solves `A·x = b` by block-Jacobi preconditioned CG, starting from the given `x` (warm
@@ -113,11 +118,16 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
         x.fill(0.0);
         return CgOutcome { iterations: 0, relative_residual: 0.0, stop: CgStop::Converged };
     }
-    let CgWorkspace { r, z, p, ap, x32, precond } = ws;
+    let CgWorkspace { r, z, p, ap, x32, precond, coarse } = ws;
+    let mut coarse = coarse.as_mut().filter(|c| c.is_factored());
     // r = b − A·x
     op.apply(x, ap, x32);
     r.iter_mut().zip(b).zip(ap.iter()).for_each(|((r, b), a)| *r = b - a);
     let (mut rr, mut rz) = precondition(precond, r, z);
+    if let Some(c) = coarse.as_mut() {
+        c.apply_add(r, z);
+        rz = dot(r, z);
+    }
     p.copy_from_slice(z);
     let target = params.tolerance * bnorm;
     let mut it = 0;
@@ -137,7 +147,13 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
         }
         let alpha = rz / pap;
         // Fused: x += αp, r −= α·Ap, z = P⁻¹r, with r·r and r·z.
-        let (rr_new, rz_new) = fused_update(alpha, precond, x, r, z, p, ap);
+        let (rr_new, mut rz_new) = fused_update(alpha, precond, x, r, z, p, ap);
+        if let Some(c) = coarse.as_mut() {
+            if rr_new.sqrt() > target {
+                c.apply_add(r, z);
+                rz_new = dot(r, z);
+            }
+        }
         it += 1;
         rr = rr_new;
         let beta = rz_new / rz;
@@ -234,8 +250,17 @@ pub struct CholeskyFactor {
     llt: faer::sparse::linalg::solvers::Llt<usize, f64>,
 }
 
+/// Makes faer run its factorisations and solves on the calling thread, so that their results
+/// (and everything downstream) do not depend on the number of worker threads.
+pub fn sequential_faer() {
+    if faer::get_global_parallelism() != faer::Par::Seq {
+        faer::set_global_parallelism(faer::Par::Seq);
+    }
+}
+
 impl CholeskyFactor {
     pub fn new(k: &BlockCsr, mass: &[f64], a: f64, b: f64) -> Result<Self, DirectError> {
+        sequential_faer();
         let m = k.to_faer_lower(a, mass, b);
         let llt = m.sp_cholesky(faer::Side::Lower).map_err(|e| DirectError::NotPositiveDefinite(format!("{e:?}")))?;
         Ok(Self { llt })
