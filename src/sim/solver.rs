@@ -14,13 +14,15 @@ pub struct CgParams {
     /// Iteration cap.
     pub max_iterations: usize,
     /// Add the two-level coarse correction (`solver.two_level`) to block-Jacobi in the
-    /// implicit step (see [`super::coarse`]).
+    /// implicit step (see [`super::coarse`]). It cuts iterations by a third on the 43,740-tet
+    /// beam but, at a tolerance of 1e-6 on two cores, costs about as much as it saves; off by
+    /// default.
     pub two_level: bool,
 }
 
 impl Default for CgParams {
     fn default() -> Self {
-        Self { tolerance: 1e-6, max_iterations: 500, two_level: true }
+        Self { tolerance: 1e-6, max_iterations: 500, two_level: false }
     }
 }
 
