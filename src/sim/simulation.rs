@@ -222,6 +222,9 @@ struct Workspace {
     forces: Vec<Vector3<f64>>,
     /// Per tet: nodal forces `V·P·b_a` (force stage).
     pv: Vec<[Vector3<f64>; 4]>,
+    /// Per tet: the rotation of the previous time step (rotation prediction).
+    q_prev: Vec<UnitQuaternion<f64>>,
+    q_prev_valid: bool,
     /// Per tet: rotated gradients `c_a = R·b_a` (warped refill).
     c: Vec<[Vector3<f64>; 4]>,
     /// Per tet: full tangent blocks (exact-tangent refill only).
@@ -424,6 +427,7 @@ impl Simulation {
         self.ws.dv.fill(0.0);
         self.ws.dv_prev.fill(0.0);
         self.ws.dv_prev2.fill(0.0);
+        self.ws.q_prev_valid = false;
         Ok(())
     }
 
@@ -433,6 +437,7 @@ impl Simulation {
         self.v.fill(Vector3::zeros());
         self.rotations.fill(UnitQuaternion::identity());
         self.rotations_valid = false;
+        self.ws.q_prev_valid = false;
         self.time = 0.0;
         self.steps = 0;
         self.monitor = ExplicitMonitor::default();
@@ -459,17 +464,30 @@ impl Simulation {
     /// Stage 1: per-tet rotations of the polar decomposition (warm-started; corotated only)
     /// and the rotated shape gradients `c_a = R·b_a` used by the warped refill.
     pub fn update_rotations(&mut self) {
+        self.update_rotations_with(false);
+    }
+
+    /// As [`Simulation::update_rotations`]; with `predict` (once per time step) the warm start
+    /// repeats each tet's last rotation increment, `q_n·q_{n−1}⁻¹·q_n`, which leaves Newton
+    /// only the change of angular velocity to correct (typically one iteration instead of two).
+    fn update_rotations_with(&mut self, predict: bool) {
         let nt = self.mesh.num_tets();
         self.ws.rot.resize(nt, Matrix3::identity());
         self.ws.c.resize(nt, [Vector3::zeros(); 4]);
+        self.ws.q_prev.resize(nt, UnitQuaternion::identity());
         let corotated = self.params.model == ModelKind::Corotated;
         let valid = self.rotations_valid;
+        let use_prev = predict && valid && self.ws.q_prev_valid;
         let (tets, x, rest) = (self.mesh.tets(), &self.x, &self.rest);
-        let work = |t: usize, q: &mut UnitQuaternion<f64>, r: &mut Matrix3<f64>, c: &mut [Vector3<f64>; 4]| {
+        let work = |t: usize, q: &mut UnitQuaternion<f64>, qp: &mut UnitQuaternion<f64>, r: &mut Matrix3<f64>, c: &mut [Vector3<f64>; 4]| {
             if corotated {
                 let p = tets[t].map(|i| x[i]);
                 let f = rest[t].deformation_gradient(&p);
-                let (nq, _) = extract_rotation(&f, valid.then_some(*q));
+                let guess = if use_prev { Some(*q * qp.inverse() * *q) } else { valid.then_some(*q) };
+                let (nq, _) = extract_rotation(&f, guess);
+                if predict {
+                    *qp = *q;
+                }
                 *q = nq;
                 *r = nq.to_rotation_matrix().into_inner();
             } else {
@@ -477,11 +495,20 @@ impl Simulation {
             }
             *c = rest[t].grads.map(|g| *r * g);
         };
-        let (q, r, c) = (&mut self.rotations, &mut self.ws.rot, &mut self.ws.c);
+        let (q, qp, r, c) = (&mut self.rotations, &mut self.ws.q_prev, &mut self.ws.rot, &mut self.ws.c);
         if nt >= PAR_TETS {
-            q.par_iter_mut().zip(r.par_iter_mut()).zip(c.par_iter_mut()).enumerate().with_min_len(256).for_each(|(t, ((q, r), c))| work(t, q, r, c));
+            q.par_iter_mut()
+                .zip(qp.par_iter_mut())
+                .zip(r.par_iter_mut())
+                .zip(c.par_iter_mut())
+                .enumerate()
+                .with_min_len(256)
+                .for_each(|(t, (((q, qp), r), c))| work(t, q, qp, r, c));
         } else {
-            q.iter_mut().zip(r.iter_mut()).zip(c.iter_mut()).enumerate().for_each(|(t, ((q, r), c))| work(t, q, r, c));
+            q.iter_mut().zip(qp.iter_mut()).zip(r.iter_mut()).zip(c.iter_mut()).enumerate().for_each(|(t, (((q, qp), r), c))| work(t, q, qp, r, c));
+        }
+        if predict {
+            self.ws.q_prev_valid = valid && corotated;
         }
         self.rotations_valid = corotated;
     }
@@ -689,7 +716,7 @@ impl Simulation {
         let g = self.params.gravity;
         let t0 = Instant::now();
         let saved_rot = (self.params.model == ModelKind::Corotated).then(|| self.rotations.clone());
-        self.update_rotations();
+        self.update_rotations_with(true);
         let t1 = Instant::now();
         times.rotations = t1 - t0;
         let elastic = self.compute_forces();
@@ -748,6 +775,7 @@ impl Simulation {
             if let Some(r) = saved_rot {
                 self.rotations = r;
             }
+            self.ws.q_prev_valid = false;
             return Err(SimError::Solve(outcome));
         }
         let dv = as_vec3(&self.ws.dv);
@@ -793,7 +821,7 @@ impl Simulation {
         let (alpha, beta) = (self.params.damping.mass, self.params.damping.stiffness);
         let g = self.params.gravity;
         let t0 = Instant::now();
-        self.update_rotations();
+        self.update_rotations_with(true);
         let t1 = Instant::now();
         times.rotations = t1 - t0;
         let elastic = self.compute_forces();
