@@ -684,6 +684,19 @@ impl Simulation {
         }
     }
 
+    /// The per-step element stages shared by both integrators: rotations (predicted warm
+    /// start), then elastic forces; returns the energies at the start of the step.
+    fn element_stages(&mut self, times: &mut StageTimes) -> Energy {
+        let t0 = Instant::now();
+        self.update_rotations_with(true);
+        let t1 = Instant::now();
+        times.rotations = t1 - t0;
+        let elastic = self.compute_forces();
+        let energy = Energy { kinetic: self.kinetic_energy(), elastic, gravity: self.gravity_energy() };
+        times.forces = t1.elapsed();
+        energy
+    }
+
     /// Gathers free-vertex velocities into `ws.vel` and returns `K·v` in `ws.kv`.
     fn gather_velocity_and_kv(&mut self) {
         let n = self.dofs.num_rows();
@@ -714,15 +727,9 @@ impl Simulation {
         let h = self.params.time_step;
         let (alpha, beta) = (self.params.damping.mass, self.params.damping.stiffness);
         let g = self.params.gravity;
-        let t0 = Instant::now();
         let saved_rot = (self.params.model == ModelKind::Corotated).then(|| self.rotations.clone());
-        self.update_rotations_with(true);
-        let t1 = Instant::now();
-        times.rotations = t1 - t0;
-        let elastic = self.compute_forces();
-        let energy = Energy { kinetic: self.kinetic_energy(), elastic, gravity: self.gravity_energy() };
+        let energy = self.element_stages(&mut times);
         let t2 = Instant::now();
-        times.forces = t2 - t1;
         let single = self.params.cg.tolerance >= SINGLE_PRECISION_MIN_TOLERANCE;
         self.refill(Tangent::Warped, single);
         let t3 = Instant::now();
@@ -820,14 +827,8 @@ impl Simulation {
         let h = self.params.time_step;
         let (alpha, beta) = (self.params.damping.mass, self.params.damping.stiffness);
         let g = self.params.gravity;
-        let t0 = Instant::now();
-        self.update_rotations_with(true);
-        let t1 = Instant::now();
-        times.rotations = t1 - t0;
-        let elastic = self.compute_forces();
-        let energy = Energy { kinetic: self.kinetic_energy(), elastic, gravity: self.gravity_energy() };
+        let energy = self.element_stages(&mut times);
         let t2 = Instant::now();
-        times.forces = t2 - t1;
         let mech = energy.kinetic + energy.elastic;
         let initial = *self.monitor.initial.get_or_insert(mech);
         let limit = ENERGY_GROWTH_LIMIT * (initial + self.monitor.max_work) + 1e-300;
