@@ -282,16 +282,12 @@ impl BlockCsr {
 
 /// Views a flat `[x0 y0 z0 x1 …]` slice as 3-vectors.
 pub fn as_vec3(x: &[f64]) -> &[Vector3<f64>] {
-    assert!(x.len() % 3 == 0);
-    // SAFETY: Vector3<f64> is repr(C) over [f64; 3] (nalgebra's ArrayStorage), same alignment as f64.
-    unsafe { std::slice::from_raw_parts(x.as_ptr() as *const Vector3<f64>, x.len() / 3) }
+    bytemuck::cast_slice(x)
 }
 
 /// Mutable version of [`as_vec3`].
 pub fn as_vec3_mut(x: &mut [f64]) -> &mut [Vector3<f64>] {
-    assert!(x.len() % 3 == 0);
-    // SAFETY: see `as_vec3`.
-    unsafe { std::slice::from_raw_parts_mut(x.as_mut_ptr() as *mut Vector3<f64>, x.len() / 3) }
+    bytemuck::cast_slice_mut(x)
 }
 
 /// A raw pointer that may be shared across threads for disjoint writes.
