@@ -2,7 +2,8 @@
 //! corotated tetrahedral FEM.
 //!
 //! [`sim`] is the pure simulation core; [`config`] reads the ROS 2 parameter file shared by
-//! the node and the headless commands; [`vtk`] writes results for ParaView.
+//! the node and the headless commands; [`vtk`] writes results for ParaView; [`msgdef`] reads
+//! the `.msg` interface definitions of `msg/` (package `ductile_msgs`).
 //!
 //! ```
 //! use ductile::sim::{SimParams, Simulation, TetMesh};
@@ -20,5 +21,6 @@
 //! ```
 
 pub mod config;
+pub mod msgdef;
 pub mod sim;
 pub mod vtk;
