@@ -7,7 +7,7 @@
 //! and to the 10× target, and the growth exponent of step cost with tet count.
 //!
 //! `cargo bench --bench implicit_step` (env `DUCTILE_BENCH_STEPS`, default 200 measured steps
-//! after 20 warm-up steps; `DUCTILE_BENCH_ONLY=0|1|2` runs one grid on one thread).
+//! after 20 warm-up steps; `DUCTILE_BENCH_ONLY=0|1|2` runs one grid, on `DUCTILE_BENCH_THREADS` threads (default 1)).
 
 use ductile::sim::{SimParams, Simulation, TetMesh};
 use nalgebra::Vector3;
@@ -81,7 +81,8 @@ fn main() {
     let grids = [[30, 3, 3], [60, 6, 6], [90, 9, 9]];
     // DUCTILE_BENCH_ONLY=g runs only grid g (0, 1, 2) on one thread, for profiling.
     if let Some(g) = std::env::var("DUCTILE_BENCH_ONLY").ok().and_then(|s| s.parse::<usize>().ok()) {
-        let r = run(grids[g.min(2)], 1, warmup, steps);
+        let threads = std::env::var("DUCTILE_BENCH_THREADS").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
+        let r = run(grids[g.min(2)], threads, warmup, steps);
         println!(
             "{} tets: {:.3} ms/step (p10-p90 {:.3}-{:.3}), {:.1} CG iterations; rot {:.3} force {:.3} refill {:.3} solve {:.3}",
             r.tets, r.median, r.p10, r.p90, r.cg, r.stages[0], r.stages[1], r.stages[2], r.stages[3]

@@ -54,3 +54,27 @@ fn bad_parameters_fail_with_the_key_named() {
     assert!(e.contains("'material.density' = -3 is out of range"), "{e}");
     assert!(!std::path::Path::new("/tmp/never.vtu").exists());
 }
+
+#[test]
+fn unstable_explicit_run_stops_with_the_reason_and_keeps_its_frames() {
+    let d = tmp("unstable");
+    let o = ductile()
+        .args(["simulate", "--steps", "400", "--every", "5", "-p", "solver.integrator:=explicit_euler", "-p", "solver.time_step:=0.001", "--out"])
+        .arg(&d)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("explicit integration is unstable") && e.contains("estimated stable step"), "{e}");
+    let pvd = std::fs::read_to_string(d.join("ductile.pvd")).unwrap();
+    assert!(pvd.contains("frame_000000.vtu"));
+    // No frame holds a non-finite value.
+    for entry in std::fs::read_dir(&d).unwrap() {
+        let p = entry.unwrap().path();
+        if p.extension().is_some_and(|x| x == "vtu") {
+            let t = std::fs::read_to_string(&p).unwrap();
+            assert!(!t.contains("NaN") && !t.contains("inf"), "{}", p.display());
+        }
+    }
+    std::fs::remove_dir_all(d).ok();
+}
