@@ -9,9 +9,9 @@
 //! `cargo bench --bench implicit_step` (env `DUCTILE_BENCH_STEPS`, default 200 measured steps
 //! after 20 warm-up steps; `DUCTILE_BENCH_ONLY=0|1|2` runs one grid, on `DUCTILE_BENCH_THREADS` threads (default 1)).
 
-use ductile::sim::{SimParams, Simulation, TetMesh};
+use ductile::sim::{SimParams, Simulation, Stage, TetMesh};
 use nalgebra::Vector3;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// The reference simulator's ms/step on this workload, and ductile's target (10× faster).
 const REFERENCE_MS: [f64; 3] = [1.82, 23.6, 110.0];
@@ -54,15 +54,31 @@ fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_
         let mut iters = 0;
         let ms = |d: Duration| d.as_secs_f64() * 1e3;
         for _ in 0..steps {
-            let r = sim.step(&[]).unwrap();
+            // Stage times from the step's observer: rotations, forces, refill, solve + update.
+            let mut t = [Duration::ZERO; 4];
+            let start = Instant::now();
+            let mut last = start;
+            let r = sim
+                .step_observed(&[], &mut |stage| {
+                    let now = Instant::now();
+                    let k = match stage {
+                        Stage::Rotations => 0,
+                        Stage::Forces => 1,
+                        Stage::Refill => 2,
+                        Stage::Solve | Stage::Update => 3,
+                    };
+                    t[k] += now - last;
+                    last = now;
+                })
+                .unwrap();
+            let elapsed = start.elapsed();
             let cg = r.cg.unwrap();
             assert!(cg.converged(), "CG did not converge: {cg:?}");
             iters += cg.iterations;
-            total.push(ms(r.times.total()));
-            st[0].push(ms(r.times.rotations));
-            st[1].push(ms(r.times.forces));
-            st[2].push(ms(r.times.refill));
-            st[3].push(ms(r.times.solve + r.times.update));
+            total.push(ms(elapsed));
+            for k in 0..4 {
+                st[k].push(ms(t[k]));
+            }
         }
         Row {
             tets,

@@ -5,8 +5,8 @@
 //! Fixed vertices are eliminated (they keep their rest position and zero velocity).
 //!
 //! [`Simulation::step`] runs the stages: rotations (corotated only) → element forces →
-//! stiffness refill → solve → update; each stage is timed in [`StageTimes`] for profiling
-//! (the timings never influence results).
+//! stiffness refill → solve → update. The core reads no clock: a caller that wants stage
+//! timings passes an observer to [`Simulation::step_observed`], called as each stage ends.
 
 use super::element::RestElement;
 use super::material::{Material, MaterialError};
@@ -17,7 +17,6 @@ use super::sparse::{BlockCsr, DofMap, NO_SLOT, SharedMut, as_vec3, as_vec3_mut, 
 use super::stress::{TetStress, vertex_average};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rayon::prelude::*;
-use std::time::{Duration, Instant};
 
 /// Time integrator (`solver.integrator`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -137,20 +136,20 @@ pub enum SimError {
     Direct(#[from] DirectError),
 }
 
-/// Wall time spent in each stage of the last step (profiling only).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct StageTimes {
-    pub rotations: Duration,
-    pub forces: Duration,
-    pub refill: Duration,
-    pub solve: Duration,
-    pub update: Duration,
-}
-
-impl StageTimes {
-    pub fn total(&self) -> Duration {
-        self.rotations + self.forces + self.refill + self.solve + self.update
-    }
+/// A stage of [`Simulation::step`], reported to the observer of
+/// [`Simulation::step_observed`] when it ends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    /// Per-tet rotations (corotated) and rotated shape gradients.
+    Rotations,
+    /// Elastic forces and energies.
+    Forces,
+    /// Stiffness refill (implicit, or explicit with stiffness damping).
+    Refill,
+    /// Right-hand side and linear solve (implicit only).
+    Solve,
+    /// Velocity and position update.
+    Update,
 }
 
 /// Energies at the start of a step [J].
@@ -176,7 +175,6 @@ pub struct StepReport {
     /// Linear solve outcome (implicit only). A capped solve is applied as it stands.
     pub cg: Option<CgOutcome>,
     pub energy: Energy,
-    pub times: StageTimes,
 }
 
 /// What a static solve did.
@@ -677,23 +675,26 @@ impl Simulation {
     /// Advances one time step with external per-vertex forces `ext` [N] (empty = none).
     /// On error the state is unchanged.
     pub fn step(&mut self, ext: &[Vector3<f64>]) -> Result<StepReport, SimError> {
+        self.step_observed(ext, &mut |_| {})
+    }
+
+    /// As [`Simulation::step`], calling `observe` as each [`Stage`] ends (e.g. to time them).
+    pub fn step_observed(&mut self, ext: &[Vector3<f64>], observe: &mut dyn FnMut(Stage)) -> Result<StepReport, SimError> {
         self.check_forces(ext)?;
         match self.params.integrator {
-            Integrator::ImplicitEuler => self.step_implicit(ext),
-            Integrator::ExplicitEuler => self.step_explicit(ext),
+            Integrator::ImplicitEuler => self.step_implicit(ext, observe),
+            Integrator::ExplicitEuler => self.step_explicit(ext, observe),
         }
     }
 
     /// The per-step element stages shared by both integrators: rotations (predicted warm
     /// start), then elastic forces; returns the energies at the start of the step.
-    fn element_stages(&mut self, times: &mut StageTimes) -> Energy {
-        let t0 = Instant::now();
+    fn element_stages(&mut self, observe: &mut dyn FnMut(Stage)) -> Energy {
         self.update_rotations_with(true);
-        let t1 = Instant::now();
-        times.rotations = t1 - t0;
+        observe(Stage::Rotations);
         let elastic = self.compute_forces();
         let energy = Energy { kinetic: self.kinetic_energy(), elastic, gravity: self.gravity_energy() };
-        times.forces = t1.elapsed();
+        observe(Stage::Forces);
         energy
     }
 
@@ -722,18 +723,15 @@ impl Simulation {
     /// Backward Euler, linearised once per step (SPEC §1):
     /// `(M + hC + h²K)·Δv = h·(f_ext + Mg − f_el − C·v − h·K·v)`, `v += Δv`, `x += h·v`,
     /// with `K` the warped (corotated) or exact tangent at the start of the step.
-    fn step_implicit(&mut self, ext: &[Vector3<f64>]) -> Result<StepReport, SimError> {
-        let mut times = StageTimes::default();
+    fn step_implicit(&mut self, ext: &[Vector3<f64>], observe: &mut dyn FnMut(Stage)) -> Result<StepReport, SimError> {
         let h = self.params.time_step;
         let (alpha, beta) = (self.params.damping.mass, self.params.damping.stiffness);
         let g = self.params.gravity;
         let saved_rot = (self.params.model == ModelKind::Corotated).then(|| self.rotations.clone());
-        let energy = self.element_stages(&mut times);
-        let t2 = Instant::now();
+        let energy = self.element_stages(observe);
         let single = self.params.cg.tolerance >= SINGLE_PRECISION_MIN_TOLERANCE;
         self.refill(Tangent::Warped, single);
-        let t3 = Instant::now();
-        times.refill = t3 - t2;
+        observe(Stage::Refill);
 
         self.gather_velocity_and_kv();
         let n = self.dofs.num_rows();
@@ -773,8 +771,7 @@ impl Simulation {
             c.steps_since_rebuild += 1;
         }
         self.last_cg_iterations = outcome.iterations;
-        let t4 = Instant::now();
-        times.solve = t4 - t3;
+        observe(Stage::Solve);
         if matches!(outcome.stop, CgStop::NonFinite | CgStop::NegativeCurvature) {
             self.ws.dv.fill(0.0);
             self.ws.dv_prev.fill(0.0);
@@ -793,8 +790,8 @@ impl Simulation {
         }
         self.time += h;
         self.steps += 1;
-        times.update = t4.elapsed();
-        Ok(StepReport { time: self.time, cg: Some(outcome), energy, times })
+        observe(Stage::Update);
+        Ok(StepReport { time: self.time, cg: Some(outcome), energy })
     }
 
     /// Sets up the coarse correction of the implicit step's CG (meshes with at least
@@ -822,13 +819,11 @@ impl Simulation {
     }
 
     /// Symplectic Euler: `v += h·M⁻¹(f_ext + Mg − f_el − C·v)`, `x += h·v`.
-    fn step_explicit(&mut self, ext: &[Vector3<f64>]) -> Result<StepReport, SimError> {
-        let mut times = StageTimes::default();
+    fn step_explicit(&mut self, ext: &[Vector3<f64>], observe: &mut dyn FnMut(Stage)) -> Result<StepReport, SimError> {
         let h = self.params.time_step;
         let (alpha, beta) = (self.params.damping.mass, self.params.damping.stiffness);
         let g = self.params.gravity;
-        let energy = self.element_stages(&mut times);
-        let t2 = Instant::now();
+        let energy = self.element_stages(observe);
         let mech = energy.kinetic + energy.elastic;
         let initial = *self.monitor.initial.get_or_insert(mech);
         let limit = ENERGY_GROWTH_LIMIT * (initial + self.monitor.max_work) + 1e-300;
@@ -839,9 +834,8 @@ impl Simulation {
         if beta > 0.0 {
             self.refill(Tangent::Warped, false);
             self.gather_velocity_and_kv();
+            observe(Stage::Refill);
         }
-        let t3 = Instant::now();
-        times.refill = t3 - t2;
         self.backup();
         let mut work = 0.0;
         for (r, &vi) in self.dofs.vertex_of.iter().enumerate() {
@@ -863,8 +857,8 @@ impl Simulation {
         self.monitor.max_work = self.monitor.max_work.max(self.monitor.work);
         self.time += h;
         self.steps += 1;
-        times.update = t3.elapsed();
-        Ok(StepReport { time: self.time, cg: None, energy, times })
+        observe(Stage::Update);
+        Ok(StepReport { time: self.time, cg: None, energy })
     }
 
     /// Estimated largest stable explicit time step `2/ω_max` [s], never above the true one.
