@@ -188,10 +188,10 @@ pub fn check(key: &str, spec: &ParamSpec, value: &Value) -> Result<(), ConfigErr
         if !x.is_finite() {
             return Err(ConfigError::Invalid { key: key.into(), message: format!("{x} is not a finite number") });
         }
-        if let Some((lo, hi)) = spec.range {
-            if x < lo || x > hi {
-                return Err(ConfigError::Range { key: key.into(), value: x, lo, hi });
-            }
+        if let Some((lo, hi)) = spec.range
+            && (x < lo || x > hi)
+        {
+            return Err(ConfigError::Range { key: key.into(), value: x, lo, hi });
         }
         Ok(())
     };
@@ -492,12 +492,12 @@ impl Scene {
             LoadedMesh { mesh, groups: BTreeMap::new() }
         } else {
             let mut path = PathBuf::from(&m.file);
-            if path.is_relative() && !path.exists() {
-                if let Some(dir) = params_dir {
-                    if dir.join(&path).exists() {
-                        path = dir.join(&path);
-                    }
-                }
+            if path.is_relative()
+                && !path.exists()
+                && let Some(dir) = params_dir
+                && dir.join(&path).exists()
+            {
+                path = dir.join(&path);
             }
             let mut l = load_mesh(&path)?;
             if m.scale != 1.0 {

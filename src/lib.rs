@@ -20,6 +20,9 @@
 //! assert!(sim.positions().iter().all(|p| p.z <= 0.02 + 1e-12));
 //! ```
 
+// Index loops over small fixed ranges (vertices of a tet, components) read like the formulas.
+#![allow(clippy::needless_range_loop)]
+
 pub mod config;
 pub mod msgdef;
 pub mod sim;

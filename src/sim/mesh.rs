@@ -86,7 +86,7 @@ impl TetMesh {
     /// varying slowest (for `[90, 9, 9]`: y fastest, then z, then x).
     pub fn generate_box(origin: Vector3<f64>, size: Vector3<f64>, cells: [usize; 3]) -> Result<Self, MeshError> {
         let bad = MeshError::BadBox { size: [size.x, size.y, size.z], cells };
-        if cells.iter().any(|&c| c == 0) || size.iter().any(|s| !(s.is_finite() && *s > 0.0)) || !origin.iter().all(|o| o.is_finite()) {
+        if cells.contains(&0) || size.iter().any(|s| !(s.is_finite() && *s > 0.0)) || !origin.iter().all(|o| o.is_finite()) {
             return Err(bad);
         }
         // Number along the axis with the most cells last (slowest): for a beam the vertex graph

@@ -165,8 +165,9 @@ pub fn parse_gmsh(text: &str, path: &Path) -> Result<LoadedMesh, MeshFileError> 
     let mut names: HashMap<(i32, i32), String> = HashMap::new();
     let mut entity_phys: HashMap<(i32, i32), Vec<i32>> = HashMap::new();
     let mut raw = RawMesh::default();
-    // Elements as (physical key list, node ids), resolved after all sections are read.
-    let mut grouped: Vec<(Vec<(i32, i32)>, Vec<u64>)> = Vec::new();
+    // Elements as (physical keys (dim, tag), node ids), resolved after all sections are read.
+    type Grouped = Vec<(Vec<(i32, i32)>, Vec<u64>)>;
+    let mut grouped: Grouped = Vec::new();
     while let Some(l) = c.next_opt() {
         match l {
             "$MeshFormat" => {

@@ -150,11 +150,11 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
         let alpha = rz / pap;
         // Fused: x += αp, r −= α·Ap, z = P⁻¹r, with r·r and r·z.
         let (rr_new, mut rz_new) = fused_update(alpha, precond, x, r, z, p, ap);
-        if let Some(c) = coarse.as_mut() {
-            if rr_new.sqrt() > target {
-                c.apply_add(r, z);
-                rz_new = dot(r, z);
-            }
+        if let Some(c) = coarse.as_mut()
+            && rr_new.sqrt() > target
+        {
+            c.apply_add(r, z);
+            rz_new = dot(r, z);
         }
         it += 1;
         rr = rr_new;

@@ -300,13 +300,6 @@ unsafe impl<T> Sync for SharedMut<T> {}
 
 impl<T> SharedMut<T> {
     /// # Safety
-    /// `i` must be in bounds and not accessed concurrently by another thread.
-    #[inline(always)]
-    pub unsafe fn get(&self, i: usize) -> &mut T {
-        unsafe { &mut *self.0.add(i) }
-    }
-
-    /// # Safety
     /// `lo..lo + len` must be in bounds and not accessed concurrently by another thread.
     #[inline(always)]
     #[allow(clippy::mut_from_ref)]
