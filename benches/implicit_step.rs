@@ -31,7 +31,7 @@ fn percentile(v: &mut [f64], q: f64) -> f64 {
 }
 
 fn run(cells: [usize; 3], threads: usize, warmup: usize, steps: usize) -> Row {
-    run_with(cells, threads, warmup, steps, false)
+    run_with(cells, threads, warmup, steps, true)
 }
 
 fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_level: bool) -> Row {
@@ -137,9 +137,9 @@ fn main() {
         println!("        step cost grows like tets^{exponent:.2} on {threads} thread(s) (target <= 1.15)");
     }
     println!("'vs ref': reference simulator ms/step divided by ductile's; 'target': 10x goal divided by ductile's (>= 1 meets it)");
-    println!("with the two-level coarse correction (solver.two_level = true), 2 threads:");
+    println!("block-Jacobi alone (solver.two_level = false), 2 threads:");
     for (g, cells) in grids.iter().enumerate() {
-        let r = run_with(*cells, 2, warmup, steps, true);
+        let r = run_with(*cells, 2, warmup, steps, false);
         println!(
             "{:>7} {:>3} {:>9.3} {:>8.3}-{:<8.3} {:>6.1} | {:>8.3} {:>8.3} {:>8.3} {:>8.3} | {:>7.2}x {:>7.2}x",
             r.tets, 2, r.median, r.p10, r.p90, r.cg, r.stages[0], r.stages[1], r.stages[2], r.stages[3],

@@ -429,6 +429,7 @@ pub fn sim_params(p: &Params) -> Result<SimParams, ConfigError> {
             tolerance: p.f64("solver.cg_tolerance")?,
             max_iterations: p.i64("solver.cg_max_iterations")? as usize,
             two_level: p.bool("solver.two_level")?,
+            ..CgParams::default()
         },
         newton: NewtonParams {
             tolerance: p.f64("solver.newton_tolerance")?,

@@ -1,6 +1,6 @@
 //! Same inputs → bit-identical results, whatever the thread count: every parallel sum runs in
 //! a fixed order. The mesh is large enough (12,960 tets, 9,261 free dofs) for every stage and
-//! vector kernel to take its parallel path.
+//! vector kernel to take its parallel path, with and without the two-level coarse correction.
 
 use ductile::sim::{SimParams, Simulation, TetMesh};
 use nalgebra::Vector3;
@@ -12,6 +12,7 @@ fn run(threads: usize, two_level: bool) -> (Vec<Vector3<f64>>, Vec<usize>) {
         let clamp: Vec<usize> = (0..mesh.num_vertices()).filter(|&i| mesh.vertices()[i].x.abs() < 1e-9).collect();
         let mut p = SimParams::default();
         p.cg.two_level = two_level;
+        p.cg.two_level_min_vertices = 1000;
         let mut sim = Simulation::new(mesh, &clamp, p).unwrap();
         let mut push = vec![Vector3::zeros(); sim.positions().len()];
         push[sim.positions().len() - 1] = Vector3::new(0.0, 0.5, 0.0);

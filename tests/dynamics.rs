@@ -200,7 +200,7 @@ fn single_precision_operator_meets_the_double_precision_residual() {
         let mut ws = CgWorkspace::default();
         op.block_jacobi(&mut ws.precond);
         let mut x = vec![0.0; n];
-        let params = ductile::sim::CgParams { tolerance: 1e-6, max_iterations: 1000, two_level: false };
+        let params = ductile::sim::CgParams { tolerance: 1e-6, max_iterations: 1000, two_level: false, two_level_min_vertices: 0 };
         let out = pcg(&op, &b, &mut x, &params, &mut ws);
         assert!(out.converged(), "{label}: {out:?}");
         let exact = ShiftedOperator { k: &k64, mass: &m, a: 1.0, b: h * h };

@@ -795,11 +795,11 @@ impl Simulation {
     }
 
     /// Sets up the coarse correction of the implicit step's CG (meshes with at least
-    /// `COARSE_MIN_ROWS` free vertices): rebuilt from the current operator when the operator
+    /// `cg.two_level_min_vertices` free vertices): rebuilt from the current operator when the operator
     /// scalings changed, every `COARSE_REBUILD_STEPS` steps, or when the iteration count has
     /// grown by half since the last rebuild; otherwise only its aggregate rotations follow.
     fn prepare_coarse(&mut self, a: f64, b: f64) {
-        if self.dofs.num_rows() < COARSE_MIN_ROWS || !self.params.cg.two_level {
+        if self.dofs.num_rows() < self.params.cg.two_level_min_vertices.max(1) || !self.params.cg.two_level {
             self.ws.cg.coarse = None;
             return;
         }
@@ -981,6 +981,7 @@ impl Simulation {
             tolerance: (self.params.newton.tolerance * 0.1).min(self.params.cg.tolerance),
             max_iterations: self.params.cg.max_iterations.max(20 * res.len()),
             two_level: false,
+            two_level_min_vertices: 0,
         };
         // The statics CG runs on block-Jacobi alone (its operator has no mass term).
         let coarse = self.ws.cg.coarse.take();
@@ -1068,8 +1069,6 @@ fn project_out_rigid_modes(x: &[Vector3<f64>], v: &mut [f64]) {
 /// 1e-6 (checked by a test). Tighter tolerances keep double precision.
 pub const SINGLE_PRECISION_MIN_TOLERANCE: f64 = 1e-6;
 
-/// Free vertices from which the implicit step uses the two-level coarse correction.
-const COARSE_MIN_ROWS: usize = 4 * super::coarse::AGGREGATE_SIZE;
 /// Steps between rebuilds of the coarse operator at most.
 const COARSE_REBUILD_STEPS: usize = 50;
 

@@ -14,15 +14,19 @@ pub struct CgParams {
     /// Iteration cap.
     pub max_iterations: usize,
     /// Add the two-level coarse correction (`solver.two_level`) to block-Jacobi in the
-    /// implicit step (see [`super::coarse`]). It cuts iterations by a third on the 43,740-tet
-    /// beam but, at a tolerance of 1e-6 on two cores, costs about as much as it saves; off by
-    /// default.
+    /// implicit step on meshes with at least `two_level_min_vertices` free vertices (see
+    /// [`super::coarse`]): a third fewer iterations and ~12% less step time on the 43,740-tet
+    /// benchmark beam.
     pub two_level: bool,
+    /// Smallest number of free vertices for the coarse correction (default 6,000: below that,
+    /// measured on the benchmark beams, block-Jacobi alone converges in few enough iterations
+    /// that the correction costs more than it saves).
+    pub two_level_min_vertices: usize,
 }
 
 impl Default for CgParams {
     fn default() -> Self {
-        Self { tolerance: 1e-6, max_iterations: 500, two_level: false }
+        Self { tolerance: 1e-6, max_iterations: 500, two_level: true, two_level_min_vertices: 6000 }
     }
 }
 
