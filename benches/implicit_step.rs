@@ -7,7 +7,8 @@
 //! and to the 10× target, and the growth exponent of step cost with tet count.
 //!
 //! `cargo bench --bench implicit_step` (env `DUCTILE_BENCH_STEPS`, default 200 measured steps
-//! after 20 warm-up steps; `DUCTILE_BENCH_ONLY=0|1|2` runs one grid, on `DUCTILE_BENCH_THREADS` threads (default 1)).
+//! after 20 warm-up steps; `DUCTILE_BENCH_ONLY=0|1|2` runs one grid, on `DUCTILE_BENCH_THREADS` threads (default 1), with `DUCTILE_BENCH_TWO_LEVEL=1`
+//! the two-level correction).
 
 use ductile::sim::{SimParams, Simulation, Stage, TetMesh};
 use nalgebra::Vector3;
@@ -31,7 +32,7 @@ fn percentile(v: &mut [f64], q: f64) -> f64 {
 }
 
 fn run(cells: [usize; 3], threads: usize, warmup: usize, steps: usize) -> Row {
-    run_with(cells, threads, warmup, steps, true)
+    run_with(cells, threads, warmup, steps, false)
 }
 
 fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_level: bool) -> Row {
@@ -98,7 +99,8 @@ fn main() {
     // DUCTILE_BENCH_ONLY=g runs only grid g (0, 1, 2) on one thread, for profiling.
     if let Some(g) = std::env::var("DUCTILE_BENCH_ONLY").ok().and_then(|s| s.parse::<usize>().ok()) {
         let threads = std::env::var("DUCTILE_BENCH_THREADS").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
-        let r = run(grids[g.min(2)], threads, warmup, steps);
+        let two_level = std::env::var("DUCTILE_BENCH_TWO_LEVEL").map(|v| v != "0").unwrap_or(false);
+        let r = run_with(grids[g.min(2)], threads, warmup, steps, two_level);
         println!(
             "{} tets: {:.3} ms/step (p10-p90 {:.3}-{:.3}), {:.1} CG iterations; rot {:.3} force {:.3} refill {:.3} solve {:.3}",
             r.tets, r.median, r.p10, r.p90, r.cg, r.stages[0], r.stages[1], r.stages[2], r.stages[3]
@@ -137,9 +139,9 @@ fn main() {
         println!("        step cost grows like tets^{exponent:.2} on {threads} thread(s) (target <= 1.15)");
     }
     println!("'vs ref': reference simulator ms/step divided by ductile's; 'target': 10x goal divided by ductile's (>= 1 meets it)");
-    println!("block-Jacobi alone (solver.two_level = false), 2 threads:");
+    println!("with the two-level coarse correction (solver.two_level = true), 2 threads:");
     for (g, cells) in grids.iter().enumerate() {
-        let r = run_with(*cells, 2, warmup, steps, false);
+        let r = run_with(*cells, 2, warmup, steps, true);
         println!(
             "{:>7} {:>3} {:>9.3} {:>8.3}-{:<8.3} {:>6.1} | {:>8.3} {:>8.3} {:>8.3} {:>8.3} | {:>7.2}x {:>7.2}x",
             r.tets, 2, r.median, r.p10, r.p90, r.cg, r.stages[0], r.stages[1], r.stages[2], r.stages[3],

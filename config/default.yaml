@@ -33,6 +33,6 @@ ductile:
       time_step: 0.001              # [s] fixed step h
       cg_tolerance: 1.0e-6          # relative residual of the implicit step's CG
       cg_max_iterations: 200        # CG iteration cap per step
-      two_level: true               # coarse correction for CG on meshes of >= 6000 free vertices
+      two_level: false              # coarse correction for CG on meshes of >= 6000 free vertices
       newton_tolerance: 1.0e-8      # relative residual of nonlinear statics
       newton_max_iterations: 50     # Newton iteration cap (statics)

@@ -15,8 +15,8 @@ pub struct CgParams {
     pub max_iterations: usize,
     /// Add the two-level coarse correction (`solver.two_level`) to block-Jacobi in the
     /// implicit step on meshes with at least `two_level_min_vertices` free vertices (see
-    /// [`super::coarse`]): a third fewer iterations and ~12% less step time on the 43,740-tet
-    /// benchmark beam.
+    /// [`super::coarse`]): a third fewer iterations on the 43,740-tet benchmark beam, for a
+    /// step time that is the same within this machine's noise; off by default.
     pub two_level: bool,
     /// Smallest number of free vertices for the coarse correction (default 6,000: below that,
     /// measured on the benchmark beams, block-Jacobi alone converges in few enough iterations
@@ -26,7 +26,7 @@ pub struct CgParams {
 
 impl Default for CgParams {
     fn default() -> Self {
-        Self { tolerance: 1e-6, max_iterations: 500, two_level: true, two_level_min_vertices: 6000 }
+        Self { tolerance: 1e-6, max_iterations: 500, two_level: false, two_level_min_vertices: 6000 }
     }
 }
 
