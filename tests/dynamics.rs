@@ -174,8 +174,8 @@ fn damped_implicit_dynamics_settles_at_static_equilibrium() {
 
 /// The implicit step's single-precision operator (used for CG tolerances ≥ 1e-6) keeps the
 /// true double-precision residual within the requested tolerance: solve `(M + h²K)·x = b` with
-/// the f32 matrix to 1e-6 and measure `‖b − A·x‖/‖b‖` with the f64 matrix. The f32 rounding
-/// adds at most ~6e-7 (see `SINGLE_PRECISION_MIN_TOLERANCE`); the bound checked is 1.6e-6.
+/// the f32 matrix as the step does (to 0.7 × 1e-6) and measure `‖b − A·x‖/‖b‖` with the f64
+/// matrix: it must be below the requested 1e-6.
 #[test]
 fn single_precision_operator_meets_the_double_precision_residual() {
     use ductile::sim::solver::{CgWorkspace, ShiftedOperator, pcg};
@@ -200,7 +200,8 @@ fn single_precision_operator_meets_the_double_precision_residual() {
         let mut ws = CgWorkspace::default();
         op.block_jacobi(&mut ws.precond);
         let mut x = vec![0.0; n];
-        let params = ductile::sim::CgParams { tolerance: 1e-6, max_iterations: 1000, two_level: false, two_level_min_vertices: 0 };
+        let factor = if label == "f32" { ductile::sim::simulation::SINGLE_PRECISION_TOLERANCE_FACTOR } else { 1.0 };
+        let params = ductile::sim::CgParams { tolerance: 1e-6 * factor, max_iterations: 1000, two_level: false, two_level_min_vertices: 0 };
         let out = pcg(&op, &b, &mut x, &params, &mut ws);
         assert!(out.converged(), "{label}: {out:?}");
         let exact = ShiftedOperator { k: &k64, mass: &m, a: 1.0, b: h * h };
@@ -209,6 +210,6 @@ fn single_precision_operator_meets_the_double_precision_residual() {
         let r: f64 = b.iter().zip(&ax).map(|(b, a)| (b - a).powi(2)).sum::<f64>().sqrt();
         let bn: f64 = b.iter().map(|v| v * v).sum::<f64>().sqrt();
         println!("{label}: CG {} iterations, true relative residual {:.3e}", out.iterations, r / bn);
-        assert!(r / bn < 1.6e-6, "{label}: true residual {:e}", r / bn);
+        assert!(r / bn < 1e-6, "{label}: true residual {:e}", r / bn);
     }
 }

@@ -763,7 +763,11 @@ impl Simulation {
         self.prepare_coarse(a_m, b_k);
         let op = ShiftedOperator { k: &self.k, mass: &self.mass_free, a: a_m, b: b_k };
         op.block_jacobi(&mut self.ws.cg.precond);
-        let outcome = pcg(&op, &self.ws.rhs, &mut self.ws.dv, &self.params.cg, &mut self.ws.cg);
+        let mut cg = self.params.cg;
+        if single {
+            cg.tolerance *= SINGLE_PRECISION_TOLERANCE_FACTOR;
+        }
+        let outcome = pcg(&op, &self.ws.rhs, &mut self.ws.dv, &cg, &mut self.ws.cg);
         if let Some(c) = self.ws.cg.coarse.as_mut() {
             if c.steps_since_rebuild == 0 {
                 c.baseline_iterations = outcome.iterations;
@@ -1063,11 +1067,15 @@ fn project_out_rigid_modes(x: &[Vector3<f64>], v: &mut [f64]) {
 }
 
 /// The implicit step stores its operator in single precision when CG is asked for a relative
-/// residual of at least this. f32 rounding (6e-8 relative per entry) perturbs `A·x` by about
-/// 6e-8·‖|A|·|x|‖, and `‖|A|·|x|‖` stays within ~10× `‖A·x‖` because the mass term, which has
-/// no cancellation, is not small against `h²K`; so the true residual stays below the requested
-/// 1e-6 (checked by a test). Tighter tolerances keep double precision.
+/// residual of at least this. f32 rounding (6e-8 relative per entry, and of the vector) perturbs
+/// `A·x` by about 6e-8·‖|A|·|x|‖, and `‖|A|·|x|‖` stays within ~10× `‖A·x‖` because the mass
+/// term, which has no cancellation, is not small against `h²K`: a few 1e-7 of the residual (3e-7
+/// measured on the benchmark beam). CG then runs to [`SINGLE_PRECISION_TOLERANCE_FACTOR`] × the
+/// tolerance, so that the true double-precision residual meets the requested one (checked by a
+/// test). Tighter tolerances keep double precision.
 pub const SINGLE_PRECISION_MIN_TOLERANCE: f64 = 1e-6;
+/// See [`SINGLE_PRECISION_MIN_TOLERANCE`].
+pub const SINGLE_PRECISION_TOLERANCE_FACTOR: f64 = 0.7;
 
 /// Steps between rebuilds of the coarse operator at most.
 const COARSE_REBUILD_STEPS: usize = 50;
