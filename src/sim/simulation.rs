@@ -580,11 +580,12 @@ impl Simulation {
             }
         }
         self.k.single = single;
-        if single && self.k.vals32.len() != 9 * self.k.vals.len() + 3 {
-            self.k.vals32 = vec![0.0; 9 * self.k.vals.len() + 3];
+        let n_upper = *self.k.up_ptr.last().unwrap_or(&0);
+        if single && self.k.vals32.len() != 9 * n_upper + 3 {
+            self.k.vals32 = vec![0.0; 9 * n_upper + 3];
         }
         let (inc, rest, c, blocks) = (&self.inc, &self.rest, &self.ws.c, &self.ws.blocks);
-        let (row_ptr, vertex_of) = (&self.k.row_ptr, &self.dofs.vertex_of);
+        let (row_ptr, vertex_of, diag, up_ptr) = (&self.k.row_ptr, &self.dofs.vertex_of, &self.k.diag, &self.k.up_ptr);
         let vals = SharedMut(self.k.vals.as_mut_ptr());
         let vals32 = SharedMut(self.k.vals32.as_mut_ptr());
         let row = |r: usize| {
@@ -627,9 +628,10 @@ impl Simulation {
                 }
             }
             if single {
-                // SAFETY: as above, for the single-precision copy (9 floats per block).
-                let out32 = unsafe { vals32.slice(9 * lo, 9 * (hi - lo)) };
-                super::sparse::narrow_into(out, out32);
+                // SAFETY: row r owns its upper blocks [up_ptr[r], up_ptr[r+1]) of the
+                // single-precision copy (9 floats per block); rows are disjoint.
+                let out32 = unsafe { vals32.slice(9 * up_ptr[r], 9 * (up_ptr[r + 1] - up_ptr[r])) };
+                super::sparse::narrow_into(&out[diag[r] - lo..], out32);
             }
         };
         let n = self.dofs.num_rows();

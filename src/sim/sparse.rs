@@ -52,11 +52,18 @@ pub struct BlockCsr {
     pub diag: Vec<usize>,
     /// Block values in double precision (statics, tests, explicit damping).
     pub vals: Vec<Matrix3<f64>>,
-    /// Block values in single precision, 9 per block column-major, then 3 floats of padding
-    /// (the implicit step's operator when [`BlockCsr::single`] is set: half the memory traffic
-    /// of f64). A block-vector product loads each column as 4 lanes (the 4th lane overlaps the
-    /// next column and is discarded), so it is three 4-wide multiply-adds.
+    /// Block values in single precision for the upper triangle only (blocks `(r, c ≥ r)`, row by
+    /// row: the values of `vals[diag[r]..row_ptr[r+1]]`), 9 per block column-major, then 3 floats
+    /// of padding. This is the implicit step's operator when [`BlockCsr::single`] is set: a
+    /// quarter of the memory of the f64 values. A row's lower blocks are read transposed from
+    /// the rows above it, which are still in cache (narrow band). A block-vector product loads
+    /// each column as 4 lanes (the 4th overlaps the next column and is discarded).
     pub vals32: Vec<f32>,
+    /// Start of each row's upper blocks in `vals32` (in blocks).
+    pub up_ptr: Vec<usize>,
+    /// Per row: its lower blocks `(r, j < r)` as (upper index of block `(j, r)`, j), ascending j.
+    pub lower_ptr: Vec<usize>,
+    pub lower: Vec<(u32, u32)>,
     /// Which of `vals` / `vals32` holds the current values.
     pub single: bool,
 }
@@ -94,7 +101,30 @@ impl BlockCsr {
             cols.extend_from_slice(row);
             row_ptr.push(cols.len());
         }
-        let m = Self { vals: vec![Matrix3::zeros(); cols.len()], vals32: Vec::new(), single: false, row_ptr, cols, diag };
+        // Upper-triangle index and, per row, the transposed blocks below the diagonal.
+        let mut up_ptr = Vec::with_capacity(n + 1);
+        up_ptr.push(0);
+        let mut lower_count = vec![0usize; n + 1];
+        for r in 0..n {
+            up_ptr.push(up_ptr[r] + row_ptr[r + 1] - diag[r]);
+            for &c in &cols[diag[r] + 1..row_ptr[r + 1]] {
+                lower_count[c as usize + 1] += 1;
+            }
+        }
+        for i in 0..n {
+            lower_count[i + 1] += lower_count[i];
+        }
+        let lower_ptr = lower_count.clone();
+        let mut fill = lower_count;
+        let mut lower = vec![(0u32, 0u32); lower_ptr[n]];
+        for r in 0..n {
+            for (off, &c) in cols[diag[r]..row_ptr[r + 1]].iter().enumerate().skip(1) {
+                let i = c as usize;
+                lower[fill[i]] = ((up_ptr[r] + off) as u32, r as u32);
+                fill[i] += 1;
+            }
+        }
+        let m = Self { vals: vec![Matrix3::zeros(); cols.len()], vals32: Vec::new(), up_ptr, lower_ptr, lower, single: false, row_ptr, cols, diag };
         let slots = tets
             .iter()
             .map(|tet| {
@@ -137,7 +167,7 @@ impl BlockCsr {
     /// The current diagonal block of row `r` in double precision.
     #[inline]
     pub fn diag_block(&self, r: usize) -> Matrix3<f64> {
-        if self.single { widen(&self.vals32[9 * self.diag[r]..9 * self.diag[r] + 9]) } else { self.vals[self.diag[r]] }
+        if self.single { widen(&self.vals32[9 * self.up_ptr[r]..9 * self.up_ptr[r] + 9]) } else { self.vals[self.diag[r]] }
     }
 
     /// `y = a·diag(m)·x + b·(K·x)` for flat vectors of length `3·rows` (`m` per row).
@@ -169,12 +199,14 @@ impl BlockCsr {
                 let mut acc = Vector3::zeros();
                 let (lo, hi) = (self.row_ptr[r], self.row_ptr[r + 1]);
                 if self.single {
-                    // Each block product in f32 (4 lanes), the row sum in f64.
-                    assert!(self.vals32.len() >= 9 * hi + 3);
+                    // Each block product in f32, the row sum in f64: upper blocks of the row,
+                    // then its lower blocks as transposes of upper blocks of earlier rows.
+                    let (ulo, uhi) = (self.up_ptr[r], self.up_ptr[r + 1]);
+                    assert!(self.vals32.len() >= 9 * uhi + 3);
                     let base = self.vals32.as_ptr();
                     let mut acc64 = [0.0f64; 4];
-                    for k in lo..hi {
-                        // SAFETY: 9k + 6 + 4 ≤ 9·hi + 3 ≤ len (asserted above, padding of 3).
+                    for (k, &col) in (ulo..uhi).zip(&self.cols[self.diag[r]..hi]) {
+                        // SAFETY: 9k + 6 + 4 ≤ 9·uhi + 3 ≤ len (asserted above, padding of 3).
                         let (c0, c1, c2) = unsafe {
                             let p = base.add(9 * k);
                             (
@@ -183,10 +215,17 @@ impl BlockCsr {
                                 std::ptr::read_unaligned(p.add(6) as *const [f32; 4]),
                             )
                         };
-                        let v = &x32[self.cols[k] as usize];
+                        let v = &x32[col as usize];
                         for l in 0..4 {
                             acc64[l] += (c0[l] * v[0] + c1[l] * v[1] + c2[l] * v[2]) as f64;
                         }
+                    }
+                    for &(k, j) in &self.lower[self.lower_ptr[r]..self.lower_ptr[r + 1]] {
+                        let m = &self.vals32[9 * k as usize..9 * k as usize + 9];
+                        let v = &x32[j as usize];
+                        acc64[0] += (m[0] * v[0] + m[1] * v[1] + m[2] * v[2]) as f64;
+                        acc64[1] += (m[3] * v[0] + m[4] * v[1] + m[5] * v[2]) as f64;
+                        acc64[2] += (m[6] * v[0] + m[7] * v[1] + m[8] * v[2]) as f64;
                     }
                     acc = Vector3::new(acc64[0], acc64[1], acc64[2]);
                 } else {
@@ -274,8 +313,11 @@ pub fn narrow_into(vals: &[Matrix3<f64>], out: &mut [f32]) {
 impl BlockCsr {
     /// Switches to single-precision values rounded from the current double-precision ones.
     pub fn make_single(&mut self) {
-        self.vals32.resize(9 * self.vals.len() + 3, 0.0);
-        narrow_into(&self.vals, &mut self.vals32);
+        let n = self.num_rows();
+        self.vals32.resize(9 * self.up_ptr[n] + 3, 0.0);
+        for r in 0..n {
+            narrow_into(&self.vals[self.diag[r]..self.row_ptr[r + 1]], &mut self.vals32[9 * self.up_ptr[r]..9 * self.up_ptr[r + 1]]);
+        }
         self.single = true;
     }
 }
