@@ -71,9 +71,9 @@ impl ShiftedOperator<'_> {
         self.k.mul_shifted(x, y, self.a, self.mass, self.b, scratch);
     }
 
-    /// `y = A·x`, returning `x·y`.
-    pub fn apply_dot(&self, x: &[f64], y: &mut [f64], scratch: &mut Vec<[f32; 4]>) -> f64 {
-        self.k.mul_shifted_dot(x, y, self.a, self.mass, self.b, scratch)
+    /// `y = A·x`, returning `x·y`; with `x32_ready`, `scratch` already holds `x` in f32.
+    pub fn apply_dot(&self, x: &[f64], y: &mut [f64], scratch: &mut Vec<[f32; 4]>, x32_ready: bool) -> f64 {
+        self.k.mul_shifted_dot(x, y, self.a, self.mass, self.b, scratch, x32_ready)
     }
 
     /// Inverses of the 3×3 diagonal blocks (block-Jacobi preconditioner).
@@ -125,6 +125,7 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
         return CgOutcome { iterations: 0, relative_residual: 0.0, stop: CgStop::Converged };
     }
     let CgWorkspace { r, z, p, ap, x32, precond, coarse } = ws;
+    let single = op.k.single;
     let mut coarse = coarse.as_mut().filter(|c| c.is_factored());
     // r = b − A·x
     op.apply(x, ap, x32);
@@ -144,7 +145,7 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
         if it >= params.max_iterations {
             break CgStop::MaxIterations;
         }
-        let pap = op.apply_dot(p, ap, x32);
+        let pap = op.apply_dot(p, ap, x32, it > 0 && single);
         if !pap.is_finite() {
             break CgStop::NonFinite;
         }
@@ -167,7 +168,7 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
         if !beta.is_finite() {
             break CgStop::NonFinite;
         }
-        axpby_into(p, z, beta);
+        axpby_into(p, z, beta, if single { Some(&mut x32[..]) } else { None });
     };
     CgOutcome { iterations: it, relative_residual: rr.sqrt() / bnorm, stop }
 }
@@ -229,14 +230,26 @@ fn fused_update(
     parts.iter().fold((0.0, 0.0), |(a, b), (c, d)| (a + c, b + d))
 }
 
-/// `p = z + β·p`.
-fn axpby_into(p: &mut [f64], z: &[f64], beta: f64) {
-    if p.len() >= 3 * CHUNK {
-        p.par_chunks_mut(CHUNK).zip(z.par_chunks(CHUNK)).for_each(|(p, z)| {
-            p.iter_mut().zip(z).for_each(|(p, z)| *p = z + beta * *p);
-        });
-    } else {
+/// `p = z + β·p`, and `p` rounded to single precision into `p32` (one vertex per entry) when
+/// given, so that the next product need not convert it.
+fn axpby_into(p: &mut [f64], z: &[f64], beta: f64, p32: Option<&mut [[f32; 4]]>) {
+    let kernel = |p: &mut [f64], z: &[f64], p32: Option<&mut [[f32; 4]]>| {
         p.iter_mut().zip(z).for_each(|(p, z)| *p = z + beta * *p);
+        if let Some(p32) = p32 {
+            for (o, v) in p32.iter_mut().zip(p.chunks_exact(3)) {
+                *o = [v[0] as f32, v[1] as f32, v[2] as f32, 0.0];
+            }
+        }
+    };
+    match p32 {
+        Some(p32) if p.len() >= 3 * CHUNK => {
+            p.par_chunks_mut(CHUNK).zip(z.par_chunks(CHUNK)).zip(p32.par_chunks_mut(CHUNK / 3)).for_each(|((p, z), q)| kernel(p, z, Some(q)));
+        }
+        Some(p32) => kernel(p, z, Some(p32)),
+        None if p.len() >= 3 * CHUNK => {
+            p.par_chunks_mut(CHUNK).zip(z.par_chunks(CHUNK)).for_each(|(p, z)| kernel(p, z, None));
+        }
+        None => kernel(p, z, None),
     }
 }
 

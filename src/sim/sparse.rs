@@ -173,16 +173,18 @@ impl BlockCsr {
     /// `y = a·diag(m)·x + b·(K·x)` for flat vectors of length `3·rows` (`m` per row).
     /// `scratch` holds a single-precision copy of `x` when the values are single.
     pub fn mul_shifted(&self, x: &[f64], y: &mut [f64], a: f64, mass: &[f64], b: f64, scratch: &mut Vec<[f32; 4]>) {
-        self.mul_shifted_dot(x, y, a, mass, b, scratch);
+        self.mul_shifted_dot(x, y, a, mass, b, scratch, false);
     }
 
-    /// As [`BlockCsr::mul_shifted`], and returns `x·y` (deterministic chunked sum).
-    pub fn mul_shifted_dot(&self, x: &[f64], y: &mut [f64], a: f64, mass: &[f64], b: f64, scratch: &mut Vec<[f32; 4]>) -> f64 {
+    /// As [`BlockCsr::mul_shifted`], and returns `x·y` (deterministic chunked sum). With
+    /// `x32_ready` the caller has already put `x` rounded to single precision in `scratch`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn mul_shifted_dot(&self, x: &[f64], y: &mut [f64], a: f64, mass: &[f64], b: f64, scratch: &mut Vec<[f32; 4]>, x32_ready: bool) -> f64 {
         let rows = self.num_rows();
         debug_assert_eq!(x.len(), 3 * rows);
         let xv = as_vec3(x);
         let rows_per = CHUNK / 3;
-        if self.single {
+        if self.single && !(x32_ready && scratch.len() == rows) {
             scratch.resize(rows, [0.0; 4]);
             let conv = |(o, v): (&mut [f32; 4], &Vector3<f64>)| *o = [v.x as f32, v.y as f32, v.z as f32, 0.0];
             if 3 * rows >= PARALLEL_MIN {
