@@ -39,7 +39,9 @@ fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| {
         let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::new(1.0, 0.1, 0.1), cells).unwrap();
-        let clamp: Vec<usize> = (0..mesh.num_vertices()).filter(|&i| mesh.vertices()[i].x.abs() < 1e-9).collect();
+        let clamp: Vec<usize> = (0..mesh.num_vertices())
+            .filter(|&i| mesh.vertices()[i].x.abs() < 1e-9)
+            .collect();
         let mut p = SimParams::default();
         p.time_step = 1e-3;
         p.cg.tolerance = 1e-6;
@@ -93,13 +95,24 @@ fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_
 }
 
 fn main() {
-    let steps: usize = std::env::var("DUCTILE_BENCH_STEPS").ok().and_then(|s| s.parse().ok()).unwrap_or(200);
+    let steps: usize = std::env::var("DUCTILE_BENCH_STEPS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(200);
     let warmup = 20;
     let grids = [[30, 3, 3], [60, 6, 6], [90, 9, 9]];
     // DUCTILE_BENCH_ONLY=g runs only grid g (0, 1, 2) on one thread, for profiling.
-    if let Some(g) = std::env::var("DUCTILE_BENCH_ONLY").ok().and_then(|s| s.parse::<usize>().ok()) {
-        let threads = std::env::var("DUCTILE_BENCH_THREADS").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
-        let two_level = std::env::var("DUCTILE_BENCH_TWO_LEVEL").map(|v| v != "0").unwrap_or(false);
+    if let Some(g) = std::env::var("DUCTILE_BENCH_ONLY")
+        .ok()
+        .and_then(|s| s.parse::<usize>().ok())
+    {
+        let threads = std::env::var("DUCTILE_BENCH_THREADS")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(1);
+        let two_level = std::env::var("DUCTILE_BENCH_TWO_LEVEL")
+            .map(|v| v != "0")
+            .unwrap_or(false);
         let r = run_with(grids[g.min(2)], threads, warmup, steps, two_level);
         println!(
             "{} tets: {:.3} ms/step (p10-p90 {:.3}-{:.3}), {:.1} CG iterations; rot {:.3} force {:.3} refill {:.3} solve {:.3}",
@@ -107,7 +120,9 @@ fn main() {
         );
         return;
     }
-    println!("implicit corotated step, beam 1.0x0.1x0.1 m, h = 1 ms, CG 1e-6; {warmup} warm-up + {steps} measured steps");
+    println!(
+        "implicit corotated step, beam 1.0x0.1x0.1 m, h = 1 ms, CG 1e-6; {warmup} warm-up + {steps} measured steps"
+    );
     println!(
         "{:>7} {:>3} {:>9} {:>17} {:>6} | {:>8} {:>8} {:>8} {:>8} | {:>8} {:>8}",
         "tets", "thr", "ms/step", "p10-p90 ms", "CG it", "rot ms", "force ms", "refill", "solve", "vs ref", "target"
@@ -138,14 +153,26 @@ fn main() {
         let exponent = (b.median / a.median).ln() / (b.tets as f64 / a.tets as f64).ln();
         println!("        step cost grows like tets^{exponent:.2} on {threads} thread(s) (target <= 1.15)");
     }
-    println!("'vs ref': reference simulator ms/step divided by ductile's; 'target': 10x goal divided by ductile's (>= 1 meets it)");
+    println!(
+        "'vs ref': reference simulator ms/step divided by ductile's; 'target': 10x goal divided by ductile's (>= 1 meets it)"
+    );
     println!("with the two-level coarse correction (solver.two_level = true), 2 threads:");
     for (g, cells) in grids.iter().enumerate() {
         let r = run_with(*cells, 2, warmup, steps, true);
         println!(
             "{:>7} {:>3} {:>9.3} {:>8.3}-{:<8.3} {:>6.1} | {:>8.3} {:>8.3} {:>8.3} {:>8.3} | {:>7.2}x {:>7.2}x",
-            r.tets, 2, r.median, r.p10, r.p90, r.cg, r.stages[0], r.stages[1], r.stages[2], r.stages[3],
-            REFERENCE_MS[g] / r.median, REFERENCE_MS[g] / 10.0 / r.median
+            r.tets,
+            2,
+            r.median,
+            r.p10,
+            r.p90,
+            r.cg,
+            r.stages[0],
+            r.stages[1],
+            r.stages[2],
+            r.stages[3],
+            REFERENCE_MS[g] / r.median,
+            REFERENCE_MS[g] / 10.0 / r.median
         );
     }
 }

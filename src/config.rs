@@ -65,7 +65,14 @@ pub struct ParamSpec {
 }
 
 const fn spec(name: &'static str, kind: Kind, description: &'static str) -> ParamSpec {
-    ParamSpec { name, kind, description, range: None, len: None, choices: &[] }
+    ParamSpec {
+        name,
+        kind,
+        description,
+        range: None,
+        len: None,
+        choices: &[],
+    }
 }
 
 const BIG: f64 = 1e300;
@@ -87,28 +94,107 @@ pub fn param_specs() -> Vec<ParamSpec> {
     };
     vec![
         spec("world_frame", String, "frame of every input and output"),
-        spec("mesh.file", String, ".msh (Gmsh ASCII 2.2/4.1) or .node (TetGen) path; empty = generate a box"),
-        l(r(spec("mesh.box_size", DoubleArray, "generated box size [m]"), 1e-9, BIG), 3),
-        l(r(spec("mesh.box_cells", IntArray, "generated box hex cells per axis (6 tets each)"), 1.0, 1000.0), 3),
-        l(spec("mesh.box_origin", DoubleArray, "min corner of the generated box [m]"), 3),
+        spec(
+            "mesh.file",
+            String,
+            ".msh (Gmsh ASCII 2.2/4.1) or .node (TetGen) path; empty = generate a box",
+        ),
+        l(
+            r(spec("mesh.box_size", DoubleArray, "generated box size [m]"), 1e-9, BIG),
+            3,
+        ),
+        l(
+            r(
+                spec(
+                    "mesh.box_cells",
+                    IntArray,
+                    "generated box hex cells per axis (6 tets each)",
+                ),
+                1.0,
+                1000.0,
+            ),
+            3,
+        ),
+        l(
+            spec("mesh.box_origin", DoubleArray, "min corner of the generated box [m]"),
+            3,
+        ),
         r(spec("mesh.scale", Double, "scale applied to a loaded mesh"), 1e-12, BIG),
-        spec("mesh.fixed_group", String, "Gmsh physical group whose vertices are fixed (empty = none)"),
-        spec("mesh.fixed_box_min", DoubleArray, "vertices inside [min, max] are fixed [m] (empty = none)"),
+        spec(
+            "mesh.fixed_group",
+            String,
+            "Gmsh physical group whose vertices are fixed (empty = none)",
+        ),
+        spec(
+            "mesh.fixed_box_min",
+            DoubleArray,
+            "vertices inside [min, max] are fixed [m] (empty = none)",
+        ),
         spec("mesh.fixed_box_max", DoubleArray, "max corner of the fixed box [m]"),
-        r(spec("material.youngs_modulus", Double, "Young's modulus E [Pa]"), 1e-300, BIG),
-        r(spec("material.poisson_ratio", Double, "Poisson ratio nu, -1 < nu < 0.5"), -0.999_999, 0.499_999),
+        r(
+            spec("material.youngs_modulus", Double, "Young's modulus E [Pa]"),
+            1e-300,
+            BIG,
+        ),
+        r(
+            spec("material.poisson_ratio", Double, "Poisson ratio nu, -1 < nu < 0.5"),
+            -0.999_999,
+            0.499_999,
+        ),
         r(spec("material.density", Double, "density rho [kg/m^3]"), 1e-300, BIG),
-        r(spec("damping.mass", Double, "Rayleigh mass damping alpha [1/s]"), 0.0, BIG),
-        r(spec("damping.stiffness", Double, "Rayleigh stiffness damping beta [s]"), 0.0, BIG),
+        r(
+            spec("damping.mass", Double, "Rayleigh mass damping alpha [1/s]"),
+            0.0,
+            BIG,
+        ),
+        r(
+            spec("damping.stiffness", Double, "Rayleigh stiffness damping beta [s]"),
+            0.0,
+            BIG,
+        ),
         l(spec("gravity", DoubleArray, "gravity [m/s^2]"), 3),
-        c(spec("solver.model", String, "element model: corotated, linear or stvk"), &["corotated", "linear", "stvk"]),
-        c(spec("solver.integrator", String, "time integrator: implicit_euler or explicit_euler"), &["implicit_euler", "explicit_euler"]),
+        c(
+            spec("solver.model", String, "element model: corotated, linear or stvk"),
+            &["corotated", "linear", "stvk"],
+        ),
+        c(
+            spec(
+                "solver.integrator",
+                String,
+                "time integrator: implicit_euler or explicit_euler",
+            ),
+            &["implicit_euler", "explicit_euler"],
+        ),
         r(spec("solver.time_step", Double, "fixed time step h [s]"), 1e-9, 1.0),
-        r(spec("solver.cg_tolerance", Double, "CG relative residual tolerance"), 1e-16, 1.0),
-        r(spec("solver.cg_max_iterations", Int, "CG iteration cap per solve"), 1.0, 1e7),
-        spec("solver.two_level", Bool, "add the two-level (aggregate rigid-motion) coarse correction to the implicit step's CG"),
-        r(spec("solver.newton_tolerance", Double, "Newton relative residual tolerance (statics)"), 1e-16, 1.0),
-        r(spec("solver.newton_max_iterations", Int, "Newton iteration cap (statics)"), 1.0, 1e4),
+        r(
+            spec("solver.cg_tolerance", Double, "CG relative residual tolerance"),
+            1e-16,
+            1.0,
+        ),
+        r(
+            spec("solver.cg_max_iterations", Int, "CG iteration cap per solve"),
+            1.0,
+            1e7,
+        ),
+        spec(
+            "solver.two_level",
+            Bool,
+            "add the two-level (aggregate rigid-motion) coarse correction to the implicit step's CG",
+        ),
+        r(
+            spec(
+                "solver.newton_tolerance",
+                Double,
+                "Newton relative residual tolerance (statics)",
+            ),
+            1e-16,
+            1.0,
+        ),
+        r(
+            spec("solver.newton_max_iterations", Int, "Newton iteration cap (statics)"),
+            1.0,
+            1e4,
+        ),
     ]
 }
 
@@ -121,13 +207,21 @@ pub enum ConfigError {
     #[error("unknown parameter '{key}'{}", suggestion.as_ref().map(|s| format!(" (did you mean '{s}'?)")).unwrap_or_default())]
     Unknown { key: String, suggestion: Option<String> },
     #[error("parameter '{key}' must be a {expected}, got {found}")]
-    Type { key: String, expected: &'static str, found: String },
+    Type {
+        key: String,
+        expected: &'static str,
+        found: String,
+    },
     #[error("parameter '{key}' = {value} is out of range [{lo}, {hi}]")]
     Range { key: String, value: f64, lo: f64, hi: f64 },
     #[error("parameter '{key}' must have {expected} elements, got {got}")]
     Length { key: String, expected: usize, got: usize },
     #[error("parameter '{key}' = '{value}' is not one of {choices:?}")]
-    Choice { key: String, value: String, choices: &'static [&'static str] },
+    Choice {
+        key: String,
+        value: String,
+        choices: &'static [&'static str],
+    },
     #[error("parameter '{key}': {message}")]
     Invalid { key: String, message: String },
     #[error("override '{arg}' must have the form name:=value")]
@@ -158,13 +252,19 @@ fn edit_distance(a: &str, b: &str) -> usize {
 }
 
 fn describe(v: &serde_yaml::Value) -> String {
-    serde_yaml::to_string(v).map(|s| s.trim().to_string()).unwrap_or_else(|_| "?".into())
+    serde_yaml::to_string(v)
+        .map(|s| s.trim().to_string())
+        .unwrap_or_else(|_| "?".into())
 }
 
 /// Converts a YAML value to the declared kind (an integer is accepted for a double).
 fn convert(key: &str, spec: &ParamSpec, v: &serde_yaml::Value) -> Result<Value, ConfigError> {
     use serde_yaml::Value as Y;
-    let type_err = || ConfigError::Type { key: key.into(), expected: spec.kind.name(), found: describe(v) };
+    let type_err = || ConfigError::Type {
+        key: key.into(),
+        expected: spec.kind.name(),
+        found: describe(v),
+    };
     let num = |y: &Y| -> Option<f64> { y.as_f64().or_else(|| y.as_i64().map(|i| i as f64)) };
     let seq = || v.as_sequence().ok_or_else(type_err);
     let value = match spec.kind {
@@ -172,10 +272,23 @@ fn convert(key: &str, spec: &ParamSpec, v: &serde_yaml::Value) -> Result<Value, 
         Kind::Int => Value::Int(v.as_i64().ok_or_else(type_err)?),
         Kind::Double => Value::Double(num(v).ok_or_else(type_err)?),
         Kind::String => Value::String(v.as_str().ok_or_else(type_err)?.to_string()),
-        Kind::IntArray => Value::IntArray(seq()?.iter().map(|e| e.as_i64().ok_or_else(type_err)).collect::<Result<_, _>>()?),
-        Kind::DoubleArray => Value::DoubleArray(seq()?.iter().map(|e| num(e).ok_or_else(type_err)).collect::<Result<_, _>>()?),
+        Kind::IntArray => Value::IntArray(
+            seq()?
+                .iter()
+                .map(|e| e.as_i64().ok_or_else(type_err))
+                .collect::<Result<_, _>>()?,
+        ),
+        Kind::DoubleArray => Value::DoubleArray(
+            seq()?
+                .iter()
+                .map(|e| num(e).ok_or_else(type_err))
+                .collect::<Result<_, _>>()?,
+        ),
         Kind::StringArray => Value::StringArray(
-            seq()?.iter().map(|e| e.as_str().map(str::to_string).ok_or_else(type_err)).collect::<Result<_, _>>()?,
+            seq()?
+                .iter()
+                .map(|e| e.as_str().map(str::to_string).ok_or_else(type_err))
+                .collect::<Result<_, _>>()?,
         ),
     };
     check(key, spec, &value)?;
@@ -186,18 +299,30 @@ fn convert(key: &str, spec: &ParamSpec, v: &serde_yaml::Value) -> Result<Value, 
 pub fn check(key: &str, spec: &ParamSpec, value: &Value) -> Result<(), ConfigError> {
     let in_range = |x: f64| -> Result<(), ConfigError> {
         if !x.is_finite() {
-            return Err(ConfigError::Invalid { key: key.into(), message: format!("{x} is not a finite number") });
+            return Err(ConfigError::Invalid {
+                key: key.into(),
+                message: format!("{x} is not a finite number"),
+            });
         }
         if let Some((lo, hi)) = spec.range
             && (x < lo || x > hi)
         {
-            return Err(ConfigError::Range { key: key.into(), value: x, lo, hi });
+            return Err(ConfigError::Range {
+                key: key.into(),
+                value: x,
+                lo,
+                hi,
+            });
         }
         Ok(())
     };
     let len = |n: usize| -> Result<(), ConfigError> {
         match spec.len {
-            Some(e) if e != n => Err(ConfigError::Length { key: key.into(), expected: e, got: n }),
+            Some(e) if e != n => Err(ConfigError::Length {
+                key: key.into(),
+                expected: e,
+                got: n,
+            }),
             _ => Ok(()),
         }
     };
@@ -214,7 +339,11 @@ pub fn check(key: &str, spec: &ParamSpec, value: &Value) -> Result<(), ConfigErr
         }
         Value::StringArray(a) => len(a.len()),
         Value::String(s) if !spec.choices.is_empty() && !spec.choices.contains(&s.as_str()) => {
-            Err(ConfigError::Choice { key: key.into(), value: s.clone(), choices: spec.choices })
+            Err(ConfigError::Choice {
+                key: key.into(),
+                value: s.clone(),
+                choices: spec.choices,
+            })
         }
         _ => Ok(()),
     }
@@ -239,21 +368,33 @@ fn flatten(prefix: &str, v: &serde_yaml::Value, out: &mut Vec<(String, serde_yam
 impl Params {
     /// The built-in defaults (`config/default.yaml`).
     pub fn defaults() -> Self {
-        Self::parse_file_text(DEFAULT_PARAMS, "config/default.yaml", "ductile", None).expect("the embedded default.yaml is valid")
+        Self::parse_file_text(DEFAULT_PARAMS, "config/default.yaml", "ductile", None)
+            .expect("the embedded default.yaml is valid")
     }
 
     /// Parses a ROS 2 parameter file for node `node` (sections `node`, `/node` and `/**` apply,
     /// in that order of precedence) on top of `base` (or of nothing).
     pub fn parse_file_text(text: &str, path: &str, node: &str, base: Option<&Params>) -> Result<Self, ConfigError> {
-        let doc: serde_yaml::Value =
-            serde_yaml::from_str(text).map_err(|e| ConfigError::Yaml { path: path.into(), message: e.to_string() })?;
-        let layout = |m: &str| ConfigError::Layout { path: path.into(), message: m.into() };
-        let top = doc.as_mapping().ok_or_else(|| layout("expected a mapping `<node name>: ros__parameters: …`"))?;
-        let mut out = base.cloned().unwrap_or(Params { values: BTreeMap::new() });
+        let doc: serde_yaml::Value = serde_yaml::from_str(text).map_err(|e| ConfigError::Yaml {
+            path: path.into(),
+            message: e.to_string(),
+        })?;
+        let layout = |m: &str| ConfigError::Layout {
+            path: path.into(),
+            message: m.into(),
+        };
+        let top = doc
+            .as_mapping()
+            .ok_or_else(|| layout("expected a mapping `<node name>: ros__parameters: …`"))?;
+        let mut out = base.cloned().unwrap_or(Params {
+            values: BTreeMap::new(),
+        });
         let node_trim = node.trim_start_matches('/');
         let mut matched = false;
         for section in ["/**".to_string(), format!("/{node_trim}"), node_trim.to_string()] {
-            let Some(body) = top.get(serde_yaml::Value::String(section.clone())) else { continue };
+            let Some(body) = top.get(serde_yaml::Value::String(section.clone())) else {
+                continue;
+            };
             matched = true;
             let params = body
                 .as_mapping()
@@ -267,35 +408,59 @@ impl Params {
         }
         if !matched {
             let names: Vec<String> = top.keys().map(describe).collect();
-            return Err(layout(&format!("no section for node '{node_trim}' (found {names:?}; expected '{node_trim}' or '/**')")));
+            return Err(layout(&format!(
+                "no section for node '{node_trim}' (found {names:?}; expected '{node_trim}' or '/**')"
+            )));
         }
         Ok(out)
     }
 
     /// Reads a parameter file on top of `self`.
     pub fn with_file(&self, path: &Path, node: &str) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: path.to_path_buf(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
         Self::parse_file_text(&text, &path.display().to_string(), node, Some(self))
     }
 
     /// Applies one `name:=value` override (value in YAML syntax: `2.0e6`, `[1, 2, 3]`, `true`).
     pub fn apply_override(&mut self, arg: &str) -> Result<(), ConfigError> {
-        let (k, v) = arg.split_once(":=").ok_or_else(|| ConfigError::Override { arg: arg.into() })?;
+        let (k, v) = arg
+            .split_once(":=")
+            .ok_or_else(|| ConfigError::Override { arg: arg.into() })?;
         let v: serde_yaml::Value = serde_yaml::from_str(v).map_err(|_| ConfigError::Override { arg: arg.into() })?;
         // An empty value (`name:=`) is YAML null: treat it as an empty string or list.
-        let v = if v.is_null() { serde_yaml::Value::String(String::new()) } else { v };
+        let v = if v.is_null() {
+            serde_yaml::Value::String(String::new())
+        } else {
+            v
+        };
         self.set_yaml(k.trim(), &v)
     }
 
     fn set_yaml(&mut self, key: &str, v: &serde_yaml::Value) -> Result<(), ConfigError> {
         let specs = param_specs();
         let Some(spec) = specs.iter().find(|s| s.name == key) else {
-            let suggestion = specs.iter().map(|s| (edit_distance(key, s.name), s.name)).min().filter(|(d, _)| *d <= 4).map(|(_, n)| n.to_string());
-            return Err(ConfigError::Unknown { key: key.into(), suggestion });
+            let suggestion = specs
+                .iter()
+                .map(|s| (edit_distance(key, s.name), s.name))
+                .min()
+                .filter(|(d, _)| *d <= 4)
+                .map(|(_, n)| n.to_string());
+            return Err(ConfigError::Unknown {
+                key: key.into(),
+                suggestion,
+            });
         };
         // An empty string where an array is expected is an empty array.
         let empty_seq = serde_yaml::Value::Sequence(vec![]);
-        let v = if matches!(spec.kind, Kind::IntArray | Kind::DoubleArray | Kind::StringArray) && v.as_str() == Some("") { &empty_seq } else { v };
+        let v = if matches!(spec.kind, Kind::IntArray | Kind::DoubleArray | Kind::StringArray) && v.as_str() == Some("")
+        {
+            &empty_seq
+        } else {
+            v
+        };
         let value = convert(key, spec, v)?;
         self.values.insert(key.to_string(), value);
         Ok(())
@@ -304,7 +469,13 @@ impl Params {
     /// Sets a typed value after checking it against its declaration.
     pub fn set(&mut self, key: &str, value: Value) -> Result<(), ConfigError> {
         let specs = param_specs();
-        let spec = specs.iter().find(|s| s.name == key).ok_or_else(|| ConfigError::Unknown { key: key.into(), suggestion: None })?;
+        let spec = specs
+            .iter()
+            .find(|s| s.name == key)
+            .ok_or_else(|| ConfigError::Unknown {
+                key: key.into(),
+                suggestion: None,
+            })?;
         let value = match (spec.kind, value) {
             (Kind::Double, Value::Int(i)) => Value::Double(i as f64),
             (Kind::DoubleArray, Value::IntArray(a)) => Value::DoubleArray(a.into_iter().map(|i| i as f64).collect()),
@@ -320,7 +491,11 @@ impl Params {
                         | (Kind::StringArray, Value::StringArray(_))
                 );
                 if !ok {
-                    return Err(ConfigError::Type { key: key.into(), expected: k.name(), found: format!("{v:?}") });
+                    return Err(ConfigError::Type {
+                        key: key.into(),
+                        expected: k.name(),
+                        found: format!("{v:?}"),
+                    });
                 }
                 v
             }
@@ -339,7 +514,10 @@ impl Params {
     }
 
     fn missing(key: &str) -> ConfigError {
-        ConfigError::Invalid { key: key.into(), message: "is required but not set".into() }
+        ConfigError::Invalid {
+            key: key.into(),
+            message: "is required but not set".into(),
+        }
     }
 
     pub fn bool(&self, key: &str) -> Result<bool, ConfigError> {
@@ -381,7 +559,11 @@ impl Params {
     fn vec3(&self, key: &str) -> Result<Vector3<f64>, ConfigError> {
         let a = self.f64s(key)?;
         if a.len() != 3 {
-            return Err(ConfigError::Length { key: key.into(), expected: 3, got: a.len() });
+            return Err(ConfigError::Length {
+                key: key.into(),
+                expected: 3,
+                got: a.len(),
+            });
         }
         Ok(Vector3::new(a[0], a[1], a[2]))
     }
@@ -411,9 +593,14 @@ pub struct Scene {
 
 /// Reads the simulation parameters (material, model, integrator, solver, damping, gravity).
 pub fn sim_params(p: &Params) -> Result<SimParams, ConfigError> {
-    let invalid = |key: &str, message: String| ConfigError::Invalid { key: key.into(), message };
-    let model = ModelKind::parse(p.string("solver.model")?).ok_or_else(|| invalid("solver.model", "unknown model".into()))?;
-    let integrator = Integrator::parse(p.string("solver.integrator")?).ok_or_else(|| invalid("solver.integrator", "unknown integrator".into()))?;
+    let invalid = |key: &str, message: String| ConfigError::Invalid {
+        key: key.into(),
+        message,
+    };
+    let model =
+        ModelKind::parse(p.string("solver.model")?).ok_or_else(|| invalid("solver.model", "unknown model".into()))?;
+    let integrator = Integrator::parse(p.string("solver.integrator")?)
+        .ok_or_else(|| invalid("solver.integrator", "unknown integrator".into()))?;
     let sim = SimParams {
         material: Material {
             youngs_modulus: p.f64("material.youngs_modulus")?,
@@ -424,7 +611,10 @@ pub fn sim_params(p: &Params) -> Result<SimParams, ConfigError> {
         integrator,
         time_step: p.f64("solver.time_step")?,
         gravity: p.vec3("gravity")?,
-        damping: Rayleigh { mass: p.f64("damping.mass")?, stiffness: p.f64("damping.stiffness")? },
+        damping: Rayleigh {
+            mass: p.f64("damping.mass")?,
+            stiffness: p.f64("damping.stiffness")?,
+        },
         cg: CgParams {
             tolerance: p.f64("solver.cg_tolerance")?,
             max_iterations: p.i64("solver.cg_max_iterations")? as usize,
@@ -438,8 +628,12 @@ pub fn sim_params(p: &Params) -> Result<SimParams, ConfigError> {
     };
     sim.validate().map_err(|e| {
         let key = match &e {
-            crate::sim::SimError::Material(crate::sim::material::MaterialError::YoungsModulus(_)) => "material.youngs_modulus",
-            crate::sim::SimError::Material(crate::sim::material::MaterialError::PoissonRatio(_)) => "material.poisson_ratio",
+            crate::sim::SimError::Material(crate::sim::material::MaterialError::YoungsModulus(_)) => {
+                "material.youngs_modulus"
+            }
+            crate::sim::SimError::Material(crate::sim::material::MaterialError::PoissonRatio(_)) => {
+                "material.poisson_ratio"
+            }
             crate::sim::SimError::Material(crate::sim::material::MaterialError::Density(_)) => "material.density",
             crate::sim::SimError::TimeStep(_) => "solver.time_step",
             crate::sim::SimError::Gravity(_) => "gravity",
@@ -457,15 +651,28 @@ impl Scene {
         let fixed_box = match (min.len(), max.len()) {
             (0, 0) => None,
             (3, 3) => {
-                let (lo, hi) = (Vector3::new(min[0], min[1], min[2]), Vector3::new(max[0], max[1], max[2]));
+                let (lo, hi) = (
+                    Vector3::new(min[0], min[1], min[2]),
+                    Vector3::new(max[0], max[1], max[2]),
+                );
                 if (0..3).any(|a| lo[a] > hi[a]) {
-                    return Err(ConfigError::Invalid { key: "mesh.fixed_box_min".into(), message: format!("{min:?} must not exceed mesh.fixed_box_max {max:?}") });
+                    return Err(ConfigError::Invalid {
+                        key: "mesh.fixed_box_min".into(),
+                        message: format!("{min:?} must not exceed mesh.fixed_box_max {max:?}"),
+                    });
                 }
                 Some((lo, hi))
             }
             (a, b) => {
-                let key = if a != 0 && a != 3 { "mesh.fixed_box_min" } else { "mesh.fixed_box_max" };
-                return Err(ConfigError::Invalid { key: key.into(), message: format!("both corners need 3 values, or both none (got {a} and {b})") });
+                let key = if a != 0 && a != 3 {
+                    "mesh.fixed_box_min"
+                } else {
+                    "mesh.fixed_box_max"
+                };
+                return Err(ConfigError::Invalid {
+                    key: key.into(),
+                    message: format!("both corners need 3 values, or both none (got {a} and {b})"),
+                });
             }
         };
         Ok(Scene {
@@ -488,9 +695,15 @@ impl Scene {
     pub fn build_mesh(&self, params_dir: Option<&Path>) -> Result<(TetMesh, Vec<usize>), ConfigError> {
         let m = &self.mesh;
         let loaded = if m.file.is_empty() {
-            let mesh = TetMesh::generate_box(m.box_origin, m.box_size, m.box_cells)
-                .map_err(|e| ConfigError::Invalid { key: "mesh.box_size".into(), message: e.to_string() })?;
-            LoadedMesh { mesh, groups: BTreeMap::new() }
+            let mesh =
+                TetMesh::generate_box(m.box_origin, m.box_size, m.box_cells).map_err(|e| ConfigError::Invalid {
+                    key: "mesh.box_size".into(),
+                    message: e.to_string(),
+                })?;
+            LoadedMesh {
+                mesh,
+                groups: BTreeMap::new(),
+            }
         } else {
             let mut path = PathBuf::from(&m.file);
             if path.is_relative()
@@ -502,7 +715,10 @@ impl Scene {
             }
             let mut l = load_mesh(&path)?;
             if m.scale != 1.0 {
-                l.mesh = l.mesh.scaled(m.scale).map_err(|e| ConfigError::Invalid { key: "mesh.scale".into(), message: e.to_string() })?;
+                l.mesh = l.mesh.scaled(m.scale).map_err(|e| ConfigError::Invalid {
+                    key: "mesh.scale".into(),
+                    message: e.to_string(),
+                })?;
             }
             l
         };
@@ -510,7 +726,11 @@ impl Scene {
         if !m.fixed_group.is_empty() {
             let g = loaded.groups.get(&m.fixed_group).ok_or_else(|| ConfigError::Invalid {
                 key: "mesh.fixed_group".into(),
-                message: format!("no physical group '{}' in the mesh (groups: {:?})", m.fixed_group, loaded.groups.keys().collect::<Vec<_>>()),
+                message: format!(
+                    "no physical group '{}' in the mesh (groups: {:?})",
+                    m.fixed_group,
+                    loaded.groups.keys().collect::<Vec<_>>()
+                ),
             })?;
             fixed.extend_from_slice(g);
         }
@@ -520,7 +740,10 @@ impl Scene {
         fixed.sort_unstable();
         fixed.dedup();
         if fixed.len() == loaded.mesh.num_vertices() {
-            return Err(ConfigError::Invalid { key: "mesh.fixed_box_min".into(), message: "every vertex is fixed; nothing would move".into() });
+            return Err(ConfigError::Invalid {
+                key: "mesh.fixed_box_min".into(),
+                message: "every vertex is fixed; nothing would move".into(),
+            });
         }
         Ok((loaded.mesh, fixed))
     }

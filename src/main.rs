@@ -9,7 +9,11 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 #[derive(Parser)]
-#[command(name = "ductile", version, about = "Soft, elasto-plastic, breakable objects for robotics: tetrahedral FEM")]
+#[command(
+    name = "ductile",
+    version,
+    about = "Soft, elasto-plastic, breakable objects for robotics: tetrahedral FEM"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -56,7 +60,10 @@ enum Command {
 
 fn build(scene: &SceneArgs) -> Result<Simulation> {
     if let Some(n) = scene.threads {
-        rayon::ThreadPoolBuilder::new().num_threads(n.max(1)).build_global().context("setting the thread count")?;
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n.max(1))
+            .build_global()
+            .context("setting the thread count")?;
     }
     let params = load_params(scene.params_file.as_deref(), &scene.param, "ductile")?;
     let sc = Scene::from_params(&params)?;
@@ -78,7 +85,11 @@ fn build(scene: &SceneArgs) -> Result<Simulation> {
 }
 
 fn max_displacement(sim: &Simulation) -> f64 {
-    sim.positions().iter().zip(sim.mesh().vertices()).map(|(x, x0)| (x - x0).norm()).fold(0.0, f64::max)
+    sim.positions()
+        .iter()
+        .zip(sim.mesh().vertices())
+        .map(|(x, x0)| (x - x0).norm())
+        .fold(0.0, f64::max)
 }
 
 fn run() -> Result<()> {
@@ -91,19 +102,37 @@ fn run() -> Result<()> {
             let elapsed = t.elapsed();
             ductile::vtk::write_vtu(&mut sim, &out).with_context(|| format!("writing {}", out.display()))?;
             let vm = sim.tet_stresses().iter().map(|s| s.von_mises).fold(0.0, f64::max);
-            println!("static equilibrium: {}", if rep.converged { "converged" } else { "NOT converged" });
+            println!(
+                "static equilibrium: {}",
+                if rep.converged { "converged" } else { "NOT converged" }
+            );
             println!("  Newton iterations     {}", rep.newton_iterations);
-            println!("  linear solver         {}", if rep.direct { "sparse Cholesky".to_string() } else { format!("CG, {} iterations", rep.cg_iterations) });
+            println!(
+                "  linear solver         {}",
+                if rep.direct {
+                    "sparse Cholesky".to_string()
+                } else {
+                    format!("CG, {} iterations", rep.cg_iterations)
+                }
+            );
             println!("  relative residual     {:.3e}", rep.relative_residual);
             println!("  max displacement      {:.6e} m", max_displacement(&sim));
             println!("  max von Mises stress  {:.6e} Pa", vm);
             println!("  solve time            {:.1} ms", elapsed.as_secs_f64() * 1e3);
             println!("wrote {}", out.display());
             if !rep.converged {
-                bail!("static solve did not converge (relative residual {:.3e})", rep.relative_residual);
+                bail!(
+                    "static solve did not converge (relative residual {:.3e})",
+                    rep.relative_residual
+                );
             }
         }
-        Command::Simulate { scene, steps, out, every } => {
+        Command::Simulate {
+            scene,
+            steps,
+            out,
+            every,
+        } => {
             if every == 0 {
                 bail!("--every must be at least 1");
             }
@@ -118,7 +147,9 @@ fn run() -> Result<()> {
             };
             frame(&mut sim, &mut frames)?;
             let bar = ProgressBar::new(steps);
-            bar.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} steps  {elapsed_precise} eta {eta}  {msg}").unwrap());
+            bar.set_style(
+                ProgressStyle::with_template("{bar:40} {pos}/{len} steps  {elapsed_precise} eta {eta}  {msg}").unwrap(),
+            );
             let mut step_ms = Vec::with_capacity(steps as usize);
             let mut cg_iters = 0usize;
             let mut capped = 0usize;
@@ -154,7 +185,10 @@ fn run() -> Result<()> {
             println!("simulated {done} steps, t = {:.4} s", sim.time());
             println!("  median step time      {median:.3} ms");
             if done > 0 && sim.params().integrator == ductile::sim::Integrator::ImplicitEuler {
-                println!("  CG iterations/step    {:.1} ({capped} steps hit the cap)", cg_iters as f64 / done as f64);
+                println!(
+                    "  CG iterations/step    {:.1} ({capped} steps hit the cap)",
+                    cg_iters as f64 / done as f64
+                );
             }
             println!("  max displacement      {:.6e} m", max_displacement(&sim));
             println!("  max von Mises stress  {:.6e} Pa", vm);

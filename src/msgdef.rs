@@ -4,8 +4,10 @@
 use std::fmt;
 
 /// Primitive field types of the ROS 2 interface definition language.
-pub const PRIMITIVES: [&str; 15] =
-    ["bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64", "string", "wstring"];
+pub const PRIMITIVES: [&str; 15] = [
+    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64",
+    "uint64", "string", "wstring",
+];
 
 /// Array suffix of a field type.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -58,8 +60,16 @@ impl fmt::Display for FieldType {
 /// One line of a definition: a field (with optional default) or a constant.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Member {
-    Field { ty: FieldType, name: String, default: Option<String> },
-    Constant { ty: FieldType, name: String, value: String },
+    Field {
+        ty: FieldType,
+        name: String,
+        default: Option<String>,
+    },
+    Constant {
+        ty: FieldType,
+        name: String,
+        value: String,
+    },
 }
 
 /// A parsed `.msg` definition.
@@ -89,7 +99,9 @@ fn parse_type(s: &str) -> Result<FieldType, String> {
     let (base, array) = match s.find('[') {
         None => (s, Array::None),
         Some(i) => {
-            let inner = s[i + 1..].strip_suffix(']').ok_or_else(|| format!("unclosed array bracket in '{s}'"))?;
+            let inner = s[i + 1..]
+                .strip_suffix(']')
+                .ok_or_else(|| format!("unclosed array bracket in '{s}'"))?;
             let array = if inner.is_empty() {
                 Array::Unbounded
             } else if let Some(n) = inner.strip_prefix("<=") {
@@ -101,7 +113,9 @@ fn parse_type(s: &str) -> Result<FieldType, String> {
         }
     };
     let (base, string_bound) = match base.split_once("<=") {
-        Some((b, n)) if b == "string" || b == "wstring" => (b, Some(n.parse().map_err(|_| format!("bad string bound in '{s}'"))?)),
+        Some((b, n)) if b == "string" || b == "wstring" => {
+            (b, Some(n.parse().map_err(|_| format!("bad string bound in '{s}'"))?))
+        }
         Some(_) => return Err(format!("only strings take a '<=' bound: '{s}'")),
         None => (base, None),
     };
@@ -109,26 +123,39 @@ fn parse_type(s: &str) -> Result<FieldType, String> {
         Some((p, n)) => (Some(p.to_string()), n.to_string()),
         None => (None, base.to_string()),
     };
-    let valid_pkg = package.as_deref().is_none_or(|p| !p.is_empty() && p.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_'));
+    let valid_pkg = package.as_deref().is_none_or(|p| {
+        !p.is_empty()
+            && p.chars()
+                .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
+    });
     let valid_name = !name.is_empty() && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
     if !valid_pkg || !valid_name {
         return Err(format!("bad type name '{s}'"));
     }
-    if package.is_none() && !PRIMITIVES.contains(&name.as_str()) && !name.starts_with(|c: char| c.is_ascii_uppercase()) {
+    if package.is_none() && !PRIMITIVES.contains(&name.as_str()) && !name.starts_with(|c: char| c.is_ascii_uppercase())
+    {
         return Err(format!("unknown primitive type '{name}'"));
     }
-    Ok(FieldType { package, name, string_bound, array })
+    Ok(FieldType {
+        package,
+        name,
+        string_bound,
+        array,
+    })
 }
 
 fn is_field_name(s: &str) -> bool {
     s.starts_with(|c: char| c.is_ascii_lowercase())
-        && s.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
+        && s.chars()
+            .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
         && !s.ends_with('_')
         && !s.contains("__")
 }
 
 fn is_constant_name(s: &str) -> bool {
-    s.starts_with(|c: char| c.is_ascii_uppercase()) && s.chars().all(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || c == '_')
+    s.starts_with(|c: char| c.is_ascii_uppercase())
+        && s.chars()
+            .all(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || c == '_')
 }
 
 /// Parses the text of a `.msg` file.
@@ -141,7 +168,9 @@ pub fn parse_msg(text: &str) -> Result<MsgDef, MsgDefError> {
         if line.is_empty() {
             continue;
         }
-        let (ty, rest) = line.split_once(char::is_whitespace).ok_or_else(|| err(format!("expected '<type> <name>', found '{line}'")))?;
+        let (ty, rest) = line
+            .split_once(char::is_whitespace)
+            .ok_or_else(|| err(format!("expected '<type> <name>', found '{line}'")))?;
         let ty = parse_type(ty).map_err(err)?;
         let rest = rest.trim();
         if let Some((name, value)) = rest.split_once('=') {
@@ -152,7 +181,11 @@ pub fn parse_msg(text: &str) -> Result<MsgDef, MsgDefError> {
             if !ty.is_primitive() || ty.array != Array::None {
                 return Err(err(format!("constant '{name}' must have a primitive, non-array type")));
             }
-            members.push(Member::Constant { ty, name: name.into(), value: value.into() });
+            members.push(Member::Constant {
+                ty,
+                name: name.into(),
+                value: value.into(),
+            });
         } else {
             let (name, default) = match rest.split_once(char::is_whitespace) {
                 Some((n, d)) => (n, Some(d.trim().to_string())),
@@ -161,7 +194,11 @@ pub fn parse_msg(text: &str) -> Result<MsgDef, MsgDefError> {
             if !is_field_name(name) {
                 return Err(err(format!("field name '{name}' must be lower_snake_case")));
             }
-            members.push(Member::Field { ty, name: name.into(), default });
+            members.push(Member::Field {
+                ty,
+                name: name.into(),
+                default,
+            });
         }
     }
     Ok(MsgDef { members })
@@ -176,13 +213,29 @@ mod tests {
         let d = parse_msg("uint8 BOX=1  # a box\nuint8 type\nfloat64[<=3] dimensions\nstd_msgs/Header header\nCollider[] colliders\nstring<=8 tag \"x\"\nint32[4] ids\n").unwrap();
         assert_eq!(d.members.len(), 7);
         let f: Vec<String> = d.fields().map(|(t, n)| format!("{t} {n}")).collect();
-        assert_eq!(f, ["uint8 type", "float64[<=3] dimensions", "std_msgs/Header header", "Collider[] colliders", "string<=8 tag", "int32[4] ids"]);
+        assert_eq!(
+            f,
+            [
+                "uint8 type",
+                "float64[<=3] dimensions",
+                "std_msgs/Header header",
+                "Collider[] colliders",
+                "string<=8 tag",
+                "int32[4] ids"
+            ]
+        );
         assert!(matches!(&d.members[0], Member::Constant { value, .. } if value == "1"));
     }
 
     #[test]
     fn rejects_bad_lines_with_the_line_number() {
-        for (text, line) in [("uint8 type\nfloat63 x\n", 2), ("uint8 Type\n", 1), ("float64[ x\n", 1), ("std_msgs/Header h\nuint8 lower=1\n", 2), ("justonetoken\n", 1)] {
+        for (text, line) in [
+            ("uint8 type\nfloat63 x\n", 2),
+            ("uint8 Type\n", 1),
+            ("float64[ x\n", 1),
+            ("std_msgs/Header h\nuint8 lower=1\n", 2),
+            ("justonetoken\n", 1),
+        ] {
             assert_eq!(parse_msg(text).unwrap_err().line, line, "{text:?}");
         }
     }

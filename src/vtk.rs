@@ -10,7 +10,10 @@ use std::io::Write as _;
 use std::path::Path;
 
 fn data_array(out: &mut String, name: &str, components: usize, values: impl Iterator<Item = f64>) {
-    let _ = write!(out, "        <DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"{components}\" format=\"ascii\">\n          ");
+    let _ = write!(
+        out,
+        "        <DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"{components}\" format=\"ascii\">\n          "
+    );
     for (i, v) in values.enumerate() {
         if i > 0 {
             out.push(if i % (3 * components.max(1)) == 0 { '\n' } else { ' ' });
@@ -29,7 +32,12 @@ pub fn render_vtu(sim: &mut Simulation) -> String {
     let x0 = mesh.vertices();
     let mut s = String::with_capacity(256 * x.len() + 512 * mesh.num_tets());
     s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n  <UnstructuredGrid>\n");
-    let _ = writeln!(s, "    <Piece NumberOfPoints=\"{}\" NumberOfCells=\"{}\">", x.len(), mesh.num_tets());
+    let _ = writeln!(
+        s,
+        "    <Piece NumberOfPoints=\"{}\" NumberOfCells=\"{}\">",
+        x.len(),
+        mesh.num_tets()
+    );
     s.push_str("      <Points>\n");
     data_array(&mut s, "Points", 3, x.iter().flat_map(|p| [p.x, p.y, p.z]));
     s.push_str("      </Points>\n      <Cells>\n");
@@ -37,29 +45,64 @@ pub fn render_vtu(sim: &mut Simulation) -> String {
     for t in mesh.tets() {
         let _ = writeln!(s, "          {} {} {} {}", t[0], t[1], t[2], t[3]);
     }
-    s.push_str("        </DataArray>\n        <DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n          ");
+    s.push_str(
+        "        </DataArray>\n        <DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n          ",
+    );
     for i in 0..mesh.num_tets() {
         let _ = write!(s, "{} ", 4 * (i + 1));
     }
-    s.push_str("\n        </DataArray>\n        <DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">\n          ");
+    s.push_str(
+        "\n        </DataArray>\n        <DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">\n          ",
+    );
     for _ in 0..mesh.num_tets() {
         s.push_str("10 ");
     }
     s.push_str("\n        </DataArray>\n      </Cells>\n");
     s.push_str("      <PointData Vectors=\"displacement\" Scalars=\"von_mises\">\n");
-    data_array(&mut s, "displacement", 3, x.iter().zip(x0).flat_map(|(p, q)| {
-        let d = p - q;
-        [d.x, d.y, d.z]
-    }));
-    data_array(&mut s, "velocity", 3, sim.velocities().iter().flat_map(|v| [v.x, v.y, v.z]));
+    data_array(
+        &mut s,
+        "displacement",
+        3,
+        x.iter().zip(x0).flat_map(|(p, q)| {
+            let d = p - q;
+            [d.x, d.y, d.z]
+        }),
+    );
+    data_array(
+        &mut s,
+        "velocity",
+        3,
+        sim.velocities().iter().flat_map(|v| [v.x, v.y, v.z]),
+    );
     data_array(&mut s, "von_mises", 1, vm_vertex.iter().copied());
     data_array(&mut s, "fixed", 1, sim.fixed().iter().map(|&f| f as u8 as f64));
     s.push_str("      </PointData>\n      <CellData Tensors=\"stress\" Scalars=\"von_mises\">\n");
-    data_array(&mut s, "stress", 9, stresses.iter().flat_map(|t| (0..9).map(move |k| t.stress[(k / 3, k % 3)])));
-    data_array(&mut s, "strain", 9, stresses.iter().flat_map(|t| (0..9).map(move |k| t.strain[(k / 3, k % 3)])));
+    data_array(
+        &mut s,
+        "stress",
+        9,
+        stresses
+            .iter()
+            .flat_map(|t| (0..9).map(move |k| t.stress[(k / 3, k % 3)])),
+    );
+    data_array(
+        &mut s,
+        "strain",
+        9,
+        stresses
+            .iter()
+            .flat_map(|t| (0..9).map(move |k| t.strain[(k / 3, k % 3)])),
+    );
     data_array(&mut s, "von_mises", 1, stresses.iter().map(|t| t.von_mises));
     data_array(&mut s, "principal_stress", 3, stresses.iter().flat_map(|t| t.principal));
-    data_array(&mut s, "max_principal_direction", 3, stresses.iter().flat_map(|t| [t.directions[0].x, t.directions[0].y, t.directions[0].z]));
+    data_array(
+        &mut s,
+        "max_principal_direction",
+        3,
+        stresses
+            .iter()
+            .flat_map(|t| [t.directions[0].x, t.directions[0].y, t.directions[0].z]),
+    );
     s.push_str("      </CellData>\n    </Piece>\n  </UnstructuredGrid>\n</VTKFile>\n");
     s
 }
@@ -74,7 +117,8 @@ pub fn write_vtu(sim: &mut Simulation, path: &Path) -> std::io::Result<()> {
 
 /// Writes a ParaView collection listing `(time [s], file name)` entries.
 pub fn write_pvd(path: &Path, entries: &[(f64, String)]) -> std::io::Result<()> {
-    let mut s = String::from("<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n  <Collection>\n");
+    let mut s =
+        String::from("<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n  <Collection>\n");
     for (t, file) in entries {
         let _ = writeln!(s, "    <DataSet timestep=\"{t:e}\" part=\"0\" file=\"{file}\"/>");
     }

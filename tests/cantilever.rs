@@ -30,12 +30,17 @@ fn beam(cells: [usize; 3]) -> (TetMesh, Vec<usize>, SimParams) {
 /// Mean vertical displacement of the tip face under a total tip shear `load` [N].
 fn tip_deflection(cells: [usize; 3], load: f64) -> f64 {
     let (mesh, clamp, p) = beam(cells);
-    let f = traction_loads(&mesh, Vector3::new(0.0, 0.0, load / (B * B)), |x| (x.x - L).abs() < 1e-9);
+    let f = traction_loads(&mesh, Vector3::new(0.0, 0.0, load / (B * B)), |x| {
+        (x.x - L).abs() < 1e-9
+    });
     let mut sim = Simulation::new(mesh.clone(), &clamp, p).unwrap();
     let rep = sim.solve_static(&f, StaticSolver::Direct).unwrap();
     assert!(rep.converged && rep.direct, "{rep:?}");
     let tip = common::on_plane(&mesh, 0, L);
-    tip.iter().map(|&i| sim.positions()[i].z - mesh.vertices()[i].z).sum::<f64>() / tip.len() as f64
+    tip.iter()
+        .map(|&i| sim.positions()[i].z - mesh.vertices()[i].z)
+        .sum::<f64>()
+        / tip.len() as f64
 }
 
 /// Timoshenko: `δ = PL³/(3EI) + PL/(κGA)`, κ = 10(1+ν)/(12+11ν) for a rectangle.
@@ -63,8 +68,14 @@ fn cantilever_tip_deflection_converges_to_timoshenko() {
     for (cells, stored) in table {
         let d = tip_deflection(cells, load);
         let err = (d - exact).abs() / exact.abs();
-        println!("{cells:?}: tip deflection {d:.6e} m, Timoshenko {exact:.6e} m, error {:.2}%", 100.0 * err);
-        assert!(((d - stored) / stored).abs() < 1e-6, "{cells:?}: {d:e} differs from stored {stored:e}");
+        println!(
+            "{cells:?}: tip deflection {d:.6e} m, Timoshenko {exact:.6e} m, error {:.2}%",
+            100.0 * err
+        );
+        assert!(
+            ((d - stored) / stored).abs() < 1e-6,
+            "{cells:?}: {d:e} differs from stored {stored:e}"
+        );
         assert!(d.abs() < exact.abs(), "linear tets are too stiff, never too soft");
         errors.push(err);
     }
@@ -107,6 +118,9 @@ fn cantilever_first_bending_frequency_matches_euler_bernoulli() {
     assert!(((a - b) / b).abs() < 1e-9, "inverse iteration not converged: {a} {b}");
     let f = b.sqrt() / (2.0 * PI);
     let eb = 1.8751f64.powi(2) / (2.0 * PI * L * L) * (E * B.powi(4) / 12.0 / (RHO * B * B)).sqrt();
-    println!("first bending frequency {f:.5} Hz, Euler-Bernoulli {eb:.5} Hz ({:+.2}%)", 100.0 * (f / eb - 1.0));
+    println!(
+        "first bending frequency {f:.5} Hz, Euler-Bernoulli {eb:.5} Hz ({:+.2}%)",
+        100.0 * (f / eb - 1.0)
+    );
     assert!((f / eb - 1.0).abs() < 0.03, "f = {f} Hz vs {eb} Hz");
 }

@@ -39,7 +39,13 @@ fn parameter_file_sections_and_overrides() {
     assert_eq!(s.sim.integrator, Integrator::ExplicitEuler);
     assert_eq!(s.mesh.fixed_box, None);
     // A renamed node reads its own section.
-    let q = Params::parse_file_text("arm_sim:\n  ros__parameters:\n    solver: {time_step: 0.002}\n", "t.yaml", "/arm_sim", Some(&Params::defaults())).unwrap();
+    let q = Params::parse_file_text(
+        "arm_sim:\n  ros__parameters:\n    solver: {time_step: 0.002}\n",
+        "t.yaml",
+        "/arm_sim",
+        Some(&Params::defaults()),
+    )
+    .unwrap();
     assert_eq!(q.get("solver.time_step"), Some(&Value::Double(0.002)));
 }
 
@@ -50,20 +56,50 @@ fn err(text: &str) -> ConfigError {
 #[test]
 fn bad_files_and_values_are_errors_naming_the_key() {
     let cases: [(&str, &str); 10] = [
-        ("ductile:\n  ros__parameters:\n    material: {youngs_modulas: 1.0}\n", "'material.youngs_modulas' (did you mean 'material.youngs_modulus'?)"),
-        ("ductile:\n  ros__parameters:\n    material: {youngs_modulus: -1.0}\n", "'material.youngs_modulus' = -1 is out of range"),
-        ("ductile:\n  ros__parameters:\n    material: {poisson_ratio: 0.5}\n", "'material.poisson_ratio' = 0.5 is out of range"),
-        ("ductile:\n  ros__parameters:\n    material: {density: fast}\n", "'material.density' must be a double, got fast"),
-        ("ductile:\n  ros__parameters:\n    gravity: [0, 0]\n", "'gravity' must have 3 elements, got 2"),
-        ("ductile:\n  ros__parameters:\n    solver: {model: neohookean}\n", "'solver.model' = 'neohookean' is not one of"),
-        ("ductile:\n  ros__parameters:\n    solver: {time_step: 0.0}\n", "'solver.time_step' = 0 is out of range"),
-        ("ductile:\n  ros__parameters:\n    solver: {cg_max_iterations: 2.5}\n", "'solver.cg_max_iterations' must be a integer"),
-        ("other_node:\n  ros__parameters:\n    gravity: [0, 0, 0]\n", "no section for node 'ductile'"),
+        (
+            "ductile:\n  ros__parameters:\n    material: {youngs_modulas: 1.0}\n",
+            "'material.youngs_modulas' (did you mean 'material.youngs_modulus'?)",
+        ),
+        (
+            "ductile:\n  ros__parameters:\n    material: {youngs_modulus: -1.0}\n",
+            "'material.youngs_modulus' = -1 is out of range",
+        ),
+        (
+            "ductile:\n  ros__parameters:\n    material: {poisson_ratio: 0.5}\n",
+            "'material.poisson_ratio' = 0.5 is out of range",
+        ),
+        (
+            "ductile:\n  ros__parameters:\n    material: {density: fast}\n",
+            "'material.density' must be a double, got fast",
+        ),
+        (
+            "ductile:\n  ros__parameters:\n    gravity: [0, 0]\n",
+            "'gravity' must have 3 elements, got 2",
+        ),
+        (
+            "ductile:\n  ros__parameters:\n    solver: {model: neohookean}\n",
+            "'solver.model' = 'neohookean' is not one of",
+        ),
+        (
+            "ductile:\n  ros__parameters:\n    solver: {time_step: 0.0}\n",
+            "'solver.time_step' = 0 is out of range",
+        ),
+        (
+            "ductile:\n  ros__parameters:\n    solver: {cg_max_iterations: 2.5}\n",
+            "'solver.cg_max_iterations' must be a integer",
+        ),
+        (
+            "other_node:\n  ros__parameters:\n    gravity: [0, 0, 0]\n",
+            "no section for node 'ductile'",
+        ),
         ("ductile:\n  parameters: {}\n", "no 'ros__parameters'"),
     ];
     for (text, expected) in cases {
         let e = err(text).to_string();
-        assert!(e.contains(expected), "{text:?}\n  gave: {e}\n  expected to contain: {expected}");
+        assert!(
+            e.contains(expected),
+            "{text:?}\n  gave: {e}\n  expected to contain: {expected}"
+        );
     }
     assert!(matches!(err("ductile: [unclosed"), ConfigError::Yaml { .. }));
     let mut p = Params::defaults();
@@ -80,17 +116,40 @@ fn bad_files_and_values_are_errors_naming_the_key() {
 fn scene_errors_name_the_key() {
     let mut p = Params::defaults();
     p.apply_override("mesh.fixed_group:=clamp").unwrap();
-    let e = Scene::from_params(&p).unwrap().build_mesh(None).unwrap_err().to_string();
-    assert!(e.contains("mesh.fixed_group") && e.contains("no physical group 'clamp'"), "{e}");
+    let e = Scene::from_params(&p)
+        .unwrap()
+        .build_mesh(None)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("mesh.fixed_group") && e.contains("no physical group 'clamp'"),
+        "{e}"
+    );
     let mut p = Params::defaults();
     p.apply_override("mesh.file:=missing.msh").unwrap();
-    let e = Scene::from_params(&p).unwrap().build_mesh(None).unwrap_err().to_string();
+    let e = Scene::from_params(&p)
+        .unwrap()
+        .build_mesh(None)
+        .unwrap_err()
+        .to_string();
     assert!(e.starts_with("mesh.file:") && e.contains("missing.msh"), "{e}");
     let mut p = Params::defaults();
     p.apply_override("mesh.fixed_box_min:=[0, 0]").unwrap();
-    assert!(Scene::from_params(&p).unwrap_err().to_string().contains("mesh.fixed_box_min"));
+    assert!(
+        Scene::from_params(&p)
+            .unwrap_err()
+            .to_string()
+            .contains("mesh.fixed_box_min")
+    );
     let mut p = Params::defaults();
     p.apply_override("mesh.fixed_box_min:=[-10, -10, -10]").unwrap();
     p.apply_override("mesh.fixed_box_max:=[10, 10, 10]").unwrap();
-    assert!(Scene::from_params(&p).unwrap().build_mesh(None).unwrap_err().to_string().contains("every vertex is fixed"));
+    assert!(
+        Scene::from_params(&p)
+            .unwrap()
+            .build_mesh(None)
+            .unwrap_err()
+            .to_string()
+            .contains("every vertex is fixed")
+    );
 }

@@ -9,14 +9,24 @@ fn run(threads: usize, two_level: bool) -> (Vec<Vector3<f64>>, Vec<usize>) {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| {
         let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::new(1.0, 0.1, 0.1), [60, 6, 6]).unwrap();
-        let clamp: Vec<usize> = (0..mesh.num_vertices()).filter(|&i| mesh.vertices()[i].x.abs() < 1e-9).collect();
+        let clamp: Vec<usize> = (0..mesh.num_vertices())
+            .filter(|&i| mesh.vertices()[i].x.abs() < 1e-9)
+            .collect();
         let mut p = SimParams::default();
         p.cg.two_level = two_level;
         p.cg.two_level_min_vertices = 1000;
         let mut sim = Simulation::new(mesh, &clamp, p).unwrap();
         let mut push = vec![Vector3::zeros(); sim.positions().len()];
         push[sim.positions().len() - 1] = Vector3::new(0.0, 0.5, 0.0);
-        let iters = (0..30).map(|k| sim.step(if k < 10 { &push } else { &[] }).unwrap().cg.unwrap().iterations).collect();
+        let iters = (0..30)
+            .map(|k| {
+                sim.step(if k < 10 { &push } else { &[] })
+                    .unwrap()
+                    .cg
+                    .unwrap()
+                    .iterations
+            })
+            .collect();
         (sim.positions().to_vec(), iters)
     })
 }
@@ -27,7 +37,10 @@ fn results_are_bit_identical_on_one_and_two_threads() {
         let (a, ia) = run(1, two_level);
         let (b, ib) = run(2, two_level);
         assert_eq!(ia, ib, "two_level {two_level}: CG iteration counts differ");
-        let same = a.iter().zip(&b).all(|(p, q)| p.iter().zip(q.iter()).all(|(x, y)| x.to_bits() == y.to_bits()));
+        let same = a
+            .iter()
+            .zip(&b)
+            .all(|(p, q)| p.iter().zip(q.iter()).all(|(x, y)| x.to_bits() == y.to_bits()));
         assert!(same, "two_level {two_level}: positions differ between 1 and 2 threads");
         let (c, _) = run(2, two_level);
         assert_eq!(b, c, "two_level {two_level}: two runs on two threads differ");

@@ -8,7 +8,12 @@ use nalgebra::{SymmetricEigen, Vector3};
 
 fn single_tet() -> TetMesh {
     TetMesh::new(
-        vec![Vector3::new(0.0, 0.0, 0.0), Vector3::new(0.1, 0.0, 0.0), Vector3::new(0.0, 0.1, 0.0), Vector3::new(0.02, 0.03, 0.1)],
+        vec![
+            Vector3::new(0.0, 0.0, 0.0),
+            Vector3::new(0.1, 0.0, 0.0),
+            Vector3::new(0.0, 0.1, 0.0),
+            Vector3::new(0.02, 0.03, 0.1),
+        ],
         vec![[0, 1, 2, 3]],
     )
     .unwrap()
@@ -47,7 +52,10 @@ fn backward_euler_loses_energy_by_exactly_one_over_one_plus_omega_h_squared() {
             sim.step(&[]).unwrap();
             let e = sim.energy();
             let ratio = (e.kinetic + e.elastic) / (e_prev.kinetic + e_prev.elastic);
-            assert!((ratio / expected - 1.0).abs() < 1e-9, "mode {mode} step {step}: ratio {ratio} vs {expected}");
+            assert!(
+                (ratio / expected - 1.0).abs() < 1e-9,
+                "mode {mode} step {step}: ratio {ratio} vs {expected}"
+            );
             e_prev = e;
         }
     }
@@ -79,8 +87,14 @@ fn explicit_integration_past_its_stable_step_is_detected() {
     let mut sim = clamped_bar(Integrator::ExplicitEuler);
     let h_crit = 2.0 / omega_max(&mut sim);
     let estimate = sim.estimate_stable_time_step();
-    assert!(estimate <= h_crit, "the element estimate {estimate:e} must be conservative (≤ {h_crit:e})");
-    assert!(estimate > 0.2 * h_crit, "the element estimate {estimate:e} should not be far below {h_crit:e}");
+    assert!(
+        estimate <= h_crit,
+        "the element estimate {estimate:e} must be conservative (≤ {h_crit:e})"
+    );
+    assert!(
+        estimate > 0.2 * h_crit,
+        "the element estimate {estimate:e} should not be far below {h_crit:e}"
+    );
 
     let mut p = *sim.params();
     p.time_step = 0.9 * h_crit;
@@ -110,7 +124,12 @@ fn explicit_integration_past_its_stable_step_is_detected() {
     let n = detected.expect("instability must be detected within 300 steps");
     println!("h_crit {h_crit:e} s, element estimate {estimate:e} s, instability detected at step {n}");
     assert!(n > 0, "the first steps from rest are harmless");
-    assert!(sim.positions().iter().chain(sim.velocities()).all(|x| x.iter().all(|c| c.is_finite())));
+    assert!(
+        sim.positions()
+            .iter()
+            .chain(sim.velocities())
+            .all(|x| x.iter().all(|c| c.is_finite()))
+    );
     // Still refused on the next call: the state has not been corrupted into something new.
     assert!(matches!(sim.step(&[]), Err(SimError::Unstable { .. })));
 }
@@ -166,10 +185,23 @@ fn damped_implicit_dynamics_settles_at_static_equilibrium() {
     let rep = stat.solve_static(&[], ductile::sim::StaticSolver::Direct).unwrap();
     assert!(rep.converged);
     let x0 = stat.mesh().vertices();
-    let defl = stat.positions().iter().zip(x0).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
-    let diff = stat.positions().iter().zip(dynamic.positions()).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+    let defl = stat
+        .positions()
+        .iter()
+        .zip(x0)
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
+    let diff = stat
+        .positions()
+        .iter()
+        .zip(dynamic.positions())
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
     assert!(defl > 1e-3, "the bar must sag visibly ({defl:e} m)");
-    assert!(diff < 1e-4 * defl, "dynamic rest {diff:e} m away from the static solution (deflection {defl:e} m)");
+    assert!(
+        diff < 1e-4 * defl,
+        "dynamic rest {diff:e} m away from the static solution (deflection {defl:e} m)"
+    );
 }
 
 /// The implicit step's single-precision operator (used for CG tolerances ≥ 1e-6) keeps the
@@ -194,22 +226,47 @@ fn single_precision_operator_meets_the_double_precision_residual() {
     let n = 3 * m.len();
     let mut rng = common::Lcg(99);
     // A smooth right-hand side (gravity-like) plus a rough part.
-    let b: Vec<f64> = (0..n).map(|i| if i % 3 == 2 { -9.81e-3 * m[i / 3] } else { 0.0 } + 1e-4 * m[i / 3] * rng.next()).collect();
+    let b: Vec<f64> = (0..n)
+        .map(|i| if i % 3 == 2 { -9.81e-3 * m[i / 3] } else { 0.0 } + 1e-4 * m[i / 3] * rng.next())
+        .collect();
     for (k, label) in [(&k32, "f32"), (&k64, "f64")] {
-        let op = ShiftedOperator { k, mass: &m, a: 1.0, b: h * h };
+        let op = ShiftedOperator {
+            k,
+            mass: &m,
+            a: 1.0,
+            b: h * h,
+        };
         let mut ws = CgWorkspace::default();
         op.block_jacobi(&mut ws.precond);
         let mut x = vec![0.0; n];
-        let factor = if label == "f32" { ductile::sim::simulation::SINGLE_PRECISION_TOLERANCE_FACTOR } else { 1.0 };
-        let params = ductile::sim::CgParams { tolerance: 1e-6 * factor, max_iterations: 1000, two_level: false, two_level_min_vertices: 0 };
+        let factor = if label == "f32" {
+            ductile::sim::simulation::SINGLE_PRECISION_TOLERANCE_FACTOR
+        } else {
+            1.0
+        };
+        let params = ductile::sim::CgParams {
+            tolerance: 1e-6 * factor,
+            max_iterations: 1000,
+            two_level: false,
+            two_level_min_vertices: 0,
+        };
         let out = pcg(&op, &b, &mut x, &params, &mut ws);
         assert!(out.converged(), "{label}: {out:?}");
-        let exact = ShiftedOperator { k: &k64, mass: &m, a: 1.0, b: h * h };
+        let exact = ShiftedOperator {
+            k: &k64,
+            mass: &m,
+            a: 1.0,
+            b: h * h,
+        };
         let mut ax = vec![0.0; n];
         exact.apply(&x, &mut ax, &mut Vec::new());
         let r: f64 = b.iter().zip(&ax).map(|(b, a)| (b - a).powi(2)).sum::<f64>().sqrt();
         let bn: f64 = b.iter().map(|v| v * v).sum::<f64>().sqrt();
-        println!("{label}: CG {} iterations, true relative residual {:.3e}", out.iterations, r / bn);
+        println!(
+            "{label}: CG {} iterations, true relative residual {:.3e}",
+            out.iterations,
+            r / bn
+        );
         assert!(r / bn < 1e-6, "{label}: true residual {:e}", r / bn);
     }
 }

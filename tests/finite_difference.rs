@@ -45,13 +45,21 @@ fn check(mesh: TetMesh, model: ModelKind, x: Vec<Vector3<f64>>, h: f64, tol: f64
         let (fp, ep) = eval(h);
         let (fm, em) = eval(-h);
         f_fd[d] = (ep - em) / (2.0 * h);
-        let col: Vec<f64> = flat(&fp).iter().zip(flat(&fm)).map(|(a, b)| (a - b) / (2.0 * h)).collect();
+        let col: Vec<f64> = flat(&fp)
+            .iter()
+            .zip(flat(&fm))
+            .map(|(a, b)| (a - b) / (2.0 * h))
+            .collect();
         k_fd.column_mut(d).copy_from_slice(&col);
     }
     let fnorm = f.iter().map(|v| v * v).sum::<f64>().sqrt();
     let ferr = f.iter().zip(&f_fd).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
     assert!(fnorm > 0.0, "{model:?}: test state must be strained");
-    assert!(ferr <= tol * fnorm, "{model:?}: force vs dΨ/dx relative error {:e}", ferr / fnorm);
+    assert!(
+        ferr <= tol * fnorm,
+        "{model:?}: force vs dΨ/dx relative error {:e}",
+        ferr / fnorm
+    );
     let kerr = (&k - &k_fd).norm() / k.norm();
     assert!(kerr <= tol, "{model:?}: exact tangent vs df/dx relative error {kerr:e}");
     let asym = (&k - k.transpose()).norm() / k.norm();
@@ -91,7 +99,11 @@ fn forces_and_tangents_match_finite_differences_on_a_sliver() {
 fn warped_stiffness_is_the_exact_tangent_of_an_unstrained_rotated_body() {
     let mesh = distorted_box(Vector3::new(0.2, 0.1, 0.1), [2, 1, 1], 0.0, 1);
     let rot = Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(Vector3::new(-1.0, 0.5, 2.0)), 2.1);
-    let x: Vec<_> = mesh.vertices().iter().map(|p| rot * p + Vector3::new(0.3, -0.2, 0.1)).collect();
+    let x: Vec<_> = mesh
+        .vertices()
+        .iter()
+        .map(|p| rot * p + Vector3::new(0.3, -0.2, 0.1))
+        .collect();
     let mut sim = sim_for(mesh.clone(), ModelKind::Corotated);
     sim.set_state(&x, &vec![Vector3::zeros(); x.len()]).unwrap();
     let warped = sim.assemble_stiffness(Tangent::Warped).to_dense();
@@ -115,14 +127,20 @@ fn linear_forces_equal_element_stiffness_times_displacement() {
         let ke = re.stiffness(&sim.params().material);
         let mut u = nalgebra::SVector::<f64, 12>::zeros();
         for a in 0..4 {
-            u.fixed_rows_mut::<3>(3 * a).copy_from(&(x[tet[a]] - mesh.vertices()[tet[a]]));
+            u.fixed_rows_mut::<3>(3 * a)
+                .copy_from(&(x[tet[a]] - mesh.vertices()[tet[a]]));
         }
         let fe = ke * u;
         for a in 0..4 {
             f_ke[tet[a]] += fe.fixed_rows::<3>(3 * a);
         }
     }
-    let err: f64 = f.iter().zip(&f_ke).map(|(a, b)| (a - b).norm_squared()).sum::<f64>().sqrt();
+    let err: f64 = f
+        .iter()
+        .zip(&f_ke)
+        .map(|(a, b)| (a - b).norm_squared())
+        .sum::<f64>()
+        .sqrt();
     let norm: f64 = f_ke.iter().map(|a| a.norm_squared()).sum::<f64>().sqrt();
     // Same arithmetic in a different order: round-off only.
     assert!(err <= 1e-12 * norm, "P·b force vs Ke·u: {:e}", err / norm);

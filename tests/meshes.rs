@@ -24,13 +24,23 @@ fn check_surface(mesh: &TetMesh, euler: i64) {
     }
     for (&(a, b), &n) in &directed {
         assert_eq!(n, 1, "directed edge {a}->{b} used {n} times");
-        assert_eq!(directed.get(&(b, a)), Some(&1), "edge {a}-{b} is not shared by exactly two triangles");
+        assert_eq!(
+            directed.get(&(b, a)),
+            Some(&1),
+            "edge {a}-{b} is not shared by exactly two triangles"
+        );
     }
     // Divergence theorem: V = Σ x0·((x1−x0)×(x2−x0))/6 over outward triangles. Same
     // arithmetic as the tet volumes in another order: 1e-10 relative.
-    let v_surf: f64 = tris.iter().map(|t| x[t[0]].dot(&(x[t[1]] - x[t[0]]).cross(&(x[t[2]] - x[t[0]]))) / 6.0).sum();
+    let v_surf: f64 = tris
+        .iter()
+        .map(|t| x[t[0]].dot(&(x[t[1]] - x[t[0]]).cross(&(x[t[2]] - x[t[0]]))) / 6.0)
+        .sum();
     let v = mesh.total_volume();
-    assert!(((v_surf - v) / v).abs() < 1e-10, "surface volume {v_surf:e} vs tets {v:e}");
+    assert!(
+        ((v_surf - v) / v).abs() < 1e-10,
+        "surface volume {v_surf:e} vs tets {v:e}"
+    );
     let nv = mesh.boundary_vertices().len() as i64;
     let ne = directed.len() as i64 / 2;
     assert_eq!(nv - ne + tris.len() as i64, euler, "Euler characteristic");
@@ -46,8 +56,22 @@ fn loads_every_shared_gmsh_mesh() {
         ("clamped_bar.msh", 374, 980, 2, 0.2 * 0.02 * 0.02, 1e-12),
         ("bar_msh22.msh", 739, 2395, 2, 0.2 * 0.02 * 0.02, 1e-12),
         ("cylinder.msh", 409, 1423, 2, std::f64::consts::PI * r * r * 0.1, 0.03),
-        ("sphere.msh", 466, 1800, 2, 4.0 / 3.0 * std::f64::consts::PI * 0.05f64.powi(3), 0.03),
-        ("torus.msh", 398, 1066, 0, 2.0 * std::f64::consts::PI.powi(2) * 0.05 * 0.015f64.powi(2), 0.07),
+        (
+            "sphere.msh",
+            466,
+            1800,
+            2,
+            4.0 / 3.0 * std::f64::consts::PI * 0.05f64.powi(3),
+            0.03,
+        ),
+        (
+            "torus.msh",
+            398,
+            1066,
+            0,
+            2.0 * std::f64::consts::PI.powi(2) * 0.05 * 0.015f64.powi(2),
+            0.07,
+        ),
     ];
     let mut seen = 0;
     for (file, nv, nt, euler, volume, tol) in cases {
@@ -55,7 +79,10 @@ fn loads_every_shared_gmsh_mesh() {
         let m = &loaded.mesh;
         assert_eq!((m.num_vertices(), m.num_tets()), (nv, nt), "{file}");
         let v = m.total_volume();
-        assert!(v <= volume * (1.0 + 1e-12) && (v - volume).abs() <= tol * volume, "{file}: volume {v:e} vs {volume:e}");
+        assert!(
+            v <= volume * (1.0 + 1e-12) && (v - volume).abs() <= tol * volume,
+            "{file}: volume {v:e} vs {volume:e}"
+        );
         for t in 0..m.num_tets() {
             assert!(m.rest_volume(t) > 0.0);
         }
@@ -63,7 +90,10 @@ fn loads_every_shared_gmsh_mesh() {
         seen += 1;
     }
     // Every mesh in the folder is covered.
-    let files = std::fs::read_dir(meshes_dir()).unwrap().filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "msh")).count();
+    let files = std::fs::read_dir(meshes_dir())
+        .unwrap()
+        .filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "msh"))
+        .count();
     assert_eq!(seen, files);
 }
 
@@ -73,7 +103,10 @@ fn clamped_bar_has_its_clamp_group_on_the_x0_face() {
     let clamp = &loaded.groups["clamp"];
     let x = loaded.mesh.vertices();
     assert!(!clamp.is_empty());
-    assert!(clamp.iter().all(|&i| x[i].x.abs() < 1e-9), "clamp vertices must lie on x = 0");
+    assert!(
+        clamp.iter().all(|&i| x[i].x.abs() < 1e-9),
+        "clamp vertices must lie on x = 0"
+    );
     let on_face = (0..x.len()).filter(|&i| x[i].x.abs() < 1e-9).count();
     assert_eq!(clamp.len(), on_face, "the clamp group is the whole x = 0 face");
     assert_eq!(loaded.groups["body"].len(), x.len());
@@ -87,7 +120,14 @@ fn write_tetgen(mesh: &TetMesh, base: usize, flip: bool) -> (String, String) {
     let mut ele = format!("{} 4 0\n", mesh.num_tets());
     for (i, t) in mesh.tets().iter().enumerate() {
         let t = if flip { [t[0], t[2], t[1], t[3]] } else { *t };
-        ele += &format!("{} {} {} {} {}  # tet\n", i + base, t[0] + base, t[1] + base, t[2] + base, t[3] + base);
+        ele += &format!(
+            "{} {} {} {} {}  # tet\n",
+            i + base,
+            t[0] + base,
+            t[1] + base,
+            t[2] + base,
+            t[3] + base
+        );
     }
     (node, ele)
 }
@@ -97,7 +137,9 @@ fn tetgen_round_trip_with_either_index_base_and_orientation() {
     let mesh = load_mesh(&meshes_dir().join("sphere.msh")).unwrap().mesh;
     for (base, flip) in [(0, false), (1, false), (1, true)] {
         let (node, ele) = write_tetgen(&mesh, base, flip);
-        let back = parse_tetgen(&node, Path::new("s.node"), &ele, Path::new("s.ele")).unwrap().mesh;
+        let back = parse_tetgen(&node, Path::new("s.node"), &ele, Path::new("s.ele"))
+            .unwrap()
+            .mesh;
         assert_eq!(back.num_tets(), mesh.num_tets());
         assert_eq!(back.vertices(), mesh.vertices());
         let vol = back.total_volume();
@@ -124,27 +166,63 @@ fn generated_box_is_conforming_and_exact() {
     check_surface(&m, 2);
     // Boundary triangles: 2 per boundary quad.
     assert_eq!(m.boundary_faces().len(), 2 * 2 * (3 * 4 + 4 * 2 + 3 * 2));
-    assert!(matches!(TetMesh::generate_box(Vector3::zeros(), Vector3::new(1.0, 0.0, 1.0), [1, 1, 1]), Err(MeshError::BadBox { .. })));
-    assert!(matches!(TetMesh::generate_box(Vector3::zeros(), Vector3::repeat(1.0), [1, 0, 1]), Err(MeshError::BadBox { .. })));
+    assert!(matches!(
+        TetMesh::generate_box(Vector3::zeros(), Vector3::new(1.0, 0.0, 1.0), [1, 1, 1]),
+        Err(MeshError::BadBox { .. })
+    ));
+    assert!(matches!(
+        TetMesh::generate_box(Vector3::zeros(), Vector3::repeat(1.0), [1, 0, 1]),
+        Err(MeshError::BadBox { .. })
+    ));
 }
 
 #[test]
 fn invalid_meshes_name_the_element() {
-    let v = vec![Vector3::new(0.0, 0.0, 0.0), Vector3::new(1.0, 0.0, 0.0), Vector3::new(0.0, 1.0, 0.0), Vector3::new(0.0, 0.0, 1.0)];
+    let v = vec![
+        Vector3::new(0.0, 0.0, 0.0),
+        Vector3::new(1.0, 0.0, 0.0),
+        Vector3::new(0.0, 1.0, 0.0),
+        Vector3::new(0.0, 0.0, 1.0),
+    ];
     let e = TetMesh::new(v.clone(), vec![[0, 2, 1, 3]]).unwrap_err();
-    assert_eq!(e, MeshError::Inverted { tet: 0, volume: -1.0 / 6.0 });
+    assert_eq!(
+        e,
+        MeshError::Inverted {
+            tet: 0,
+            volume: -1.0 / 6.0
+        }
+    );
     assert!(e.to_string().contains("tet 0 is inverted"), "{e}");
     let mut flat = v.clone();
     flat[3] = Vector3::new(0.2, 0.2, 1e-13);
-    assert!(matches!(TetMesh::new(flat, vec![[0, 1, 2, 3]]), Err(MeshError::Degenerate { tet: 0, .. })));
-    assert_eq!(TetMesh::new(v.clone(), vec![[0, 1, 2, 4]]).unwrap_err(), MeshError::IndexOutOfRange { tet: 0, vertex: 4, count: 4 });
-    assert_eq!(TetMesh::new(v.clone(), vec![[0, 1, 1, 3]]).unwrap_err(), MeshError::RepeatedVertex { tet: 0, vertex: 1 });
+    assert!(matches!(
+        TetMesh::new(flat, vec![[0, 1, 2, 3]]),
+        Err(MeshError::Degenerate { tet: 0, .. })
+    ));
+    assert_eq!(
+        TetMesh::new(v.clone(), vec![[0, 1, 2, 4]]).unwrap_err(),
+        MeshError::IndexOutOfRange {
+            tet: 0,
+            vertex: 4,
+            count: 4
+        }
+    );
+    assert_eq!(
+        TetMesh::new(v.clone(), vec![[0, 1, 1, 3]]).unwrap_err(),
+        MeshError::RepeatedVertex { tet: 0, vertex: 1 }
+    );
     let mut extra = v.clone();
     extra.push(Vector3::new(5.0, 5.0, 5.0));
-    assert_eq!(TetMesh::new(extra, vec![[0, 1, 2, 3]]).unwrap_err(), MeshError::OrphanVertex { vertex: 4 });
+    assert_eq!(
+        TetMesh::new(extra, vec![[0, 1, 2, 3]]).unwrap_err(),
+        MeshError::OrphanVertex { vertex: 4 }
+    );
     let mut nan = v.clone();
     nan[2].y = f64::NAN;
-    assert!(matches!(TetMesh::new(nan, vec![[0, 1, 2, 3]]), Err(MeshError::NonFiniteVertex { vertex: 2, .. })));
+    assert!(matches!(
+        TetMesh::new(nan, vec![[0, 1, 2, 3]]),
+        Err(MeshError::NonFiniteVertex { vertex: 2, .. })
+    ));
     assert_eq!(TetMesh::new(v, vec![]).unwrap_err(), MeshError::Empty);
 }
 
@@ -184,8 +262,20 @@ fn malformed_gmsh_files_report_line_and_expectation() {
     assert!(e.to_string().contains("node 9"), "{e}");
     // An inverted tet is reported by element and volume.
     let e = parse_gmsh(&GOOD_22.replace("1 1 2 3 4\n", "1 1 3 2 4\n"), p).unwrap_err();
-    assert!(matches!(e, MeshFileError::Mesh { source: MeshError::Inverted { tet: 0, .. }, .. }), "{e}");
-    assert!(e.to_string().contains("t.msh") && e.to_string().contains("inverted"), "{e}");
+    assert!(
+        matches!(
+            e,
+            MeshFileError::Mesh {
+                source: MeshError::Inverted { tet: 0, .. },
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert!(
+        e.to_string().contains("t.msh") && e.to_string().contains("inverted"),
+        "{e}"
+    );
     // Not a mesh at all.
     assert!(parse_gmsh("hello\n", p).is_err());
     assert!(matches!(parse_gmsh("", p), Err(MeshFileError::Content { .. })));
@@ -210,8 +300,14 @@ fn malformed_gmsh41_and_tetgen_files_report_line() {
     assert!(expected.contains("4 node indices"), "{expected}");
     let (line, _) = syntax_line(parse_tetgen("4 3 0 0\n0 0 0 0\n1 1 0\n", p, "", q).unwrap_err());
     assert_eq!(line, 3);
-    assert!(matches!(load_mesh(Path::new("mesh.stl")), Err(MeshFileError::UnknownFormat { .. })));
-    assert!(matches!(load_mesh(Path::new("/nonexistent/m.msh")), Err(MeshFileError::Io { .. })));
+    assert!(matches!(
+        load_mesh(Path::new("mesh.stl")),
+        Err(MeshFileError::UnknownFormat { .. })
+    ));
+    assert!(matches!(
+        load_mesh(Path::new("/nonexistent/m.msh")),
+        Err(MeshFileError::Io { .. })
+    ));
     // TET_FACES is the outward convention the surface relies on.
     assert_eq!(TET_FACES[3], [1, 2, 3]);
 }

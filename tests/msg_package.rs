@@ -11,7 +11,11 @@ fn root() -> PathBuf {
 }
 
 fn reference(pkg: &str, name: &str) -> PathBuf {
-    root().join("../shared/reference/ros2_msgs").join(pkg).join("msg").join(format!("{name}.msg"))
+    root()
+        .join("../shared/reference/ros2_msgs")
+        .join(pkg)
+        .join("msg")
+        .join(format!("{name}.msg"))
 }
 
 #[test]
@@ -24,7 +28,15 @@ fn interface_package_is_complete_and_consistent() {
         .map(|p| p.file_stem().unwrap().to_string_lossy().into_owned())
         .collect();
     msgs.sort();
-    for required in ["AppliedForce", "Collider", "ColliderContact", "ContactState", "DeformedMesh", "FractureEvent", "GripperState"] {
+    for required in [
+        "AppliedForce",
+        "Collider",
+        "ColliderContact",
+        "ContactState",
+        "DeformedMesh",
+        "FractureEvent",
+        "GripperState",
+    ] {
         assert!(msgs.iter().any(|m| m == required), "msg/msg/{required}.msg is missing");
     }
     let mut deps = BTreeSet::new();
@@ -39,7 +51,10 @@ fn interface_package_is_complete_and_consistent() {
             match ty.package.as_deref() {
                 None | Some("ductile_msgs") => assert!(msgs.contains(&ty.name), "{m}.{name}: unknown type {ty}"),
                 Some(pkg) => {
-                    assert!(reference(pkg, &ty.name).exists(), "{m}.{name}: {ty} is not a standard Jazzy message");
+                    assert!(
+                        reference(pkg, &ty.name).exists(),
+                        "{m}.{name}: {ty} is not a standard Jazzy message"
+                    );
                     deps.insert(pkg.to_string());
                 }
             }
@@ -56,15 +71,28 @@ fn interface_package_is_complete_and_consistent() {
         }
     }
     let cmake = std::fs::read_to_string(root().join("msg/CMakeLists.txt")).unwrap();
-    let listed: Vec<String> = cmake.lines().filter_map(|l| l.trim().strip_prefix("\"msg/")).map(|l| l.trim_end_matches("\"").trim_end_matches(".msg").to_string()).collect();
+    let listed: Vec<String> = cmake
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("\"msg/"))
+        .map(|l| l.trim_end_matches("\"").trim_end_matches(".msg").to_string())
+        .collect();
     assert_eq!(listed, msgs, "CMakeLists.txt must list every .msg file, in order");
     assert!(cmake.contains("project(ductile_msgs)"));
     let package = std::fs::read_to_string(root().join("msg/package.xml")).unwrap();
     assert!(package.contains("<name>ductile_msgs</name>"));
     for d in &deps {
-        assert!(package.contains(&format!("<depend>{d}</depend>")), "package.xml lacks <depend>{d}</depend>");
-        assert!(cmake.contains(&format!("find_package({d} REQUIRED)")), "CMakeLists.txt lacks find_package({d})");
-        let dep_line = cmake.lines().find(|l| l.trim_start().starts_with("DEPENDENCIES")).unwrap();
+        assert!(
+            package.contains(&format!("<depend>{d}</depend>")),
+            "package.xml lacks <depend>{d}</depend>"
+        );
+        assert!(
+            cmake.contains(&format!("find_package({d} REQUIRED)")),
+            "CMakeLists.txt lacks find_package({d})"
+        );
+        let dep_line = cmake
+            .lines()
+            .find(|l| l.trim_start().starts_with("DEPENDENCIES"))
+            .unwrap();
         assert!(dep_line.split_whitespace().any(|w| w == d), "DEPENDENCIES lacks {d}");
     }
 }

@@ -32,9 +32,17 @@ fn patch_test_reproduces_affine_displacement_exactly() {
         assert!(rep.converged, "{model:?}: {rep:?}");
         let interior = mesh.num_vertices() - boundary.len();
         assert!(interior >= 8);
-        let err = sim.positions().iter().zip(&target).map(|(x, t)| (x - t).norm()).fold(0.0, f64::max);
+        let err = sim
+            .positions()
+            .iter()
+            .zip(&target)
+            .map(|(x, t)| (x - t).norm())
+            .fold(0.0, f64::max);
         let motion = 0.04 * size.norm();
-        assert!(err <= 1e-10 * motion, "{model:?}: max deviation from affine field {err:e} m");
+        assert!(
+            err <= 1e-10 * motion,
+            "{model:?}: max deviation from affine field {err:e} m"
+        );
     }
 }
 
@@ -64,7 +72,11 @@ fn rigid_rotation_gives_zero_corotated_force_but_not_linear() {
     let mesh = distorted_box(size, [4, 2, 2], 0.25, 9);
     for angle in [0.3, 1.57, 3.0] {
         let rot = Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(Vector3::new(1.0, -2.0, 0.5)), angle);
-        let x: Vec<_> = mesh.vertices().iter().map(|p| rot * p + Vector3::new(1.0, 2.0, 3.0)).collect();
+        let x: Vec<_> = mesh
+            .vertices()
+            .iter()
+            .map(|p| rot * p + Vector3::new(1.0, 2.0, 3.0))
+            .collect();
         let p = quiet_params();
         let scale = p.material.youngs_modulus * size.norm_squared();
         let max_force = |model| {
@@ -79,6 +91,9 @@ fn rigid_rotation_gives_zero_corotated_force_but_not_linear() {
         let linear = max_force(ModelKind::Linear);
         assert!(corot < 1e-10 * scale, "angle {angle}: corotated force {corot:e} N");
         assert!(stvk < 1e-10 * scale, "angle {angle}: stvk force {stvk:e} N");
-        assert!(linear > 1e-3 * scale, "angle {angle}: linear force {linear:e} N should be large");
+        assert!(
+            linear > 1e-3 * scale,
+            "angle {angle}: linear force {linear:e} N should be large"
+        );
     }
 }

@@ -13,7 +13,15 @@ fn beam_system() -> (Simulation, Vec<f64>) {
     let mut sim = Simulation::new(mesh, &clamp, SimParams::default()).unwrap();
     sim.assemble_stiffness(Tangent::Warped);
     let m = sim.free_masses().to_vec();
-    let b: Vec<f64> = (0..3 * m.len()).map(|i| if i % 3 == 2 { -9.81e-3 * m[i / 3] } else { 1e-4 * ((i as f64) * 0.7).sin() }).collect();
+    let b: Vec<f64> = (0..3 * m.len())
+        .map(|i| {
+            if i % 3 == 2 {
+                -9.81e-3 * m[i / 3]
+            } else {
+                1e-4 * ((i as f64) * 0.7).sin()
+            }
+        })
+        .collect();
     (sim, b)
 }
 
@@ -24,18 +32,48 @@ fn cg_matches_the_direct_solution() {
     let (sim, b) = beam_system();
     let m = sim.free_masses();
     let h2 = 1e-4;
-    let direct = CholeskyFactor::new(sim.stiffness(), m, 1.0, h2).unwrap().solve(&b).unwrap();
-    let op = ShiftedOperator { k: sim.stiffness(), mass: m, a: 1.0, b: h2 };
+    let direct = CholeskyFactor::new(sim.stiffness(), m, 1.0, h2)
+        .unwrap()
+        .solve(&b)
+        .unwrap();
+    let op = ShiftedOperator {
+        k: sim.stiffness(),
+        mass: m,
+        a: 1.0,
+        b: h2,
+    };
     let mut ws = CgWorkspace::default();
     op.block_jacobi(&mut ws.precond);
     let mut x = vec![0.0; b.len()];
-    let out = pcg(&op, &b, &mut x, &CgParams { tolerance: 1e-12, max_iterations: 10_000, two_level: false, two_level_min_vertices: 0 }, &mut ws);
+    let out = pcg(
+        &op,
+        &b,
+        &mut x,
+        &CgParams {
+            tolerance: 1e-12,
+            max_iterations: 10_000,
+            two_level: false,
+            two_level_min_vertices: 0,
+        },
+        &mut ws,
+    );
     assert!(out.converged() && out.relative_residual <= 1e-12, "{out:?}");
     let err = x.iter().zip(&direct).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
     let norm = direct.iter().map(|a| a * a).sum::<f64>().sqrt();
     assert!(err <= 1e-9 * norm, "CG vs Cholesky: {:e}", err / norm);
     // Warm start from the solution: converged with no iteration.
-    let out2 = pcg(&op, &b, &mut x, &CgParams { tolerance: 1e-9, max_iterations: 10, two_level: false, two_level_min_vertices: 0 }, &mut ws);
+    let out2 = pcg(
+        &op,
+        &b,
+        &mut x,
+        &CgParams {
+            tolerance: 1e-9,
+            max_iterations: 10,
+            two_level: false,
+            two_level_min_vertices: 0,
+        },
+        &mut ws,
+    );
     assert_eq!(out2.iterations, 0, "{out2:?}");
 }
 
@@ -44,20 +82,55 @@ fn cg_matches_the_direct_solution() {
 fn cg_reports_partial_results_with_the_reason() {
     let (sim, b) = beam_system();
     let m = sim.free_masses();
-    let op = ShiftedOperator { k: sim.stiffness(), mass: m, a: 0.0, b: 1.0 };
+    let op = ShiftedOperator {
+        k: sim.stiffness(),
+        mass: m,
+        a: 0.0,
+        b: 1.0,
+    };
     let mut ws = CgWorkspace::default();
     op.block_jacobi(&mut ws.precond);
     let mut x = vec![0.0; b.len()];
-    let out = pcg(&op, &b, &mut x, &CgParams { tolerance: 1e-12, max_iterations: 5, two_level: false, two_level_min_vertices: 0 }, &mut ws);
+    let out = pcg(
+        &op,
+        &b,
+        &mut x,
+        &CgParams {
+            tolerance: 1e-12,
+            max_iterations: 5,
+            two_level: false,
+            two_level_min_vertices: 0,
+        },
+        &mut ws,
+    );
     assert_eq!(out.stop, CgStop::MaxIterations);
     assert_eq!(out.iterations, 5);
     // (CG minimises the error in the A-norm; the residual need not fall monotonically.)
-    assert!(out.relative_residual.is_finite() && out.relative_residual > 1e-12, "{out:?}");
+    assert!(
+        out.relative_residual.is_finite() && out.relative_residual > 1e-12,
+        "{out:?}"
+    );
     assert!(x.iter().any(|v| *v != 0.0), "the partial iterate is returned");
     // An indefinite operator (M − K): negative curvature is detected, not hidden.
-    let neg = ShiftedOperator { k: sim.stiffness(), mass: m, a: 1.0, b: -1.0 };
+    let neg = ShiftedOperator {
+        k: sim.stiffness(),
+        mass: m,
+        a: 1.0,
+        b: -1.0,
+    };
     let mut x = vec![0.0; b.len()];
-    let out = pcg(&neg, &b, &mut x, &CgParams { tolerance: 1e-12, max_iterations: 1000, two_level: false, two_level_min_vertices: 0 }, &mut ws);
+    let out = pcg(
+        &neg,
+        &b,
+        &mut x,
+        &CgParams {
+            tolerance: 1e-12,
+            max_iterations: 1000,
+            two_level: false,
+            two_level_min_vertices: 0,
+        },
+        &mut ws,
+    );
     assert_eq!(out.stop, CgStop::NegativeCurvature, "{out:?}");
     // A NaN right-hand side.
     let mut bad = b.clone();
@@ -75,10 +148,15 @@ fn cg_reports_partial_results_with_the_reason() {
 fn newton_solves_a_large_deflection_cantilever() {
     let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::new(0.5, 0.05, 0.05), [20, 2, 2]).unwrap();
     let clamp = common::on_plane(&mesh, 0, 0.0);
-    let load = traction_loads(&mesh, Vector3::new(0.0, 0.0, -6.0 / 0.0025), |p| (p.x - 0.5).abs() < 1e-9);
+    let load = traction_loads(&mesh, Vector3::new(0.0, 0.0, -6.0 / 0.0025), |p| {
+        (p.x - 0.5).abs() < 1e-9
+    });
     let tip = common::on_plane(&mesh, 0, 0.5);
     let tip_disp = |sim: &Simulation| -> Vector3<f64> {
-        tip.iter().map(|&i| sim.positions()[i] - sim.mesh().vertices()[i]).sum::<Vector3<f64>>() / tip.len() as f64
+        tip.iter()
+            .map(|&i| sim.positions()[i] - sim.mesh().vertices()[i])
+            .sum::<Vector3<f64>>()
+            / tip.len() as f64
     };
     let mut results = Vec::new();
     for model in [ModelKind::Linear, ModelKind::Corotated, ModelKind::Stvk] {
@@ -89,16 +167,29 @@ fn newton_solves_a_large_deflection_cantilever() {
         let rep = sim.solve_static(&load, StaticSolver::Direct).unwrap();
         assert!(rep.converged, "{model:?}: {rep:?}");
         let d = tip_disp(&sim);
-        println!("{model:?}: tip displacement {d:?}, {} Newton iterations", rep.newton_iterations);
+        println!(
+            "{model:?}: tip displacement {d:?}, {} Newton iterations",
+            rep.newton_iterations
+        );
         results.push((model, d, rep.newton_iterations));
     }
     let (_, lin, lin_it) = results[0];
     assert_eq!(lin_it, 1, "the linear model converges in one Newton step");
-    assert!(lin.x.abs() < 1e-3 * lin.z.abs(), "linear: no axial tip motion to first order");
+    assert!(
+        lin.x.abs() < 1e-3 * lin.z.abs(),
+        "linear: no axial tip motion to first order"
+    );
     for &(model, d, it) in &results[1..] {
         assert!(d.z < -0.1, "{model:?}: large deflection expected, got {}", d.z);
-        assert!(d.x < -0.1 * d.z.abs().powi(2), "{model:?}: the tip must move towards the clamp, u_x = {}", d.x);
-        assert!(d.z.abs() < lin.z.abs(), "{model:?}: nonlinear deflection below the linear one");
+        assert!(
+            d.x < -0.1 * d.z.abs().powi(2),
+            "{model:?}: the tip must move towards the clamp, u_x = {}",
+            d.x
+        );
+        assert!(
+            d.z.abs() < lin.z.abs(),
+            "{model:?}: nonlinear deflection below the linear one"
+        );
         assert!(it > 1 && it < 30, "{model:?}: {it} Newton iterations");
     }
 }
@@ -119,9 +210,21 @@ fn two_level_correction_cuts_iterations_and_gives_the_same_solution() {
     let k = sim.assemble_stiffness(Tangent::Warped).clone();
     let m = sim.free_masses().to_vec();
     let (a, h2) = (1.0, 1e-6);
-    let op = ShiftedOperator { k: &k, mass: &m, a, b: h2 };
-    let b: Vec<f64> = (0..3 * m.len()).map(|i| if i % 3 == 2 { -9.81e-3 * m[i / 3] } else { 0.0 }).collect();
-    let params = CgParams { tolerance: 1e-10, max_iterations: 10_000, two_level: false, two_level_min_vertices: 0 };
+    let op = ShiftedOperator {
+        k: &k,
+        mass: &m,
+        a,
+        b: h2,
+    };
+    let b: Vec<f64> = (0..3 * m.len())
+        .map(|i| if i % 3 == 2 { -9.81e-3 * m[i / 3] } else { 0.0 })
+        .collect();
+    let params = CgParams {
+        tolerance: 1e-10,
+        max_iterations: 10_000,
+        two_level: false,
+        two_level_min_vertices: 0,
+    };
     let mut plain = CgWorkspace::default();
     op.block_jacobi(&mut plain.precond);
     let mut x1 = vec![0.0; b.len()];
@@ -130,15 +233,39 @@ fn two_level_correction_cuts_iterations_and_gives_the_same_solution() {
     op.block_jacobi(&mut two.precond);
     let mut cs = CoarseSpace::new(&k);
     // Reference state at rest, then rotations to the current (swung) positions.
-    cs.rebuild(&k, &m, a, h2, &sim.dof_map().vertex_of.iter().map(|&v| sim.mesh().vertices()[v as usize]).collect::<Vec<_>>());
-    cs.update_rotations(&sim.dof_map().vertex_of.iter().map(|&v| sim.positions()[v as usize]).collect::<Vec<_>>());
+    cs.rebuild(
+        &k,
+        &m,
+        a,
+        h2,
+        &sim.dof_map()
+            .vertex_of
+            .iter()
+            .map(|&v| sim.mesh().vertices()[v as usize])
+            .collect::<Vec<_>>(),
+    );
+    cs.update_rotations(
+        &sim.dof_map()
+            .vertex_of
+            .iter()
+            .map(|&v| sim.positions()[v as usize])
+            .collect::<Vec<_>>(),
+    );
     assert!(cs.is_factored() && cs.num_aggregates() > 10);
     two.coarse = Some(cs);
     let mut x2 = vec![0.0; b.len()];
     let o2 = pcg(&op, &b, &mut x2, &params, &mut two);
-    println!("block-Jacobi: {} iterations; two-level: {} iterations", o1.iterations, o2.iterations);
+    println!(
+        "block-Jacobi: {} iterations; two-level: {} iterations",
+        o1.iterations, o2.iterations
+    );
     assert!(o1.converged() && o2.converged());
-    assert!(o2.iterations * 4 < o1.iterations * 3, "two-level {} vs {}", o2.iterations, o1.iterations);
+    assert!(
+        o2.iterations * 4 < o1.iterations * 3,
+        "two-level {} vs {}",
+        o2.iterations,
+        o1.iterations
+    );
     let d = x1.iter().zip(&x2).map(|(p, q)| (p - q).powi(2)).sum::<f64>().sqrt();
     let nx = x1.iter().map(|p| p * p).sum::<f64>().sqrt();
     assert!(d <= 1e-8 * nx, "solutions differ by {:e}", d / nx);

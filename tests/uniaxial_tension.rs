@@ -35,11 +35,27 @@ fn check_strain(eps: &Matrix3<f64>, e: f64, nu: f64, tol: f64, what: &str) {
     let exx = SIGMA / e;
     let lat = -nu * SIGMA / e;
     let rel = |a: f64, b: f64| ((a - b) / b).abs();
-    assert!(rel(eps[(0, 0)], exx) < tol, "{what}: axial strain {} vs {exx}", eps[(0, 0)]);
-    assert!(rel(eps[(1, 1)], lat) < tol, "{what}: lateral y strain {} vs {lat}", eps[(1, 1)]);
-    assert!(rel(eps[(2, 2)], lat) < tol, "{what}: lateral z strain {} vs {lat}", eps[(2, 2)]);
+    assert!(
+        rel(eps[(0, 0)], exx) < tol,
+        "{what}: axial strain {} vs {exx}",
+        eps[(0, 0)]
+    );
+    assert!(
+        rel(eps[(1, 1)], lat) < tol,
+        "{what}: lateral y strain {} vs {lat}",
+        eps[(1, 1)]
+    );
+    assert!(
+        rel(eps[(2, 2)], lat) < tol,
+        "{what}: lateral z strain {} vs {lat}",
+        eps[(2, 2)]
+    );
     for (i, j) in [(0, 1), (1, 2), (0, 2)] {
-        assert!(eps[(i, j)].abs() < tol * exx, "{what}: shear strain {i}{j} = {}", eps[(i, j)]);
+        assert!(
+            eps[(i, j)].abs() < tol * exx,
+            "{what}: shear strain {i}{j} = {}",
+            eps[(i, j)]
+        );
     }
 }
 
@@ -63,7 +79,13 @@ fn free_bar_in_uniaxial_tension_has_exact_axial_and_lateral_strain() {
     let mut sim = Simulation::new(mesh.clone(), &[], p).unwrap();
     let rep = sim.solve_static(&f, StaticSolver::Cg).unwrap();
     assert!(rep.converged, "{rep:?}");
-    check_strain(&fitted_strain(mesh.vertices(), sim.positions()), e, nu, 1e-7, "linear, free bar");
+    check_strain(
+        &fitted_strain(mesh.vertices(), sim.positions()),
+        e,
+        nu,
+        1e-7,
+        "linear, free bar",
+    );
 }
 
 /// Every model: the x = 0 face carries the analytic small-strain displacement, σ pulls on
@@ -95,7 +117,9 @@ fn every_model_reproduces_uniaxial_strain_with_a_prescribed_end() {
         sim.set_state(&x, &vec![Vector3::zeros(); x.len()]).unwrap();
         let rep = sim.solve_static(&f, StaticSolver::Direct).unwrap();
         assert!(rep.converged, "{model:?}: {rep:?}");
-        let half: Vec<usize> = (0..mesh.num_vertices()).filter(|&i| mesh.vertices()[i].x > SIZE.x / 2.0).collect();
+        let half: Vec<usize> = (0..mesh.num_vertices())
+            .filter(|&i| mesh.vertices()[i].x > SIZE.x / 2.0)
+            .collect();
         let x0: Vec<_> = half.iter().map(|&i| mesh.vertices()[i]).collect();
         let x1: Vec<_> = half.iter().map(|&i| sim.positions()[i]).collect();
         check_strain(&fitted_strain(&x0, &x1), e, nu, tol, model.name());
@@ -111,19 +135,43 @@ fn every_model_reproduces_uniaxial_strain_with_a_prescribed_end() {
             }
             checked += 1;
             let what = format!("{} tet {t}", model.name());
-            assert!((st.stress[(0, 0)] - SIGMA).abs() < tol * SIGMA, "{what}: σxx = {}", st.stress[(0, 0)]);
+            assert!(
+                (st.stress[(0, 0)] - SIGMA).abs() < tol * SIGMA,
+                "{what}: σxx = {}",
+                st.stress[(0, 0)]
+            );
             for (i, j) in [(1, 1), (2, 2), (0, 1), (0, 2), (1, 2)] {
-                assert!(st.stress[(i, j)].abs() < 2.0 * tol * SIGMA, "{what}: σ{i}{j} = {}", st.stress[(i, j)]);
+                assert!(
+                    st.stress[(i, j)].abs() < 2.0 * tol * SIGMA,
+                    "{what}: σ{i}{j} = {}",
+                    st.stress[(i, j)]
+                );
             }
-            assert!((st.von_mises - SIGMA).abs() < 2.0 * tol * SIGMA, "{what}: von Mises {}", st.von_mises);
-            assert!((st.principal[0] - SIGMA).abs() < tol * SIGMA, "{what}: principal {:?}", st.principal);
+            assert!(
+                (st.von_mises - SIGMA).abs() < 2.0 * tol * SIGMA,
+                "{what}: von Mises {}",
+                st.von_mises
+            );
+            assert!(
+                (st.principal[0] - SIGMA).abs() < tol * SIGMA,
+                "{what}: principal {:?}",
+                st.principal
+            );
             assert!(st.principal[1].abs() < 2.0 * tol * SIGMA && st.principal[2].abs() < 2.0 * tol * SIGMA);
-            assert!(st.directions[0].x.abs() > 1.0 - tol, "{what}: direction {:?}", st.directions[0]);
+            assert!(
+                st.directions[0].x.abs() > 1.0 - tol,
+                "{what}: direction {:?}",
+                st.directions[0]
+            );
         }
         assert!(checked > 100);
         let vm = sim.vertex_von_mises(&stresses);
         for i in (0..mesh.num_vertices()).filter(|&i| mesh.vertices()[i].x > SIZE.x / 2.0) {
-            assert!((vm[i] - SIGMA).abs() < 2.0 * tol * SIGMA, "vertex {i}: von Mises {}", vm[i]);
+            assert!(
+                (vm[i] - SIGMA).abs() < 2.0 * tol * SIGMA,
+                "vertex {i}: von Mises {}",
+                vm[i]
+            );
         }
     }
 }

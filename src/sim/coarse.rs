@@ -48,7 +48,10 @@ pub struct CoarseSpace {
 
 impl std::fmt::Debug for CoarseSpace {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("CoarseSpace").field("aggregates", &self.num_aggregates()).field("factored", &self.factor.is_some()).finish()
+        f.debug_struct("CoarseSpace")
+            .field("aggregates", &self.num_aggregates())
+            .field("factored", &self.factor.is_some())
+            .finish()
     }
 }
 
@@ -119,7 +122,9 @@ impl CoarseSpace {
             if sizes[a] * 4 >= AGGREGATE_SIZE || target[a] != a as u32 {
                 continue;
             }
-            if let Some(&c) = k.cols[k.row_ptr[r]..k.row_ptr[r + 1]].iter().find(|&&c| agg_of[c as usize] as usize != a && sizes[agg_of[c as usize] as usize] * 4 >= AGGREGATE_SIZE) {
+            if let Some(&c) = k.cols[k.row_ptr[r]..k.row_ptr[r + 1]].iter().find(|&&c| {
+                agg_of[c as usize] as usize != a && sizes[agg_of[c as usize] as usize] * 4 >= AGGREGATE_SIZE
+            }) {
                 target[a] = agg_of[c as usize];
             }
         }
@@ -276,7 +281,12 @@ impl CoarseSpace {
             *q = nq;
             *r = nq.to_rotation_matrix().into_inner();
         };
-        self.quat.par_iter_mut().zip(self.rot.par_iter_mut()).enumerate().with_min_len(16).for_each(|(g, (q, r))| work(g, q, r));
+        self.quat
+            .par_iter_mut()
+            .zip(self.rot.par_iter_mut())
+            .enumerate()
+            .with_min_len(16)
+            .for_each(|(g, (q, r))| work(g, q, r));
     }
 
     /// `z += R·P·A_c⁻¹·Pᵀ·Rᵀ·r` (no-op when not factorised).

@@ -46,7 +46,12 @@ impl RestElement {
                 gram[pair_index(a, b)] = volume * grads[a].dot(&grads[b]);
             }
         }
-        Self { dm_inv, volume, grads, gram }
+        Self {
+            dm_inv,
+            volume,
+            grads,
+            gram,
+        }
     }
 
     /// Deformation gradient `F = Σ_a x_a ⊗ b_a` for current vertex positions.

@@ -26,7 +26,11 @@ pub struct Material {
 impl Default for Material {
     /// A soft rubber-like solid: E = 1 MPa, ν = 0.3, ρ = 1000 kg/m³.
     fn default() -> Self {
-        Self { youngs_modulus: 1.0e6, poisson_ratio: 0.3, density: 1000.0 }
+        Self {
+            youngs_modulus: 1.0e6,
+            poisson_ratio: 0.3,
+            density: 1000.0,
+        }
     }
 }
 

@@ -56,14 +56,21 @@ impl TetMesh {
         }
         for (i, v) in vertices.iter().enumerate() {
             if !(v.x.is_finite() && v.y.is_finite() && v.z.is_finite()) {
-                return Err(MeshError::NonFiniteVertex { vertex: i, coords: [v.x, v.y, v.z] });
+                return Err(MeshError::NonFiniteVertex {
+                    vertex: i,
+                    coords: [v.x, v.y, v.z],
+                });
             }
         }
         let mut used = vec![false; vertices.len()];
         for (t, tet) in tets.iter().enumerate() {
             for (k, &i) in tet.iter().enumerate() {
                 if i >= vertices.len() {
-                    return Err(MeshError::IndexOutOfRange { tet: t, vertex: i, count: vertices.len() });
+                    return Err(MeshError::IndexOutOfRange {
+                        tet: t,
+                        vertex: i,
+                        count: vertices.len(),
+                    });
                 }
                 if tet[..k].contains(&i) {
                     return Err(MeshError::RepeatedVertex { tet: t, vertex: i });
@@ -85,8 +92,14 @@ impl TetMesh {
     /// couple bending in y and z. Vertices and cells are numbered with the axis of most cells
     /// varying slowest (for `[90, 9, 9]`: y fastest, then z, then x).
     pub fn generate_box(origin: Vector3<f64>, size: Vector3<f64>, cells: [usize; 3]) -> Result<Self, MeshError> {
-        let bad = MeshError::BadBox { size: [size.x, size.y, size.z], cells };
-        if cells.contains(&0) || size.iter().any(|s| !(s.is_finite() && *s > 0.0)) || !origin.iter().all(|o| o.is_finite()) {
+        let bad = MeshError::BadBox {
+            size: [size.x, size.y, size.z],
+            cells,
+        };
+        if cells.contains(&0)
+            || size.iter().any(|s| !(s.is_finite() && *s > 0.0))
+            || !origin.iter().all(|o| o.is_finite())
+        {
             return Err(bad);
         }
         // Number along the axis with the most cells last (slowest): for a beam the vertex graph

@@ -14,7 +14,12 @@ pub enum MeshFileError {
     #[error("cannot read {path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },
     #[error("{path}:{line}: expected {expected}, found {found:?}")]
-    Syntax { path: PathBuf, line: usize, expected: String, found: String },
+    Syntax {
+        path: PathBuf,
+        line: usize,
+        expected: String,
+        found: String,
+    },
     #[error("{path}: {message}")]
     Content { path: PathBuf, message: String },
     #[error("{path}: {source}")]
@@ -34,12 +39,17 @@ pub fn load_mesh(path: &Path) -> Result<LoadedMesh, MeshFileError> {
             let ele = path.with_extension("ele");
             parse_tetgen(&read(path)?, path, &read(&ele)?, &ele)
         }
-        _ => Err(MeshFileError::UnknownFormat { path: path.to_path_buf() }),
+        _ => Err(MeshFileError::UnknownFormat {
+            path: path.to_path_buf(),
+        }),
     }
 }
 
 fn read(path: &Path) -> Result<String, MeshFileError> {
-    std::fs::read_to_string(path).map_err(|source| MeshFileError::Io { path: path.to_path_buf(), source })
+    std::fs::read_to_string(path).map_err(|source| MeshFileError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 /// A line cursor that knows its 1-based line number, for error messages.
@@ -52,11 +62,21 @@ struct Cursor<'a> {
 
 impl<'a> Cursor<'a> {
     fn new(text: &'a str, path: &'a Path, skip_comments: bool) -> Self {
-        Self { path, lines: text.lines().enumerate(), line: 0, skip_comments }
+        Self {
+            path,
+            lines: text.lines().enumerate(),
+            line: 0,
+            skip_comments,
+        }
     }
 
     fn err(&self, expected: impl Into<String>, found: impl Into<String>) -> MeshFileError {
-        MeshFileError::Syntax { path: self.path.to_path_buf(), line: self.line, expected: expected.into(), found: found.into() }
+        MeshFileError::Syntax {
+            path: self.path.to_path_buf(),
+            line: self.line,
+            expected: expected.into(),
+            found: found.into(),
+        }
     }
 
     /// Next non-empty line (comments stripped for TetGen), or an error naming what was expected.
@@ -69,7 +89,11 @@ impl<'a> Cursor<'a> {
                 }
                 Some((i, l)) => {
                     self.line = i + 1;
-                    let l = if self.skip_comments { l.split('#').next().unwrap_or("") } else { l };
+                    let l = if self.skip_comments {
+                        l.split('#').next().unwrap_or("")
+                    } else {
+                        l
+                    };
                     let l = l.trim();
                     if !l.is_empty() {
                         return Ok(l);
@@ -83,7 +107,11 @@ impl<'a> Cursor<'a> {
         loop {
             let (i, l) = self.lines.next()?;
             self.line = i + 1;
-            let l = if self.skip_comments { l.split('#').next().unwrap_or("") } else { l };
+            let l = if self.skip_comments {
+                l.split('#').next().unwrap_or("")
+            } else {
+                l
+            };
             let l = l.trim();
             if !l.is_empty() {
                 return Some(l);
@@ -93,7 +121,9 @@ impl<'a> Cursor<'a> {
 
     /// Parses every whitespace-separated token of `line` as `T`.
     fn numbers<T: std::str::FromStr>(&self, line: &str, expected: &str) -> Result<Vec<T>, MeshFileError> {
-        line.split_whitespace().map(|t| t.parse::<T>().map_err(|_| self.err(expected, line))).collect()
+        line.split_whitespace()
+            .map(|t| t.parse::<T>().map_err(|_| self.err(expected, line)))
+            .collect()
     }
 
     fn numbers_min<T: std::str::FromStr>(&self, line: &str, n: usize, expected: &str) -> Result<Vec<T>, MeshFileError> {
@@ -129,7 +159,10 @@ struct RawMesh {
 
 impl RawMesh {
     fn into_loaded(self, path: &Path) -> Result<LoadedMesh, MeshFileError> {
-        let content = |message: String| MeshFileError::Content { path: path.to_path_buf(), message };
+        let content = |message: String| MeshFileError::Content {
+            path: path.to_path_buf(),
+            message,
+        };
         if self.tets.is_empty() {
             return Err(content("no tetrahedra in the file".into()));
         }
@@ -139,16 +172,27 @@ impl RawMesh {
         let mut index = HashMap::with_capacity(used.len());
         let mut vertices = Vec::with_capacity(used.len());
         for (i, id) in used.iter().enumerate() {
-            let p = self.nodes.get(id).ok_or_else(|| content(format!("a tet refers to node {id}, which is not in the node list")))?;
+            let p = self
+                .nodes
+                .get(id)
+                .ok_or_else(|| content(format!("a tet refers to node {id}, which is not in the node list")))?;
             index.insert(*id, i);
             vertices.push(*p);
         }
         let tets = self.tets.iter().map(|t| t.map(|id| index[&id])).collect();
-        let mesh = TetMesh::new(vertices, tets).map_err(|source| MeshFileError::Mesh { path: path.to_path_buf(), source })?;
+        let mesh = TetMesh::new(vertices, tets).map_err(|source| MeshFileError::Mesh {
+            path: path.to_path_buf(),
+            source,
+        })?;
         let groups = self
             .groups
             .into_iter()
-            .map(|(name, ids)| (name, ids.iter().filter_map(|id| index.get(id).copied()).collect::<Vec<_>>()))
+            .map(|(name, ids)| {
+                (
+                    name,
+                    ids.iter().filter_map(|id| index.get(id).copied()).collect::<Vec<_>>(),
+                )
+            })
             .map(|(name, mut v)| {
                 v.sort_unstable();
                 (name, v)
@@ -177,7 +221,10 @@ pub fn parse_gmsh(text: &str, path: &Path) -> Result<LoadedMesh, MeshFileError> 
                     return Err(c.err("version line \"<version> <file-type> <data-size>\"", l));
                 }
                 if t[1] != "0" {
-                    return Err(c.err("file-type 0 (ASCII); binary .msh is not supported, save the mesh as ASCII", l));
+                    return Err(c.err(
+                        "file-type 0 (ASCII); binary .msh is not supported, save the mesh as ASCII",
+                        l,
+                    ));
                 }
                 version = Some(match t[0] {
                     "2.2" | "2.1" | "2" => 2,
@@ -190,8 +237,13 @@ pub fn parse_gmsh(text: &str, path: &Path) -> Result<LoadedMesh, MeshFileError> 
                 let n = c.count("number of physical names")?;
                 for _ in 0..n {
                     let l = c.next("physical name \"<dim> <tag> \\\"name\\\"\"")?;
-                    let (head, name) = l.split_once('"').ok_or_else(|| c.err("physical name in double quotes", l))?;
-                    let name = name.trim_end().strip_suffix('"').ok_or_else(|| c.err("closing double quote", l))?;
+                    let (head, name) = l
+                        .split_once('"')
+                        .ok_or_else(|| c.err("physical name in double quotes", l))?;
+                    let name = name
+                        .trim_end()
+                        .strip_suffix('"')
+                        .ok_or_else(|| c.err("closing double quote", l))?;
                     let nums: Vec<i32> = c.numbers_min(head, 2, "<dim> <tag> before the name")?;
                     names.insert((nums[0], nums[1]), name.to_string());
                 }
@@ -212,7 +264,10 @@ pub fn parse_gmsh(text: &str, path: &Path) -> Result<LoadedMesh, MeshFileError> 
                         if v.len() < first_phys + 1 + np {
                             return Err(c.err(format!("{np} physical tags"), l));
                         }
-                        let phys = v[first_phys + 1..first_phys + 1 + np].iter().map(|&p| p as i32).collect();
+                        let phys = v[first_phys + 1..first_phys + 1 + np]
+                            .iter()
+                            .map(|&p| p as i32)
+                            .collect();
                         entity_phys.insert((dim as i32, v[0] as i32), phys);
                     }
                 }
@@ -255,7 +310,8 @@ pub fn parse_gmsh(text: &str, path: &Path) -> Result<LoadedMesh, MeshFileError> 
                     let n = c.count("number of elements")?;
                     for _ in 0..n {
                         let l = c.next("element line \"<id> <type> <ntags> <tags…> <nodes…>\"")?;
-                        let v: Vec<i64> = c.numbers_min(l, 4, "element line \"<id> <type> <ntags> <tags…> <nodes…>\"")?;
+                        let v: Vec<i64> =
+                            c.numbers_min(l, 4, "element line \"<id> <type> <ntags> <tags…> <nodes…>\"")?;
                         let (ty, ntags) = (v[1], v[2] as usize);
                         if v.len() < 3 + ntags + 1 {
                             return Err(c.err(format!("{ntags} tags and the element's nodes"), l));
@@ -274,10 +330,13 @@ pub fn parse_gmsh(text: &str, path: &Path) -> Result<LoadedMesh, MeshFileError> 
                     let h: Vec<usize> = c.numbers_min(l, 4, "\"<numEntityBlocks> <numElements> <minTag> <maxTag>\"")?;
                     for _ in 0..h[0] {
                         let l = c.next("element block header")?;
-                        let b: Vec<i64> = c.numbers_min(l, 4, "\"<entityDim> <entityTag> <elementType> <numElements>\"")?;
+                        let b: Vec<i64> =
+                            c.numbers_min(l, 4, "\"<entityDim> <entityTag> <elementType> <numElements>\"")?;
                         let (dim, etag, ty) = (b[0] as i32, b[1] as i32, b[2]);
-                        let phys: Vec<(i32, i32)> =
-                            entity_phys.get(&(dim, etag)).map(|p| p.iter().map(|&t| (dim, t.abs())).collect()).unwrap_or_default();
+                        let phys: Vec<(i32, i32)> = entity_phys
+                            .get(&(dim, etag))
+                            .map(|p| p.iter().map(|&t| (dim, t.abs())).collect())
+                            .unwrap_or_default();
                         for _ in 0..b[3] {
                             let l = c.next("element line \"<tag> <nodes…>\"")?;
                             let v: Vec<u64> = c.numbers_min(l, 2, "element line \"<tag> <nodes…>\"")?;
@@ -306,7 +365,10 @@ pub fn parse_gmsh(text: &str, path: &Path) -> Result<LoadedMesh, MeshFileError> 
         }
     }
     if version.is_none() {
-        return Err(MeshFileError::Content { path: path.to_path_buf(), message: "no $MeshFormat section: not a Gmsh mesh".into() });
+        return Err(MeshFileError::Content {
+            path: path.to_path_buf(),
+            message: "no $MeshFormat section: not a Gmsh mesh".into(),
+        });
     }
     for (keys, nodes) in grouped {
         for key in keys {
@@ -340,7 +402,12 @@ fn push_element(c: &Cursor, line: &str, ty: i64, nodes: &[u64], raw: &mut RawMes
 /// Parses TetGen `.node` and `.ele` text. TetGen lists tets in either orientation depending on
 /// its version and switches; if most tets have negative volume in ductile's convention, every
 /// tet is flipped (mixed orientation is still reported as an inverted tet).
-pub fn parse_tetgen(node_text: &str, node_path: &Path, ele_text: &str, ele_path: &Path) -> Result<LoadedMesh, MeshFileError> {
+pub fn parse_tetgen(
+    node_text: &str,
+    node_path: &Path,
+    ele_text: &str,
+    ele_path: &Path,
+) -> Result<LoadedMesh, MeshFileError> {
     let mut c = Cursor::new(node_text, node_path, true);
     let l = c.next("header \"<#points> <dim> <#attributes> <boundary markers 0/1>\"")?;
     let h: Vec<usize> = c.numbers_min(l, 2, "header \"<#points> <dim> <#attributes> <boundary markers 0/1>\"")?;
@@ -364,7 +431,11 @@ pub fn parse_tetgen(node_text: &str, node_path: &Path, ele_text: &str, ele_path:
     }
     for _ in 0..h[0] {
         let l = c.next("tet line \"<index> <n1> <n2> <n3> <n4>\"")?;
-        let v: Vec<f64> = c.numbers_min(l, 1 + h[1], &format!("tet line with an index and {} node indices", h[1]))?;
+        let v: Vec<f64> = c.numbers_min(
+            l,
+            1 + h[1],
+            &format!("tet line with an index and {} node indices", h[1]),
+        )?;
         if v[1..5].iter().any(|x| *x < 0.0 || x.fract() != 0.0) {
             return Err(c.err("non-negative integer node indices", l));
         }

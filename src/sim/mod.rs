@@ -17,6 +17,8 @@ pub use material::Material;
 pub use mesh::{LoadedMesh, MeshError, TetMesh};
 pub use meshio::{MeshFileError, load_mesh};
 pub use model::{ModelKind, Tangent};
-pub use simulation::{Integrator, NewtonParams, Rayleigh, SimError, SimParams, Simulation, Stage, StaticReport, StaticSolver, StepReport};
+pub use simulation::{
+    Integrator, NewtonParams, Rayleigh, SimError, SimParams, Simulation, Stage, StaticReport, StaticSolver, StepReport,
+};
 pub use solver::{CgOutcome, CgParams, CgStop};
 pub use stress::TetStress;

@@ -269,7 +269,8 @@ mod tests {
         let (q, _) = extract_rotation(&f, None);
         assert!((q.to_rotation_matrix().matrix() - r.matrix()).norm() < 1e-12);
         // Warm start from a nearby rotation converges in a few Newton steps.
-        let near = UnitQuaternion::from_rotation_matrix(&r) * UnitQuaternion::from_scaled_axis(Vector3::new(0.01, -0.02, 0.005));
+        let near = UnitQuaternion::from_rotation_matrix(&r)
+            * UnitQuaternion::from_scaled_axis(Vector3::new(0.01, -0.02, 0.005));
         let (q2, it) = extract_rotation(&f, Some(near));
         assert!(it <= 3, "{it} iterations");
         assert!(q2.angle_to(&q) < 1e-12);

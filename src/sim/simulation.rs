@@ -66,7 +66,10 @@ pub struct NewtonParams {
 
 impl Default for NewtonParams {
     fn default() -> Self {
-        Self { tolerance: 1e-8, max_iterations: 50 }
+        Self {
+            tolerance: 1e-8,
+            max_iterations: 50,
+        }
     }
 }
 
@@ -117,7 +120,11 @@ pub enum SimError {
     #[error("fixed vertex {vertex} is out of range (mesh has {count} vertices)")]
     FixedOutOfRange { vertex: usize, count: usize },
     #[error("state has {positions} positions and {velocities} velocities, expected {expected} of each")]
-    StateLength { expected: usize, positions: usize, velocities: usize },
+    StateLength {
+        expected: usize,
+        positions: usize,
+        velocities: usize,
+    },
     #[error("every vertex is fixed: nothing to simulate")]
     AllFixed,
     #[error("external forces: expected {expected} vectors (one per vertex) or none, got {got}")]
@@ -127,7 +134,13 @@ pub enum SimError {
     #[error(
         "explicit integration is unstable at time step {time_step} s (step {step}): mechanical energy {energy:e} J exceeds {limit:e} J; the step was not taken (estimated stable step {stable:e} s)"
     )]
-    Unstable { step: u64, time_step: f64, energy: f64, limit: f64, stable: f64 },
+    Unstable {
+        step: u64,
+        time_step: f64,
+        energy: f64,
+        limit: f64,
+        stable: f64,
+    },
     #[error("the step produced a non-finite state ({0}); the step was not taken")]
     NonFinite(&'static str),
     #[error("linear solve failed: {0:?}; the step was not taken")]
@@ -282,12 +295,18 @@ impl SimParams {
                 return Err(SimError::Damping { name, value });
             }
         }
-        for (name, value) in [("cg_tolerance", self.cg.tolerance), ("newton_tolerance", self.newton.tolerance)] {
+        for (name, value) in [
+            ("cg_tolerance", self.cg.tolerance),
+            ("newton_tolerance", self.newton.tolerance),
+        ] {
             if !(value.is_finite() && value > 0.0) {
                 return Err(SimError::Tolerance { name, value });
             }
         }
-        for (name, value) in [("cg_max_iterations", self.cg.max_iterations), ("newton_max_iterations", self.newton.max_iterations)] {
+        for (name, value) in [
+            ("cg_max_iterations", self.cg.max_iterations),
+            ("newton_max_iterations", self.newton.max_iterations),
+        ] {
             if value == 0 {
                 return Err(SimError::IterationCap { name, value });
             }
@@ -311,7 +330,11 @@ impl Simulation {
         if fixed_mask.iter().all(|&f| f) {
             return Err(SimError::AllFixed);
         }
-        let rest: Vec<RestElement> = mesh.tets().iter().map(|t| RestElement::new(t.map(|i| mesh.vertices()[i]))).collect();
+        let rest: Vec<RestElement> = mesh
+            .tets()
+            .iter()
+            .map(|t| RestElement::new(t.map(|i| mesh.vertices()[i])))
+            .collect();
         let dofs = DofMap::new(&fixed_mask);
         let (k, slots) = BlockCsr::from_tets(mesh.tets(), &dofs);
         let inc = Incidence::new(mesh.tets(), nv, &slots);
@@ -412,7 +435,11 @@ impl Simulation {
     /// position as their prescribed (Dirichlet) position and get zero velocity.
     pub fn set_state(&mut self, x: &[Vector3<f64>], v: &[Vector3<f64>]) -> Result<(), SimError> {
         if x.len() != self.x.len() || v.len() != self.v.len() {
-            return Err(SimError::StateLength { expected: self.x.len(), positions: x.len(), velocities: v.len() });
+            return Err(SimError::StateLength {
+                expected: self.x.len(),
+                positions: x.len(),
+                velocities: v.len(),
+            });
         }
         if x.iter().chain(v).any(|p| !p.iter().all(|c| c.is_finite())) {
             return Err(SimError::NonFinite("set_state input"));
@@ -446,10 +473,16 @@ impl Simulation {
 
     fn check_forces(&self, ext: &[Vector3<f64>]) -> Result<(), SimError> {
         if !ext.is_empty() && ext.len() != self.x.len() {
-            return Err(SimError::ForceCount { expected: self.x.len(), got: ext.len() });
+            return Err(SimError::ForceCount {
+                expected: self.x.len(),
+                got: ext.len(),
+            });
         }
         if let Some(i) = ext.iter().position(|f| !f.iter().all(|c| c.is_finite())) {
-            return Err(SimError::NonFiniteForce { vertex: i, force: [ext[i].x, ext[i].y, ext[i].z] });
+            return Err(SimError::NonFiniteForce {
+                vertex: i,
+                force: [ext[i].x, ext[i].y, ext[i].z],
+            });
         }
         Ok(())
     }
@@ -477,11 +510,19 @@ impl Simulation {
         let valid = self.rotations_valid;
         let use_prev = predict && valid && self.ws.q_prev_valid;
         let (tets, x, rest) = (self.mesh.tets(), &self.x, &self.rest);
-        let work = |t: usize, q: &mut UnitQuaternion<f64>, qp: &mut UnitQuaternion<f64>, r: &mut Matrix3<f64>, c: &mut [Vector3<f64>; 4]| {
+        let work = |t: usize,
+                    q: &mut UnitQuaternion<f64>,
+                    qp: &mut UnitQuaternion<f64>,
+                    r: &mut Matrix3<f64>,
+                    c: &mut [Vector3<f64>; 4]| {
             if corotated {
                 let p = tets[t].map(|i| x[i]);
                 let f = rest[t].deformation_gradient(&p);
-                let guess = if use_prev { Some(*q * qp.inverse() * *q) } else { valid.then_some(*q) };
+                let guess = if use_prev {
+                    Some(*q * qp.inverse() * *q)
+                } else {
+                    valid.then_some(*q)
+                };
                 let (nq, _) = extract_rotation(&f, guess);
                 if predict {
                     *qp = *q;
@@ -493,7 +534,12 @@ impl Simulation {
             }
             *c = rest[t].grads.map(|g| *r * g);
         };
-        let (q, qp, r, c) = (&mut self.rotations, &mut self.ws.q_prev, &mut self.ws.rot, &mut self.ws.c);
+        let (q, qp, r, c) = (
+            &mut self.rotations,
+            &mut self.ws.q_prev,
+            &mut self.ws.rot,
+            &mut self.ws.c,
+        );
         if nt >= PAR_TETS {
             q.par_iter_mut()
                 .zip(qp.par_iter_mut())
@@ -503,7 +549,12 @@ impl Simulation {
                 .with_min_len(256)
                 .for_each(|(t, (((q, qp), r), c))| work(t, q, qp, r, c));
         } else {
-            q.iter_mut().zip(qp.iter_mut()).zip(r.iter_mut()).zip(c.iter_mut()).enumerate().for_each(|(t, (((q, qp), r), c))| work(t, q, qp, r, c));
+            q.iter_mut()
+                .zip(qp.iter_mut())
+                .zip(r.iter_mut())
+                .zip(c.iter_mut())
+                .enumerate()
+                .for_each(|(t, (((q, qp), r), c))| work(t, q, qp, r, c));
         }
         if predict {
             self.ws.q_prev_valid = valid && corotated;
@@ -527,7 +578,10 @@ impl Simulation {
         let per_tet = |t: usize, fa: &mut [Vector3<f64>; 4], e: &mut f64| {
             let p = tets[t].map(|i| x[i]);
             let re = &rest[t];
-            let s = TetState { f: re.deformation_gradient(&p), r: rot[t] };
+            let s = TetState {
+                f: re.deformation_gradient(&p),
+                r: rot[t],
+            };
             let eps = strain(model, &s);
             let (pk, psi) = piola(model, lambda, mu, &s, &eps);
             let pv = pk * re.volume;
@@ -536,9 +590,16 @@ impl Simulation {
         };
         let (pv, en) = (&mut self.ws.pv, &mut self.ws.tet_energy);
         if nt >= PAR_TETS {
-            pv.par_iter_mut().zip(en.par_iter_mut()).enumerate().with_min_len(256).for_each(|(t, (p, e))| per_tet(t, p, e));
+            pv.par_iter_mut()
+                .zip(en.par_iter_mut())
+                .enumerate()
+                .with_min_len(256)
+                .for_each(|(t, (p, e))| per_tet(t, p, e));
         } else {
-            pv.iter_mut().zip(en.iter_mut()).enumerate().for_each(|(t, (p, e))| per_tet(t, p, e));
+            pv.iter_mut()
+                .zip(en.iter_mut())
+                .enumerate()
+                .for_each(|(t, (p, e))| per_tet(t, p, e));
         }
         let (inc, pv) = (&self.inc, &self.ws.pv);
         let gather = |i: usize, f: &mut Vector3<f64>| {
@@ -549,7 +610,12 @@ impl Simulation {
             *f = acc;
         };
         if nv >= PAR_TETS {
-            self.ws.forces.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, f)| gather(i, f));
+            self.ws
+                .forces
+                .par_iter_mut()
+                .enumerate()
+                .with_min_len(256)
+                .for_each(|(i, f)| gather(i, f));
         } else {
             self.ws.forces.iter_mut().enumerate().for_each(|(i, f)| gather(i, f));
         }
@@ -570,11 +636,19 @@ impl Simulation {
             let (tets, x, rest, rot) = (self.mesh.tets(), &self.x, &self.rest, &self.ws.rot);
             let per_tet = |t: usize, kb: &mut [[Matrix3<f64>; 4]; 4]| {
                 let re = &rest[t];
-                let s = TetState { f: re.deformation_gradient(&tets[t].map(|i| x[i])), r: rot[t] };
+                let s = TetState {
+                    f: re.deformation_gradient(&tets[t].map(|i| x[i])),
+                    r: rot[t],
+                };
                 *kb = tangent_blocks(model, Tangent::Exact, lambda, mu, re, &s);
             };
             if nt >= PAR_TETS {
-                self.ws.blocks.par_iter_mut().enumerate().with_min_len(128).for_each(|(t, kb)| per_tet(t, kb));
+                self.ws
+                    .blocks
+                    .par_iter_mut()
+                    .enumerate()
+                    .with_min_len(128)
+                    .for_each(|(t, kb)| per_tet(t, kb));
             } else {
                 self.ws.blocks.iter_mut().enumerate().for_each(|(t, kb)| per_tet(t, kb));
             }
@@ -664,14 +738,20 @@ impl Simulation {
     fn gravity_energy(&self) -> f64 {
         let g = self.params.gravity;
         let x0 = self.mesh.vertices();
-        chunked_sum(self.x.len(), |r| r.map(|i| -self.mass[i] * g.dot(&(self.x[i] - x0[i]))).sum())
+        chunked_sum(self.x.len(), |r| {
+            r.map(|i| -self.mass[i] * g.dot(&(self.x[i] - x0[i]))).sum()
+        })
     }
 
     /// Energies of the current state (computes rotations and forces).
     pub fn energy(&mut self) -> Energy {
         self.update_rotations();
         let elastic = self.compute_forces();
-        Energy { kinetic: self.kinetic_energy(), elastic, gravity: self.gravity_energy() }
+        Energy {
+            kinetic: self.kinetic_energy(),
+            elastic,
+            gravity: self.gravity_energy(),
+        }
     }
 
     /// Advances one time step with external per-vertex forces `ext` [N] (empty = none).
@@ -681,7 +761,11 @@ impl Simulation {
     }
 
     /// As [`Simulation::step`], calling `observe` as each [`Stage`] ends (e.g. to time them).
-    pub fn step_observed(&mut self, ext: &[Vector3<f64>], observe: &mut dyn FnMut(Stage)) -> Result<StepReport, SimError> {
+    pub fn step_observed(
+        &mut self,
+        ext: &[Vector3<f64>],
+        observe: &mut dyn FnMut(Stage),
+    ) -> Result<StepReport, SimError> {
         self.check_forces(ext)?;
         match self.params.integrator {
             Integrator::ImplicitEuler => self.step_implicit(ext, observe),
@@ -695,7 +779,11 @@ impl Simulation {
         self.update_rotations_with(true);
         observe(Stage::Rotations);
         let elastic = self.compute_forces();
-        let energy = Energy { kinetic: self.kinetic_energy(), elastic, gravity: self.gravity_energy() };
+        let energy = Energy {
+            kinetic: self.kinetic_energy(),
+            elastic,
+            gravity: self.gravity_energy(),
+        };
         observe(Stage::Forces);
         energy
     }
@@ -709,7 +797,14 @@ impl Simulation {
         for (r, &v) in self.dofs.vertex_of.iter().enumerate() {
             vel[r] = self.v[v as usize];
         }
-        self.k.mul_shifted(&self.ws.vel, &mut self.ws.kv, 0.0, &self.mass_free, 1.0, &mut self.ws.x32);
+        self.k.mul_shifted(
+            &self.ws.vel,
+            &mut self.ws.kv,
+            0.0,
+            &self.mass_free,
+            1.0,
+            &mut self.ws.x32,
+        );
     }
 
     fn backup(&mut self) {
@@ -755,7 +850,13 @@ impl Simulation {
             self.ws.dv_prev2 = vec![0.0; 3 * n];
         }
         // Warm start: extrapolate the last three steps' Δv quadratically (Δv varies smoothly).
-        for ((d, p), q) in self.ws.dv.iter_mut().zip(self.ws.dv_prev.iter_mut()).zip(self.ws.dv_prev2.iter_mut()) {
+        for ((d, p), q) in self
+            .ws
+            .dv
+            .iter_mut()
+            .zip(self.ws.dv_prev.iter_mut())
+            .zip(self.ws.dv_prev2.iter_mut())
+        {
             let last = *d;
             *d = 3.0 * (last - *p) + *q;
             *q = *p;
@@ -763,7 +864,12 @@ impl Simulation {
         }
         let (a_m, b_k) = (1.0 + h * alpha, h * beta + h * h);
         self.prepare_coarse(a_m, b_k);
-        let op = ShiftedOperator { k: &self.k, mass: &self.mass_free, a: a_m, b: b_k };
+        let op = ShiftedOperator {
+            k: &self.k,
+            mass: &self.mass_free,
+            a: a_m,
+            b: b_k,
+        };
         op.block_jacobi(&mut self.ws.cg.precond);
         let mut cg = self.params.cg;
         if single {
@@ -797,7 +903,11 @@ impl Simulation {
         self.time += h;
         self.steps += 1;
         observe(Stage::Update);
-        Ok(StepReport { time: self.time, cg: Some(outcome), energy })
+        Ok(StepReport {
+            time: self.time,
+            cg: Some(outcome),
+            energy,
+        })
     }
 
     /// Sets up the coarse correction of the implicit step's CG (meshes with at least
@@ -810,9 +920,15 @@ impl Simulation {
             return;
         }
         let k = &self.k;
-        let cs = self.ws.cg.coarse.get_or_insert_with(|| super::coarse::CoarseSpace::new(k));
+        let cs = self
+            .ws
+            .cg
+            .coarse
+            .get_or_insert_with(|| super::coarse::CoarseSpace::new(k));
         self.ws.xf.clear();
-        self.ws.xf.extend(self.dofs.vertex_of.iter().map(|&v| self.x[v as usize]));
+        self.ws
+            .xf
+            .extend(self.dofs.vertex_of.iter().map(|&v| self.x[v as usize]));
         let stale = !cs.is_factored()
             || cs.scalings != (a, b)
             || cs.steps_since_rebuild >= COARSE_REBUILD_STEPS
@@ -835,7 +951,13 @@ impl Simulation {
         let limit = ENERGY_GROWTH_LIMIT * (initial + self.monitor.max_work) + 1e-300;
         if !mech.is_finite() || mech > limit {
             let stable = self.estimate_stable_time_step();
-            return Err(SimError::Unstable { step: self.steps, time_step: h, energy: mech, limit, stable });
+            return Err(SimError::Unstable {
+                step: self.steps,
+                time_step: h,
+                energy: mech,
+                limit,
+                stable,
+            });
         }
         if beta > 0.0 {
             self.refill(Tangent::Warped, false);
@@ -849,7 +971,11 @@ impl Simulation {
             let m = self.mass[i];
             let fe = if ext.is_empty() { Vector3::zeros() } else { ext[i] };
             let fload = fe + g * m;
-            let damp = if beta > 0.0 { as_vec3(&self.ws.kv)[r] * beta } else { Vector3::zeros() };
+            let damp = if beta > 0.0 {
+                as_vec3(&self.ws.kv)[r] * beta
+            } else {
+                Vector3::zeros()
+            };
             let acc = (fload - self.ws.forces[i] - damp) / m - self.v[i] * alpha;
             self.v[i] += acc * h;
             self.x[i] += self.v[i] * h;
@@ -864,7 +990,11 @@ impl Simulation {
         self.time += h;
         self.steps += 1;
         observe(Stage::Update);
-        Ok(StepReport { time: self.time, cg: None, energy })
+        Ok(StepReport {
+            time: self.time,
+            cg: None,
+            energy,
+        })
     }
 
     /// Estimated largest stable explicit time step `2/ω_max` [s], never above the true one.
@@ -874,7 +1004,11 @@ impl Simulation {
     pub fn estimate_stable_time_step(&self) -> f64 {
         let (lambda, mu) = self.params.material.lame();
         let rho = self.params.material.density;
-        let s_max = self.rest.iter().map(|re| re.grads.iter().map(|b| b.norm_squared()).sum::<f64>()).fold(0.0, f64::max);
+        let s_max = self
+            .rest
+            .iter()
+            .map(|re| re.grads.iter().map(|b| b.norm_squared()).sum::<f64>())
+            .fold(0.0, f64::max);
         let wmax2 = 4.0 * (lambda + 4.0 * mu) * s_max / rho;
         2.0 / wmax2.sqrt()
     }
@@ -910,11 +1044,23 @@ impl Simulation {
             (psi - work, res)
         };
         let (mut pi, mut res) = potential(self);
-        let mut report = StaticReport { newton_iterations: 0, cg_iterations: 0, relative_residual: 0.0, converged: false, direct: true };
+        let mut report = StaticReport {
+            newton_iterations: 0,
+            cg_iterations: 0,
+            relative_residual: 0.0,
+            converged: false,
+            direct: true,
+        };
         // Relative to the load, or to the initial imbalance when there is no load (prescribed
         // displacements only).
         let initial = super::solver::norm(&res);
-        let scale = if load_norm > 0.0 { load_norm } else if initial > 0.0 { initial } else { 1.0 };
+        let scale = if load_norm > 0.0 {
+            load_norm
+        } else if initial > 0.0 {
+            initial
+        } else {
+            1.0
+        };
         let saved = self.x.clone();
         for it in 0..=self.params.newton.max_iterations {
             let rn = super::solver::norm(&res);
@@ -939,8 +1085,7 @@ impl Simulation {
                     self.x[vi as usize] = start[vi as usize] + dxv[r] * s;
                 }
                 let (pi_new, res_new) = potential(self);
-                let ok = pi_new.is_finite()
-                    && (pi_new <= pi + 1e-4 * s * slope || super::solver::norm(&res_new) < rn);
+                let ok = pi_new.is_finite() && (pi_new <= pi + 1e-4 * s * slope || super::solver::norm(&res_new) < rn);
                 if ok || s < 1e-6 {
                     pi = pi_new;
                     res = res_new;
@@ -959,7 +1104,12 @@ impl Simulation {
     }
 
     /// Newton direction `K_T·Δx = r`: exact tangent by Cholesky, then the warped tangent, then CG.
-    fn static_direction(&mut self, res: &[f64], solver: StaticSolver, report: &mut StaticReport) -> Result<Vec<f64>, SimError> {
+    fn static_direction(
+        &mut self,
+        res: &[f64],
+        solver: StaticSolver,
+        report: &mut StaticReport,
+    ) -> Result<Vec<f64>, SimError> {
         if solver == StaticSolver::Direct {
             for tangent in [Tangent::Exact, Tangent::Warped] {
                 self.assemble_stiffness(tangent);
@@ -980,7 +1130,12 @@ impl Simulation {
             project_out_rigid_modes(&self.x, &mut res);
         }
         let res = &res[..];
-        let op = ShiftedOperator { k: &self.k, mass: &self.mass_free, a: 0.0, b: 1.0 };
+        let op = ShiftedOperator {
+            k: &self.k,
+            mass: &self.mass_free,
+            a: 0.0,
+            b: 1.0,
+        };
         op.block_jacobi(&mut self.ws.cg.precond);
         let mut dx = vec![0.0; res.len()];
         let cg = CgParams {
@@ -1011,7 +1166,10 @@ impl Simulation {
         (0..self.mesh.num_tets())
             .map(|t| {
                 let re = &self.rest[t];
-                let s = TetState { f: re.deformation_gradient(&self.tet_positions(t)), r: self.ws.rot[t] };
+                let s = TetState {
+                    f: re.deformation_gradient(&self.tet_positions(t)),
+                    r: self.ws.rot[t],
+                };
                 let eps = strain(model, &s);
                 let sigma = super::material::hooke(lambda, mu, &eps);
                 match model {
@@ -1019,7 +1177,11 @@ impl Simulation {
                     ModelKind::Corotated => TetStress::new(s.r * eps * s.r.transpose(), s.r * sigma * s.r.transpose()),
                     ModelKind::Stvk => {
                         let j = s.f.determinant();
-                        let cauchy = if j.abs() > 1e-300 { s.f * sigma * s.f.transpose() / j } else { Matrix3::zeros() };
+                        let cauchy = if j.abs() > 1e-300 {
+                            s.f * sigma * s.f.transpose() / j
+                        } else {
+                            Matrix3::zeros()
+                        };
                         TetStress::new(eps, cauchy)
                     }
                 }

@@ -26,7 +26,12 @@ pub struct CgParams {
 
 impl Default for CgParams {
     fn default() -> Self {
-        Self { tolerance: 1e-6, max_iterations: 500, two_level: false, two_level_min_vertices: 6000 }
+        Self {
+            tolerance: 1e-6,
+            max_iterations: 500,
+            two_level: false,
+            two_level_min_vertices: 6000,
+        }
     }
 }
 
@@ -73,7 +78,8 @@ impl ShiftedOperator<'_> {
 
     /// `y = A·x`, returning `x·y`; with `x32_ready`, `scratch` already holds `x` in f32.
     pub fn apply_dot(&self, x: &[f64], y: &mut [f64], scratch: &mut Vec<[f32; 4]>, x32_ready: bool) -> f64 {
-        self.k.mul_shifted_dot(x, y, self.a, self.mass, self.b, scratch, x32_ready)
+        self.k
+            .mul_shifted_dot(x, y, self.a, self.mass, self.b, scratch, x32_ready)
     }
 
     /// Inverses of the 3×3 diagonal blocks (block-Jacobi preconditioner).
@@ -118,13 +124,29 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
     }
     let bnorm = dot(b, b).sqrt();
     if !bnorm.is_finite() || x.iter().any(|v| !v.is_finite()) {
-        return CgOutcome { iterations: 0, relative_residual: f64::NAN, stop: CgStop::NonFinite };
+        return CgOutcome {
+            iterations: 0,
+            relative_residual: f64::NAN,
+            stop: CgStop::NonFinite,
+        };
     }
     if bnorm == 0.0 {
         x.fill(0.0);
-        return CgOutcome { iterations: 0, relative_residual: 0.0, stop: CgStop::Converged };
+        return CgOutcome {
+            iterations: 0,
+            relative_residual: 0.0,
+            stop: CgStop::Converged,
+        };
     }
-    let CgWorkspace { r, z, p, ap, x32, precond, coarse } = ws;
+    let CgWorkspace {
+        r,
+        z,
+        p,
+        ap,
+        x32,
+        precond,
+        coarse,
+    } = ws;
     let single = op.k.single;
     let mut coarse = coarse.as_mut().filter(|c| c.is_factored());
     // r = b − A·x
@@ -170,7 +192,11 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
         }
         axpby_into(p, z, beta, if single { Some(&mut x32[..]) } else { None });
     };
-    CgOutcome { iterations: it, relative_residual: rr.sqrt() / bnorm, stop }
+    CgOutcome {
+        iterations: it,
+        relative_residual: rr.sqrt() / bnorm,
+        stop,
+    }
 }
 
 /// `z = P⁻¹·r`; returns `(r·r, r·z)`.
@@ -243,11 +269,16 @@ fn axpby_into(p: &mut [f64], z: &[f64], beta: f64, p32: Option<&mut [[f32; 4]]>)
     };
     match p32 {
         Some(p32) if p.len() >= 3 * CHUNK => {
-            p.par_chunks_mut(CHUNK).zip(z.par_chunks(CHUNK)).zip(p32.par_chunks_mut(CHUNK / 3)).for_each(|((p, z), q)| kernel(p, z, Some(q)));
+            p.par_chunks_mut(CHUNK)
+                .zip(z.par_chunks(CHUNK))
+                .zip(p32.par_chunks_mut(CHUNK / 3))
+                .for_each(|((p, z), q)| kernel(p, z, Some(q)));
         }
         Some(p32) => kernel(p, z, Some(p32)),
         None if p.len() >= 3 * CHUNK => {
-            p.par_chunks_mut(CHUNK).zip(z.par_chunks(CHUNK)).for_each(|(p, z)| kernel(p, z, None));
+            p.par_chunks_mut(CHUNK)
+                .zip(z.par_chunks(CHUNK))
+                .for_each(|(p, z)| kernel(p, z, None));
         }
         None => kernel(p, z, None),
     }
@@ -281,7 +312,9 @@ impl CholeskyFactor {
     pub fn new(k: &BlockCsr, mass: &[f64], a: f64, b: f64) -> Result<Self, DirectError> {
         sequential_faer();
         let m = k.to_faer_lower(a, mass, b);
-        let llt = m.sp_cholesky(faer::Side::Lower).map_err(|e| DirectError::NotPositiveDefinite(format!("{e:?}")))?;
+        let llt = m
+            .sp_cholesky(faer::Side::Lower)
+            .map_err(|e| DirectError::NotPositiveDefinite(format!("{e:?}")))?;
         Ok(Self { llt })
     }
 
@@ -290,7 +323,8 @@ impl CholeskyFactor {
         use faer::linalg::solvers::Solve;
         let mut x = rhs.to_vec();
         let n = x.len();
-        self.llt.solve_in_place(faer::MatMut::from_column_major_slice_mut(&mut x, n, 1));
+        self.llt
+            .solve_in_place(faer::MatMut::from_column_major_slice_mut(&mut x, n, 1));
         if x.iter().any(|v| !v.is_finite()) {
             return Err(DirectError::NotPositiveDefinite("non-finite solution".into()));
         }

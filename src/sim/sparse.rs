@@ -124,7 +124,17 @@ impl BlockCsr {
                 fill[i] += 1;
             }
         }
-        let m = Self { vals: vec![Matrix3::zeros(); cols.len()], vals32: Vec::new(), up_ptr, lower_ptr, lower, single: false, row_ptr, cols, diag };
+        let m = Self {
+            vals: vec![Matrix3::zeros(); cols.len()],
+            vals32: Vec::new(),
+            up_ptr,
+            lower_ptr,
+            lower,
+            single: false,
+            row_ptr,
+            cols,
+            diag,
+        };
         let slots = tets
             .iter()
             .map(|tet| {
@@ -167,7 +177,11 @@ impl BlockCsr {
     /// The current diagonal block of row `r` in double precision.
     #[inline]
     pub fn diag_block(&self, r: usize) -> Matrix3<f64> {
-        if self.single { widen(&self.vals32[9 * self.up_ptr[r]..9 * self.up_ptr[r] + 9]) } else { self.vals[self.diag[r]] }
+        if self.single {
+            widen(&self.vals32[9 * self.up_ptr[r]..9 * self.up_ptr[r] + 9])
+        } else {
+            self.vals[self.diag[r]]
+        }
     }
 
     /// `y = a·diag(m)·x + b·(K·x)` for flat vectors of length `3·rows` (`m` per row).
@@ -179,7 +193,16 @@ impl BlockCsr {
     /// As [`BlockCsr::mul_shifted`], and returns `x·y` (deterministic chunked sum). With
     /// `x32_ready` the caller has already put `x` rounded to single precision in `scratch`.
     #[allow(clippy::too_many_arguments)]
-    pub fn mul_shifted_dot(&self, x: &[f64], y: &mut [f64], a: f64, mass: &[f64], b: f64, scratch: &mut Vec<[f32; 4]>, x32_ready: bool) -> f64 {
+    pub fn mul_shifted_dot(
+        &self,
+        x: &[f64],
+        y: &mut [f64],
+        a: f64,
+        mass: &[f64],
+        b: f64,
+        scratch: &mut Vec<[f32; 4]>,
+        x32_ready: bool,
+    ) -> f64 {
         let rows = self.num_rows();
         debug_assert_eq!(x.len(), 3 * rows);
         let xv = as_vec3(x);
@@ -188,7 +211,11 @@ impl BlockCsr {
             scratch.resize(rows, [0.0; 4]);
             let conv = |(o, v): (&mut [f32; 4], &Vector3<f64>)| *o = [v.x as f32, v.y as f32, v.z as f32, 0.0];
             if 3 * rows >= PARALLEL_MIN {
-                scratch.par_iter_mut().zip(xv.par_iter()).with_min_len(rows_per).for_each(conv);
+                scratch
+                    .par_iter_mut()
+                    .zip(xv.par_iter())
+                    .with_min_len(rows_per)
+                    .for_each(conv);
             } else {
                 scratch.iter_mut().zip(xv.iter()).for_each(conv);
             }
@@ -244,7 +271,10 @@ impl BlockCsr {
             d
         };
         let parts: Vec<f64> = if 3 * rows >= PARALLEL_MIN {
-            y.par_chunks_mut(CHUNK).enumerate().map(|(c, ys)| chunk(c, ys)).collect()
+            y.par_chunks_mut(CHUNK)
+                .enumerate()
+                .map(|(c, ys)| chunk(c, ys))
+                .collect()
         } else {
             y.chunks_mut(CHUNK).enumerate().map(|(c, ys)| chunk(c, ys)).collect()
         };
@@ -318,7 +348,10 @@ impl BlockCsr {
         let n = self.num_rows();
         self.vals32.resize(9 * self.up_ptr[n] + 3, 0.0);
         for r in 0..n {
-            narrow_into(&self.vals[self.diag[r]..self.row_ptr[r + 1]], &mut self.vals32[9 * self.up_ptr[r]..9 * self.up_ptr[r + 1]]);
+            narrow_into(
+                &self.vals[self.diag[r]..self.row_ptr[r + 1]],
+                &mut self.vals32[9 * self.up_ptr[r]..9 * self.up_ptr[r + 1]],
+            );
         }
         self.single = true;
     }

@@ -29,7 +29,13 @@ impl TetStress {
         idx.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
         let principal = idx.map(|i| eig.eigenvalues[i]);
         let directions = idx.map(|i| eig.eigenvectors.column(i).into_owned());
-        Self { strain, stress: sym, von_mises: von_mises(&sym), principal, directions }
+        Self {
+            strain,
+            stress: sym,
+            von_mises: von_mises(&sym),
+            principal,
+            directions,
+        }
     }
 }
 
@@ -49,7 +55,10 @@ pub fn vertex_average(tets: &[[usize; 4]], volumes: &[f64], per_tet: &[f64], num
             w[i] += v;
         }
     }
-    sum.iter().zip(&w).map(|(s, w)| if *w > 0.0 { s / w } else { 0.0 }).collect()
+    sum.iter()
+        .zip(&w)
+        .map(|(s, w)| if *w > 0.0 { s / w } else { 0.0 })
+        .collect()
 }
 
 #[cfg(test)]
@@ -62,9 +71,15 @@ mod tests {
         let s = Matrix3::new(0.0, tau, 0.0, tau, 0.0, 0.0, 0.0, 0.0, 0.0);
         let st = TetStress::new(Matrix3::zeros(), s);
         assert!((st.von_mises - 3f64.sqrt() * tau).abs() < 1e-9 * tau);
-        assert!((st.principal[0] - tau).abs() < 1e-9 * tau && st.principal[1].abs() < 1e-9 * tau && (st.principal[2] + tau).abs() < 1e-9 * tau);
+        assert!(
+            (st.principal[0] - tau).abs() < 1e-9 * tau
+                && st.principal[1].abs() < 1e-9 * tau
+                && (st.principal[2] + tau).abs() < 1e-9 * tau
+        );
         let d = st.directions[0];
-        assert!((d.x.abs() - 0.5f64.sqrt()).abs() < 1e-9 && (d.y.abs() - 0.5f64.sqrt()).abs() < 1e-9 && d.z.abs() < 1e-9);
+        assert!(
+            (d.x.abs() - 0.5f64.sqrt()).abs() < 1e-9 && (d.y.abs() - 0.5f64.sqrt()).abs() < 1e-9 && d.z.abs() < 1e-9
+        );
         // Hydrostatic stress has no von Mises stress.
         assert!(von_mises(&(Matrix3::identity() * 5.0e4)) < 1e-9);
     }

@@ -10,7 +10,10 @@ pub struct Lcg(pub u64);
 
 impl Lcg {
     pub fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
     }
     pub fn vec3(&mut self) -> Vector3<f64> {
@@ -23,7 +26,11 @@ impl Lcg {
 pub fn distorted_box(size: Vector3<f64>, cells: [usize; 3], amount: f64, seed: u64) -> TetMesh {
     let mesh = TetMesh::generate_box(Vector3::zeros(), size, cells).unwrap();
     let boundary = mesh.boundary_vertices();
-    let h = Vector3::new(size.x / cells[0] as f64, size.y / cells[1] as f64, size.z / cells[2] as f64);
+    let h = Vector3::new(
+        size.x / cells[0] as f64,
+        size.y / cells[1] as f64,
+        size.z / cells[2] as f64,
+    );
     let mut rng = Lcg(seed);
     let mut v = mesh.vertices().to_vec();
     for (i, p) in v.iter_mut().enumerate() {
@@ -66,5 +73,7 @@ pub fn traction_loads(mesh: &TetMesh, t: Vector3<f64>, on_face: impl Fn(&Vector3
 
 /// Vertices with |x_axis − value| ≤ 1e-9.
 pub fn on_plane(mesh: &TetMesh, axis: usize, value: f64) -> Vec<usize> {
-    (0..mesh.num_vertices()).filter(|&i| (mesh.vertices()[i][axis] - value).abs() <= 1e-9).collect()
+    (0..mesh.num_vertices())
+        .filter(|&i| (mesh.vertices()[i][axis] - value).abs() <= 1e-9)
+        .collect()
 }
