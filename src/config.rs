@@ -77,8 +77,13 @@ const fn spec(name: &'static str, kind: Kind, description: &'static str) -> Para
 
 const BIG: f64 = 1e300;
 
-/// Every parameter the scene understands.
-pub fn param_specs() -> Vec<ParamSpec> {
+/// Every parameter the scene understands (built once).
+pub fn param_specs() -> &'static [ParamSpec] {
+    static SPECS: std::sync::LazyLock<Vec<ParamSpec>> = std::sync::LazyLock::new(build_specs);
+    &SPECS
+}
+
+fn build_specs() -> Vec<ParamSpec> {
     use Kind::*;
     let r = |mut s: ParamSpec, lo: f64, hi: f64| {
         s.range = Some((lo, hi));
@@ -466,51 +471,8 @@ impl Params {
         Ok(())
     }
 
-    /// Sets a typed value after checking it against its declaration.
-    pub fn set(&mut self, key: &str, value: Value) -> Result<(), ConfigError> {
-        let specs = param_specs();
-        let spec = specs
-            .iter()
-            .find(|s| s.name == key)
-            .ok_or_else(|| ConfigError::Unknown {
-                key: key.into(),
-                suggestion: None,
-            })?;
-        let value = match (spec.kind, value) {
-            (Kind::Double, Value::Int(i)) => Value::Double(i as f64),
-            (Kind::DoubleArray, Value::IntArray(a)) => Value::DoubleArray(a.into_iter().map(|i| i as f64).collect()),
-            (k, v) => {
-                let ok = matches!(
-                    (k, &v),
-                    (Kind::Bool, Value::Bool(_))
-                        | (Kind::Int, Value::Int(_))
-                        | (Kind::Double, Value::Double(_))
-                        | (Kind::String, Value::String(_))
-                        | (Kind::IntArray, Value::IntArray(_))
-                        | (Kind::DoubleArray, Value::DoubleArray(_))
-                        | (Kind::StringArray, Value::StringArray(_))
-                );
-                if !ok {
-                    return Err(ConfigError::Type {
-                        key: key.into(),
-                        expected: k.name(),
-                        found: format!("{v:?}"),
-                    });
-                }
-                v
-            }
-        };
-        check(key, spec, &value)?;
-        self.values.insert(key.into(), value);
-        Ok(())
-    }
-
     pub fn get(&self, key: &str) -> Option<&Value> {
         self.values.get(key)
-    }
-
-    pub fn iter(&self) -> impl Iterator<Item = (&String, &Value)> {
-        self.values.iter()
     }
 
     fn missing(key: &str) -> ConfigError {

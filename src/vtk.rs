@@ -27,7 +27,8 @@ fn data_array(out: &mut String, name: &str, components: usize, values: impl Iter
 pub fn render_vtu(sim: &mut Simulation) -> String {
     let stresses: Vec<TetStress> = sim.tet_stresses();
     let vm_vertex = sim.vertex_von_mises(&stresses);
-    let mesh = sim.mesh().clone();
+    let sim: &Simulation = sim;
+    let mesh = sim.mesh();
     let x = sim.positions();
     let x0 = mesh.vertices();
     let mut s = String::with_capacity(256 * x.len() + 512 * mesh.num_tets());

@@ -2,6 +2,7 @@
 //! a fixed order. The mesh is large enough (12,960 tets, 9,261 free dofs) for every stage and
 //! vector kernel to take its parallel path, with and without the two-level coarse correction.
 
+mod common;
 use ductile::sim::{SimParams, Simulation, TetMesh};
 use nalgebra::Vector3;
 
@@ -9,9 +10,7 @@ fn run(threads: usize, two_level: bool) -> (Vec<Vector3<f64>>, Vec<usize>) {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| {
         let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::new(1.0, 0.1, 0.1), [60, 6, 6]).unwrap();
-        let clamp: Vec<usize> = (0..mesh.num_vertices())
-            .filter(|&i| mesh.vertices()[i].x.abs() < 1e-9)
-            .collect();
+        let clamp = common::on_plane(&mesh, 0, 0.0);
         let mut p = SimParams::default();
         p.cg.two_level = two_level;
         p.cg.two_level_min_vertices = 1000;

@@ -195,7 +195,8 @@ fn newton_solves_a_large_deflection_cantilever() {
 }
 
 /// The two-level coarse correction (aggregate rigid motions, rotated with the body) solves the
-/// implicit step's system to the same tolerance in fewer iterations than block-Jacobi alone,
+/// implicit step's system to the same tolerance in at least 20% fewer iterations than
+/// block-Jacobi alone,
 /// and the two solutions agree within the tolerance (1e-8 here; the difference is bounded by
 /// the residuals times the condition number, ~1e2 for M + h²K).
 #[test]
@@ -254,7 +255,16 @@ fn two_level_correction_cuts_iterations_and_gives_the_same_solution() {
     assert!(cs.is_factored() && cs.num_aggregates() > 10);
     two.coarse = Some(cs);
     let mut x2 = vec![0.0; b.len()];
-    let o2 = pcg(&op, &b, &mut x2, &params, &mut two);
+    let o2 = pcg(
+        &op,
+        &b,
+        &mut x2,
+        &CgParams {
+            two_level: true,
+            ..params
+        },
+        &mut two,
+    );
     println!(
         "block-Jacobi: {} iterations; two-level: {} iterations",
         o1.iterations, o2.iterations

@@ -22,6 +22,7 @@ pub const AGGREGATE_SIZE: usize = 64;
 type M6 = SMatrix<f64, 6, 6>;
 
 /// The coarse space, its factorised operator and per-aggregate rotations.
+#[derive(Debug, Clone)]
 pub struct CoarseSpace {
     agg_of: Vec<u32>,
     agg_ptr: Vec<usize>,
@@ -44,38 +45,6 @@ pub struct CoarseSpace {
     pub baseline_iterations: usize,
     pub steps_since_rebuild: usize,
     rc: Vec<f64>,
-}
-
-impl std::fmt::Debug for CoarseSpace {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("CoarseSpace")
-            .field("aggregates", &self.num_aggregates())
-            .field("factored", &self.factor.is_some())
-            .finish()
-    }
-}
-
-impl Clone for CoarseSpace {
-    fn clone(&self) -> Self {
-        // The factor is rebuilt on the next step of the clone.
-        Self {
-            agg_of: self.agg_of.clone(),
-            agg_ptr: self.agg_ptr.clone(),
-            agg_rows: self.agg_rows.clone(),
-            x_ref: self.x_ref.clone(),
-            c_ref: self.c_ref.clone(),
-            d: self.d.clone(),
-            rot: self.rot.clone(),
-            quat: self.quat.clone(),
-            pairs: self.pairs.clone(),
-            fine_to_pair: self.fine_to_pair.clone(),
-            factor: None,
-            scalings: (f64::NAN, f64::NAN),
-            baseline_iterations: 0,
-            steps_since_rebuild: 0,
-            rc: Vec::new(),
-        }
-    }
 }
 
 impl CoarseSpace {

@@ -18,7 +18,7 @@ pub struct RestElement {
     /// Shape-function gradients `b_a` [1/m].
     pub grads: [Vector3<f64>; 4],
     /// `V·(b_a·b_b)` for the pairs `a ≤ b` in the order of [`pair_index`] [m]: with `V`, `λ`,
-    /// `μ` and the gradients this is all of `Ke` (see [`RestElement::rotated_block`]).
+    /// `μ` and the gradients this is all of `Ke` (see [`RestElement::rotated_row`]).
     pub gram: [f64; 10],
 }
 
@@ -87,18 +87,24 @@ impl RestElement {
         b.transpose() * material.hooke_voigt() * b * self.volume
     }
 
-    /// 3×3 block `(a, b)` of the element stiffness, rotated by `R`:
-    /// `R·Ke_ab·Rᵀ = V·[λ c_a c_bᵀ + μ (b_a·b_b) I + μ c_b c_aᵀ]` with `c = R·b`.
-    /// With `R = I` this is the block of [`RestElement::stiffness`].
+    /// Row `a` of the element stiffness rotated by `R`, blocks `b = 0..3`:
+    /// `R·Ke_ab·Rᵀ = V·[λ c_a c_bᵀ + μ c_b c_aᵀ + μ (b_a·b_b) I]` with `c = R·b`.
+    /// With `R = I` these are the blocks of [`RestElement::stiffness`].
     #[inline(always)]
-    pub fn rotated_block(&self, c: &[Vector3<f64>; 4], a: usize, b: usize, lambda: f64, mu: f64) -> Matrix3<f64> {
-        let vl = self.volume * lambda;
-        let vm = self.volume * mu;
-        let mut k = c[a] * c[b].transpose() * vl + c[b] * c[a].transpose() * vm;
-        let d = mu * self.gram[pair_index(a, b)];
-        k[(0, 0)] += d;
-        k[(1, 1)] += d;
-        k[(2, 2)] += d;
-        k
+    pub fn rotated_row(&self, c: &[Vector3<f64>; 4], a: usize, lambda: f64, mu: f64) -> [Matrix3<f64>; 4] {
+        let u = c[a] * (lambda * self.volume);
+        let w = c[a] * (mu * self.volume);
+        let mut row = [Matrix3::zeros(); 4];
+        for (b, k) in row.iter_mut().enumerate() {
+            let cb = c[b];
+            let d = mu * self.gram[pair_index(a, b)];
+            for j in 0..3 {
+                for i in 0..3 {
+                    k[(i, j)] = u[i] * cb[j] + cb[i] * w[j];
+                }
+                k[(j, j)] += d;
+            }
+        }
+        row
     }
 }

@@ -69,13 +69,6 @@ impl Material {
         }
         e
     }
-
-    /// Stress of a small (symmetric) strain tensor: `σ = λ tr(ε) I + 2μ ε`.
-    #[inline]
-    pub fn stress(&self, strain: &Matrix3<f64>) -> Matrix3<f64> {
-        let (l, m) = self.lame();
-        hooke(l, m, strain)
-    }
 }
 
 /// `σ = λ tr(ε) I + 2μ ε`.

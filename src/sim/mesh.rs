@@ -203,17 +203,6 @@ impl TetMesh {
             })
             .collect()
     }
-
-    /// Axis-aligned bounding box `(min, max)` of the rest shape.
-    pub fn bounding_box(&self) -> (Vector3<f64>, Vector3<f64>) {
-        let mut lo = Vector3::repeat(f64::INFINITY);
-        let mut hi = Vector3::repeat(f64::NEG_INFINITY);
-        for v in &self.vertices {
-            lo = lo.inf(v);
-            hi = hi.sup(v);
-        }
-        (lo, hi)
-    }
 }
 
 fn check_tet_volume(t: usize, p: [Vector3<f64>; 4]) -> Result<(), MeshError> {

@@ -81,28 +81,13 @@ impl<'a> Cursor<'a> {
 
     /// Next non-empty line (comments stripped for TetGen), or an error naming what was expected.
     fn next(&mut self, expected: &str) -> Result<&'a str, MeshFileError> {
-        loop {
-            match self.lines.next() {
-                None => {
-                    self.line += 1;
-                    return Err(self.err(expected, "end of file"));
-                }
-                Some((i, l)) => {
-                    self.line = i + 1;
-                    let l = if self.skip_comments {
-                        l.split('#').next().unwrap_or("")
-                    } else {
-                        l
-                    };
-                    let l = l.trim();
-                    if !l.is_empty() {
-                        return Ok(l);
-                    }
-                }
-            }
-        }
+        self.next_opt().ok_or_else(|| {
+            self.line += 1;
+            self.err(expected, "end of file")
+        })
     }
 
+    /// Next non-empty line, or `None` at the end of the text.
     fn next_opt(&mut self) -> Option<&'a str> {
         loop {
             let (i, l) = self.lines.next()?;

@@ -226,13 +226,7 @@ pub fn tangent_blocks(
     };
     if let Some(r) = fast {
         let c = rest.grads.map(|g| r * g);
-        for a in 0..4 {
-            for b in a..4 {
-                k[a][b] = rest.rotated_block(&c, a, b, lambda, mu);
-                k[b][a] = k[a][b].transpose();
-            }
-        }
-        return k;
+        return std::array::from_fn(|a| rest.rotated_row(&c, a, lambda, mu));
     }
     for b in 0..4 {
         for m in 0..3 {

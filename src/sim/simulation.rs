@@ -671,33 +671,14 @@ impl Simulation {
             let i = vertex_of[r] as usize;
             for (&(t, a), sl) in inc.of(i).iter().zip(inc.slots_of(i)) {
                 let (t, a) = (t as usize, a as usize);
-                if exact {
-                    for b in 0..4 {
-                        if sl[b] != NO_SLOT {
-                            out[sl[b] as usize - lo] += blocks[t][a][b];
-                        }
-                    }
-                    continue;
-                }
-                // K_ab = u·c_bᵀ + c_b·wᵀ + μ·V(b_a·b_b)·I with u = λV·c_a, w = μV·c_a
-                // (RestElement::rotated_block with the scalings hoisted out of the b loop).
-                let re = &rest[t];
-                let ct = &c[t];
-                let u = ct[a] * (lambda * re.volume);
-                let w = ct[a] * (mu * re.volume);
+                let row = if exact {
+                    blocks[t][a]
+                } else {
+                    rest[t].rotated_row(&c[t], a, lambda, mu)
+                };
                 for b in 0..4 {
-                    let slot = sl[b];
-                    if slot == NO_SLOT {
-                        continue;
-                    }
-                    let cb = ct[b];
-                    let d = mu * re.gram[super::element::pair_index(a, b)];
-                    let o = &mut out[slot as usize - lo];
-                    for j in 0..3 {
-                        for ii in 0..3 {
-                            o[(ii, j)] += u[ii] * cb[j] + cb[ii] * w[j];
-                        }
-                        o[(j, j)] += d;
+                    if sl[b] != NO_SLOT {
+                        out[sl[b] as usize - lo] += row[b];
                     }
                 }
             }
@@ -745,13 +726,7 @@ impl Simulation {
 
     /// Energies of the current state (computes rotations and forces).
     pub fn energy(&mut self) -> Energy {
-        self.update_rotations();
-        let elastic = self.compute_forces();
-        Energy {
-            kinetic: self.kinetic_energy(),
-            elastic,
-            gravity: self.gravity_energy(),
-        }
+        self.element_stages(false, &mut |_| {})
     }
 
     /// Advances one time step with external per-vertex forces `ext` [N] (empty = none).
@@ -773,10 +748,11 @@ impl Simulation {
         }
     }
 
-    /// The per-step element stages shared by both integrators: rotations (predicted warm
-    /// start), then elastic forces; returns the energies at the start of the step.
-    fn element_stages(&mut self, observe: &mut dyn FnMut(Stage)) -> Energy {
-        self.update_rotations_with(true);
+    /// The element stages shared by both integrators and [`Simulation::energy`]: rotations
+    /// (with `predict`, once per time step, the warm start repeats the last increment), then
+    /// elastic forces; returns the energies of the current state.
+    fn element_stages(&mut self, predict: bool, observe: &mut dyn FnMut(Stage)) -> Energy {
+        self.update_rotations_with(predict);
         observe(Stage::Rotations);
         let elastic = self.compute_forces();
         let energy = Energy {
@@ -824,8 +800,7 @@ impl Simulation {
         let h = self.params.time_step;
         let (alpha, beta) = (self.params.damping.mass, self.params.damping.stiffness);
         let g = self.params.gravity;
-        let saved_rot = (self.params.model == ModelKind::Corotated).then(|| self.rotations.clone());
-        let energy = self.element_stages(observe);
+        let energy = self.element_stages(true, observe);
         let single = self.params.cg.tolerance >= SINGLE_PRECISION_MIN_TOLERANCE;
         self.refill(Tangent::Warped, single);
         observe(Stage::Refill);
@@ -840,7 +815,7 @@ impl Simulation {
             for (r, &vi) in self.dofs.vertex_of.iter().enumerate() {
                 let i = vi as usize;
                 let m = self.mass[i];
-                let fe = if ext.is_empty() { Vector3::zeros() } else { ext[i] };
+                let fe = external_force(ext, i);
                 rhs[r] = (fe + g * m - self.ws.forces[i] - vel[r] * (alpha * m) - kv[r] * (beta + h)) * h;
             }
         }
@@ -888,9 +863,8 @@ impl Simulation {
             self.ws.dv.fill(0.0);
             self.ws.dv_prev.fill(0.0);
             self.ws.dv_prev2.fill(0.0);
-            if let Some(r) = saved_rot {
-                self.rotations = r;
-            }
+            // Positions and velocities are untouched; the rotations were computed from those same
+            // positions, so they stay valid as the next warm start (only the increment is not).
             self.ws.q_prev_valid = false;
             return Err(SimError::Solve(outcome));
         }
@@ -913,7 +887,7 @@ impl Simulation {
     /// Sets up the coarse correction of the implicit step's CG (meshes with at least
     /// `cg.two_level_min_vertices` free vertices): rebuilt from the current operator when the operator
     /// scalings changed, every `COARSE_REBUILD_STEPS` steps, or when the iteration count has
-    /// grown by half since the last rebuild; otherwise only its aggregate rotations follow.
+    /// more than doubled (plus 4) since the last rebuild; otherwise only its aggregate rotations follow.
     fn prepare_coarse(&mut self, a: f64, b: f64) {
         if self.dofs.num_rows() < self.params.cg.two_level_min_vertices.max(1) || !self.params.cg.two_level {
             self.ws.cg.coarse = None;
@@ -945,7 +919,7 @@ impl Simulation {
         let h = self.params.time_step;
         let (alpha, beta) = (self.params.damping.mass, self.params.damping.stiffness);
         let g = self.params.gravity;
-        let energy = self.element_stages(observe);
+        let energy = self.element_stages(true, observe);
         let mech = energy.kinetic + energy.elastic;
         let initial = *self.monitor.initial.get_or_insert(mech);
         let limit = ENERGY_GROWTH_LIMIT * (initial + self.monitor.max_work) + 1e-300;
@@ -969,7 +943,7 @@ impl Simulation {
         for (r, &vi) in self.dofs.vertex_of.iter().enumerate() {
             let i = vi as usize;
             let m = self.mass[i];
-            let fe = if ext.is_empty() { Vector3::zeros() } else { ext[i] };
+            let fe = external_force(ext, i);
             let fload = fe + g * m;
             let damp = if beta > 0.0 {
                 as_vec3(&self.ws.kv)[r] * beta
@@ -1025,7 +999,7 @@ impl Simulation {
             let l = as_vec3_mut(&mut load);
             for (r, &vi) in self.dofs.vertex_of.iter().enumerate() {
                 let i = vi as usize;
-                l[r] = g * self.mass[i] + if ext.is_empty() { Vector3::zeros() } else { ext[i] };
+                l[r] = g * self.mass[i] + external_force(ext, i);
             }
         }
         let load_norm = super::solver::norm(&load);
@@ -1138,16 +1112,14 @@ impl Simulation {
         };
         op.block_jacobi(&mut self.ws.cg.precond);
         let mut dx = vec![0.0; res.len()];
+        // Block-Jacobi alone: a coarse space, if any, was built for the implicit step's operator.
         let cg = CgParams {
             tolerance: (self.params.newton.tolerance * 0.1).min(self.params.cg.tolerance),
             max_iterations: self.params.cg.max_iterations.max(20 * res.len()),
             two_level: false,
-            two_level_min_vertices: 0,
+            ..self.params.cg
         };
-        // The statics CG runs on block-Jacobi alone (its operator has no mass term).
-        let coarse = self.ws.cg.coarse.take();
         let out = pcg(&op, res, &mut dx, &cg, &mut self.ws.cg);
-        self.ws.cg.coarse = coarse;
         report.cg_iterations += out.iterations;
         if matches!(out.stop, CgStop::NonFinite | CgStop::NegativeCurvature) {
             return Err(SimError::Solve(out));
@@ -1243,6 +1215,12 @@ pub const SINGLE_PRECISION_TOLERANCE_FACTOR: f64 = 0.7;
 
 /// Steps between rebuilds of the coarse operator at most.
 const COARSE_REBUILD_STEPS: usize = 50;
+
+/// The external force on vertex `i`: `ext` is empty (no forces) or has one per vertex.
+#[inline(always)]
+fn external_force(ext: &[Vector3<f64>], i: usize) -> Vector3<f64> {
+    ext.get(i).copied().unwrap_or_else(Vector3::zeros)
+}
 
 /// Below this many items the per-tet and per-vertex stages run on the calling thread.
 const PAR_TETS: usize = 2048;

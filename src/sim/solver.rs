@@ -116,7 +116,8 @@ pub struct CgWorkspace {
 
 /// Solves `A·x = b` by block-Jacobi preconditioned CG, starting from the given `x` (warm
 /// start). The preconditioner `ws.precond` must have been set (see
-/// [`ShiftedOperator::block_jacobi`]). On failure `x` holds the last iterate.
+/// [`ShiftedOperator::block_jacobi`]); with `params.two_level`, a factorised `ws.coarse` is
+/// added to it. On failure `x` holds the last iterate.
 pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws: &mut CgWorkspace) -> CgOutcome {
     let n = b.len();
     for v in [&mut ws.r, &mut ws.z, &mut ws.p, &mut ws.ap] {
@@ -148,7 +149,8 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
         coarse,
     } = ws;
     let single = op.k.single;
-    let mut coarse = coarse.as_mut().filter(|c| c.is_factored());
+    // The coarse correction applies when the parameters ask for it and it has been set up.
+    let mut coarse = coarse.as_mut().filter(|c| params.two_level && c.is_factored());
     // r = b − A·x
     op.apply(x, ap, x32);
     r.iter_mut().zip(b).zip(ap.iter()).for_each(|((r, b), a)| *r = b - a);

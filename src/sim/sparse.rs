@@ -401,15 +401,3 @@ pub fn chunked_sum(n: usize, part: impl Fn(std::ops::Range<usize>) -> f64 + Sync
         (0..nchunks).map(|c| part(range(c))).sum()
     }
 }
-
-/// Applies `f(chunk_of_a, chunk_of_b, chunk_of_c, offset)` on aligned chunks, in parallel when large.
-pub fn zip3_mut(a: &mut [f64], b: &mut [f64], c: &mut [f64], f: impl Fn(&mut [f64], &mut [f64], &mut [f64]) + Sync) {
-    if a.len() >= PARALLEL_MIN {
-        a.par_chunks_mut(CHUNK)
-            .zip(b.par_chunks_mut(CHUNK))
-            .zip(c.par_chunks_mut(CHUNK))
-            .for_each(|((a, b), c)| f(a, b, c));
-    } else {
-        f(a, b, c);
-    }
-}
