@@ -94,6 +94,26 @@ fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_
     })
 }
 
+/// One table line: size, threads, median and spread, CG iterations, stages, ratios to the
+/// reference simulator and to the 10× target.
+fn print_row(r: &Row, threads: usize, grid: usize) {
+    println!(
+        "{:>7} {:>3} {:>9.3} {:>8.3}-{:<8.3} {:>6.1} | {:>8.3} {:>8.3} {:>8.3} {:>8.3} | {:>7.2}x {:>7.2}x",
+        r.tets,
+        threads,
+        r.median,
+        r.p10,
+        r.p90,
+        r.cg,
+        r.stages[0],
+        r.stages[1],
+        r.stages[2],
+        r.stages[3],
+        REFERENCE_MS[grid] / r.median,
+        REFERENCE_MS[grid] / 10.0 / r.median
+    );
+}
+
 fn main() {
     let steps: usize = std::env::var("DUCTILE_BENCH_STEPS")
         .ok()
@@ -131,22 +151,7 @@ fn main() {
         let mut rows = Vec::new();
         for (g, cells) in grids.iter().enumerate() {
             let r = run(*cells, threads, warmup, steps);
-            let target = REFERENCE_MS[g] / 10.0;
-            println!(
-                "{:>7} {:>3} {:>9.3} {:>8.3}-{:<8.3} {:>6.1} | {:>8.3} {:>8.3} {:>8.3} {:>8.3} | {:>7.2}x {:>7.2}x",
-                r.tets,
-                threads,
-                r.median,
-                r.p10,
-                r.p90,
-                r.cg,
-                r.stages[0],
-                r.stages[1],
-                r.stages[2],
-                r.stages[3],
-                REFERENCE_MS[g] / r.median,
-                target / r.median
-            );
+            print_row(&r, threads, g);
             rows.push(r);
         }
         let (a, b) = (&rows[0], &rows[2]);
@@ -159,20 +164,6 @@ fn main() {
     println!("with the two-level coarse correction (solver.two_level = true), 2 threads:");
     for (g, cells) in grids.iter().enumerate() {
         let r = run_with(*cells, 2, warmup, steps, true);
-        println!(
-            "{:>7} {:>3} {:>9.3} {:>8.3}-{:<8.3} {:>6.1} | {:>8.3} {:>8.3} {:>8.3} {:>8.3} | {:>7.2}x {:>7.2}x",
-            r.tets,
-            2,
-            r.median,
-            r.p10,
-            r.p90,
-            r.cg,
-            r.stages[0],
-            r.stages[1],
-            r.stages[2],
-            r.stages[3],
-            REFERENCE_MS[g] / r.median,
-            REFERENCE_MS[g] / 10.0 / r.median
-        );
+        print_row(&r, 2, g);
     }
 }

@@ -244,12 +244,7 @@ fn single_precision_operator_meets_the_double_precision_residual() {
         } else {
             1.0
         };
-        let params = ductile::sim::CgParams {
-            tolerance: 1e-6 * factor,
-            max_iterations: 1000,
-            two_level: false,
-            two_level_min_vertices: 0,
-        };
+        let params = common::cg_params(1e-6 * factor, 1000);
         let out = pcg(&op, &b, &mut x, &params, &mut ws);
         assert!(out.converged(), "{label}: {out:?}");
         let exact = ShiftedOperator {

@@ -2,7 +2,7 @@
 //! results, Newton with line search on a large-deflection cantilever.
 
 mod common;
-use common::{quiet_params, traction_loads};
+use common::{cg_params, quiet_params, traction_loads};
 use ductile::sim::solver::{CgWorkspace, CholeskyFactor, ShiftedOperator, pcg};
 use ductile::sim::{CgParams, CgStop, ModelKind, SimParams, Simulation, StaticSolver, Tangent, TetMesh};
 use nalgebra::Vector3;
@@ -45,35 +45,13 @@ fn cg_matches_the_direct_solution() {
     let mut ws = CgWorkspace::default();
     op.block_jacobi(&mut ws.precond);
     let mut x = vec![0.0; b.len()];
-    let out = pcg(
-        &op,
-        &b,
-        &mut x,
-        &CgParams {
-            tolerance: 1e-12,
-            max_iterations: 10_000,
-            two_level: false,
-            two_level_min_vertices: 0,
-        },
-        &mut ws,
-    );
+    let out = pcg(&op, &b, &mut x, &cg_params(1e-12, 10_000), &mut ws);
     assert!(out.converged() && out.relative_residual <= 1e-12, "{out:?}");
     let err = x.iter().zip(&direct).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
     let norm = direct.iter().map(|a| a * a).sum::<f64>().sqrt();
     assert!(err <= 1e-9 * norm, "CG vs Cholesky: {:e}", err / norm);
     // Warm start from the solution: converged with no iteration.
-    let out2 = pcg(
-        &op,
-        &b,
-        &mut x,
-        &CgParams {
-            tolerance: 1e-9,
-            max_iterations: 10,
-            two_level: false,
-            two_level_min_vertices: 0,
-        },
-        &mut ws,
-    );
+    let out2 = pcg(&op, &b, &mut x, &cg_params(1e-9, 10), &mut ws);
     assert_eq!(out2.iterations, 0, "{out2:?}");
 }
 
@@ -91,18 +69,7 @@ fn cg_reports_partial_results_with_the_reason() {
     let mut ws = CgWorkspace::default();
     op.block_jacobi(&mut ws.precond);
     let mut x = vec![0.0; b.len()];
-    let out = pcg(
-        &op,
-        &b,
-        &mut x,
-        &CgParams {
-            tolerance: 1e-12,
-            max_iterations: 5,
-            two_level: false,
-            two_level_min_vertices: 0,
-        },
-        &mut ws,
-    );
+    let out = pcg(&op, &b, &mut x, &cg_params(1e-12, 5), &mut ws);
     assert_eq!(out.stop, CgStop::MaxIterations);
     assert_eq!(out.iterations, 5);
     // (CG minimises the error in the A-norm; the residual need not fall monotonically.)
@@ -119,18 +86,7 @@ fn cg_reports_partial_results_with_the_reason() {
         b: -1.0,
     };
     let mut x = vec![0.0; b.len()];
-    let out = pcg(
-        &neg,
-        &b,
-        &mut x,
-        &CgParams {
-            tolerance: 1e-12,
-            max_iterations: 1000,
-            two_level: false,
-            two_level_min_vertices: 0,
-        },
-        &mut ws,
-    );
+    let out = pcg(&neg, &b, &mut x, &cg_params(1e-12, 1000), &mut ws);
     assert_eq!(out.stop, CgStop::NegativeCurvature, "{out:?}");
     // A NaN right-hand side.
     let mut bad = b.clone();
@@ -220,12 +176,7 @@ fn two_level_correction_cuts_iterations_and_gives_the_same_solution() {
     let b: Vec<f64> = (0..3 * m.len())
         .map(|i| if i % 3 == 2 { -9.81e-3 * m[i / 3] } else { 0.0 })
         .collect();
-    let params = CgParams {
-        tolerance: 1e-10,
-        max_iterations: 10_000,
-        two_level: false,
-        two_level_min_vertices: 0,
-    };
+    let params = cg_params(1e-10, 10_000);
     let mut plain = CgWorkspace::default();
     op.block_jacobi(&mut plain.precond);
     let mut x1 = vec![0.0; b.len()];

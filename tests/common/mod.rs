@@ -1,7 +1,7 @@
 //! Helpers shared by the validation tests.
 #![allow(dead_code)]
 
-use ductile::sim::{SimParams, TetMesh};
+use ductile::sim::{CgParams, SimParams, TetMesh};
 use nalgebra::Vector3;
 use std::path::PathBuf;
 
@@ -76,4 +76,14 @@ pub fn on_plane(mesh: &TetMesh, axis: usize, value: f64) -> Vec<usize> {
     (0..mesh.num_vertices())
         .filter(|&i| (mesh.vertices()[i][axis] - value).abs() <= 1e-9)
         .collect()
+}
+
+/// CG settings with block-Jacobi alone.
+pub fn cg_params(tolerance: f64, max_iterations: usize) -> CgParams {
+    CgParams {
+        tolerance,
+        max_iterations,
+        two_level: false,
+        ..CgParams::default()
+    }
 }
