@@ -36,3 +36,15 @@ ductile:
       two_level: false              # coarse correction for CG on meshes of >= 6000 free vertices
       newton_tolerance: 1.0e-8      # relative residual of nonlinear statics
       newton_max_iterations: 50     # Newton iteration cap (statics)
+
+    publish_rate: 30.0              # [Hz] ~/mesh and ~/stress_markers, in simulation time
+    real_time_factor: 1.0           # 1 = real time, 0 = as fast as possible
+    publish_clock: false            # publish /clock (simulation time)
+    paused: false                   # start paused (~/pause toggles it)
+
+    markers:
+      stress_min: 0.0               # [Pa] colormap low end
+      stress_max: 0.0               # [Pa] colormap high end; <= stress_min = automatic
+
+    input:
+      max_force: 1000.0             # [N] larger AppliedForce magnitudes are rejected

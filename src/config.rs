@@ -62,6 +62,8 @@ pub struct ParamSpec {
     pub len: Option<usize>,
     /// Allowed strings (empty = any).
     pub choices: &'static [&'static str],
+    /// The running node accepts a new value between steps; the others need a restart.
+    pub runtime: bool,
 }
 
 const fn spec(name: &'static str, kind: Kind, description: &'static str) -> ParamSpec {
@@ -72,8 +74,29 @@ const fn spec(name: &'static str, kind: Kind, description: &'static str) -> Para
         range: None,
         len: None,
         choices: &[],
+        runtime: false,
     }
 }
+
+/// Parameters the running node accepts changes of (between steps).
+const RUNTIME: &[&str] = &[
+    "material.youngs_modulus",
+    "material.poisson_ratio",
+    "material.density",
+    "damping.mass",
+    "damping.stiffness",
+    "gravity",
+    "solver.cg_tolerance",
+    "solver.cg_max_iterations",
+    "solver.newton_tolerance",
+    "solver.newton_max_iterations",
+    "publish_rate",
+    "real_time_factor",
+    "paused",
+    "markers.stress_min",
+    "markers.stress_max",
+    "input.max_force",
+];
 
 const BIG: f64 = 1e300;
 
@@ -97,7 +120,7 @@ fn build_specs() -> Vec<ParamSpec> {
         s.choices = choices;
         s
     };
-    vec![
+    let mut specs = vec![
         spec("world_frame", String, "frame of every input and output"),
         spec(
             "mesh.file",
@@ -200,7 +223,50 @@ fn build_specs() -> Vec<ParamSpec> {
             1.0,
             1e4,
         ),
-    ]
+        r(
+            spec("publish_rate", Double, "rate of ~/mesh and ~/stress_markers [Hz of simulation time]"),
+            0.01,
+            1e4,
+        ),
+        r(
+            spec(
+                "real_time_factor",
+                Double,
+                "simulated seconds per wall-clock second (1 = real time, 0 = as fast as possible)",
+            ),
+            0.0,
+            1e6,
+        ),
+        spec("publish_clock", Bool, "publish simulation time on /clock (for use_sim_time nodes)"),
+        spec("paused", Bool, "stop stepping (inputs are still validated; outputs still published)"),
+        r(
+            spec(
+                "markers.stress_min",
+                Double,
+                "von Mises stress [Pa] at the low end of the marker colormap",
+            ),
+            0.0,
+            BIG,
+        ),
+        r(
+            spec(
+                "markers.stress_max",
+                Double,
+                "von Mises stress [Pa] at the high end of the colormap; <= stress_min = automatic (0 to the current maximum)",
+            ),
+            0.0,
+            BIG,
+        ),
+        r(
+            spec("input.max_force", Double, "largest accepted AppliedForce magnitude [N]"),
+            0.0,
+            BIG,
+        ),
+    ];
+    for s in &mut specs {
+        s.runtime = RUNTIME.contains(&s.name);
+    }
+    specs
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -235,6 +301,23 @@ pub enum ConfigError {
     Io { path: PathBuf, source: std::io::Error },
     #[error("mesh.file: {0}")]
     Mesh(#[from] crate::sim::MeshFileError),
+}
+
+/// The declared parameter `key`, or an error naming the closest declared name.
+pub fn spec_of(key: &str) -> Result<&'static ParamSpec, ConfigError> {
+    let specs = param_specs();
+    specs.iter().find(|s| s.name == key).ok_or_else(|| {
+        let suggestion = specs
+            .iter()
+            .map(|s| (edit_distance(key, s.name), s.name))
+            .min()
+            .filter(|(d, _)| *d <= 4)
+            .map(|(_, n)| n.to_string());
+        ConfigError::Unknown {
+            key: key.into(),
+            suggestion,
+        }
+    })
 }
 
 /// Typed parameter values by dotted name.
@@ -445,19 +528,7 @@ impl Params {
     }
 
     fn set_yaml(&mut self, key: &str, v: &serde_yaml::Value) -> Result<(), ConfigError> {
-        let specs = param_specs();
-        let Some(spec) = specs.iter().find(|s| s.name == key) else {
-            let suggestion = specs
-                .iter()
-                .map(|s| (edit_distance(key, s.name), s.name))
-                .min()
-                .filter(|(d, _)| *d <= 4)
-                .map(|(_, n)| n.to_string());
-            return Err(ConfigError::Unknown {
-                key: key.into(),
-                suggestion,
-            });
-        };
+        let spec = spec_of(key)?;
         // An empty string where an array is expected is an empty array.
         let empty_seq = serde_yaml::Value::Sequence(vec![]);
         let v = if matches!(spec.kind, Kind::IntArray | Kind::DoubleArray | Kind::StringArray) && v.as_str() == Some("")
@@ -473,6 +544,42 @@ impl Params {
 
     pub fn get(&self, key: &str) -> Option<&Value> {
         self.values.get(key)
+    }
+
+    /// Every value, by name.
+    pub fn iter(&self) -> impl Iterator<Item = (&str, &Value)> {
+        self.values.iter().map(|(k, v)| (k.as_str(), v))
+    }
+
+    /// Sets a typed value after the declared type, range, length and choice checks (an
+    /// integer is accepted for a double).
+    pub fn set_value(&mut self, key: &str, value: Value) -> Result<(), ConfigError> {
+        let spec = spec_of(key)?;
+        let value = match (spec.kind, value) {
+            (Kind::Double, Value::Int(i)) => Value::Double(i as f64),
+            (Kind::DoubleArray, Value::IntArray(a)) => Value::DoubleArray(a.into_iter().map(|i| i as f64).collect()),
+            (_, v) => v,
+        };
+        let kind_ok = matches!(
+            (spec.kind, &value),
+            (Kind::Bool, Value::Bool(_))
+                | (Kind::Int, Value::Int(_))
+                | (Kind::Double, Value::Double(_))
+                | (Kind::String, Value::String(_))
+                | (Kind::IntArray, Value::IntArray(_))
+                | (Kind::DoubleArray, Value::DoubleArray(_))
+                | (Kind::StringArray, Value::StringArray(_))
+        );
+        if !kind_ok {
+            return Err(ConfigError::Type {
+                key: key.into(),
+                expected: spec.kind.name(),
+                found: format!("{value:?}"),
+            });
+        }
+        check(key, spec, &value)?;
+        self.values.insert(key.to_string(), value);
+        Ok(())
     }
 
     fn missing(key: &str) -> ConfigError {

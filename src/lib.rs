@@ -25,5 +25,17 @@
 
 pub mod config;
 pub mod msgdef;
+pub mod msgs;
+#[cfg(feature = "ros")]
+pub mod node;
+pub mod rosargs;
+pub mod session;
 pub mod sim;
 pub mod vtk;
+
+/// Events that the DDS stack reports at error level although nothing is wrong, as
+/// `(target, message start)`: the node's default log filter drops exactly these.
+pub const BENIGN_LOG_EVENTS: &[(&str, &str)] = &[
+    // Node::drop signals a spinner that stop_spinner() has already stopped.
+    ("ros2_client::node", "Cannot notify spin task to stop"),
+];

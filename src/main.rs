@@ -1,4 +1,5 @@
-//! `ductile` command line: headless statics and dynamics on a scene parameter file.
+//! `ductile` command line: with no subcommand (optionally with `--ros-args …`) the ROS 2 node;
+//! `static` and `simulate` run headless on a scene parameter file.
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
@@ -14,9 +15,13 @@ use std::time::Instant;
     version,
     about = "Soft, elasto-plastic, breakable objects for robotics: tetrahedral FEM"
 )]
+#[command(
+    after_help = "With no subcommand, runs the ROS 2 node on the built-in scene; ROS arguments follow \
+                  --ros-args: --params-file F, -p name:=value, -r __node:=NAME, -r __ns:=/NS, -r topic:=new, --log-level L."
+)]
 struct Cli {
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
 }
 
 #[derive(Args)]
@@ -92,9 +97,107 @@ fn max_displacement(sim: &Simulation) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// Default log filter: info for ductile; the DDS stack only from warnings, without the
+/// routine events it reports at error level (`ductile::BENIGN_LOG_EVENTS`).
+fn init_logging(level: Option<&str>) -> Result<()> {
+    use tracing_subscriber::{EnvFilter, Layer, layer::SubscriberExt, util::SubscriberInitExt};
+    let base = match level {
+        Some(l) => l.to_ascii_lowercase(),
+        None => "info".into(),
+    };
+    let filter = match std::env::var("RUST_LOG") {
+        Ok(f) if !f.trim().is_empty() => EnvFilter::try_new(f).context("RUST_LOG")?,
+        _ => EnvFilter::try_new(format!(
+            "{base},rustdds=warn,ros2_client=warn,ros2_client::rosout={base},ros2_client::distributions=error"
+        ))
+        .context("--log-level")?,
+    };
+    tracing_subscriber::registry()
+        .with(
+            tracing_subscriber::fmt::layer()
+                .with_writer(std::io::stderr)
+                .with_filter(filter)
+                .with_filter(Benign),
+        )
+        .init();
+    Ok(())
+}
+
+/// Drops the events of `ductile::BENIGN_LOG_EVENTS` (matched by target and message start).
+struct Benign;
+
+/// The message and, for events forwarded from the `log` crate, their original target.
+#[derive(Default)]
+struct EventText {
+    message: String,
+    log_target: Option<String>,
+}
+
+impl tracing::field::Visit for EventText {
+    fn record_str(&mut self, field: &tracing::field::Field, value: &str) {
+        match field.name() {
+            "message" => self.message = value.to_string(),
+            "log.target" => self.log_target = Some(value.to_string()),
+            _ => {}
+        }
+    }
+    fn record_debug(&mut self, field: &tracing::field::Field, value: &dyn std::fmt::Debug) {
+        if field.name() == "message" {
+            self.message = format!("{value:?}");
+        }
+    }
+}
+
+impl<S> tracing_subscriber::layer::Filter<S> for Benign {
+    fn enabled(&self, _: &tracing::Metadata<'_>, _: &tracing_subscriber::layer::Context<'_, S>) -> bool {
+        true
+    }
+    fn event_enabled(&self, event: &tracing::Event<'_>, _: &tracing_subscriber::layer::Context<'_, S>) -> bool {
+        if event.metadata().level() > &tracing::Level::WARN {
+            return true;
+        }
+        let mut text = EventText::default();
+        event.record(&mut text);
+        let target = text.log_target.as_deref().unwrap_or(event.metadata().target());
+        !ductile::BENIGN_LOG_EVENTS
+            .iter()
+            .any(|(t, m)| *t == target && text.message.starts_with(m))
+    }
+}
+
+#[cfg(feature = "ros")]
+fn run_node(ros: &ductile::rosargs::RosArgs) -> Result<()> {
+    use std::sync::Arc;
+    use std::sync::atomic::AtomicBool;
+    init_logging(ros.log_level.as_deref())?;
+    let setup = ductile::node::NodeSetup::from_ros_args(ros)?;
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&stop)).context("installing the signal handler")?;
+    }
+    ductile::node::run(setup, stop)
+}
+
+#[cfg(not(feature = "ros"))]
+fn run_node(_: &ductile::rosargs::RosArgs) -> Result<()> {
+    bail!("this build has no ROS 2 node (built without the `ros` feature)")
+}
+
 fn run() -> Result<()> {
-    let cli = Cli::parse();
-    match cli.command {
+    let args: Vec<String> = std::env::args().collect();
+    let (rest, ros) = ductile::rosargs::split(&args[1..])?;
+    let has_ros = args.iter().any(|a| a == "--ros-args");
+    if rest.is_empty() {
+        return run_node(&ros);
+    }
+    let cli = Cli::parse_from(std::iter::once(args[0].clone()).chain(rest));
+    let Some(command) = cli.command else {
+        return run_node(&ros);
+    };
+    if has_ros {
+        bail!("--ros-args apply to the node only; headless commands take --params-file and -p directly");
+    }
+    match command {
         Command::Static { scene, out } => {
             let mut sim = build(&scene)?;
             let t = Instant::now();

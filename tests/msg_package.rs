@@ -96,3 +96,67 @@ fn interface_package_is_complete_and_consistent() {
         assert!(dep_line.split_whitespace().any(|w| w == d), "DEPENDENCIES lacks {d}");
     }
 }
+
+/// The definition text of `pkg/Type` (`Type_Request`/`Type_Response` name a service's halves).
+fn definition_text(full: &str) -> String {
+    let (pkg, name) = full.split_once('/').unwrap();
+    if let Some((srv, half)) = name.rsplit_once('_')
+        && (half == "Request" || half == "Response")
+    {
+        let path = root().join("../shared/reference/ros2_msgs").join(pkg).join("srv").join(format!("{srv}.srv"));
+        let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let text = format!("\n{text}");
+        let (req, resp) = text.split_once("\n---").expect("a .srv file has a --- separator");
+        return if half == "Request" { req.to_string() } else { resp.to_string() };
+    }
+    let path = if pkg == "ductile_msgs" {
+        root().join("msg/msg").join(format!("{name}.msg"))
+    } else {
+        reference(pkg, name)
+    };
+    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{full}: {}: {e}", path.display()))
+}
+
+/// Every Rust message type has exactly the fields of its `.msg` file: same names, same types
+/// (bare types resolved to their package), same order; every message type a field names is
+/// itself checked; the constants the node uses have the `.msg` values.
+#[test]
+fn rust_types_match_the_definitions() {
+    let types = ductile::msgs::all_types();
+    let names: BTreeSet<&str> = types.iter().map(|(n, _)| *n).collect();
+    for (full, fields) in &types {
+        let pkg = full.split_once('/').unwrap().0;
+        let def = parse_msg(&definition_text(full)).unwrap_or_else(|e| panic!("{full}: {e}"));
+        let mut expected: Vec<(String, String)> = def
+            .fields()
+            .map(|(ty, name)| {
+                let mut ty = ty.clone();
+                if !ty.is_primitive() && ty.package.is_none() {
+                    ty.package = Some(pkg.to_string());
+                }
+                (name.to_string(), ty.to_string())
+            })
+            .collect();
+        if expected.is_empty() {
+            // ROS gives an empty structure one placeholder byte on the wire.
+            expected.push(("structure_needs_at_least_one_member".into(), "uint8".into()));
+        }
+        let actual: Vec<(String, String)> = fields.iter().map(|(n, t)| (n.to_string(), t.clone())).collect();
+        assert_eq!(actual, expected, "{full}: Rust fields differ from the definition");
+        for (_, ty) in &expected {
+            let base = ty.split('[').next().unwrap();
+            if base.contains('/') {
+                assert!(names.contains(base), "{full} uses {base}, which has no Rust type in the check list");
+            }
+        }
+    }
+    for (full, constant, value) in ductile::msgs::used_constants() {
+        let def = parse_msg(&definition_text(full)).unwrap();
+        let found = def.members.iter().find_map(|m| match m {
+            ductile::msgdef::Member::Constant { name, value, .. } if name == constant => Some(value.clone()),
+            _ => None,
+        });
+        let found = found.unwrap_or_else(|| panic!("{full} has no constant {constant}"));
+        assert_eq!(found.trim().parse::<i64>().unwrap(), value, "{full}::{constant}");
+    }
+}

@@ -1,0 +1,475 @@
+//! A simulation session as the node runs it, without any middleware: input validation (forces
+//! and gripper poses), force slots, stepping, and the output messages. The node, the headless
+//! replay and the tests all drive the same [`Session`], so what a message does is defined once.
+//!
+//! Inputs change state only between steps; a rejected input changes nothing and says which
+//! field was wrong and why.
+
+use crate::config::{ConfigError, Scene};
+use crate::msgs::{
+    AppliedForce, ColorRGBA, DeformedMesh, GripperState, Header, Marker, MarkerArray, Point, Pose, Quaternion,
+    SolidPrimitive, Time, Vector3 as MsgVector3,
+};
+use crate::sim::{SimError, SimParams, Simulation, StepReport, TetMesh};
+use nalgebra::Vector3;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// Most colliders one `GripperState` may carry.
+pub const MAX_COLLIDERS: usize = 64;
+/// Most force slots held at once.
+pub const MAX_FORCE_SLOTS: usize = 1024;
+/// How far from 1 a quaternion's norm may be.
+pub const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
+
+/// Why an input was rejected: the offending field and the reason.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{field}: {reason}")]
+pub struct InputError {
+    pub field: String,
+    pub reason: String,
+}
+
+fn reject<T>(field: impl Into<String>, reason: impl Into<String>) -> Result<T, InputError> {
+    Err(InputError {
+        field: field.into(),
+        reason: reason.into(),
+    })
+}
+
+/// What an accepted `AppliedForce` did.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ForceChange {
+    /// The slot now holds this force on these vertices (a new slot, or `replaced`).
+    Set {
+        id: u32,
+        vertices: Vec<usize>,
+        replaced: bool,
+    },
+    /// An all-zero force removed the slot (`existed` = false: there was nothing to remove).
+    Removed { id: u32, existed: bool },
+}
+
+/// A force held in a slot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ForceSlot {
+    /// Vertices sharing the force equally (free vertices only).
+    pub vertices: Vec<usize>,
+    /// Force on each of them [N].
+    pub per_vertex: Vector3<f64>,
+    /// Steps still to act (`None` = until replaced or removed).
+    pub steps_left: Option<u64>,
+}
+
+/// The object being simulated, with its inputs.
+pub struct Session {
+    sim: Simulation,
+    world_frame: String,
+    surface: Vec<[usize; 3]>,
+    surface_vertices: Vec<usize>,
+    slots: BTreeMap<u32, ForceSlot>,
+    gripper: Option<GripperState>,
+    ext: Vec<Vector3<f64>>,
+    /// Simulation time before the last reset: stamps stay monotonic across resets.
+    time_offset: f64,
+    topology_version: u32,
+    /// Largest accepted force magnitude [N].
+    pub max_force: f64,
+}
+
+/// Whether `frame` is acceptable for an input in `world`.
+fn frame_ok(frame: &str, world: &str) -> bool {
+    frame.is_empty() || frame == world
+}
+
+fn finite3(v: &MsgVector3) -> bool {
+    v.x.is_finite() && v.y.is_finite() && v.z.is_finite()
+}
+
+impl Session {
+    /// Builds the scene's mesh and simulation (`params_dir`: where relative mesh paths are
+    /// also looked up).
+    pub fn from_scene(scene: &Scene, params_dir: Option<&Path>, max_force: f64) -> Result<Self, ConfigError> {
+        let (mesh, fixed) = scene.build_mesh(params_dir)?;
+        Self::new(mesh, &fixed, scene.sim.clone(), &scene.world_frame, max_force).map_err(|e| ConfigError::Invalid {
+            key: "mesh".into(),
+            message: e.to_string(),
+        })
+    }
+
+    pub fn new(
+        mesh: TetMesh,
+        fixed: &[usize],
+        params: SimParams,
+        world_frame: &str,
+        max_force: f64,
+    ) -> Result<Self, SimError> {
+        let surface = mesh.boundary_faces();
+        let sim = Simulation::new(mesh, fixed, params)?;
+        let free = sim.fixed().iter().map(|f| !f).collect::<Vec<_>>();
+        let surface_vertices = sim.mesh().boundary_vertices().into_iter().filter(|&v| free[v]).collect();
+        let n = sim.positions().len();
+        Ok(Session {
+            sim,
+            world_frame: world_frame.to_string(),
+            surface,
+            surface_vertices,
+            slots: BTreeMap::new(),
+            gripper: None,
+            ext: vec![Vector3::zeros(); n],
+            time_offset: 0.0,
+            topology_version: 0,
+            max_force,
+        })
+    }
+
+    pub fn sim(&self) -> &Simulation {
+        &self.sim
+    }
+    pub fn sim_mut(&mut self) -> &mut Simulation {
+        &mut self.sim
+    }
+    pub fn world_frame(&self) -> &str {
+        &self.world_frame
+    }
+    /// Simulation time [s], monotonic across resets.
+    pub fn time(&self) -> f64 {
+        self.time_offset + self.sim.time()
+    }
+    pub fn slots(&self) -> &BTreeMap<u32, ForceSlot> {
+        &self.slots
+    }
+    /// The last accepted gripper state.
+    pub fn gripper(&self) -> Option<&GripperState> {
+        self.gripper.as_ref()
+    }
+    /// Boundary triangles, outward.
+    pub fn surface(&self) -> &[[usize; 3]] {
+        &self.surface
+    }
+    /// Free vertices on the boundary (candidates of point forces), ascending.
+    pub fn surface_vertices(&self) -> &[usize] {
+        &self.surface_vertices
+    }
+
+    /// Validates and applies an `AppliedForce` (between steps).
+    pub fn apply_force(&mut self, msg: &AppliedForce) -> Result<ForceChange, InputError> {
+        if !frame_ok(&msg.header.frame_id, &self.world_frame) {
+            return reject(
+                "header.frame_id",
+                format!(
+                    "'{}' is not the world frame '{}' (leave it empty or use the world frame)",
+                    msg.header.frame_id, self.world_frame
+                ),
+            );
+        }
+        if !finite3(&msg.force) {
+            return reject("force", format!("not finite: {:?}", [msg.force.x, msg.force.y, msg.force.z]));
+        }
+        let force = Vector3::new(msg.force.x, msg.force.y, msg.force.z);
+        if force == Vector3::zeros() {
+            let existed = self.slots.remove(&msg.id).is_some();
+            return Ok(ForceChange::Removed { id: msg.id, existed });
+        }
+        if force.norm() > self.max_force {
+            return reject(
+                "force",
+                format!("magnitude {:.6e} N exceeds input.max_force = {} N", force.norm(), self.max_force),
+            );
+        }
+        let Some(duration) = msg.duration.seconds() else {
+            return reject("duration.nanosec", format!("{} is not below 1e9", msg.duration.nanosec));
+        };
+        if duration < 0.0 {
+            return reject("duration", format!("{duration} s is negative (0 = until replaced)"));
+        }
+        let n = self.sim.positions().len();
+        let vertices = match msg.vertex {
+            v if v < -1 => return reject("vertex", format!("{v} is not a vertex id (use -1 to choose by point)")),
+            v if v >= 0 => {
+                let v = v as usize;
+                if v >= n {
+                    return reject("vertex", format!("{v} is out of range (the mesh has {n} vertices)"));
+                }
+                if self.sim.fixed()[v] {
+                    return reject("vertex", format!("{v} is fixed; a force on it would have no effect"));
+                }
+                vec![v]
+            }
+            _ => self.vertices_near(&msg.point, msg.radius)?,
+        };
+        if !self.slots.contains_key(&msg.id) && self.slots.len() >= MAX_FORCE_SLOTS {
+            return reject("id", format!("{MAX_FORCE_SLOTS} force slots are in use; remove one first"));
+        }
+        let h = self.sim.params().time_step;
+        let steps_left = (duration > 0.0).then(|| ((duration / h) * (1.0 - 1e-12)).ceil().max(1.0) as u64);
+        let per_vertex = force / vertices.len() as f64;
+        let replaced = self
+            .slots
+            .insert(
+                msg.id,
+                ForceSlot {
+                    vertices: vertices.clone(),
+                    per_vertex,
+                    steps_left,
+                },
+            )
+            .is_some();
+        Ok(ForceChange::Set {
+            id: msg.id,
+            vertices,
+            replaced,
+        })
+    }
+
+    /// Free surface vertices within `radius` of `point` (the nearest one for radius 0).
+    fn vertices_near(&self, point: &Point, radius: f64) -> Result<Vec<usize>, InputError> {
+        if !(point.x.is_finite() && point.y.is_finite() && point.z.is_finite()) {
+            return reject("point", format!("not finite: {:?}", [point.x, point.y, point.z]));
+        }
+        if !radius.is_finite() || radius < 0.0 {
+            return reject("radius", format!("{radius} m must be finite and >= 0"));
+        }
+        let p = Vector3::new(point.x, point.y, point.z);
+        let x = self.sim.positions();
+        let dist = |v: usize| (x[v] - p).norm();
+        let Some(nearest) = self
+            .surface_vertices
+            .iter()
+            .copied()
+            .min_by(|&a, &b| dist(a).total_cmp(&dist(b)).then(a.cmp(&b)))
+        else {
+            return reject("point", "the mesh has no free surface vertex");
+        };
+        if radius == 0.0 {
+            return Ok(vec![nearest]);
+        }
+        let within: Vec<usize> = self.surface_vertices.iter().copied().filter(|&v| dist(v) <= radius).collect();
+        if within.is_empty() {
+            return reject(
+                "radius",
+                format!(
+                    "no free surface vertex within {radius} m of the point (nearest: vertex {nearest} at {:.6} m)",
+                    dist(nearest)
+                ),
+            );
+        }
+        Ok(within)
+    }
+
+    /// Validates and stores a `GripperState` (its contact physics is applied by the contact model).
+    pub fn apply_gripper(&mut self, msg: &GripperState) -> Result<(), InputError> {
+        validate_gripper(msg, &self.world_frame)?;
+        self.gripper = Some(msg.clone());
+        Ok(())
+    }
+
+    /// One time step with the held forces. On success, timed forces count down and expire;
+    /// returns the step report and the ids of the slots that expired.
+    pub fn step(&mut self) -> Result<(StepReport, Vec<u32>), SimError> {
+        let report = if self.slots.is_empty() {
+            self.sim.step(&[])?
+        } else {
+            self.ext.fill(Vector3::zeros());
+            for s in self.slots.values() {
+                for &v in &s.vertices {
+                    self.ext[v] += s.per_vertex;
+                }
+            }
+            self.sim.step(&self.ext)?
+        };
+        let mut expired = Vec::new();
+        for (id, s) in self.slots.iter_mut() {
+            if let Some(left) = s.steps_left.as_mut() {
+                *left -= 1;
+                if *left == 0 {
+                    expired.push(*id);
+                }
+            }
+        }
+        for id in &expired {
+            self.slots.remove(id);
+        }
+        Ok((report, expired))
+    }
+
+    /// Back to the rest shape at rest; forces are removed; time keeps running.
+    pub fn reset(&mut self) {
+        self.time_offset += self.sim.time();
+        self.sim.reset();
+        self.slots.clear();
+    }
+
+    fn header(&self) -> Header {
+        Header {
+            stamp: Time::from_seconds(self.time()),
+            frame_id: self.world_frame.clone(),
+        }
+    }
+
+    /// Per-vertex von Mises stress [Pa] of the current state.
+    pub fn vertex_von_mises(&mut self) -> Vec<f64> {
+        let stresses = self.sim.tet_stresses();
+        self.sim.vertex_von_mises(&stresses)
+    }
+
+    /// The `~/mesh` message for the current state and its per-vertex stress.
+    pub fn mesh_message(&self, von_mises: &[f64]) -> DeformedMesh {
+        let flat = |idx: &mut dyn Iterator<Item = usize>| idx.map(|i| i as u32).collect::<Vec<u32>>();
+        DeformedMesh {
+            header: self.header(),
+            topology_version: self.topology_version,
+            positions: self.sim.positions().iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect(),
+            surface_triangles: flat(&mut self.surface.iter().flatten().copied()),
+            tets: flat(&mut self.sim.mesh().tets().iter().flatten().copied()),
+            von_mises: von_mises.iter().map(|&s| s as f32).collect(),
+        }
+    }
+
+    /// The `~/stress_markers` message: the deformed surface as one TRIANGLE_LIST coloured by
+    /// von Mises stress (viridis) over `[lo, hi]`; `hi <= lo` = automatic (0 to the maximum
+    /// on the surface).
+    pub fn markers_message(&self, von_mises: &[f64], lo: f64, hi: f64) -> MarkerArray {
+        let (lo, hi) = stress_range(
+            self.surface.iter().flatten().map(|&v| von_mises[v]),
+            lo,
+            hi,
+        );
+        let x = self.sim.positions();
+        let mut points = Vec::with_capacity(self.surface.len() * 3);
+        let mut colors = Vec::with_capacity(self.surface.len() * 3);
+        for &v in self.surface.iter().flatten() {
+            points.push(Point {
+                x: x[v].x,
+                y: x[v].y,
+                z: x[v].z,
+            });
+            colors.push(colormap((von_mises[v] - lo) / (hi - lo)));
+        }
+        MarkerArray {
+            markers: vec![Marker {
+                header: self.header(),
+                ns: "stress".into(),
+                id: 0,
+                r#type: Marker::TRIANGLE_LIST,
+                action: Marker::ADD,
+                pose: Pose {
+                    position: Point::default(),
+                    orientation: Quaternion {
+                        w: 1.0,
+                        ..Default::default()
+                    },
+                },
+                scale: MsgVector3 {
+                    x: 1.0,
+                    y: 1.0,
+                    z: 1.0,
+                },
+                color: ColorRGBA {
+                    r: 1.0,
+                    g: 1.0,
+                    b: 1.0,
+                    a: 1.0,
+                },
+                points,
+                colors,
+                ..Default::default()
+            }],
+        }
+    }
+}
+
+/// The colormap range: `[lo, hi]` if `hi > lo`, else `[0, max(values)]` (or `[0, 1]` when
+/// every value is 0).
+pub fn stress_range(values: impl Iterator<Item = f64>, lo: f64, hi: f64) -> (f64, f64) {
+    if hi > lo {
+        return (lo, hi);
+    }
+    let max = values.fold(0.0, f64::max);
+    (0.0, if max > 0.0 { max } else { 1.0 })
+}
+
+/// Viridis (perceptually uniform) at `t`, clamped to `[0, 1]`; opaque.
+pub fn colormap(t: f64) -> ColorRGBA {
+    let c = colorous::VIRIDIS.eval_continuous(if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 });
+    ColorRGBA {
+        r: c.r as f32 / 255.0,
+        g: c.g as f32 / 255.0,
+        b: c.b as f32 / 255.0,
+        a: 1.0,
+    }
+}
+
+/// Checks a `GripperState`: frame, collider count, unique names, supported shapes with the
+/// right number of positive finite dimensions, finite poses with unit quaternions, finite friction.
+pub fn validate_gripper(msg: &GripperState, world_frame: &str) -> Result<(), InputError> {
+    if !frame_ok(&msg.header.frame_id, world_frame) {
+        return reject(
+            "header.frame_id",
+            format!(
+                "'{}' is not the world frame '{world_frame}' (leave it empty or use the world frame)",
+                msg.header.frame_id
+            ),
+        );
+    }
+    if msg.colliders.len() > MAX_COLLIDERS {
+        return reject(
+            "colliders",
+            format!("{} colliders; at most {MAX_COLLIDERS} are supported", msg.colliders.len()),
+        );
+    }
+    for (i, c) in msg.colliders.iter().enumerate() {
+        let f = |name: &str| format!("colliders[{i}].{name}");
+        if c.name.is_empty() {
+            return reject(f("name"), "empty; every collider needs a unique name");
+        }
+        if msg.colliders[..i].iter().any(|o| o.name == c.name) {
+            return reject(f("name"), format!("'{}' is used by an earlier collider", c.name));
+        }
+        let (kind, dims) = match c.shape.r#type {
+            SolidPrimitive::BOX => ("BOX", 3),
+            SolidPrimitive::SPHERE => ("SPHERE", 1),
+            SolidPrimitive::CYLINDER => ("CYLINDER", 2),
+            t => {
+                let name = match t {
+                    SolidPrimitive::CONE => "CONE",
+                    SolidPrimitive::PRISM => "PRISM",
+                    _ => "unknown",
+                };
+                return reject(
+                    f("shape.type"),
+                    format!("{t} ({name}) is not supported; use BOX (1), SPHERE (2) or CYLINDER (3)"),
+                );
+            }
+        };
+        let d = &c.shape.dimensions;
+        if d.len() != dims {
+            return reject(
+                f("shape.dimensions"),
+                format!("{kind} needs {dims} dimensions, got {}", d.len()),
+            );
+        }
+        if let Some(j) = d.iter().position(|x| !(x.is_finite() && *x > 0.0)) {
+            return reject(
+                format!("colliders[{i}].shape.dimensions[{j}]"),
+                format!("{} m must be finite and > 0", d[j]),
+            );
+        }
+        let p = &c.pose.position;
+        if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+            return reject(f("pose.position"), format!("not finite: {:?}", [p.x, p.y, p.z]));
+        }
+        let q = &c.pose.orientation;
+        let norm = (q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w).sqrt();
+        if !norm.is_finite() || (norm - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
+            return reject(
+                f("pose.orientation"),
+                format!("not a unit quaternion (norm {norm})"),
+            );
+        }
+        if !c.friction.is_finite() {
+            return reject(f("friction"), format!("{} is not finite (negative = node default)", c.friction));
+        }
+    }
+    Ok(())
+}
