@@ -108,7 +108,7 @@ fn init_logging(level: Option<&str>) -> Result<()> {
     let filter = match std::env::var("RUST_LOG") {
         Ok(f) if !f.trim().is_empty() => EnvFilter::try_new(f).context("RUST_LOG")?,
         _ => EnvFilter::try_new(format!(
-            "{base},rustdds=warn,ros2_client=warn,ros2_client::rosout={base},ros2_client::distributions=error"
+            "{base},rustdds=warn,ros2_client=warn,ros2_client::rosout={base}"
         ))
         .context("--log-level")?,
     };

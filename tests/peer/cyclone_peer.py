@@ -1,0 +1,258 @@
+#!/usr/bin/env python3
+"""Interoperability test against a third-party DDS: Eclipse Cyclone DDS (the DDS of
+rmw_cyclonedds) talks to the ductile node with IDL types made from the .msg files, the way
+rosidl makes them: ROS 2 type names (pkg::msg::dds_::Type_), final structs, XCDR1, topics rt/<name>.
+
+The peer starts the node binary in its own namespace, then
+  1. reads ~/mesh and checks its layout against the default scene,
+  2. publishes a GripperState and sees /diagnostics count its collider,
+  3. publishes an AppliedForce and sees the mesh move the way it pushed,
+  4. publishes a NaN force and sees it rejected and counted,
+  5. reads ~/stress_markers (a TRIANGLE_LIST over the surface, opaque colours),
+  6. stops the node with SIGINT and checks that it exits cleanly.
+
+usage: cyclone_peer.py --node target/release/ductile [--domain N]
+"""
+
+import argparse
+import dataclasses
+import math
+import os
+import pathlib
+import re
+import signal
+import subprocess
+import sys
+import time
+import types
+
+from cyclonedds.core import Policy, Qos
+from cyclonedds.domain import DomainParticipant
+from cyclonedds.idl import IdlStruct, annotations
+import cyclonedds.idl.types as t
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+SEARCH = [ROOT / "msg", ROOT.parent / "shared" / "reference" / "ros2_msgs"]
+PRIMITIVES = {
+    "bool": bool, "byte": t.byte, "char": t.uint8, "int8": t.int8, "uint8": t.uint8, "int16": t.int16,
+    "uint16": t.uint16, "int32": t.int32, "uint32": t.uint32, "int64": t.int64, "uint64": t.uint64,
+    "float32": t.float32, "float64": t.float64, "string": str,
+}
+_types = {}
+
+
+def msg_file(pkg, name):
+    for base in SEARCH:
+        for p in (base / "msg" / f"{name}.msg", base / pkg / "msg" / f"{name}.msg"):
+            if p.exists() and (base.name != "msg" or pkg == "ductile_msgs"):
+                return p
+    raise FileNotFoundError(f"{pkg}/{name}")
+
+
+def idl_type(pkg, full):
+    """The Cyclone IDL class of `pkg/Type`, built from its .msg file (constants skipped)."""
+    key = f"{pkg}/{full}"
+    if key in _types:
+        return _types[key]
+    ann = {}
+    for line in msg_file(pkg, full).read_text().splitlines():
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        if re.match(r"^\S+\s+[A-Za-z_]\w*\s*=", line):
+            continue  # a constant
+        ty, name = line.split()[:2]
+        m = re.fullmatch(r"([\w/]+)(<=\d+)?(\[(<=)?(\d*)\])?", ty)
+        base, _, arr, bounded, n = m.groups()
+        if base in PRIMITIVES:
+            elem = PRIMITIVES[base]
+        else:
+            p, b = base.split("/") if "/" in base else (pkg, base)
+            elem = idl_type(p, b)
+        if arr is None:
+            ann[name] = elem
+        elif n and not bounded:
+            ann[name] = t.array[elem, int(n)]
+        elif n:
+            ann[name] = t.sequence[elem, int(n)]
+        else:
+            ann[name] = t.sequence[elem]
+    if not ann:
+        ann["structure_needs_at_least_one_member"] = t.uint8
+    cls = types.new_class(full, (IdlStruct,), {"typename": f"{pkg}::msg::dds_::{full}_"},
+                          lambda ns: ns.update({"__annotations__": ann}))
+    cls = dataclasses.dataclass(annotations.final(cls))
+    _types[key] = cls
+    return cls
+
+
+def default(cls):
+    """An instance with zero/empty values everywhere."""
+    vals = {}
+    for f in dataclasses.fields(cls):
+        ty = f.type
+        if isinstance(ty, type) and issubclass(ty, IdlStruct):
+            vals[f.name] = default(ty)
+        elif ty is str:
+            vals[f.name] = ""
+        elif ty is bool:
+            vals[f.name] = False
+        elif "sequence" in repr(ty) or "array" in repr(ty):
+            vals[f.name] = []
+        elif "float" in repr(ty):
+            vals[f.name] = 0.0
+        else:
+            vals[f.name] = 0
+    return cls(**vals)
+
+
+def fail(msg):
+    print(f"FAIL: {msg}", file=sys.stderr)
+    sys.exit(1)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--node", required=True)
+    ap.add_argument("--domain", type=int, default=int(os.environ.get("DUCTILE_TEST_DOMAIN", "74")))
+    args = ap.parse_args()
+    ns = f"cyclone_peer_{os.getpid()}"
+    fqn = f"/{ns}/ductile"
+    env = dict(os.environ, ROS_DOMAIN_ID=str(args.domain), RUST_LOG="warn")
+    node = subprocess.Popen(
+        [args.node, "--ros-args", "-r", f"__ns:=/{ns}",
+         "-p", "gravity:=[0.0, 0.0, 0.0]", "-p", "damping.mass:=30.0", "-p", "publish_rate:=100.0"],
+        env=env)
+    try:
+        run(args.domain, fqn)
+    finally:
+        if node.poll() is None:
+            node.send_signal(signal.SIGINT)
+        try:
+            code = node.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            node.kill()
+            fail("the node did not stop within 20 s of SIGINT")
+    if code != 0:
+        fail(f"the node exited with status {code} after SIGINT")
+    print("cyclone peer: all checks passed")
+
+
+def run(domain, fqn):
+    Mesh = idl_type("ductile_msgs", "DeformedMesh")
+    Force = idl_type("ductile_msgs", "AppliedForce")
+    Gripper = idl_type("ductile_msgs", "GripperState")
+    Collider = idl_type("ductile_msgs", "Collider")
+    MarkerArray = idl_type("visualization_msgs", "MarkerArray")
+    DiagArray = idl_type("diagnostic_msgs", "DiagnosticArray")
+    Point = idl_type("geometry_msgs", "Point")
+    Vector3 = idl_type("geometry_msgs", "Vector3")
+
+    dp = DomainParticipant(domain)
+    xcdr1 = Policy.DataRepresentation(use_cdrv0_representation=True)
+    reliable = Policy.Reliability.Reliable(max_blocking_time=1_000_000_000)
+
+    def reader(name, ty, depth):
+        return DataReader(dp, Topic(dp, f"rt{name}", ty),
+                          qos=Qos(reliable, Policy.History.KeepLast(depth), xcdr1))
+
+    def writer(name, ty, depth):
+        return DataWriter(dp, Topic(dp, f"rt{name}", ty),
+                          qos=Qos(reliable, Policy.History.KeepLast(depth), xcdr1))
+
+    meshes = reader(f"{fqn}/mesh", Mesh, 1)
+    markers = reader(f"{fqn}/stress_markers", MarkerArray, 1)
+    diags = reader("/diagnostics", DiagArray, 10)
+    forces = writer(f"{fqn}/applied_force", Force, 100)
+    grippers = writer(f"{fqn}/gripper", Gripper, 10)
+
+    def wait(what, fn, timeout=30.0):
+        end = time.time() + timeout
+        while time.time() < end:
+            v = fn()
+            if v is not None:
+                return v
+            time.sleep(0.005)
+        fail(f"timed out waiting for {what}")
+
+    def take_last(r):
+        s = r.take(N=100)
+        return s[-1] if s else None
+
+    def diag_values():
+        for d in diags.take(N=100):
+            for s in d.status:
+                if s.hardware_id == fqn:
+                    return {kv.key: kv.value for kv in s.values}
+        return None
+
+    rest = wait("a first mesh", lambda: take_last(meshes))
+    n = len(rest.positions) // 3
+    if (n, len(rest.tets), len(rest.von_mises)) != (304, 4 * 972, 304):
+        fail(f"mesh layout: {n} vertices, {len(rest.tets)} tet indices, {len(rest.von_mises)} stresses")
+    if rest.header.frame_id != "world" or len(rest.surface_triangles) % 3:
+        fail("mesh header or surface")
+    tip = [v for v in range(n) if abs(rest.positions[3 * v] - 0.3) < 1e-6]
+
+    def tip_dy(m):
+        return sum(m.positions[3 * v + 1] - rest.positions[3 * v + 1] for v in tip) / len(tip)
+
+    # The node's subscriptions must have matched before a volatile message is sent.
+    wait("the node's force and gripper subscriptions",
+         lambda: True if forces.get_matched_subscriptions() and grippers.get_matched_subscriptions() else None)
+
+    c = default(Collider)
+    c.name = "finger"
+    c.shape.type = 1  # BOX
+    c.shape.dimensions = [0.02, 0.02, 0.06]
+    c.pose.position.x, c.pose.position.z = 0.15, 0.6
+    c.pose.orientation.w = 1.0
+    c.friction = 0.8
+    g = default(Gripper)
+    g.colliders = [c]
+    grippers.write(g)
+    wait("diagnostics counting the collider", lambda: (lambda v: v if v and v["colliders"] == "1" else None)(diag_values()))
+
+    f = default(Force)
+    f.id, f.vertex, f.radius = 5, -1, 0.03
+    f.point = Point(x=0.3, y=0.0, z=0.525)
+    f.force = Vector3(x=0.0, y=0.5, z=0.0)
+    forces.write(f)
+    moved = wait("the mesh to move along +y", lambda: (lambda m: m if m and tip_dy(m) > 2e-3 else None)(take_last(meshes)))
+    dy = tip_dy(moved)
+    dz = sum(moved.positions[3 * v + 2] - rest.positions[3 * v + 2] for v in tip) / len(tip)
+    if abs(dz) > 0.05 * dy:
+        fail(f"the tip moved off the push direction: dy {dy}, dz {dz}")
+    if not all(math.isfinite(x) for x in moved.positions + moved.von_mises):
+        fail("non-finite values in the mesh")
+    if max(moved.von_mises) <= 0.0:
+        fail("a bent beam must carry stress")
+
+    bad = default(Force)
+    bad.id, bad.vertex = 6, 10
+    bad.force = Vector3(x=math.nan, y=0.0, z=0.0)
+    forces.write(bad)
+    v = wait("the NaN force to be rejected",
+             lambda: (lambda v: v if v and v["rejected_applied_force"] == "1" else None)(diag_values()))
+    if not v["last_rejection"].startswith("applied_force: force"):
+        fail(f"last rejection: {v['last_rejection']}")
+    for key in ("step_time_median_ms", "cg_iterations_mean", "real_time_factor", "kinetic_energy_J"):
+        if not math.isfinite(float(v[key])):
+            fail(f"diagnostics {key} = {v[key]}")
+
+    ma = wait("stress markers", lambda: take_last(markers))
+    m = ma.markers[0]
+    if m.type != 11 or m.header.frame_id != "world":
+        fail(f"marker type {m.type} in frame '{m.header.frame_id}'")
+    if len(m.points) != len(rest.surface_triangles) or len(m.colors) != len(m.points):
+        fail(f"{len(m.points)} marker points, {len(m.colors)} colours for {len(rest.surface_triangles)} corners")
+    if any(col.a != 1.0 for col in m.colors):
+        fail("marker colours must be opaque")
+    print(f"cyclone peer: tip moved {dy * 1e3:.3f} mm along +y; {len(m.points) // 3} marker triangles")
+
+
+if __name__ == "__main__":
+    main()
