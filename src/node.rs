@@ -16,6 +16,7 @@ use crate::session::{ForceChange, Session};
 use ros2_client::log::LogLevel;
 use ros2_client::parameters::raw;
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
+use ros2_client::dds::rustdds::mio1;
 use ros2_client::rcl_interfaces as rcl;
 use ros2_client::{
     Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher,
@@ -238,6 +239,10 @@ struct Runner {
     anchor: (Instant, f64),
     window_start: Instant,
     last_paused_publish: Instant,
+    /// Readiness of the input subscriptions, for waking the pacing wait.
+    poll: mio1::Poll,
+    events: mio1::Events,
+    input_ready: bool,
 }
 
 /// Runs the node until `stop` is set (SIGINT/SIGTERM in the binary).
@@ -348,6 +353,13 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
             }
         })?;
 
+    let poll = mio1::Poll::new()?;
+    let mut force_sub = force_sub;
+    let mut gripper_sub = gripper_sub;
+    poll.registry()
+        .register(&mut force_sub, mio1::Token(0), mio1::Interest::READABLE)?;
+    poll.registry()
+        .register(&mut gripper_sub, mio1::Token(1), mio1::Interest::READABLE)?;
     let now = Instant::now();
     let mut runner = Runner {
         node,
@@ -368,6 +380,9 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
         anchor: (now, 0.0),
         window_start: now,
         last_paused_publish: now,
+        poll,
+        events: mio1::Events::with_capacity(16),
+        input_ready: false,
     };
     let sim = runner.session.sim();
     runner.info(&format!(
@@ -464,18 +479,41 @@ impl Runner {
         }
     }
 
+    /// Waits until the wall clock catches up with simulation time. An input that arrives
+    /// while waiting is taken at once (the next step starts early) as long as that puts the
+    /// simulation at most one step ahead of the wall clock: a reaction is one step away,
+    /// and the average rate stays the requested one.
     fn pace(&mut self) {
         let rtf = self.settings.real_time_factor;
         if rtf <= 0.0 {
             return;
         }
+        let period = self.session.sim().params().time_step / rtf;
         let (wall0, sim0) = self.anchor;
         let target = wall0 + Duration::from_secs_f64(((self.session.time() - sim0) / rtf).max(0.0));
-        let now = Instant::now();
-        if target > now {
-            std::thread::sleep(target - now);
-        } else if (now - target).as_secs_f64() > MAX_LAG {
-            self.anchor = (now, self.session.time());
+        loop {
+            let now = Instant::now();
+            if now >= target {
+                if (now - target).as_secs_f64() > MAX_LAG {
+                    self.anchor = (now, self.session.time());
+                }
+                return;
+            }
+            let lead = (target - now).as_secs_f64();
+            if self.input_ready && lead <= period {
+                return;
+            }
+            // Sleep until the input may be taken (one period before the target) or the target.
+            let wait = if self.input_ready {
+                lead - period
+            } else {
+                lead
+            };
+            self.events.clear();
+            let _ = self.poll.poll(&mut self.events, Some(Duration::from_secs_f64(wait)));
+            if !self.events.is_empty() {
+                self.input_ready = true;
+            }
         }
     }
 
@@ -504,6 +542,7 @@ impl Runner {
     }
 
     fn drain_inputs(&mut self) {
+        self.input_ready = false;
         for _ in 0..MAX_DRAIN {
             match self.force_sub.take() {
                 Ok(Some((msg, _))) => match self.session.apply_force(&msg) {
@@ -841,7 +880,8 @@ mod tests {
     fn every_parameter_is_listed_and_described() {
         let all = list_parameters(&[], 0);
         assert_eq!(all.names.len(), param_specs().len() + 1);
-        let solver = list_parameters(&["solver".into()], 1);
+        // rclcpp counts the separator after the prefix: depth 2 = the prefix's direct children.
+        let solver = list_parameters(&["solver".into()], 2);
         assert!(solver.names.iter().all(|n| n.starts_with("solver.")), "{:?}", solver.names);
         assert!(solver.names.contains(&"solver.time_step".to_string()));
         let d = describe("material.poisson_ratio");

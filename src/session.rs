@@ -309,8 +309,8 @@ impl Session {
 
     /// Per-vertex von Mises stress [Pa] of the current state.
     pub fn vertex_von_mises(&mut self) -> Vec<f64> {
-        let stresses = self.sim.tet_stresses();
-        self.sim.vertex_von_mises(&stresses)
+        let vm = self.sim.tet_von_mises();
+        self.sim.vertex_average(&vm)
     }
 
     /// The `~/mesh` message for the current state and its per-vertex stress.

@@ -267,6 +267,10 @@ pub struct Simulation {
     mass: Vec<f64>,
     /// Lumped mass per free row [kg].
     mass_free: Vec<f64>,
+    /// Smallest free vertex mass [kg] and the rest mesh's bounding-box diagonal [m] (scales of
+    /// the implicit step's CG floor).
+    min_free_mass: f64,
+    size: f64,
     dofs: DofMap,
     k: BlockCsr,
     inc: Incidence,
@@ -346,6 +350,8 @@ impl Simulation {
             fixed: fixed_mask,
             mass: Vec::new(),
             mass_free: Vec::new(),
+            min_free_mass: 0.0,
+            size: 0.0,
             dofs,
             k,
             inc,
@@ -360,6 +366,11 @@ impl Simulation {
             ws: Workspace::default(),
             mesh,
         };
+        let (lo, hi) = sim.mesh.vertices().iter().fold(
+            (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY)),
+            |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+        );
+        sim.size = (hi - lo).norm();
         sim.update_mass();
         Ok(sim)
     }
@@ -373,6 +384,7 @@ impl Simulation {
             }
         }
         self.mass_free = self.dofs.vertex_of.iter().map(|&v| self.mass[v as usize]).collect();
+        self.min_free_mass = self.mass_free.iter().copied().fold(f64::INFINITY, f64::min);
     }
 
     pub fn params(&self) -> &SimParams {
@@ -850,6 +862,9 @@ impl Simulation {
         if single {
             cg.tolerance *= SINGLE_PRECISION_TOLERANCE_FACTOR;
         }
+        // A residual r moves the positions by h·‖A⁻¹r‖ ≤ h·‖r‖ / (a_m·m_min) (A ≥ a_m·M): below
+        // POSITION_ROUND_OFF of the mesh size, solving further changes nothing that matters.
+        cg.absolute_floor = POSITION_ROUND_OFF * self.size * a_m * self.min_free_mass / h;
         let outcome = pcg(&op, &self.ws.rhs, &mut self.ws.dv, &cg, &mut self.ws.cg);
         if let Some(c) = self.ws.cg.coarse.as_mut() {
             if c.steps_since_rebuild == 0 {
@@ -1133,39 +1148,59 @@ impl Simulation {
     /// Per-tet strain and stress of the current state (see [`TetStress`]).
     pub fn tet_stresses(&mut self) -> Vec<TetStress> {
         self.update_rotations();
-        let (lambda, mu) = self.params.material.lame();
-        let model = self.params.model;
         (0..self.mesh.num_tets())
             .map(|t| {
-                let re = &self.rest[t];
-                let s = TetState {
-                    f: re.deformation_gradient(&self.tet_positions(t)),
-                    r: self.ws.rot[t],
-                };
-                let eps = strain(model, &s);
-                let sigma = super::material::hooke(lambda, mu, &eps);
-                match model {
-                    ModelKind::Linear => TetStress::new(eps, sigma),
-                    ModelKind::Corotated => TetStress::new(s.r * eps * s.r.transpose(), s.r * sigma * s.r.transpose()),
-                    ModelKind::Stvk => {
-                        let j = s.f.determinant();
-                        let cauchy = if j.abs() > 1e-300 {
-                            s.f * sigma * s.f.transpose() / j
-                        } else {
-                            Matrix3::zeros()
-                        };
-                        TetStress::new(eps, cauchy)
-                    }
-                }
+                let (eps, sigma) = self.tet_strain_stress(t);
+                TetStress::new(eps, sigma)
             })
             .collect()
+    }
+
+    /// Per-tet von Mises stress of the current state [Pa]: [`Self::tet_stresses`] without the
+    /// principal axes (what the node publishes every frame).
+    pub fn tet_von_mises(&mut self) -> Vec<f64> {
+        self.update_rotations();
+        (0..self.mesh.num_tets())
+            .map(|t| super::stress::von_mises(&self.tet_strain_stress(t).1))
+            .collect()
+    }
+
+    /// World-frame strain and stress of tet `t` (rotations must be current).
+    fn tet_strain_stress(&self, t: usize) -> (Matrix3<f64>, Matrix3<f64>) {
+        let (lambda, mu) = self.params.material.lame();
+        let model = self.params.model;
+        let re = &self.rest[t];
+        let s = TetState {
+            f: re.deformation_gradient(&self.tet_positions(t)),
+            r: self.ws.rot[t],
+        };
+        let eps = strain(model, &s);
+        let sigma = super::material::hooke(lambda, mu, &eps);
+        match model {
+            ModelKind::Linear => (eps, sigma),
+            ModelKind::Corotated => (s.r * eps * s.r.transpose(), s.r * sigma * s.r.transpose()),
+            ModelKind::Stvk => {
+                let j = s.f.determinant();
+                let cauchy = if j.abs() > 1e-300 {
+                    s.f * sigma * s.f.transpose() / j
+                } else {
+                    Matrix3::zeros()
+                };
+                (eps, cauchy)
+            }
+        }
     }
 
     /// Volume-weighted average of per-tet von Mises stress at each vertex [Pa].
     pub fn vertex_von_mises(&self, stresses: &[TetStress]) -> Vec<f64> {
         let vm: Vec<f64> = stresses.iter().map(|s| s.von_mises).collect();
+        self.vertex_average(&vm)
+    }
+
+    /// Volume-weighted average at each vertex of a per-tet value.
+    pub fn vertex_average(&self, per_tet: &[f64]) -> Vec<f64> {
         let vol: Vec<f64> = self.rest.iter().map(|r| r.volume).collect();
-        vertex_average(self.mesh.tets(), &vol, &vm, self.mesh.num_vertices())
+        vertex_average(self.mesh.tets(), &vol, per_tet, self.mesh.num_vertices())
     }
 }
 
@@ -1212,6 +1247,11 @@ fn project_out_rigid_modes(x: &[Vector3<f64>], v: &mut [f64]) {
 pub const SINGLE_PRECISION_MIN_TOLERANCE: f64 = 1e-6;
 /// See [`SINGLE_PRECISION_MIN_TOLERANCE`].
 pub const SINGLE_PRECISION_TOLERANCE_FACTOR: f64 = 0.7;
+
+/// Position change, relative to the mesh size, below which the implicit step's CG stops
+/// refining (1e-12: ~4,000 ulps of a coordinate, far below any physical effect, far above the
+/// round-off of a body at rest).
+pub const POSITION_ROUND_OFF: f64 = 1e-12;
 
 /// Steps between rebuilds of the coarse operator at most.
 const COARSE_REBUILD_STEPS: usize = 50;

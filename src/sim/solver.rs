@@ -18,6 +18,10 @@ pub struct CgParams {
     /// [`super::coarse`]): a third fewer iterations on the 43,740-tet benchmark beam, for a
     /// step time that is the same within this machine's noise; off by default.
     pub two_level: bool,
+    /// Also stop when `‖b − A·x‖ ≤ absolute_floor` (0 = never): set by the implicit step to the
+    /// residual whose effect on the positions is below round-off, so that a body at rest, whose
+    /// right-hand side is round-off noise, costs no iterations.
+    pub absolute_floor: f64,
     /// Smallest number of free vertices for the coarse correction (default 6,000: below that,
     /// measured on the benchmark beams, block-Jacobi alone converges in few enough iterations
     /// that the correction costs more than it saves).
@@ -30,6 +34,7 @@ impl Default for CgParams {
             tolerance: 1e-6,
             max_iterations: 500,
             two_level: false,
+            absolute_floor: 0.0,
             two_level_min_vertices: 6000,
         }
     }
@@ -160,7 +165,7 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
         rz = dot(r, z);
     }
     p.copy_from_slice(z);
-    let target = params.tolerance * bnorm;
+    let target = (params.tolerance * bnorm).max(params.absolute_floor);
     let mut it = 0;
     let stop = loop {
         if rr.sqrt() <= target {

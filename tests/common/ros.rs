@@ -199,7 +199,7 @@ pub fn call<Req: Message + Clone + 'static, Resp: Message + 'static>(
     })
 }
 
-/// Polls `f` every millisecond until it gives a value; panics after `timeout` naming `what`.
+/// Polls `f` every 50 µs until it gives a value; panics after `timeout` naming `what`.
 pub fn wait_until<T>(what: &str, timeout: Duration, mut f: impl FnMut() -> Option<T>) -> T {
     let end = Instant::now() + timeout;
     loop {
@@ -207,7 +207,7 @@ pub fn wait_until<T>(what: &str, timeout: Duration, mut f: impl FnMut() -> Optio
             return v;
         }
         assert!(Instant::now() < end, "timed out after {timeout:?} waiting for {what}");
-        std::thread::sleep(Duration::from_millis(1));
+        std::thread::sleep(Duration::from_micros(50));
     }
 }
 
