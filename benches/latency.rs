@@ -8,6 +8,7 @@
 //! real-time factor). Prints p50/p90/p99/max per run and the spread of p50 over runs.
 
 #[path = "../tests/common/ros.rs"]
+#[allow(dead_code)]
 mod ros;
 
 use ductile::config::Params;
@@ -35,7 +36,11 @@ fn run(rtf: f64, samples: usize, run_index: usize) -> [f64; 4] {
     let ns = format!("bench_latency_{}_{run_index}", std::process::id());
     let node = TestNode::start_with(&ns, params);
     let mut c = TestClient::new(&ns);
-    let meshes = c.subscribe::<DeformedMesh>(&format!("{}/mesh", node.fqn), "ductile_msgs/DeformedMesh", qos(true, false, 1));
+    let meshes = c.subscribe::<DeformedMesh>(
+        &format!("{}/mesh", node.fqn),
+        "ductile_msgs/DeformedMesh",
+        qos(true, false, 1),
+    );
     let reset = c.service::<TriggerRequest, TriggerResponse>(&format!("{}/reset", node.fqn), "std_srvs/Trigger");
     let rest = wait_until("a first mesh", StdDuration::from_secs(30), || drain(&meshes).pop());
     assert_eq!(rest.tets.len(), 4 * 980);
@@ -61,7 +66,11 @@ fn run(rtf: f64, samples: usize, run_index: usize) -> [f64; 4] {
     // Largest coordinate change from rest [m]. At rest, round-off moves vertices by ~1e-17 m;
     // one step under the 1 N push moves the pushed vertex by ~1e-4 m.
     let moved = |m: &DeformedMesh| {
-        m.positions.iter().zip(&rest.positions).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max)
+        m.positions
+            .iter()
+            .zip(&rest.positions)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max)
     };
     let mut lat = Vec::with_capacity(samples);
     for _ in 0..samples {
@@ -93,8 +102,13 @@ fn main() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(200);
-    println!("force published -> first ~/mesh reflecting it, clamped bar (374 vertices, 980 tets), {samples} samples per run");
-    println!("{:>8} {:>4} {:>9} {:>9} {:>9} {:>9}", "rtf", "run", "p50 ms", "p90 ms", "p99 ms", "max ms");
+    println!(
+        "force published -> first ~/mesh reflecting it, clamped bar (374 vertices, 980 tets), {samples} samples per run"
+    );
+    println!(
+        "{:>8} {:>4} {:>9} {:>9} {:>9} {:>9}",
+        "rtf", "run", "p50 ms", "p90 ms", "p99 ms", "max ms"
+    );
     for rtf in [1.0, 0.0] {
         let mut p50s = Vec::new();
         for r in 0..3 {

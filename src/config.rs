@@ -224,7 +224,11 @@ fn build_specs() -> Vec<ParamSpec> {
             1e4,
         ),
         r(
-            spec("publish_rate", Double, "rate of ~/mesh and ~/stress_markers [Hz of simulation time]"),
+            spec(
+                "publish_rate",
+                Double,
+                "rate of ~/mesh and ~/stress_markers [Hz of simulation time]",
+            ),
             0.01,
             1e4,
         ),
@@ -237,8 +241,16 @@ fn build_specs() -> Vec<ParamSpec> {
             0.0,
             1e6,
         ),
-        spec("publish_clock", Bool, "publish simulation time on /clock (for use_sim_time nodes)"),
-        spec("paused", Bool, "stop stepping (inputs are still validated; outputs still published)"),
+        spec(
+            "publish_clock",
+            Bool,
+            "publish simulation time on /clock (for use_sim_time nodes)",
+        ),
+        spec(
+            "paused",
+            Bool,
+            "stop stepping (inputs are still validated; outputs still published)",
+        ),
         r(
             spec(
                 "markers.stress_min",
@@ -266,6 +278,10 @@ fn build_specs() -> Vec<ParamSpec> {
     for s in &mut specs {
         s.runtime = RUNTIME.contains(&s.name);
     }
+    assert!(
+        RUNTIME.iter().all(|n| specs.iter().any(|s| s.name == *n)),
+        "a run-time parameter is not declared"
+    );
     specs
 }
 

@@ -92,7 +92,7 @@ impl Time {
 impl Duration {
     /// `None` if `nanosec` is not below 1e9 (not a normalised duration).
     pub fn seconds(&self) -> Option<f64> {
-        (self.nanosec < 1_000_000_000).then(|| self.sec as f64 + self.nanosec as f64 * 1e-9)
+        (self.nanosec < 1_000_000_000).then_some(self.sec as f64 + self.nanosec as f64 * 1e-9)
     }
 }
 
@@ -357,11 +357,23 @@ pub fn used_constants() -> Vec<(&'static str, &'static str, i64)> {
         ("shape_msgs/SolidPrimitive", "CYLINDER", SolidPrimitive::CYLINDER as i64),
         ("shape_msgs/SolidPrimitive", "CONE", SolidPrimitive::CONE as i64),
         ("shape_msgs/SolidPrimitive", "PRISM", SolidPrimitive::PRISM as i64),
-        ("visualization_msgs/Marker", "TRIANGLE_LIST", Marker::TRIANGLE_LIST as i64),
+        (
+            "visualization_msgs/Marker",
+            "TRIANGLE_LIST",
+            Marker::TRIANGLE_LIST as i64,
+        ),
         ("visualization_msgs/Marker", "ADD", Marker::ADD as i64),
         ("visualization_msgs/Marker", "DELETEALL", Marker::DELETEALL as i64),
         ("diagnostic_msgs/DiagnosticStatus", "OK", DiagnosticStatus::OK as i64),
-        ("diagnostic_msgs/DiagnosticStatus", "WARN", DiagnosticStatus::WARN as i64),
-        ("diagnostic_msgs/DiagnosticStatus", "ERROR", DiagnosticStatus::ERROR as i64),
+        (
+            "diagnostic_msgs/DiagnosticStatus",
+            "WARN",
+            DiagnosticStatus::WARN as i64,
+        ),
+        (
+            "diagnostic_msgs/DiagnosticStatus",
+            "ERROR",
+            DiagnosticStatus::ERROR as i64,
+        ),
     ]
 }

@@ -13,14 +13,14 @@ use crate::msgs::{
 };
 use crate::rosargs::RosArgs;
 use crate::session::{ForceChange, Session};
+use ros2_client::dds::rustdds::mio1;
 use ros2_client::log::LogLevel;
 use ros2_client::parameters::raw;
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
-use ros2_client::dds::rustdds::mio1;
 use ros2_client::rcl_interfaces as rcl;
 use ros2_client::{
-    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher,
-    QosProfile, Server, ServiceMapping, ServiceTypeName, Subscription, rosout,
+    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher, QosProfile,
+    Server, ServiceMapping, ServiceTypeName, Subscription, rosout,
 };
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -84,7 +84,10 @@ impl NodeSetup {
         }
         Ok(NodeSetup {
             params,
-            params_dir: ros.params_files.last().and_then(|f| f.parent().map(|p| p.to_path_buf())),
+            params_dir: ros
+                .params_files
+                .last()
+                .and_then(|f| f.parent().map(|p| p.to_path_buf())),
             name,
             namespace: ros.namespace.clone().unwrap_or_else(|| "/".into()),
             domain_id: domain_id_from_env()?,
@@ -144,7 +147,11 @@ fn from_ros(name: &str, v: &ParameterValue) -> Result<Value, String> {
         ParameterValue::IntegerArray(a) => Value::IntArray(a.clone()),
         ParameterValue::DoubleArray(a) => Value::DoubleArray(a.clone()),
         ParameterValue::StringArray(a) => Value::StringArray(a.clone()),
-        other => return Err(format!("parameter '{name}': value {other:?} has a type no parameter of this node has")),
+        other => {
+            return Err(format!(
+                "parameter '{name}': value {other:?} has a type no parameter of this node has"
+            ));
+        }
     })
 }
 
@@ -321,10 +328,20 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
 
     let outputs = Outputs {
         mesh: publisher!("~/mesh", "ductile_msgs", "DeformedMesh", qos(true, false, 1)),
-        markers: publisher!("~/stress_markers", "visualization_msgs", "MarkerArray", qos(true, false, 1)),
+        markers: publisher!(
+            "~/stress_markers",
+            "visualization_msgs",
+            "MarkerArray",
+            qos(true, false, 1)
+        ),
         fracture: publisher!("~/fracture", "ductile_msgs", "FractureEvent", qos(true, true, 100)),
         contacts: publisher!("~/contacts", "ductile_msgs", "ContactState", qos(true, false, 10)),
-        diagnostics: publisher!("/diagnostics", "diagnostic_msgs", "DiagnosticArray", qos(true, false, 10)),
+        diagnostics: publisher!(
+            "/diagnostics",
+            "diagnostic_msgs",
+            "DiagnosticArray",
+            qos(true, false, 10)
+        ),
         clock: if setup.params.bool("publish_clock")? {
             Some(publisher!("/clock", "rosgraph_msgs", "Clock", qos(false, false, 1)))
         } else {
@@ -339,19 +356,21 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
         get: server!("~/get_parameters", "rcl_interfaces", "GetParameters"),
         get_types: server!("~/get_parameter_types", "rcl_interfaces", "GetParameterTypes"),
         set: server!("~/set_parameters", "rcl_interfaces", "SetParameters"),
-        set_atomically: server!("~/set_parameters_atomically", "rcl_interfaces", "SetParametersAtomically"),
+        set_atomically: server!(
+            "~/set_parameters_atomically",
+            "rcl_interfaces",
+            "SetParametersAtomically"
+        ),
         list: server!("~/list_parameters", "rcl_interfaces", "ListParameters"),
         describe: server!("~/describe_parameters", "rcl_interfaces", "DescribeParameters"),
     };
 
     let spinner = node.spinner().map_err(|e| anyhow::anyhow!("spinner: {e:?}"))?;
-    let spin_thread = std::thread::Builder::new()
-        .name("ros-spinner".into())
-        .spawn(move || {
-            if let Err(e) = futures::executor::block_on(spinner.spin()) {
-                tracing::error!("ROS spinner stopped: {e:?}");
-            }
-        })?;
+    let spin_thread = std::thread::Builder::new().name("ros-spinner".into()).spawn(move || {
+        if let Err(e) = futures::executor::block_on(spinner.spin()) {
+            tracing::error!("ROS spinner stopped: {e:?}");
+        }
+    })?;
 
     let poll = mio1::Poll::new()?;
     let mut force_sub = force_sub;
@@ -473,7 +492,11 @@ impl Runner {
             }
             Err(e) => {
                 let msg = format!("simulation halted at t = {:.6} s: {e}", self.session.time());
-                rosout!(self.node, LogLevel::Error, "{msg}; call ~/reset (or change parameters and unpause)");
+                rosout!(
+                    self.node,
+                    LogLevel::Error,
+                    "{msg}; call ~/reset (or change parameters and unpause)"
+                );
                 self.halted = Some(msg);
             }
         }
@@ -504,11 +527,7 @@ impl Runner {
                 return;
             }
             // Sleep until the input may be taken (one period before the target) or the target.
-            let wait = if self.input_ready {
-                lead - period
-            } else {
-                lead
-            };
+            let wait = if self.input_ready { lead - period } else { lead };
             self.events.clear();
             let _ = self.poll.poll(&mut self.events, Some(Duration::from_secs_f64(wait)));
             if !self.events.is_empty() {
@@ -575,7 +594,9 @@ impl Runner {
             self.publish_outputs(true);
             let message = format!("back to the rest shape at t = {:.6} s", self.session.time());
             self.info(&format!("reset: {message}"));
-            let _ = self.reset_srv.send_response(id, TriggerResponse { success: true, message });
+            let _ = self
+                .reset_srv
+                .send_response(id, TriggerResponse { success: true, message });
         }
         while let Ok(Some((id, req))) = self.pause_srv.receive_request() {
             let r = self.set_parameters(&[("paused".to_string(), ParameterValue::Boolean(req.data))]);
@@ -592,8 +613,15 @@ impl Runner {
             let _ = self.pause_srv.send_response(id, resp);
         }
         while let Ok(Some((id, req))) = self.param_srv.get.receive_request() {
-            let values = req.names.iter().map(|n| raw::ParameterValue::from(self.value_of(n))).collect();
-            let _ = self.param_srv.get.send_response(id, rcl::GetParametersResponse { values });
+            let values = req
+                .names
+                .iter()
+                .map(|n| raw::ParameterValue::from(self.value_of(n)))
+                .collect();
+            let _ = self
+                .param_srv
+                .get
+                .send_response(id, rcl::GetParametersResponse { values });
         }
         while let Ok(Some((id, req))) = self.param_srv.get_types.receive_request() {
             let values = req
@@ -601,7 +629,10 @@ impl Runner {
                 .iter()
                 .map(|n| ParameterValue::to_parameter_type_raw(&self.value_of(n)))
                 .collect();
-            let _ = self.param_srv.get_types.send_response(id, rcl::GetParameterTypesResponse { values });
+            let _ = self
+                .param_srv
+                .get_types
+                .send_response(id, rcl::GetParameterTypesResponse { values });
         }
         while let Ok(Some((id, req))) = self.param_srv.set.receive_request() {
             let results = req
@@ -612,7 +643,10 @@ impl Runner {
                     raw::SetParametersResult::from(self.set_parameters(&[(p.name, p.value)]))
                 })
                 .collect();
-            let _ = self.param_srv.set.send_response(id, rcl::SetParametersResponse { results });
+            let _ = self
+                .param_srv
+                .set
+                .send_response(id, rcl::SetParametersResponse { results });
         }
         while let Ok(Some((id, req))) = self.param_srv.set_atomically.receive_request() {
             let changes: Vec<(String, ParameterValue)> = req
@@ -631,11 +665,17 @@ impl Runner {
         }
         while let Ok(Some((id, req))) = self.param_srv.list.receive_request() {
             let result = list_parameters(&req.prefixes, req.depth);
-            let _ = self.param_srv.list.send_response(id, rcl::ListParametersResponse { result });
+            let _ = self
+                .param_srv
+                .list
+                .send_response(id, rcl::ListParametersResponse { result });
         }
         while let Ok(Some((id, req))) = self.param_srv.describe.receive_request() {
             let values = req.names.iter().map(|n| describe(n)).collect();
-            let _ = self.param_srv.describe.send_response(id, rcl::DescribeParametersResponse { values });
+            let _ = self
+                .param_srv
+                .describe
+                .send_response(id, rcl::DescribeParametersResponse { values });
         }
     }
 
@@ -735,7 +775,10 @@ impl Runner {
             (DiagnosticStatus::OK, "running".to_string())
         };
         let sim = self.session.sim();
-        let kv = |k: &str, v: String| KeyValue { key: k.into(), value: v };
+        let kv = |k: &str, v: String| KeyValue {
+            key: k.into(),
+            value: v,
+        };
         let mut values = vec![
             kv("sim_time_s", format!("{:.6}", self.session.time())),
             kv("steps", self.stats.steps.to_string()),
@@ -754,7 +797,11 @@ impl Runner {
             kv("force_slots", self.session.slots().len().to_string()),
             kv(
                 "colliders",
-                self.session.gripper().map(|g| g.colliders.len()).unwrap_or(0).to_string(),
+                self.session
+                    .gripper()
+                    .map(|g| g.colliders.len())
+                    .unwrap_or(0)
+                    .to_string(),
             ),
             kv("paused", self.settings.paused.to_string()),
             kv("rejected_inputs", rejected_total.to_string()),
@@ -882,7 +929,11 @@ mod tests {
         assert_eq!(all.names.len(), param_specs().len() + 1);
         // rclcpp counts the separator after the prefix: depth 2 = the prefix's direct children.
         let solver = list_parameters(&["solver".into()], 2);
-        assert!(solver.names.iter().all(|n| n.starts_with("solver.")), "{:?}", solver.names);
+        assert!(
+            solver.names.iter().all(|n| n.starts_with("solver.")),
+            "{:?}",
+            solver.names
+        );
         assert!(solver.names.contains(&"solver.time_step".to_string()));
         let d = describe("material.poisson_ratio");
         assert!(!d.read_only && d.floating_point_range.len() == 1);

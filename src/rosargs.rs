@@ -79,8 +79,16 @@ pub fn split(args: &[String]) -> Result<(Vec<String>, RosArgs), RosArgsError> {
                         ros.node_name = Some(to.to_string());
                     }
                     "__ns" => {
-                        let ns = if to.starts_with('/') { to.to_string() } else { format!("/{to}") };
-                        let ns = if ns.len() > 1 { ns.trim_end_matches('/').to_string() } else { ns };
+                        let ns = if to.starts_with('/') {
+                            to.to_string()
+                        } else {
+                            format!("/{to}")
+                        };
+                        let ns = if ns.len() > 1 {
+                            ns.trim_end_matches('/').to_string()
+                        } else {
+                            ns
+                        };
                         if ns != "/" && !ns[1..].split('/').all(valid_token) {
                             return Err(RosArgsError(format!("namespace '{to}' is not a valid ROS namespace")));
                         }

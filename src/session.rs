@@ -91,7 +91,7 @@ impl Session {
     /// also looked up).
     pub fn from_scene(scene: &Scene, params_dir: Option<&Path>, max_force: f64) -> Result<Self, ConfigError> {
         let (mesh, fixed) = scene.build_mesh(params_dir)?;
-        Self::new(mesh, &fixed, scene.sim.clone(), &scene.world_frame, max_force).map_err(|e| ConfigError::Invalid {
+        Self::new(mesh, &fixed, scene.sim, &scene.world_frame, max_force).map_err(|e| ConfigError::Invalid {
             key: "mesh".into(),
             message: e.to_string(),
         })
@@ -107,7 +107,12 @@ impl Session {
         let surface = mesh.boundary_faces();
         let sim = Simulation::new(mesh, fixed, params)?;
         let free = sim.fixed().iter().map(|f| !f).collect::<Vec<_>>();
-        let surface_vertices = sim.mesh().boundary_vertices().into_iter().filter(|&v| free[v]).collect();
+        let surface_vertices = sim
+            .mesh()
+            .boundary_vertices()
+            .into_iter()
+            .filter(|&v| free[v])
+            .collect();
         let n = sim.positions().len();
         Ok(Session {
             sim,
@@ -164,7 +169,10 @@ impl Session {
             );
         }
         if !finite3(&msg.force) {
-            return reject("force", format!("not finite: {:?}", [msg.force.x, msg.force.y, msg.force.z]));
+            return reject(
+                "force",
+                format!("not finite: {:?}", [msg.force.x, msg.force.y, msg.force.z]),
+            );
         }
         let force = Vector3::new(msg.force.x, msg.force.y, msg.force.z);
         if force == Vector3::zeros() {
@@ -174,7 +182,11 @@ impl Session {
         if force.norm() > self.max_force {
             return reject(
                 "force",
-                format!("magnitude {:.6e} N exceeds input.max_force = {} N", force.norm(), self.max_force),
+                format!(
+                    "magnitude {:.6e} N exceeds input.max_force = {} N",
+                    force.norm(),
+                    self.max_force
+                ),
             );
         }
         let Some(duration) = msg.duration.seconds() else {
@@ -199,7 +211,10 @@ impl Session {
             _ => self.vertices_near(&msg.point, msg.radius)?,
         };
         if !self.slots.contains_key(&msg.id) && self.slots.len() >= MAX_FORCE_SLOTS {
-            return reject("id", format!("{MAX_FORCE_SLOTS} force slots are in use; remove one first"));
+            return reject(
+                "id",
+                format!("{MAX_FORCE_SLOTS} force slots are in use; remove one first"),
+            );
         }
         let h = self.sim.params().time_step;
         let steps_left = (duration > 0.0).then(|| ((duration / h) * (1.0 - 1e-12)).ceil().max(1.0) as u64);
@@ -244,7 +259,12 @@ impl Session {
         if radius == 0.0 {
             return Ok(vec![nearest]);
         }
-        let within: Vec<usize> = self.surface_vertices.iter().copied().filter(|&v| dist(v) <= radius).collect();
+        let within: Vec<usize> = self
+            .surface_vertices
+            .iter()
+            .copied()
+            .filter(|&v| dist(v) <= radius)
+            .collect();
         if within.is_empty() {
             return reject(
                 "radius",
@@ -319,7 +339,12 @@ impl Session {
         DeformedMesh {
             header: self.header(),
             topology_version: self.topology_version,
-            positions: self.sim.positions().iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect(),
+            positions: self
+                .sim
+                .positions()
+                .iter()
+                .flat_map(|p| [p.x as f32, p.y as f32, p.z as f32])
+                .collect(),
             surface_triangles: flat(&mut self.surface.iter().flatten().copied()),
             tets: flat(&mut self.sim.mesh().tets().iter().flatten().copied()),
             von_mises: von_mises.iter().map(|&s| s as f32).collect(),
@@ -330,11 +355,7 @@ impl Session {
     /// von Mises stress (viridis) over `[lo, hi]`; `hi <= lo` = automatic (0 to the maximum
     /// on the surface).
     pub fn markers_message(&self, von_mises: &[f64], lo: f64, hi: f64) -> MarkerArray {
-        let (lo, hi) = stress_range(
-            self.surface.iter().flatten().map(|&v| von_mises[v]),
-            lo,
-            hi,
-        );
+        let (lo, hi) = stress_range(self.surface.iter().flatten().map(|&v| von_mises[v]), lo, hi);
         let x = self.sim.positions();
         let mut points = Vec::with_capacity(self.surface.len() * 3);
         let mut colors = Vec::with_capacity(self.surface.len() * 3);
@@ -360,11 +381,7 @@ impl Session {
                         ..Default::default()
                     },
                 },
-                scale: MsgVector3 {
-                    x: 1.0,
-                    y: 1.0,
-                    z: 1.0,
-                },
+                scale: MsgVector3 { x: 1.0, y: 1.0, z: 1.0 },
                 color: ColorRGBA {
                     r: 1.0,
                     g: 1.0,
@@ -415,7 +432,10 @@ pub fn validate_gripper(msg: &GripperState, world_frame: &str) -> Result<(), Inp
     if msg.colliders.len() > MAX_COLLIDERS {
         return reject(
             "colliders",
-            format!("{} colliders; at most {MAX_COLLIDERS} are supported", msg.colliders.len()),
+            format!(
+                "{} colliders; at most {MAX_COLLIDERS} are supported",
+                msg.colliders.len()
+            ),
         );
     }
     for (i, c) in msg.colliders.iter().enumerate() {
@@ -462,13 +482,13 @@ pub fn validate_gripper(msg: &GripperState, world_frame: &str) -> Result<(), Inp
         let q = &c.pose.orientation;
         let norm = (q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w).sqrt();
         if !norm.is_finite() || (norm - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
-            return reject(
-                f("pose.orientation"),
-                format!("not a unit quaternion (norm {norm})"),
-            );
+            return reject(f("pose.orientation"), format!("not a unit quaternion (norm {norm})"));
         }
         if !c.friction.is_finite() {
-            return reject(f("friction"), format!("{} is not finite (negative = node default)", c.friction));
+            return reject(
+                f("friction"),
+                format!("{} is not finite (negative = node default)", c.friction),
+            );
         }
     }
     Ok(())

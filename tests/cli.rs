@@ -120,3 +120,70 @@ fn unstable_explicit_run_stops_with_the_reason_and_keeps_its_frames() {
     }
     std::fs::remove_dir_all(d).ok();
 }
+
+/// The node refuses bad command lines and parameters before it starts DDS, naming the problem.
+#[test]
+fn the_node_refuses_bad_arguments_with_a_reason() {
+    let cases: [(&[&str], Option<&str>, &str); 5] = [
+        (
+            &["--ros-args", "-p", "material.density:=-5.0"],
+            None,
+            "material.density",
+        ),
+        (
+            &["--ros-args", "-p", "materials.density:=5.0"],
+            None,
+            "did you mean 'material.density'",
+        ),
+        (
+            &["--ros-args", "--enclave", "/x"],
+            None,
+            "unsupported argument '--enclave'",
+        ),
+        (&["--ros-args", "-r", "__ns:=/bad//ns"], None, "namespace"),
+        (&[], Some("999"), "ROS_DOMAIN_ID"),
+    ];
+    for (args, domain, expected) in cases {
+        let mut cmd = ductile();
+        cmd.args(args).current_dir(env!("CARGO_MANIFEST_DIR"));
+        if let Some(d) = domain {
+            cmd.env("ROS_DOMAIN_ID", d);
+        }
+        let o = cmd.output().unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {stderr}");
+        assert!(stderr.contains(expected), "{args:?}: '{stderr}' lacks '{expected}'");
+    }
+}
+
+/// SIGTERM stops the running node cleanly (exit status 0).
+#[cfg(feature = "ros")]
+#[test]
+fn the_node_stops_cleanly_on_sigterm() {
+    let mut child = ductile()
+        .args(["--ros-args", "-r", &format!("__ns:=/t_sigterm_{}", std::process::id())])
+        .env("ROS_DOMAIN_ID", "75")
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    assert!(child.try_wait().unwrap().is_none(), "the node exited by itself");
+    let k = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(k.success());
+    let end = std::time::Instant::now() + std::time::Duration::from_secs(15);
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(std::time::Instant::now() < end, "no exit within 15 s of SIGTERM");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    let mut err = String::new();
+    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+    assert!(status.success(), "exit {status:?}: {err}");
+    assert!(err.contains("shutting down"), "{err}");
+    assert!(!err.contains("ERROR"), "errors logged on a clean shutdown: {err}");
+}

@@ -103,11 +103,19 @@ fn definition_text(full: &str) -> String {
     if let Some((srv, half)) = name.rsplit_once('_')
         && (half == "Request" || half == "Response")
     {
-        let path = root().join("../shared/reference/ros2_msgs").join(pkg).join("srv").join(format!("{srv}.srv"));
+        let path = root()
+            .join("../shared/reference/ros2_msgs")
+            .join(pkg)
+            .join("srv")
+            .join(format!("{srv}.srv"));
         let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let text = format!("\n{text}");
         let (req, resp) = text.split_once("\n---").expect("a .srv file has a --- separator");
-        return if half == "Request" { req.to_string() } else { resp.to_string() };
+        return if half == "Request" {
+            req.to_string()
+        } else {
+            resp.to_string()
+        };
     }
     let path = if pkg == "ductile_msgs" {
         root().join("msg/msg").join(format!("{name}.msg"))
@@ -146,7 +154,10 @@ fn rust_types_match_the_definitions() {
         for (_, ty) in &expected {
             let base = ty.split('[').next().unwrap();
             if base.contains('/') {
-                assert!(names.contains(base), "{full} uses {base}, which has no Rust type in the check list");
+                assert!(
+                    names.contains(base),
+                    "{full} uses {base}, which has no Rust type in the check list"
+                );
             }
         }
     }

@@ -1,6 +1,7 @@
 //! Headless node tests: the node runs in-process and a separate DDS participant talks to it over
 //! its topics and services, each test in its own namespace.
 #![cfg(feature = "ros")]
+#![allow(clippy::needless_range_loop)]
 
 #[path = "common/ros.rs"]
 mod ros;
@@ -124,7 +125,10 @@ fn a_force_pushes_the_beam_its_way_and_removing_it_lets_it_return() {
     let expected = beam_deflection(f);
     // Direction: the tip moves along +y; the other components are what the Poisson effect and
     // the mesh's asymmetry give, < 2% of the motion.
-    assert!(d[0].abs() < 0.02 * d[1] && d[2].abs() < 0.02 * d[1], "tip displacement {d:?}");
+    assert!(
+        d[0].abs() < 0.02 * d[1] && d[2].abs() < 0.02 * d[1],
+        "tip displacement {d:?}"
+    );
     // Magnitude: linear tets converge to the beam answer from below (too stiff); on this
     // 18x3x3 mesh the cantilever tests give 60–90% of it; above the answer would be wrong.
     assert!(
@@ -161,7 +165,10 @@ fn a_timed_force_expires() {
     let acting = next_mesh(&meshes, "the force still acting", |m| {
         m.header.stamp.seconds() >= t_on + hold - 0.1
     });
-    assert!(acting.header.stamp.seconds() < t_on + hold, "no mesh while the force acted");
+    assert!(
+        acting.header.stamp.seconds() < t_on + hold,
+        "no mesh while the force acted"
+    );
     assert!(-tip_displacement(&rest, &acting)[2] > 0.5 * static_d);
     // Gone: 1.5 s later the beam is back to within 1% of the deflection.
     let later = next_mesh(&meshes, "1.5 s after expiry", |m| {
@@ -181,11 +188,7 @@ fn collider(name: &str, ty: u8, dims: &[f64]) -> Collider {
             polygon: Polygon::default(),
         },
         pose: Pose {
-            position: Point {
-                x: 0.1,
-                y: 0.0,
-                z: 0.6,
-            },
+            position: Point { x: 0.1, y: 0.0, z: 0.6 },
             orientation: Quaternion {
                 w: 1.0,
                 ..Default::default()
@@ -282,7 +285,9 @@ fn bad_inputs_are_rejected_counted_and_change_nothing() {
     g.friction = f64::NAN;
     bad_grippers.push(gripper(vec![g]));
     bad_grippers.push(gripper(vec![ok.clone(), ok.clone()])); // duplicate names
-    bad_grippers.push(gripper((0..65).map(|i| collider(&format!("c{i}"), 2, &[0.01])).collect()));
+    bad_grippers.push(gripper(
+        (0..65).map(|i| collider(&format!("c{i}"), 2, &[0.01])).collect(),
+    ));
     let mut g = gripper(vec![ok.clone()]);
     g.header.frame_id = "map".into();
     bad_grippers.push(g);
@@ -293,7 +298,9 @@ fn bad_inputs_are_rejected_counted_and_change_nothing() {
     let mut seen: Vec<f64> = Vec::new();
     let values = wait_until("diagnostics with every rejection", T, || {
         for d in drain(&diags) {
-            let Some((_, v)) = diagnostics_of(&d, &node.fqn) else { continue };
+            let Some((_, v)) = diagnostics_of(&d, &node.fqn) else {
+                continue;
+            };
             let n_force: usize = v["rejected_applied_force"].parse().unwrap();
             let n_grip: usize = v["rejected_gripper"].parse().unwrap();
             if n_force == bad_forces.len() && n_grip == bad_grippers.len() {
@@ -308,9 +315,15 @@ fn bad_inputs_are_rejected_counted_and_change_nothing() {
     assert!(seen[1] > seen[0], "the simulation did not advance: {seen:?}");
     assert_eq!(values["force_slots"], "0");
     assert_eq!(values["colliders"], "0");
-    assert!(values["last_rejection"].starts_with("gripper: header.frame_id"), "{}", values["last_rejection"]);
+    assert!(
+        values["last_rejection"].starts_with("gripper: header.frame_id"),
+        "{}",
+        values["last_rejection"]
+    );
     // Nothing moved: with no load and no gravity the beam stays exactly at rest.
-    let m = next_mesh(&meshes, "a mesh after the rejections", |m| m.header.stamp.seconds() > seen[1]);
+    let m = next_mesh(&meshes, "a mesh after the rejections", |m| {
+        m.header.stamp.seconds() > seen[1]
+    });
     assert_eq!(m.positions, rest.positions);
     // A good gripper is accepted next to the bad ones.
     grippers.publish(gripper(vec![ok])).unwrap();
@@ -323,7 +336,11 @@ fn bad_inputs_are_rejected_counted_and_change_nothing() {
     node.stop().unwrap();
 }
 
-fn set(c: &ros2_client::Client<rcl::SetParametersRequest, rcl::SetParametersResponse>, name: &str, v: raw::ParameterValue) -> raw::SetParametersResult {
+fn set(
+    c: &ros2_client::Client<rcl::SetParametersRequest, rcl::SetParametersResponse>,
+    name: &str,
+    v: raw::ParameterValue,
+) -> raw::SetParametersResult {
     let mut r = call(
         c,
         rcl::SetParametersRequest {
@@ -361,15 +378,29 @@ fn parameters_are_served_set_between_steps_and_bad_values_refused() {
         "rcl_interfaces/ListParameters",
     );
     let value = |name: &str| {
-        let r = call(&get, rcl::GetParametersRequest { names: vec![name.into()] });
+        let r = call(
+            &get,
+            rcl::GetParametersRequest {
+                names: vec![name.into()],
+            },
+        );
         ros2_client::ParameterValue::from(r.values[0].clone())
     };
-    assert_eq!(value("material.youngs_modulus"), ros2_client::ParameterValue::Double(1.0e6));
-    assert_eq!(value("solver.model"), ros2_client::ParameterValue::String("corotated".into()));
+    assert_eq!(
+        value("material.youngs_modulus"),
+        ros2_client::ParameterValue::Double(1.0e6)
+    );
+    assert_eq!(
+        value("solver.model"),
+        ros2_client::ParameterValue::String("corotated".into())
+    );
 
     let r = set(&setp, "material.youngs_modulus", double(2.5e6));
     assert!(r.successful, "{}", r.reason);
-    assert_eq!(value("material.youngs_modulus"), ros2_client::ParameterValue::Double(2.5e6));
+    assert_eq!(
+        value("material.youngs_modulus"),
+        ros2_client::ParameterValue::Double(2.5e6)
+    );
     // An integer for a double parameter (what `ros2 param set … 3000000` sends) is accepted.
     let r = set(
         &setp,
@@ -377,7 +408,10 @@ fn parameters_are_served_set_between_steps_and_bad_values_refused() {
         raw::ParameterValue::from(ros2_client::ParameterValue::Integer(3_000_000)),
     );
     assert!(r.successful, "{}", r.reason);
-    assert_eq!(value("material.youngs_modulus"), ros2_client::ParameterValue::Double(3.0e6));
+    assert_eq!(
+        value("material.youngs_modulus"),
+        ros2_client::ParameterValue::Double(3.0e6)
+    );
 
     let refused = [
         ("material.youngs_modulus", double(-1.0), "out of range"),
@@ -412,7 +446,10 @@ fn parameters_are_served_set_between_steps_and_bad_values_refused() {
         assert!(r.reason.contains(why), "{name}: reason '{}' lacks '{why}'", r.reason);
     }
     // Refused values changed nothing.
-    assert_eq!(value("material.youngs_modulus"), ros2_client::ParameterValue::Double(3.0e6));
+    assert_eq!(
+        value("material.youngs_modulus"),
+        ros2_client::ParameterValue::Double(3.0e6)
+    );
     assert_eq!(value("solver.time_step"), ros2_client::ParameterValue::Double(0.001));
 
     let d = call(
@@ -473,7 +510,9 @@ fn pause_stops_time_and_reset_returns_to_rest() {
     let r = call(&pause, SetBoolRequest { data: false });
     assert!(r.success);
     let t_resume = a.header.stamp.seconds();
-    next_mesh(&meshes, "time to run again", |m| m.header.stamp.seconds() > t_resume + 0.1);
+    next_mesh(&meshes, "time to run again", |m| {
+        m.header.stamp.seconds() > t_resume + 0.1
+    });
 
     let r = call(&reset, TriggerRequest::default());
     assert!(r.success, "{}", r.message);
@@ -488,10 +527,57 @@ fn pause_stops_time_and_reset_returns_to_rest() {
     // The markers: one opaque TRIANGLE_LIST of the surface in the world frame.
     let ma = wait_until("markers", T, || drain(&markers).pop());
     let m = &ma.markers[0];
-    assert_eq!((m.r#type, m.action, m.header.frame_id.as_str()), (Marker::TRIANGLE_LIST, Marker::ADD, "world"));
+    assert_eq!(
+        (m.r#type, m.action, m.header.frame_id.as_str()),
+        (Marker::TRIANGLE_LIST, Marker::ADD, "world")
+    );
     assert_eq!(m.points.len(), rest.surface_triangles.len());
     assert_eq!(m.colors.len(), m.points.len());
-    assert!(m.colors.iter().all(|c| c.a == 1.0 && [c.r, c.g, c.b].iter().all(|x| (0.0..=1.0).contains(x))));
-    assert!(m.points.iter().all(|p| p.x.is_finite() && p.y.is_finite() && p.z.is_finite()));
+    assert!(
+        m.colors
+            .iter()
+            .all(|c| c.a == 1.0 && [c.r, c.g, c.b].iter().all(|x| (0.0..=1.0).contains(x)))
+    );
+    assert!(
+        m.points
+            .iter()
+            .all(|p| p.x.is_finite() && p.y.is_finite() && p.z.is_finite())
+    );
+    node.stop().unwrap();
+}
+
+#[test]
+fn topics_can_be_remapped_and_clock_published() {
+    let mut params = ductile::config::Params::defaults();
+    for o in QUIET.iter().chain(&["publish_clock:=true"]) {
+        params.apply_override(o).unwrap();
+    }
+    let node = TestNode::start_remapped(
+        "t_remap",
+        params,
+        vec![("~/mesh".into(), "/t_remap/viz/deformed".into())],
+    );
+    let mut c = TestClient::new("t_remap");
+    let meshes = c.subscribe::<DeformedMesh>(
+        "/t_remap/viz/deformed",
+        "ductile_msgs/DeformedMesh",
+        qos(true, false, 1),
+    );
+    let clock = c.subscribe::<Clock>("/clock", "rosgraph_msgs/Clock", qos(false, false, 100));
+    let m = wait_until("a mesh on the remapped topic", T, || drain(&meshes).pop());
+    // /clock is published every step: consecutive ticks one time step (1 ms) apart.
+    let ticks = wait_until("clock ticks", T, || {
+        let t: Vec<f64> = drain(&clock).iter().map(|c| c.clock.seconds()).collect();
+        (t.len() >= 3).then_some(t)
+    });
+    for w in ticks.windows(2) {
+        let dt = w[1] - w[0];
+        // Best effort may drop ticks: a multiple of the step, never backwards.
+        assert!(
+            dt > 0.0 && ((dt / 1e-3) - (dt / 1e-3).round()).abs() < 1e-6,
+            "tick step {dt}"
+        );
+    }
+    assert!(ticks[0] >= m.header.stamp.seconds() - 1.0);
     node.stop().unwrap();
 }

@@ -17,7 +17,10 @@ use std::time::{Duration, Instant};
 
 /// DDS domain of the tests (`DUCTILE_TEST_DOMAIN`, default 73, away from a user's domain 0).
 pub fn test_domain() -> u16 {
-    std::env::var("DUCTILE_TEST_DOMAIN").ok().and_then(|s| s.parse().ok()).unwrap_or(73)
+    std::env::var("DUCTILE_TEST_DOMAIN")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(73)
 }
 
 /// A node running the loop on its own thread until dropped.
@@ -39,13 +42,17 @@ impl TestNode {
     }
 
     pub fn start_with(ns: &str, params: Params) -> Self {
+        Self::start_remapped(ns, params, vec![])
+    }
+
+    pub fn start_remapped(ns: &str, params: Params, remaps: Vec<(String, String)>) -> Self {
         let setup = NodeSetup {
             params,
             params_dir: None,
             name: "ductile".into(),
             namespace: format!("/{ns}"),
             domain_id: test_domain(),
-            remaps: vec![],
+            remaps,
         };
         let stop = Arc::new(AtomicBool::new(false));
         let s = Arc::clone(&stop);
@@ -171,7 +178,10 @@ impl TestClient {
         let matched = futures::executor::block_on(async {
             let wait = c.wait_for_service(&self.node);
             futures::pin_mut!(wait);
-            matches!(futures::future::select(wait, rx).await, futures::future::Either::Left(_))
+            matches!(
+                futures::future::select(wait, rx).await,
+                futures::future::Either::Left(_)
+            )
         });
         assert!(matched, "service {full} not found within 20 s");
         c
@@ -188,14 +198,13 @@ impl Drop for TestClient {
 }
 
 /// Calls a service and waits for its response.
-pub fn call<Req: Message + Clone + 'static, Resp: Message + 'static>(
-    c: &ServiceClient<Req, Resp>,
-    req: Req,
-) -> Resp {
+pub fn call<Req: Message + Clone + 'static, Resp: Message + 'static>(c: &ServiceClient<Req, Resp>, req: Req) -> Resp {
     let id = c.send_request(req).expect("send request");
-    wait_until("a service response", Duration::from_secs(20), || match c.receive_response() {
-        Ok(Some((rid, resp))) if rid == id => Some(resp),
-        _ => None,
+    wait_until("a service response", Duration::from_secs(20), || {
+        match c.receive_response() {
+            Ok(Some((rid, resp))) if rid == id => Some(resp),
+            _ => None,
+        }
     })
 }
 
@@ -223,5 +232,8 @@ pub fn drain<T: serde::de::DeserializeOwned + 'static>(sub: &Subscription<T>) ->
 /// The values of the node's `/diagnostics` status in `msg` (`None`: another node's).
 pub fn diagnostics_of(msg: &DiagnosticArray, fqn: &str) -> Option<(u8, BTreeMap<String, String>)> {
     let s: &DiagnosticStatus = msg.status.iter().find(|s| s.hardware_id == fqn)?;
-    Some((s.level, s.values.iter().map(|kv| (kv.key.clone(), kv.value.clone())).collect()))
+    Some((
+        s.level,
+        s.values.iter().map(|kv| (kv.key.clone(), kv.value.clone())).collect(),
+    ))
 }
