@@ -122,6 +122,7 @@ fn unstable_explicit_run_stops_with_the_reason_and_keeps_its_frames() {
 }
 
 /// The node refuses bad command lines and parameters before it starts DDS, naming the problem.
+#[cfg(feature = "ros")]
 #[test]
 fn the_node_refuses_bad_arguments_with_a_reason() {
     let cases: [(&[&str], Option<&str>, &str); 5] = [
