@@ -240,3 +240,59 @@ mod tests {
         }
     }
 }
+
+mod embedded {
+    include!(concat!(env!("OUT_DIR"), "/definitions.rs"));
+}
+
+/// Every embedded definition: `("package/Type", text)`, sorted by name (`msg/` and the
+/// standard definitions copied into `interfaces/`).
+pub fn definitions() -> &'static [(&'static str, &'static str)] {
+    embedded::DEFINITIONS
+}
+
+/// The `.msg` text of `package/Type` (a `package/msg/Type` name is accepted too).
+pub fn definition(name: &str) -> Option<&'static str> {
+    let name = name.replacen("/msg/", "/", 1);
+    let defs = definitions();
+    defs.binary_search_by(|(n, _)| (*n).cmp(name.as_str()))
+        .ok()
+        .map(|i| defs[i].1)
+}
+
+/// The message types `name`'s fields use, as `package/Type`, sorted.
+fn dependencies(name: &str, text: &str) -> Result<std::collections::BTreeSet<String>, String> {
+    let pkg = name.split('/').next().unwrap_or_default();
+    let def = parse_msg(text).map_err(|e| format!("{name}: {e}"))?;
+    Ok(def
+        .fields()
+        .filter(|(ty, _)| !ty.is_primitive())
+        .map(|(ty, _)| format!("{}/{}", ty.package.as_deref().unwrap_or(pkg), ty.name))
+        .collect())
+}
+
+/// The full definition text of `package/Type` as rosbag2 stores it in an MCAP schema
+/// (encoding `ros2msg`): the type's own text, then for each dependency not yet written, in
+/// depth-first order with each message's dependencies sorted, a line of 80 `=`, a line
+/// `MSG: package/Type` and that type's text.
+pub fn full_definition(name: &str) -> Result<String, String> {
+    fn append(name: &str, seen: &mut std::collections::BTreeSet<String>, out: &mut String) -> Result<(), String> {
+        let text = definition(name).ok_or_else(|| format!("no definition of {name} is embedded"))?;
+        out.push_str(text);
+        for dep in dependencies(name, text)? {
+            if seen.insert(dep.clone()) {
+                out.push('\n');
+                out.push_str(&"=".repeat(80));
+                out.push_str("\nMSG: ");
+                out.push_str(&dep);
+                out.push('\n');
+                append(&dep, seen, out)?;
+            }
+        }
+        Ok(())
+    }
+    let name = name.replacen("/msg/", "/", 1);
+    let mut out = String::new();
+    append(&name, &mut std::collections::BTreeSet::new(), &mut out)?;
+    Ok(out)
+}

@@ -171,3 +171,59 @@ fn rust_types_match_the_definitions() {
         assert_eq!(found.trim().parse::<i64>().unwrap(), value, "{full}::{constant}");
     }
 }
+
+/// `interfaces/` holds unchanged copies of the standard definitions (scripts/vendor-interfaces),
+/// and every message type the Rust types use has an embedded definition.
+#[test]
+fn embedded_definitions_are_the_sources_and_complete() {
+    for (name, text) in ductile::msgdef::definitions() {
+        let (pkg, ty) = name.split_once('/').unwrap();
+        let source = if pkg == "ductile_msgs" {
+            root().join("msg/msg").join(format!("{ty}.msg"))
+        } else {
+            reference(pkg, ty)
+        };
+        let original = std::fs::read_to_string(&source).unwrap_or_else(|e| panic!("{}: {e}", source.display()));
+        assert_eq!(*text, original, "{name} differs from {}", source.display());
+    }
+    for (name, _) in ductile::msgs::all_types() {
+        if name.ends_with("_Request") || name.ends_with("_Response") {
+            continue;
+        }
+        assert!(ductile::msgdef::definition(name).is_some(), "{name} is not embedded");
+    }
+}
+
+/// The rosbag2 full text: the root definition, then each dependency once, depth first, with
+/// the separator and `MSG:` line.
+#[test]
+fn full_definitions_have_the_rosbag2_layout() {
+    let text = ductile::msgdef::full_definition("ductile_msgs/msg/AppliedForce").unwrap();
+    let own = ductile::msgdef::definition("ductile_msgs/AppliedForce").unwrap();
+    assert!(text.starts_with(own));
+    let sep = format!("\n{}\n", "=".repeat(80));
+    let sections: Vec<&str> = text.split(&sep).collect();
+    let names: Vec<&str> = sections[1..]
+        .iter()
+        .map(|s| s.lines().next().unwrap().strip_prefix("MSG: ").unwrap())
+        .collect();
+    // Sorted dependencies, each followed by its own not-yet-written dependencies.
+    assert_eq!(
+        names,
+        [
+            "builtin_interfaces/Duration",
+            "geometry_msgs/Point",
+            "geometry_msgs/Vector3",
+            "std_msgs/Header",
+            "builtin_interfaces/Time"
+        ]
+    );
+    for s in &sections[1..] {
+        let (first, body) = s.split_once('\n').unwrap();
+        let name = first.strip_prefix("MSG: ").unwrap();
+        assert_eq!(body, ductile::msgdef::definition(name).unwrap());
+    }
+    let marker = ductile::msgdef::full_definition("visualization_msgs/MarkerArray").unwrap();
+    assert_eq!(marker.matches("MSG: std_msgs/Header\n").count(), 1);
+    assert!(ductile::msgdef::full_definition("ductile_msgs/Nope").is_err());
+}
