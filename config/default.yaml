@@ -48,3 +48,6 @@ ductile:
 
     input:
       max_force: 1000.0             # [N] larger AppliedForce magnitudes are rejected
+
+    record: ""                      # rosbag2 directory to record to ("" = off); must not exist
+    record_topics: []               # topics to record ([] = every input and output)

@@ -274,6 +274,16 @@ fn build_specs() -> Vec<ParamSpec> {
             0.0,
             BIG,
         ),
+        spec(
+            "record",
+            String,
+            "rosbag2 directory to record to (must not exist); empty = no recording",
+        ),
+        spec(
+            "record_topics",
+            StringArray,
+            "topics to record (e.g. mesh, ~/applied_force, /diagnostics); empty = every input and output",
+        ),
     ];
     for s in &mut specs {
         s.runtime = RUNTIME.contains(&s.name);
@@ -626,6 +636,12 @@ impl Params {
     pub fn string(&self, key: &str) -> Result<&str, ConfigError> {
         match self.get(key) {
             Some(Value::String(s)) => Ok(s),
+            _ => Err(Self::missing(key)),
+        }
+    }
+    pub fn string_array(&self, key: &str) -> Result<&[String], ConfigError> {
+        match self.get(key) {
+            Some(Value::StringArray(s)) => Ok(s),
             _ => Err(Self::missing(key)),
         }
     }

@@ -28,6 +28,8 @@ pub mod msgdef;
 pub mod msgs;
 #[cfg(feature = "ros")]
 pub mod node;
+#[cfg(feature = "record")]
+pub mod record;
 pub mod rosargs;
 pub mod session;
 pub mod sim;

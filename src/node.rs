@@ -11,6 +11,7 @@ use crate::msgs::{
     AppliedForce, Clock, DiagnosticArray, DiagnosticStatus, GripperState, Header, KeyValue, SetBoolRequest,
     SetBoolResponse, Time, TriggerRequest, TriggerResponse,
 };
+use crate::record::{Qos as RecQos, Recorder, TopicSpec};
 use crate::rosargs::RosArgs;
 use crate::session::{ForceChange, Session};
 use ros2_client::dds::rustdds::mio1;
@@ -170,6 +171,60 @@ fn ros_type_code(kind: Kind) -> u8 {
 /// Every node has `use_sim_time`; this one is the clock, so it stays false.
 const USE_SIM_TIME: &str = "use_sim_time";
 
+/// The node's topics, in recording order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Io {
+    Force,
+    Gripper,
+    Mesh,
+    Markers,
+    Fracture,
+    Contacts,
+    Diagnostics,
+    Clock,
+}
+
+impl Io {
+    const ALL: [Io; 8] = [
+        Io::Force,
+        Io::Gripper,
+        Io::Mesh,
+        Io::Markers,
+        Io::Fracture,
+        Io::Contacts,
+        Io::Diagnostics,
+        Io::Clock,
+    ];
+    /// Name relative to the node, package, type, QoS (reliable, transient local, depth).
+    fn spec(self) -> (&'static str, &'static str, &'static str, (bool, bool, usize)) {
+        match self {
+            Io::Force => ("~/applied_force", "ductile_msgs", "AppliedForce", (true, false, 100)),
+            Io::Gripper => ("~/gripper", "ductile_msgs", "GripperState", (true, false, 10)),
+            Io::Mesh => ("~/mesh", "ductile_msgs", "DeformedMesh", (true, false, 1)),
+            Io::Markers => (
+                "~/stress_markers",
+                "visualization_msgs",
+                "MarkerArray",
+                (true, false, 1),
+            ),
+            Io::Fracture => ("~/fracture", "ductile_msgs", "FractureEvent", (true, true, 100)),
+            Io::Contacts => ("~/contacts", "ductile_msgs", "ContactState", (true, false, 10)),
+            Io::Diagnostics => ("/diagnostics", "diagnostic_msgs", "DiagnosticArray", (true, false, 10)),
+            Io::Clock => ("/clock", "rosgraph_msgs", "Clock", (false, false, 1)),
+        }
+    }
+    fn qos(self) -> QosProfile {
+        let (r, t, d) = self.spec().3;
+        qos(r, t, d)
+    }
+}
+
+/// The recording and the channel of each recorded topic.
+struct Recording {
+    recorder: Recorder,
+    channels: [Option<usize>; 8],
+}
+
 struct ParameterServers {
     get: Server<rcl::GetParametersRequest, rcl::GetParametersResponse>,
     get_types: Server<rcl::GetParameterTypesRequest, rcl::GetParameterTypesResponse>,
@@ -246,6 +301,7 @@ struct Runner {
     anchor: (Instant, f64),
     window_start: Instant,
     last_paused_publish: Instant,
+    recording: Option<Recording>,
     /// Readiness of the input subscriptions, for waking the pacing wait.
     poll: mio1::Poll,
     events: mio1::Events,
@@ -326,30 +382,28 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
         }};
     }
 
+    macro_rules! io {
+        ($kind:ident, $io:expr) => {{
+            let (rel, pkg, ty, _) = $io.spec();
+            $kind!(rel, pkg, ty, $io.qos())
+        }};
+    }
+    let publish_clock = setup.params.bool("publish_clock")?;
     let outputs = Outputs {
-        mesh: publisher!("~/mesh", "ductile_msgs", "DeformedMesh", qos(true, false, 1)),
-        markers: publisher!(
-            "~/stress_markers",
-            "visualization_msgs",
-            "MarkerArray",
-            qos(true, false, 1)
-        ),
-        fracture: publisher!("~/fracture", "ductile_msgs", "FractureEvent", qos(true, true, 100)),
-        contacts: publisher!("~/contacts", "ductile_msgs", "ContactState", qos(true, false, 10)),
-        diagnostics: publisher!(
-            "/diagnostics",
-            "diagnostic_msgs",
-            "DiagnosticArray",
-            qos(true, false, 10)
-        ),
-        clock: if setup.params.bool("publish_clock")? {
-            Some(publisher!("/clock", "rosgraph_msgs", "Clock", qos(false, false, 1)))
+        mesh: io!(publisher, Io::Mesh),
+        markers: io!(publisher, Io::Markers),
+        fracture: io!(publisher, Io::Fracture),
+        contacts: io!(publisher, Io::Contacts),
+        diagnostics: io!(publisher, Io::Diagnostics),
+        clock: if publish_clock {
+            Some(io!(publisher, Io::Clock))
         } else {
             None
         },
     };
-    let force_sub = subscription!("~/applied_force", "ductile_msgs", "AppliedForce", qos(true, false, 100));
-    let gripper_sub = subscription!("~/gripper", "ductile_msgs", "GripperState", qos(true, false, 10));
+    let force_sub = io!(subscription, Io::Force);
+    let gripper_sub = io!(subscription, Io::Gripper);
+    let recording = start_recording(&setup.params, publish_clock, &fqn, &resolve)?;
     let reset_srv = server!("~/reset", "std_srvs", "Trigger");
     let pause_srv = server!("~/pause", "std_srvs", "SetBool");
     let param_srv = ParameterServers {
@@ -402,6 +456,7 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
         poll,
         events: mio1::Events::with_capacity(16),
         input_ready: false,
+        recording,
     };
     let sim = runner.session.sim();
     runner.info(&format!(
@@ -416,6 +471,22 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
     ));
     let result = runner.run(&stop);
     runner.info("shutting down");
+    if let Some(rec) = runner.recording.take() {
+        match rec.recorder.finish() {
+            Ok(sum) if sum.dropped == 0 => {
+                runner.info(&format!("recorded {} messages to {}", sum.messages, sum.dir.display()))
+            }
+            Ok(sum) => rosout!(
+                runner.node,
+                LogLevel::Warn,
+                "recorded {} messages to {}; {} more were not recorded (the writer fell behind)",
+                sum.messages,
+                sum.dir.display(),
+                sum.dropped
+            ),
+            Err(e) => rosout!(runner.node, LogLevel::Error, "recording: {e}"),
+        }
+    }
     runner.node.stop_spinner();
     let _ = spin_thread.join();
     drop(runner);
@@ -423,6 +494,16 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
 }
 
 impl Runner {
+    /// Records `msg` on `io` at the current simulation time, if that topic is recorded.
+    fn record<T: serde::Serialize>(&mut self, io: Io, msg: &T) {
+        let Some(rec) = &self.recording else { return };
+        let Some(ch) = rec.channels[io as usize] else { return };
+        let t = (self.session.time() * 1e9).round() as u64;
+        if let Err(e) = rec.recorder.record(ch, t, msg) {
+            tracing::warn!("recording: {e}");
+        }
+    }
+
     fn info(&self, msg: &str) {
         rosout!(self.node, LogLevel::Info, "{msg}");
     }
@@ -472,14 +553,16 @@ impl Runner {
                 if !expired.is_empty() {
                     self.input_changed = true;
                 }
-                if let Some(clock) = &self.outputs.clock
-                    && clock
-                        .publish(Clock {
-                            clock: Time::from_seconds(self.session.time()),
-                        })
-                        .is_err()
-                {
-                    self.stats.publish_failures += 1;
+                if self.outputs.clock.is_some() {
+                    let c = Clock {
+                        clock: Time::from_seconds(self.session.time()),
+                    };
+                    self.record(Io::Clock, &c);
+                    if let Some(clock) = &self.outputs.clock
+                        && clock.publish(c).is_err()
+                    {
+                        self.stats.publish_failures += 1;
+                    }
                 }
                 let t = self.session.time();
                 let h = self.session.sim().params().time_step;
@@ -547,6 +630,7 @@ impl Runner {
             self.halted = Some("non-finite output; nothing was published".into());
             return;
         }
+        self.record(Io::Mesh, &mesh);
         if self.outputs.mesh.publish(mesh).is_err() {
             self.stats.publish_failures += 1;
         }
@@ -554,6 +638,7 @@ impl Runner {
             let m = self
                 .session
                 .markers_message(&vm, self.settings.stress_min, self.settings.stress_max);
+            self.record(Io::Markers, &m);
             if self.outputs.markers.publish(m).is_err() {
                 self.stats.publish_failures += 1;
             }
@@ -564,7 +649,10 @@ impl Runner {
         self.input_ready = false;
         for _ in 0..MAX_DRAIN {
             match self.force_sub.take() {
-                Ok(Some((msg, _))) => match self.session.apply_force(&msg) {
+                Ok(Some((msg, _))) => match {
+                    self.record(Io::Force, &msg);
+                    self.session.apply_force(&msg)
+                } {
                     Ok(ForceChange::Removed { existed: false, id }) => {
                         self.reject("applied_force", format!("id: slot {id} holds no force to remove"));
                     }
@@ -577,7 +665,10 @@ impl Runner {
         }
         for _ in 0..MAX_DRAIN {
             match self.gripper_sub.take() {
-                Ok(Some((msg, _))) => match self.session.apply_gripper(&msg) {
+                Ok(Some((msg, _))) => match {
+                    self.record(Io::Gripper, &msg);
+                    self.session.apply_gripper(&msg)
+                } {
                     Ok(()) => self.input_changed = true,
                     Err(e) => self.reject("gripper", e.to_string()),
                 },
@@ -766,6 +857,11 @@ impl Runner {
                 DiagnosticStatus::WARN,
                 format!("slower than requested: real-time factor {rtf:.3} of {target}"),
             )
+        } else if let Some(n) = self.recording.as_ref().map(|r| r.recorder.dropped()).filter(|n| *n > 0) {
+            (
+                DiagnosticStatus::WARN,
+                format!("the recorder fell behind: {n} messages were not recorded"),
+            )
         } else if self.stats.cg_capped > 0 {
             (
                 DiagnosticStatus::WARN,
@@ -814,6 +910,9 @@ impl Runner {
         }
         values.push(kv("last_rejection", self.stats.last_rejection.clone()));
         values.push(kv("publish_failures", self.stats.publish_failures.to_string()));
+        if let Some(rec) = &self.recording {
+            values.push(kv("record_dropped", rec.recorder.dropped().to_string()));
+        }
         let msg = DiagnosticArray {
             header: Header {
                 stamp: Time::from_seconds(self.session.time()),
@@ -827,6 +926,7 @@ impl Runner {
                 values,
             }],
         };
+        self.record(Io::Diagnostics, &msg);
         if self.outputs.diagnostics.publish(msg).is_err() {
             self.stats.publish_failures += 1;
         }
@@ -834,6 +934,66 @@ impl Runner {
         self.stats.window_sim = self.session.time();
         self.window_start = now;
     }
+}
+
+/// Starts the recording of `record` (a directory; empty = none) with the topics of
+/// `record_topics` (empty = all; names as `mesh`, `~/mesh` or fully qualified).
+fn start_recording(
+    params: &Params,
+    publish_clock: bool,
+    fqn: &str,
+    resolve: &dyn Fn(&str) -> anyhow::Result<Name>,
+) -> anyhow::Result<Option<Recording>> {
+    let dir = params.string("record")?;
+    if dir.is_empty() {
+        return Ok(None);
+    }
+    let wanted = params.string_array("record_topics")?;
+    let mut specs = Vec::new();
+    let mut channels = [None; 8];
+    let mut matched = vec![false; wanted.len()];
+    for io in Io::ALL {
+        if io == Io::Clock && !publish_clock {
+            continue;
+        }
+        let (rel, pkg, ty, (reliable, transient_local, depth)) = io.spec();
+        let full = resolve(rel)?.to_string();
+        let local = rel.trim_start_matches("~/").trim_start_matches('/');
+        let hit = wanted
+            .iter()
+            .position(|w| w == rel || w == local || *w == full || *w == format!("{fqn}/{local}"));
+        if !wanted.is_empty() && hit.is_none() {
+            continue;
+        }
+        if let Some(i) = hit {
+            matched[i] = true;
+        }
+        channels[io as usize] = Some(specs.len());
+        specs.push(TopicSpec {
+            name: full,
+            type_name: format!("{pkg}/msg/{ty}"),
+            qos: RecQos {
+                reliable,
+                transient_local,
+                depth,
+            },
+        });
+    }
+    if let Some(i) = matched.iter().position(|m| !m) {
+        anyhow::bail!(
+            "parameter 'record_topics': '{}' is not a topic of this node (topics: {})",
+            wanted[i],
+            Io::ALL.map(|io| io.spec().0).join(", ")
+        );
+    }
+    let recorder = Recorder::start(
+        std::path::Path::new(dir),
+        specs,
+        crate::record::QUEUE_CAPACITY,
+        &format!("ductile {}", env!("CARGO_PKG_VERSION")),
+    )
+    .map_err(|e| anyhow::anyhow!("parameter 'record': {e}"))?;
+    Ok(Some(Recording { recorder, channels }))
 }
 
 /// `list_parameters` with rclcpp's semantics (prefixes, depth; 0 = unlimited).

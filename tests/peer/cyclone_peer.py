@@ -9,13 +9,17 @@ The peer starts the node binary in its own namespace, then
   3. publishes an AppliedForce and sees the mesh move the way it pushed,
   4. publishes a NaN force and sees it rejected and counted,
   5. reads ~/stress_markers (a TRIANGLE_LIST over the surface, opaque colours),
-  6. stops the node with SIGINT and checks that it exits cleanly.
+  6. stops the node with SIGINT and checks that it exits cleanly,
+  7. opens the session the node recorded (parameter `record`) with the Python MCAP and rosbags
+     readers and finds there the force it sent, the NaN force it sent (inputs are recorded as
+     received) and the very mesh it received.
 
 usage: cyclone_peer.py --node target/release/ductile [--domain N]
 """
 
 import argparse
 import dataclasses
+import tempfile
 import math
 import os
 import pathlib
@@ -122,12 +126,15 @@ def main():
     ns = f"cyclone_peer_{os.getpid()}"
     fqn = f"/{ns}/ductile"
     env = dict(os.environ, ROS_DOMAIN_ID=str(args.domain), RUST_LOG="warn")
+    tmp = tempfile.mkdtemp(prefix="ductile_peer_")
+    bag = os.path.join(tmp, "session")
     node = subprocess.Popen(
         [args.node, "--ros-args", "-r", f"__ns:=/{ns}",
-         "-p", "gravity:=[0.0, 0.0, 0.0]", "-p", "damping.mass:=30.0", "-p", "publish_rate:=100.0"],
+         "-p", "gravity:=[0.0, 0.0, 0.0]", "-p", "damping.mass:=30.0", "-p", "publish_rate:=100.0",
+         "-p", f"record:={bag}"],
         env=env)
     try:
-        run(args.domain, fqn)
+        seen = run(args.domain, fqn)
     finally:
         if node.poll() is None:
             node.send_signal(signal.SIGINT)
@@ -138,7 +145,29 @@ def main():
             fail("the node did not stop within 20 s of SIGINT")
     if code != 0:
         fail(f"the node exited with status {code} after SIGINT")
+    check_recording(bag, fqn, seen)
     print("cyclone peer: all checks passed")
+
+
+def check_recording(bag, fqn, seen):
+    sys.path.insert(0, str(pathlib.Path(__file__).parent))
+    import read_bag
+    summary, messages = read_bag.read(bag)
+    forces = [m for _, m in messages.get(f"{fqn}/applied_force", [])]
+    pushed = [f for f in forces if f.id == 5 and f.force.y == 0.5 and f.radius == 0.03]
+    nan = [f for f in forces if f.id == 6 and math.isnan(f.force.x)]
+    if len(pushed) != 1 or len(nan) != 1:
+        fail(f"recorded forces: {[(f.id, f.force.x, f.force.y) for f in forces]}")
+    stamp, positions = seen
+    meshes = [m for _, m in messages[f"{fqn}/mesh"]
+              if (m.header.stamp.sec, m.header.stamp.nanosec) == stamp]
+    if len(meshes) != 1 or list(meshes[0].positions) != positions:
+        fail(f"the mesh received at {stamp} is not in the recording ({len(meshes)} with its stamp)")
+    for topic in (f"{fqn}/stress_markers", "/diagnostics"):
+        if summary.get(topic, {}).get("count", 0) == 0:
+            fail(f"nothing recorded on {topic}")
+    print(f"cyclone peer: recording holds {sum(t['count'] for t in summary.values())} messages, "
+          "read alike by mcap-ros2-support and rosbags")
 
 
 def run(domain, fqn):
@@ -252,6 +281,7 @@ def run(domain, fqn):
     if any(col.a != 1.0 for col in m.colors):
         fail("marker colours must be opaque")
     print(f"cyclone peer: tip moved {dy * 1e3:.3f} mm along +y; {len(m.points) // 3} marker triangles")
+    return (moved.header.stamp.sec, moved.header.stamp.nanosec), list(moved.positions)
 
 
 if __name__ == "__main__":

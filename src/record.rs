@@ -1,0 +1,374 @@
+//! Recording to a rosbag2 directory as `ros2 bag record -s mcap` writes it: `NAME/metadata.yaml`
+//! (rosbag2 version 8) and `NAME/NAME_0.mcap` (profile `ros2`, one `ros2msg` schema per type
+//! with the full definition text, `cdr` channels with `offered_qos_profiles`, zstd chunks,
+//! summary and indexes).
+//!
+//! Messages are serialized (CDR, little endian, with the 4-byte encapsulation header) by the
+//! caller and handed to a writer thread through a bounded queue, so the simulation never waits
+//! on the disk. When the queue is full the message is not recorded and the loss is counted
+//! ([`Recorder::dropped`]); the node reports the count in `/diagnostics`.
+//!
+//! Log times are simulation time [ns]: the time of the step at which an input took effect, or
+//! the stamp of an output. Publish times are the wall clock.
+
+use crate::msgdef::full_definition;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
+use std::thread::JoinHandle;
+
+/// The CDR encapsulation header: CDR, little endian, no options.
+pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
+
+/// Messages the queue holds before recording drops (about 2 s of the default outputs).
+pub const QUEUE_CAPACITY: usize = 4096;
+
+/// The QoS a topic is offered with, as rosbag2 writes it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Qos {
+    pub reliable: bool,
+    pub transient_local: bool,
+    pub depth: usize,
+}
+
+impl Qos {
+    /// `offered_qos_profiles` of rosbag2 version 8: a YAML list as a string, with the rmw
+    /// enum values (history 1 = keep last; reliability 1 = reliable, 2 = best effort;
+    /// durability 1 = transient local, 2 = volatile; liveliness 1 = automatic) and infinite
+    /// durations as rmw writes them.
+    pub fn offered_qos_profiles(&self) -> String {
+        let inf = "\n    sec: 9223372036\n    nsec: 854775807";
+        format!(
+            "- history: 1\n  depth: {}\n  reliability: {}\n  durability: {}\n  deadline:{inf}\n  lifespan:{inf}\n  liveliness: 1\n  liveliness_lease_duration:{inf}\n  avoid_ros_namespace_conventions: false",
+            self.depth,
+            if self.reliable { 1 } else { 2 },
+            if self.transient_local { 1 } else { 2 },
+        )
+    }
+}
+
+/// A topic to record.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TopicSpec {
+    /// Fully qualified name, e.g. `/ductile/mesh`.
+    pub name: String,
+    /// ROS type name `package/msg/Type`.
+    pub type_name: String,
+    pub qos: Qos,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error("{0}: already exists (a recording never overwrites one)")]
+    Exists(PathBuf),
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("MCAP: {0}")]
+    Mcap(#[from] mcap::McapError),
+    #[error("schema of {type_name}: {message}")]
+    Schema { type_name: String, message: String },
+    #[error("CDR serialization of {topic}: {message}")]
+    Serialize { topic: String, message: String },
+    #[error("the recording thread stopped: {0}")]
+    Thread(String),
+}
+
+/// What a finished recording holds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BagSummary {
+    pub dir: PathBuf,
+    pub messages: u64,
+    /// Messages per topic name.
+    pub per_topic: BTreeMap<String, u64>,
+    /// Messages that did not fit in the queue and were not recorded.
+    pub dropped: u64,
+}
+
+struct Item {
+    channel: usize,
+    log_time: u64,
+    publish_time: u64,
+    data: Vec<u8>,
+}
+
+/// A running recording.
+pub struct Recorder {
+    tx: Option<SyncSender<Item>>,
+    thread: Option<JoinHandle<Result<BagSummary, RecordError>>>,
+    dropped: Arc<AtomicU64>,
+    topics: Vec<TopicSpec>,
+}
+
+/// CDR bytes of `msg` with the encapsulation header (what DDS carries and rosbag2 stores).
+pub fn serialize<T: Serialize>(msg: &T) -> Result<Vec<u8>, String> {
+    let body = cdr_encoding::to_vec::<T, byteorder::LittleEndian>(msg).map_err(|e| e.to_string())?;
+    let mut out = Vec::with_capacity(body.len() + 4);
+    out.extend_from_slice(&CDR_LE_HEADER);
+    out.extend_from_slice(&body);
+    Ok(out)
+}
+
+fn wall_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
+}
+
+impl Recorder {
+    /// Creates `dir` (which must not exist) and starts the writer thread. `library` names the
+    /// writer in the MCAP header.
+    pub fn start(dir: &Path, topics: Vec<TopicSpec>, capacity: usize, library: &str) -> Result<Self, RecordError> {
+        if dir.exists() {
+            return Err(RecordError::Exists(dir.to_path_buf()));
+        }
+        let io = |source| RecordError::Io {
+            path: dir.to_path_buf(),
+            source,
+        };
+        let name = dir
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "bag".into());
+        // Schemas first, so that an unknown type fails before anything is created.
+        let mut schemas = BTreeMap::new();
+        for t in &topics {
+            if !schemas.contains_key(&t.type_name) {
+                let text = full_definition(&t.type_name).map_err(|message| RecordError::Schema {
+                    type_name: t.type_name.clone(),
+                    message,
+                })?;
+                schemas.insert(t.type_name.clone(), text);
+            }
+        }
+        std::fs::create_dir_all(dir).map_err(io)?;
+        let file_name = format!("{name}_0.mcap");
+        let path = dir.join(&file_name);
+        let file = std::fs::File::create(&path).map_err(|source| RecordError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        let mut writer = mcap::WriteOptions::new()
+            .profile("ros2")
+            .library(library)
+            .compression(Some(mcap::Compression::Zstd))
+            .create(BufWriter::new(file))?;
+        let mut schema_ids = BTreeMap::new();
+        for (ty, text) in &schemas {
+            schema_ids.insert(ty.clone(), writer.add_schema(ty, "ros2msg", text.as_bytes())?);
+        }
+        let mut channels = Vec::new();
+        for t in &topics {
+            let meta = BTreeMap::from([
+                ("offered_qos_profiles".to_string(), t.qos.offered_qos_profiles()),
+                ("topic_type_hash".to_string(), String::new()),
+            ]);
+            channels.push(writer.add_channel(schema_ids[&t.type_name], &t.name, "cdr", &meta)?);
+        }
+        let (tx, rx) = sync_channel::<Item>(capacity);
+        let dropped = Arc::new(AtomicU64::new(0));
+        let d = Arc::clone(&dropped);
+        let t2 = topics.clone();
+        let dir2 = dir.to_path_buf();
+        let thread = std::thread::Builder::new()
+            .name("recorder".into())
+            .spawn(move || write_loop(writer, rx, channels, t2, dir2, file_name, d))
+            .map_err(io)?;
+        Ok(Recorder {
+            tx: Some(tx),
+            thread: Some(thread),
+            dropped,
+            topics,
+        })
+    }
+
+    pub fn topics(&self) -> &[TopicSpec] {
+        &self.topics
+    }
+
+    /// Index of topic `name` among the recorded ones.
+    pub fn channel(&self, name: &str) -> Option<usize> {
+        self.topics.iter().position(|t| t.name == name)
+    }
+
+    /// Queues already serialized `data` on `channel` at simulation time `log_time` [ns];
+    /// `false` (and counted) if the queue is full.
+    pub fn record_bytes(&self, channel: usize, log_time: u64, data: Vec<u8>) -> bool {
+        let Some(tx) = &self.tx else { return false };
+        let item = Item {
+            channel,
+            log_time,
+            publish_time: wall_ns(),
+            data,
+        };
+        match tx.try_send(item) {
+            Ok(()) => true,
+            Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => {
+                self.dropped.fetch_add(1, Ordering::Relaxed);
+                false
+            }
+        }
+    }
+
+    /// Serializes and queues `msg` on `channel` at simulation time `log_time` [ns].
+    pub fn record<T: Serialize>(&self, channel: usize, log_time: u64, msg: &T) -> Result<bool, RecordError> {
+        let data = serialize(msg).map_err(|message| RecordError::Serialize {
+            topic: self.topics[channel].name.clone(),
+            message,
+        })?;
+        Ok(self.record_bytes(channel, log_time, data))
+    }
+
+    /// Messages not recorded because the queue was full.
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
+
+    /// Writes everything queued, finishes the MCAP file (summary, indexes) and writes
+    /// `metadata.yaml`.
+    pub fn finish(mut self) -> Result<BagSummary, RecordError> {
+        self.finish_inner()
+    }
+
+    fn finish_inner(&mut self) -> Result<BagSummary, RecordError> {
+        drop(self.tx.take());
+        let thread = self
+            .thread
+            .take()
+            .ok_or_else(|| RecordError::Thread("already finished".into()))?;
+        thread
+            .join()
+            .map_err(|_| RecordError::Thread("the recording thread panicked".into()))?
+    }
+}
+
+impl Drop for Recorder {
+    fn drop(&mut self) {
+        if self.thread.is_some() {
+            let _ = self.finish_inner();
+        }
+    }
+}
+
+fn write_loop(
+    mut writer: mcap::Writer<BufWriter<std::fs::File>>,
+    rx: Receiver<Item>,
+    channels: Vec<u16>,
+    topics: Vec<TopicSpec>,
+    dir: PathBuf,
+    file_name: String,
+    dropped: Arc<AtomicU64>,
+) -> Result<BagSummary, RecordError> {
+    let mut counts = vec![0u64; topics.len()];
+    let mut sequence = vec![0u32; topics.len()];
+    let (mut first, mut last) = (u64::MAX, 0u64);
+    for item in rx {
+        sequence[item.channel] = sequence[item.channel].wrapping_add(1);
+        writer.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: channels[item.channel],
+                sequence: sequence[item.channel],
+                log_time: item.log_time,
+                publish_time: item.publish_time,
+            },
+            &item.data,
+        )?;
+        counts[item.channel] += 1;
+        first = first.min(item.log_time);
+        last = last.max(item.log_time);
+    }
+    let total: u64 = counts.iter().sum();
+    if total == 0 {
+        first = 0;
+    }
+    let metadata = metadata_yaml(&topics, &counts, &file_name, first, last.saturating_sub(first));
+    writer.write_metadata(&mcap::records::Metadata {
+        name: "rosbag2".into(),
+        metadata: BTreeMap::from([("serialized_metadata".to_string(), metadata.clone())]),
+    })?;
+    writer.write_metadata(&mcap::records::Metadata {
+        name: "ductile".into(),
+        metadata: BTreeMap::from([
+            ("timeline".to_string(), "simulation".to_string()),
+            (
+                "dropped_messages".to_string(),
+                dropped.load(Ordering::Relaxed).to_string(),
+            ),
+        ]),
+    })?;
+    writer.finish()?;
+    let mut inner = writer.into_inner();
+    std::io::Write::flush(&mut inner).map_err(|source| RecordError::Io {
+        path: dir.join(&file_name),
+        source,
+    })?;
+    inner.get_ref().sync_all().map_err(|source| RecordError::Io {
+        path: dir.join(&file_name),
+        source,
+    })?;
+    let meta_path = dir.join("metadata.yaml");
+    std::fs::write(
+        &meta_path,
+        format!("rosbag2_bagfile_information:\n{}", indent(&metadata)),
+    )
+    .map_err(|source| RecordError::Io {
+        path: meta_path.clone(),
+        source,
+    })?;
+    Ok(BagSummary {
+        dir,
+        messages: total,
+        per_topic: topics.iter().map(|t| t.name.clone()).zip(counts).collect(),
+        dropped: dropped.load(Ordering::Relaxed),
+    })
+}
+
+fn indent(s: &str) -> String {
+    s.lines().map(|l| format!("  {l}\n")).collect()
+}
+
+/// `s` as a YAML double-quoted scalar (one line, whatever it contains).
+fn yaml_string(s: &str) -> String {
+    let mut out = String::with_capacity(s.len() + 2);
+    out.push('"');
+    for c in s.chars() {
+        match c {
+            '"' => out.push_str("\\\""),
+            '\\' => out.push_str("\\\\"),
+            '\n' => out.push_str("\\n"),
+            c => out.push(c),
+        }
+    }
+    out.push('"');
+    out
+}
+
+/// The body of `rosbag2_bagfile_information` (rosbag2 version 8).
+fn metadata_yaml(topics: &[TopicSpec], counts: &[u64], file: &str, start: u64, duration: u64) -> String {
+    let total: u64 = counts.iter().sum();
+    let mut y = String::new();
+    y.push_str("version: 8\nstorage_identifier: mcap\n");
+    y.push_str(&format!("duration:\n  nanoseconds: {duration}\n"));
+    y.push_str(&format!("starting_time:\n  nanoseconds_since_epoch: {start}\n"));
+    y.push_str(&format!("message_count: {total}\ntopics_with_message_count:\n"));
+    for (t, c) in topics.iter().zip(counts) {
+        y.push_str(&format!(
+            "  - topic_metadata:\n      name: {}\n      type: {}\n      serialization_format: cdr\n      offered_qos_profiles: {}\n      type_description_hash: \"\"\n    message_count: {c}\n",
+            yaml_string(&t.name),
+            yaml_string(&t.type_name),
+            yaml_string(&t.qos.offered_qos_profiles()),
+        ));
+    }
+    y.push_str("compression_format: \"\"\ncompression_mode: \"\"\n");
+    y.push_str(&format!("relative_file_paths:\n  - {}\n", yaml_string(file)));
+    y.push_str(&format!(
+        "files:\n  - path: {}\n    starting_time:\n      nanoseconds_since_epoch: {start}\n    duration:\n      nanoseconds: {duration}\n    message_count: {total}\n",
+        yaml_string(file)
+    ));
+    y.push_str("custom_data: ~\nros_distro: jazzy\n");
+    y
+}
