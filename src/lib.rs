@@ -30,6 +30,8 @@ pub mod msgs;
 pub mod node;
 #[cfg(feature = "record")]
 pub mod record;
+#[cfg(feature = "record")]
+pub mod replay;
 pub mod rosargs;
 pub mod session;
 pub mod sim;

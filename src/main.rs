@@ -61,6 +61,23 @@ enum Command {
         #[arg(long, default_value_t = 10, value_name = "K")]
         every: u64,
     },
+    /// Replay the inputs of a recorded rosbag2 (MCAP) directory headless and record the outputs.
+    #[cfg(feature = "record")]
+    Replay {
+        /// The recorded bag directory (with metadata.yaml).
+        in_bag: PathBuf,
+        #[command(flatten)]
+        scene: SceneArgs,
+        /// Output bag directory (must not exist).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Simulated seconds per wall-clock second.
+        #[arg(long, default_value_t = 1.0, conflicts_with = "fast")]
+        rate: f64,
+        /// As fast as possible.
+        #[arg(long)]
+        fast: bool,
+    },
 }
 
 fn build(scene: &SceneArgs) -> Result<Simulation> {
@@ -198,6 +215,14 @@ fn run() -> Result<()> {
         bail!("--ros-args apply to the node only; headless commands take --params-file and -p directly");
     }
     match command {
+        #[cfg(feature = "record")]
+        Command::Replay {
+            in_bag,
+            scene,
+            out,
+            rate,
+            fast,
+        } => replay(&in_bag, &scene, &out, rate, fast)?,
         Command::Static { scene, out } => {
             let mut sim = build(&scene)?;
             let t = Instant::now();
@@ -301,6 +326,67 @@ fn run() -> Result<()> {
             }
         }
     }
+    Ok(())
+}
+
+#[cfg(feature = "record")]
+fn replay(in_bag: &Path, scene: &SceneArgs, out: &Path, rate: f64, fast: bool) -> Result<()> {
+    use ductile::replay::{Pace, read_inputs, replay};
+    if !(rate.is_finite() && rate > 0.0) {
+        bail!("--rate must be a finite number > 0, got {rate}");
+    }
+    if let Some(n) = scene.threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n.max(1))
+            .build_global()
+            .context("setting the thread count")?;
+    }
+    let params = load_params(scene.params_file.as_deref(), &scene.param, "ductile")?;
+    let bag = read_inputs(in_bag)?;
+    if let Some(t) = &bag.truncated {
+        eprintln!("warning: {t}");
+    }
+    eprintln!(
+        "{}: {} inputs over {:.3} s ({} timeline)",
+        in_bag.display(),
+        bag.inputs.len(),
+        bag.end_time as f64 * 1e-9,
+        if bag.simulation_timeline {
+            "simulation"
+        } else {
+            "recorded wall-clock, from its first message"
+        }
+    );
+    let bar = ProgressBar::new(1000);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {percent:>3}% sim {msg} eta {eta}").expect("valid progress template"),
+    );
+    let t0 = Instant::now();
+    let pace = if fast { Pace::Fast } else { Pace::Rate(rate) };
+    let dir = scene.params_file.as_deref().and_then(Path::parent);
+    let summary = replay(&bag, &params, dir, out, pace, |t, end| {
+        bar.set_position(if end > 0.0 {
+            (1000.0 * t / end).min(1000.0) as u64
+        } else {
+            1000
+        });
+        bar.set_message(format!("{t:.3}/{end:.3} s"));
+    });
+    bar.finish_and_clear();
+    let summary = summary?;
+    let wall = t0.elapsed().as_secs_f64();
+    println!(
+        "replayed {} steps, t = {:.4} s, in {wall:.2} s ({:.0} steps/s)",
+        summary.steps,
+        summary.sim_time,
+        summary.steps as f64 / wall
+    );
+    println!(
+        "  inputs                {} forces, {} gripper states ({} rejected, as live)",
+        summary.forces, summary.grippers, summary.rejected
+    );
+    println!("  outputs               {} messages", summary.outputs);
+    println!("wrote {} messages to {}", summary.messages_written, out.display());
     Ok(())
 }
 

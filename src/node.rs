@@ -13,7 +13,7 @@ use crate::msgs::{
 };
 use crate::record::{Qos as RecQos, Recorder, TopicSpec};
 use crate::rosargs::RosArgs;
-use crate::session::{ForceChange, Session};
+use crate::session::{ForceChange, Publish, Session};
 use ros2_client::dds::rustdds::mio1;
 use ros2_client::log::LogLevel;
 use ros2_client::parameters::raw;
@@ -294,8 +294,6 @@ struct Runner {
     stats: Stats,
     /// Why stepping stopped (a failed step), until reset or resumed.
     halted: Option<String>,
-    next_publish: f64,
-    input_changed: bool,
     last_energy: crate::sim::Energy,
     // Pacing: wall instant and simulation time of the anchor.
     anchor: (Instant, f64),
@@ -312,8 +310,9 @@ struct Runner {
 pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
     let scene = config::Scene::from_params(&setup.params)?;
     let max_force = setup.params.f64("input.max_force")?;
-    let session = Session::from_scene(&scene, setup.params_dir.as_deref(), max_force)?;
+    let mut session = Session::from_scene(&scene, setup.params_dir.as_deref(), max_force)?;
     let settings = Settings::from(&setup.params)?;
+    session.set_publish_rate(settings.publish_rate);
 
     let context = Context::with_options(ContextOptions::new().domain_id(setup.domain_id))
         .map_err(|e| anyhow::anyhow!("cannot start DDS on domain {}: {e:?}", setup.domain_id))?;
@@ -447,8 +446,6 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
         param_srv,
         stats: Stats::default(),
         halted: None,
-        next_publish: 0.0,
-        input_changed: false,
         last_energy: crate::sim::Energy::default(),
         anchor: (now, 0.0),
         window_start: now,
@@ -540,7 +537,7 @@ impl Runner {
     fn step(&mut self) {
         let t0 = Instant::now();
         match self.session.step() {
-            Ok((report, expired)) => {
+            Ok((report, _expired)) => {
                 self.stats.step_ms.push(t0.elapsed().as_secs_f64() * 1e3);
                 self.stats.steps += 1;
                 self.last_energy = report.energy;
@@ -549,9 +546,6 @@ impl Runner {
                     if !cg.converged() {
                         self.stats.cg_capped += 1;
                     }
-                }
-                if !expired.is_empty() {
-                    self.input_changed = true;
                 }
                 if self.outputs.clock.is_some() {
                     let c = Clock {
@@ -564,13 +558,10 @@ impl Runner {
                         self.stats.publish_failures += 1;
                     }
                 }
-                let t = self.session.time();
-                let h = self.session.sim().params().time_step;
-                if t + 0.5 * h >= self.next_publish {
-                    self.publish_outputs(true);
-                    self.next_publish = (self.next_publish + 1.0 / self.settings.publish_rate).max(t + 0.5 * h);
-                } else if self.input_changed {
-                    self.publish_outputs(false);
+                match self.session.publish_due() {
+                    Publish::All => self.publish_outputs(true),
+                    Publish::Mesh => self.publish_outputs(false),
+                    Publish::Nothing => {}
                 }
             }
             Err(e) => {
@@ -621,7 +612,6 @@ impl Runner {
 
     /// Publishes `~/mesh`, and `~/stress_markers` too when `markers`.
     fn publish_outputs(&mut self, markers: bool) {
-        self.input_changed = false;
         self.last_paused_publish = Instant::now();
         let vm = self.session.vertex_von_mises();
         let mesh = self.session.mesh_message(&vm);
@@ -656,7 +646,7 @@ impl Runner {
                     Ok(ForceChange::Removed { existed: false, id }) => {
                         self.reject("applied_force", format!("id: slot {id} holds no force to remove"));
                     }
-                    Ok(_) => self.input_changed = true,
+                    Ok(_) => {}
                     Err(e) => self.reject("applied_force", e.to_string()),
                 },
                 Ok(None) => break,
@@ -669,7 +659,7 @@ impl Runner {
                     self.record(Io::Gripper, &msg);
                     self.session.apply_gripper(&msg)
                 } {
-                    Ok(()) => self.input_changed = true,
+                    Ok(()) => {}
                     Err(e) => self.reject("gripper", e.to_string()),
                 },
                 Ok(None) => break,
@@ -811,7 +801,7 @@ impl Runner {
             self.anchor = (Instant::now(), self.session.time());
         }
         if settings.publish_rate != self.settings.publish_rate {
-            self.next_publish = self.session.time();
+            self.session.set_publish_rate(settings.publish_rate);
         }
         if !settings.paused && self.halted.is_some() {
             // Resuming after a failed step: try again (e.g. with a smaller time step).

@@ -24,6 +24,9 @@ use std::thread::JoinHandle;
 /// The CDR encapsulation header: CDR, little endian, no options.
 pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
 
+/// Name of the metadata record that marks log times as simulation time.
+pub const TIMELINE_RECORD: &str = "ductile";
+
 /// Messages the queue holds before recording drops (about 2 s of the default outputs).
 pub const QUEUE_CAPACITY: usize = 4096;
 
@@ -101,6 +104,8 @@ pub struct Recorder {
     thread: Option<JoinHandle<Result<BagSummary, RecordError>>>,
     dropped: Arc<AtomicU64>,
     topics: Vec<TopicSpec>,
+    /// Wait for room in the queue instead of dropping (headless replay: nothing is live).
+    blocking: bool,
 }
 
 /// CDR bytes of `msg` with the encapsulation header (what DDS carries and rosbag2 stores).
@@ -157,6 +162,12 @@ impl Recorder {
             .library(library)
             .compression(Some(mcap::Compression::Zstd))
             .create(BufWriter::new(file))?;
+        // First in the data section, so that even a truncated recording says what its log
+        // times are.
+        writer.write_metadata(&mcap::records::Metadata {
+            name: TIMELINE_RECORD.into(),
+            metadata: BTreeMap::from([("timeline".to_string(), "simulation".to_string())]),
+        })?;
         let mut schema_ids = BTreeMap::new();
         for (ty, text) in &schemas {
             schema_ids.insert(ty.clone(), writer.add_schema(ty, "ros2msg", text.as_bytes())?);
@@ -183,7 +194,14 @@ impl Recorder {
             thread: Some(thread),
             dropped,
             topics,
+            blocking: false,
         })
+    }
+
+    /// From now on, wait for room in the queue rather than drop a message.
+    pub fn blocking(mut self) -> Self {
+        self.blocking = true;
+        self
     }
 
     pub fn topics(&self) -> &[TopicSpec] {
@@ -205,6 +223,9 @@ impl Recorder {
             publish_time: wall_ns(),
             data,
         };
+        if self.blocking {
+            return tx.send(item).is_ok();
+        }
         match tx.try_send(item) {
             Ok(()) => true,
             Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => {

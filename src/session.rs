@@ -50,6 +50,16 @@ pub enum ForceChange {
     Removed { id: u32, existed: bool },
 }
 
+/// Which outputs are due after a step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Publish {
+    Nothing,
+    /// `~/mesh` alone: an input took effect in this step.
+    Mesh,
+    /// `~/mesh` and `~/stress_markers`: the publish period has come round.
+    All,
+}
+
 /// A force held in a slot.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ForceSlot {
@@ -75,6 +85,9 @@ pub struct Session {
     topology_version: u32,
     /// Largest accepted force magnitude [N].
     pub max_force: f64,
+    publish_period: f64,
+    next_publish: f64,
+    input_changed: bool,
 }
 
 /// Whether `frame` is acceptable for an input in `world`.
@@ -125,6 +138,9 @@ impl Session {
             time_offset: 0.0,
             topology_version: 0,
             max_force,
+            publish_period: 1.0 / 30.0,
+            next_publish: 0.0,
+            input_changed: false,
         })
     }
 
@@ -157,8 +173,42 @@ impl Session {
         &self.surface_vertices
     }
 
+    /// Sets the rate [Hz of simulation time] of the periodic outputs; the next is due now.
+    pub fn set_publish_rate(&mut self, hz: f64) {
+        self.publish_period = 1.0 / hz;
+        self.next_publish = self.time();
+    }
+
+    /// What to publish after a step: everything once per publish period (simulation time),
+    /// and `~/mesh` alone after a step in which an input took effect (a force set, replaced,
+    /// removed or expired, a gripper state), so a controller sees the reaction at once.
+    pub fn publish_due(&mut self) -> Publish {
+        let t = self.time();
+        let half = 0.5 * self.sim.params().time_step;
+        if t + half >= self.next_publish {
+            self.next_publish = (self.next_publish + self.publish_period).max(t + half);
+            self.input_changed = false;
+            Publish::All
+        } else if std::mem::take(&mut self.input_changed) {
+            Publish::Mesh
+        } else {
+            Publish::Nothing
+        }
+    }
+
     /// Validates and applies an `AppliedForce` (between steps).
     pub fn apply_force(&mut self, msg: &AppliedForce) -> Result<ForceChange, InputError> {
+        let r = self.apply_force_inner(msg);
+        if matches!(
+            r,
+            Ok(ForceChange::Set { .. }) | Ok(ForceChange::Removed { existed: true, .. })
+        ) {
+            self.input_changed = true;
+        }
+        r
+    }
+
+    fn apply_force_inner(&mut self, msg: &AppliedForce) -> Result<ForceChange, InputError> {
         if !frame_ok(&msg.header.frame_id, &self.world_frame) {
             return reject(
                 "header.frame_id",
@@ -281,6 +331,7 @@ impl Session {
     pub fn apply_gripper(&mut self, msg: &GripperState) -> Result<(), InputError> {
         validate_gripper(msg, &self.world_frame)?;
         self.gripper = Some(msg.clone());
+        self.input_changed = true;
         Ok(())
     }
 
@@ -309,6 +360,9 @@ impl Session {
         }
         for id in &expired {
             self.slots.remove(id);
+        }
+        if !expired.is_empty() {
+            self.input_changed = true;
         }
         Ok((report, expired))
     }

@@ -1,0 +1,476 @@
+//! Headless replay of a recorded session: the input topics of a rosbag2 MCAP directory (found by
+//! type: `ductile_msgs/msg/AppliedForce` and `ductile_msgs/msg/GripperState`, whatever their
+//! names) are fed into a [`Session`] on their recorded timeline, and the inputs and outputs are
+//! written to a new bag, with no DDS involved. The same bag and parameters give the same
+//! output bytes.
+//!
+//! Timeline: a ductile recording stores simulation time as log time (metadata record
+//! [`TIMELINE_RECORD`]); any other bag (e.g. from `ros2 bag record`) is taken to start at
+//! simulation time 0 at its first message. An input with log time `t` takes effect before the
+//! first step that starts at or after `t`, as in the node.
+
+use crate::config::{ConfigError, Params, Scene};
+use crate::msgdef::{definition, full_definition, parse_msg};
+use crate::msgs::{AppliedForce, GripperState};
+use crate::record::{Qos, RecordError, Recorder, TIMELINE_RECORD, TopicSpec};
+use crate::session::{Publish, Session};
+use serde::de::DeserializeOwned;
+use std::path::{Path, PathBuf};
+
+pub const FORCE_TYPE: &str = "ductile_msgs/msg/AppliedForce";
+pub const GRIPPER_TYPE: &str = "ductile_msgs/msg/GripperState";
+
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    #[error("{0}: no metadata.yaml (is this a rosbag2 directory?)")]
+    NoMetadata(PathBuf),
+    #[error("{path}: {message}")]
+    Metadata { path: PathBuf, message: String },
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: not a readable MCAP file: {message}")]
+    Mcap { path: PathBuf, message: String },
+    #[error("{path}: corrupt: {message}")]
+    Corrupt { path: PathBuf, message: String },
+    #[error("{path}: no input topic (types {FORCE_TYPE} or {GRIPPER_TYPE}); it has {found}")]
+    NoInputs { path: PathBuf, found: String },
+    #[error("{path}: topic {topic}: {message}")]
+    Schema {
+        path: PathBuf,
+        topic: String,
+        message: String,
+    },
+    #[error("{path}: message {index} on {topic} (log time {log_time} ns): {message}")]
+    Decode {
+        path: PathBuf,
+        topic: String,
+        index: usize,
+        log_time: u64,
+        message: String,
+    },
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error(transparent)]
+    Record(#[from] RecordError),
+    #[error("step {step} at t = {time:.6} s: {message}")]
+    Step { step: u64, time: f64, message: String },
+}
+
+/// One input of the bag.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Input {
+    Force(AppliedForce),
+    Gripper(GripperState),
+}
+
+/// The inputs of a bag, on the simulation timeline.
+#[derive(Debug, Clone)]
+pub struct InputBag {
+    /// `(time [ns], input)` in bag order.
+    pub inputs: Vec<(u64, Input)>,
+    /// Last log time of any message [ns]: replay runs until then.
+    pub end_time: u64,
+    /// Topic of the forces (their node's outputs are named beside it).
+    pub force_topic: Option<String>,
+    pub gripper_topic: Option<String>,
+    /// Set when the file was cut short: what was read and what was lost.
+    pub truncated: Option<String>,
+    /// Whether log times were simulation time (a ductile recording).
+    pub simulation_timeline: bool,
+}
+
+fn mcap_err(path: &Path, e: mcap::McapError) -> ReplayError {
+    match e {
+        mcap::McapError::BadChunkCrc { .. }
+        | mcap::McapError::BadDataCrc { .. }
+        | mcap::McapError::BadSummaryCrc { .. } => ReplayError::Corrupt {
+            path: path.into(),
+            message: e.to_string(),
+        },
+        e => ReplayError::Mcap {
+            path: path.into(),
+            message: e.to_string(),
+        },
+    }
+}
+
+/// Field layouts `(name, type)` of each section of a full ros2msg definition, by type name.
+fn layouts(text: &str, root: &str) -> Result<Vec<(String, Vec<(String, String)>)>, String> {
+    let sep = format!("{}\n", "=".repeat(80));
+    let mut out = Vec::new();
+    for (i, part) in text.split(sep.as_str()).enumerate() {
+        let (name, body) = if i == 0 {
+            (root.replacen("/msg/", "/", 1), part)
+        } else {
+            let (head, body) = part.split_once('\n').unwrap_or((part, ""));
+            let name = head
+                .strip_prefix("MSG: ")
+                .ok_or_else(|| format!("section {i} does not start with 'MSG: '"))?;
+            (name.replacen("/msg/", "/", 1), body)
+        };
+        let pkg = name.split('/').next().unwrap_or_default().to_string();
+        let def = parse_msg(body).map_err(|e| format!("{name}: {e}"))?;
+        let fields = def
+            .fields()
+            .map(|(ty, n)| {
+                let mut ty = ty.clone();
+                if !ty.is_primitive() && ty.package.is_none() {
+                    ty.package = Some(pkg.clone());
+                }
+                (n.to_string(), ty.to_string().replacen("/msg/", "/", 1))
+            })
+            .collect();
+        out.push((name, fields));
+    }
+    Ok(out)
+}
+
+/// Checks that the bag's schema for `type_name` has this build's field layout (comments and
+/// constants may differ).
+fn check_schema(type_name: &str, encoding: &str, data: &[u8]) -> Result<(), String> {
+    if encoding != "ros2msg" {
+        return Err(format!("schema encoding '{encoding}', expected 'ros2msg'"));
+    }
+    let text = std::str::from_utf8(data).map_err(|_| "schema text is not UTF-8".to_string())?;
+    let theirs = layouts(text, type_name)?;
+    let ours = layouts(&full_definition(type_name)?, type_name)?;
+    for (name, fields) in &ours {
+        let Some((_, got)) = theirs.iter().find(|(n, _)| n == name) else {
+            return Err(format!("the schema lacks the definition of {name}"));
+        };
+        if got != fields {
+            let show =
+                |f: &[(String, String)]| f.iter().map(|(n, t)| format!("{t} {n}")).collect::<Vec<_>>().join(", ");
+            return Err(format!(
+                "{name} has fields [{}] where this build has [{}]",
+                show(got),
+                show(fields)
+            ));
+        }
+    }
+    debug_assert!(definition(type_name).is_some());
+    Ok(())
+}
+
+fn decode<T: DeserializeOwned>(data: &[u8]) -> Result<T, String> {
+    if data.len() < 4 {
+        return Err(format!("{} bytes: shorter than the CDR header", data.len()));
+    }
+    let r = match (data[0], data[1]) {
+        (0x00, 0x01) => cdr_encoding::from_bytes::<T, byteorder::LittleEndian>(&data[4..]),
+        (0x00, 0x00) => cdr_encoding::from_bytes::<T, byteorder::BigEndian>(&data[4..]),
+        (a, b) => return Err(format!("encapsulation {a:02x} {b:02x} is not plain CDR")),
+    };
+    r.map(|(v, _)| v).map_err(|e| e.to_string())
+}
+
+/// Reads the inputs of the bag directory `dir`.
+pub fn read_inputs(dir: &Path) -> Result<InputBag, ReplayError> {
+    let meta_path = dir.join("metadata.yaml");
+    if !meta_path.exists() {
+        return Err(ReplayError::NoMetadata(dir.into()));
+    }
+    let meta_err = |message: String| ReplayError::Metadata {
+        path: meta_path.clone(),
+        message,
+    };
+    let text = std::fs::read_to_string(&meta_path).map_err(|source| ReplayError::Io {
+        path: meta_path.clone(),
+        source,
+    })?;
+    let meta: serde_yaml::Value = serde_yaml::from_str(&text).map_err(|e| meta_err(e.to_string()))?;
+    let info = meta
+        .get("rosbag2_bagfile_information")
+        .ok_or_else(|| meta_err("no rosbag2_bagfile_information".into()))?;
+    let storage = info.get("storage_identifier").and_then(|v| v.as_str()).unwrap_or("");
+    if storage != "mcap" {
+        return Err(meta_err(format!("storage '{storage}' is not supported (only mcap)")));
+    }
+    let files: Vec<String> = info
+        .get("relative_file_paths")
+        .and_then(|v| v.as_sequence())
+        .map(|s| s.iter().filter_map(|f| f.as_str().map(str::to_string)).collect())
+        .unwrap_or_default();
+    if files.len() != 1 {
+        return Err(meta_err(format!(
+            "expected one file in relative_file_paths, found {files:?}"
+        )));
+    }
+    let declared = info.get("message_count").and_then(|v| v.as_u64());
+    let path = dir.join(&files[0]);
+    let buf = std::fs::read(&path).map_err(|source| ReplayError::Io {
+        path: path.clone(),
+        source,
+    })?;
+
+    // The timeline record is at the start of the data section.
+    let mut simulation_timeline = false;
+    if let Ok(records) = mcap::read::LinearReader::new_with_options(&buf, mcap::read::Options::IgnoreEndMagic.into()) {
+        for r in records.take(64) {
+            match r {
+                Ok(mcap::records::Record::Metadata(m)) if m.name == TIMELINE_RECORD => {
+                    simulation_timeline = m.metadata.get("timeline").is_some_and(|t| t == "simulation");
+                }
+                Ok(_) => {}
+                Err(_) => break,
+            }
+        }
+    }
+
+    let options = mcap::read::Options::ValidateChunkCrcs | mcap::read::Options::IgnoreEndMagic;
+    let stream = mcap::MessageStream::new_with_options(&buf, options).map_err(|e| mcap_err(&path, e))?;
+    let mut raw: Vec<(u64, Input)> = Vec::new();
+    let (mut first, mut last) = (u64::MAX, 0u64);
+    let mut read = 0usize;
+    let mut truncated = None;
+    let mut checked: Vec<u16> = Vec::new();
+    let (mut force_topic, mut gripper_topic) = (None, None);
+    let mut others = std::collections::BTreeSet::new();
+    for m in stream {
+        let m = match m {
+            Ok(m) => m,
+            Err(mcap::McapError::UnexpectedEof) | Err(mcap::McapError::UnexpectedEoc) => {
+                let lost = declared.map(|d| format!("{} of {d} messages", d.saturating_sub(read as u64)));
+                truncated = Some(format!(
+                    "{} ends inside a record ({} bytes): replaying the {read} messages of its complete chunks; lost: {}",
+                    path.display(),
+                    buf.len(),
+                    lost.unwrap_or_else(|| "the rest of the file".into())
+                ));
+                break;
+            }
+            Err(e) => return Err(mcap_err(&path, e)),
+        };
+        read += 1;
+        first = first.min(m.log_time);
+        last = last.max(m.log_time);
+        let Some(schema) = m.channel.schema.as_ref() else {
+            others.insert(format!("{} (no schema)", m.channel.topic));
+            continue;
+        };
+        let ty = schema.name.as_str();
+        let is_force = ty == FORCE_TYPE || ty == "ductile_msgs/AppliedForce";
+        let is_gripper = ty == GRIPPER_TYPE || ty == "ductile_msgs/GripperState";
+        if !is_force && !is_gripper {
+            others.insert(format!("{} ({ty})", m.channel.topic));
+            continue;
+        }
+        let canonical = if is_force { FORCE_TYPE } else { GRIPPER_TYPE };
+        let schema_err = |message: String| ReplayError::Schema {
+            path: path.clone(),
+            topic: m.channel.topic.clone(),
+            message,
+        };
+        if !checked.contains(&m.channel.id) {
+            if m.channel.message_encoding != "cdr" {
+                return Err(schema_err(format!(
+                    "message encoding '{}', expected 'cdr'",
+                    m.channel.message_encoding
+                )));
+            }
+            check_schema(canonical, &schema.encoding, &schema.data).map_err(schema_err)?;
+            checked.push(m.channel.id);
+        }
+        let decode_err = |message: String| ReplayError::Decode {
+            path: path.clone(),
+            topic: m.channel.topic.clone(),
+            index: read,
+            log_time: m.log_time,
+            message,
+        };
+        let input = if is_force {
+            force_topic.get_or_insert_with(|| m.channel.topic.clone());
+            Input::Force(decode(&m.data).map_err(decode_err)?)
+        } else {
+            gripper_topic.get_or_insert_with(|| m.channel.topic.clone());
+            Input::Gripper(decode(&m.data).map_err(decode_err)?)
+        };
+        raw.push((m.log_time, input));
+    }
+    if force_topic.is_none() && gripper_topic.is_none() {
+        // A session in which nobody sent anything still has the input channels.
+        if let Ok(Some(summary)) = mcap::Summary::read(&buf) {
+            for ch in summary.channels.values() {
+                let Some(schema) = ch.schema.as_ref() else { continue };
+                let topic = if schema.name == FORCE_TYPE {
+                    &mut force_topic
+                } else if schema.name == GRIPPER_TYPE {
+                    &mut gripper_topic
+                } else {
+                    continue;
+                };
+                check_schema(&schema.name, &schema.encoding, &schema.data).map_err(|message| ReplayError::Schema {
+                    path: path.clone(),
+                    topic: ch.topic.clone(),
+                    message,
+                })?;
+                topic.get_or_insert_with(|| ch.topic.clone());
+            }
+        }
+    }
+    if force_topic.is_none() && gripper_topic.is_none() {
+        return Err(ReplayError::NoInputs {
+            path,
+            found: if others.is_empty() {
+                "no messages".into()
+            } else {
+                others.into_iter().collect::<Vec<_>>().join(", ")
+            },
+        });
+    }
+    let offset = if simulation_timeline || first == u64::MAX {
+        0
+    } else {
+        first
+    };
+    Ok(InputBag {
+        inputs: raw.into_iter().map(|(t, i)| (t - offset, i)).collect(),
+        end_time: last.saturating_sub(offset),
+        force_topic,
+        gripper_topic,
+        truncated,
+        simulation_timeline,
+    })
+}
+
+/// How fast to replay.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Pace {
+    /// Simulated seconds per wall-clock second.
+    Rate(f64),
+    /// As fast as possible.
+    Fast,
+}
+
+/// What a replay did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReplaySummary {
+    pub steps: u64,
+    pub sim_time: f64,
+    pub forces: usize,
+    pub grippers: usize,
+    pub rejected: usize,
+    pub outputs: u64,
+    pub messages_written: u64,
+}
+
+/// Replays `bag` on the scene of `params` and writes the inputs and outputs to `out` (a new
+/// rosbag2 directory). `progress` is called with the simulation time and the end time [s].
+pub fn replay(
+    bag: &InputBag,
+    params: &Params,
+    params_dir: Option<&Path>,
+    out: &Path,
+    pace: Pace,
+    mut progress: impl FnMut(f64, f64),
+) -> Result<ReplaySummary, ReplayError> {
+    let scene = Scene::from_params(params)?;
+    let mut session = Session::from_scene(&scene, params_dir, params.f64("input.max_force")?)?;
+    session.set_publish_rate(params.f64("publish_rate")?);
+    let base = bag
+        .force_topic
+        .as_deref()
+        .and_then(|t| t.strip_suffix("/applied_force"))
+        .or_else(|| bag.gripper_topic.as_deref().and_then(|t| t.strip_suffix("/gripper")))
+        .unwrap_or("/ductile")
+        .to_string();
+    let topic = |name: &str, ty: &str, qos: Qos| TopicSpec {
+        name: format!("{base}/{name}"),
+        type_name: ty.into(),
+        qos,
+    };
+    let reliable = |depth| Qos {
+        reliable: true,
+        transient_local: false,
+        depth,
+    };
+    let recorder = Recorder::start(
+        out,
+        vec![
+            topic("applied_force", FORCE_TYPE, reliable(100)),
+            topic("gripper", GRIPPER_TYPE, reliable(10)),
+            topic("mesh", "ductile_msgs/msg/DeformedMesh", reliable(1)),
+            topic("stress_markers", "visualization_msgs/msg/MarkerArray", reliable(1)),
+        ],
+        crate::record::QUEUE_CAPACITY,
+        &format!("ductile {} replay", env!("CARGO_PKG_VERSION")),
+    )?
+    .blocking();
+    let (lo, hi) = (params.f64("markers.stress_min")?, params.f64("markers.stress_max")?);
+    let mut summary = ReplaySummary {
+        steps: 0,
+        sim_time: 0.0,
+        forces: 0,
+        grippers: 0,
+        rejected: 0,
+        outputs: 0,
+        messages_written: 0,
+    };
+    let ns = |t: f64| (t * 1e9).round() as u64;
+    let publish = |session: &mut Session, markers: bool, summary: &mut ReplaySummary| -> Result<(), ReplayError> {
+        let vm = session.vertex_von_mises();
+        let t = ns(session.time());
+        recorder.record(2, t, &session.mesh_message(&vm))?;
+        summary.outputs += 1;
+        if markers {
+            recorder.record(3, t, &session.markers_message(&vm, lo, hi))?;
+            summary.outputs += 1;
+        }
+        Ok(())
+    };
+    publish(&mut session, true, &mut summary)?;
+    let end = bag.end_time as f64 * 1e-9;
+    let start = std::time::Instant::now();
+    let mut next = 0;
+    while next < bag.inputs.len() || ns(session.time()) < bag.end_time {
+        let now = ns(session.time());
+        while next < bag.inputs.len() && bag.inputs[next].0 <= now {
+            match &bag.inputs[next].1 {
+                Input::Force(f) => {
+                    recorder.record(0, now, f)?;
+                    summary.forces += 1;
+                    let r = session.apply_force(f);
+                    if matches!(
+                        r,
+                        Err(_) | Ok(crate::session::ForceChange::Removed { existed: false, .. })
+                    ) {
+                        summary.rejected += 1;
+                    }
+                }
+                Input::Gripper(g) => {
+                    recorder.record(1, now, g)?;
+                    summary.grippers += 1;
+                    if session.apply_gripper(g).is_err() {
+                        summary.rejected += 1;
+                    }
+                }
+            }
+            next += 1;
+        }
+        session.step().map_err(|e| ReplayError::Step {
+            step: summary.steps + 1,
+            time: session.time(),
+            message: e.to_string(),
+        })?;
+        summary.steps += 1;
+        match session.publish_due() {
+            Publish::All => publish(&mut session, true, &mut summary)?,
+            Publish::Mesh => publish(&mut session, false, &mut summary)?,
+            Publish::Nothing => {}
+        }
+        if let Pace::Rate(r) = pace {
+            let target = std::time::Duration::from_secs_f64(session.time() / r);
+            if let Some(wait) = target.checked_sub(start.elapsed()) {
+                std::thread::sleep(wait);
+            }
+        }
+        if summary.steps % 100 == 0 {
+            progress(session.time(), end);
+        }
+    }
+    progress(session.time(), end);
+    summary.sim_time = session.time();
+    let written = recorder.finish()?;
+    summary.messages_written = written.messages;
+    Ok(summary)
+}

@@ -1,0 +1,285 @@
+//! Recording and headless replay: a live session replays to the same output bytes, replays
+//! are repeatable, and bad bags get a clear error (or, truncated, a warning and what is left).
+#![cfg(feature = "ros")]
+
+#[path = "common/ros.rs"]
+#[allow(dead_code)]
+mod ros;
+
+use ductile::config::Params;
+use ductile::msgs::*;
+use ductile::replay::{Pace, ReplayError, read_inputs, replay};
+use ros::*;
+use std::path::{Path, PathBuf};
+
+const T: std::time::Duration = std::time::Duration::from_secs(30);
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("ductile_replay_{}_{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// `(topic, log time, bytes)` of the messages on topics ending with one of `suffixes`.
+fn messages(bag: &Path, suffixes: &[&str]) -> Vec<(String, u64, Vec<u8>)> {
+    let name = bag.file_name().unwrap().to_string_lossy().into_owned();
+    let buf = std::fs::read(bag.join(format!("{name}_0.mcap"))).unwrap();
+    mcap::MessageStream::new(&buf)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| suffixes.iter().any(|s| m.channel.topic.ends_with(s)))
+        .map(|m| (m.channel.topic.clone(), m.log_time, m.data.into_owned()))
+        .collect()
+}
+
+fn params(overrides: &[&str]) -> Params {
+    let mut p = Params::defaults();
+    for o in overrides {
+        p.apply_override(o).unwrap();
+    }
+    p
+}
+
+fn push(id: u32, fz: f64, ns: u32) -> AppliedForce {
+    // Vertex 300 is on the free end of the default beam (vertices are numbered along x).
+    AppliedForce {
+        id,
+        vertex: 300,
+        force: Vector3 { x: 0.0, y: 0.0, z: fz },
+        duration: Duration { sec: 0, nanosec: ns },
+        ..Default::default()
+    }
+}
+
+#[test]
+fn a_live_session_replays_to_the_same_output_bytes() {
+    let dir = tmp("live");
+    let live = dir.join("live");
+    let scene = ["real_time_factor:=0.0", "publish_rate:=50.0", "damping.mass:=5.0"];
+    let mut p = params(&scene);
+    p.apply_override(&format!("record:={}", live.display())).unwrap();
+    let node = TestNode::start_with("t_replay_live", p);
+    let mut c = TestClient::new("t_replay_live");
+    let meshes = c.subscribe::<DeformedMesh>(
+        &format!("{}/mesh", node.fqn),
+        "ductile_msgs/DeformedMesh",
+        qos(true, false, 1),
+    );
+    wait_until("a first mesh", T, || drain(&meshes).pop());
+    let forces = c.publisher::<AppliedForce>(
+        &format!("{}/applied_force", node.fqn),
+        "ductile_msgs/AppliedForce",
+        qos(true, false, 100),
+    );
+    let grippers = c.publisher::<GripperState>(
+        &format!("{}/gripper", node.fqn),
+        "ductile_msgs/GripperState",
+        qos(true, false, 10),
+    );
+    // A held push, a timed one, a rejected one (NaN), a removal and a gripper state, spread
+    // over the session at whatever steps they happen to arrive.
+    forces.publish(push(1, -1.0, 0)).unwrap();
+    wait_until("t > 0.2 s", T, || {
+        drain(&meshes).into_iter().find(|m| m.header.stamp.seconds() > 0.2)
+    });
+    forces.publish(push(2, 2.0, 300_000_000)).unwrap();
+    let mut nan = push(3, 1.0, 0);
+    nan.force.x = f64::NAN;
+    forces.publish(nan).unwrap();
+    grippers
+        .publish(GripperState {
+            header: Header::default(),
+            colliders: vec![],
+        })
+        .unwrap();
+    wait_until("t > 0.6 s", T, || {
+        drain(&meshes).into_iter().find(|m| m.header.stamp.seconds() > 0.6)
+    });
+    forces.publish(push(1, 0.0, 0)).unwrap();
+    wait_until("t > 1.0 s", T, || {
+        drain(&meshes).into_iter().find(|m| m.header.stamp.seconds() > 1.0)
+    });
+    drop(c);
+    node.stop().unwrap();
+
+    let bag = read_inputs(&live).unwrap();
+    assert!(bag.simulation_timeline && bag.truncated.is_none());
+    assert_eq!(bag.inputs.len(), 5, "{:?}", bag.inputs);
+    let out = dir.join("replayed");
+    let s = replay(&bag, &params(&scene), None, &out, Pace::Fast, |_, _| {}).unwrap();
+    assert_eq!((s.forces, s.grippers, s.rejected), (4, 1, 1));
+    let outputs = ["/mesh", "/stress_markers"];
+    let a = messages(&live, &outputs);
+    let b = messages(&out, &outputs);
+    let end = b.last().unwrap().1;
+    let a: Vec<_> = a.into_iter().filter(|m| m.1 <= end).collect();
+    assert!(a.len() > 100, "{} live outputs", a.len());
+    assert_eq!(a.len(), b.len(), "output counts differ");
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!((&x.0, x.1), (&y.0, y.1), "different output sequence");
+        assert!(x.2 == y.2, "{} at {} ns: bytes differ", x.0, x.1);
+    }
+    // The replay's bag holds its inputs too: replaying it again gives the same bytes.
+    let again = dir.join("again");
+    replay(
+        &read_inputs(&out).unwrap(),
+        &params(&scene),
+        None,
+        &again,
+        Pace::Fast,
+        |_, _| {},
+    )
+    .unwrap();
+    assert!(messages(&again, &outputs) == b, "a second replay differs");
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// A small ductile bag: a held force and its removal, recorded headless.
+fn small_bag(dir: &Path) -> PathBuf {
+    let src = dir.join("src");
+    let inputs = ductile::replay::InputBag {
+        inputs: vec![
+            (0, ductile::replay::Input::Force(push(1, -1.0, 0))),
+            (50_000_000, ductile::replay::Input::Force(push(1, 0.0, 0))),
+        ],
+        // 2 s: ~200 outputs, several chunks (the inputs are in the first).
+        end_time: 2_000_000_000,
+        force_topic: Some("/ductile/applied_force".into()),
+        gripper_topic: None,
+        truncated: None,
+        simulation_timeline: true,
+    };
+    replay(&inputs, &params(&[]), None, &src, Pace::Fast, |_, _| {}).unwrap();
+    src
+}
+
+#[test]
+fn bad_bags_get_a_clear_error() {
+    let dir = tmp("bad");
+    let src = small_bag(&dir);
+    let mcap_of = |d: &Path| d.join(format!("{}_0.mcap", d.file_name().unwrap().to_string_lossy()));
+    let copy = |name: &str| {
+        let d = dir.join(name);
+        std::fs::create_dir_all(&d).unwrap();
+        let meta = std::fs::read_to_string(src.join("metadata.yaml")).unwrap();
+        std::fs::write(
+            d.join("metadata.yaml"),
+            meta.replace("src_0.mcap", &format!("{name}_0.mcap")),
+        )
+        .unwrap();
+        std::fs::copy(mcap_of(&src), mcap_of(&d)).unwrap();
+        d
+    };
+    let err = |d: &Path| read_inputs(d).unwrap_err().to_string();
+
+    // Missing metadata.yaml.
+    let d = copy("nometa");
+    std::fs::remove_file(d.join("metadata.yaml")).unwrap();
+    assert!(err(&d).contains("no metadata.yaml"), "{}", err(&d));
+
+    // Another storage plugin.
+    let d = copy("sqlite");
+    let m = std::fs::read_to_string(d.join("metadata.yaml")).unwrap();
+    std::fs::write(
+        d.join("metadata.yaml"),
+        m.replace("storage_identifier: mcap", "storage_identifier: sqlite3"),
+    )
+    .unwrap();
+    assert!(err(&d).contains("storage 'sqlite3' is not supported"), "{}", err(&d));
+
+    // Not an MCAP file at all.
+    let d = copy("garbage");
+    std::fs::write(mcap_of(&d), b"this is not an mcap file").unwrap();
+    assert!(err(&d).contains("not a readable MCAP file"), "{}", err(&d));
+
+    // A flipped byte inside a chunk: the chunk CRC (or its decompression) fails.
+    let d = copy("corrupt");
+    let mut bytes = std::fs::read(mcap_of(&d)).unwrap();
+    let mid = bytes.len() / 3;
+    bytes[mid] ^= 0x5a;
+    std::fs::write(mcap_of(&d), &bytes).unwrap();
+    let e = read_inputs(&d).unwrap_err();
+    assert!(
+        matches!(e, ReplayError::Corrupt { .. } | ReplayError::Mcap { .. }),
+        "{e}"
+    );
+
+    // Truncated: the complete chunks are replayed, with a warning saying what was lost.
+    let d = copy("truncated");
+    let bytes = std::fs::read(mcap_of(&d)).unwrap();
+    std::fs::write(mcap_of(&d), &bytes[..bytes.len() * 3 / 5]).unwrap();
+    let bag = read_inputs(&d).unwrap();
+    let t = bag.truncated.expect("the truncation is reported");
+    assert!(t.contains("ends inside a record") && t.contains("lost"), "{t}");
+    assert_eq!(bag.inputs.len(), 2, "the inputs of the complete first chunk are kept");
+    assert!(bag.end_time < 2_000_000_000, "later chunks are gone");
+    eprintln!("{t}");
+
+    // No input topic: only types replay does not take.
+    let d = dir.join("noinputs");
+    {
+        let rec = ductile::record::Recorder::start(
+            &d,
+            vec![ductile::record::TopicSpec {
+                name: "/diagnostics".into(),
+                type_name: "diagnostic_msgs/msg/DiagnosticArray".into(),
+                qos: ductile::record::Qos {
+                    reliable: true,
+                    transient_local: false,
+                    depth: 10,
+                },
+            }],
+            16,
+            "test",
+        )
+        .unwrap();
+        rec.record(0, 5, &DiagnosticArray::default()).unwrap();
+        rec.finish().unwrap();
+    }
+    let e = err(&d);
+    assert!(
+        e.contains("no input topic") && e.contains("/diagnostics (diagnostic_msgs/msg/DiagnosticArray)"),
+        "{e}"
+    );
+
+    // An AppliedForce schema with another layout (radius as float32).
+    let d = dir.join("layout");
+    std::fs::create_dir_all(&d).unwrap();
+    {
+        let file = std::fs::File::create(mcap_of(&d)).unwrap();
+        let mut w = mcap::WriteOptions::new()
+            .profile("ros2")
+            .create(std::io::BufWriter::new(file))
+            .unwrap();
+        let text = ductile::msgdef::full_definition("ductile_msgs/AppliedForce")
+            .unwrap()
+            .replacen("float64 radius", "float32 radius", 1);
+        let sid = w
+            .add_schema("ductile_msgs/msg/AppliedForce", "ros2msg", text.as_bytes())
+            .unwrap();
+        let ch = w
+            .add_channel(sid, "/ductile/applied_force", "cdr", &Default::default())
+            .unwrap();
+        let data = ductile::record::serialize(&push(1, 1.0, 0)).unwrap();
+        w.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: ch,
+                sequence: 1,
+                log_time: 0,
+                publish_time: 0,
+            },
+            &data,
+        )
+        .unwrap();
+        w.finish().unwrap();
+    }
+    std::fs::write(
+        d.join("metadata.yaml"),
+        "rosbag2_bagfile_information:\n  version: 8\n  storage_identifier: mcap\n  relative_file_paths:\n    - layout_0.mcap\n",
+    )
+    .unwrap();
+    let e = err(&d);
+    assert!(e.contains("float32 radius") && e.contains("float64 radius"), "{e}");
+    std::fs::remove_dir_all(dir).ok();
+}
