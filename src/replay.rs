@@ -94,8 +94,11 @@ fn mcap_err(path: &Path, e: mcap::McapError) -> ReplayError {
     }
 }
 
-/// Field layouts `(name, type)` of each section of a full ros2msg definition, by type name.
-fn layouts(text: &str, root: &str) -> Result<Vec<(String, Vec<(String, String)>)>, String> {
+/// `(field name, type)` in order.
+type Layout = Vec<(String, String)>;
+
+/// Field layouts of each section of a full ros2msg definition, by type name.
+fn layouts(text: &str, root: &str) -> Result<Vec<(String, Layout)>, String> {
     let sep = format!("{}\n", "=".repeat(80));
     let mut out = Vec::new();
     for (i, part) in text.split(sep.as_str()).enumerate() {
@@ -226,6 +229,7 @@ pub fn read_inputs(dir: &Path) -> Result<InputBag, ReplayError> {
     let mut checked: Vec<u16> = Vec::new();
     let (mut force_topic, mut gripper_topic) = (None, None);
     let mut others = std::collections::BTreeSet::new();
+    #[allow(clippy::explicit_counter_loop)] // `read` is also the count reported on truncation
     for m in stream {
         let m = match m {
             Ok(m) => m,
@@ -464,7 +468,7 @@ pub fn replay(
                 std::thread::sleep(wait);
             }
         }
-        if summary.steps % 100 == 0 {
+        if summary.steps.is_multiple_of(100) {
             progress(session.time(), end);
         }
     }
