@@ -639,29 +639,29 @@ impl Runner {
         self.input_ready = false;
         for _ in 0..MAX_DRAIN {
             match self.force_sub.take() {
-                Ok(Some((msg, _))) => match {
+                Ok(Some((msg, _))) => {
+                    // Recorded as received, accepted or not: a replay rejects it the same way.
                     self.record(Io::Force, &msg);
-                    self.session.apply_force(&msg)
-                } {
-                    Ok(ForceChange::Removed { existed: false, id }) => {
-                        self.reject("applied_force", format!("id: slot {id} holds no force to remove"));
+                    match self.session.apply_force(&msg) {
+                        Ok(ForceChange::Removed { existed: false, id }) => {
+                            self.reject("applied_force", format!("id: slot {id} holds no force to remove"));
+                        }
+                        Ok(_) => {}
+                        Err(e) => self.reject("applied_force", e.to_string()),
                     }
-                    Ok(_) => {}
-                    Err(e) => self.reject("applied_force", e.to_string()),
-                },
+                }
                 Ok(None) => break,
                 Err(e) => self.reject("applied_force", format!("undecodable message: {e:?}")),
             }
         }
         for _ in 0..MAX_DRAIN {
             match self.gripper_sub.take() {
-                Ok(Some((msg, _))) => match {
+                Ok(Some((msg, _))) => {
                     self.record(Io::Gripper, &msg);
-                    self.session.apply_gripper(&msg)
-                } {
-                    Ok(()) => {}
-                    Err(e) => self.reject("gripper", e.to_string()),
-                },
+                    if let Err(e) = self.session.apply_gripper(&msg) {
+                        self.reject("gripper", e.to_string());
+                    }
+                }
                 Ok(None) => break,
                 Err(e) => self.reject("gripper", format!("undecodable message: {e:?}")),
             }
