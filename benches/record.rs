@@ -92,7 +92,10 @@ fn main() {
     );
     println!("  caller cost {c:.3} ms/message ({clo:.3}–{chi:.3}) for serialization and queueing");
 
-    for (name, params) in [("default scene, 972 tets", Params::defaults()), ("beam, 12,960 tets", p)] {
+    for (name, params) in [
+        ("default scene, 972 tets", Params::defaults()),
+        ("beam, 12,960 tets", p),
+    ] {
         let force = |id, z: f64, ns| {
             Input::Force(AppliedForce {
                 id,
@@ -118,7 +121,10 @@ fn main() {
             sps.push(sum.steps as f64 / t0.elapsed().as_secs_f64());
         }
         let (m, lo, hi) = median_spread(sps);
-        println!("replay --fast, {name}: {m:.0} steps/s ({lo:.0}–{hi:.0}) = {:.1}x real time at h = 1 ms", m / 1000.0);
+        println!(
+            "replay --fast, {name}: {m:.0} steps/s ({lo:.0}–{hi:.0}) = {:.1}x real time at h = 1 ms",
+            m / 1000.0
+        );
     }
     std::fs::remove_dir_all(&tmp).ok();
 }

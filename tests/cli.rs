@@ -197,14 +197,21 @@ fn replay_writes_a_new_bag_and_refuses_a_non_bag() {
     let d = tmp("replay");
     let bag = d.join("session");
     let mut node = ductile()
-        .args(["--ros-args", "-r", &format!("__ns:=/t_cli_replay_{}", std::process::id())])
+        .args([
+            "--ros-args",
+            "-r",
+            &format!("__ns:=/t_cli_replay_{}", std::process::id()),
+        ])
         .args(["-p", "real_time_factor:=0.0", "-p"])
         .arg(format!("record:={}", bag.display()))
         .env("ROS_DOMAIN_ID", "76")
         .spawn()
         .unwrap();
     std::thread::sleep(std::time::Duration::from_millis(1500));
-    Command::new("kill").args(["-INT", &node.id().to_string()]).status().unwrap();
+    Command::new("kill")
+        .args(["-INT", &node.id().to_string()])
+        .status()
+        .unwrap();
     assert!(node.wait().unwrap().success());
     let out = d.join("replayed");
     let o = ductile()
@@ -218,7 +225,13 @@ fn replay_writes_a_new_bag_and_refuses_a_non_bag() {
     assert!(o.status.success(), "{stdout}{}", String::from_utf8_lossy(&o.stderr));
     assert!(stdout.contains("replayed") && stdout.contains("steps/s"), "{stdout}");
     assert!(out.join("metadata.yaml").exists() && out.join("replayed_0.mcap").exists());
-    let o = ductile().args(["replay"]).arg(&d).args(["--out"]).arg(d.join("x")).output().unwrap();
+    let o = ductile()
+        .args(["replay"])
+        .arg(&d)
+        .args(["--out"])
+        .arg(d.join("x"))
+        .output()
+        .unwrap();
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr.contains("no metadata.yaml"), "{stderr}");
