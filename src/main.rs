@@ -80,13 +80,19 @@ enum Command {
     },
 }
 
-fn build(scene: &SceneArgs) -> Result<Simulation> {
-    if let Some(n) = scene.threads {
+/// `--threads N`: the size of the worker pool (default: all cores).
+fn set_threads(threads: Option<usize>) -> Result<()> {
+    if let Some(n) = threads {
         rayon::ThreadPoolBuilder::new()
             .num_threads(n.max(1))
             .build_global()
             .context("setting the thread count")?;
     }
+    Ok(())
+}
+
+fn build(scene: &SceneArgs) -> Result<Simulation> {
+    set_threads(scene.threads)?;
     let params = load_params(scene.params_file.as_deref(), &scene.param, "ductile")?;
     let sc = Scene::from_params(&params)?;
     let dir = scene.params_file.as_deref().and_then(Path::parent);
@@ -335,12 +341,7 @@ fn replay(in_bag: &Path, scene: &SceneArgs, out: &Path, rate: f64, fast: bool) -
     if !(rate.is_finite() && rate > 0.0) {
         bail!("--rate must be a finite number > 0, got {rate}");
     }
-    if let Some(n) = scene.threads {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(n.max(1))
-            .build_global()
-            .context("setting the thread count")?;
-    }
+    set_threads(scene.threads)?;
     let params = load_params(scene.params_file.as_deref(), &scene.param, "ductile")?;
     let bag = read_inputs(in_bag)?;
     if let Some(t) = &bag.truncated {

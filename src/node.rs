@@ -97,7 +97,8 @@ impl NodeSetup {
     }
 }
 
-fn qos(reliable: bool, transient_local: bool, depth: usize) -> QosProfile {
+/// A keep-last QoS profile; a reliable writer fails fast rather than block when its window is full.
+pub fn qos(reliable: bool, transient_local: bool, depth: usize) -> QosProfile {
     QosProfile {
         reliability: if reliable {
             // Never block the simulation loop on a slow subscriber: a full window is counted.

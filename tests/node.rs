@@ -212,16 +212,7 @@ fn bad_inputs_are_rejected_counted_and_change_nothing() {
     let meshes = mesh_sub(&mut c, &node.fqn);
     let diags = c.subscribe::<DiagnosticArray>("/diagnostics", "diagnostic_msgs/DiagnosticArray", qos(true, false, 10));
     let rest = next_mesh(&meshes, "a first mesh", |_| true);
-    let forces = c.publisher::<AppliedForce>(
-        &format!("{}/applied_force", node.fqn),
-        "ductile_msgs/AppliedForce",
-        qos(true, false, 100),
-    );
-    let grippers = c.publisher::<GripperState>(
-        &format!("{}/gripper", node.fqn),
-        "ductile_msgs/GripperState",
-        qos(true, false, 10),
-    );
+    let (forces, grippers) = c.input_publishers(&node.fqn);
     let good = force_msg(3, [0.0, 0.0, 1.0], 0.0);
     let mut bad_forces = Vec::new();
     let mut b = good.clone();

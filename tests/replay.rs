@@ -67,16 +67,7 @@ fn a_live_session_replays_to_the_same_output_bytes() {
         qos(true, false, 1),
     );
     wait_until("a first mesh", T, || drain(&meshes).pop());
-    let forces = c.publisher::<AppliedForce>(
-        &format!("{}/applied_force", node.fqn),
-        "ductile_msgs/AppliedForce",
-        qos(true, false, 100),
-    );
-    let grippers = c.publisher::<GripperState>(
-        &format!("{}/gripper", node.fqn),
-        "ductile_msgs/GripperState",
-        qos(true, false, 10),
-    );
+    let (forces, grippers) = c.input_publishers(&node.fqn);
     // A held push, a timed one, a rejected one (NaN), a removal and a gripper state, spread
     // over the session at whatever steps they happen to arrive.
     forces.publish(push(1, -1.0, 0)).unwrap();

@@ -2,9 +2,10 @@
 //! Each test gives its node its own namespace, so parallel tests do not see each other.
 
 use ductile::config::Params;
+use ductile::msgs::{AppliedForce, GripperState};
 use ductile::msgs::{DiagnosticArray, DiagnosticStatus};
+pub use ductile::node::qos;
 use ductile::node::{NodeSetup, run};
-use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 use ros2_client::{
     Client as ServiceClient, Context, ContextOptions, Message, MessageTypeName, Name, Node, NodeName, NodeOptions,
     Publisher, QosProfile, ServiceMapping, ServiceTypeName, Subscription,
@@ -80,25 +81,6 @@ impl Drop for TestNode {
     }
 }
 
-pub fn qos(reliable: bool, transient_local: bool, depth: usize) -> QosProfile {
-    QosProfile {
-        reliability: if reliable {
-            Reliability::Reliable {
-                when_full: WhenFull::DEFAULT,
-            }
-        } else {
-            Reliability::BestEffort
-        },
-        durability: if transient_local {
-            Durability::TransientLocal
-        } else {
-            Durability::Volatile
-        },
-        history: History::KeepLast { depth },
-        ..QosProfile::publisher_default()
-    }
-}
-
 /// A DDS participant of its own with a spinning node.
 pub struct TestClient {
     pub node: Node,
@@ -151,6 +133,21 @@ impl TestClient {
             (p.get_subscription_count(&self.node) > 0).then_some(())
         });
         p
+    }
+
+    /// Publishers of the node's two inputs, matched.
+    pub fn input_publishers(&mut self, fqn: &str) -> (Publisher<AppliedForce>, Publisher<GripperState>) {
+        let f = self.publisher(
+            &format!("{fqn}/applied_force"),
+            "ductile_msgs/AppliedForce",
+            qos(true, false, 100),
+        );
+        let g = self.publisher(
+            &format!("{fqn}/gripper"),
+            "ductile_msgs/GripperState",
+            qos(true, false, 10),
+        );
+        (f, g)
     }
 
     pub fn service<Req: Message + Clone + 'static, Resp: Message + 'static>(
