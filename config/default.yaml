@@ -27,6 +27,11 @@ ductile:
 
     gravity: [0.0, 0.0, -9.81]      # [m/s^2]
 
+    plasticity:
+      yield: 0.0                    # [-] elastic strain norm where flow starts; 0 = elastic only
+      creep: 50.0                   # [1/s] rate at which plastic strain follows the elastic strain
+      max: 0.2                      # [-] largest plastic strain norm
+
     solver:
       model: corotated              # corotated | linear | stvk
       integrator: implicit_euler    # implicit_euler | explicit_euler

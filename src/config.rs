@@ -3,7 +3,8 @@
 //! (names, types, defaults, units, ranges) that both check against.
 
 use crate::sim::{
-    CgParams, Integrator, LoadedMesh, Material, ModelKind, NewtonParams, Rayleigh, SimParams, TetMesh, load_mesh,
+    CgParams, Integrator, LoadedMesh, Material, ModelKind, NewtonParams, Plasticity, Rayleigh, SimParams, TetMesh,
+    load_mesh,
 };
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
@@ -85,6 +86,9 @@ const RUNTIME: &[&str] = &[
     "material.density",
     "damping.mass",
     "damping.stiffness",
+    "plasticity.yield",
+    "plasticity.creep",
+    "plasticity.max",
     "gravity",
     "solver.cg_tolerance",
     "solver.cg_max_iterations",
@@ -181,6 +185,29 @@ fn build_specs() -> Vec<ParamSpec> {
             BIG,
         ),
         l(spec("gravity", DoubleArray, "gravity [m/s^2]"), 3),
+        r(
+            spec(
+                "plasticity.yield",
+                Double,
+                "elastic strain norm above which the material flows [-]; 0 = no plasticity",
+            ),
+            0.0,
+            BIG,
+        ),
+        r(
+            spec(
+                "plasticity.creep",
+                Double,
+                "rate at which plastic strain follows the elastic strain [1/s]",
+            ),
+            0.0,
+            BIG,
+        ),
+        r(
+            spec("plasticity.max", Double, "largest plastic strain norm [-]"),
+            0.0,
+            BIG,
+        ),
         c(
             spec("solver.model", String, "element model: corotated, linear or stvk"),
             &["corotated", "linear", "stvk"],
@@ -703,6 +730,11 @@ pub fn sim_params(p: &Params) -> Result<SimParams, ConfigError> {
     let integrator = Integrator::parse(p.string("solver.integrator")?)
         .ok_or_else(|| invalid("solver.integrator", "unknown integrator".into()))?;
     let sim = SimParams {
+        plasticity: Plasticity {
+            yield_strain: p.f64("plasticity.yield")?,
+            creep: p.f64("plasticity.creep")?,
+            max: p.f64("plasticity.max")?,
+        },
         material: Material {
             youngs_modulus: p.f64("material.youngs_modulus")?,
             poisson_ratio: p.f64("material.poisson_ratio")?,
@@ -738,6 +770,10 @@ pub fn sim_params(p: &Params) -> Result<SimParams, ConfigError> {
             crate::sim::SimError::Material(crate::sim::material::MaterialError::Density(_)) => "material.density",
             crate::sim::SimError::TimeStep(_) => "solver.time_step",
             crate::sim::SimError::Gravity(_) => "gravity",
+            crate::sim::SimError::PlasticityValue { name: "yield", .. } => "plasticity.yield",
+            crate::sim::SimError::PlasticityValue { name: "creep", .. } => "plasticity.creep",
+            crate::sim::SimError::PlasticityValue { .. } => "plasticity.max",
+            crate::sim::SimError::PlasticityModel => "plasticity.yield",
             _ => "solver",
         };
         invalid(key, e.to_string())

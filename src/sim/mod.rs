@@ -18,8 +18,8 @@ pub use mesh::{LoadedMesh, MeshError, TetMesh};
 pub use meshio::{MeshFileError, load_mesh};
 pub use model::{ModelKind, Tangent};
 pub use simulation::{
-    Energy, Integrator, NewtonParams, Rayleigh, SimError, SimParams, Simulation, Stage, StaticReport, StaticSolver,
-    StepReport,
+    Energy, Integrator, NewtonParams, Plasticity, Rayleigh, SimError, SimParams, Simulation, Stage, StaticReport,
+    StaticSolver, StepReport,
 };
 pub use solver::{CgOutcome, CgParams, CgStop};
 pub use stress::TetStress;

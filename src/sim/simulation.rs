@@ -77,6 +77,7 @@ impl Default for NewtonParams {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimParams {
     pub material: Material,
+    pub plasticity: Plasticity,
     pub model: ModelKind,
     pub integrator: Integrator,
     /// Fixed time step h [s].
@@ -92,6 +93,7 @@ impl Default for SimParams {
     fn default() -> Self {
         Self {
             material: Material::default(),
+            plasticity: Plasticity::default(),
             model: ModelKind::default(),
             integrator: Integrator::default(),
             time_step: 1e-3,
@@ -101,6 +103,74 @@ impl Default for SimParams {
             newton: NewtonParams::default(),
         }
     }
+}
+
+/// The plasticity rule of SPEC §1, per tet in its unrotated frame, on strains written as
+/// 6-vectors `[εx, εy, εz, γxy, γyz, γzx]` (engineering shear) with the Euclidean norm:
+/// `ε_el = ε − ε_pl`; if `‖ε_el‖ > yield_strain`, `ε_pl += min(h·creep, 1)·ε_el`; then if
+/// `‖ε_pl‖ > max`, `ε_pl *= max/‖ε_pl‖`. The stress is that of `ε_el`, i.e. the plastic force
+/// `R·V·Bᵀ·E·ε_pl` joins the loads. `yield_strain` 0 = off.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Plasticity {
+    /// Elastic strain norm above which the material creeps [-] (0 = no plasticity).
+    pub yield_strain: f64,
+    /// Creep rate [1/s].
+    pub creep: f64,
+    /// Largest plastic strain norm [-].
+    pub max: f64,
+}
+
+impl Plasticity {
+    pub fn enabled(&self) -> bool {
+        self.yield_strain > 0.0
+    }
+
+    /// One update of a tet's plastic strain `pl` given its total strain `eps` (both Voigt).
+    pub fn update(&self, h: f64, eps: &[f64; 6], pl: &mut [f64; 6]) {
+        let el: [f64; 6] = std::array::from_fn(|k| eps[k] - pl[k]);
+        if norm6(&el) > self.yield_strain {
+            let c = (h * self.creep).min(1.0);
+            for k in 0..6 {
+                pl[k] += c * el[k];
+            }
+        }
+        let n = norm6(pl);
+        if n > self.max {
+            let s = if n > 0.0 { self.max / n } else { 0.0 };
+            pl.iter_mut().for_each(|p| *p *= s);
+        }
+    }
+}
+
+fn norm6(v: &[f64; 6]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+/// A symmetric strain tensor as `[εx, εy, εz, γxy, γyz, γzx]` (engineering shear).
+pub fn to_voigt(e: &Matrix3<f64>) -> [f64; 6] {
+    [
+        e[(0, 0)],
+        e[(1, 1)],
+        e[(2, 2)],
+        e[(0, 1)] + e[(1, 0)],
+        e[(1, 2)] + e[(2, 1)],
+        e[(2, 0)] + e[(0, 2)],
+    ]
+}
+
+/// The tensor of a Voigt strain (engineering shear halved).
+pub fn from_voigt(v: &[f64; 6]) -> Matrix3<f64> {
+    Matrix3::new(
+        v[0],
+        0.5 * v[3],
+        0.5 * v[5],
+        0.5 * v[3],
+        v[1],
+        0.5 * v[4],
+        0.5 * v[5],
+        0.5 * v[4],
+        v[2],
+    )
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -127,6 +197,10 @@ pub enum SimError {
     },
     #[error("every vertex is fixed: nothing to simulate")]
     AllFixed,
+    #[error("plasticity.{name} must be finite and >= 0, got {value}")]
+    PlasticityValue { name: &'static str, value: f64 },
+    #[error("plasticity works in a tet's unrotated frame: it needs solver.model corotated or linear, not stvk")]
+    PlasticityModel,
     #[error("external forces: expected {expected} vectors (one per vertex) or none, got {got}")]
     ForceCount { expected: usize, got: usize },
     #[error("external force on vertex {vertex} is not finite: {force:?}")]
@@ -278,6 +352,9 @@ pub struct Simulation {
     v: Vec<Vector3<f64>>,
     rotations: Vec<UnitQuaternion<f64>>,
     rotations_valid: bool,
+    /// Plastic strain per tet (Voigt, unrotated frame) and whether any may be nonzero.
+    plastic: Vec<[f64; 6]>,
+    plastic_nonzero: bool,
     time: f64,
     steps: u64,
     monitor: ExplicitMonitor,
@@ -293,6 +370,15 @@ impl SimParams {
         }
         if !self.gravity.iter().all(|g| g.is_finite()) {
             return Err(SimError::Gravity([self.gravity.x, self.gravity.y, self.gravity.z]));
+        }
+        let pl = &self.plasticity;
+        for (name, value) in [("yield", pl.yield_strain), ("creep", pl.creep), ("max", pl.max)] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(SimError::PlasticityValue { name, value });
+            }
+        }
+        if pl.enabled() && self.model == ModelKind::Stvk {
+            return Err(SimError::PlasticityModel);
         }
         for (name, value) in [("mass", self.damping.mass), ("stiffness", self.damping.stiffness)] {
             if !(value.is_finite() && value >= 0.0) {
@@ -359,6 +445,8 @@ impl Simulation {
             x,
             rotations: vec![UnitQuaternion::identity(); nt],
             rotations_valid: false,
+            plastic: Vec::new(),
+            plastic_nonzero: false,
             time: 0.0,
             steps: 0,
             monitor: ExplicitMonitor::default(),
@@ -477,6 +565,8 @@ impl Simulation {
         self.ws.q_prev_valid = false;
         self.time = 0.0;
         self.steps = 0;
+        self.plastic.fill([0.0; 6]);
+        self.plastic_nonzero = false;
         self.monitor = ExplicitMonitor::default();
         self.ws.dv.fill(0.0);
         self.ws.dv_prev.fill(0.0);
@@ -578,40 +668,57 @@ impl Simulation {
     /// and the elastic energy. Per-tet stresses first, then a gather per vertex (no write
     /// conflicts, a fixed summation order). Uses the rotations of the last
     /// [`Simulation::update_rotations`].
-    fn compute_forces(&mut self) -> f64 {
+    /// Stage 2: elastic forces (into `ws.forces`) and energy. The stress is that of the elastic
+    /// strain `ε − ε_pl`; with `plastic_step = Some(h)` (once per time step) the plastic strains
+    /// are first updated by the rule of [`Plasticity`].
+    fn compute_forces(&mut self, plastic_step: Option<f64>) -> f64 {
         let nt = self.mesh.num_tets();
         let nv = self.x.len();
         self.ws.pv.resize(nt, [Vector3::zeros(); 4]);
         self.ws.tet_energy.resize(nt, 0.0);
         self.ws.forces.resize(nv, Vector3::zeros());
+        self.plastic.resize(nt, [0.0; 6]);
         let (lambda, mu) = self.params.material.lame();
         let model = self.params.model;
+        let plasticity = self.params.plasticity;
+        let plastic_on = plasticity.enabled() || self.plastic_nonzero;
         let (tets, x, rest, rot) = (self.mesh.tets(), &self.x, &self.rest, &self.ws.rot);
-        let per_tet = |t: usize, fa: &mut [Vector3<f64>; 4], e: &mut f64| {
+        let per_tet = |t: usize, fa: &mut [Vector3<f64>; 4], e: &mut f64, pl: &mut [f64; 6]| {
             let p = tets[t].map(|i| x[i]);
             let re = &rest[t];
             let s = TetState {
                 f: re.deformation_gradient(&p),
                 r: rot[t],
             };
-            let eps = strain(model, &s);
+            let mut eps = strain(model, &s);
+            if plastic_on {
+                if let Some(h) = plastic_step.filter(|_| plasticity.enabled()) {
+                    plasticity.update(h, &to_voigt(&eps), pl);
+                }
+                eps -= from_voigt(pl);
+            }
             let (pk, psi) = piola(model, lambda, mu, &s, &eps);
             let pv = pk * re.volume;
             *fa = re.grads.map(|g| pv * g);
             *e = psi * re.volume;
         };
-        let (pv, en) = (&mut self.ws.pv, &mut self.ws.tet_energy);
+        let (pv, en, pl) = (&mut self.ws.pv, &mut self.ws.tet_energy, &mut self.plastic);
         if nt >= PAR_TETS {
             pv.par_iter_mut()
                 .zip(en.par_iter_mut())
+                .zip(pl.par_iter_mut())
                 .enumerate()
                 .with_min_len(256)
-                .for_each(|(t, (p, e))| per_tet(t, p, e));
+                .for_each(|(t, ((p, e), l))| per_tet(t, p, e, l));
         } else {
             pv.iter_mut()
                 .zip(en.iter_mut())
+                .zip(pl.iter_mut())
                 .enumerate()
-                .for_each(|(t, (p, e))| per_tet(t, p, e));
+                .for_each(|(t, ((p, e), l))| per_tet(t, p, e, l));
+        }
+        if plasticity.enabled() {
+            self.plastic_nonzero = true;
         }
         let (inc, pv) = (&self.inc, &self.ws.pv);
         let gather = |i: usize, f: &mut Vector3<f64>| {
@@ -719,7 +826,7 @@ impl Simulation {
     /// Elastic forces `f_el(x)` at the current state and the elastic energy `Ψ(x)`.
     pub fn elastic_forces(&mut self) -> (Vec<Vector3<f64>>, f64) {
         self.update_rotations();
-        let e = self.compute_forces();
+        let e = self.compute_forces(None);
         (self.ws.forces.clone(), e)
     }
 
@@ -754,10 +861,23 @@ impl Simulation {
         observe: &mut dyn FnMut(Stage),
     ) -> Result<StepReport, SimError> {
         self.check_forces(ext)?;
-        match self.params.integrator {
+        // A refused step leaves the plastic strains as they were too.
+        let saved = self.params.plasticity.enabled().then(|| self.plastic.clone());
+        let r = match self.params.integrator {
             Integrator::ImplicitEuler => self.step_implicit(ext, observe),
             Integrator::ExplicitEuler => self.step_explicit(ext, observe),
+        };
+        if r.is_err()
+            && let Some(p) = saved
+        {
+            self.plastic = p;
         }
+        r
+    }
+
+    /// Plastic strain of each tet, `[εx, εy, εz, γxy, γyz, γzx]` in its unrotated frame.
+    pub fn plastic_strains(&self) -> &[[f64; 6]] {
+        &self.plastic
     }
 
     /// The element stages shared by both integrators and [`Simulation::energy`]: rotations
@@ -766,7 +886,8 @@ impl Simulation {
     fn element_stages(&mut self, predict: bool, observe: &mut dyn FnMut(Stage)) -> Energy {
         self.update_rotations_with(predict);
         observe(Stage::Rotations);
-        let elastic = self.compute_forces();
+        let plastic_step = predict.then_some(self.params.time_step);
+        let elastic = self.compute_forces(plastic_step);
         let energy = Energy {
             kinetic: self.kinetic_energy(),
             elastic,
