@@ -224,3 +224,45 @@ fn plasticity_is_refused_with_stvk_and_reset_clears_it() {
     sim.reset();
     assert_eq!(sim.plastic_strains()[0], [0.0; 6]);
 }
+
+/// `config/plastic_demo.yaml` does what its comments and the README say: a 1 s push of 2 N on
+/// the free end leaves most of the bend.
+#[test]
+fn the_plastic_demo_scene_stays_bent() {
+    use ductile::config::{Params, Scene};
+    use ductile::msgs::{AppliedForce, Duration, Point, Vector3 as V};
+    let p = Params::defaults()
+        .with_file(std::path::Path::new("config/plastic_demo.yaml"), "ductile")
+        .unwrap();
+    let mut s = ductile::session::Session::from_scene(&Scene::from_params(&p).unwrap(), None, 1000.0).unwrap();
+    let tip = |s: &ductile::session::Session| {
+        let x = s.sim().positions();
+        let t: Vec<usize> = (0..x.len()).filter(|&v| (s.sim().mesh().vertices()[v].x - 0.3).abs() < 1e-9).collect();
+        t.iter().map(|&v| x[v].z - s.sim().mesh().vertices()[v].z).sum::<f64>() / t.len() as f64
+    };
+    s.apply_force(&AppliedForce {
+        id: 1,
+        vertex: -1,
+        point: Point {
+            x: 0.3,
+            y: 0.0,
+            z: 0.525,
+        },
+        radius: 0.03,
+        force: V { x: 0.0, y: 0.0, z: -2.0 },
+        duration: Duration { sec: 1, nanosec: 0 },
+        ..Default::default()
+    })
+    .unwrap();
+    for _ in 0..1000 {
+        s.step().unwrap();
+    }
+    let loaded = -tip(&s);
+    assert!(s.slots().is_empty(), "the push expired");
+    for _ in 0..2000 {
+        s.step().unwrap();
+    }
+    let set = -tip(&s);
+    // Measured: 0.109 m under load, 0.085 m two seconds after (beam test above): at least half.
+    assert!(loaded > 0.03 && set > 0.5 * loaded, "loaded {loaded} m, set {set} m");
+}
