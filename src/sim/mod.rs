@@ -3,6 +3,7 @@
 //! input and returns a step report.
 
 pub mod coarse;
+pub mod fracture;
 pub mod element;
 pub mod material;
 pub mod mesh;
