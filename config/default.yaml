@@ -32,6 +32,12 @@ ductile:
       creep: 50.0                   # [1/s] rate at which plastic strain follows the elastic strain
       max: 0.2                      # [-] largest plastic strain norm
 
+    fracture:
+      enabled: false                # brittle fracture
+      toughness: 1.0e4              # [Pa] largest principal stress a tet bears
+      max_splits_per_step: 1        # vertex splits per step at most
+      seed: 0                       # seed of the split-vertex choice
+
     solver:
       model: corotated              # corotated | linear | stvk
       integrator: implicit_euler    # implicit_euler | explicit_euler

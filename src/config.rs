@@ -3,8 +3,8 @@
 //! (names, types, defaults, units, ranges) that both check against.
 
 use crate::sim::{
-    CgParams, Integrator, LoadedMesh, Material, ModelKind, NewtonParams, Plasticity, Rayleigh, SimParams, TetMesh,
-    load_mesh,
+    CgParams, Fracture, Integrator, LoadedMesh, Material, ModelKind, NewtonParams, Plasticity, Rayleigh, SimParams,
+    TetMesh, load_mesh,
 };
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
@@ -89,6 +89,9 @@ const RUNTIME: &[&str] = &[
     "plasticity.yield",
     "plasticity.creep",
     "plasticity.max",
+    "fracture.enabled",
+    "fracture.toughness",
+    "fracture.max_splits_per_step",
     "gravity",
     "solver.cg_tolerance",
     "solver.cg_max_iterations",
@@ -730,6 +733,12 @@ pub fn sim_params(p: &Params) -> Result<SimParams, ConfigError> {
     let integrator = Integrator::parse(p.string("solver.integrator")?)
         .ok_or_else(|| invalid("solver.integrator", "unknown integrator".into()))?;
     let sim = SimParams {
+        fracture: Fracture {
+            enabled: p.bool("fracture.enabled")?,
+            toughness: p.f64("fracture.toughness")?,
+            max_splits_per_step: p.i64("fracture.max_splits_per_step")? as usize,
+            seed: p.i64("fracture.seed")? as u64,
+        },
         plasticity: Plasticity {
             yield_strain: p.f64("plasticity.yield")?,
             creep: p.f64("plasticity.creep")?,
@@ -774,6 +783,8 @@ pub fn sim_params(p: &Params) -> Result<SimParams, ConfigError> {
             crate::sim::SimError::PlasticityValue { name: "creep", .. } => "plasticity.creep",
             crate::sim::SimError::PlasticityValue { .. } => "plasticity.max",
             crate::sim::SimError::PlasticityModel => "plasticity.yield",
+            crate::sim::SimError::Toughness(_) => "fracture.toughness",
+            crate::sim::SimError::FractureModel => "fracture.enabled",
             _ => "solver",
         };
         invalid(key, e.to_string())

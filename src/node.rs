@@ -238,9 +238,8 @@ struct ParameterServers {
 struct Outputs {
     mesh: Publisher<crate::msgs::DeformedMesh>,
     markers: Publisher<crate::msgs::MarkerArray>,
-    // Created here so the interface is complete; fracture and contact fill them.
-    #[allow(dead_code)]
     fracture: Publisher<crate::msgs::FractureEvent>,
+    // Created so the interface is complete; the contact model fills it.
     #[allow(dead_code)]
     contacts: Publisher<crate::msgs::ContactState>,
     diagnostics: Publisher<DiagnosticArray>,
@@ -539,6 +538,16 @@ impl Runner {
         let t0 = Instant::now();
         match self.session.step() {
             Ok((report, _expired)) => {
+                for e in self.session.take_fracture_events() {
+                    self.info(&format!(
+                        "fracture: tet {} split vertex {} (new {}) at {:.3e} Pa; {} pieces",
+                        e.tet, e.split_vertex, e.new_vertex, e.principal_stress, e.pieces
+                    ));
+                    self.record(Io::Fracture, &e);
+                    if self.outputs.fracture.publish(e).is_err() {
+                        self.stats.publish_failures += 1;
+                    }
+                }
                 self.stats.step_ms.push(t0.elapsed().as_secs_f64() * 1e3);
                 self.stats.steps += 1;
                 self.last_energy = report.energy;

@@ -395,6 +395,15 @@ pub fn replay(
             topic("gripper", GRIPPER_TYPE, reliable(10)),
             topic("mesh", "ductile_msgs/msg/DeformedMesh", reliable(1)),
             topic("stress_markers", "visualization_msgs/msg/MarkerArray", reliable(1)),
+            topic(
+                "fracture",
+                "ductile_msgs/msg/FractureEvent",
+                Qos {
+                    reliable: true,
+                    transient_local: true,
+                    depth: 100,
+                },
+            ),
         ],
         crate::record::QUEUE_CAPACITY,
         &format!("ductile {} replay", env!("CARGO_PKG_VERSION")),
@@ -457,6 +466,10 @@ pub fn replay(
             message: e.to_string(),
         })?;
         summary.steps += 1;
+        for e in session.take_fracture_events() {
+            recorder.record(4, ns(session.time()), &e)?;
+            summary.outputs += 1;
+        }
         match session.publish_due() {
             Publish::All => publish(&mut session, true, &mut summary)?,
             Publish::Mesh => publish(&mut session, false, &mut summary)?,

@@ -7,8 +7,8 @@
 
 use crate::config::{ConfigError, Scene};
 use crate::msgs::{
-    AppliedForce, ColorRGBA, DeformedMesh, GripperState, Header, Marker, MarkerArray, Point, Pose, Quaternion,
-    SolidPrimitive, Time, Vector3 as MsgVector3,
+    AppliedForce, ColorRGBA, DeformedMesh, FractureEvent, GripperState, Header, Marker, MarkerArray, Point, Pose,
+    Quaternion, SolidPrimitive, Time, Vector3 as MsgVector3,
 };
 use crate::sim::{SimError, SimParams, Simulation, StepReport, TetMesh};
 use nalgebra::Vector3;
@@ -88,6 +88,9 @@ pub struct Session {
     publish_period: f64,
     next_publish: f64,
     input_changed: bool,
+    /// The unbroken body, for a reset after fracture.
+    original: (TetMesh, Vec<usize>),
+    fracture_events: Vec<FractureEvent>,
 }
 
 /// Whether `frame` is acceptable for an input in `world`.
@@ -118,6 +121,7 @@ impl Session {
         max_force: f64,
     ) -> Result<Self, SimError> {
         let surface = mesh.boundary_faces();
+        let original = (mesh.clone(), fixed.to_vec());
         let sim = Simulation::new(mesh, fixed, params)?;
         let free = sim.fixed().iter().map(|f| !f).collect::<Vec<_>>();
         let surface_vertices = sim
@@ -141,6 +145,8 @@ impl Session {
             publish_period: 1.0 / 30.0,
             next_publish: 0.0,
             input_changed: false,
+            original,
+            fracture_events: Vec::new(),
         })
     }
 
@@ -364,13 +370,73 @@ impl Session {
         if !expired.is_empty() {
             self.input_changed = true;
         }
+        let splits = self.sim.fracture()?;
+        if !splits.is_empty() {
+            for s in &splits {
+                self.topology_version += 1;
+                let (_, pieces) = crate::sim::fracture::pieces_by_faces(self.sim.mesh().tets());
+                let p = |v: &nalgebra::Vector3<f64>| Point { x: v.x, y: v.y, z: v.z };
+                self.fracture_events.push(FractureEvent {
+                    header: self.header(),
+                    tet: s.tet as u32,
+                    split_vertex: s.vertex as u32,
+                    new_vertex: s.new_vertex as u32,
+                    plane_point: p(&s.plane_point),
+                    plane_normal: MsgVector3 {
+                        x: s.normal.x,
+                        y: s.normal.y,
+                        z: s.normal.z,
+                    },
+                    principal_stress: s.principal_stress,
+                    topology_version: self.topology_version,
+                    pieces: pieces as u32,
+                });
+            }
+            self.topology_changed();
+        }
         Ok((report, expired))
     }
 
-    /// Back to the rest shape at rest; forces are removed; time keeps running.
+    /// The fracture events since the last call, in order.
+    pub fn take_fracture_events(&mut self) -> Vec<FractureEvent> {
+        std::mem::take(&mut self.fracture_events)
+    }
+
+    pub fn topology_version(&self) -> u32 {
+        self.topology_version
+    }
+
+    fn topology_changed(&mut self) {
+        self.surface = self.sim.mesh().boundary_faces();
+        let fixed = self.sim.fixed();
+        self.surface_vertices = self
+            .sim
+            .mesh()
+            .boundary_vertices()
+            .into_iter()
+            .filter(|&v| !fixed[v])
+            .collect();
+        self.ext = vec![Vector3::zeros(); self.sim.positions().len()];
+        self.input_changed = true;
+    }
+
+    /// Back to the rest shape at rest, unbroken; forces are removed; time keeps running.
     pub fn reset(&mut self) {
         self.time_offset += self.sim.time();
-        self.sim.reset();
+        if self.topology_version > 0 && self.sim.mesh().num_vertices() != self.original.0.num_vertices() {
+            let params = *self.sim.params();
+            let (mesh, fixed) = self.original.clone();
+            match Simulation::new(mesh, &fixed, params) {
+                Ok(sim) => {
+                    self.sim = sim;
+                    self.topology_version += 1;
+                    self.topology_changed();
+                }
+                Err(_) => self.sim.reset(),
+            }
+        } else {
+            self.sim.reset();
+        }
         self.slots.clear();
     }
 

@@ -19,7 +19,10 @@ fn check(x: &[Vector3<f64>], tets: &[[usize; 4]], volume0: f64, what: &str) {
     assert!((v - volume0).abs() < 1e-12 * volume0, "{what}: volume {v} vs {volume0}");
     let (piece, n_faces) = pieces_by_faces(tets);
     let (_, n_vertices) = pieces_by_vertices(tets, x.len());
-    assert_eq!(n_faces, n_vertices, "{what}: pieces touching by a vertex or an edge were not separated");
+    assert_eq!(
+        n_faces, n_vertices,
+        "{what}: pieces touching by a vertex or an edge were not separated"
+    );
     // Closed and consistently oriented: every surface edge is used by an even number of
     // surface triangles, as often in each direction (two, once each way, except where a piece
     // folds back onto itself around the edge).
@@ -61,7 +64,10 @@ fn check(x: &[Vector3<f64>], tets: &[[usize; 4]], volume0: f64, what: &str) {
     }
     for p in 0..n_faces {
         let (e, t) = (enclosed[p], tet_piece_volume[p]);
-        assert!(t > 0.0 && (e - t).abs() < 1e-9 * volume0, "{what}: piece {p} encloses {e}, holds {t}");
+        assert!(
+            t > 0.0 && (e - t).abs() < 1e-9 * volume0,
+            "{what}: piece {p} encloses {e}, holds {t}"
+        );
     }
 }
 
@@ -73,13 +79,18 @@ fn random_splits(mesh: TetMesh, splits: usize, seed: u64, name: &str) {
     let (mut done, mut tries, mut separated) = (0, 0, 0);
     while done < splits {
         tries += 1;
-        assert!(tries < 200 * splits, "{name}: too few splits succeed ({done} of {tries})");
+        assert!(
+            tries < 200 * splits,
+            "{name}: too few splits succeed ({done} of {tries})"
+        );
         let v = ((rng.next() * 0.5 + 0.5) * x.len() as f64) as usize % x.len();
         let n = rng.vec3();
         if n.norm() < 1e-3 {
             continue;
         }
-        let Some(new) = split_vertex(&mut tets, &x, v, &n.normalize()) else { continue };
+        let Some(new) = split_vertex(&mut tets, &x, v, &n.normalize()) else {
+            continue;
+        };
         x.push(x[v]);
         let mut near: Vec<usize> = tets
             .iter()
@@ -116,7 +127,12 @@ fn a_thousand_random_splits_keep_every_invariant_on_a_box() {
 #[test]
 fn random_splits_keep_every_invariant_on_the_gmsh_meshes() {
     // 980 tets for the bar; each mesh is split until it is well shattered (1,900 splits in all).
-    for (file, splits) in [("clamped_bar.msh", 700), ("sphere.msh", 400), ("torus.msh", 400), ("cylinder.msh", 400)] {
+    for (file, splits) in [
+        ("clamped_bar.msh", 700),
+        ("sphere.msh", 400),
+        ("torus.msh", 400),
+        ("cylinder.msh", 400),
+    ] {
         let mesh = load_mesh(&meshes_dir().join(file)).unwrap().mesh;
         random_splits(mesh, splits, 11, file);
     }

@@ -237,7 +237,9 @@ fn the_plastic_demo_scene_stays_bent() {
     let mut s = ductile::session::Session::from_scene(&Scene::from_params(&p).unwrap(), None, 1000.0).unwrap();
     let tip = |s: &ductile::session::Session| {
         let x = s.sim().positions();
-        let t: Vec<usize> = (0..x.len()).filter(|&v| (s.sim().mesh().vertices()[v].x - 0.3).abs() < 1e-9).collect();
+        let t: Vec<usize> = (0..x.len())
+            .filter(|&v| (s.sim().mesh().vertices()[v].x - 0.3).abs() < 1e-9)
+            .collect();
         t.iter().map(|&v| x[v].z - s.sim().mesh().vertices()[v].z).sum::<f64>() / t.len() as f64
     };
     s.apply_force(&AppliedForce {
@@ -249,7 +251,11 @@ fn the_plastic_demo_scene_stays_bent() {
             z: 0.525,
         },
         radius: 0.03,
-        force: V { x: 0.0, y: 0.0, z: -2.0 },
+        force: V {
+            x: 0.0,
+            y: 0.0,
+            z: -2.0,
+        },
         duration: Duration { sec: 1, nanosec: 0 },
         ..Default::default()
     })

@@ -3,8 +3,8 @@
 //! input and returns a step report.
 
 pub mod coarse;
-pub mod fracture;
 pub mod element;
+pub mod fracture;
 pub mod material;
 pub mod mesh;
 pub mod meshio;
@@ -19,8 +19,8 @@ pub use mesh::{LoadedMesh, MeshError, TetMesh};
 pub use meshio::{MeshFileError, load_mesh};
 pub use model::{ModelKind, Tangent};
 pub use simulation::{
-    Energy, Integrator, NewtonParams, Plasticity, Rayleigh, SimError, SimParams, Simulation, Stage, StaticReport,
-    StaticSolver, StepReport,
+    Energy, Fracture, Integrator, NewtonParams, Plasticity, Rayleigh, SimError, SimParams, Simulation, Split, Stage,
+    StaticReport, StaticSolver, StepReport,
 };
 pub use solver::{CgOutcome, CgParams, CgStop};
 pub use stress::TetStress;

@@ -78,6 +78,7 @@ impl Default for NewtonParams {
 pub struct SimParams {
     pub material: Material,
     pub plasticity: Plasticity,
+    pub fracture: Fracture,
     pub model: ModelKind,
     pub integrator: Integrator,
     /// Fixed time step h [s].
@@ -94,6 +95,7 @@ impl Default for SimParams {
         Self {
             material: Material::default(),
             plasticity: Plasticity::default(),
+            fracture: Fracture::default(),
             model: ModelKind::default(),
             integrator: Integrator::default(),
             time_step: 1e-3,
@@ -144,6 +146,46 @@ impl Plasticity {
 
 fn norm6(v: &[f64; 6]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+/// Brittle fracture (SPEC §1): a tet whose largest principal stress (of its elastic strain)
+/// exceeds `toughness` splits one of its vertices along the plane normal to that direction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fracture {
+    pub enabled: bool,
+    /// [Pa]
+    pub toughness: f64,
+    pub max_splits_per_step: usize,
+    /// Seed of the choice of the split vertex where no crack tip decides it.
+    pub seed: u64,
+}
+
+impl Default for Fracture {
+    fn default() -> Self {
+        Fracture {
+            enabled: false,
+            toughness: 1e4,
+            max_splits_per_step: 1,
+            seed: 0,
+        }
+    }
+}
+
+/// One vertex split by fracture.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Split {
+    /// Tet whose stress exceeded the toughness.
+    pub tet: usize,
+    /// Vertex split (kept by the negative side) and the new vertex (the positive side).
+    pub vertex: usize,
+    pub new_vertex: usize,
+    /// A point of the crack plane (the vertex's position) and its unit normal (world frame).
+    pub plane_point: Vector3<f64>,
+    pub normal: Vector3<f64>,
+    /// Largest principal stress of the tet [Pa].
+    pub principal_stress: f64,
+    /// Further vertices added to separate pieces touching at a vertex or edge.
+    pub separated: Vec<(usize, usize)>,
 }
 
 /// A symmetric strain tensor as `[εx, εy, εz, γxy, γyz, γzx]` (engineering shear).
@@ -197,10 +239,16 @@ pub enum SimError {
     },
     #[error("every vertex is fixed: nothing to simulate")]
     AllFixed,
+    #[error("fracture produced an invalid mesh: {0}")]
+    Topology(String),
     #[error("plasticity.{name} must be finite and >= 0, got {value}")]
     PlasticityValue { name: &'static str, value: f64 },
     #[error("plasticity works in a tet's unrotated frame: it needs solver.model corotated or linear, not stvk")]
     PlasticityModel,
+    #[error("fracture.toughness must be finite and > 0, got {0}")]
+    Toughness(f64),
+    #[error("fracture works in a tet's unrotated frame: it needs solver.model corotated or linear, not stvk")]
+    FractureModel,
     #[error("external forces: expected {expected} vectors (one per vertex) or none, got {got}")]
     ForceCount { expected: usize, got: usize },
     #[error("external force on vertex {vertex} is not finite: {force:?}")]
@@ -355,6 +403,8 @@ pub struct Simulation {
     /// Plastic strain per tet (Voigt, unrotated frame) and whether any may be nonzero.
     plastic: Vec<[f64; 6]>,
     plastic_nonzero: bool,
+    /// Vertices made by or split by fracture (preferred for the next splits), ascending.
+    crack_tips: Vec<usize>,
     time: f64,
     steps: u64,
     monitor: ExplicitMonitor,
@@ -379,6 +429,12 @@ impl SimParams {
         }
         if pl.enabled() && self.model == ModelKind::Stvk {
             return Err(SimError::PlasticityModel);
+        }
+        if !(self.fracture.toughness.is_finite() && self.fracture.toughness > 0.0) {
+            return Err(SimError::Toughness(self.fracture.toughness));
+        }
+        if self.fracture.enabled && self.model == ModelKind::Stvk {
+            return Err(SimError::FractureModel);
         }
         for (name, value) in [("mass", self.damping.mass), ("stiffness", self.damping.stiffness)] {
             if !(value.is_finite() && value >= 0.0) {
@@ -447,6 +503,7 @@ impl Simulation {
             rotations_valid: false,
             plastic: Vec::new(),
             plastic_nonzero: false,
+            crack_tips: Vec::new(),
             time: 0.0,
             steps: 0,
             monitor: ExplicitMonitor::default(),
@@ -567,6 +624,7 @@ impl Simulation {
         self.steps = 0;
         self.plastic.fill([0.0; 6]);
         self.plastic_nonzero = false;
+        self.crack_tips.clear();
         self.monitor = ExplicitMonitor::default();
         self.ws.dv.fill(0.0);
         self.ws.dv_prev.fill(0.0);
@@ -873,6 +931,171 @@ impl Simulation {
             self.plastic = p;
         }
         r
+    }
+
+    /// Brittle fracture after a step (SPEC §1): the tets whose largest principal stress of the
+    /// elastic strain exceeds `fracture.toughness`, highest first (ties by tet index), each
+    /// split one vertex — a crack tip of the tet if it has one, else one picked by the seeded
+    /// generator — along the plane through it normal to the principal direction, up to
+    /// `max_splits_per_step`; then pieces touching at a vertex or edge are separated. The body
+    /// is rebuilt (sparsity, mass, incidence) keeping positions, velocities, rotations, plastic
+    /// strains and the solver's warm start. Returns the splits made.
+    pub fn fracture(&mut self) -> Result<Vec<Split>, SimError> {
+        let fr = self.params.fracture;
+        if !fr.enabled || fr.max_splits_per_step == 0 {
+            return Ok(Vec::new());
+        }
+        self.update_rotations();
+        let (lambda, mu) = self.params.material.lame();
+        let nt = self.mesh.num_tets();
+        let principal = |t: usize| -> (f64, Vector3<f64>) {
+            let re = &self.rest[t];
+            let s = TetState {
+                f: re.deformation_gradient(&self.tet_positions(t)),
+                r: self.ws.rot[t],
+            };
+            let eps = strain(self.params.model, &s) - from_voigt(&self.plastic.get(t).copied().unwrap_or([0.0; 6]));
+            let sigma = super::material::hooke(lambda, mu, &eps);
+            let eig = nalgebra::SymmetricEigen::new(sigma);
+            let i = eig.eigenvalues.imax();
+            (eig.eigenvalues[i], s.r * eig.eigenvectors.column(i).into_owned())
+        };
+        let mut candidates: Vec<(f64, usize, Vector3<f64>)> = (0..nt)
+            .filter_map(|t| {
+                let (s1, n) = principal(t);
+                (s1 > fr.toughness).then_some((s1, t, n))
+            })
+            .collect();
+        if candidates.is_empty() {
+            return Ok(Vec::new());
+        }
+        candidates.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        let mut tets = self.mesh.tets().to_vec();
+        let mut rest_x = self.mesh.vertices().to_vec();
+        let mut x = self.x.clone();
+        let mut origin: Vec<usize> = (0..x.len()).collect();
+        let mut touched = vec![false; nt];
+        let mut splits = Vec::new();
+        for (s1, t, n) in candidates {
+            if splits.len() >= fr.max_splits_per_step {
+                break;
+            }
+            if touched[t] {
+                continue;
+            }
+            let tet = tets[t];
+            let mut order: Vec<usize> = tet
+                .iter()
+                .copied()
+                .filter(|v| self.crack_tips.binary_search(v).is_ok())
+                .collect();
+            if order.is_empty() {
+                // Seeded and reproducible: the step count and tet pick the starting corner.
+                let mut h = fr.seed
+                    ^ self.steps.wrapping_mul(0x9e37_79b9_7f4a_7c15)
+                    ^ (t as u64).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+                h ^= h >> 31;
+                let start = (h % 4) as usize;
+                order = (0..4).map(|k| tet[(start + k) % 4]).collect();
+            } else {
+                let rest: Vec<usize> = tet.iter().copied().filter(|v| !order.contains(v)).collect();
+                order.extend(rest);
+            }
+            for v in order {
+                if self.fixed[origin[v]] {
+                    continue;
+                }
+                let Some(new) = super::fracture::split_vertex(&mut tets, &x, v, &n) else {
+                    continue;
+                };
+                x.push(x[v]);
+                rest_x.push(rest_x[v]);
+                origin.push(origin[v]);
+                let mut near: Vec<usize> = tets
+                    .iter()
+                    .filter(|q| q.contains(&v) || q.contains(&new))
+                    .flat_map(|q| q.iter().copied())
+                    .collect();
+                near.sort_unstable();
+                near.dedup();
+                let separated = super::fracture::separate_pinches(&mut tets, x.len(), &near);
+                for &(o, _) in &separated {
+                    x.push(x[o]);
+                    rest_x.push(rest_x[o]);
+                    origin.push(origin[o]);
+                }
+                for (q, tq) in tets.iter().enumerate() {
+                    if tq.contains(&v) || tq.contains(&new) {
+                        touched[q] = true;
+                    }
+                }
+                splits.push(Split {
+                    tet: t,
+                    vertex: v,
+                    new_vertex: new,
+                    plane_point: x[v],
+                    normal: n,
+                    principal_stress: s1,
+                    separated,
+                });
+                break;
+            }
+        }
+        if !splits.is_empty() {
+            self.rebuild_topology(rest_x, tets, &origin)?;
+            for s in &splits {
+                self.crack_tips.push(s.vertex);
+                self.crack_tips.push(s.new_vertex);
+            }
+            self.crack_tips.sort_unstable();
+            self.crack_tips.dedup();
+        }
+        Ok(splits)
+    }
+
+    /// Replaces the mesh after fracture: vertex `i ≥ old count` copies vertex `origin[i]`.
+    fn rebuild_topology(
+        &mut self,
+        rest_x: Vec<Vector3<f64>>,
+        tets: Vec<[usize; 4]>,
+        origin: &[usize],
+    ) -> Result<(), SimError> {
+        let old_n = self.x.len();
+        let mesh = TetMesh::new(rest_x, tets).map_err(|e| SimError::Topology(e.to_string()))?;
+        let fixed: Vec<usize> = (0..origin.len()).filter(|&i| self.fixed[origin[i]]).collect();
+        let mut next = Simulation::new(mesh, &fixed, self.params)?;
+        next.x = (0..origin.len())
+            .map(|i| if i < old_n { self.x[i] } else { self.x[origin[i]] })
+            .collect();
+        next.v = (0..origin.len())
+            .map(|i| if i < old_n { self.v[i] } else { self.v[origin[i]] })
+            .collect();
+        next.rotations = std::mem::take(&mut self.rotations);
+        next.rotations_valid = self.rotations_valid;
+        next.plastic = std::mem::take(&mut self.plastic);
+        next.plastic_nonzero = self.plastic_nonzero;
+        next.crack_tips = std::mem::take(&mut self.crack_tips);
+        next.time = self.time;
+        next.steps = self.steps;
+        next.monitor = self.monitor;
+        next.ws.q_prev = std::mem::take(&mut self.ws.q_prev);
+        next.ws.q_prev_valid = self.ws.q_prev_valid;
+        // Warm start: each new row starts from its original vertex's increment.
+        if self.ws.dv.len() == 3 * self.dofs.num_rows() {
+            let remap = |old: &[f64]| -> Vec<f64> {
+                let mut out = vec![0.0; 3 * next.dofs.num_rows()];
+                for (r, &vtx) in next.dofs.vertex_of.iter().enumerate() {
+                    let o = self.dofs.row_of[origin[vtx as usize]] as usize;
+                    out[3 * r..3 * r + 3].copy_from_slice(&old[3 * o..3 * o + 3]);
+                }
+                out
+            };
+            next.ws.dv = remap(&self.ws.dv);
+            next.ws.dv_prev = remap(&self.ws.dv_prev);
+            next.ws.dv_prev2 = remap(&self.ws.dv_prev2);
+        }
+        *self = next;
+        Ok(())
     }
 
     /// Plastic strain of each tet, `[εx, εy, εz, γxy, γyz, γzx]` in its unrotated frame.
