@@ -48,7 +48,7 @@ fn check(x: &[Vector3<f64>], tets: &[[usize; 4]], volume0: f64, what: &str) {
     // Outward, per piece: the volume enclosed by a piece's surface (divergence theorem) equals
     // the sum of its tets' volumes, which is positive.
     let mut tet_piece_volume = vec![0.0; n_faces];
-    for (t, tet) in tets.iter().enumerate() {
+    for t in 0..tets.len() {
         tet_piece_volume[piece[t]] += mesh.rest_volume(t);
     }
     let mut vertex_piece = vec![usize::MAX; x.len()];
