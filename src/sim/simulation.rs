@@ -948,7 +948,8 @@ impl Simulation {
         self.update_rotations();
         let (lambda, mu) = self.params.material.lame();
         let nt = self.mesh.num_tets();
-        let principal = |t: usize| -> (f64, Vector3<f64>) {
+        let toughness = fr.toughness;
+        let principal = |t: usize| -> Option<(f64, usize, Vector3<f64>)> {
             let re = &self.rest[t];
             let s = TetState {
                 f: re.deformation_gradient(&self.tet_positions(t)),
@@ -956,16 +957,27 @@ impl Simulation {
             };
             let eps = strain(self.params.model, &s) - from_voigt(&self.plastic.get(t).copied().unwrap_or([0.0; 6]));
             let sigma = super::material::hooke(lambda, mu, &eps);
+            // Bound first: the largest eigenvalue of a symmetric 3×3 is at most its mean plus
+            // sqrt(2/3)·‖deviator‖_F; most tets are ruled out without an eigen solve.
+            let mean = sigma.trace() / 3.0;
+            let dev = sigma - Matrix3::identity() * mean;
+            if mean + (2.0f64 / 3.0).sqrt() * dev.norm() <= toughness {
+                return None;
+            }
             let eig = nalgebra::SymmetricEigen::new(sigma);
             let i = eig.eigenvalues.imax();
-            (eig.eigenvalues[i], s.r * eig.eigenvectors.column(i).into_owned())
+            (eig.eigenvalues[i] > toughness)
+                .then(|| (eig.eigenvalues[i], t, s.r * eig.eigenvectors.column(i).into_owned()))
         };
-        let mut candidates: Vec<(f64, usize, Vector3<f64>)> = (0..nt)
-            .filter_map(|t| {
-                let (s1, n) = principal(t);
-                (s1 > fr.toughness).then_some((s1, t, n))
-            })
-            .collect();
+        let mut candidates: Vec<(f64, usize, Vector3<f64>)> = if nt >= PAR_TETS {
+            (0..nt)
+                .into_par_iter()
+                .with_min_len(256)
+                .filter_map(principal)
+                .collect()
+        } else {
+            (0..nt).filter_map(principal).collect()
+        };
         if candidates.is_empty() {
             return Ok(Vec::new());
         }
