@@ -211,6 +211,34 @@ fn build_specs() -> Vec<ParamSpec> {
             0.0,
             BIG,
         ),
+        spec(
+            "fracture.enabled",
+            Bool,
+            "brittle fracture: tets above the toughness split a vertex",
+        ),
+        r(
+            spec(
+                "fracture.toughness",
+                Double,
+                "largest principal stress a tet bears before it cracks [Pa]",
+            ),
+            1e-300,
+            BIG,
+        ),
+        r(
+            spec("fracture.max_splits_per_step", Int, "most vertex splits per time step"),
+            0.0,
+            1e6,
+        ),
+        r(
+            spec(
+                "fracture.seed",
+                Int,
+                "seed of the split-vertex choice where no crack tip decides",
+            ),
+            0.0,
+            9.0e15,
+        ),
         c(
             spec("solver.model", String, "element model: corotated, linear or stvk"),
             &["corotated", "linear", "stvk"],

@@ -120,3 +120,57 @@ fn the_same_inputs_give_the_same_cracks() {
     assert_eq!(a, b);
     assert_eq!(xa, xb);
 }
+
+/// `config/fracture_demo.yaml` does what its comments and the README say: the pull of its
+/// comment breaks the bar, with events numbered by topology version.
+#[test]
+fn the_fracture_demo_scene_breaks_when_pulled() {
+    use ductile::config::{Params, Scene};
+    use ductile::msgs::{AppliedForce, Point, Vector3 as V};
+    let p = Params::defaults()
+        .with_file(std::path::Path::new("config/fracture_demo.yaml"), "ductile")
+        .unwrap();
+    let mut s = ductile::session::Session::from_scene(&Scene::from_params(&p).unwrap(), None, 1000.0).unwrap();
+    s.apply_force(&AppliedForce {
+        id: 1,
+        vertex: -1,
+        point: Point {
+            x: 0.3,
+            y: 0.0,
+            z: 0.525,
+        },
+        radius: 0.04,
+        force: V {
+            x: 50.0,
+            y: 0.0,
+            z: 0.0,
+        },
+        ..Default::default()
+    })
+    .unwrap();
+    let mut events = Vec::new();
+    for _ in 0..1000 {
+        s.step().unwrap();
+        events.extend(s.take_fracture_events());
+    }
+    assert!(!events.is_empty(), "the pull did not break the bar");
+    for (i, e) in events.iter().enumerate() {
+        assert_eq!(e.topology_version, i as u32 + 1);
+        assert!(e.principal_stress > 1e4 && e.pieces >= 1);
+        let n = (e.plane_normal.x.powi(2) + e.plane_normal.y.powi(2) + e.plane_normal.z.powi(2)).sqrt();
+        assert!((n - 1.0).abs() < 1e-9);
+    }
+    // The mesh message carries the new topology; reset brings the whole bar back.
+    let vm = s.vertex_von_mises();
+    let m = s.mesh_message(&vm);
+    assert_eq!(m.topology_version, events.len() as u32);
+    assert_eq!(m.positions.len(), 3 * s.sim().positions().len());
+    s.reset();
+    assert_eq!(s.sim().positions().len(), 304);
+    assert!(s.topology_version() > events.len() as u32);
+    eprintln!(
+        "{} splits, last: {} pieces",
+        events.len(),
+        events.last().unwrap().pieces
+    );
+}
