@@ -572,3 +572,38 @@ fn topics_can_be_remapped_and_clock_published() {
     assert!(ticks[0] >= m.header.stamp.seconds() - 1.0);
     node.stop().unwrap();
 }
+
+#[test]
+fn fracture_events_are_published_and_the_mesh_follows() {
+    let mut params = ductile::config::Params::defaults()
+        .with_file(std::path::Path::new("config/fracture_demo.yaml"), "ductile")
+        .unwrap();
+    params.apply_override("real_time_factor:=0.0").unwrap();
+    let node = TestNode::start_with("t_fracture", params);
+    let mut c = TestClient::new("t_fracture");
+    let meshes = mesh_sub(&mut c, &node.fqn);
+    let events = c.subscribe::<FractureEvent>(
+        &format!("{}/fracture", node.fqn),
+        "ductile_msgs/FractureEvent",
+        qos(true, true, 100),
+    );
+    let rest = next_mesh(&meshes, "a first mesh", |_| true);
+    assert_eq!(rest.topology_version, 0);
+    let forces = c.publisher::<AppliedForce>(
+        &format!("{}/applied_force", node.fqn),
+        "ductile_msgs/AppliedForce",
+        qos(true, false, 100),
+    );
+    let mut pull = force_msg(1, [50.0, 0.0, 0.0], 0.2);
+    pull.radius = 0.04;
+    forces.publish(pull).unwrap();
+    let first = wait_until("a fracture event", T, || drain(&events).into_iter().next());
+    assert_eq!(first.topology_version, 1);
+    assert_eq!(first.header.frame_id, "world");
+    assert!(first.principal_stress > 1e4 && first.new_vertex >= 304);
+    let broken = next_mesh(&meshes, "a mesh after the split", |m| m.topology_version >= 1);
+    assert!(broken.positions.len() > rest.positions.len());
+    assert_eq!(broken.von_mises.len() * 3, broken.positions.len());
+    assert!(broken.tets.iter().all(|&v| (v as usize) < broken.positions.len() / 3));
+    node.stop().unwrap();
+}

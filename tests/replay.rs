@@ -274,3 +274,35 @@ fn bad_bags_get_a_clear_error() {
     assert!(e.contains("float32 radius") && e.contains("float64 radius"), "{e}");
     std::fs::remove_dir_all(dir).ok();
 }
+
+/// With fracture on, replays of the same bag give the same cracks, byte for byte.
+#[test]
+fn replays_with_fracture_are_identical() {
+    let dir = tmp("fracture");
+    let p = Params::defaults()
+        .with_file(Path::new("config/fracture_demo.yaml"), "ductile")
+        .unwrap();
+    let mut pull = push(1, 0.0, 200_000_000);
+    pull.force = Vector3 {
+        x: 50.0,
+        y: 0.0,
+        z: 0.0,
+    };
+    let bag = ductile::replay::InputBag {
+        inputs: vec![(0, ductile::replay::Input::Force(pull))],
+        end_time: 600_000_000,
+        force_topic: Some("/ductile/applied_force".into()),
+        gripper_topic: None,
+        truncated: None,
+        simulation_timeline: true,
+    };
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    replay(&bag, &p, None, &a, Pace::Fast, |_, _| {}).unwrap();
+    replay(&bag, &p, None, &b, Pace::Fast, |_, _| {}).unwrap();
+    let topics = ["/mesh", "/stress_markers", "/fracture"];
+    let (ma, mb) = (messages(&a, &topics), messages(&b, &topics));
+    let cracks = ma.iter().filter(|m| m.0.ends_with("/fracture")).count();
+    assert!(cracks > 0, "nothing broke");
+    assert!(ma == mb, "replays differ");
+    std::fs::remove_dir_all(dir).ok();
+}
