@@ -481,6 +481,17 @@ impl Simulation {
             .iter()
             .map(|t| RestElement::new(t.map(|i| mesh.vertices()[i])))
             .collect();
+        Self::with_rest(mesh, fixed_mask, params, rest)
+    }
+
+    /// [`Simulation::new`] with the fixed-vertex mask and the rest data of every tet given.
+    fn with_rest(
+        mesh: TetMesh,
+        fixed_mask: Vec<bool>,
+        params: SimParams,
+        rest: Vec<RestElement>,
+    ) -> Result<Self, SimError> {
+        let nv = mesh.num_vertices();
         let dofs = DofMap::new(&fixed_mask);
         let (k, slots) = BlockCsr::from_tets(mesh.tets(), &dofs);
         let inc = Incidence::new(mesh.tets(), nv, &slots);
@@ -949,49 +960,74 @@ impl Simulation {
         let (lambda, mu) = self.params.material.lame();
         let nt = self.mesh.num_tets();
         let toughness = fr.toughness;
-        let principal = |t: usize| -> Option<(f64, usize, Vector3<f64>)> {
+        let sigma_of = |t: usize| -> (Matrix3<f64>, Matrix3<f64>) {
             let re = &self.rest[t];
             let s = TetState {
                 f: re.deformation_gradient(&self.tet_positions(t)),
                 r: self.ws.rot[t],
             };
             let eps = strain(self.params.model, &s) - from_voigt(&self.plastic.get(t).copied().unwrap_or([0.0; 6]));
-            let sigma = super::material::hooke(lambda, mu, &eps);
-            // Bound first: the largest eigenvalue of a symmetric 3×3 is at most its mean plus
-            // sqrt(2/3)·‖deviator‖_F; most tets are ruled out without an eigen solve.
+            (super::material::hooke(lambda, mu, &eps), s.r)
+        };
+        // Bound: the largest eigenvalue of a symmetric 3×3 is at most its mean plus
+        // sqrt(2/3)·‖deviator‖_F (equality when the other two are equal, as in tension).
+        let bound = |t: usize| -> Option<(f64, usize)> {
+            let (sigma, _) = sigma_of(t);
             let mean = sigma.trace() / 3.0;
-            let dev = sigma - Matrix3::identity() * mean;
-            if mean + (2.0f64 / 3.0).sqrt() * dev.norm() <= toughness {
-                return None;
-            }
-            let eig = nalgebra::SymmetricEigen::new(sigma);
-            let i = eig.eigenvalues.imax();
-            (eig.eigenvalues[i] > toughness)
-                .then(|| (eig.eigenvalues[i], t, s.r * eig.eigenvectors.column(i).into_owned()))
+            let b = mean + (2.0f64 / 3.0).sqrt() * (sigma - Matrix3::identity() * mean).norm();
+            (b > toughness).then_some((b, t))
         };
-        let mut candidates: Vec<(f64, usize, Vector3<f64>)> = if nt >= PAR_TETS {
-            (0..nt)
-                .into_par_iter()
-                .with_min_len(256)
-                .filter_map(principal)
-                .collect()
+        let mut bounds: Vec<(f64, usize)> = if nt >= PAR_TETS {
+            (0..nt).into_par_iter().with_min_len(256).filter_map(bound).collect()
         } else {
-            (0..nt).filter_map(principal).collect()
+            (0..nt).filter_map(bound).collect()
         };
-        if candidates.is_empty() {
+        if bounds.is_empty() {
             return Ok(Vec::new());
         }
-        candidates.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        bounds.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        // Exact principal stresses, computed lazily in the order of the bounds: a candidate is
+        // taken once no tet still unsolved could exceed it, so the order is that of a full sort
+        // by (stress descending, tet ascending) without solving every tet.
+        let exact = |t: usize| -> (f64, Vector3<f64>) {
+            let (sigma, r) = sigma_of(t);
+            let eig = nalgebra::SymmetricEigen::new(sigma);
+            let i = eig.eigenvalues.imax();
+            (eig.eigenvalues[i], r * eig.eigenvectors.column(i).into_owned())
+        };
+        let mut solved: Vec<(f64, usize, Vector3<f64>)> = Vec::new();
+        let mut next_bound = 0;
+        let mut candidates = std::iter::from_fn(|| {
+            loop {
+                // The best solved so far (stress descending, tet ascending).
+                let best = solved
+                    .iter()
+                    .enumerate()
+                    .max_by(|(_, a), (_, b)| a.0.total_cmp(&b.0).then(b.1.cmp(&a.1)))
+                    .map(|(i, c)| (i, c.0));
+                let bounded = bounds.get(next_bound).map(|b| b.0);
+                match (best, bounded) {
+                    (Some((i, s1)), b) if b.is_none_or(|b| s1 > b) => return Some(solved.swap_remove(i)),
+                    (_, Some(_)) => {
+                        let t = bounds[next_bound].1;
+                        next_bound += 1;
+                        let (s1, n) = exact(t);
+                        if s1 > toughness {
+                            solved.push((s1, t, n));
+                        }
+                    }
+                    (_, None) => return None,
+                }
+            }
+        });
         let mut tets = self.mesh.tets().to_vec();
         let mut rest_x = self.mesh.vertices().to_vec();
         let mut x = self.x.clone();
         let mut origin: Vec<usize> = (0..x.len()).collect();
         let mut touched = vec![false; nt];
         let mut splits = Vec::new();
-        for (s1, t, n) in candidates {
-            if splits.len() >= fr.max_splits_per_step {
-                break;
-            }
+        while splits.len() < fr.max_splits_per_step {
+            let Some((s1, t, n)) = candidates.next() else { break };
             if touched[t] {
                 continue;
             }
@@ -1074,8 +1110,10 @@ impl Simulation {
     ) -> Result<(), SimError> {
         let old_n = self.x.len();
         let mesh = TetMesh::new(rest_x, tets).map_err(|e| SimError::Topology(e.to_string()))?;
-        let fixed: Vec<usize> = (0..origin.len()).filter(|&i| self.fixed[origin[i]]).collect();
-        let mut next = Simulation::new(mesh, &fixed, self.params)?;
+        let fixed: Vec<bool> = origin.iter().map(|&o| self.fixed[o]).collect();
+        // Every tet keeps its rest shape (new vertices sit where their originals are).
+        let rest = std::mem::take(&mut self.rest);
+        let mut next = Simulation::with_rest(mesh, fixed, self.params, rest)?;
         next.x = (0..origin.len())
             .map(|i| if i < old_n { self.x[i] } else { self.x[origin[i]] })
             .collect();
@@ -1090,10 +1128,8 @@ impl Simulation {
         next.time = self.time;
         next.steps = self.steps;
         next.monitor = self.monitor;
-        next.ws.q_prev = std::mem::take(&mut self.ws.q_prev);
-        next.ws.q_prev_valid = self.ws.q_prev_valid;
         // Warm start: each new row starts from its original vertex's increment.
-        if self.ws.dv.len() == 3 * self.dofs.num_rows() {
+        let warm = (self.ws.dv.len() == 3 * self.dofs.num_rows()).then(|| {
             let remap = |old: &[f64]| -> Vec<f64> {
                 let mut out = vec![0.0; 3 * next.dofs.num_rows()];
                 for (r, &vtx) in next.dofs.vertex_of.iter().enumerate() {
@@ -1102,9 +1138,20 @@ impl Simulation {
                 }
                 out
             };
-            next.ws.dv = remap(&self.ws.dv);
-            next.ws.dv_prev = remap(&self.ws.dv_prev);
-            next.ws.dv_prev2 = remap(&self.ws.dv_prev2);
+            [remap(&self.ws.dv), remap(&self.ws.dv_prev), remap(&self.ws.dv_prev2)]
+        });
+        // The workspace is reused: per-tet arrays keep their meaning (same tets, same order),
+        // the others are resized where they are used; the coarse space belongs to the old
+        // pattern.
+        next.ws = std::mem::take(&mut self.ws);
+        next.ws.cg.coarse = None;
+        match warm {
+            Some([a, b, c]) => {
+                next.ws.dv = a;
+                next.ws.dv_prev = b;
+                next.ws.dv_prev2 = c;
+            }
+            None => next.ws.dv.clear(),
         }
         *self = next;
         Ok(())
