@@ -12,6 +12,8 @@ use rayon::prelude::*;
 pub const CHUNK: usize = 3072;
 /// Below this many entries the kernels run on the calling thread.
 const PARALLEL_MIN: usize = 3 * CHUNK;
+/// Rows (or tets) from which the sparsity pattern is built in parallel.
+const PATTERN_PARALLEL_MIN: usize = 1024;
 
 /// Marker for "no slot" (a block coupling a fixed vertex).
 pub const NO_SLOT: u32 = u32::MAX;
@@ -74,29 +76,49 @@ impl BlockCsr {
     /// vertex is fixed).
     pub fn from_tets(tets: &[[usize; 4]], dofs: &DofMap) -> (Self, Vec<[u32; 16]>) {
         let n = dofs.num_rows();
-        let mut adj: Vec<Vec<u32>> = vec![Vec::new(); n];
+        // Tets around each vertex (counting sort), then each row's columns from its vertex's
+        // tets; rows are independent, so they are built in parallel (the result does not
+        // depend on the thread count).
+        let nv = dofs.row_of.len();
+        let mut start = vec![0usize; nv + 1];
         for tet in tets {
-            for &a in tet {
-                let ra = dofs.row_of[a];
-                if ra == NO_SLOT {
-                    continue;
-                }
-                for &b in tet {
-                    let rb = dofs.row_of[b];
-                    if rb != NO_SLOT {
-                        adj[ra as usize].push(rb);
-                    }
-                }
+            for &v in tet {
+                start[v + 1] += 1;
             }
         }
+        for i in 0..nv {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut star = vec![0u32; start[nv]];
+        for (t, tet) in tets.iter().enumerate() {
+            for &v in tet {
+                star[fill[v]] = t as u32;
+                fill[v] += 1;
+            }
+        }
+        let row = |r: usize| -> Vec<u32> {
+            let v = dofs.vertex_of[r] as usize;
+            let mut cols: Vec<u32> = star[start[v]..start[v + 1]]
+                .iter()
+                .flat_map(|&t| tets[t as usize].iter().map(|&b| dofs.row_of[b]))
+                .filter(|&rb| rb != NO_SLOT)
+                .collect();
+            cols.push(r as u32);
+            cols.sort_unstable();
+            cols.dedup();
+            cols
+        };
+        let mut adj: Vec<Vec<u32>> = if n >= PATTERN_PARALLEL_MIN {
+            (0..n).into_par_iter().with_min_len(64).map(row).collect()
+        } else {
+            (0..n).map(row).collect()
+        };
         let mut row_ptr = Vec::with_capacity(n + 1);
         let mut cols = Vec::new();
         let mut diag = Vec::with_capacity(n);
         row_ptr.push(0);
         for (r, row) in adj.iter_mut().enumerate() {
-            row.push(r as u32);
-            row.sort_unstable();
-            row.dedup();
             diag.push(cols.len() + row.binary_search(&(r as u32)).unwrap_or(0));
             cols.extend_from_slice(row);
             row_ptr.push(cols.len());
@@ -135,21 +157,23 @@ impl BlockCsr {
             cols,
             diag,
         };
-        let slots = tets
-            .iter()
-            .map(|tet| {
-                let mut s = [NO_SLOT; 16];
-                for a in 0..4 {
-                    for b in 0..4 {
-                        let (ra, rb) = (dofs.row_of[tet[a]], dofs.row_of[tet[b]]);
-                        if ra != NO_SLOT && rb != NO_SLOT {
-                            s[4 * a + b] = m.slot(ra as usize, rb).expect("pattern contains every tet coupling") as u32;
-                        }
+        let slot_of = |tet: &[usize; 4]| {
+            let mut s = [NO_SLOT; 16];
+            for a in 0..4 {
+                for b in 0..4 {
+                    let (ra, rb) = (dofs.row_of[tet[a]], dofs.row_of[tet[b]]);
+                    if ra != NO_SLOT && rb != NO_SLOT {
+                        s[4 * a + b] = m.slot(ra as usize, rb).expect("pattern contains every tet coupling") as u32;
                     }
                 }
-                s
-            })
-            .collect();
+            }
+            s
+        };
+        let slots = if tets.len() >= PATTERN_PARALLEL_MIN {
+            tets.par_iter().with_min_len(256).map(slot_of).collect()
+        } else {
+            tets.iter().map(slot_of).collect()
+        };
         (m, slots)
     }
 
