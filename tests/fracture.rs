@@ -125,29 +125,8 @@ fn the_same_inputs_give_the_same_cracks() {
 /// comment breaks the bar, with events numbered by topology version.
 #[test]
 fn the_fracture_demo_scene_breaks_when_pulled() {
-    use ductile::config::{Params, Scene};
-    use ductile::msgs::{AppliedForce, Point, Vector3 as V};
-    let p = Params::defaults()
-        .with_file(std::path::Path::new("config/fracture_demo.yaml"), "ductile")
-        .unwrap();
-    let mut s = ductile::session::Session::from_scene(&Scene::from_params(&p).unwrap(), None, 1000.0).unwrap();
-    s.apply_force(&AppliedForce {
-        id: 1,
-        vertex: -1,
-        point: Point {
-            x: 0.3,
-            y: 0.0,
-            z: 0.525,
-        },
-        radius: 0.04,
-        force: V {
-            x: 50.0,
-            y: 0.0,
-            z: 0.0,
-        },
-        ..Default::default()
-    })
-    .unwrap();
+    let mut s = common::scene_session("config/fracture_demo.yaml");
+    s.apply_force(&common::tip_push([50.0, 0.0, 0.0], 0.04, 0.0)).unwrap();
     let mut events = Vec::new();
     for _ in 0..1000 {
         s.step().unwrap();

@@ -6,7 +6,7 @@
 mod common;
 
 use common::{Lcg, meshes_dir};
-use ductile::sim::fracture::{pieces_by_faces, pieces_by_vertices, separate_pinches, split_vertex};
+use ductile::sim::fracture::{pieces_by_faces, pieces_by_vertices, split_and_separate};
 use ductile::sim::{TetMesh, load_mesh, mesh::boundary_faces};
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
@@ -88,22 +88,14 @@ fn random_splits(mesh: TetMesh, splits: usize, seed: u64, name: &str) {
         if n.norm() < 1e-3 {
             continue;
         }
-        let Some(new) = split_vertex(&mut tets, &x, v, &n.normalize()) else {
+        let Some((new, sep)) = split_and_separate(&mut tets, &mut x, v, &n.normalize()) else {
             continue;
         };
-        x.push(x[v]);
-        let mut near: Vec<usize> = tets
-            .iter()
-            .filter(|t| t.contains(&v) || t.contains(&new))
-            .flat_map(|t| t.iter().copied())
-            .collect();
-        near.sort_unstable();
-        near.dedup();
-        for (orig, added) in separate_pinches(&mut tets, x.len(), &near) {
-            assert_eq!(added, x.len());
-            x.push(x[orig]);
-            separated += 1;
+        assert_eq!(x[new], x[v]);
+        for (orig, added) in &sep {
+            assert_eq!(x[*added], x[*orig]);
         }
+        separated += sep.len();
         done += 1;
         if done % 50 == 0 || done == splits {
             check(&x, &tets, volume0, &format!("{name} after {done} splits"));

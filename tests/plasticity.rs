@@ -229,12 +229,7 @@ fn plasticity_is_refused_with_stvk_and_reset_clears_it() {
 /// the free end leaves most of the bend.
 #[test]
 fn the_plastic_demo_scene_stays_bent() {
-    use ductile::config::{Params, Scene};
-    use ductile::msgs::{AppliedForce, Duration, Point, Vector3 as V};
-    let p = Params::defaults()
-        .with_file(std::path::Path::new("config/plastic_demo.yaml"), "ductile")
-        .unwrap();
-    let mut s = ductile::session::Session::from_scene(&Scene::from_params(&p).unwrap(), None, 1000.0).unwrap();
+    let mut s = common::scene_session("config/plastic_demo.yaml");
     let tip = |s: &ductile::session::Session| {
         let x = s.sim().positions();
         let t: Vec<usize> = (0..x.len())
@@ -242,24 +237,7 @@ fn the_plastic_demo_scene_stays_bent() {
             .collect();
         t.iter().map(|&v| x[v].z - s.sim().mesh().vertices()[v].z).sum::<f64>() / t.len() as f64
     };
-    s.apply_force(&AppliedForce {
-        id: 1,
-        vertex: -1,
-        point: Point {
-            x: 0.3,
-            y: 0.0,
-            z: 0.525,
-        },
-        radius: 0.03,
-        force: V {
-            x: 0.0,
-            y: 0.0,
-            z: -2.0,
-        },
-        duration: Duration { sec: 1, nanosec: 0 },
-        ..Default::default()
-    })
-    .unwrap();
+    s.apply_force(&common::tip_push([0.0, 0.0, -2.0], 0.03, 1.0)).unwrap();
     for _ in 0..1000 {
         s.step().unwrap();
     }

@@ -122,6 +122,33 @@ pub fn separate_pinches(tets: &mut [[usize; 4]], next_vertex: usize, check: &[us
     added
 }
 
+/// [`split_vertex`], then [`separate_pinches`] around it: appends to `x` the new vertex and
+/// every vertex the separation adds (each at its original's position). Returns the new
+/// vertex and the `(original, new)` pairs of the separation; `None` (nothing changed) when
+/// one side of the plane is empty.
+pub fn split_and_separate(
+    tets: &mut [[usize; 4]],
+    x: &mut Vec<Vector3<f64>>,
+    v: usize,
+    n: &Vector3<f64>,
+) -> Option<(usize, Vec<(usize, usize)>)> {
+    let new = split_vertex(tets, x, v, n)?;
+    x.push(x[v]);
+    let mut near: Vec<usize> = tets
+        .iter()
+        .filter(|q| q.contains(&v) || q.contains(&new))
+        .flat_map(|q| q.iter().copied())
+        .collect();
+    near.sort_unstable();
+    near.dedup();
+    let separated = separate_pinches(tets, x.len(), &near);
+    for &(o, added) in &separated {
+        debug_assert_eq!(added, x.len());
+        x.push(x[o]);
+    }
+    Some((new, separated))
+}
+
 /// Connected pieces of a tet mesh, joined through shared faces: the piece of each tet
 /// (numbered by their lowest tet) and the number of pieces.
 pub fn pieces_by_faces(tets: &[[usize; 4]]) -> (Vec<usize>, usize) {

@@ -1053,22 +1053,12 @@ impl Simulation {
                 if self.fixed[origin[v]] {
                     continue;
                 }
-                let Some(new) = super::fracture::split_vertex(&mut tets, &x, v, &n) else {
+                let Some((new, separated)) = super::fracture::split_and_separate(&mut tets, &mut x, v, &n) else {
                     continue;
                 };
-                x.push(x[v]);
                 rest_x.push(rest_x[v]);
                 origin.push(origin[v]);
-                let mut near: Vec<usize> = tets
-                    .iter()
-                    .filter(|q| q.contains(&v) || q.contains(&new))
-                    .flat_map(|q| q.iter().copied())
-                    .collect();
-                near.sort_unstable();
-                near.dedup();
-                let separated = super::fracture::separate_pinches(&mut tets, x.len(), &near);
                 for &(o, _) in &separated {
-                    x.push(x[o]);
                     rest_x.push(rest_x[o]);
                     origin.push(origin[o]);
                 }

@@ -87,3 +87,39 @@ pub fn cg_params(tolerance: f64, max_iterations: usize) -> CgParams {
         ..CgParams::default()
     }
 }
+
+/// A session on the built-in scene overlaid with the parameter file `file` (e.g.
+/// `config/plastic_demo.yaml`).
+pub fn scene_session(file: &str) -> ductile::session::Session {
+    use ductile::config::{Params, Scene};
+    let p = Params::defaults()
+        .with_file(std::path::Path::new(file), "ductile")
+        .unwrap();
+    ductile::session::Session::from_scene(&Scene::from_params(&p).unwrap(), None, 1000.0).unwrap()
+}
+
+/// A force `f` [N] on the default beam's free end (the surface vertices within `radius` of the
+/// tip face's centre), for `duration` [s] (0 = until replaced).
+pub fn tip_push(f: [f64; 3], radius: f64, duration: f64) -> ductile::msgs::AppliedForce {
+    use ductile::msgs::{AppliedForce, Duration, Point, Vector3 as V};
+    AppliedForce {
+        id: 1,
+        vertex: -1,
+        point: Point {
+            x: 0.3,
+            y: 0.0,
+            z: 0.525,
+        },
+        radius,
+        force: V {
+            x: f[0],
+            y: f[1],
+            z: f[2],
+        },
+        duration: Duration {
+            sec: duration.floor() as i32,
+            nanosec: ((duration - duration.floor()) * 1e9).round() as u32,
+        },
+        ..Default::default()
+    }
+}
