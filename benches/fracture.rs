@@ -1,7 +1,8 @@
 //! The cost of fracture on the 12,960-tet beam (1.0 × 0.1 × 0.1 m, 60×6×6 cells, clamped at
 //! x = 0, pulled along x): a plain implicit step; a step plus the fracture check that finds
-//! nothing to split; and a step whose fracture check splits one vertex (rebuilding the body),
-//! followed by the next step. Target: the split step costs at most 3 plain steps.
+//! nothing to split; a step whose fracture check splits one vertex (rebuilding the body) —
+//! target: at most 3 plain steps; and the step after it, with its CG iterations (the crack has
+//! changed the stiffness, so the solve has more to do).
 //!
 //! `cargo bench --bench fracture` (medians over repeated runs, with the spread).
 
@@ -63,28 +64,37 @@ fn main() {
         c / p
     );
     // Split steps: the load breaks the beam; time the step whose check splits, plus the next.
-    let mut split = Vec::new();
+    let (mut split, mut after, mut iters) = (Vec::new(), Vec::new(), Vec::new());
     for run in 0..5 {
         let (mut sim, load) = beam(1.5e4);
         let mut ext = load.clone();
         let mut done = false;
+        let mut last_iters = 0;
         for _ in 0..3000 {
             let t = Instant::now();
-            sim.step(&ext).unwrap();
+            let r = sim.step(&ext).unwrap();
             let s = sim.fracture().unwrap();
             if !s.is_empty() {
-                ext.resize(sim.positions().len(), Vector3::zeros());
-                sim.step(&ext).unwrap();
                 split.push(t.elapsed().as_secs_f64() * 1e3);
+                ext.resize(sim.positions().len(), Vector3::zeros());
+                let t = Instant::now();
+                let r2 = sim.step(&ext).unwrap();
+                after.push(t.elapsed().as_secs_f64() * 1e3);
+                iters.push((last_iters, r2.cg.map(|c| c.iterations).unwrap_or(0)));
                 done = true;
                 break;
             }
+            last_iters = r.cg.map(|c| c.iterations).unwrap_or(0);
         }
         assert!(done, "run {run}: no split");
     }
     let (s, s10, s90) = median(split);
     println!(
-        "  step + split + next step        {s:7.2} ms ({s10:.2}–{s90:.2})  = {:.2} plain steps for the split step (target ≤ 3)",
-        (s - p) / p
+        "  step + check + split + rebuild  {s:7.2} ms ({s10:.2}–{s90:.2})  = {:.2} plain steps (target ≤ 3)",
+        s / p
+    );
+    let (a, a10, a90) = median(after);
+    println!(
+        "  the step after the split        {a:7.2} ms ({a10:.2}–{a90:.2}); CG iterations before → after: {iters:?}"
     );
 }

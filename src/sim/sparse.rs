@@ -12,8 +12,8 @@ use rayon::prelude::*;
 pub const CHUNK: usize = 3072;
 /// Below this many entries the kernels run on the calling thread.
 const PARALLEL_MIN: usize = 3 * CHUNK;
-/// Rows (or tets) from which the sparsity pattern is built in parallel.
-const PATTERN_PARALLEL_MIN: usize = 1024;
+/// Tets from which the tet-to-slot map is built in parallel.
+const PATTERN_PARALLEL_MIN: usize = 1 << 14;
 
 /// Marker for "no slot" (a block coupling a fixed vertex).
 pub const NO_SLOT: u32 = u32::MAX;
@@ -77,8 +77,7 @@ impl BlockCsr {
     pub fn from_tets(tets: &[[usize; 4]], dofs: &DofMap) -> (Self, Vec<[u32; 16]>) {
         let n = dofs.num_rows();
         // Tets around each vertex (counting sort), then each row's columns from its vertex's
-        // tets; rows are independent, so they are built in parallel (the result does not
-        // depend on the thread count).
+        // tets, sorted, into one buffer.
         let nv = dofs.row_of.len();
         let mut start = vec![0usize; nv + 1];
         for tet in tets {
@@ -97,30 +96,27 @@ impl BlockCsr {
                 fill[v] += 1;
             }
         }
-        let row = |r: usize| -> Vec<u32> {
-            let v = dofs.vertex_of[r] as usize;
-            let mut cols: Vec<u32> = star[start[v]..start[v + 1]]
-                .iter()
-                .flat_map(|&t| tets[t as usize].iter().map(|&b| dofs.row_of[b]))
-                .filter(|&rb| rb != NO_SLOT)
-                .collect();
-            cols.push(r as u32);
-            cols.sort_unstable();
-            cols.dedup();
-            cols
-        };
-        let mut adj: Vec<Vec<u32>> = if n >= PATTERN_PARALLEL_MIN {
-            (0..n).into_par_iter().with_min_len(64).map(row).collect()
-        } else {
-            (0..n).map(row).collect()
-        };
         let mut row_ptr = Vec::with_capacity(n + 1);
-        let mut cols = Vec::new();
+        let mut cols: Vec<u32> = Vec::with_capacity(n * 16);
         let mut diag = Vec::with_capacity(n);
+        let mut buf: Vec<u32> = Vec::with_capacity(128);
         row_ptr.push(0);
-        for (r, row) in adj.iter_mut().enumerate() {
-            diag.push(cols.len() + row.binary_search(&(r as u32)).unwrap_or(0));
-            cols.extend_from_slice(row);
+        for r in 0..n {
+            let v = dofs.vertex_of[r] as usize;
+            buf.clear();
+            buf.push(r as u32);
+            for &t in &star[start[v]..start[v + 1]] {
+                buf.extend(
+                    tets[t as usize]
+                        .iter()
+                        .map(|&b| dofs.row_of[b])
+                        .filter(|&rb| rb != NO_SLOT),
+                );
+            }
+            buf.sort_unstable();
+            buf.dedup();
+            diag.push(cols.len() + buf.binary_search(&(r as u32)).unwrap_or(0));
+            cols.extend_from_slice(&buf);
             row_ptr.push(cols.len());
         }
         // Upper-triangle index and, per row, the transposed blocks below the diagonal.
