@@ -1,8 +1,8 @@
 //! The cost of fracture on the 12,960-tet beam (1.0 × 0.1 × 0.1 m, 60×6×6 cells, clamped at
 //! x = 0, pulled along x): a plain implicit step; a step plus the fracture check that finds
-//! nothing to split; a step whose fracture check splits one vertex (rebuilding the body) —
-//! target: at most 3 plain steps; and the step after it, with its CG iterations (the crack has
-//! changed the stiffness, so the solve has more to do).
+//! nothing to split; and, from the state just before the first crack, that step alone against
+//! the same step with the check that splits one vertex and rebuilds the body (target: the split
+//! step costs at most 3 plain steps).
 //!
 //! `cargo bench --bench fracture` (medians over repeated runs, with the spread).
 
@@ -63,38 +63,40 @@ fn main() {
         "  step + check, no split          {c:7.2} ms ({c10:.2}–{c90:.2})  = {:.2} plain steps",
         c / p
     );
-    // Split steps: the load breaks the beam; time the step whose check splits, plus the next.
-    let (mut split, mut after, mut iters) = (Vec::new(), Vec::new(), Vec::new());
-    for run in 0..5 {
-        let (mut sim, load) = beam(1.5e4);
-        let mut ext = load.clone();
-        let mut done = false;
-        let mut last_iters = 0;
-        for _ in 0..3000 {
-            let t = Instant::now();
-            let r = sim.step(&ext).unwrap();
-            let s = sim.fracture().unwrap();
-            if !s.is_empty() {
-                split.push(t.elapsed().as_secs_f64() * 1e3);
-                ext.resize(sim.positions().len(), Vector3::zeros());
-                let t = Instant::now();
-                let r2 = sim.step(&ext).unwrap();
-                after.push(t.elapsed().as_secs_f64() * 1e3);
-                iters.push((last_iters, r2.cg.map(|c| c.iterations).unwrap_or(0)));
-                done = true;
-                break;
-            }
-            last_iters = r.cg.map(|c| c.iterations).unwrap_or(0);
+    // Split steps, compared with plain steps from the same state: run until the check first
+    // splits, keeping the state before that step; from clones of it, time the step alone and
+    // the step with the check that splits (and the rebuild).
+    let (mut sim, load) = beam(1.5e4);
+    let before = loop {
+        let saved = sim.clone();
+        sim.step(&load).unwrap();
+        if !sim.fracture().unwrap().is_empty() {
+            break saved;
         }
-        assert!(done, "run {run}: no split");
+        assert!(sim.time() < 3.0, "no split within 3 s");
+    };
+    let (mut same_plain, mut split, mut rebuild) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..7 {
+        let mut a = before.clone();
+        let t = Instant::now();
+        a.step(&load).unwrap();
+        same_plain.push(t.elapsed().as_secs_f64() * 1e3);
+        let mut b = before.clone();
+        let t = Instant::now();
+        b.step(&load).unwrap();
+        let t2 = Instant::now();
+        assert_eq!(b.fracture().unwrap().len(), 1);
+        rebuild.push(t2.elapsed().as_secs_f64() * 1e3);
+        split.push(t.elapsed().as_secs_f64() * 1e3);
     }
+    let (q, q10, q90) = median(same_plain);
     let (s, s10, s90) = median(split);
+    let (r, r10, r90) = median(rebuild);
+    println!("  from the state before the first split (7 clones each):");
+    println!("    that step, no check            {q:7.2} ms ({q10:.2}–{q90:.2})");
     println!(
-        "  step + check + split + rebuild  {s:7.2} ms ({s10:.2}–{s90:.2})  = {:.2} plain steps (target ≤ 3)",
-        s / p
-    );
-    let (a, a10, a90) = median(after);
-    println!(
-        "  the step after the split        {a:7.2} ms ({a10:.2}–{a90:.2}); CG iterations before → after: {iters:?}"
+        "    that step + check that splits  {s:7.2} ms ({s10:.2}–{s90:.2})  = {:.2} of that step (target ≤ 3); the check with its split and rebuild {r:.2} ms ({r10:.2}–{r90:.2}) = {:.2} plain steps",
+        s / q,
+        r / p
     );
 }
