@@ -10,7 +10,7 @@
 
 use ductile::config::Params;
 use ductile::msgs::AppliedForce;
-use ductile::record::{Qos, Recorder, TopicSpec};
+use ductile::record::{NodeTopic, Recorder, TopicSpec};
 use ductile::replay::{Input, InputBag, Pace, replay};
 use ductile::session::Session;
 use std::time::Instant;
@@ -54,12 +54,8 @@ fn main() {
             &dir,
             vec![TopicSpec {
                 name: "/ductile/mesh".into(),
-                type_name: "ductile_msgs/msg/DeformedMesh".into(),
-                qos: Qos {
-                    reliable: true,
-                    transient_local: false,
-                    depth: 1,
-                },
+                type_name: NodeTopic::Mesh.type_name().into(),
+                qos: NodeTopic::Mesh.qos(),
             }],
             n,
             "bench",

@@ -11,7 +11,7 @@ use crate::msgs::{
     AppliedForce, Clock, DiagnosticArray, DiagnosticStatus, GripperState, Header, KeyValue, SetBoolRequest,
     SetBoolResponse, Time, TriggerRequest, TriggerResponse,
 };
-use crate::record::{Qos as RecQos, Recorder, TopicSpec};
+use crate::record::{NodeTopic as Io, Recorder, TopicSpec};
 use crate::rosargs::RosArgs;
 use crate::session::{ForceChange, Publish, Session};
 use ros2_client::dds::rustdds::mio1;
@@ -172,52 +172,10 @@ fn ros_type_code(kind: Kind) -> u8 {
 /// Every node has `use_sim_time`; this one is the clock, so it stays false.
 const USE_SIM_TIME: &str = "use_sim_time";
 
-/// The node's topics, in recording order.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Io {
-    Force,
-    Gripper,
-    Mesh,
-    Markers,
-    Fracture,
-    Contacts,
-    Diagnostics,
-    Clock,
-}
-
-impl Io {
-    const ALL: [Io; 8] = [
-        Io::Force,
-        Io::Gripper,
-        Io::Mesh,
-        Io::Markers,
-        Io::Fracture,
-        Io::Contacts,
-        Io::Diagnostics,
-        Io::Clock,
-    ];
-    /// Name relative to the node, package, type, QoS (reliable, transient local, depth).
-    fn spec(self) -> (&'static str, &'static str, &'static str, (bool, bool, usize)) {
-        match self {
-            Io::Force => ("~/applied_force", "ductile_msgs", "AppliedForce", (true, false, 100)),
-            Io::Gripper => ("~/gripper", "ductile_msgs", "GripperState", (true, false, 10)),
-            Io::Mesh => ("~/mesh", "ductile_msgs", "DeformedMesh", (true, false, 1)),
-            Io::Markers => (
-                "~/stress_markers",
-                "visualization_msgs",
-                "MarkerArray",
-                (true, false, 1),
-            ),
-            Io::Fracture => ("~/fracture", "ductile_msgs", "FractureEvent", (true, true, 100)),
-            Io::Contacts => ("~/contacts", "ductile_msgs", "ContactState", (true, false, 10)),
-            Io::Diagnostics => ("/diagnostics", "diagnostic_msgs", "DiagnosticArray", (true, false, 10)),
-            Io::Clock => ("/clock", "rosgraph_msgs", "Clock", (false, false, 1)),
-        }
-    }
-    fn qos(self) -> QosProfile {
-        let (r, t, d) = self.spec().3;
-        qos(r, t, d)
-    }
+/// QoS profile of a topic of the table.
+fn topic_qos(t: Io) -> QosProfile {
+    let q = t.qos();
+    qos(q.reliable, q.transient_local, q.depth)
 }
 
 /// The recording and the channel of each recorded topic.
@@ -383,8 +341,9 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
 
     macro_rules! io {
         ($kind:ident, $io:expr) => {{
-            let (rel, pkg, ty, _) = $io.spec();
-            $kind!(rel, pkg, ty, $io.qos())
+            let io: Io = $io;
+            let (pkg, ty) = io.package_and_type();
+            $kind!(io.name(), pkg, ty, topic_qos(io))
         }};
     }
     let publish_clock = setup.params.bool("publish_clock")?;
@@ -956,7 +915,7 @@ fn start_recording(
         if io == Io::Clock && !publish_clock {
             continue;
         }
-        let (rel, pkg, ty, (reliable, transient_local, depth)) = io.spec();
+        let rel = io.name();
         let full = resolve(rel)?.to_string();
         let local = rel.trim_start_matches("~/").trim_start_matches('/');
         let hit = wanted
@@ -971,19 +930,15 @@ fn start_recording(
         channels[io as usize] = Some(specs.len());
         specs.push(TopicSpec {
             name: full,
-            type_name: format!("{pkg}/msg/{ty}"),
-            qos: RecQos {
-                reliable,
-                transient_local,
-                depth,
-            },
+            type_name: io.type_name().into(),
+            qos: io.qos(),
         });
     }
     if let Some(i) = matched.iter().position(|m| !m) {
         anyhow::bail!(
             "parameter 'record_topics': '{}' is not a topic of this node (topics: {})",
             wanted[i],
-            Io::ALL.map(|io| io.spec().0).join(", ")
+            Io::ALL.map(|io| io.name()).join(", ")
         );
     }
     let recorder = Recorder::start(

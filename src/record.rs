@@ -54,6 +54,83 @@ impl Qos {
     }
 }
 
+/// The node's topics (SPEC §3), in recording order: name relative to the node, type, QoS.
+/// The node creates them from this table, records them, and replay writes its outputs under them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NodeTopic {
+    Force,
+    Gripper,
+    Mesh,
+    Markers,
+    Fracture,
+    Contacts,
+    Diagnostics,
+    Clock,
+}
+
+impl NodeTopic {
+    pub const ALL: [NodeTopic; 8] = [
+        NodeTopic::Force,
+        NodeTopic::Gripper,
+        NodeTopic::Mesh,
+        NodeTopic::Markers,
+        NodeTopic::Fracture,
+        NodeTopic::Contacts,
+        NodeTopic::Diagnostics,
+        NodeTopic::Clock,
+    ];
+
+    /// `~/name` (relative to the node) or `/name`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            NodeTopic::Force => "~/applied_force",
+            NodeTopic::Gripper => "~/gripper",
+            NodeTopic::Mesh => "~/mesh",
+            NodeTopic::Markers => "~/stress_markers",
+            NodeTopic::Fracture => "~/fracture",
+            NodeTopic::Contacts => "~/contacts",
+            NodeTopic::Diagnostics => "/diagnostics",
+            NodeTopic::Clock => "/clock",
+        }
+    }
+
+    /// `package/msg/Type`.
+    pub const fn type_name(self) -> &'static str {
+        match self {
+            NodeTopic::Force => "ductile_msgs/msg/AppliedForce",
+            NodeTopic::Gripper => "ductile_msgs/msg/GripperState",
+            NodeTopic::Mesh => "ductile_msgs/msg/DeformedMesh",
+            NodeTopic::Markers => "visualization_msgs/msg/MarkerArray",
+            NodeTopic::Fracture => "ductile_msgs/msg/FractureEvent",
+            NodeTopic::Contacts => "ductile_msgs/msg/ContactState",
+            NodeTopic::Diagnostics => "diagnostic_msgs/msg/DiagnosticArray",
+            NodeTopic::Clock => "rosgraph_msgs/msg/Clock",
+        }
+    }
+
+    /// `(package, Type)`.
+    pub fn package_and_type(self) -> (&'static str, &'static str) {
+        let (pkg, rest) = self.type_name().split_once("/msg/").expect("package/msg/Type");
+        (pkg, rest)
+    }
+
+    pub const fn qos(self) -> Qos {
+        let (reliable, transient_local, depth) = match self {
+            NodeTopic::Force => (true, false, 100),
+            NodeTopic::Gripper => (true, false, 10),
+            NodeTopic::Mesh | NodeTopic::Markers => (true, false, 1),
+            NodeTopic::Fracture => (true, true, 100),
+            NodeTopic::Contacts | NodeTopic::Diagnostics => (true, false, 10),
+            NodeTopic::Clock => (false, false, 1),
+        };
+        Qos {
+            reliable,
+            transient_local,
+            depth,
+        }
+    }
+}
+
 /// A topic to record.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TopicSpec {

@@ -10,15 +10,15 @@
 //! first step that starts at or after `t`, as in the node.
 
 use crate::config::{ConfigError, Params, Scene};
-use crate::msgdef::{definition, full_definition, parse_msg};
+use crate::msgdef::{full_definition, parse_msg};
 use crate::msgs::{AppliedForce, GripperState};
-use crate::record::{Qos, RecordError, Recorder, TIMELINE_RECORD, TopicSpec};
+use crate::record::{NodeTopic, RecordError, Recorder, TIMELINE_RECORD, TopicSpec};
 use crate::session::{Publish, Session};
 use serde::de::DeserializeOwned;
 use std::path::{Path, PathBuf};
 
-pub const FORCE_TYPE: &str = "ductile_msgs/msg/AppliedForce";
-pub const GRIPPER_TYPE: &str = "ductile_msgs/msg/GripperState";
+pub const FORCE_TYPE: &str = NodeTopic::Force.type_name();
+pub const GRIPPER_TYPE: &str = NodeTopic::Gripper.type_name();
 
 #[derive(Debug, thiserror::Error)]
 pub enum ReplayError {
@@ -151,7 +151,6 @@ fn check_schema(type_name: &str, encoding: &str, data: &[u8]) -> Result<(), Stri
             ));
         }
     }
-    debug_assert!(definition(type_name).is_some());
     Ok(())
 }
 
@@ -378,33 +377,24 @@ pub fn replay(
         .or_else(|| bag.gripper_topic.as_deref().and_then(|t| t.strip_suffix("/gripper")))
         .unwrap_or("/ductile")
         .to_string();
-    let topic = |name: &str, ty: &str, qos: Qos| TopicSpec {
-        name: format!("{base}/{name}"),
-        type_name: ty.into(),
-        qos,
-    };
-    let reliable = |depth| Qos {
-        reliable: true,
-        transient_local: false,
-        depth,
-    };
+    // Inputs (as applied) and the outputs replay makes, under the node's names and QoS.
+    let recorded = [
+        NodeTopic::Force,
+        NodeTopic::Gripper,
+        NodeTopic::Mesh,
+        NodeTopic::Markers,
+        NodeTopic::Fracture,
+    ];
     let recorder = Recorder::start(
         out,
-        vec![
-            topic("applied_force", FORCE_TYPE, reliable(100)),
-            topic("gripper", GRIPPER_TYPE, reliable(10)),
-            topic("mesh", "ductile_msgs/msg/DeformedMesh", reliable(1)),
-            topic("stress_markers", "visualization_msgs/msg/MarkerArray", reliable(1)),
-            topic(
-                "fracture",
-                "ductile_msgs/msg/FractureEvent",
-                Qos {
-                    reliable: true,
-                    transient_local: true,
-                    depth: 100,
-                },
-            ),
-        ],
+        recorded
+            .iter()
+            .map(|t| TopicSpec {
+                name: format!("{base}/{}", t.name().trim_start_matches("~/")),
+                type_name: t.type_name().into(),
+                qos: t.qos(),
+            })
+            .collect(),
         crate::record::QUEUE_CAPACITY,
         &format!("ductile {} replay", env!("CARGO_PKG_VERSION")),
     )?

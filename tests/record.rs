@@ -3,7 +3,7 @@
 #![cfg(feature = "record")]
 
 use ductile::msgs::{DeformedMesh, Header, Time};
-use ductile::record::{Qos, Recorder, TopicSpec};
+use ductile::record::{NodeTopic, Recorder, TopicSpec};
 
 fn mesh(i: u32, n: usize) -> DeformedMesh {
     DeformedMesh {
@@ -19,12 +19,8 @@ fn mesh(i: u32, n: usize) -> DeformedMesh {
 fn spec() -> Vec<TopicSpec> {
     vec![TopicSpec {
         name: "/ductile/mesh".into(),
-        type_name: "ductile_msgs/msg/DeformedMesh".into(),
-        qos: Qos {
-            reliable: true,
-            transient_local: false,
-            depth: 1,
-        },
+        type_name: NodeTopic::Mesh.type_name().into(),
+        qos: NodeTopic::Mesh.qos(),
     }]
 }
 

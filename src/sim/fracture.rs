@@ -6,17 +6,6 @@
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
 
-/// Tets around each vertex, ascending.
-pub fn vertex_stars(tets: &[[usize; 4]], num_vertices: usize) -> Vec<Vec<usize>> {
-    let mut star = vec![Vec::new(); num_vertices];
-    for (t, tet) in tets.iter().enumerate() {
-        for &v in tet {
-            star[v].push(t);
-        }
-    }
-    star
-}
-
 fn find(parent: &mut [usize], mut i: usize) -> usize {
     while parent[i] != i {
         parent[i] = parent[parent[i]];

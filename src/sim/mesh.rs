@@ -223,6 +223,29 @@ fn check_tet_volume(t: usize, p: [Vector3<f64>; 4]) -> Result<(), MeshError> {
 }
 
 /// Boundary triangles of a tet list (see [`TetMesh::boundary_faces`]).
+/// The tets around each vertex, as a compressed table: the entries of vertex `v` are
+/// `list[start[v]..start[v + 1]]`, each `(tet, local index of v in it)`, tets ascending.
+pub fn vertex_incidence(tets: &[[usize; 4]], num_vertices: usize) -> (Vec<usize>, Vec<(u32, u8)>) {
+    let mut start = vec![0usize; num_vertices + 1];
+    for t in tets {
+        for &v in t {
+            start[v + 1] += 1;
+        }
+    }
+    for i in 0..num_vertices {
+        start[i + 1] += start[i];
+    }
+    let mut fill = start.clone();
+    let mut list = vec![(0u32, 0u8); start[num_vertices]];
+    for (t, tet) in tets.iter().enumerate() {
+        for (a, &v) in tet.iter().enumerate() {
+            list[fill[v]] = (t as u32, a as u8);
+            fill[v] += 1;
+        }
+    }
+    (start, list)
+}
+
 pub fn boundary_faces(tets: &[[usize; 4]]) -> Vec<[usize; 3]> {
     let mut keyed: Vec<([usize; 3], u32, u8)> = Vec::with_capacity(tets.len() * 4);
     for (t, tet) in tets.iter().enumerate() {

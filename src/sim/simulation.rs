@@ -376,6 +376,8 @@ struct Workspace {
     xf: Vec<Vector3<f64>>,
     backup_x: Vec<Vector3<f64>>,
     backup_v: Vec<Vector3<f64>>,
+    /// Plastic strains at the start of the step (restored when the step is refused).
+    backup_plastic: Vec<[f64; 6]>,
 }
 
 /// A deformable tet-mesh body with its simulation state.
@@ -931,15 +933,16 @@ impl Simulation {
     ) -> Result<StepReport, SimError> {
         self.check_forces(ext)?;
         // A refused step leaves the plastic strains as they were too.
-        let saved = self.params.plasticity.enabled().then(|| self.plastic.clone());
+        let plastic = self.params.plasticity.enabled();
+        if plastic {
+            self.ws.backup_plastic.clone_from(&self.plastic);
+        }
         let r = match self.params.integrator {
             Integrator::ImplicitEuler => self.step_implicit(ext, observe),
             Integrator::ExplicitEuler => self.step_explicit(ext, observe),
         };
-        if r.is_err()
-            && let Some(p) = saved
-        {
-            self.plastic = p;
+        if r.is_err() && plastic {
+            self.plastic.clone_from(&self.ws.backup_plastic);
         }
         r
     }
@@ -1592,8 +1595,12 @@ impl Simulation {
 
     /// Volume-weighted average at each vertex of a per-tet value.
     pub fn vertex_average(&self, per_tet: &[f64]) -> Vec<f64> {
-        let vol: Vec<f64> = self.rest.iter().map(|r| r.volume).collect();
-        vertex_average(self.mesh.tets(), &vol, per_tet, self.mesh.num_vertices())
+        vertex_average(
+            self.mesh.tets(),
+            self.rest.iter().map(|r| r.volume),
+            per_tet,
+            self.mesh.num_vertices(),
+        )
     }
 }
 
@@ -1669,27 +1676,11 @@ struct Incidence {
 
 impl Incidence {
     fn new(tets: &[[usize; 4]], nv: usize, tet_slots: &[[u32; 16]]) -> Self {
-        let mut count = vec![0usize; nv + 1];
-        for t in tets {
-            for &v in t {
-                count[v + 1] += 1;
-            }
-        }
-        for i in 0..nv {
-            count[i + 1] += count[i];
-        }
-        let ptr = count.clone();
-        let mut fill = count;
-        let mut list = vec![(0u32, 0u8); ptr[nv]];
-        let mut slots = vec![[NO_SLOT; 4]; ptr[nv]];
-        for (t, tet) in tets.iter().enumerate() {
-            for (a, &v) in tet.iter().enumerate() {
-                let k = fill[v];
-                list[k] = (t as u32, a as u8);
-                slots[k] = [0, 1, 2, 3].map(|b| tet_slots[t][4 * a + b]);
-                fill[v] += 1;
-            }
-        }
+        let (ptr, list) = super::mesh::vertex_incidence(tets, nv);
+        let slots = list
+            .iter()
+            .map(|&(t, a)| [0, 1, 2, 3].map(|b| tet_slots[t as usize][4 * a as usize + b]))
+            .collect();
         Self { ptr, list, slots }
     }
 

@@ -76,26 +76,8 @@ impl BlockCsr {
     /// vertex is fixed).
     pub fn from_tets(tets: &[[usize; 4]], dofs: &DofMap) -> (Self, Vec<[u32; 16]>) {
         let n = dofs.num_rows();
-        // Tets around each vertex (counting sort), then each row's columns from its vertex's
-        // tets, sorted, into one buffer.
-        let nv = dofs.row_of.len();
-        let mut start = vec![0usize; nv + 1];
-        for tet in tets {
-            for &v in tet {
-                start[v + 1] += 1;
-            }
-        }
-        for i in 0..nv {
-            start[i + 1] += start[i];
-        }
-        let mut fill = start.clone();
-        let mut star = vec![0u32; start[nv]];
-        for (t, tet) in tets.iter().enumerate() {
-            for &v in tet {
-                star[fill[v]] = t as u32;
-                fill[v] += 1;
-            }
-        }
+        // Each row's columns from the tets around its vertex, sorted, into one buffer.
+        let (start, star) = super::mesh::vertex_incidence(tets, dofs.row_of.len());
         let mut row_ptr = Vec::with_capacity(n + 1);
         let mut cols: Vec<u32> = Vec::with_capacity(n * 16);
         let mut diag = Vec::with_capacity(n);
@@ -105,7 +87,7 @@ impl BlockCsr {
             let v = dofs.vertex_of[r] as usize;
             buf.clear();
             buf.push(r as u32);
-            for &t in &star[start[v]..start[v + 1]] {
+            for &(t, _) in &star[start[v]..start[v + 1]] {
                 buf.extend(
                     tets[t as usize]
                         .iter()

@@ -46,10 +46,15 @@ pub fn von_mises(s: &Matrix3<f64>) -> f64 {
 }
 
 /// Volume-weighted average of a per-tet value at each vertex.
-pub fn vertex_average(tets: &[[usize; 4]], volumes: &[f64], per_tet: &[f64], num_vertices: usize) -> Vec<f64> {
+pub fn vertex_average(
+    tets: &[[usize; 4]],
+    volumes: impl IntoIterator<Item = f64>,
+    per_tet: &[f64],
+    num_vertices: usize,
+) -> Vec<f64> {
     let mut sum = vec![0.0; num_vertices];
     let mut w = vec![0.0; num_vertices];
-    for ((tet, &v), &val) in tets.iter().zip(volumes).zip(per_tet) {
+    for ((tet, v), &val) in tets.iter().zip(volumes).zip(per_tet) {
         for &i in tet {
             sum[i] += v * val;
             w[i] += v;
@@ -87,7 +92,7 @@ mod tests {
     #[test]
     fn vertex_average_is_volume_weighted() {
         let tets = [[0, 1, 2, 3], [1, 2, 3, 4]];
-        let avg = vertex_average(&tets, &[1.0, 3.0], &[10.0, 20.0], 5);
+        let avg = vertex_average(&tets, [1.0, 3.0], &[10.0, 20.0], 5);
         assert_eq!(avg, vec![10.0, 17.5, 17.5, 17.5, 20.0]);
     }
 }
