@@ -60,5 +60,17 @@ ductile:
     input:
       max_force: 1000.0             # [N] larger AppliedForce magnitudes are rejected
 
+    contact:                        # gripper (~/gripper) and static colliders touching the surface
+      stiffness: 1.0e4              # [N/m] penalty per contact vertex, normal and tangential (stick)
+      damping: 1.0                  # [N s/m] per contact vertex, on the velocity relative to the collider
+      friction: 0.5                 # [-] Coulomb coefficient of colliders that give a negative one
+
+    static_colliders:               # shapes that never move, as parallel lists (one entry each)
+      names: []                     # e.g. [table]
+      shapes: []                    # box | sphere | cylinder
+      dimensions: []                # [m] box: x y z; sphere: r; cylinder: height radius (along z)
+      poses: []                     # 7 per collider: x y z [m], qx qy qz qw
+      friction: []                  # per collider (negative = contact.friction); [] = all default
+
     record: ""                      # rosbag2 directory to record to ("" = off); must not exist
     record_topics: []               # topics to record ([] = every input and output)

@@ -6,6 +6,8 @@ use crate::sim::{
     CgParams, Fracture, Integrator, LoadedMesh, Material, ModelKind, NewtonParams, Plasticity, Rayleigh, SimParams,
     TetMesh, load_mesh,
 };
+use crate::contact::ContactParams;
+use crate::msgs::{Collider, Point, Pose, Quaternion, SolidPrimitive};
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -103,6 +105,9 @@ const RUNTIME: &[&str] = &[
     "markers.stress_min",
     "markers.stress_max",
     "input.max_force",
+    "contact.stiffness",
+    "contact.damping",
+    "contact.friction",
 ];
 
 const BIG: f64 = 1e300;
@@ -331,6 +336,58 @@ fn build_specs() -> Vec<ParamSpec> {
             spec("input.max_force", Double, "largest accepted AppliedForce magnitude [N]"),
             0.0,
             BIG,
+        ),
+        r(
+            spec(
+                "contact.stiffness",
+                Double,
+                "penalty stiffness per contact vertex, normal and tangential (stick) [N/m]",
+            ),
+            1e-300,
+            BIG,
+        ),
+        r(
+            spec(
+                "contact.damping",
+                Double,
+                "contact damping per contact vertex, on the velocity relative to the collider [N s/m]",
+            ),
+            0.0,
+            BIG,
+        ),
+        r(
+            spec(
+                "contact.friction",
+                Double,
+                "Coulomb friction coefficient of colliders that give a negative one [-]",
+            ),
+            0.0,
+            BIG,
+        ),
+        spec(
+            "static_colliders.names",
+            StringArray,
+            "names of colliders that never move (e.g. a table); one entry per collider",
+        ),
+        spec(
+            "static_colliders.shapes",
+            StringArray,
+            "per static collider: box, sphere or cylinder",
+        ),
+        spec(
+            "static_colliders.dimensions",
+            DoubleArray,
+            "per static collider, in order [m]: box x y z (full sizes), sphere radius, cylinder height radius (along its z)",
+        ),
+        spec(
+            "static_colliders.poses",
+            DoubleArray,
+            "per static collider, 7 values: x y z [m] qx qy qz qw (centre and unit quaternion, world frame)",
+        ),
+        spec(
+            "static_colliders.friction",
+            DoubleArray,
+            "per static collider: Coulomb friction coefficient (negative = contact.friction); [] = all contact.friction",
         ),
         spec(
             "record",
@@ -748,6 +805,112 @@ pub struct Scene {
     pub world_frame: String,
     pub mesh: MeshSpec,
     pub sim: SimParams,
+    pub contact: ContactParams,
+    /// Validated colliders that never move.
+    pub static_colliders: Vec<Collider>,
+}
+
+/// Reads `contact.*`.
+pub fn contact_params(p: &Params) -> Result<ContactParams, ConfigError> {
+    let c = ContactParams {
+        stiffness: p.f64("contact.stiffness")?,
+        damping: p.f64("contact.damping")?,
+        friction: p.f64("contact.friction")?,
+    };
+    c.validate().map_err(|(key, message)| ConfigError::Invalid {
+        key: key.into(),
+        message,
+    })?;
+    Ok(c)
+}
+
+/// Reads `static_colliders.*` (parallel lists) into checked colliders.
+pub fn static_colliders(p: &Params) -> Result<Vec<Collider>, ConfigError> {
+    let names = p.string_array("static_colliders.names")?;
+    let shapes = p.string_array("static_colliders.shapes")?;
+    let dims = p.f64s("static_colliders.dimensions")?;
+    let poses = p.f64s("static_colliders.poses")?;
+    let friction = p.f64s("static_colliders.friction")?;
+    let invalid = |key: &str, message: String| ConfigError::Invalid {
+        key: key.into(),
+        message,
+    };
+    let n = names.len();
+    if shapes.len() != n {
+        return Err(invalid(
+            "static_colliders.shapes",
+            format!("{} shapes for {n} names", shapes.len()),
+        ));
+    }
+    if poses.len() != 7 * n {
+        return Err(invalid(
+            "static_colliders.poses",
+            format!("{} values for {n} colliders; 7 each (x y z qx qy qz qw)", poses.len()),
+        ));
+    }
+    if !(friction.is_empty() || friction.len() == n) {
+        return Err(invalid(
+            "static_colliders.friction",
+            format!("{} values for {n} colliders; one each, or none", friction.len()),
+        ));
+    }
+    let mut colliders = Vec::with_capacity(n);
+    let mut at = 0;
+    for (i, (name, shape)) in names.iter().zip(shapes).enumerate() {
+        let (r#type, count) = match shape.as_str() {
+            "box" => (SolidPrimitive::BOX, 3),
+            "sphere" => (SolidPrimitive::SPHERE, 1),
+            "cylinder" => (SolidPrimitive::CYLINDER, 2),
+            other => {
+                return Err(invalid(
+                    "static_colliders.shapes",
+                    format!("[{i}] '{other}' is not box, sphere or cylinder"),
+                ));
+            }
+        };
+        let Some(d) = dims.get(at..at + count) else {
+            return Err(invalid(
+                "static_colliders.dimensions",
+                format!(
+                    "{} values are too few: collider {i} ('{name}', {shape}) needs {count} from index {at}",
+                    dims.len()
+                ),
+            ));
+        };
+        at += count;
+        let q = &poses[7 * i..7 * i + 7];
+        colliders.push(Collider {
+            name: name.clone(),
+            shape: SolidPrimitive {
+                r#type,
+                dimensions: d.to_vec(),
+                ..Default::default()
+            },
+            pose: Pose {
+                position: Point {
+                    x: q[0],
+                    y: q[1],
+                    z: q[2],
+                },
+                orientation: Quaternion {
+                    x: q[3],
+                    y: q[4],
+                    z: q[5],
+                    w: q[6],
+                },
+            },
+            friction: friction.get(i).copied().unwrap_or(-1.0),
+        });
+    }
+    if at != dims.len() {
+        return Err(invalid(
+            "static_colliders.dimensions",
+            format!("{} values, but the shapes use {at}", dims.len()),
+        ));
+    }
+    crate::session::validate_colliders(&colliders)
+        .map_err(|e| invalid(&format!("static_colliders ({})", e.field), e.reason))?;
+    Ok(colliders)
 }
 
 /// Reads the simulation parameters (material, model, integrator, solver, damping, gravity).
@@ -863,6 +1026,8 @@ impl Scene {
                 fixed_box,
             },
             sim: sim_params(p)?,
+            contact: contact_params(p)?,
+            static_colliders: static_colliders(p)?,
         })
     }
 

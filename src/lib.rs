@@ -1,7 +1,7 @@
 //! ductile: soft, elasto-plastic, breakable objects for robotics stacks, simulated by
 //! corotated tetrahedral FEM.
 //!
-//! [`sim`] is the pure simulation core; [`config`] reads the ROS 2 parameter file shared by
+//! [`sim`] is the pure simulation core; [`contact`] touches it with rigid colliders (parry3d); [`config`] reads the ROS 2 parameter file shared by
 //! the node and the headless commands; [`vtk`] writes results for ParaView; [`msgdef`] reads
 //! the `.msg` interface definitions of `msg/` (package `ductile_msgs`).
 //!
@@ -24,6 +24,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod config;
+pub mod contact;
 pub mod msgdef;
 pub mod msgs;
 #[cfg(feature = "ros")]

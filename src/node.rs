@@ -197,8 +197,6 @@ struct Outputs {
     mesh: Publisher<crate::msgs::DeformedMesh>,
     markers: Publisher<crate::msgs::MarkerArray>,
     fracture: Publisher<crate::msgs::FractureEvent>,
-    // Created so the interface is complete; the contact model fills it.
-    #[allow(dead_code)]
     contacts: Publisher<crate::msgs::ContactState>,
     diagnostics: Publisher<DiagnosticArray>,
     clock: Option<Publisher<Clock>>,
@@ -602,6 +600,18 @@ impl Runner {
                 self.stats.publish_failures += 1;
             }
         }
+        if let Some(c) = self.session.contact_message() {
+            let w = c.colliders.iter().flat_map(|c| {
+                let (f, t) = (&c.wrench.force, &c.wrench.torque);
+                [f.x, f.y, f.z, t.x, t.y, t.z, c.max_penetration]
+            });
+            if w.into_iter().all(f64::is_finite) {
+                self.record(Io::Contacts, &c);
+                if self.outputs.contacts.publish(c).is_err() {
+                    self.stats.publish_failures += 1;
+                }
+            }
+        }
     }
 
     fn drain_inputs(&mut self) {
@@ -764,7 +774,9 @@ impl Runner {
         }
         let sim = config::sim_params(&p).map_err(|e| e.to_string())?;
         let settings = Settings::from(&p).map_err(|e| e.to_string())?;
+        let contact = config::contact_params(&p).map_err(|e| e.to_string())?;
         self.session.sim_mut().set_params(sim).map_err(|e| e.to_string())?;
+        self.session.set_contact_params(contact);
         self.session.max_force = p.f64("input.max_force").map_err(|e| e.to_string())?;
         if settings.real_time_factor != self.settings.real_time_factor || settings.paused != self.settings.paused {
             self.anchor = (Instant::now(), self.session.time());

@@ -384,6 +384,7 @@ pub fn replay(
         NodeTopic::Mesh,
         NodeTopic::Markers,
         NodeTopic::Fracture,
+        NodeTopic::Contacts,
     ];
     let recorder = Recorder::start(
         out,
@@ -417,6 +418,10 @@ pub fn replay(
         summary.outputs += 1;
         if markers {
             recorder.record(3, t, &session.markers_message(&vm, lo, hi))?;
+            summary.outputs += 1;
+        }
+        if let Some(c) = session.contact_message() {
+            recorder.record(5, t, &c)?;
             summary.outputs += 1;
         }
         Ok(())

@@ -6,8 +6,9 @@
 //! field was wrong and why.
 
 use crate::config::{ConfigError, Scene};
+use crate::contact::{ContactParams, Contacts};
 use crate::msgs::{
-    AppliedForce, ColorRGBA, DeformedMesh, FractureEvent, GripperState, Header, Marker, MarkerArray, Point, Pose,
+    AppliedForce, Collider, ColorRGBA, ContactState, DeformedMesh, FractureEvent, GripperState, Header, Marker, MarkerArray, Point, Pose,
     Quaternion, SolidPrimitive, Time, Vector3 as MsgVector3,
 };
 use crate::sim::{SimError, SimParams, Simulation, StepReport, TetMesh};
@@ -79,6 +80,7 @@ pub struct Session {
     surface_vertices: Vec<usize>,
     slots: BTreeMap<u32, ForceSlot>,
     gripper: Option<GripperState>,
+    contacts: Contacts,
     ext: Vec<Vector3<f64>>,
     /// Simulation time before the last reset: stamps stay monotonic across resets.
     time_offset: f64,
@@ -107,10 +109,33 @@ impl Session {
     /// also looked up).
     pub fn from_scene(scene: &Scene, params_dir: Option<&Path>, max_force: f64) -> Result<Self, ConfigError> {
         let (mesh, fixed) = scene.build_mesh(params_dir)?;
-        Self::new(mesh, &fixed, scene.sim, &scene.world_frame, max_force).map_err(|e| ConfigError::Invalid {
-            key: "mesh".into(),
-            message: e.to_string(),
-        })
+        let mut s =
+            Self::new(mesh, &fixed, scene.sim, &scene.world_frame, max_force).map_err(|e| ConfigError::Invalid {
+                key: "mesh".into(),
+                message: e.to_string(),
+            })?;
+        s.set_contact_params(scene.contact);
+        s.set_static_colliders(&scene.static_colliders);
+        Ok(s)
+    }
+
+    pub fn contacts(&self) -> &Contacts {
+        &self.contacts
+    }
+
+    /// Sets `contact.*` (validated by the caller, see [`ContactParams::validate`]).
+    pub fn set_contact_params(&mut self, params: ContactParams) {
+        self.contacts.set_params(params);
+    }
+
+    /// Sets the colliders that never move (validated, see [`validate_colliders`]).
+    pub fn set_static_colliders(&mut self, colliders: &[Collider]) {
+        self.contacts.set_static(colliders);
+    }
+
+    /// `~/contacts` for the last step, if there is any collider.
+    pub fn contact_message(&self) -> Option<ContactState> {
+        (!self.contacts.is_empty()).then(|| self.contacts.message(self.header()))
     }
 
     pub fn new(
@@ -138,6 +163,7 @@ impl Session {
             surface_vertices,
             slots: BTreeMap::new(),
             gripper: None,
+            contacts: Contacts::new(ContactParams::default()),
             ext: vec![Vector3::zeros(); n],
             time_offset: 0.0,
             topology_version: 0,
@@ -336,6 +362,7 @@ impl Session {
     /// Validates and stores a `GripperState` (its contact physics is applied by the contact model).
     pub fn apply_gripper(&mut self, msg: &GripperState) -> Result<(), InputError> {
         validate_gripper(msg, &self.world_frame)?;
+        self.contacts.apply(msg, self.time())?;
         self.gripper = Some(msg.clone());
         self.input_changed = true;
         Ok(())
@@ -344,8 +371,8 @@ impl Session {
     /// One time step with the held forces. On success, timed forces count down and expire;
     /// returns the step report and the ids of the slots that expired.
     pub fn step(&mut self) -> Result<(StepReport, Vec<u32>), SimError> {
-        let report = if self.slots.is_empty() {
-            self.sim.step(&[])?
+        let ext: &[Vector3<f64>] = if self.slots.is_empty() {
+            &[]
         } else {
             self.ext.fill(Vector3::zeros());
             for s in self.slots.values() {
@@ -353,7 +380,23 @@ impl Session {
                     self.ext[v] += s.per_vertex;
                 }
             }
-            self.sim.step(&self.ext)?
+            &self.ext
+        };
+        let report = if self.contacts.is_empty() {
+            self.sim.step(ext)?
+        } else {
+            let (t, h) = (self.time_offset + self.sim.time(), self.sim.params().time_step);
+            let springs = self.contacts.springs(
+                self.sim.positions(),
+                self.sim.velocities(),
+                &self.surface_vertices,
+                t,
+                h,
+            );
+            let report = self.sim.step_with_springs(ext, springs)?;
+            self.contacts
+                .finish_step(self.sim.positions(), self.sim.velocities(), t, h);
+            report
         };
         let mut expired = Vec::new();
         for (id, s) in self.slots.iter_mut() {
@@ -417,6 +460,7 @@ impl Session {
             .filter(|&v| !fixed[v])
             .collect();
         self.ext = vec![Vector3::zeros(); self.sim.positions().len()];
+        self.contacts.retain_vertices(&self.surface_vertices);
         self.input_changed = true;
     }
 
@@ -438,6 +482,8 @@ impl Session {
             self.sim.reset();
         }
         self.slots.clear();
+        self.gripper = None;
+        self.contacts.reset();
     }
 
     fn header(&self) -> Header {
@@ -549,21 +595,24 @@ pub fn validate_gripper(msg: &GripperState, world_frame: &str) -> Result<(), Inp
             ),
         );
     }
-    if msg.colliders.len() > MAX_COLLIDERS {
+    validate_colliders(&msg.colliders)
+}
+
+/// Checks colliders: count, unique names, supported shapes with the right number of positive
+/// finite dimensions, finite poses with unit quaternions, finite friction.
+pub fn validate_colliders(colliders: &[Collider]) -> Result<(), InputError> {
+    if colliders.len() > MAX_COLLIDERS {
         return reject(
             "colliders",
-            format!(
-                "{} colliders; at most {MAX_COLLIDERS} are supported",
-                msg.colliders.len()
-            ),
+            format!("{} colliders; at most {MAX_COLLIDERS} are supported", colliders.len()),
         );
     }
-    for (i, c) in msg.colliders.iter().enumerate() {
+    for (i, c) in colliders.iter().enumerate() {
         let f = |name: &str| format!("colliders[{i}].{name}");
         if c.name.is_empty() {
             return reject(f("name"), "empty; every collider needs a unique name");
         }
-        if msg.colliders[..i].iter().any(|o| o.name == c.name) {
+        if colliders[..i].iter().any(|o| o.name == c.name) {
             return reject(f("name"), format!("'{}' is used by an earlier collider", c.name));
         }
         let (kind, dims) = match c.shape.r#type {

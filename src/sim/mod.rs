@@ -20,7 +20,7 @@ pub use meshio::{MeshFileError, load_mesh};
 pub use model::{ModelKind, Tangent};
 pub use simulation::{
     Energy, Fracture, Integrator, NewtonParams, Plasticity, Rayleigh, SimError, SimParams, Simulation, Split, Stage,
-    StaticReport, StaticSolver, StepReport,
+    StaticReport, StaticSolver, StepReport, VertexSpring,
 };
 pub use solver::{CgOutcome, CgParams, CgStop};
 pub use stress::TetStress;

@@ -188,6 +188,32 @@ pub struct Split {
     pub separated: Vec<(usize, usize)>,
 }
 
+/// A spring acting on one vertex during a time step, linearised at the start of the step
+/// (penalty contact): at the end of the step it pushes with
+/// `force − stiffness·(x_{n+1} − x_n) − damping·(v_{n+1} − velocity)`. The implicit step
+/// includes `stiffness` and `damping` in its matrix (stable for any stiffness); the explicit
+/// step applies `force − damping·(v_n − velocity)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VertexSpring {
+    pub vertex: usize,
+    /// [N] force at the start of the step.
+    pub force: Vector3<f64>,
+    /// [N/m] symmetric positive semi-definite.
+    pub stiffness: Matrix3<f64>,
+    /// [N·s/m] symmetric positive semi-definite.
+    pub damping: Matrix3<f64>,
+    /// [m/s] velocity the damping is relative to (the collider's, at the vertex).
+    pub velocity: Vector3<f64>,
+}
+
+impl VertexSpring {
+    /// The force it exerted over a step of length `h` that ended with velocity `v` (the
+    /// vertex moved by `h·v`), as the implicit step applied it.
+    pub fn force_after(&self, h: f64, v: &Vector3<f64>) -> Vector3<f64> {
+        self.force - self.stiffness * (v * h) - self.damping * (v - self.velocity)
+    }
+}
+
 /// A symmetric strain tensor as `[εx, εy, εz, γxy, γyz, γzx]` (engineering shear).
 pub fn to_voigt(e: &Matrix3<f64>) -> [f64; 6] {
     [
@@ -253,6 +279,8 @@ pub enum SimError {
     ForceCount { expected: usize, got: usize },
     #[error("external force on vertex {vertex} is not finite: {force:?}")]
     NonFiniteForce { vertex: usize, force: [f64; 3] },
+    #[error("spring on vertex {vertex}: {reason}")]
+    Spring { vertex: usize, reason: &'static str },
     #[error(
         "explicit integration is unstable at time step {time_step} s (step {step}): mechanical energy {energy:e} J exceeds {limit:e} J; the step was not taken (estimated stable step {stable:e} s)"
     )]
@@ -378,6 +406,8 @@ struct Workspace {
     backup_v: Vec<Vector3<f64>>,
     /// Plastic strains at the start of the step (restored when the step is refused).
     backup_plastic: Vec<[f64; 6]>,
+    /// Spring force per vertex (explicit step).
+    spring_forces: Vec<Vector3<f64>>,
 }
 
 /// A deformable tet-mesh body with its simulation state.
@@ -411,6 +441,8 @@ pub struct Simulation {
     steps: u64,
     monitor: ExplicitMonitor,
     last_cg_iterations: usize,
+    /// Springs of the step being taken ([`Simulation::step_with_springs`]).
+    springs: Vec<VertexSpring>,
     ws: Workspace,
 }
 
@@ -521,6 +553,7 @@ impl Simulation {
             steps: 0,
             monitor: ExplicitMonitor::default(),
             last_cg_iterations: 0,
+            springs: Vec::new(),
             ws: Workspace::default(),
             mesh,
         };
@@ -925,6 +958,37 @@ impl Simulation {
         self.step_observed(ext, &mut |_| {})
     }
 
+    /// As [`Simulation::step`] with linearised vertex springs (contact) acting during the step.
+    /// Springs on fixed vertices do nothing. On error the state is unchanged.
+    pub fn step_with_springs(&mut self, ext: &[Vector3<f64>], springs: &[VertexSpring]) -> Result<StepReport, SimError> {
+        self.check_springs(springs)?;
+        self.springs.clear();
+        self.springs.extend(springs.iter().filter(|s| !self.fixed[s.vertex]));
+        let r = self.step_observed(ext, &mut |_| {});
+        self.springs.clear();
+        r
+    }
+
+    fn check_springs(&self, springs: &[VertexSpring]) -> Result<(), SimError> {
+        for s in springs {
+            let vertex = s.vertex;
+            if vertex >= self.x.len() {
+                return Err(SimError::Spring {
+                    vertex,
+                    reason: "out of range",
+                });
+            }
+            let finite = s.force.iter().chain(&s.velocity).chain(s.stiffness.iter()).chain(s.damping.iter());
+            if !finite.into_iter().all(|c| c.is_finite()) {
+                return Err(SimError::Spring {
+                    vertex,
+                    reason: "not finite",
+                });
+            }
+        }
+        Ok(())
+    }
+
     /// As [`Simulation::step`], calling `observe` as each [`Stage`] ends (e.g. to time them).
     pub fn step_observed(
         &mut self,
@@ -1211,6 +1275,14 @@ impl Simulation {
         let energy = self.element_stages(true, observe);
         let single = self.params.cg.tolerance >= SINGLE_PRECISION_MIN_TOLERANCE;
         self.refill(Tangent::Warped, single);
+        let (a_m, b_k) = (1.0 + h * alpha, h * beta + h * h);
+        // Springs join the matrix as (h²·K_s + h·D_s)/b_k on their diagonal block, so that the
+        // operator a_m·M + b_k·K carries h²·K_s + h·D_s and K·v the matching h·(h·K_s + D_s)·v/b_k
+        // (b_k = h·(β + h) is exactly the factor of K·v in the right-hand side).
+        for s in &self.springs {
+            let r = self.dofs.row_of[s.vertex] as usize;
+            self.k.add_to_diag(r, &((s.stiffness * (h * h) + s.damping * h) / b_k));
+        }
         observe(Stage::Refill);
 
         self.gather_velocity_and_kv();
@@ -1225,6 +1297,10 @@ impl Simulation {
                 let m = self.mass[i];
                 let fe = external_force(ext, i);
                 rhs[r] = (fe + g * m - self.ws.forces[i] - vel[r] * (alpha * m) - kv[r] * (beta + h)) * h;
+            }
+            for s in &self.springs {
+                let r = self.dofs.row_of[s.vertex] as usize;
+                rhs[r] += (s.force + s.damping * s.velocity) * h;
             }
         }
         if self.ws.dv.len() != 3 * n {
@@ -1245,7 +1321,6 @@ impl Simulation {
             *q = *p;
             *p = last;
         }
-        let (a_m, b_k) = (1.0 + h * alpha, h * beta + h * h);
         self.prepare_coarse(a_m, b_k);
         let op = ShiftedOperator {
             k: &self.k,
@@ -1350,12 +1425,17 @@ impl Simulation {
             observe(Stage::Refill);
         }
         self.backup();
+        self.ws.spring_forces.clear();
+        self.ws.spring_forces.resize(self.x.len(), Vector3::zeros());
+        for s in &self.springs {
+            self.ws.spring_forces[s.vertex] += s.force - s.damping * (self.v[s.vertex] - s.velocity);
+        }
         let mut work = 0.0;
         for (r, &vi) in self.dofs.vertex_of.iter().enumerate() {
             let i = vi as usize;
             let m = self.mass[i];
             let fe = external_force(ext, i);
-            let fload = fe + g * m;
+            let fload = fe + g * m + self.ws.spring_forces[i];
             let damp = if beta > 0.0 {
                 as_vec3(&self.ws.kv)[r] * beta
             } else {

@@ -186,6 +186,16 @@ impl BlockCsr {
         }
     }
 
+    /// Adds `m` to the diagonal block of row `r` (both precisions when the values are single).
+    pub fn add_to_diag(&mut self, r: usize, m: &Matrix3<f64>) {
+        let d = self.diag[r];
+        self.vals[d] += m;
+        if self.single {
+            let at = 9 * self.up_ptr[r];
+            narrow_into(std::slice::from_ref(&self.vals[d]), &mut self.vals32[at..at + 9]);
+        }
+    }
+
     /// `y = a·diag(m)·x + b·(K·x)` for flat vectors of length `3·rows` (`m` per row).
     /// `scratch` holds a single-precision copy of `x` when the values are single.
     pub fn mul_shifted(&self, x: &[f64], y: &mut [f64], a: f64, mass: &[f64], b: f64, scratch: &mut Vec<[f32; 4]>) {

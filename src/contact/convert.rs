@@ -1,0 +1,134 @@
+//! The one place where parry's glam types meet the core's nalgebra types and the ROS messages.
+
+use crate::msgs::{self, SolidPrimitive};
+use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
+use parry3d_f64::bounding_volume::Aabb;
+use parry3d_f64::math::{Pose, Rotation, Vector};
+use parry3d_f64::shape::{Ball, Cuboid, Cylinder, Shape};
+
+pub fn to_parry(v: &Vector3<f64>) -> Vector {
+    Vector::new(v.x, v.y, v.z)
+}
+
+pub fn from_parry(v: Vector) -> Vector3<f64> {
+    Vector3::new(v.x, v.y, v.z)
+}
+
+fn pose_to_parry(p: &Isometry3<f64>) -> Pose {
+    let q = p.rotation.quaternion();
+    Pose::from_parts(
+        to_parry(&p.translation.vector),
+        Rotation::from_xyzw(q.i, q.j, q.k, q.w),
+    )
+}
+
+/// A message pose as an isometry (the quaternion normalised; validation checked it is unit).
+pub fn pose_from_msg(p: &msgs::Pose) -> Isometry3<f64> {
+    let o = &p.orientation;
+    let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(o.w, o.x, o.y, o.z));
+    Isometry3::from_parts(Translation3::new(p.position.x, p.position.y, p.position.z), q)
+}
+
+/// A collider's rigid shape in parry, with the `shape_msgs/SolidPrimitive` conventions: BOX
+/// `[x, y, z]` full sizes, SPHERE `[radius]`, CYLINDER `[height, radius]` along its local z
+/// (parry's cylinder runs along y, hence the fixed local rotation).
+#[derive(Debug, Clone)]
+pub struct RigidShape {
+    kind: Kind,
+    /// Pose of parry's shape in the collider's frame.
+    local: Isometry3<f64>,
+}
+
+#[derive(Debug, Clone)]
+enum Kind {
+    Box(Cuboid),
+    Sphere(Ball),
+    Cylinder(Cylinder),
+}
+
+/// Where a point lies inside a shape: the nearest surface point and the outward unit normal
+/// there (world frame), and the depth [m].
+#[derive(Debug, Clone, Copy)]
+pub struct Penetration {
+    pub surface: Vector3<f64>,
+    pub normal: Vector3<f64>,
+    pub depth: f64,
+}
+
+impl RigidShape {
+    /// The shape of a validated primitive (`None` for unsupported types or dimension counts).
+    pub fn from_msg(s: &SolidPrimitive) -> Option<Self> {
+        let d = &s.dimensions;
+        let (kind, local) = match (s.r#type, d.len()) {
+            (SolidPrimitive::BOX, 3) => (
+                Kind::Box(Cuboid::new(Vector::new(0.5 * d[0], 0.5 * d[1], 0.5 * d[2]))),
+                Isometry3::identity(),
+            ),
+            (SolidPrimitive::SPHERE, 1) => (Kind::Sphere(Ball::new(d[0])), Isometry3::identity()),
+            (SolidPrimitive::CYLINDER, 2) => (
+                Kind::Cylinder(Cylinder::new(0.5 * d[0], d[1])),
+                Isometry3::rotation(Vector3::x() * std::f64::consts::FRAC_PI_2),
+            ),
+            _ => return None,
+        };
+        Some(RigidShape { kind, local })
+    }
+
+    fn shape(&self) -> &dyn Shape {
+        match &self.kind {
+            Kind::Box(s) => s,
+            Kind::Sphere(s) => s,
+            Kind::Cylinder(s) => s,
+        }
+    }
+
+    /// World-frame bounding box `(min, max)` at the collider pose `pose`.
+    pub fn aabb(&self, pose: &Isometry3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+        let a = self.shape().compute_aabb(&pose_to_parry(&(pose * self.local)));
+        (from_parry(a.mins), from_parry(a.maxs))
+    }
+
+    /// The penetration of `point` into the shape at `pose`, if it is inside by more than
+    /// `min_depth`.
+    pub fn penetration(&self, pose: &Isometry3<f64>, point: &Vector3<f64>, min_depth: f64) -> Option<Penetration> {
+        let proj = self
+            .shape()
+            .project_point(&pose_to_parry(&(pose * self.local)), to_parry(point), false);
+        if !proj.is_inside {
+            return None;
+        }
+        let surface = from_parry(proj.point);
+        let (normal, depth) = Unit::try_new_and_get(surface - point, 0.0)?;
+        (depth > min_depth).then_some(Penetration {
+            surface,
+            normal: normal.into_inner(),
+            depth,
+        })
+    }
+}
+
+/// parry's bounding-volume hierarchy over points: the indices of `points` inside each box.
+pub struct PointBvh(parry3d_f64::partitioning::Bvh);
+
+impl PointBvh {
+    pub fn new(points: impl Iterator<Item = Vector3<f64>>) -> Self {
+        let leaves: Vec<Aabb> = points
+            .map(|p| {
+                let p = to_parry(&p);
+                Aabb::new(p, p)
+            })
+            .collect();
+        PointBvh(parry3d_f64::partitioning::Bvh::from_leaves(
+            parry3d_f64::partitioning::BvhBuildStrategy::Binned,
+            &leaves,
+        ))
+    }
+
+    /// Leaf indices whose point lies in `[min, max]` (ascending).
+    pub fn inside(&self, min: &Vector3<f64>, max: &Vector3<f64>) -> Vec<usize> {
+        let b = Aabb::new(to_parry(min), to_parry(max));
+        let mut hits: Vec<usize> = self.0.intersect_aabb(&b).map(|i| i as usize).collect();
+        hits.sort_unstable();
+        hits
+    }
+}

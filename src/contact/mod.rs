@@ -1,0 +1,421 @@
+//! Contact between the object's surface and kinematic rigid colliders (gripper fingers from
+//! `~/gripper`, static shapes such as a table from the parameters), with Coulomb friction.
+//!
+//! Each step, every free surface vertex inside a collider (at the collider's pose at the end of
+//! the step) gets a penalty spring along the collider's outward normal, `k·depth`, and a
+//! tangential spring to an anchor point fixed on the collider, `k·δ` (stick), capped at
+//! `μ·k·depth` (slip: the anchor is dragged so the spring sits on the Coulomb limit). The
+//! springs are linearised into the implicit step's matrix ([`VertexSpring`]), so stiff contact
+//! stays stable at the default time step. Damping `d` acts on the velocity relative to the
+//! collider (all directions while sticking, normal only while slipping).
+//!
+//! Collider poses are waypoints on the simulation timeline: a `GripperState` stamped in the
+//! future is reached at its stamp, moving linearly (position) and by slerp (orientation) from
+//! where the collider is when the message arrives; a stamp of zero or in the past applies at
+//! once. A collider's velocity is the change of its pose over the step.
+
+pub mod convert;
+
+use crate::msgs::{Collider, ColliderContact, ContactState, GripperState, Header, Vector3 as MsgVector3, Wrench};
+use crate::session::InputError;
+use crate::sim::VertexSpring;
+use convert::{PointBvh, RigidShape, pose_from_msg};
+use nalgebra::{Isometry3, Matrix3, Vector3};
+use std::collections::BTreeMap;
+
+/// How far ahead of simulation time a pose may be stamped [s]; further is taken for a wall-clock
+/// stamp (ROS time since 1970) and rejected.
+pub const MAX_STAMP_LEAD: f64 = 60.0;
+/// Most waypoints one collider may have pending.
+pub const MAX_WAYPOINTS: usize = 1024;
+/// Penetrations below this are not contacts [m].
+const MIN_DEPTH: f64 = 1e-12;
+/// Below this sliding speed kinetic friction is taken proportional to the speed [m/s]: the
+/// friction damper stays finite (`μ·f_n / SLIP_SPEED`) as sliding stops.
+const SLIP_SPEED: f64 = 1e-3;
+
+/// Contact parameters (`contact.*`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactParams {
+    /// Penalty stiffness per contact vertex, normal and tangential [N/m].
+    pub stiffness: f64,
+    /// Damping per contact vertex [N·s/m].
+    pub damping: f64,
+    /// Coulomb friction coefficient of colliders whose own is negative [-].
+    pub friction: f64,
+}
+
+impl Default for ContactParams {
+    fn default() -> Self {
+        ContactParams {
+            stiffness: 1e4,
+            damping: 1.0,
+            friction: 0.5,
+        }
+    }
+}
+
+impl ContactParams {
+    /// The name of the first invalid parameter and why.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        if !(self.stiffness.is_finite() && self.stiffness > 0.0) {
+            return Err(("contact.stiffness", format!("{} N/m must be finite and > 0", self.stiffness)));
+        }
+        for (name, v) in [("contact.damping", self.damping), ("contact.friction", self.friction)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err((name, format!("{v} must be finite and >= 0")));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// One collider: its shape, friction, pose timeline and friction anchors.
+#[derive(Debug, Clone)]
+struct Body {
+    name: String,
+    shape: RigidShape,
+    /// Negative = `contact.friction`.
+    friction: f64,
+    /// `(time, pose)`, ascending in time; the pose holds before the first and after the last.
+    timeline: Vec<(f64, Isometry3<f64>)>,
+    /// Surface vertex → its friction anchor in the collider's frame.
+    anchors: BTreeMap<usize, Vector3<f64>>,
+    is_static: bool,
+}
+
+impl Body {
+    fn new(c: &Collider, time: f64, is_static: bool) -> Self {
+        Body {
+            name: c.name.clone(),
+            shape: RigidShape::from_msg(&c.shape).expect("validated shape"),
+            friction: c.friction,
+            timeline: vec![(time, pose_from_msg(&c.pose))],
+            anchors: BTreeMap::new(),
+            is_static,
+        }
+    }
+
+    fn pose_at(&self, t: f64) -> Isometry3<f64> {
+        let tl = &self.timeline;
+        let k = tl.partition_point(|(ti, _)| *ti <= t);
+        if k == 0 {
+            return tl[0].1;
+        }
+        if k == tl.len() {
+            return tl[k - 1].1;
+        }
+        let ((t0, p0), (t1, p1)) = (&tl[k - 1], &tl[k]);
+        p0.lerp_slerp(p1, (t - t0) / (t1 - t0))
+    }
+
+    /// Adds the waypoint `(at, pose)` given at time `now` (`at >= now`): the pose at `now`
+    /// starts the motion, later waypoints at or after `at` are replaced.
+    fn add_waypoint(&mut self, now: f64, at: f64, pose: Isometry3<f64>) {
+        let current = self.pose_at(now);
+        self.timeline.retain(|(t, _)| *t > now && *t < at);
+        self.timeline.insert(0, (now, current));
+        if at > now {
+            self.timeline.push((at, pose));
+        } else {
+            self.timeline[0].1 = pose;
+        }
+    }
+}
+
+/// One vertex in contact during the step being taken.
+#[derive(Debug, Clone, Copy)]
+struct Active {
+    body: usize,
+    normal: Vector3<f64>,
+    depth: f64,
+    /// The friction anchor (collider frame) while sticking; `None` while slipping.
+    anchor: Option<Vector3<f64>>,
+}
+
+/// What one collider felt over the last step.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ColliderLoad {
+    /// [N] force the object exerts on the collider (world frame).
+    pub force: Vector3<f64>,
+    /// [N m] torque about the collider's origin (world frame).
+    pub torque: Vector3<f64>,
+    pub count: u32,
+    /// [m]
+    pub max_penetration: f64,
+}
+
+/// The colliders and their contact with the object.
+#[derive(Debug, Clone, Default)]
+pub struct Contacts {
+    params: ContactParams,
+    /// Gripper colliders in message order, then the static ones.
+    bodies: Vec<Body>,
+    springs: Vec<VertexSpring>,
+    active: Vec<Active>,
+    loads: Vec<ColliderLoad>,
+}
+
+impl Contacts {
+    pub fn new(params: ContactParams) -> Self {
+        Contacts {
+            params,
+            ..Default::default()
+        }
+    }
+
+    pub fn params(&self) -> &ContactParams {
+        &self.params
+    }
+
+    pub fn set_params(&mut self, params: ContactParams) {
+        self.params = params;
+    }
+
+    /// Replaces the static colliders (validated `Collider`s; poses fixed).
+    pub fn set_static(&mut self, colliders: &[Collider]) {
+        self.bodies.retain(|b| !b.is_static);
+        self.bodies.extend(colliders.iter().map(|c| Body::new(c, 0.0, true)));
+        self.loads = vec![ColliderLoad::default(); self.bodies.len()];
+    }
+
+    /// No collider at all.
+    pub fn is_empty(&self) -> bool {
+        self.bodies.is_empty()
+    }
+
+    /// Names of the colliders in `~/contacts` order.
+    pub fn names(&self) -> impl Iterator<Item = &str> {
+        self.bodies.iter().map(|b| b.name.as_str())
+    }
+
+    /// Loads of the last step, in `~/contacts` order.
+    pub fn loads(&self) -> &[ColliderLoad] {
+        &self.loads
+    }
+
+    /// The pose of collider `name` at time `t`.
+    pub fn pose_at(&self, name: &str, t: f64) -> Option<Isometry3<f64>> {
+        self.bodies.iter().find(|b| b.name == name).map(|b| b.pose_at(t))
+    }
+
+    /// Applies a validated `GripperState` received at simulation time `now`: the colliders it
+    /// lists (others are removed), each moving to its pose by the message's stamp.
+    pub fn apply(&mut self, msg: &GripperState, now: f64) -> Result<(), InputError> {
+        let reject = |field: String, reason: String| Err(InputError { field, reason });
+        if msg.header.stamp.nanosec >= 1_000_000_000 {
+            return reject(
+                "header.stamp.nanosec".into(),
+                format!("{} is not below 1e9", msg.header.stamp.nanosec),
+            );
+        }
+        let stamp = msg.header.stamp.seconds();
+        if stamp > now + MAX_STAMP_LEAD {
+            return reject(
+                "header.stamp".into(),
+                format!(
+                    "{stamp:.3} s is {:.3} s ahead of simulation time {now:.3} s (more than {MAX_STAMP_LEAD} s); \
+                     stamps are simulation time (see /clock or ~/mesh), 0 = now",
+                    stamp - now
+                ),
+            );
+        }
+        let at = stamp.max(now);
+        for (i, c) in msg.colliders.iter().enumerate() {
+            if let Some(b) = self.bodies.iter().find(|b| b.is_static && b.name == c.name) {
+                return reject(
+                    format!("colliders[{i}].name"),
+                    format!("'{}' is a static collider from the parameters", b.name),
+                );
+            }
+            if let Some(b) = self.bodies.iter().find(|b| !b.is_static && b.name == c.name)
+                && at > now
+                && b.timeline.iter().filter(|(t, _)| *t > now && *t < at).count() >= MAX_WAYPOINTS
+            {
+                return reject(
+                    format!("colliders[{i}]"),
+                    format!("'{}' has {MAX_WAYPOINTS} waypoints pending already", c.name),
+                );
+            }
+        }
+        let mut old: BTreeMap<String, Body> = self
+            .bodies
+            .iter()
+            .filter(|b| !b.is_static)
+            .map(|b| (b.name.clone(), b.clone()))
+            .collect();
+        let statics: Vec<Body> = self.bodies.iter().filter(|b| b.is_static).cloned().collect();
+        let mut bodies = Vec::with_capacity(msg.colliders.len() + statics.len());
+        for c in &msg.colliders {
+            let body = match old.remove(&c.name) {
+                Some(mut b) => {
+                    b.shape = RigidShape::from_msg(&c.shape).expect("validated shape");
+                    b.friction = c.friction;
+                    b.add_waypoint(now, at, pose_from_msg(&c.pose));
+                    b
+                }
+                None => Body::new(c, at, false),
+            };
+            bodies.push(body);
+        }
+        bodies.extend(statics);
+        self.bodies = bodies;
+        self.loads = vec![ColliderLoad::default(); self.bodies.len()];
+        Ok(())
+    }
+
+    /// Removes the gripper's colliders (keeps the static ones) and every friction anchor.
+    pub fn reset(&mut self) {
+        self.bodies.retain(|b| b.is_static);
+        for b in &mut self.bodies {
+            b.anchors.clear();
+        }
+        self.loads = vec![ColliderLoad::default(); self.bodies.len()];
+        self.springs.clear();
+        self.active.clear();
+    }
+
+    /// Vertex ids changed (fracture): anchors of vertices no longer on the surface go.
+    pub fn retain_vertices(&mut self, surface: &[usize]) {
+        for b in &mut self.bodies {
+            b.anchors.retain(|v, _| surface.binary_search(v).is_ok());
+        }
+    }
+
+    /// The springs of the step from time `t` to `t + h`, for positions `x` and velocities
+    /// `v` at `t`, over the free surface vertices `surface` (ascending).
+    pub fn springs(
+        &mut self,
+        x: &[Vector3<f64>],
+        v: &[Vector3<f64>],
+        surface: &[usize],
+        t: f64,
+        h: f64,
+    ) -> &[VertexSpring] {
+        self.springs.clear();
+        self.active.clear();
+        if self.bodies.is_empty() || surface.is_empty() {
+            return &self.springs;
+        }
+        let bvh = PointBvh::new(surface.iter().map(|&i| x[i]));
+        let ContactParams {
+            stiffness: k,
+            damping: d,
+            friction: default_mu,
+        } = self.params;
+        for (bi, b) in self.bodies.iter().enumerate() {
+            let (p0, p1) = (b.pose_at(t), b.pose_at(t + h));
+            let mu = if b.friction >= 0.0 { b.friction } else { default_mu };
+            let (lo, hi) = b.shape.aabb(&p1);
+            for leaf in bvh.inside(&lo, &hi) {
+                let i = surface[leaf];
+                let Some(pen) = b.shape.penetration(&p1, &x[i], MIN_DEPTH) else {
+                    continue;
+                };
+                let n = pen.normal;
+                let nn = n * n.transpose();
+                let tangent = Matrix3::identity() - nn;
+                let fn0 = k * pen.depth;
+                // The collider's velocity at the vertex: the motion of the material point of the
+                // collider that is at x_i now.
+                let w = (p1 * (p0.inverse() * nalgebra::Point3::from(x[i])) - nalgebra::Point3::from(x[i])) / h;
+                let anchor_world = match b.anchors.get(&i) {
+                    Some(a) => p1 * nalgebra::Point3::from(*a),
+                    None => nalgebra::Point3::from(pen.surface),
+                };
+                let delta = tangent * (x[i] - anchor_world.coords);
+                let limit = mu * fn0;
+                let (force_t, stiff_t, damp, anchor) = if limit > 0.0 && delta.norm() * k <= limit {
+                    // Stick: a tangential spring to the anchor, damped in every direction.
+                    (
+                        -delta * k,
+                        tangent * k,
+                        Matrix3::identity() * d,
+                        Some((p1.inverse() * anchor_world).coords),
+                    )
+                } else {
+                    // Slip: kinetic friction `μ·f_n` against the sliding velocity, made implicit as a
+                    // damper `η = μ·f_n / |v_t|` so that it cannot reverse the sliding within the
+                    // step; the anchor is re-placed after the step (see `finish_step`).
+                    let speed = (tangent * (v[i] - w)).norm().max(SLIP_SPEED);
+                    (
+                        Vector3::zeros(),
+                        Matrix3::zeros(),
+                        nn * d + tangent * (limit / speed),
+                        None,
+                    )
+                };
+                self.springs.push(VertexSpring {
+                    vertex: i,
+                    force: n * fn0 + force_t,
+                    stiffness: nn * k + stiff_t,
+                    damping: damp,
+                    velocity: w,
+                });
+                self.active.push(Active {
+                    body: bi,
+                    normal: n,
+                    depth: pen.depth,
+                    anchor,
+                });
+            }
+        }
+        &self.springs
+    }
+
+    /// After the step from `t` to `t + h` succeeded with the springs of [`Contacts::springs`]:
+    /// keeps the anchors of the vertices in contact and sums each collider's load.
+    /// `x`, `v`: positions and velocities after the step.
+    pub fn finish_step(&mut self, x: &[Vector3<f64>], v: &[Vector3<f64>], t: f64, h: f64) {
+        self.loads.iter_mut().for_each(|l| *l = ColliderLoad::default());
+        for b in &mut self.bodies {
+            b.anchors.clear();
+        }
+        for (s, a) in self.springs.iter().zip(&self.active) {
+            let i = s.vertex;
+            let f = s.force_after(h, &v[i]);
+            let origin = self.bodies[a.body].pose_at(t + h).translation.vector;
+            let load = &mut self.loads[a.body];
+            load.force -= f;
+            load.torque += (x[i] - origin).cross(&-f);
+            load.count += 1;
+            let depth = a.depth - a.normal.dot(&v[i]) * h;
+            load.max_penetration = load.max_penetration.max(depth);
+            // After sliding, the anchor goes where the tangential spring gives the friction force
+            // the step ended with (within the cone), so a stop turns into sticking without a jump.
+            let anchor = a.anchor.unwrap_or_else(|| {
+                let f_t = f - a.normal * a.normal.dot(&f);
+                let at = x[i] + a.normal * depth + f_t / self.params.stiffness;
+                self.bodies[a.body]
+                    .pose_at(t + h)
+                    .inverse_transform_point(&nalgebra::Point3::from(at))
+                    .coords
+            });
+            self.bodies[a.body].anchors.insert(i, anchor);
+        }
+        self.springs.clear();
+        self.active.clear();
+    }
+
+    /// `~/contacts`: one entry per collider.
+    pub fn message(&self, header: Header) -> ContactState {
+        let v = |v: &Vector3<f64>| MsgVector3 { x: v.x, y: v.y, z: v.z };
+        ContactState {
+            header,
+            colliders: self
+                .bodies
+                .iter()
+                .zip(&self.loads)
+                .map(|(b, l)| ColliderContact {
+                    name: b.name.clone(),
+                    wrench: Wrench {
+                        force: v(&l.force),
+                        torque: v(&l.torque),
+                    },
+                    contact_count: l.count,
+                    max_penetration: l.max_penetration,
+                })
+                .collect(),
+        }
+    }
+}
