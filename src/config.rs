@@ -2,12 +2,12 @@
 //! node and the headless commands, `-p name:=value` overrides, and the typed parameter table
 //! (names, types, defaults, units, ranges) that both check against.
 
+use crate::contact::ContactParams;
+use crate::msgs::{Collider, Point, Pose, Quaternion, SolidPrimitive};
 use crate::sim::{
     CgParams, Fracture, Integrator, LoadedMesh, Material, ModelKind, NewtonParams, Plasticity, Rayleigh, SimParams,
     TetMesh, load_mesh,
 };
-use crate::contact::ContactParams;
-use crate::msgs::{Collider, Point, Pose, Quaternion, SolidPrimitive};
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -8,8 +8,8 @@
 use crate::config::{ConfigError, Scene};
 use crate::contact::{ContactParams, Contacts};
 use crate::msgs::{
-    AppliedForce, Collider, ColorRGBA, ContactState, DeformedMesh, FractureEvent, GripperState, Header, Marker, MarkerArray, Point, Pose,
-    Quaternion, SolidPrimitive, Time, Vector3 as MsgVector3,
+    AppliedForce, Collider, ColorRGBA, ContactState, DeformedMesh, FractureEvent, GripperState, Header, Marker,
+    MarkerArray, Point, Pose, Quaternion, SolidPrimitive, Time, Vector3 as MsgVector3,
 };
 use crate::sim::{SimError, SimParams, Simulation, StepReport, TetMesh};
 use nalgebra::Vector3;

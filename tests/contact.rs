@@ -1,112 +1,253 @@
-//! Gripper contact: penalty springs in the implicit step, Coulomb friction, wrenches.
+//! Gripper contact (config/grasp_demo.yaml: an 80 g soft block on a static table): penalty
+//! springs in the implicit step, Coulomb stick and slip, and the wrenches of `~/contacts`.
 mod common;
 
-use common::scene_session;
+use common::{GRASP_CENTRE, GraspRun, grasp_session, run_grasp, weight};
+use ductile::contact::ParallelGripper;
+use ductile::msgs::{Collider, GripperState, Header, Point, Pose, Quaternion, SolidPrimitive, Time};
+use ductile::session::Session;
 use nalgebra::Vector3;
 
+fn table(s: &Session) -> &ductile::contact::ColliderLoad {
+    let i = s.contacts().names().position(|n| n == "table").unwrap();
+    &s.contacts().loads()[i]
+}
+
 #[test]
-fn block_rests_on_table() {
-    let mut s = scene_session("config/grasp_demo.yaml");
-    let mass: f64 = s.sim().masses().iter().sum();
-    for step in 0..3000 {
+fn a_block_on_the_table_presses_with_its_weight() {
+    let mut s = grasp_session();
+    let w = weight(&s);
+    for _ in 0..1500 {
         s.step().unwrap();
-        if step % 250 == 0 {
-            let c = s.contact_message().unwrap();
-            let t = &c.colliders[0];
-            eprintln!("t {:.3} fz {:.6} w {:.6} n {} pen {:.3e}", s.time(), t.wrench.force.z, mass*9.81, t.contact_count, t.max_penetration);
-        }
     }
+    let t = *table(&s);
+    // Settled (1.5 s at 5/s mass damping): the table carries the weight. 1% is the bar;
+    // the residual motion after 1.5 s and the CG tolerance (1e-6) leave ~2e-4 here.
+    assert!(
+        ((-t.force.z) - w).abs() < 0.01 * w,
+        "table force {:?} vs weight {w}",
+        t.force
+    );
+    assert!(t.force.xy().norm() < 1e-3 * w, "horizontal force {:?}", t.force);
+    // The block is centred over the table's origin: the contact forces have no net moment
+    // about it beyond round-off of the symmetric mesh (lever arms of 2.5 cm at most).
+    assert!(t.torque.norm() < 1e-4 * w * 0.025, "torque {:?}", t.torque);
+    // Every bottom vertex (6 × 5) touches, none deeper than weight/(k·30) × a few.
+    assert_eq!(t.count, 30);
+    assert!(
+        t.max_penetration > 0.0 && t.max_penetration < 2e-5,
+        "{}",
+        t.max_penetration
+    );
+    // The message carries the same numbers.
+    let m = s.contact_message().unwrap();
+    let e = m.colliders.iter().find(|c| c.name == "table").unwrap();
+    assert_eq!(e.wrench.force.z, t.force.z);
+    assert_eq!(e.contact_count, 30);
 }
 
-fn finger(name: &str, x: f64, z: f64) -> ductile::msgs::Collider {
-    use ductile::msgs::*;
-    Collider {
-        name: name.into(),
-        shape: SolidPrimitive {
-            r#type: SolidPrimitive::BOX,
-            dimensions: vec![0.02, 0.03, 0.03],
-            ..Default::default()
-        },
-        pose: Pose {
-            position: Point { x, y: 0.0, z },
-            orientation: Quaternion { w: 1.0, ..Default::default() },
-        },
-        friction: -1.0,
-    }
+#[test]
+fn two_fingers_squeeze_and_lift_the_block() {
+    let r = run_grasp(-1.0);
+    // The block follows the fingers up 5 cm: what it lags behind them is slip (plus the
+    // elastic sag of the hanging block, ~0.1 mm here). The bar is 2 mm.
+    assert!(r.finger_rise > 0.0499, "fingers rose {}", r.finger_rise);
+    assert!(r.slip.abs() < 2e-3, "slip {} m", r.slip);
+    // Held and settled: the fingers carry the weight (the table none), 1% as above.
+    let w = r.weight;
+    assert!(
+        ((-r.fingers_fz) - w).abs() < 0.01 * w,
+        "fingers {} vs weight {w}",
+        r.fingers_fz
+    );
+    assert_eq!(r.table_count, 0);
+    // The squeeze balances: equal and opposite horizontal forces (1% of the squeeze), and each
+    // finger's share of the weight is within its Coulomb cone, μ = 0.8 (grasp_demo.yaml).
+    assert!(0.5 * w <= 0.8 * r.squeeze, "squeeze {} N cannot hold {w} N", r.squeeze);
+    assert!(r.squeeze_imbalance < 0.01 * r.squeeze, "{}", r.squeeze_imbalance);
+    // Default stiffness: penetration at most 1 mm over the whole grasp.
+    assert!(r.max_penetration < 1e-3, "penetration {} m", r.max_penetration);
+    assert!(r.max_penetration > 0.0);
+    eprintln!(
+        "grasp: slip {:.3} mm, penetration max {:.4} mm, fingers {:.4} N vs weight {:.4} N, squeeze {:.3} N",
+        r.slip * 1e3,
+        r.max_penetration * 1e3,
+        -r.fingers_fz,
+        w,
+        r.squeeze
+    );
 }
 
-fn gripper(stamp: f64, opening: f64, z: f64) -> ductile::msgs::GripperState {
-    ductile::msgs::GripperState {
-        header: ductile::msgs::Header {
-            stamp: ductile::msgs::Time::from_seconds(stamp),
+#[test]
+fn without_friction_the_fingers_slide_off_and_the_block_stays_down() {
+    let r: GraspRun = run_grasp(0.0);
+    assert!(r.finger_rise > 0.0499);
+    // The block stays on the table (it rose < 1 mm: only its bulge relaxing) and the fingers
+    // feel no vertical force (frictionless contact is normal to their vertical faces).
+    assert!(r.block_rise.abs() < 1e-3, "block rose {} m", r.block_rise);
+    assert!(r.fingers_fz.abs() < 1e-3 * r.weight, "{}", r.fingers_fz);
+    assert!(r.table_count > 0);
+}
+
+fn sphere(stamp: f64, centre: Vector3<f64>) -> GripperState {
+    GripperState {
+        header: Header {
+            stamp: Time::from_seconds(stamp),
             frame_id: String::new(),
         },
-        colliders: vec![finger("left", -0.5 * opening - 0.01, z), finger("right", 0.5 * opening + 0.01, z)],
+        colliders: vec![Collider {
+            name: "probe".into(),
+            shape: SolidPrimitive {
+                r#type: SolidPrimitive::SPHERE,
+                dimensions: vec![0.01],
+                ..Default::default()
+            },
+            pose: Pose {
+                position: Point {
+                    x: centre.x,
+                    y: centre.y,
+                    z: centre.z,
+                },
+                orientation: Quaternion {
+                    w: 1.0,
+                    ..Default::default()
+                },
+            },
+            friction: -1.0,
+        }],
     }
 }
 
-fn centroid(s: &ductile::session::Session) -> Vector3<f64> {
-    let m = s.sim().masses();
-    let total: f64 = m.iter().sum();
-    s.sim().positions().iter().zip(m).map(|(p, m)| p * *m).sum::<Vector3<f64>>() / total
+#[test]
+fn a_sphere_pressed_deeper_pushes_back_harder() {
+    let mut s = grasp_session();
+    for _ in 0..500 {
+        s.step().unwrap();
+    }
+    // A 1 cm sphere lowered onto the top face (z = 4 cm), above the surface vertex at
+    // (5 mm, 0), in 0.25 mm increments, each reached in 0.1 s and held 0.2 s; the force it
+    // feels is read at the end of each hold.
+    let (top, x) = (GRASP_CENTRE.z + 0.02, 0.005);
+    let mut last = 0.0;
+    let mut forces = Vec::new();
+    for k in 1..=8 {
+        let depth = 0.25e-3 * k as f64;
+        let t = s.time();
+        s.apply_gripper(&sphere(t + 0.1, Vector3::new(x, 0.0, top + 0.01 - depth)))
+            .unwrap();
+        for _ in 0..300 {
+            s.step().unwrap();
+        }
+        let f = s.contacts().loads()[0];
+        forces.push((depth, f.force.z));
+        // Pressed down, the block pushes the sphere up, harder at every depth; what is sideways
+        // is friction (the mesh is not symmetric about the vertex), inside the cone μ = 0.8.
+        assert!(f.force.z > last, "depth {depth}: {} N after {last} N", f.force.z);
+        assert!(f.force.xy().norm() <= 0.8 * f.force.z, "{:?}", f.force);
+        last = f.force.z;
+    }
+    eprintln!("sphere force vs depth: {forces:?}");
+    // The table below carries the block's weight plus the push.
+    let t = *table(&s);
+    assert!(((-t.force.z) - (weight(&s) + last)).abs() < 0.01 * (weight(&s) + last));
 }
 
 #[test]
-fn grasp_and_lift() {
-    let mut s = scene_session("config/grasp_demo.yaml");
-    for _ in 0..500 { s.step().unwrap(); }
-    let t0 = s.time();
-    let c0 = centroid(&s);
-    let squeeze = 0.0006;
-    s.apply_gripper(&gripper(0.0, 0.05, 0.02)).unwrap();
-    s.apply_gripper(&gripper(t0 + 0.2, 0.05 - squeeze, 0.02)).unwrap();
-    s.apply_gripper(&gripper(t0 + 0.7, 0.05 - squeeze, 0.07)).unwrap();
-    for step in 0..1500 {
+fn bad_colliders_are_rejected_with_a_reason_and_change_nothing() {
+    let mut s = grasp_session();
+    let g = ParallelGripper {
+        finger: Vector3::new(0.02, 0.03, 0.03),
+        friction: -1.0,
+    };
+    s.apply_gripper(&g.state(0.0, GRASP_CENTRE + Vector3::z() * 0.03, 0.06))
+        .unwrap();
+    for _ in 0..10 {
         s.step().unwrap();
-        if step % 100 == 0 {
-            let c = s.contact_message().unwrap();
-            let f: Vec<String> = c.colliders.iter().map(|c| format!("{} f=({:.3},{:.3},{:.3}) n={} pen={:.2e}", c.name, c.wrench.force.x, c.wrench.force.y, c.wrench.force.z, c.contact_count, c.max_penetration)).collect();
-            let fz = s.contacts().pose_at("left", s.time()).unwrap().translation.vector.z;
-            eprintln!("t {:.3} dz {:.5} finger {:.5} | {}", s.time() - t0, centroid(&s).z - c0.z, fz - 0.02, f.join(" | "));
-        }
     }
+    let before = s.sim().positions().to_vec();
+    let pose = s.contacts().pose_at("left_finger", s.time()).unwrap();
+    let good = g.state(0.0, GRASP_CENTRE, 0.05);
+    let cases: Vec<(&str, Box<dyn Fn(&mut GripperState)>)> = vec![
+        (
+            "shape.type",
+            Box::new(|m| m.colliders[0].shape.r#type = SolidPrimitive::CONE),
+        ),
+        ("shape.type", Box::new(|m| m.colliders[0].shape.r#type = 42)),
+        (
+            "shape.dimensions[1]",
+            Box::new(|m| m.colliders[0].shape.dimensions[1] = 0.0),
+        ),
+        (
+            "shape.dimensions[0]",
+            Box::new(|m| m.colliders[1].shape.dimensions[0] = -0.01),
+        ),
+        (
+            "shape.dimensions",
+            Box::new(|m| m.colliders[0].shape.dimensions.pop().map(|_| ()).unwrap()),
+        ),
+        ("pose.position", Box::new(|m| m.colliders[0].pose.position.y = f64::NAN)),
+        (
+            "pose.orientation",
+            Box::new(|m| m.colliders[1].pose.orientation.w = 0.9),
+        ),
+        (
+            "pose.orientation",
+            Box::new(|m| m.colliders[1].pose.orientation.x = f64::INFINITY),
+        ),
+        ("friction", Box::new(|m| m.colliders[0].friction = f64::NAN)),
+        ("name", Box::new(|m| m.colliders[1].name = "left_finger".into())),
+        ("name", Box::new(|m| m.colliders[0].name = "table".into())),
+        ("header.stamp", Box::new(|m| m.header.stamp = Time::from_seconds(1.7e9))),
+        (
+            "header.stamp.nanosec",
+            Box::new(|m| m.header.stamp.nanosec = 1_000_000_000),
+        ),
+        ("header.frame_id", Box::new(|m| m.header.frame_id = "base_link".into())),
+    ];
+    for (field, spoil) in &cases {
+        let mut m = good.clone();
+        spoil(&mut m);
+        let e = s.apply_gripper(&m).expect_err(field);
+        assert!(e.field.ends_with(field), "{field}: got {e}");
+        assert!(!e.reason.is_empty());
+    }
+    // Nothing changed: same colliders, same poses, and the next step is the one the good
+    // state would have had before the rejections.
+    assert_eq!(
+        s.contacts().names().collect::<Vec<_>>(),
+        ["left_finger", "right_finger", "table"]
+    );
+    assert_eq!(s.contacts().pose_at("left_finger", s.time()).unwrap(), pose);
+    assert_eq!(s.sim().positions(), &before[..]);
 }
+
 #[test]
-#[allow(dead_code)]
-fn dbg() {
-    let mut s = scene_session("config/grasp_demo.yaml");
-    for _ in 0..500 { s.step().unwrap(); }
+fn poses_stamped_ahead_are_waypoints_on_the_simulation_timeline() {
+    let mut s = grasp_session();
+    let g = ParallelGripper {
+        finger: Vector3::new(0.02, 0.03, 0.03),
+        friction: -1.0,
+    };
+    let high = GRASP_CENTRE + Vector3::z() * 0.1;
+    s.apply_gripper(&g.state(0.0, high, 0.08)).unwrap();
     let t0 = s.time();
-    let squeeze = 0.0006;
-    s.apply_gripper(&gripper(0.0, 0.05, 0.02)).unwrap();
-    s.apply_gripper(&gripper(t0 + 0.2, 0.05 - squeeze, 0.02)).unwrap();
-    s.apply_gripper(&gripper(t0 + 0.7, 0.05 - squeeze, 0.07)).unwrap();
-    for step in 0..400 {
-        if step % 50 == 0 { unsafe { std::env::set_var("DUCTILE_DEBUG", "1"); } eprintln!("--- t {}", s.time()-t0); }
-        s.step().unwrap();
-        unsafe { std::env::remove_var("DUCTILE_DEBUG"); }
-    }
-}
-#[test]
-fn dbg2() {
-    let mut s = scene_session("config/grasp_demo.yaml");
-    for _ in 0..500 { s.step().unwrap(); }
-    let t0 = s.time();
-    let squeeze = 0.0006;
-    s.apply_gripper(&gripper(0.0, 0.05, 0.02)).unwrap();
-    s.apply_gripper(&gripper(t0 + 0.2, 0.05 - squeeze, 0.02)).unwrap();
-    s.apply_gripper(&gripper(t0 + 0.7, 0.05 - squeeze, 0.07)).unwrap();
-    let m = s.sim().masses().to_vec();
-    let total: f64 = m.iter().sum();
-    for step in 0..320 {
-        s.step().unwrap();
-        if step >= 195 && step % 3 == 0 {
-            let vz: f64 = s.sim().velocities().iter().zip(&m).map(|(v, m)| v.z * m).sum::<f64>() / total;
-            let wz: f64 = s.sim().velocities().iter().zip(&m).map(|(v, m)| v.y * m).sum::<f64>() / total;
-            let c = s.contact_message().unwrap();
-            let fz: f64 = c.colliders.iter().map(|c| -c.wrench.force.z).sum();
-            let ty: f64 = c.colliders.iter().map(|c| -c.wrench.torque.z).sum();
-            eprintln!("step {step} vz {vz:.4} vy {wz:.5} f_on_block_z {fz:.3} tz {ty:.4} dz {:.5}", centroid(&s).z - 0.02);
-        }
-    }
+    let x0 = s.contacts().pose_at("left_finger", t0).unwrap().translation.vector;
+    // Two waypoints sent at once: up 2 cm by t0 + 0.1 s, then 2 cm along y by t0 + 0.3 s.
+    s.apply_gripper(&g.state(t0 + 0.1, high + Vector3::z() * 0.02, 0.08))
+        .unwrap();
+    s.apply_gripper(&g.state(t0 + 0.3, high + Vector3::new(0.0, 0.02, 0.02), 0.08))
+        .unwrap();
+    let at = |s: &Session, t: f64| s.contacts().pose_at("left_finger", t).unwrap().translation.vector - x0;
+    let close = |a: Vector3<f64>, b: Vector3<f64>| (a - b).norm() < 1e-12;
+    assert!(close(at(&s, t0), Vector3::zeros()));
+    assert!(close(at(&s, t0 + 0.05), Vector3::new(0.0, 0.0, 0.01)));
+    assert!(close(at(&s, t0 + 0.1), Vector3::new(0.0, 0.0, 0.02)));
+    assert!(close(at(&s, t0 + 0.2), Vector3::new(0.0, 0.01, 0.02)));
+    assert!(close(at(&s, t0 + 5.0), Vector3::new(0.0, 0.02, 0.02)));
+    // A pose stamped 0 replaces the plan and applies at once.
+    s.apply_gripper(&g.state(0.0, high, 0.08)).unwrap();
+    assert!(close(at(&s, t0 + 0.2), Vector3::zeros()));
+    // A reset removes the gripper (the static table stays).
+    s.reset();
+    assert_eq!(s.contacts().names().collect::<Vec<_>>(), ["table"]);
 }

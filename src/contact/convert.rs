@@ -16,10 +16,7 @@ pub fn from_parry(v: Vector) -> Vector3<f64> {
 
 fn pose_to_parry(p: &Isometry3<f64>) -> Pose {
     let q = p.rotation.quaternion();
-    Pose::from_parts(
-        to_parry(&p.translation.vector),
-        Rotation::from_xyzw(q.i, q.j, q.k, q.w),
-    )
+    Pose::from_parts(to_parry(&p.translation.vector), Rotation::from_xyzw(q.i, q.j, q.k, q.w))
 }
 
 /// A message pose as an isometry (the quaternion normalised; validation checked it is unit).

@@ -16,7 +16,10 @@
 
 pub mod convert;
 
-use crate::msgs::{Collider, ColliderContact, ContactState, GripperState, Header, Vector3 as MsgVector3, Wrench};
+use crate::msgs::{
+    Collider, ColliderContact, ContactState, GripperState, Header, Point, Pose, Quaternion, SolidPrimitive, Time,
+    Vector3 as MsgVector3, Wrench,
+};
 use crate::session::InputError;
 use crate::sim::VertexSpring;
 use convert::{PointBvh, RigidShape, pose_from_msg};
@@ -59,7 +62,10 @@ impl ContactParams {
     /// The name of the first invalid parameter and why.
     pub fn validate(&self) -> Result<(), (&'static str, String)> {
         if !(self.stiffness.is_finite() && self.stiffness > 0.0) {
-            return Err(("contact.stiffness", format!("{} N/m must be finite and > 0", self.stiffness)));
+            return Err((
+                "contact.stiffness",
+                format!("{} N/m must be finite and > 0", self.stiffness),
+            ));
         }
         for (name, v) in [("contact.damping", self.damping), ("contact.friction", self.friction)] {
             if !(v.is_finite() && v >= 0.0) {
@@ -416,6 +422,50 @@ impl Contacts {
                     max_penetration: l.max_penetration,
                 })
                 .collect(),
+        }
+    }
+}
+
+/// A parallel-jaw gripper: two box fingers (`left_finger` at −x, `right_finger` at +x) whose
+/// inner faces are `opening` apart, centred on `centre`, axis-aligned. For examples, tests and
+/// benchmarks that drive a grasp.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParallelGripper {
+    /// Finger box size [m] (x = thickness).
+    pub finger: Vector3<f64>,
+    /// Friction coefficient of both fingers (negative = `contact.friction`).
+    pub friction: f64,
+}
+
+impl ParallelGripper {
+    /// The fingers' `GripperState` for the time `stamp` [s] (0 = now).
+    pub fn state(&self, stamp: f64, centre: Vector3<f64>, opening: f64) -> GripperState {
+        let finger = |name: &str, side: f64| Collider {
+            name: name.into(),
+            shape: SolidPrimitive {
+                r#type: SolidPrimitive::BOX,
+                dimensions: vec![self.finger.x, self.finger.y, self.finger.z],
+                ..Default::default()
+            },
+            pose: Pose {
+                position: Point {
+                    x: centre.x + side * 0.5 * (opening + self.finger.x),
+                    y: centre.y,
+                    z: centre.z,
+                },
+                orientation: Quaternion {
+                    w: 1.0,
+                    ..Default::default()
+                },
+            },
+            friction: self.friction,
+        };
+        GripperState {
+            header: Header {
+                stamp: Time::from_seconds(stamp),
+                frame_id: String::new(),
+            },
+            colliders: vec![finger("left_finger", -1.0), finger("right_finger", 1.0)],
         }
     }
 }

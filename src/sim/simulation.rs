@@ -960,7 +960,11 @@ impl Simulation {
 
     /// As [`Simulation::step`] with linearised vertex springs (contact) acting during the step.
     /// Springs on fixed vertices do nothing. On error the state is unchanged.
-    pub fn step_with_springs(&mut self, ext: &[Vector3<f64>], springs: &[VertexSpring]) -> Result<StepReport, SimError> {
+    pub fn step_with_springs(
+        &mut self,
+        ext: &[Vector3<f64>],
+        springs: &[VertexSpring],
+    ) -> Result<StepReport, SimError> {
         self.check_springs(springs)?;
         self.springs.clear();
         self.springs.extend(springs.iter().filter(|s| !self.fixed[s.vertex]));
@@ -978,7 +982,12 @@ impl Simulation {
                     reason: "out of range",
                 });
             }
-            let finite = s.force.iter().chain(&s.velocity).chain(s.stiffness.iter()).chain(s.damping.iter());
+            let finite = s
+                .force
+                .iter()
+                .chain(&s.velocity)
+                .chain(s.stiffness.iter())
+                .chain(s.damping.iter());
             if !finite.into_iter().all(|c| c.is_finite()) {
                 return Err(SimError::Spring {
                     vertex,
