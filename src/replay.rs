@@ -154,7 +154,8 @@ fn check_schema(type_name: &str, encoding: &str, data: &[u8]) -> Result<(), Stri
     Ok(())
 }
 
-fn decode<T: DeserializeOwned>(data: &[u8]) -> Result<T, String> {
+/// Decodes a CDR message with its 4-byte encapsulation header (either byte order).
+pub fn decode<T: DeserializeOwned>(data: &[u8]) -> Result<T, String> {
     if data.len() < 4 {
         return Err(format!("{} bytes: shorter than the CDR header", data.len()));
     }

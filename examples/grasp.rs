@@ -1,0 +1,188 @@
+//! Drives a grasp on a running ductile node: two box fingers close on the object, squeeze it
+//! and lift it 5 cm, then hold; prints the contact wrenches from `~/contacts` as it goes.
+//!
+//! ```text
+//! cargo run --release -- --ros-args --params-file config/grasp_demo.yaml   # terminal 1
+//! cargo run --release --example grasp                                      # terminal 2
+//! cargo run --release --example grasp -- --node /ductile --lift 0.05 --friction 0.0
+//! ```
+//!
+//! The fingers are sized and placed from the object's current bounding box (from `~/mesh`):
+//! they face each other along x. The poses are published once, as waypoints stamped on the
+//! node's simulation timeline (read from `~/mesh`), so the node moves the fingers smoothly.
+
+use clap::Parser;
+use ductile::contact::ParallelGripper;
+use ductile::msgs::{ContactState, DeformedMesh, GripperState};
+use ductile::node::qos;
+use ductile::record::NodeTopic;
+use nalgebra::Vector3;
+use ros2_client::{Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions};
+use std::time::{Duration, Instant};
+
+#[derive(Parser)]
+struct Args {
+    /// Fully qualified name of the ductile node.
+    #[arg(long, default_value = "/ductile")]
+    node: String,
+    /// How far to lift [m].
+    #[arg(long, default_value_t = 0.05)]
+    lift: f64,
+    /// Finger friction coefficient (negative = the node's contact.friction).
+    #[arg(long, default_value_t = -1.0, allow_hyphen_values = true)]
+    friction: f64,
+    /// How much the fingers close past touching, as a fraction of the object's width.
+    #[arg(long, default_value_t = 0.012)]
+    squeeze: f64,
+    /// How long to report after the lift [s of simulation time].
+    #[arg(long, default_value_t = 2.0)]
+    hold: f64,
+}
+
+fn main() -> anyhow::Result<()> {
+    let args = Args::parse();
+    let domain: u16 = match std::env::var("ROS_DOMAIN_ID") {
+        Ok(s) if !s.is_empty() => s.parse()?,
+        _ => 0,
+    };
+    let context = Context::with_options(ContextOptions::new().domain_id(domain))
+        .map_err(|e| anyhow::anyhow!("cannot start DDS on domain {domain}: {e:?}"))?;
+    let mut node = context
+        .new_node(
+            NodeName::new("/", "ductile_grasp_example").map_err(|e| anyhow::anyhow!("{e:?}"))?,
+            NodeOptions::new().enable_rosout(false).start_parameter_services(false),
+        )
+        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let spinner = node.spinner().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let spin = std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
+
+    let topic = |node: &ros2_client::Node, t: NodeTopic| -> anyhow::Result<_> {
+        let (pkg, ty) = t.package_and_type();
+        let q = t.qos();
+        let name = format!(
+            "{}/{}",
+            args.node.trim_end_matches('/'),
+            t.name().trim_start_matches("~/")
+        );
+        let profile = qos(q.reliable, q.transient_local, q.depth);
+        let topic = node
+            .create_topic(
+                &Name::parse(&name).map_err(|e| anyhow::anyhow!("{name}: {e:?}"))?,
+                MessageTypeName::new(pkg, ty),
+                &profile,
+            )
+            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        Ok((topic, profile))
+    };
+    let (t, q) = topic(&node, NodeTopic::Mesh)?;
+    let mesh = node
+        .create_subscription::<DeformedMesh>(&t, Some(q))
+        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let (t, q) = topic(&node, NodeTopic::Contacts)?;
+    let contacts = node
+        .create_subscription::<ContactState>(&t, Some(q))
+        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let (t, q) = topic(&node, NodeTopic::Gripper)?;
+    let gripper = node
+        .create_publisher::<GripperState>(&t, Some(q))
+        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+
+    println!(
+        "waiting for {}/mesh and a subscriber of {}/gripper …",
+        args.node, args.node
+    );
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let first = loop {
+        if let Ok(Some((m, _))) = mesh.take()
+            && gripper.get_subscription_count(&node) > 0
+        {
+            break m;
+        }
+        anyhow::ensure!(Instant::now() < deadline, "no ductile node found at {}", args.node);
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    let (lo, hi) = bounds(&first);
+    let centre = (lo + hi) / 2.0;
+    let size = hi - lo;
+    let g = ParallelGripper {
+        finger: Vector3::new(0.4 * size.x, 0.75 * size.y, 0.75 * size.z),
+        friction: args.friction,
+    };
+    let t0 = first.header.stamp.seconds() + 0.1;
+    let closed = size.x * (1.0 - args.squeeze);
+    let plan = [
+        (0.0, centre, size.x + 0.02),
+        (t0 + 0.5, centre, size.x),
+        (t0 + 0.8, centre, closed),
+        (t0 + 1.8, centre + Vector3::z() * args.lift, closed),
+    ];
+    for (stamp, c, opening) in plan {
+        gripper
+            .publish(g.state(stamp, c, opening))
+            .map_err(|e| anyhow::anyhow!("publish: {e:?}"))?;
+    }
+    println!(
+        "object {:.3} x {:.3} x {:.3} m at ({:.3}, {:.3}, {:.3}); closing at t = {:.2} s, lifting {:.3} m by t = {:.2} s",
+        size.x,
+        size.y,
+        size.z,
+        centre.x,
+        centre.y,
+        centre.z,
+        t0 + 0.5,
+        args.lift,
+        t0 + 1.8
+    );
+    let end = t0 + 1.8 + args.hold;
+    let mut next_print = 0.0;
+    let mut rise = 0.0;
+    let deadline = Instant::now() + Duration::from_secs_f64(60.0 + end);
+    loop {
+        while let Ok(Some((m, _))) = mesh.take() {
+            let (l, h) = bounds(&m);
+            rise = (l.z + h.z) / 2.0 - centre.z;
+        }
+        if let Ok(Some((c, _))) = contacts.take() {
+            let t = c.header.stamp.seconds();
+            if t >= next_print {
+                next_print = t + 0.25;
+                let parts: Vec<String> = c
+                    .colliders
+                    .iter()
+                    .map(|k| {
+                        let f = &k.wrench.force;
+                        format!(
+                            "{} F=({:+.3}, {:+.3}, {:+.3}) N n={} pen={:.3} mm",
+                            k.name,
+                            f.x,
+                            f.y,
+                            f.z,
+                            k.contact_count,
+                            k.max_penetration * 1e3
+                        )
+                    })
+                    .collect();
+                println!("t={t:6.2} s  object rise {:+.4} m | {}", rise, parts.join(" | "));
+            }
+            if t >= end {
+                break;
+            }
+        }
+        anyhow::ensure!(Instant::now() < deadline, "the node stopped publishing ~/contacts");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    node.stop_spinner();
+    let _ = spin.join();
+    Ok(())
+}
+
+/// Bounding box of the mesh positions.
+fn bounds(m: &DeformedMesh) -> (Vector3<f64>, Vector3<f64>) {
+    m.positions.chunks_exact(3).fold(
+        (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY)),
+        |(lo, hi), p| {
+            let p = Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+            (lo.inf(&p), hi.sup(&p))
+        },
+    )
+}
