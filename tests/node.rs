@@ -607,3 +607,66 @@ fn fracture_events_are_published_and_the_mesh_follows() {
     assert!(broken.tets.iter().all(|&v| (v as usize) < broken.positions.len() / 3));
     node.stop().unwrap();
 }
+
+#[test]
+fn a_grasp_over_dds_reports_the_contact_wrenches() {
+    use ductile::contact::ParallelGripper;
+    use nalgebra::Vector3 as V;
+    let mut params = ductile::config::Params::defaults()
+        .with_file(std::path::Path::new("config/grasp_demo.yaml"), "ductile")
+        .unwrap();
+    params.apply_override("real_time_factor:=0.0").unwrap();
+    let node = TestNode::start_with("t_grasp", params);
+    let mut c = TestClient::new("t_grasp");
+    let meshes = mesh_sub(&mut c, &node.fqn);
+    let contacts = c.subscribe::<ContactState>(
+        &format!("{}/contacts", node.fqn),
+        "ductile_msgs/ContactState",
+        qos(true, false, 10),
+    );
+    // Only the static table at first: it carries the 80 g block (5 × 4 × 4 cm, 1000 kg/m³).
+    let weight = 0.05 * 0.04 * 0.04 * 1000.0 * 9.81;
+    let on_table = wait_until("the block settled on the table", T, || {
+        drain(&contacts)
+            .into_iter()
+            .find(|m| m.header.stamp.seconds() > 0.5)
+    });
+    assert_eq!(on_table.colliders.len(), 1);
+    assert_eq!(on_table.colliders[0].name, "table");
+    assert!((-on_table.colliders[0].wrench.force.z - weight).abs() < 0.01 * weight);
+    let t0 = next_mesh(&meshes, "a mesh", |_| true).header.stamp.seconds() + 0.05;
+    let (_, grippers) = c.input_publishers(&node.fqn);
+    let g = ParallelGripper {
+        finger: V::new(0.02, 0.03, 0.03),
+        friction: -1.0,
+    };
+    let centre = V::new(0.0, 0.0, 0.02);
+    for (stamp, c, opening) in [
+        (0.0, centre, 0.05),
+        (t0 + 0.2, centre, 0.0494),
+        (t0 + 0.7, centre + V::z() * 0.05, 0.0494),
+    ] {
+        grippers.publish(g.state(stamp, c, opening)).unwrap();
+    }
+    let held = wait_until("the block held up", T, || {
+        drain(&contacts)
+            .into_iter()
+            .find(|m| m.header.stamp.seconds() > t0 + 1.2)
+    });
+    let names: Vec<&str> = held.colliders.iter().map(|c| c.name.as_str()).collect();
+    assert_eq!(names, ["left_finger", "right_finger", "table"]);
+    let fingers = held.colliders[0].wrench.force.z + held.colliders[1].wrench.force.z;
+    assert!((-fingers - weight).abs() < 0.01 * weight, "fingers {fingers} N");
+    assert_eq!(held.colliders[2].contact_count, 0);
+    assert_eq!(held.header.frame_id, "world");
+    for k in &held.colliders[..2] {
+        assert!(k.contact_count > 0 && k.max_penetration > 0.0 && k.max_penetration < 1e-3);
+        // Torque about the finger's origin: every contact point lies within the finger (half
+        // diagonal 2.35 cm) and the contact forces point nearly the same way (squeeze plus a
+        // little friction), so |τ| < 3 cm × |F|.
+        let (f, t) = (&k.wrench.force, &k.wrench.torque);
+        let fnorm = (f.x * f.x + f.y * f.y + f.z * f.z).sqrt();
+        assert!((t.x * t.x + t.y * t.y + t.z * t.z).sqrt() < fnorm * 0.03);
+    }
+    node.stop().unwrap();
+}
