@@ -73,6 +73,7 @@ pub struct ForceSlot {
 }
 
 /// The object being simulated, with its inputs.
+#[derive(Clone)]
 pub struct Session {
     sim: Simulation,
     world_frame: String,

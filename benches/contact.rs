@@ -1,0 +1,156 @@
+//! The cost of gripper contact on the 980-tet clamped bar (0.2 × 0.02 × 0.02 m, the Gmsh mesh
+//! of `data/meshes`, nothing fixed, turned to lie along y on a static table): two box fingers
+//! squeeze its middle across x and lift it 5 cm. From the held state (cloned for each sample),
+//! one step with the grasp against the same step with the contact forces of that step applied
+//! as plain loads (no detection, no contact terms in the matrix: what the step costs without
+//! contact while the body does the same thing; target: contact adds ≤ 30%), and against the
+//! same step with no collider at all (the bar let go: other dynamics, other CG work); with the
+//! CG iterations of each and the contact stages alone (detection, springs, loads).
+//!
+//! `cargo bench --bench contact` (medians over 200 samples, with p10–p90).
+
+use ductile::contact::{ContactParams, ParallelGripper};
+use ductile::msgs::{Collider, GripperState, Point, Pose, Quaternion, SolidPrimitive};
+use ductile::session::Session;
+use ductile::sim::{SimParams, TetMesh, load_mesh};
+use nalgebra::Vector3;
+use std::time::Instant;
+
+fn table() -> Collider {
+    Collider {
+        name: "table".into(),
+        shape: SolidPrimitive {
+            r#type: SolidPrimitive::BOX,
+            dimensions: vec![0.5, 0.5, 0.02],
+            ..Default::default()
+        },
+        pose: Pose {
+            position: Point {
+                x: 0.0,
+                y: 0.0,
+                z: -0.01,
+            },
+            orientation: Quaternion {
+                w: 1.0,
+                ..Default::default()
+            },
+        },
+        friction: -1.0,
+    }
+}
+
+fn median(mut v: Vec<f64>) -> (f64, f64, f64) {
+    v.sort_by(f64::total_cmp);
+    (v[v.len() / 2], v[v.len() / 10], v[v.len() * 9 / 10])
+}
+
+fn main() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/meshes/clamped_bar.msh");
+    let bar = load_mesh(std::path::Path::new(path)).expect("clamped_bar.msh").mesh;
+    // (x, y, z) → (0.01 − y, x − 0.1, z): along y, centred on the origin, on the table (z ≥ 0).
+    let turned: Vec<Vector3<f64>> = bar
+        .vertices()
+        .iter()
+        .map(|p| Vector3::new(0.01 - p.y, p.x - 0.1, p.z))
+        .collect();
+    let mesh = TetMesh::new(turned, bar.tets().to_vec()).unwrap();
+    let (nv, nt) = (mesh.num_vertices(), mesh.num_tets());
+    let mut p = SimParams::default();
+    p.damping.mass = 5.0;
+    let mut s = Session::new(mesh, &[], p, "world", 1000.0).unwrap();
+    s.set_contact_params(ContactParams {
+        friction: 0.8,
+        ..Default::default()
+    });
+    s.set_static_colliders(&[table()]);
+    for _ in 0..300 {
+        s.step().unwrap();
+    }
+    let g = ParallelGripper {
+        finger: Vector3::new(0.02, 0.03, 0.03),
+        friction: -1.0,
+    };
+    let (t0, centre) = (s.time(), Vector3::new(0.0, 0.0, 0.01));
+    for (stamp, c, opening) in [
+        (0.0, centre, 0.02),
+        (t0 + 0.2, centre, 0.0195),
+        (t0 + 0.7, centre + Vector3::z() * 0.05, 0.0195),
+    ] {
+        s.apply_gripper(&g.state(stamp, c, opening)).unwrap();
+    }
+    for _ in 0..1000 {
+        s.step().unwrap();
+    }
+    let l = s.contacts().loads();
+    let held = l[0].count + l[1].count;
+    assert!(held > 0 && l[2].count == 0, "the bar is not held up: {l:?}");
+    let mut free = s.clone();
+    free.apply_gripper(&GripperState::default()).unwrap();
+    free.set_static_colliders(&[]);
+    assert!(free.contacts().is_empty());
+
+    // The contact forces of the next step at its start, as loads.
+    let mut loads = vec![Vector3::zeros(); nv];
+    for sp in s
+        .contacts()
+        .clone()
+        .springs(s.sim().positions(), s.sim().velocities(), s.surface_vertices(), s.time(), 1e-3)
+    {
+        loads[sp.vertex] += sp.force;
+    }
+    let (mut as_loads, mut it_loads) = (Vec::new(), Vec::new());
+    let (mut with, mut without, mut it_with, mut it_without) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..200 {
+        let mut l = s.sim().clone();
+        let t = Instant::now();
+        let r = l.step(&loads).unwrap();
+        as_loads.push(t.elapsed().as_secs_f64() * 1e3);
+        it_loads.push(r.cg.unwrap().iterations as f64);
+        let mut a = s.clone();
+        let t = Instant::now();
+        let (r, _) = a.step().unwrap();
+        with.push(t.elapsed().as_secs_f64() * 1e3);
+        it_with.push(r.cg.unwrap().iterations as f64);
+        let mut b = free.clone();
+        let t = Instant::now();
+        let (r, _) = b.step().unwrap();
+        without.push(t.elapsed().as_secs_f64() * 1e3);
+        it_without.push(r.cg.unwrap().iterations as f64);
+    }
+    // The contact stages alone: detection and springs, then the loads after the step.
+    let mut stages = Vec::new();
+    for _ in 0..200 {
+        let mut c = s.contacts().clone();
+        let (x, v) = (s.sim().positions(), s.sim().velocities());
+        let t = Instant::now();
+        let n = c.springs(x, v, s.surface_vertices(), s.time(), 1e-3).len();
+        c.finish_step(x, v, s.time(), 1e-3);
+        stages.push(t.elapsed().as_secs_f64() * 1e3);
+        assert_eq!(n as u32, held);
+    }
+    let (w, w10, w90) = median(with);
+    let (f, f10, f90) = median(as_loads);
+    let (o, o10, o90) = median(without);
+    let (c, c10, c90) = median(stages);
+    println!(
+        "clamped bar held by two fingers: {nv} vertices, {nt} tets, {held} vertices in contact, 2 threads available"
+    );
+    println!(
+        "  step with the grasp                      {w:6.3} ms ({w10:.3}–{w90:.3}), CG iterations {:.0}",
+        median(it_with).0
+    );
+    println!(
+        "  same step, contact forces as plain loads {f:6.3} ms ({f10:.3}–{f90:.3}), CG iterations {:.0}",
+        median(it_loads).0
+    );
+    println!(
+        "  same step, no collider (let go)          {o:6.3} ms ({o10:.3}–{o90:.3}), CG iterations {:.0}",
+        median(it_without).0
+    );
+    println!(
+        "  contact adds {:+.1}% to the step with the same loads (target ≤ 30%); {:+.1}% against letting go; detection + springs + loads alone {c:.3} ms ({c10:.3}–{c90:.3}) = {:.1}% of the step",
+        (w / f - 1.0) * 100.0,
+        (w / o - 1.0) * 100.0,
+        c / f * 100.0
+    );
+}
