@@ -91,11 +91,13 @@ fn main() {
 
     // The contact forces of the next step at its start, as loads.
     let mut loads = vec![Vector3::zeros(); nv];
-    for sp in s
-        .contacts()
-        .clone()
-        .springs(s.sim().positions(), s.sim().velocities(), s.surface_vertices(), s.time(), 1e-3)
-    {
+    for sp in s.contacts().clone().springs(
+        s.sim().positions(),
+        s.sim().velocities(),
+        s.surface_vertices(),
+        s.time(),
+        1e-3,
+    ) {
         loads[sp.vertex] += sp.force;
     }
     let (mut as_loads, mut it_loads) = (Vec::new(), Vec::new());
@@ -128,6 +130,44 @@ fn main() {
         stages.push(t.elapsed().as_secs_f64() * 1e3);
         assert_eq!(n as u32, held);
     }
+    // Steady holding, consecutive steps: by the grasp, and by fixing the vertices the fingers
+    // touch where they are (Dirichlet; no contact at all).
+    let touched: Vec<usize> = {
+        let mut c = s.contacts().clone();
+        let mut v: Vec<usize> = c
+            .springs(
+                s.sim().positions(),
+                s.sim().velocities(),
+                s.surface_vertices(),
+                s.time(),
+                1e-3,
+            )
+            .iter()
+            .filter(|sp| sp.force.z.abs() < sp.force.norm())
+            .map(|sp| sp.vertex)
+            .collect();
+        v.sort_unstable();
+        v.dedup();
+        v
+    };
+    let mut pinned = ductile::sim::Simulation::new(s.sim().mesh().clone(), &touched, *s.sim().params()).unwrap();
+    pinned.set_state(s.sim().positions(), s.sim().velocities()).unwrap();
+    let mut grasp = s.clone();
+    let (mut steady_grasp, mut steady_pinned, mut it_sg, mut it_sp) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..50 {
+        grasp.step().unwrap();
+        pinned.step(&[]).unwrap();
+    }
+    for _ in 0..300 {
+        let t = Instant::now();
+        let (r, _) = grasp.step().unwrap();
+        steady_grasp.push(t.elapsed().as_secs_f64() * 1e3);
+        it_sg.push(r.cg.unwrap().iterations as f64);
+        let t = Instant::now();
+        let r = pinned.step(&[]).unwrap();
+        steady_pinned.push(t.elapsed().as_secs_f64() * 1e3);
+        it_sp.push(r.cg.unwrap().iterations as f64);
+    }
     let (w, w10, w90) = median(with);
     let (f, f10, f90) = median(as_loads);
     let (o, o10, o90) = median(without);
@@ -146,6 +186,18 @@ fn main() {
     println!(
         "  same step, no collider (let go)          {o:6.3} ms ({o10:.3}–{o90:.3}), CG iterations {:.0}",
         median(it_without).0
+    );
+    let (g, g10, g90) = median(steady_grasp);
+    let (d, d10, d90) = median(steady_pinned);
+    println!(
+        "  steady hold, 300 steps, by the grasp     {g:6.3} ms ({g10:.3}–{g90:.3}), CG iterations {:.0}",
+        median(it_sg).0
+    );
+    println!(
+        "  steady hold, {} touched vertices fixed  {d:6.3} ms ({d10:.3}–{d90:.3}), CG iterations {:.0}  → contact adds {:+.1}%",
+        touched.len(),
+        median(it_sp).0,
+        (g / d - 1.0) * 100.0
     );
     println!(
         "  contact adds {:+.1}% to the step with the same loads (target ≤ 30%); {:+.1}% against letting go; detection + springs + loads alone {c:.3} ms ({c10:.3}–{c90:.3}) = {:.1}% of the step",

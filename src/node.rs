@@ -862,13 +862,28 @@ impl Runner {
             kv("vertices", sim.positions().len().to_string()),
             kv("tets", sim.mesh().num_tets().to_string()),
             kv("force_slots", self.session.slots().len().to_string()),
+            kv("colliders", self.session.contacts().names().count().to_string()),
             kv(
-                "colliders",
+                "contact_vertices",
                 self.session
-                    .gripper()
-                    .map(|g| g.colliders.len())
-                    .unwrap_or(0)
+                    .contacts()
+                    .loads()
+                    .iter()
+                    .map(|l| l.count)
+                    .sum::<u32>()
                     .to_string(),
+            ),
+            kv(
+                "max_penetration_m",
+                format!(
+                    "{:.3e}",
+                    self.session
+                        .contacts()
+                        .loads()
+                        .iter()
+                        .map(|l| l.max_penetration)
+                        .fold(0.0, f64::max)
+                ),
             ),
             kv("paused", self.settings.paused.to_string()),
             kv("rejected_inputs", rejected_total.to_string()),

@@ -167,7 +167,8 @@ fn bad_colliders_are_rejected_with_a_reason_and_change_nothing() {
     let before = s.sim().positions().to_vec();
     let pose = s.contacts().pose_at("left_finger", s.time()).unwrap();
     let good = g.state(0.0, GRASP_CENTRE, 0.05);
-    let cases: Vec<(&str, Box<dyn Fn(&mut GripperState)>)> = vec![
+    type Spoil = Box<dyn Fn(&mut GripperState)>;
+    let cases: Vec<(&str, Spoil)> = vec![
         (
             "shape.type",
             Box::new(|m| m.colliders[0].shape.r#type = SolidPrimitive::CONE),

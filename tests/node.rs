@@ -627,9 +627,7 @@ fn a_grasp_over_dds_reports_the_contact_wrenches() {
     // Only the static table at first: it carries the 80 g block (5 × 4 × 4 cm, 1000 kg/m³).
     let weight = 0.05 * 0.04 * 0.04 * 1000.0 * 9.81;
     let on_table = wait_until("the block settled on the table", T, || {
-        drain(&contacts)
-            .into_iter()
-            .find(|m| m.header.stamp.seconds() > 0.5)
+        drain(&contacts).into_iter().find(|m| m.header.stamp.seconds() > 0.5)
     });
     assert_eq!(on_table.colliders.len(), 1);
     assert_eq!(on_table.colliders[0].name, "table");
