@@ -95,10 +95,13 @@ fn main() {
         s.sim().positions(),
         s.sim().velocities(),
         s.surface_vertices(),
+        s.surface(),
         s.time(),
         1e-3,
     ) {
-        loads[sp.vertex] += sp.force;
+        for a in 0..3 {
+            loads[sp.vertices[a]] += sp.force * sp.weights[a];
+        }
     }
     let (mut as_loads, mut it_loads) = (Vec::new(), Vec::new());
     let (mut with, mut without, mut it_with, mut it_without) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
@@ -125,7 +128,7 @@ fn main() {
         let mut c = s.contacts().clone();
         let (x, v) = (s.sim().positions(), s.sim().velocities());
         let t = Instant::now();
-        let n = c.springs(x, v, s.surface_vertices(), s.time(), 1e-3).len();
+        let n = c.springs(x, v, s.surface_vertices(), s.surface(), s.time(), 1e-3).len();
         c.finish_step(x, v, s.time(), 1e-3);
         stages.push(t.elapsed().as_secs_f64() * 1e3);
         assert_eq!(n as u32, held);
@@ -139,12 +142,13 @@ fn main() {
                 s.sim().positions(),
                 s.sim().velocities(),
                 s.surface_vertices(),
+                s.surface(),
                 s.time(),
                 1e-3,
             )
             .iter()
             .filter(|sp| sp.force.z.abs() < sp.force.norm())
-            .map(|sp| sp.vertex)
+            .flat_map(|sp| (0..3).filter(|&a| sp.weights[a] > 0.0).map(|a| sp.vertices[a]))
             .collect();
         v.sort_unstable();
         v.dedup();

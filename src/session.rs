@@ -391,6 +391,7 @@ impl Session {
                 self.sim.positions(),
                 self.sim.velocities(),
                 &self.surface_vertices,
+                &self.surface,
                 t,
                 h,
             );

@@ -118,17 +118,15 @@ fn sphere(stamp: f64, centre: Vector3<f64>) -> GripperState {
     }
 }
 
-#[test]
-fn a_sphere_pressed_deeper_pushes_back_harder() {
+/// A 1 cm sphere lowered onto the top face (z = 4 cm) of the settled block at `(x, 0)`, in
+/// 0.25 mm increments, each reached in 0.1 s and held 0.2 s: `(depth, force on the sphere)` at
+/// the end of each hold, and the table's load at the end.
+fn press(x: f64) -> (Vec<(f64, Vector3<f64>)>, ductile::contact::ColliderLoad, f64) {
     let mut s = grasp_session();
     for _ in 0..500 {
         s.step().unwrap();
     }
-    // A 1 cm sphere lowered onto the top face (z = 4 cm), above the surface vertex at
-    // (5 mm, 0), in 0.25 mm increments, each reached in 0.1 s and held 0.2 s; the force it
-    // feels is read at the end of each hold.
-    let (top, x) = (GRASP_CENTRE.z + 0.02, 0.005);
-    let mut last = 0.0;
+    let top = GRASP_CENTRE.z + 0.02;
     let mut forces = Vec::new();
     for k in 1..=8 {
         let depth = 0.25e-3 * k as f64;
@@ -138,18 +136,33 @@ fn a_sphere_pressed_deeper_pushes_back_harder() {
         for _ in 0..300 {
             s.step().unwrap();
         }
-        let f = s.contacts().loads()[0];
-        forces.push((depth, f.force.z));
-        // Pressed down, the block pushes the sphere up, harder at every depth; what is sideways
-        // is friction (the mesh is not symmetric about the vertex), inside the cone μ = 0.8.
-        assert!(f.force.z > last, "depth {depth}: {} N after {last} N", f.force.z);
-        assert!(f.force.xy().norm() <= 0.8 * f.force.z, "{:?}", f.force);
-        last = f.force.z;
+        forces.push((depth, s.contacts().loads()[0].force));
     }
-    eprintln!("sphere force vs depth: {forces:?}");
-    // The table below carries the block's weight plus the push.
-    let t = *table(&s);
-    assert!(((-t.force.z) - (weight(&s) + last)).abs() < 0.01 * (weight(&s) + last));
+    (forces, *table(&s), weight(&s))
+}
+
+#[test]
+fn a_sphere_pressed_deeper_pushes_back_harder() {
+    // Above a surface vertex (5 mm, 0) and between vertices (0, 0): the mesh has vertices every
+    // 1 cm, so there the sphere meets the surface inside triangles, which contact handles too.
+    for x in [0.005, 0.0] {
+        let (forces, table, weight) = press(x);
+        let mut last = 0.0;
+        for &(depth, f) in &forces {
+            // Pressed down, the block pushes the sphere up, harder at every depth; what is
+            // sideways is friction (the mesh is not symmetric about the point), inside the
+            // cone μ = 0.8.
+            assert!(f.z > last, "x {x}, depth {depth}: {} N after {last} N", f.z);
+            assert!(f.xy().norm() <= 0.8 * f.z, "{f:?}");
+            last = f.z;
+        }
+        eprintln!(
+            "sphere at x = {x}: force z vs depth {:?}",
+            forces.iter().map(|(d, f)| (*d, f.z)).collect::<Vec<_>>()
+        );
+        // The table below carries the block's weight plus the push.
+        assert!(((-table.force.z) - (weight + last)).abs() < 0.01 * (weight + last));
+    }
 }
 
 #[test]
@@ -251,4 +264,42 @@ fn poses_stamped_ahead_are_waypoints_on_the_simulation_timeline() {
     // A reset removes the gripper (the static table stays).
     s.reset();
     assert_eq!(s.contacts().names().collect::<Vec<_>>(), ["table"]);
+}
+
+#[test]
+fn a_blade_thinner_than_the_mesh_spacing_is_felt_between_vertices() {
+    // A 2 mm blade across the top face at x = 0, where the nearest vertices are 5 mm away on
+    // either side: only the surface triangles can feel it.
+    let mut s = grasp_session();
+    for _ in 0..500 {
+        s.step().unwrap();
+    }
+    let blade = |stamp: f64, depth: f64| {
+        let mut g = sphere(stamp, Vector3::new(0.0, 0.0, 0.04 + 0.005 - depth));
+        g.colliders[0].shape = SolidPrimitive {
+            r#type: SolidPrimitive::BOX,
+            dimensions: vec![0.002, 0.06, 0.01],
+            ..Default::default()
+        };
+        g
+    };
+    let mut last = 0.0;
+    for depth in [0.25e-3, 0.5e-3, 1e-3] {
+        let t = s.time();
+        s.apply_gripper(&blade(t + 0.1, depth)).unwrap();
+        for _ in 0..300 {
+            s.step().unwrap();
+        }
+        let l = s.contacts().loads()[0];
+        assert!(l.count > 0, "depth {depth}: no contact");
+        assert!(l.force.z > last, "depth {depth}: {} N after {last} N", l.force.z);
+        // The blade's edge sinks into the triangles no deeper than it was pushed (the block
+        // gives way under it).
+        assert!(
+            l.max_penetration > 0.0 && l.max_penetration < depth,
+            "{}",
+            l.max_penetration
+        );
+        last = l.force.z;
+    }
 }

@@ -7,7 +7,8 @@ string name
 # about the collider's origin; both in the world frame.
 geometry_msgs/Wrench wrench
 
-# Number of surface vertices in contact.
+# Number of contact points: surface vertices inside the collider, and points of surface
+# triangles that the collider reaches between vertices (a corner, an edge, a small sphere).
 uint32 contact_count
 
 # [m] Largest penetration depth.

@@ -4,7 +4,8 @@ use crate::msgs::{self, SolidPrimitive};
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 use parry3d_f64::bounding_volume::Aabb;
 use parry3d_f64::math::{Pose, Rotation, Vector};
-use parry3d_f64::shape::{Ball, Cuboid, Cylinder, Shape};
+use parry3d_f64::query::contact;
+use parry3d_f64::shape::{Ball, Cuboid, Cylinder, Shape, Triangle};
 
 pub fn to_parry(v: &Vector3<f64>) -> Vector {
     Vector::new(v.x, v.y, v.z)
@@ -102,27 +103,87 @@ impl RigidShape {
             depth,
         })
     }
+
+    /// How far a collider at `pose` reaches into the triangle `corners` (world frame): the
+    /// triangle's deepest point, as barycentric weights of the corners, with the collider's
+    /// surface point and outward normal there, if deeper than `min_depth`.
+    pub fn triangle_penetration(
+        &self,
+        pose: &Isometry3<f64>,
+        corners: &[Vector3<f64>; 3],
+        min_depth: f64,
+    ) -> Option<(Penetration, [f64; 3])> {
+        let tri = Triangle::new(to_parry(&corners[0]), to_parry(&corners[1]), to_parry(&corners[2]));
+        let c = contact(
+            &Pose::IDENTITY,
+            &tri,
+            &pose_to_parry(&(pose * self.local)),
+            self.shape(),
+            0.0,
+        )
+        .ok()??;
+        let depth = -c.dist;
+        if !(depth > min_depth) {
+            return None;
+        }
+        let weights = barycentric(corners, &from_parry(c.point1))?;
+        Some((
+            Penetration {
+                surface: from_parry(c.point2),
+                normal: from_parry(c.normal2),
+                depth,
+            },
+            weights,
+        ))
+    }
 }
 
-/// parry's bounding-volume hierarchy over points: the indices of `points` inside each box.
-pub struct PointBvh(parry3d_f64::partitioning::Bvh);
+/// Barycentric weights of `p` (a point of the triangle's plane) in the triangle, clamped to
+/// the triangle; `None` for a degenerate triangle.
+fn barycentric(c: &[Vector3<f64>; 3], p: &Vector3<f64>) -> Option<[f64; 3]> {
+    let (e1, e2, d) = (c[1] - c[0], c[2] - c[0], p - c[0]);
+    let (a, b, cc) = (e1.dot(&e1), e1.dot(&e2), e2.dot(&e2));
+    let den = a * cc - b * b;
+    if !(den > 0.0) {
+        return None;
+    }
+    let (p1, p2) = (e1.dot(&d), e2.dot(&d));
+    let v = ((cc * p1 - b * p2) / den).max(0.0);
+    let w = ((a * p2 - b * p1) / den).max(0.0);
+    let u = (1.0 - v - w).max(0.0);
+    let s = u + v + w;
+    Some([u / s, v / s, w / s])
+}
 
-impl PointBvh {
-    pub fn new(points: impl Iterator<Item = Vector3<f64>>) -> Self {
-        let leaves: Vec<Aabb> = points
-            .map(|p| {
-                let p = to_parry(&p);
-                Aabb::new(p, p)
-            })
-            .collect();
-        PointBvh(parry3d_f64::partitioning::Bvh::from_leaves(
+/// parry's bounding-volume hierarchy over triangles: the indices of those whose bounding box
+/// overlaps a box.
+#[derive(Debug, Clone)]
+pub struct TriangleBvh(parry3d_f64::partitioning::Bvh);
+
+fn triangle_aabb(t: &[Vector3<f64>; 3]) -> Aabb {
+    let (lo, hi) = (t[0].inf(&t[1]).inf(&t[2]), t[0].sup(&t[1]).sup(&t[2]));
+    Aabb::new(to_parry(&lo), to_parry(&hi))
+}
+
+impl TriangleBvh {
+    pub fn new(triangles: impl Iterator<Item = [Vector3<f64>; 3]>) -> Self {
+        let leaves: Vec<Aabb> = triangles.map(|t| triangle_aabb(&t)).collect();
+        TriangleBvh(parry3d_f64::partitioning::Bvh::from_leaves(
             parry3d_f64::partitioning::BvhBuildStrategy::Binned,
             &leaves,
         ))
     }
 
-    /// Leaf indices whose point lies in `[min, max]` (ascending).
-    pub fn inside(&self, min: &Vector3<f64>, max: &Vector3<f64>) -> Vec<usize> {
+    /// Moves the triangles (the same ones, in the same order, as built) and refits the tree.
+    pub fn update(&mut self, triangles: impl Iterator<Item = [Vector3<f64>; 3]>) {
+        for (i, t) in triangles.enumerate() {
+            self.0.update_partially_if_present(triangle_aabb(&t), i as u32, 0.0);
+        }
+        self.0.refit_without_opt();
+    }
+
+    /// Leaf indices whose box overlaps `[min, max]` (ascending).
+    pub fn overlapping(&self, min: &Vector3<f64>, max: &Vector3<f64>) -> Vec<usize> {
         let b = Aabb::new(to_parry(min), to_parry(max));
         let mut hits: Vec<usize> = self.0.intersect_aabb(&b).map(|i| i as usize).collect();
         hits.sort_unstable();

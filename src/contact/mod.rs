@@ -22,7 +22,7 @@ use crate::msgs::{
 };
 use crate::session::InputError;
 use crate::sim::VertexSpring;
-use convert::{PointBvh, RigidShape, pose_from_msg};
+use convert::{Penetration, RigidShape, TriangleBvh, pose_from_msg};
 use nalgebra::{Isometry3, Matrix3, Vector3};
 use std::collections::BTreeMap;
 
@@ -85,8 +85,9 @@ struct Body {
     friction: f64,
     /// `(time, pose)`, ascending in time; the pose holds before the first and after the last.
     timeline: Vec<(f64, Isometry3<f64>)>,
-    /// Surface vertex → its friction anchor in the collider's frame.
-    anchors: BTreeMap<usize, Vector3<f64>>,
+    /// Contact point (a vertex `[i; 3]`, or a triangle's sorted vertices) → its friction
+    /// anchor in the collider's frame.
+    anchors: BTreeMap<[usize; 3], Vector3<f64>>,
     is_static: bool,
 }
 
@@ -129,7 +130,26 @@ impl Body {
     }
 }
 
-/// One vertex in contact during the step being taken.
+/// A triangle point as contact key and weights: the corners with a weight (above round-off),
+/// ascending, the last repeated with weight 0 — so a point on an edge shared by two triangles,
+/// or at a corner, is the same contact from either triangle, and a point at a vertex is keyed
+/// like that vertex.
+fn canonical(tri: &[usize; 3], weights: [f64; 3]) -> ([usize; 3], [f64; 3]) {
+    let mut used: Vec<(usize, f64)> = (0..3)
+        .filter(|&a| weights[a] > 1e-9)
+        .map(|a| (tri[a], weights[a]))
+        .collect();
+    used.sort_unstable_by_key(|&(v, _)| v);
+    let total: f64 = used.iter().map(|&(_, w)| w).sum();
+    let (mut key, mut w) = ([used[used.len() - 1].0; 3], [0.0; 3]);
+    for (k, &(v, wv)) in used.iter().enumerate() {
+        key[k] = v;
+        w[k] = wv / total;
+    }
+    (key, w)
+}
+
+/// One contact point during the step being taken.
 #[derive(Debug, Clone, Copy)]
 struct Active {
     body: usize,
@@ -160,6 +180,8 @@ pub struct Contacts {
     springs: Vec<VertexSpring>,
     active: Vec<Active>,
     loads: Vec<ColliderLoad>,
+    /// parry's BVH over the surface triangles it was built for (refitted while they stay).
+    triangles: Option<(Vec<[usize; 3]>, TriangleBvh)>,
 }
 
 impl Contacts {
@@ -281,96 +303,158 @@ impl Contacts {
         self.active.clear();
     }
 
-    /// Vertex ids changed (fracture): anchors of vertices no longer on the surface go.
+    /// Vertex ids changed (fracture): anchors of points no longer on the surface go.
     pub fn retain_vertices(&mut self, surface: &[usize]) {
         for b in &mut self.bodies {
-            b.anchors.retain(|v, _| surface.binary_search(v).is_ok());
+            b.anchors
+                .retain(|key, _| key.iter().all(|v| surface.binary_search(v).is_ok()));
         }
     }
 
     /// The springs of the step from time `t` to `t + h`, for positions `x` and velocities
-    /// `v` at `t`, over the free surface vertices `surface` (ascending).
+    /// `v` at `t`: every free surface vertex of `surface_vertices` (ascending) inside a
+    /// collider, and, where a collider reaches into a triangle of `surface_triangles` none of
+    /// whose vertices touches it (a corner or edge, or a sphere smaller than the mesh spacing,
+    /// between vertices), the triangle's deepest point.
     pub fn springs(
         &mut self,
         x: &[Vector3<f64>],
         v: &[Vector3<f64>],
-        surface: &[usize],
+        surface_vertices: &[usize],
+        surface_triangles: &[[usize; 3]],
         t: f64,
         h: f64,
     ) -> &[VertexSpring] {
         self.springs.clear();
         self.active.clear();
-        if self.bodies.is_empty() || surface.is_empty() {
+        if self.bodies.is_empty() || surface_vertices.is_empty() {
             return &self.springs;
         }
-        let bvh = PointBvh::new(surface.iter().map(|&i| x[i]));
+        let corners = surface_triangles.iter().map(|t| t.map(|i| x[i]));
+        match &mut self.triangles {
+            Some((tris, bvh)) if tris.as_slice() == surface_triangles => bvh.update(corners),
+            slot => *slot = Some((surface_triangles.to_vec(), TriangleBvh::new(corners))),
+        }
+        let built = self.triangles.take().expect("just built");
+        let bvh = &built.1;
+        let (mut candidates, mut touching, mut seen) = (Vec::new(), Vec::new(), Vec::new());
+        for bi in 0..self.bodies.len() {
+            let (p0, p1) = (self.bodies[bi].pose_at(t), self.bodies[bi].pose_at(t + h));
+            let shape = self.bodies[bi].shape.clone();
+            let (lo, hi) = shape.aabb(&p1);
+            // Broad phase: the surface triangles whose boxes overlap the collider's; their free
+            // vertices are the candidate vertices.
+            let hits = bvh.overlapping(&lo, &hi);
+            candidates.clear();
+            candidates.extend(
+                hits.iter()
+                    .flat_map(|&k| surface_triangles[k])
+                    .filter(|i| surface_vertices.binary_search(i).is_ok()),
+            );
+            candidates.sort_unstable();
+            candidates.dedup();
+            touching.clear();
+            for &i in &candidates {
+                if let Some(pen) = shape.penetration(&p1, &x[i], MIN_DEPTH) {
+                    touching.push(i);
+                    self.add_spring(bi, ([i; 3], [1.0, 0.0, 0.0]), &pen, x, v, (&p0, &p1), h);
+                }
+            }
+            // `touching` is ascending, as `candidates` is.
+            seen.clear();
+            for &k in &hits {
+                let tri = surface_triangles[k];
+                if tri.iter().any(|i| touching.binary_search(i).is_ok()) {
+                    continue;
+                }
+                let corners = tri.map(|i| x[i]);
+                if let Some((pen, weights)) = shape.triangle_penetration(&p1, &corners, MIN_DEPTH) {
+                    let (key, weights) = canonical(&tri, weights);
+                    if !seen.contains(&key) {
+                        seen.push(key);
+                        self.add_spring(bi, (key, weights), &pen, x, v, (&p0, &p1), h);
+                    }
+                }
+            }
+        }
+        self.triangles = Some(built);
+        &self.springs
+    }
+
+    /// The contact spring of the point `Σ w·x[key]` (`key` sorted; a vertex is `[i; 3]` with
+    /// weights `[1, 0, 0]`) in collider `bi` moving from pose `p0` to `p1` over the step.
+    #[allow(clippy::too_many_arguments)]
+    fn add_spring(
+        &mut self,
+        bi: usize,
+        (key, weights): ([usize; 3], [f64; 3]),
+        pen: &Penetration,
+        x: &[Vector3<f64>],
+        v: &[Vector3<f64>],
+        (p0, p1): (&Isometry3<f64>, &Isometry3<f64>),
+        h: f64,
+    ) {
         let ContactParams {
             stiffness: k,
             damping: d,
             friction: default_mu,
         } = self.params;
-        for (bi, b) in self.bodies.iter().enumerate() {
-            let (p0, p1) = (b.pose_at(t), b.pose_at(t + h));
-            let mu = if b.friction >= 0.0 { b.friction } else { default_mu };
-            let (lo, hi) = b.shape.aabb(&p1);
-            for leaf in bvh.inside(&lo, &hi) {
-                let i = surface[leaf];
-                let Some(pen) = b.shape.penetration(&p1, &x[i], MIN_DEPTH) else {
-                    continue;
-                };
-                let n = pen.normal;
-                let nn = n * n.transpose();
-                let tangent = Matrix3::identity() - nn;
-                let fn0 = k * pen.depth;
-                // The collider's velocity at the vertex: the motion of the material point of the
-                // collider that is at x_i now.
-                let w = (p1 * (p0.inverse() * nalgebra::Point3::from(x[i])) - nalgebra::Point3::from(x[i])) / h;
-                let anchor_world = match b.anchors.get(&i) {
-                    Some(a) => p1 * nalgebra::Point3::from(*a),
-                    None => nalgebra::Point3::from(pen.surface),
-                };
-                let delta = tangent * (x[i] - anchor_world.coords);
-                let limit = mu * fn0;
-                let (force_t, stiff_t, damp, anchor) = if limit > 0.0 && delta.norm() * k <= limit {
-                    // Stick: a tangential spring to the anchor, damped in every direction.
-                    (
-                        -delta * k,
-                        tangent * k,
-                        Matrix3::identity() * d,
-                        Some((p1.inverse() * anchor_world).coords),
-                    )
-                } else {
-                    // Slip: kinetic friction `μ·f_n` against the sliding velocity, made implicit as a
-                    // damper `η = μ·f_n / |v_t|` so that it cannot reverse the sliding within the
-                    // step; the anchor is re-placed after the step (see `finish_step`).
-                    let speed = (tangent * (v[i] - w)).norm().max(SLIP_SPEED);
-                    (
-                        Vector3::zeros(),
-                        Matrix3::zeros(),
-                        nn * d + tangent * (limit / speed),
-                        None,
-                    )
-                };
-                self.springs.push(VertexSpring {
-                    vertex: i,
-                    force: n * fn0 + force_t,
-                    stiffness: nn * k + stiff_t,
-                    damping: damp,
-                    velocity: w,
-                });
-                self.active.push(Active {
-                    body: bi,
-                    normal: n,
-                    depth: pen.depth,
-                    anchor,
-                });
-            }
-        }
-        &self.springs
+        let b = &self.bodies[bi];
+        let mu = if b.friction >= 0.0 { b.friction } else { default_mu };
+        let point: Vector3<f64> = (0..3).map(|a| x[key[a]] * weights[a]).sum();
+        let vp: Vector3<f64> = (0..3).map(|a| v[key[a]] * weights[a]).sum();
+        let n = pen.normal;
+        let nn = n * n.transpose();
+        let tangent = Matrix3::identity() - nn;
+        let fn0 = k * pen.depth;
+        // The collider's velocity at the point: the motion of the material point of the
+        // collider that is there now.
+        let here = nalgebra::Point3::from(point);
+        let w = (p1 * (p0.inverse() * here) - here) / h;
+        let anchor_world = match b.anchors.get(&key) {
+            Some(a) => p1 * nalgebra::Point3::from(*a),
+            None => nalgebra::Point3::from(pen.surface),
+        };
+        let delta = tangent * (point - anchor_world.coords);
+        let limit = mu * fn0;
+        let (force_t, stiff_t, damp, anchor) = if limit > 0.0 && delta.norm() * k <= limit {
+            // Stick: a tangential spring to the anchor, damped in every direction.
+            (
+                -delta * k,
+                tangent * k,
+                Matrix3::identity() * d,
+                Some((p1.inverse() * anchor_world).coords),
+            )
+        } else {
+            // Slip: kinetic friction `μ·f_n` against the sliding velocity, made implicit as a
+            // damper `η = μ·f_n / |v_t|` so that it cannot reverse the sliding within the step;
+            // the anchor is re-placed after the step (see `finish_step`).
+            let speed = (tangent * (vp - w)).norm().max(SLIP_SPEED);
+            (
+                Vector3::zeros(),
+                Matrix3::zeros(),
+                nn * d + tangent * (limit / speed),
+                None,
+            )
+        };
+        self.springs.push(VertexSpring {
+            vertices: key,
+            weights,
+            force: n * fn0 + force_t,
+            stiffness: nn * k + stiff_t,
+            damping: damp,
+            velocity: w,
+        });
+        self.active.push(Active {
+            body: bi,
+            normal: n,
+            depth: pen.depth,
+            anchor,
+        });
     }
 
     /// After the step from `t` to `t + h` succeeded with the springs of [`Contacts::springs`]:
-    /// keeps the anchors of the vertices in contact and sums each collider's load.
+    /// keeps the anchors of the points in contact and sums each collider's load.
     /// `x`, `v`: positions and velocities after the step.
     pub fn finish_step(&mut self, x: &[Vector3<f64>], v: &[Vector3<f64>], t: f64, h: f64) {
         self.loads.iter_mut().for_each(|l| *l = ColliderLoad::default());
@@ -378,26 +462,26 @@ impl Contacts {
             b.anchors.clear();
         }
         for (s, a) in self.springs.iter().zip(&self.active) {
-            let i = s.vertex;
-            let f = s.force_after(h, &v[i]);
+            let f = s.force_after(h, v);
+            let point: Vector3<f64> = (0..3).map(|k| x[s.vertices[k]] * s.weights[k]).sum();
             let origin = self.bodies[a.body].pose_at(t + h).translation.vector;
             let load = &mut self.loads[a.body];
             load.force -= f;
-            load.torque += (x[i] - origin).cross(&-f);
+            load.torque += (point - origin).cross(&-f);
             load.count += 1;
-            let depth = a.depth - a.normal.dot(&v[i]) * h;
+            let depth = a.depth - a.normal.dot(&s.point_velocity(v)) * h;
             load.max_penetration = load.max_penetration.max(depth);
             // After sliding, the anchor goes where the tangential spring gives the friction force
             // the step ended with (within the cone), so a stop turns into sticking without a jump.
             let anchor = a.anchor.unwrap_or_else(|| {
                 let f_t = f - a.normal * a.normal.dot(&f);
-                let at = x[i] + a.normal * depth + f_t / self.params.stiffness;
+                let at = point + a.normal * depth + f_t / self.params.stiffness;
                 self.bodies[a.body]
                     .pose_at(t + h)
                     .inverse_transform_point(&nalgebra::Point3::from(at))
                     .coords
             });
-            self.bodies[a.body].anchors.insert(i, anchor);
+            self.bodies[a.body].anchors.insert(s.vertices, anchor);
         }
         self.springs.clear();
         self.active.clear();

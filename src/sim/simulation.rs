@@ -188,29 +188,57 @@ pub struct Split {
     pub separated: Vec<(usize, usize)>,
 }
 
-/// A spring acting on one vertex during a time step, linearised at the start of the step
-/// (penalty contact): at the end of the step it pushes with
-/// `force − stiffness·(x_{n+1} − x_n) − damping·(v_{n+1} − velocity)`. The implicit step
-/// includes `stiffness` and `damping` in its matrix (stable for any stiffness); the explicit
-/// step applies `force − damping·(v_n − velocity)`.
+/// A spring acting during a time step on a point of the body that moves with up to three
+/// vertices (`Σ weights[a]·x[vertices[a]]`: a vertex, or a point of a surface triangle),
+/// linearised at the start of the step (penalty contact): at the end of the step it pushes
+/// the point with `force − stiffness·(x_{n+1} − x_n) − damping·(v_{n+1} − velocity)`, shared by
+/// the vertices in proportion to their weights. The implicit step includes `stiffness` and
+/// `damping` in its matrix (stable for any stiffness); the explicit step applies
+/// `force − damping·(v_n − velocity)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct VertexSpring {
-    pub vertex: usize,
+    pub vertices: [usize; 3],
+    /// Barycentric weights (≥ 0, summing to 1); a vertex spring is `[1, 0, 0]`.
+    pub weights: [f64; 3],
     /// [N] force at the start of the step.
     pub force: Vector3<f64>,
     /// [N/m] symmetric positive semi-definite.
     pub stiffness: Matrix3<f64>,
     /// [N·s/m] symmetric positive semi-definite.
     pub damping: Matrix3<f64>,
-    /// [m/s] velocity the damping is relative to (the collider's, at the vertex).
+    /// [m/s] velocity the damping is relative to (the collider's, at the point).
     pub velocity: Vector3<f64>,
 }
 
 impl VertexSpring {
-    /// The force it exerted over a step of length `h` that ended with velocity `v` (the
-    /// vertex moved by `h·v`), as the implicit step applied it.
-    pub fn force_after(&self, h: f64, v: &Vector3<f64>) -> Vector3<f64> {
-        self.force - self.stiffness * (v * h) - self.damping * (v - self.velocity)
+    /// A spring on vertex `v` alone.
+    pub fn at_vertex(
+        v: usize,
+        force: Vector3<f64>,
+        stiffness: Matrix3<f64>,
+        damping: Matrix3<f64>,
+        velocity: Vector3<f64>,
+    ) -> Self {
+        VertexSpring {
+            vertices: [v; 3],
+            weights: [1.0, 0.0, 0.0],
+            force,
+            stiffness,
+            damping,
+            velocity,
+        }
+    }
+
+    /// The point's velocity when the vertices move with `v`.
+    pub fn point_velocity(&self, v: &[Vector3<f64>]) -> Vector3<f64> {
+        (0..3).map(|a| v[self.vertices[a]] * self.weights[a]).sum()
+    }
+
+    /// The force it exerted over a step of length `h` that ended with vertex velocities `v`
+    /// (the point moved by `h·v_point`), as the implicit step applied it.
+    pub fn force_after(&self, h: f64, v: &[Vector3<f64>]) -> Vector3<f64> {
+        let vp = self.point_velocity(v);
+        self.force - self.stiffness * (vp * h) - self.damping * (vp - self.velocity)
     }
 }
 
@@ -967,7 +995,11 @@ impl Simulation {
     ) -> Result<StepReport, SimError> {
         self.check_springs(springs)?;
         self.springs.clear();
-        self.springs.extend(springs.iter().filter(|s| !self.fixed[s.vertex]));
+        self.springs.extend(
+            springs
+                .iter()
+                .filter(|s| (0..3).any(|a| s.weights[a] > 0.0 && !self.fixed[s.vertices[a]])),
+        );
         let r = self.step_observed(ext, &mut |_| {});
         self.springs.clear();
         r
@@ -975,8 +1007,8 @@ impl Simulation {
 
     fn check_springs(&self, springs: &[VertexSpring]) -> Result<(), SimError> {
         for s in springs {
-            let vertex = s.vertex;
-            if vertex >= self.x.len() {
+            let vertex = s.vertices[0];
+            if let Some(&vertex) = s.vertices.iter().find(|&&v| v >= self.x.len()) {
                 return Err(SimError::Spring {
                     vertex,
                     reason: "out of range",
@@ -987,11 +1019,18 @@ impl Simulation {
                 .iter()
                 .chain(&s.velocity)
                 .chain(s.stiffness.iter())
-                .chain(s.damping.iter());
+                .chain(s.damping.iter())
+                .chain(&s.weights);
             if !finite.into_iter().all(|c| c.is_finite()) {
                 return Err(SimError::Spring {
                     vertex,
                     reason: "not finite",
+                });
+            }
+            if s.weights.iter().any(|&w| w < 0.0) {
+                return Err(SimError::Spring {
+                    vertex,
+                    reason: "negative weight",
                 });
             }
         }
@@ -1289,8 +1328,17 @@ impl Simulation {
         // operator a_m·M + b_k·K carries h²·K_s + h·D_s and K·v the matching h·(h·K_s + D_s)·v/b_k
         // (b_k = h·(β + h) is exactly the factor of K·v in the right-hand side).
         for s in &self.springs {
-            let r = self.dofs.row_of[s.vertex] as usize;
-            self.k.add_to_diag(r, &((s.stiffness * (h * h) + s.damping * h) / b_k));
+            let m = (s.stiffness * (h * h) + s.damping * h) / b_k;
+            for a in 0..3 {
+                for b in 0..3 {
+                    let (va, vb) = (s.vertices[a], s.vertices[b]);
+                    let w = s.weights[a] * s.weights[b];
+                    if w > 0.0 && !self.fixed[va] && !self.fixed[vb] {
+                        let (ra, rb) = (self.dofs.row_of[va] as usize, self.dofs.row_of[vb] as usize);
+                        self.k.add_to_block(ra, rb, &(m * w));
+                    }
+                }
+            }
         }
         observe(Stage::Refill);
 
@@ -1308,8 +1356,13 @@ impl Simulation {
                 rhs[r] = (fe + g * m - self.ws.forces[i] - vel[r] * (alpha * m) - kv[r] * (beta + h)) * h;
             }
             for s in &self.springs {
-                let r = self.dofs.row_of[s.vertex] as usize;
-                rhs[r] += (s.force + s.damping * s.velocity) * h;
+                let f = (s.force + s.damping * s.velocity) * h;
+                for a in 0..3 {
+                    let v = s.vertices[a];
+                    if s.weights[a] > 0.0 && !self.fixed[v] {
+                        rhs[self.dofs.row_of[v] as usize] += f * s.weights[a];
+                    }
+                }
             }
         }
         if self.ws.dv.len() != 3 * n {
@@ -1437,7 +1490,10 @@ impl Simulation {
         self.ws.spring_forces.clear();
         self.ws.spring_forces.resize(self.x.len(), Vector3::zeros());
         for s in &self.springs {
-            self.ws.spring_forces[s.vertex] += s.force - s.damping * (self.v[s.vertex] - s.velocity);
+            let f = s.force - s.damping * (s.point_velocity(&self.v) - s.velocity);
+            for a in 0..3 {
+                self.ws.spring_forces[s.vertices[a]] += f * s.weights[a];
+            }
         }
         let mut work = 0.0;
         for (r, &vi) in self.dofs.vertex_of.iter().enumerate() {

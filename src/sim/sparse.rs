@@ -186,13 +186,15 @@ impl BlockCsr {
         }
     }
 
-    /// Adds `m` to the diagonal block of row `r` (both precisions when the values are single).
-    pub fn add_to_diag(&mut self, r: usize, m: &Matrix3<f64>) {
-        let d = self.diag[r];
-        self.vals[d] += m;
-        if self.single {
-            let at = 9 * self.up_ptr[r];
-            narrow_into(std::slice::from_ref(&self.vals[d]), &mut self.vals32[at..at + 9]);
+    /// Adds `m` to block `(r, c)`, which must be in the pattern (both precisions when the
+    /// values are single; the single-precision copy keeps the upper blocks, so a symmetric
+    /// update must add to `(r, c)` and `(c, r)`, as the double-precision values do).
+    pub fn add_to_block(&mut self, r: usize, c: usize, m: &Matrix3<f64>) {
+        let k = self.slot(r, c as u32).expect("block in the sparsity pattern");
+        self.vals[k] += m;
+        if self.single && c >= r {
+            let at = 9 * (self.up_ptr[r] + (k - self.diag[r]));
+            narrow_into(std::slice::from_ref(&self.vals[k]), &mut self.vals32[at..at + 9]);
         }
     }
 
