@@ -20,6 +20,10 @@ use std::path::Path;
 pub const MAX_COLLIDERS: usize = 64;
 /// Most force slots held at once.
 pub const MAX_FORCE_SLOTS: usize = 1024;
+/// Largest collider dimension [m] and distance of a collider from the origin [m]: beyond
+/// these a value is taken for a unit mistake (mm, or a wall-clock stamp in a position).
+pub const MAX_COLLIDER_SIZE: f64 = 100.0;
+pub const MAX_COLLIDER_DISTANCE: f64 = 1e4;
 /// How far from 1 a quaternion's norm may be.
 pub const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
 
@@ -640,15 +644,27 @@ pub fn validate_colliders(colliders: &[Collider]) -> Result<(), InputError> {
                 format!("{kind} needs {dims} dimensions, got {}", d.len()),
             );
         }
-        if let Some(j) = d.iter().position(|x| !(x.is_finite() && *x > 0.0)) {
+        if let Some(j) = d
+            .iter()
+            .position(|x| !(x.is_finite() && *x > 0.0 && *x <= MAX_COLLIDER_SIZE))
+        {
             return reject(
                 format!("colliders[{i}].shape.dimensions[{j}]"),
-                format!("{} m must be finite and > 0", d[j]),
+                format!("{} m must be finite, > 0 and <= {MAX_COLLIDER_SIZE} m", d[j]),
             );
         }
         let p = &c.pose.position;
         if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
             return reject(f("pose.position"), format!("not finite: {:?}", [p.x, p.y, p.z]));
+        }
+        if (p.x * p.x + p.y * p.y + p.z * p.z).sqrt() > MAX_COLLIDER_DISTANCE {
+            return reject(
+                f("pose.position"),
+                format!(
+                    "{:?} is more than {MAX_COLLIDER_DISTANCE} m from the origin",
+                    [p.x, p.y, p.z]
+                ),
+            );
         }
         let q = &c.pose.orientation;
         let norm = (q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w).sqrt();

@@ -200,6 +200,8 @@ fn bad_colliders_are_rejected_with_a_reason_and_change_nothing() {
             Box::new(|m| m.colliders[0].shape.dimensions.pop().map(|_| ()).unwrap()),
         ),
         ("pose.position", Box::new(|m| m.colliders[0].pose.position.y = f64::NAN)),
+        ("pose.position", Box::new(|m| m.colliders[0].pose.position.x = 1.7e9)),
+        ("shape.dimensions[2]", Box::new(|m| m.colliders[0].shape.dimensions[2] = 1e300)),
         (
             "pose.orientation",
             Box::new(|m| m.colliders[1].pose.orientation.w = 0.9),

@@ -9,6 +9,7 @@ The peer starts the node binary in its own namespace, then
   3. publishes an AppliedForce and sees the mesh move the way it pushed,
   4. publishes a NaN force and sees it rejected and counted,
   5. reads ~/stress_markers (a TRIANGLE_LIST over the surface, opaque colours),
+     then presses its finger onto the beam and reads the wrench on it from ~/contacts,
   6. stops the node with SIGINT and checks that it exits cleanly,
   7. opens the session the node recorded (parameter `record`) with the Python MCAP and rosbags
      readers and finds there the force it sent, the NaN force it sent (inputs are recorded as
@@ -177,6 +178,7 @@ def run(domain, fqn):
     Collider = idl_type("ductile_msgs", "Collider")
     MarkerArray = idl_type("visualization_msgs", "MarkerArray")
     DiagArray = idl_type("diagnostic_msgs", "DiagnosticArray")
+    ContactState = idl_type("ductile_msgs", "ContactState")
     Point = idl_type("geometry_msgs", "Point")
     Vector3 = idl_type("geometry_msgs", "Vector3")
 
@@ -195,6 +197,7 @@ def run(domain, fqn):
     meshes = reader(f"{fqn}/mesh", Mesh, 1)
     markers = reader(f"{fqn}/stress_markers", MarkerArray, 1)
     diags = reader("/diagnostics", DiagArray, 10)
+    contacts = reader(f"{fqn}/contacts", ContactState, 10)
     forces = writer(f"{fqn}/applied_force", Force, 100)
     grippers = writer(f"{fqn}/gripper", Gripper, 10)
 
@@ -280,7 +283,28 @@ def run(domain, fqn):
         fail(f"{len(m.points)} marker points, {len(m.colors)} colours for {len(rest.surface_triangles)} corners")
     if any(col.a != 1.0 for col in m.colors):
         fail("marker colours must be opaque")
-    print(f"cyclone peer: tip moved {dy * 1e3:.3f} mm along +y; {len(m.points) // 3} marker triangles")
+    # The finger, 6 cm tall, lowered to 2.5 cm below the unloaded beam's top face (z = 0.55 m) at
+    # x = 0.15 m, where the beam sags ~1.7 cm under gravity.
+    # It moves there in 0.5 s of simulation time (a waypoint stamped ahead of the node's time).
+    now = wait("a mesh", lambda: take_last(meshes)).header.stamp
+    c.pose.position.z = 0.55 + 0.03 - 0.025
+    g.header.stamp.sec, g.header.stamp.nanosec = now.sec + (now.nanosec + 500_000_000) // 10**9, \
+        (now.nanosec + 500_000_000) % 10**9
+    grippers.write(g)
+
+    def pressed():
+        for s in contacts.take(N=100):
+            k = s.colliders[0] if s.colliders else None
+            if k and k.name == "finger" and k.contact_count > 0 and k.wrench.force.z > 0.5:
+                return k
+        return None
+
+    k = wait("~/contacts with the beam pushing the finger up", pressed)
+    if not (0.0 < k.max_penetration < 0.025) or not all(
+            math.isfinite(x) for x in (k.wrench.force.x, k.wrench.force.y, k.wrench.torque.x)):
+        fail(f"contact: penetration {k.max_penetration}, wrench {k.wrench}")
+    print(f"cyclone peer: tip moved {dy * 1e3:.3f} mm along +y; {len(m.points) // 3} marker triangles; "
+          f"finger pressed with {k.wrench.force.z:.2f} N at {k.contact_count} contact points")
     return (moved.header.stamp.sec, moved.header.stamp.nanosec), list(moved.positions)
 
 
