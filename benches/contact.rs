@@ -89,16 +89,21 @@ fn main() {
     free.set_static_colliders(&[]);
     assert!(free.contacts().is_empty());
 
-    // The contact forces of the next step at its start, as loads.
+    // The contact springs of the next step; their forces at its start, as loads.
+    let next = s
+        .contacts()
+        .clone()
+        .springs(
+            s.sim().positions(),
+            s.sim().velocities(),
+            s.surface_vertices(),
+            s.surface(),
+            s.time(),
+            1e-3,
+        )
+        .to_vec();
     let mut loads = vec![Vector3::zeros(); nv];
-    for sp in s.contacts().clone().springs(
-        s.sim().positions(),
-        s.sim().velocities(),
-        s.surface_vertices(),
-        s.surface(),
-        s.time(),
-        1e-3,
-    ) {
+    for sp in &next {
         for a in 0..3 {
             loads[sp.vertices[a]] += sp.force * sp.weights[a];
         }
@@ -136,16 +141,7 @@ fn main() {
     // Steady holding, consecutive steps: by the grasp, and by fixing the vertices the fingers
     // touch where they are (Dirichlet; no contact at all).
     let touched: Vec<usize> = {
-        let mut c = s.contacts().clone();
-        let mut v: Vec<usize> = c
-            .springs(
-                s.sim().positions(),
-                s.sim().velocities(),
-                s.surface_vertices(),
-                s.surface(),
-                s.time(),
-                1e-3,
-            )
+        let mut v: Vec<usize> = next
             .iter()
             .filter(|sp| sp.force.z.abs() < sp.force.norm())
             .flat_map(|sp| (0..3).filter(|&a| sp.weights[a] > 0.0).map(|a| sp.vertices[a]))

@@ -84,7 +84,6 @@ pub struct Session {
     surface: Vec<[usize; 3]>,
     surface_vertices: Vec<usize>,
     slots: BTreeMap<u32, ForceSlot>,
-    gripper: Option<GripperState>,
     contacts: Contacts,
     ext: Vec<Vector3<f64>>,
     /// Simulation time before the last reset: stamps stay monotonic across resets.
@@ -167,7 +166,6 @@ impl Session {
             surface,
             surface_vertices,
             slots: BTreeMap::new(),
-            gripper: None,
             contacts: Contacts::new(ContactParams::default()),
             ext: vec![Vector3::zeros(); n],
             time_offset: 0.0,
@@ -196,10 +194,6 @@ impl Session {
     }
     pub fn slots(&self) -> &BTreeMap<u32, ForceSlot> {
         &self.slots
-    }
-    /// The last accepted gripper state.
-    pub fn gripper(&self) -> Option<&GripperState> {
-        self.gripper.as_ref()
     }
     /// Boundary triangles, outward.
     pub fn surface(&self) -> &[[usize; 3]] {
@@ -368,7 +362,6 @@ impl Session {
     pub fn apply_gripper(&mut self, msg: &GripperState) -> Result<(), InputError> {
         validate_gripper(msg, &self.world_frame)?;
         self.contacts.apply(msg, self.time())?;
-        self.gripper = Some(msg.clone());
         self.input_changed = true;
         Ok(())
     }
@@ -488,7 +481,6 @@ impl Session {
             self.sim.reset();
         }
         self.slots.clear();
-        self.gripper = None;
         self.contacts.reset();
     }
 

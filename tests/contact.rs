@@ -2,8 +2,7 @@
 //! springs in the implicit step, Coulomb stick and slip, and the wrenches of `~/contacts`.
 mod common;
 
-use common::{GRASP_CENTRE, GraspRun, grasp_session, run_grasp, weight};
-use ductile::contact::ParallelGripper;
+use common::{GRASP_CENTRE, GraspRun, grasp_gripper, grasp_session, run_grasp, weight};
 use ductile::msgs::{Collider, GripperState, Header, Point, Pose, Quaternion, SolidPrimitive, Time};
 use ductile::session::Session;
 use nalgebra::Vector3;
@@ -168,10 +167,7 @@ fn a_sphere_pressed_deeper_pushes_back_harder() {
 #[test]
 fn bad_colliders_are_rejected_with_a_reason_and_change_nothing() {
     let mut s = grasp_session();
-    let g = ParallelGripper {
-        finger: Vector3::new(0.02, 0.03, 0.03),
-        friction: -1.0,
-    };
+    let g = grasp_gripper(-1.0);
     s.apply_gripper(&g.state(0.0, GRASP_CENTRE + Vector3::z() * 0.03, 0.06))
         .unwrap();
     for _ in 0..10 {
@@ -201,7 +197,10 @@ fn bad_colliders_are_rejected_with_a_reason_and_change_nothing() {
         ),
         ("pose.position", Box::new(|m| m.colliders[0].pose.position.y = f64::NAN)),
         ("pose.position", Box::new(|m| m.colliders[0].pose.position.x = 1.7e9)),
-        ("shape.dimensions[2]", Box::new(|m| m.colliders[0].shape.dimensions[2] = 1e300)),
+        (
+            "shape.dimensions[2]",
+            Box::new(|m| m.colliders[0].shape.dimensions[2] = 1e300),
+        ),
         (
             "pose.orientation",
             Box::new(|m| m.colliders[1].pose.orientation.w = 0.9),
@@ -240,10 +239,7 @@ fn bad_colliders_are_rejected_with_a_reason_and_change_nothing() {
 #[test]
 fn poses_stamped_ahead_are_waypoints_on_the_simulation_timeline() {
     let mut s = grasp_session();
-    let g = ParallelGripper {
-        finger: Vector3::new(0.02, 0.03, 0.03),
-        friction: -1.0,
-    };
+    let g = grasp_gripper(-1.0);
     let high = GRASP_CENTRE + Vector3::z() * 0.1;
     s.apply_gripper(&g.state(0.0, high, 0.08)).unwrap();
     let t0 = s.time();

@@ -573,13 +573,18 @@ fn topics_can_be_remapped_and_clock_published() {
     node.stop().unwrap();
 }
 
-#[test]
-fn fracture_events_are_published_and_the_mesh_follows() {
+/// The scene of a parameter file, run as fast as possible.
+fn fast_scene(file: &str) -> ductile::config::Params {
     let mut params = ductile::config::Params::defaults()
-        .with_file(std::path::Path::new("config/fracture_demo.yaml"), "ductile")
+        .with_file(std::path::Path::new(file), "ductile")
         .unwrap();
     params.apply_override("real_time_factor:=0.0").unwrap();
-    let node = TestNode::start_with("t_fracture", params);
+    params
+}
+
+#[test]
+fn fracture_events_are_published_and_the_mesh_follows() {
+    let node = TestNode::start_with("t_fracture", fast_scene("config/fracture_demo.yaml"));
     let mut c = TestClient::new("t_fracture");
     let meshes = mesh_sub(&mut c, &node.fqn);
     let events = c.subscribe::<FractureEvent>(
@@ -612,11 +617,7 @@ fn fracture_events_are_published_and_the_mesh_follows() {
 fn a_grasp_over_dds_reports_the_contact_wrenches() {
     use ductile::contact::ParallelGripper;
     use nalgebra::Vector3 as V;
-    let mut params = ductile::config::Params::defaults()
-        .with_file(std::path::Path::new("config/grasp_demo.yaml"), "ductile")
-        .unwrap();
-    params.apply_override("real_time_factor:=0.0").unwrap();
-    let node = TestNode::start_with("t_grasp", params);
+    let node = TestNode::start_with("t_grasp", fast_scene("config/grasp_demo.yaml"));
     let mut c = TestClient::new("t_grasp");
     let meshes = mesh_sub(&mut c, &node.fqn);
     let contacts = c.subscribe::<ContactState>(
