@@ -301,3 +301,33 @@ fn a_blade_thinner_than_the_mesh_spacing_is_felt_between_vertices() {
         last = l.force.z;
     }
 }
+
+#[test]
+fn the_explicit_step_applies_contact_too() {
+    // Symplectic Euler at h = 0.1 ms, below the element limit and the contact spring's
+    // 2·sqrt(m/k) ≈ 0.13 ms for the lightest bottom vertex (a corner with one tet, 4e-5 kg):
+    // the table carries the weight (same 1% bar as the implicit step).
+    use ductile::config::{Params, Scene};
+    let mut p = Params::defaults()
+        .with_file(std::path::Path::new("config/grasp_demo.yaml"), "ductile")
+        .unwrap();
+    for o in [
+        "solver.integrator:=explicit_euler",
+        "solver.time_step:=0.0001",
+        "damping.mass:=20.0",
+    ] {
+        p.apply_override(o).unwrap();
+    }
+    let mut s = Session::from_scene(&Scene::from_params(&p).unwrap(), None, 1000.0).unwrap();
+    let w = weight(&s);
+    for _ in 0..10000 {
+        s.step().unwrap();
+    }
+    let t = *table(&s);
+    eprintln!("explicit: table {:?} weight {w}", t.force);
+    assert!(
+        ((-t.force.z) - w).abs() < 0.01 * w,
+        "table force {:?} vs weight {w}",
+        t.force
+    );
+}
