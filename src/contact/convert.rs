@@ -190,3 +190,52 @@ impl TriangleBvh {
         hits
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn primitive(r#type: u8, dimensions: &[f64]) -> RigidShape {
+        RigidShape::from_msg(&SolidPrimitive {
+            r#type,
+            dimensions: dimensions.to_vec(),
+            ..Default::default()
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn shapes_follow_the_solid_primitive_conventions() {
+        let at = Isometry3::translation(1.0, 2.0, 3.0);
+        let p = |x: f64, y: f64, z: f64| Vector3::new(1.0 + x, 2.0 + y, 3.0 + z);
+        // BOX dimensions are full sizes: [0.1, 0.02, 0.04] reaches 0.05 along x.
+        let b = primitive(SolidPrimitive::BOX, &[0.1, 0.02, 0.04]);
+        let pen = b.penetration(&at, &p(0.049, 0.0, 0.0), 0.0).unwrap();
+        assert!((pen.depth - 0.001).abs() < 1e-12 && (pen.normal - Vector3::x()).norm() < 1e-12);
+        assert!(b.penetration(&at, &p(0.0, 0.011, 0.0), 0.0).is_none());
+        let (lo, hi) = b.aabb(&at);
+        assert!((lo - p(-0.05, -0.01, -0.02)).norm() < 1e-12 && (hi - p(0.05, 0.01, 0.02)).norm() < 1e-12);
+        // CYLINDER [height, radius] stands along its z axis (parry's runs along y).
+        let c = primitive(SolidPrimitive::CYLINDER, &[0.1, 0.01]);
+        let pen = c.penetration(&at, &p(0.0, 0.0, 0.048), 0.0).unwrap();
+        assert!((pen.depth - 0.002).abs() < 1e-12 && (pen.normal - Vector3::z()).norm() < 1e-12);
+        assert!(c.penetration(&at, &p(0.0, 0.02, 0.0), 0.0).is_none());
+        let pen = c.penetration(&at, &p(0.0, 0.009, 0.0), 0.0).unwrap();
+        assert!((pen.normal - Vector3::y()).norm() < 1e-12);
+        // Turned 90° about x, the cylinder lies along y.
+        let lying = at * Isometry3::rotation(Vector3::x() * std::f64::consts::FRAC_PI_2);
+        assert!(c.penetration(&lying, &p(0.0, 0.04, 0.0), 0.0).is_some());
+        assert!(c.penetration(&lying, &p(0.0, 0.0, 0.04), 0.0).is_none());
+        // SPHERE [radius].
+        let s = primitive(SolidPrimitive::SPHERE, &[0.02]);
+        let pen = s.penetration(&at, &p(0.0, 0.0, -0.015), 0.0).unwrap();
+        assert!((pen.depth - 0.005).abs() < 1e-12 && (pen.normal + Vector3::z()).norm() < 1e-12);
+        // A triangle the sphere reaches into, though none of its corners is inside.
+        let tri = [p(-0.05, -0.05, 0.019), p(0.05, -0.05, 0.019), p(0.0, 0.05, 0.019)];
+        let (pen, w) = s.triangle_penetration(&at, &tri, 0.0).unwrap();
+        assert!((pen.depth - 0.001).abs() < 1e-9 && (pen.normal - Vector3::z()).norm() < 1e-9);
+        let deepest: Vector3<f64> = (0..3).map(|a| tri[a] * w[a]).sum();
+        assert!((deepest - p(0.0, 0.0, 0.019)).norm() < 1e-9);
+        assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    }
+}
