@@ -331,3 +331,45 @@ fn the_explicit_step_applies_contact_too() {
         t.force
     );
 }
+
+#[test]
+fn the_readme_shelf_raises_the_beam_tip() {
+    // README, "Push on it": a box appears just below the settled free end of the default beam
+    // and rises 3 cm within 2 s; the beam rests on it.
+    let mut s = common::scene_session("config/default.yaml");
+    for _ in 0..4000 {
+        s.step().unwrap();
+    }
+    let tip = |s: &Session| {
+        let x = s.sim().positions();
+        x.iter()
+            .filter(|p| p.x > 0.29)
+            .map(|p| p.z)
+            .fold(f64::INFINITY, f64::min)
+    };
+    let settled = tip(&s);
+    let shelf = |stamp: f64, z: f64| {
+        let mut g = sphere(stamp, Vector3::new(0.27, 0.0, z));
+        g.colliders[0].name = "shelf".into();
+        g.colliders[0].shape = SolidPrimitive {
+            r#type: SolidPrimitive::BOX,
+            dimensions: vec![0.06, 0.1, 0.02],
+            ..Default::default()
+        };
+        g
+    };
+    assert!(settled > 0.465, "the shelf would start inside the beam: {settled}");
+    s.apply_gripper(&shelf(0.0, 0.455)).unwrap();
+    let t = s.time();
+    s.apply_gripper(&shelf(t.floor() + 2.0, 0.485)).unwrap();
+    let mut max_pen: f64 = 0.0;
+    for _ in 0..4000 {
+        s.step().unwrap();
+        max_pen = max_pen.max(s.contacts().loads()[0].max_penetration);
+    }
+    let l = s.contacts().loads()[0];
+    // Raised by the shelf: its top ends at 0.495 m, the tip's lowest point rests on it.
+    assert!((tip(&s) - 0.495).abs() < 2e-3, "tip bottom at {}", tip(&s));
+    assert!(l.count > 0 && l.force.z < 0.0, "{l:?}");
+    assert!(max_pen < 1e-3, "penetration {max_pen}");
+}
