@@ -256,9 +256,34 @@ fn poses_stamped_ahead_are_waypoints_on_the_simulation_timeline() {
     assert!(close(at(&s, t0 + 0.1), Vector3::new(0.0, 0.0, 0.02)));
     assert!(close(at(&s, t0 + 0.2), Vector3::new(0.0, 0.01, 0.02)));
     assert!(close(at(&s, t0 + 5.0), Vector3::new(0.0, 0.02, 0.02)));
-    // A pose stamped 0 replaces the plan and applies at once.
+    // A pose stamped 0 (for now: later than the last pose given, t0 + 0.3, it is not) replaces
+    // the plan and applies at once.
     s.apply_gripper(&g.state(0.0, high, 0.08)).unwrap();
     assert!(close(at(&s, t0 + 0.2), Vector3::zeros()));
+    // A stream of unstamped current poses every 20 ms, each 1 mm higher: the collider follows
+    // one interval behind, linearly in between (0.05 mm per 1 ms step, no jumps).
+    for k in 1..=5 {
+        while s.time() < t0 + 0.02 * k as f64 - 1e-9 {
+            s.step().unwrap();
+        }
+        let tk = s.time();
+        s.apply_gripper(&g.state(0.0, high + Vector3::z() * (0.001 * k as f64), 0.08))
+            .unwrap();
+        if k >= 2 {
+            let dz = |t: f64| at(&s, t).z;
+            assert!((dz(tk) - 0.001 * (k - 1) as f64).abs() < 1e-9, "k {k}: {}", dz(tk));
+            assert!((dz(tk + 0.01) - 0.001 * (k as f64 - 0.5)).abs() < 1e-9);
+            assert!((dz(tk + 0.02) - 0.001 * k as f64).abs() < 1e-9);
+        }
+    }
+    // A one-off pose after a pause is reached in STREAM_SMOOTHING (0.1 s).
+    for _ in 0..500 {
+        s.step().unwrap();
+    }
+    let t1 = s.time();
+    s.apply_gripper(&g.state(0.0, high, 0.08)).unwrap();
+    assert!(close(at(&s, t1 + 0.05), Vector3::z() * 0.0025));
+    assert!(close(at(&s, t1 + ductile::contact::STREAM_SMOOTHING), Vector3::zeros()));
     // A reset removes the gripper (the static table stays).
     s.reset();
     assert_eq!(s.contacts().names().collect::<Vec<_>>(), ["table"]);

@@ -11,8 +11,11 @@
 //!
 //! Collider poses are waypoints on the simulation timeline: a `GripperState` stamped in the
 //! future is reached at its stamp, moving linearly (position) and by slerp (orientation) from
-//! where the collider is when the message arrives; a stamp of zero or in the past applies at
-//! once. A collider's velocity is the change of its pose over the step.
+//! where the collider is when the message arrives. A pose for now or the past (stamp 0 = the
+//! arrival time) is reached after the interval since the collider's previous pose (at most
+//! [`STREAM_SMOOTHING`]), so a stream of current poses at a steady rate moves smoothly, one
+//! interval behind; a new collider appears at its pose at once. A collider's velocity is the
+//! change of its pose over the step.
 
 pub mod convert;
 
@@ -29,6 +32,9 @@ use std::collections::BTreeMap;
 /// How far ahead of simulation time a pose may be stamped [s]; further is taken for a wall-clock
 /// stamp (ROS time since 1970) and rejected.
 pub const MAX_STAMP_LEAD: f64 = 60.0;
+/// Longest interval [s] over which a pose stamped now or in the past is reached (the interval
+/// since the collider's previous pose, capped): smooths a stream of current poses.
+pub const STREAM_SMOOTHING: f64 = 0.1;
 /// Most waypoints one collider may have pending.
 pub const MAX_WAYPOINTS: usize = 1024;
 /// Penetrations below this are not contacts [m].
@@ -85,6 +91,8 @@ struct Body {
     friction: f64,
     /// `(time, pose)`, ascending in time; the pose holds before the first and after the last.
     timeline: Vec<(f64, Isometry3<f64>)>,
+    /// The time the last pose message was for (its stamp, or its arrival if unstamped).
+    last_given: f64,
     /// Contact point (a vertex `[i; 3]`, or a triangle's sorted vertices) → its friction
     /// anchor in the collider's frame.
     anchors: BTreeMap<[usize; 3], Vector3<f64>>,
@@ -92,12 +100,14 @@ struct Body {
 }
 
 impl Body {
-    fn new(c: &Collider, time: f64, is_static: bool) -> Self {
+    /// A collider at its pose from time `time` on; `given`: the time its pose is for.
+    fn new(c: &Collider, time: f64, given: f64, is_static: bool) -> Self {
         Body {
             name: c.name.clone(),
             shape: RigidShape::from_msg(&c.shape).expect("validated shape"),
             friction: c.friction,
             timeline: vec![(time, pose_from_msg(&c.pose))],
+            last_given: given,
             anchors: BTreeMap::new(),
             is_static,
         }
@@ -203,7 +213,8 @@ impl Contacts {
     /// Replaces the static colliders (validated `Collider`s; poses fixed).
     pub fn set_static(&mut self, colliders: &[Collider]) {
         self.bodies.retain(|b| !b.is_static);
-        self.bodies.extend(colliders.iter().map(|c| Body::new(c, 0.0, true)));
+        self.bodies
+            .extend(colliders.iter().map(|c| Body::new(c, 0.0, 0.0, true)));
         self.loads = vec![ColliderLoad::default(); self.bodies.len()];
     }
 
@@ -248,7 +259,8 @@ impl Contacts {
                 ),
             );
         }
-        let at = stamp.max(now);
+        // The time the poses are for: the stamp, or the arrival for an unstamped message.
+        let given = if stamp > 0.0 { stamp } else { now };
         for (i, c) in msg.colliders.iter().enumerate() {
             if let Some(b) = self.bodies.iter().find(|b| b.is_static && b.name == c.name) {
                 return reject(
@@ -257,8 +269,8 @@ impl Contacts {
                 );
             }
             if let Some(b) = self.bodies.iter().find(|b| !b.is_static && b.name == c.name)
-                && at > now
-                && b.timeline.iter().filter(|(t, _)| *t > now && *t < at).count() >= MAX_WAYPOINTS
+                && given > now
+                && b.timeline.iter().filter(|(t, _)| *t > now && *t < given).count() >= MAX_WAYPOINTS
             {
                 return reject(
                     format!("colliders[{i}]"),
@@ -279,10 +291,20 @@ impl Contacts {
                 Some(mut b) => {
                     b.shape = RigidShape::from_msg(&c.shape).expect("validated shape");
                     b.friction = c.friction;
+                    // A pose for now or the past (a stream of current poses) is reached one
+                    // message interval later (at most STREAM_SMOOTHING), so a stream at a steady
+                    // rate moves the collider smoothly instead of in jumps; a future one is a
+                    // waypoint for its time.
+                    let at = if given > now {
+                        given
+                    } else {
+                        now + (given - b.last_given).clamp(0.0, STREAM_SMOOTHING)
+                    };
                     b.add_waypoint(now, at, pose_from_msg(&c.pose));
+                    b.last_given = given;
                     b
                 }
-                None => Body::new(c, at, false),
+                None => Body::new(c, now, given, false),
             };
             bodies.push(body);
         }
