@@ -123,14 +123,16 @@ impl RigidShape {
         )
         .ok()??;
         let depth = -c.dist;
-        if !(depth > min_depth) {
+        let normal = from_parry(c.normal2);
+        // NaN fails both comparisons: such a contact is dropped.
+        if depth.is_nan() || depth <= min_depth || (normal.norm() - 1.0).abs() > 1e-6 {
             return None;
         }
         let weights = barycentric(corners, &from_parry(c.point1))?;
         Some((
             Penetration {
                 surface: from_parry(c.point2),
-                normal: from_parry(c.normal2),
+                normal,
                 depth,
             },
             weights,
@@ -144,7 +146,7 @@ fn barycentric(c: &[Vector3<f64>; 3], p: &Vector3<f64>) -> Option<[f64; 3]> {
     let (e1, e2, d) = (c[1] - c[0], c[2] - c[0], p - c[0]);
     let (a, b, cc) = (e1.dot(&e1), e1.dot(&e2), e2.dot(&e2));
     let den = a * cc - b * b;
-    if !(den > 0.0) {
+    if den.is_nan() || den <= 0.0 {
         return None;
     }
     let (p1, p2) = (e1.dot(&d), e2.dot(&d));
