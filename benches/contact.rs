@@ -134,7 +134,7 @@ fn main() {
         let (x, v) = (s.sim().positions(), s.sim().velocities());
         let t = Instant::now();
         let n = c.springs(x, v, s.surface_vertices(), s.surface(), s.time(), 1e-3).len();
-        c.finish_step(x, v, s.time(), 1e-3);
+        c.finish_step(x, v, 1e-3);
         stages.push(t.elapsed().as_secs_f64() * 1e3);
         assert_eq!(n as u32, held);
     }

@@ -580,38 +580,23 @@ impl Runner {
     /// Publishes `~/mesh`, and `~/stress_markers` too when `markers`.
     fn publish_outputs(&mut self, markers: bool) {
         self.last_paused_publish = Instant::now();
-        let vm = self.session.vertex_von_mises();
-        let mesh = self.session.mesh_message(&vm);
-        if mesh.positions.iter().chain(&mesh.von_mises).any(|x| !x.is_finite()) {
-            // The core never accepts a non-finite state; this guards the f32 conversion.
+        let range = markers.then_some((self.settings.stress_min, self.settings.stress_max));
+        let Some(out) = self.session.outputs(range) else {
             self.halted = Some("non-finite output; nothing was published".into());
             return;
-        }
-        self.record(Io::Mesh, &mesh);
-        if self.outputs.mesh.publish(mesh).is_err() {
-            self.stats.publish_failures += 1;
-        }
-        if markers {
-            let m = self
-                .session
-                .markers_message(&vm, self.settings.stress_min, self.settings.stress_max);
+        };
+        // Each message that cannot be published is counted.
+        self.record(Io::Mesh, &out.mesh);
+        let mut failed = u64::from(self.outputs.mesh.publish(out.mesh).is_err());
+        if let Some(m) = out.markers {
             self.record(Io::Markers, &m);
-            if self.outputs.markers.publish(m).is_err() {
-                self.stats.publish_failures += 1;
-            }
+            failed += u64::from(self.outputs.markers.publish(m).is_err());
         }
-        if let Some(c) = self.session.contact_message() {
-            let w = c.colliders.iter().flat_map(|c| {
-                let (f, t) = (&c.wrench.force, &c.wrench.torque);
-                [f.x, f.y, f.z, t.x, t.y, t.z, c.max_penetration]
-            });
-            if w.into_iter().all(f64::is_finite) {
-                self.record(Io::Contacts, &c);
-                if self.outputs.contacts.publish(c).is_err() {
-                    self.stats.publish_failures += 1;
-                }
-            }
+        if let Some(c) = out.contacts {
+            self.record(Io::Contacts, &c);
+            failed += u64::from(self.outputs.contacts.publish(c).is_err());
         }
+        self.stats.publish_failures += failed;
     }
 
     fn drain_inputs(&mut self) {

@@ -131,6 +131,16 @@ impl NodeTopic {
     }
 }
 
+// `NodeTopic::ALL[i] as usize == i`: a topic's index in the table is its discriminant
+// (checked at compile time; replay numbers its channels so).
+const _: () = {
+    let mut i = 0;
+    while i < NodeTopic::ALL.len() {
+        assert!(NodeTopic::ALL[i] as usize == i);
+        i += 1;
+    }
+};
+
 /// A topic to record.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TopicSpec {

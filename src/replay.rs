@@ -378,15 +378,10 @@ pub fn replay(
         .or_else(|| bag.gripper_topic.as_deref().and_then(|t| t.strip_suffix("/gripper")))
         .unwrap_or("/ductile")
         .to_string();
-    // Inputs (as applied) and the outputs replay makes, under the node's names and QoS.
-    let recorded = [
-        NodeTopic::Force,
-        NodeTopic::Gripper,
-        NodeTopic::Mesh,
-        NodeTopic::Markers,
-        NodeTopic::Fracture,
-        NodeTopic::Contacts,
-    ];
+    // Inputs (as applied) and the outputs replay makes, under the node's names and QoS: the
+    // node's topics up to ~/contacts, the channel of each its index in NodeTopic::ALL.
+    let recorded = &NodeTopic::ALL[..=NodeTopic::Contacts as usize];
+    let ch = |t: NodeTopic| t as usize;
     let recorder = Recorder::start(
         out,
         recorded
@@ -413,16 +408,22 @@ pub fn replay(
     };
     let ns = |t: f64| (t * 1e9).round() as u64;
     let publish = |session: &mut Session, markers: bool, summary: &mut ReplaySummary| -> Result<(), ReplayError> {
-        let vm = session.vertex_von_mises();
         let t = ns(session.time());
-        recorder.record(2, t, &session.mesh_message(&vm))?;
+        let out = session
+            .outputs(markers.then_some((lo, hi)))
+            .ok_or_else(|| ReplayError::Step {
+                step: summary.steps,
+                time: session.time(),
+                message: "non-finite output".into(),
+            })?;
+        recorder.record(ch(NodeTopic::Mesh), t, &out.mesh)?;
         summary.outputs += 1;
-        if markers {
-            recorder.record(3, t, &session.markers_message(&vm, lo, hi))?;
+        if let Some(m) = &out.markers {
+            recorder.record(ch(NodeTopic::Markers), t, m)?;
             summary.outputs += 1;
         }
-        if let Some(c) = session.contact_message() {
-            recorder.record(5, t, &c)?;
+        if let Some(c) = &out.contacts {
+            recorder.record(ch(NodeTopic::Contacts), t, c)?;
             summary.outputs += 1;
         }
         Ok(())
@@ -436,7 +437,7 @@ pub fn replay(
         while next < bag.inputs.len() && bag.inputs[next].0 <= now {
             match &bag.inputs[next].1 {
                 Input::Force(f) => {
-                    recorder.record(0, now, f)?;
+                    recorder.record(ch(NodeTopic::Force), now, f)?;
                     summary.forces += 1;
                     let r = session.apply_force(f);
                     if matches!(
@@ -447,7 +448,7 @@ pub fn replay(
                     }
                 }
                 Input::Gripper(g) => {
-                    recorder.record(1, now, g)?;
+                    recorder.record(ch(NodeTopic::Gripper), now, g)?;
                     summary.grippers += 1;
                     if session.apply_gripper(g).is_err() {
                         summary.rejected += 1;
@@ -463,7 +464,7 @@ pub fn replay(
         })?;
         summary.steps += 1;
         for e in session.take_fracture_events() {
-            recorder.record(4, ns(session.time()), &e)?;
+            recorder.record(ch(NodeTopic::Fracture), ns(session.time()), &e)?;
             summary.outputs += 1;
         }
         match session.publish_due() {

@@ -65,6 +65,14 @@ pub enum Publish {
     All,
 }
 
+/// The output messages of one publication ([`Session::outputs`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outputs {
+    pub mesh: DeformedMesh,
+    pub markers: Option<MarkerArray>,
+    pub contacts: Option<ContactState>,
+}
+
 /// A force held in a slot.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ForceSlot {
@@ -140,6 +148,27 @@ impl Session {
     /// `~/contacts` for the last step, if there is any collider.
     pub fn contact_message(&self) -> Option<ContactState> {
         (!self.contacts.is_empty()).then(|| self.contacts.message(self.header()))
+    }
+
+    /// The output messages of the current state, as the node publishes them and replay writes
+    /// them: `~/mesh`; `~/stress_markers` if `markers` gives the colormap range (see
+    /// [`Session::markers_message`]); `~/contacts` if there is any collider. `None` if a value is
+    /// not finite (the core never accepts a non-finite state: this guards the conversions).
+    pub fn outputs(&mut self, markers: Option<(f64, f64)>) -> Option<Outputs> {
+        let vm = self.vertex_von_mises();
+        let mesh = self.mesh_message(&vm);
+        let contacts = self.contact_message();
+        let wrenches = contacts.iter().flat_map(|c| &c.colliders).flat_map(|c| {
+            let (f, t) = (&c.wrench.force, &c.wrench.torque);
+            [f.x, f.y, f.z, t.x, t.y, t.z, c.max_penetration]
+        });
+        let finite = mesh.positions.iter().chain(&mesh.von_mises).all(|x| x.is_finite())
+            && wrenches.into_iter().all(f64::is_finite);
+        finite.then(|| Outputs {
+            markers: markers.map(|(lo, hi)| self.markers_message(&vm, lo, hi)),
+            mesh,
+            contacts,
+        })
     }
 
     pub fn new(
@@ -380,23 +409,18 @@ impl Session {
             }
             &self.ext
         };
-        let report = if self.contacts.is_empty() {
-            self.sim.step(ext)?
-        } else {
-            let (t, h) = (self.time_offset + self.sim.time(), self.sim.params().time_step);
-            let springs = self.contacts.springs(
-                self.sim.positions(),
-                self.sim.velocities(),
-                &self.surface_vertices,
-                &self.surface,
-                t,
-                h,
-            );
-            let report = self.sim.step_with_springs(ext, springs)?;
-            self.contacts
-                .finish_step(self.sim.positions(), self.sim.velocities(), t, h);
-            report
-        };
+        let (t, h) = (self.time(), self.sim.params().time_step);
+        let springs = self.contacts.springs(
+            self.sim.positions(),
+            self.sim.velocities(),
+            &self.surface_vertices,
+            &self.surface,
+            t,
+            h,
+        );
+        let report = self.sim.step_with_springs(ext, springs)?;
+        self.contacts
+            .finish_step(self.sim.positions(), self.sim.velocities(), h);
         let mut expired = Vec::new();
         for (id, s) in self.slots.iter_mut() {
             if let Some(left) = s.steps_left.as_mut() {

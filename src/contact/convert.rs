@@ -7,11 +7,11 @@ use parry3d_f64::math::{Pose, Rotation, Vector};
 use parry3d_f64::query::contact;
 use parry3d_f64::shape::{Ball, Cuboid, Cylinder, Shape, Triangle};
 
-pub fn to_parry(v: &Vector3<f64>) -> Vector {
+fn to_parry(v: &Vector3<f64>) -> Vector {
     Vector::new(v.x, v.y, v.z)
 }
 
-pub fn from_parry(v: Vector) -> Vector3<f64> {
+fn from_parry(v: Vector) -> Vector3<f64> {
     Vector3::new(v.x, v.y, v.z)
 }
 
@@ -184,12 +184,12 @@ impl TriangleBvh {
         self.0.refit_without_opt();
     }
 
-    /// Leaf indices whose box overlaps `[min, max]` (ascending).
-    pub fn overlapping(&self, min: &Vector3<f64>, max: &Vector3<f64>) -> Vec<usize> {
+    /// Puts the leaf indices whose box overlaps `[min, max]` in `hits` (ascending).
+    pub fn overlapping(&self, min: &Vector3<f64>, max: &Vector3<f64>, hits: &mut Vec<usize>) {
         let b = Aabb::new(to_parry(min), to_parry(max));
-        let mut hits: Vec<usize> = self.0.intersect_aabb(&b).map(|i| i as usize).collect();
+        hits.clear();
+        hits.extend(self.0.intersect_aabb(&b).map(|i| i as usize));
         hits.sort_unstable();
-        hits
     }
 }
 

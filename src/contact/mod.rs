@@ -27,7 +27,6 @@ use crate::session::InputError;
 use crate::sim::VertexSpring;
 use convert::{Penetration, RigidShape, TriangleBvh, pose_from_msg};
 use nalgebra::{Isometry3, Matrix3, Vector3};
-use std::collections::BTreeMap;
 
 /// How far ahead of simulation time a pose may be stamped [s]; further is taken for a wall-clock
 /// stamp (ROS time since 1970) and rejected.
@@ -93,9 +92,9 @@ struct Body {
     timeline: Vec<(f64, Isometry3<f64>)>,
     /// The time the last pose message was for (its stamp, or its arrival if unstamped).
     last_given: f64,
-    /// Contact point (a vertex `[i; 3]`, or a triangle's sorted vertices) → its friction
-    /// anchor in the collider's frame.
-    anchors: BTreeMap<[usize; 3], Vector3<f64>>,
+    /// Contact point (a vertex `[i; 3]`, or a triangle's sorted vertices) and its friction
+    /// anchor in the collider's frame, sorted by point (rebuilt each step in place).
+    anchors: Vec<([usize; 3], Vector3<f64>)>,
     is_static: bool,
 }
 
@@ -108,7 +107,7 @@ impl Body {
             friction: c.friction,
             timeline: vec![(time, pose_from_msg(&c.pose))],
             last_given: given,
-            anchors: BTreeMap::new(),
+            anchors: Vec::new(),
             is_static,
         }
     }
@@ -192,6 +191,18 @@ pub struct Contacts {
     loads: Vec<ColliderLoad>,
     /// parry's BVH over the surface triangles it was built for (refitted while they stay).
     triangles: Option<(Vec<[usize; 3]>, TriangleBvh)>,
+    scratch: Scratch,
+}
+
+/// Buffers of [`Contacts::springs`] kept between steps (no allocation per step).
+#[derive(Debug, Clone, Default)]
+struct Scratch {
+    /// Each collider's pose at the end of the step being taken.
+    end_poses: Vec<Isometry3<f64>>,
+    hits: Vec<usize>,
+    candidates: Vec<usize>,
+    touching: Vec<usize>,
+    seen: Vec<[usize; 3]>,
 }
 
 impl Contacts {
@@ -278,17 +289,13 @@ impl Contacts {
                 );
             }
         }
-        let mut old: BTreeMap<String, Body> = self
-            .bodies
-            .iter()
-            .filter(|b| !b.is_static)
-            .map(|b| (b.name.clone(), b.clone()))
-            .collect();
-        let statics: Vec<Body> = self.bodies.iter().filter(|b| b.is_static).cloned().collect();
+        let (statics, mut old): (Vec<Body>, Vec<Body>) =
+            std::mem::take(&mut self.bodies).into_iter().partition(|b| b.is_static);
         let mut bodies = Vec::with_capacity(msg.colliders.len() + statics.len());
         for c in &msg.colliders {
-            let body = match old.remove(&c.name) {
-                Some(mut b) => {
+            let body = match old.iter().position(|b| b.name == c.name) {
+                Some(k) => {
+                    let mut b = old.swap_remove(k);
                     b.shape = RigidShape::from_msg(&c.shape).expect("validated shape");
                     b.friction = c.friction;
                     // A pose for now or the past (a stream of current poses) is reached one
@@ -329,7 +336,7 @@ impl Contacts {
     pub fn retain_vertices(&mut self, surface: &[usize]) {
         for b in &mut self.bodies {
             b.anchors
-                .retain(|key, _| key.iter().all(|v| surface.binary_search(v).is_ok()));
+                .retain(|(key, _)| key.iter().all(|v| surface.binary_search(v).is_ok()));
         }
     }
 
@@ -359,14 +366,23 @@ impl Contacts {
         }
         let built = self.triangles.take().expect("just built");
         let bvh = &built.1;
-        let (mut candidates, mut touching, mut seen) = (Vec::new(), Vec::new(), Vec::new());
+        let mut sc = std::mem::take(&mut self.scratch);
+        sc.end_poses.clear();
         for bi in 0..self.bodies.len() {
             let (p0, p1) = (self.bodies[bi].pose_at(t), self.bodies[bi].pose_at(t + h));
+            sc.end_poses.push(p1);
             let shape = self.bodies[bi].shape.clone();
             let (lo, hi) = shape.aabb(&p1);
             // Broad phase: the surface triangles whose boxes overlap the collider's; their free
             // vertices are the candidate vertices.
-            let hits = bvh.overlapping(&lo, &hi);
+            let Scratch {
+                hits,
+                candidates,
+                touching,
+                seen,
+                ..
+            } = &mut sc;
+            bvh.overlapping(&lo, &hi, hits);
             candidates.clear();
             candidates.extend(
                 hits.iter()
@@ -376,7 +392,7 @@ impl Contacts {
             candidates.sort_unstable();
             candidates.dedup();
             touching.clear();
-            for &i in &candidates {
+            for &i in candidates.iter() {
                 if let Some(pen) = shape.penetration(&p1, &x[i], MIN_DEPTH) {
                     touching.push(i);
                     self.add_spring(bi, ([i; 3], [1.0, 0.0, 0.0]), &pen, x, v, (&p0, &p1), h);
@@ -384,7 +400,7 @@ impl Contacts {
             }
             // `touching` is ascending, as `candidates` is.
             seen.clear();
-            for &k in &hits {
+            for &k in hits.iter() {
                 let tri = surface_triangles[k];
                 if tri.iter().any(|i| touching.binary_search(i).is_ok()) {
                     continue;
@@ -400,6 +416,7 @@ impl Contacts {
             }
         }
         self.triangles = Some(built);
+        self.scratch = sc;
         &self.springs
     }
 
@@ -433,9 +450,9 @@ impl Contacts {
         // collider that is there now.
         let here = nalgebra::Point3::from(point);
         let w = (p1 * (p0.inverse() * here) - here) / h;
-        let anchor_world = match b.anchors.get(&key) {
-            Some(a) => p1 * nalgebra::Point3::from(*a),
-            None => nalgebra::Point3::from(pen.surface),
+        let anchor_world = match b.anchors.binary_search_by_key(&key, |(k, _)| *k) {
+            Ok(j) => p1 * nalgebra::Point3::from(b.anchors[j].1),
+            Err(_) => nalgebra::Point3::from(pen.surface),
         };
         let delta = tangent * (point - anchor_world.coords);
         let limit = mu * fn0;
@@ -475,10 +492,10 @@ impl Contacts {
         });
     }
 
-    /// After the step from `t` to `t + h` succeeded with the springs of [`Contacts::springs`]:
+    /// After the step of length `h` succeeded with the springs of [`Contacts::springs`]:
     /// keeps the anchors of the points in contact and sums each collider's load.
     /// `x`, `v`: positions and velocities after the step.
-    pub fn finish_step(&mut self, x: &[Vector3<f64>], v: &[Vector3<f64>], t: f64, h: f64) {
+    pub fn finish_step(&mut self, x: &[Vector3<f64>], v: &[Vector3<f64>], h: f64) {
         self.loads.iter_mut().for_each(|l| *l = ColliderLoad::default());
         for b in &mut self.bodies {
             b.anchors.clear();
@@ -486,10 +503,10 @@ impl Contacts {
         for (s, a) in self.springs.iter().zip(&self.active) {
             let f = s.force_after(h, v);
             let point: Vector3<f64> = (0..3).map(|k| x[s.vertices[k]] * s.weights[k]).sum();
-            let origin = self.bodies[a.body].pose_at(t + h).translation.vector;
+            let end = &self.scratch.end_poses[a.body];
             let load = &mut self.loads[a.body];
             load.force -= f;
-            load.torque += (point - origin).cross(&-f);
+            load.torque += (point - end.translation.vector).cross(&-f);
             load.count += 1;
             let depth = a.depth - a.normal.dot(&s.point_velocity(v)) * h;
             load.max_penetration = load.max_penetration.max(depth);
@@ -498,12 +515,12 @@ impl Contacts {
             let anchor = a.anchor.unwrap_or_else(|| {
                 let f_t = f - a.normal * a.normal.dot(&f);
                 let at = point + a.normal * depth + f_t / self.params.stiffness;
-                self.bodies[a.body]
-                    .pose_at(t + h)
-                    .inverse_transform_point(&nalgebra::Point3::from(at))
-                    .coords
+                end.inverse_transform_point(&nalgebra::Point3::from(at)).coords
             });
-            self.bodies[a.body].anchors.insert(s.vertices, anchor);
+            self.bodies[a.body].anchors.push((s.vertices, anchor));
+        }
+        for b in &mut self.bodies {
+            b.anchors.sort_unstable_by_key(|(k, _)| *k);
         }
         self.springs.clear();
         self.active.clear();

@@ -469,8 +469,6 @@ pub struct Simulation {
     steps: u64,
     monitor: ExplicitMonitor,
     last_cg_iterations: usize,
-    /// Springs of the step being taken ([`Simulation::step_with_springs`]).
-    springs: Vec<VertexSpring>,
     ws: Workspace,
 }
 
@@ -581,7 +579,6 @@ impl Simulation {
             steps: 0,
             monitor: ExplicitMonitor::default(),
             last_cg_iterations: 0,
-            springs: Vec::new(),
             ws: Workspace::default(),
             mesh,
         };
@@ -987,22 +984,14 @@ impl Simulation {
     }
 
     /// As [`Simulation::step`] with linearised vertex springs (contact) acting during the step.
-    /// Springs on fixed vertices do nothing. On error the state is unchanged.
+    /// What a spring puts on a fixed vertex does nothing. On error the state is unchanged.
     pub fn step_with_springs(
         &mut self,
         ext: &[Vector3<f64>],
         springs: &[VertexSpring],
     ) -> Result<StepReport, SimError> {
         self.check_springs(springs)?;
-        self.springs.clear();
-        self.springs.extend(
-            springs
-                .iter()
-                .filter(|s| (0..3).any(|a| s.weights[a] > 0.0 && !self.fixed[s.vertices[a]])),
-        );
-        let r = self.step_observed(ext, &mut |_| {});
-        self.springs.clear();
-        r
+        self.step_inner(ext, springs, &mut |_| {})
     }
 
     fn check_springs(&self, springs: &[VertexSpring]) -> Result<(), SimError> {
@@ -1043,6 +1032,15 @@ impl Simulation {
         ext: &[Vector3<f64>],
         observe: &mut dyn FnMut(Stage),
     ) -> Result<StepReport, SimError> {
+        self.step_inner(ext, &[], observe)
+    }
+
+    fn step_inner(
+        &mut self,
+        ext: &[Vector3<f64>],
+        springs: &[VertexSpring],
+        observe: &mut dyn FnMut(Stage),
+    ) -> Result<StepReport, SimError> {
         self.check_forces(ext)?;
         // A refused step leaves the plastic strains as they were too.
         let plastic = self.params.plasticity.enabled();
@@ -1050,8 +1048,8 @@ impl Simulation {
             self.ws.backup_plastic.clone_from(&self.plastic);
         }
         let r = match self.params.integrator {
-            Integrator::ImplicitEuler => self.step_implicit(ext, observe),
-            Integrator::ExplicitEuler => self.step_explicit(ext, observe),
+            Integrator::ImplicitEuler => self.step_implicit(ext, springs, observe),
+            Integrator::ExplicitEuler => self.step_explicit(ext, springs, observe),
         };
         if r.is_err() && plastic {
             self.plastic.clone_from(&self.ws.backup_plastic);
@@ -1316,7 +1314,12 @@ impl Simulation {
     /// Backward Euler, linearised once per step (SPEC §1):
     /// `(M + hC + h²K)·Δv = h·(f_ext + Mg − f_el − C·v − h·K·v)`, `v += Δv`, `x += h·v`,
     /// with `K` the warped (corotated) or exact tangent at the start of the step.
-    fn step_implicit(&mut self, ext: &[Vector3<f64>], observe: &mut dyn FnMut(Stage)) -> Result<StepReport, SimError> {
+    fn step_implicit(
+        &mut self,
+        ext: &[Vector3<f64>],
+        springs: &[VertexSpring],
+        observe: &mut dyn FnMut(Stage),
+    ) -> Result<StepReport, SimError> {
         let h = self.params.time_step;
         let (alpha, beta) = (self.params.damping.mass, self.params.damping.stiffness);
         let g = self.params.gravity;
@@ -1327,7 +1330,7 @@ impl Simulation {
         // Springs join the matrix as (h²·K_s + h·D_s)/b_k on their diagonal block, so that the
         // operator a_m·M + b_k·K carries h²·K_s + h·D_s and K·v the matching h·(h·K_s + D_s)·v/b_k
         // (b_k = h·(β + h) is exactly the factor of K·v in the right-hand side).
-        for s in &self.springs {
+        for s in springs {
             let m = (s.stiffness * (h * h) + s.damping * h) / b_k;
             for a in 0..3 {
                 for b in 0..3 {
@@ -1355,7 +1358,7 @@ impl Simulation {
                 let fe = external_force(ext, i);
                 rhs[r] = (fe + g * m - self.ws.forces[i] - vel[r] * (alpha * m) - kv[r] * (beta + h)) * h;
             }
-            for s in &self.springs {
+            for s in springs {
                 let f = (s.force + s.damping * s.velocity) * h;
                 for a in 0..3 {
                     let v = s.vertices[a];
@@ -1463,7 +1466,12 @@ impl Simulation {
     }
 
     /// Symplectic Euler: `v += h·M⁻¹(f_ext + Mg − f_el − C·v)`, `x += h·v`.
-    fn step_explicit(&mut self, ext: &[Vector3<f64>], observe: &mut dyn FnMut(Stage)) -> Result<StepReport, SimError> {
+    fn step_explicit(
+        &mut self,
+        ext: &[Vector3<f64>],
+        springs: &[VertexSpring],
+        observe: &mut dyn FnMut(Stage),
+    ) -> Result<StepReport, SimError> {
         let h = self.params.time_step;
         let (alpha, beta) = (self.params.damping.mass, self.params.damping.stiffness);
         let g = self.params.gravity;
@@ -1487,12 +1495,14 @@ impl Simulation {
             observe(Stage::Refill);
         }
         self.backup();
-        self.ws.spring_forces.clear();
-        self.ws.spring_forces.resize(self.x.len(), Vector3::zeros());
-        for s in &self.springs {
-            let f = s.force - s.damping * (s.point_velocity(&self.v) - s.velocity);
-            for a in 0..3 {
-                self.ws.spring_forces[s.vertices[a]] += f * s.weights[a];
+        if !springs.is_empty() {
+            self.ws.spring_forces.clear();
+            self.ws.spring_forces.resize(self.x.len(), Vector3::zeros());
+            for s in springs {
+                let f = s.force - s.damping * (s.point_velocity(&self.v) - s.velocity);
+                for a in 0..3 {
+                    self.ws.spring_forces[s.vertices[a]] += f * s.weights[a];
+                }
             }
         }
         let mut work = 0.0;
@@ -1500,7 +1510,12 @@ impl Simulation {
             let i = vi as usize;
             let m = self.mass[i];
             let fe = external_force(ext, i);
-            let fload = fe + g * m + self.ws.spring_forces[i];
+            let fs = if springs.is_empty() {
+                Vector3::zeros()
+            } else {
+                self.ws.spring_forces[i]
+            };
+            let fload = fe + g * m + fs;
             let damp = if beta > 0.0 {
                 as_vec3(&self.ws.kv)[r] * beta
             } else {
