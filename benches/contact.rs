@@ -9,35 +9,12 @@
 //!
 //! `cargo bench --bench contact` (medians over 200 samples, with p10–p90).
 
-use ductile::contact::{ContactParams, ParallelGripper};
-use ductile::msgs::{Collider, GripperState, Point, Pose, Quaternion, SolidPrimitive};
+use ductile::contact::{ContactParams, ParallelGripper, collider};
+use ductile::msgs::{GripperState, SolidPrimitive};
 use ductile::session::Session;
 use ductile::sim::{SimParams, TetMesh, load_mesh};
 use nalgebra::Vector3;
 use std::time::Instant;
-
-fn table() -> Collider {
-    Collider {
-        name: "table".into(),
-        shape: SolidPrimitive {
-            r#type: SolidPrimitive::BOX,
-            dimensions: vec![0.5, 0.5, 0.02],
-            ..Default::default()
-        },
-        pose: Pose {
-            position: Point {
-                x: 0.0,
-                y: 0.0,
-                z: -0.01,
-            },
-            orientation: Quaternion {
-                w: 1.0,
-                ..Default::default()
-            },
-        },
-        friction: -1.0,
-    }
-}
 
 fn median(mut v: Vec<f64>) -> (f64, f64, f64) {
     v.sort_by(f64::total_cmp);
@@ -62,7 +39,12 @@ fn main() {
         friction: 0.8,
         ..Default::default()
     });
-    s.set_static_colliders(&[table()]);
+    s.set_static_colliders(&[collider(
+        "table",
+        SolidPrimitive::BOX,
+        &[0.5, 0.5, 0.02],
+        Vector3::new(0.0, 0.0, -0.01),
+    )]);
     for _ in 0..300 {
         s.step().unwrap();
     }

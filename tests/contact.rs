@@ -3,7 +3,8 @@
 mod common;
 
 use common::{GRASP_CENTRE, GraspRun, grasp_gripper, grasp_session, run_grasp, weight};
-use ductile::msgs::{Collider, GripperState, Header, Point, Pose, Quaternion, SolidPrimitive, Time};
+use ductile::contact::{collider, gripper_state};
+use ductile::msgs::{GripperState, SolidPrimitive, Time};
 use ductile::session::Session;
 use nalgebra::Vector3;
 
@@ -88,33 +89,9 @@ fn without_friction_the_fingers_slide_off_and_the_block_stays_down() {
     assert!(r.table_count > 0);
 }
 
+/// The 1 cm probe sphere centred on `centre`, for the time `stamp`.
 fn sphere(stamp: f64, centre: Vector3<f64>) -> GripperState {
-    GripperState {
-        header: Header {
-            stamp: Time::from_seconds(stamp),
-            frame_id: String::new(),
-        },
-        colliders: vec![Collider {
-            name: "probe".into(),
-            shape: SolidPrimitive {
-                r#type: SolidPrimitive::SPHERE,
-                dimensions: vec![0.01],
-                ..Default::default()
-            },
-            pose: Pose {
-                position: Point {
-                    x: centre.x,
-                    y: centre.y,
-                    z: centre.z,
-                },
-                orientation: Quaternion {
-                    w: 1.0,
-                    ..Default::default()
-                },
-            },
-            friction: -1.0,
-        }],
-    }
+    gripper_state(stamp, vec![collider("probe", SolidPrimitive::SPHERE, &[0.01], centre)])
 }
 
 /// A 1 cm sphere lowered onto the top face (z = 4 cm) of the settled block at `(x, 0)`, in
@@ -298,13 +275,11 @@ fn a_blade_thinner_than_the_mesh_spacing_is_felt_between_vertices() {
         s.step().unwrap();
     }
     let blade = |stamp: f64, depth: f64| {
-        let mut g = sphere(stamp, Vector3::new(0.0, 0.0, 0.04 + 0.005 - depth));
-        g.colliders[0].shape = SolidPrimitive {
-            r#type: SolidPrimitive::BOX,
-            dimensions: vec![0.002, 0.06, 0.01],
-            ..Default::default()
-        };
-        g
+        let centre = Vector3::new(0.0, 0.0, 0.04 + 0.005 - depth);
+        gripper_state(
+            stamp,
+            vec![collider("blade", SolidPrimitive::BOX, &[0.002, 0.06, 0.01], centre)],
+        )
     };
     let mut last = 0.0;
     for depth in [0.25e-3, 0.5e-3, 1e-3] {
@@ -374,14 +349,11 @@ fn the_readme_shelf_raises_the_beam_tip() {
     };
     let settled = tip(&s);
     let shelf = |stamp: f64, z: f64| {
-        let mut g = sphere(stamp, Vector3::new(0.27, 0.0, z));
-        g.colliders[0].name = "shelf".into();
-        g.colliders[0].shape = SolidPrimitive {
-            r#type: SolidPrimitive::BOX,
-            dimensions: vec![0.06, 0.1, 0.02],
-            ..Default::default()
-        };
-        g
+        let centre = Vector3::new(0.27, 0.0, z);
+        gripper_state(
+            stamp,
+            vec![collider("shelf", SolidPrimitive::BOX, &[0.06, 0.1, 0.02], centre)],
+        )
     };
     assert!(settled > 0.465, "the shelf would start inside the beam: {settled}");
     s.apply_gripper(&shelf(0.0, 0.455)).unwrap();

@@ -3,6 +3,8 @@
 #![cfg(feature = "ros")]
 #![allow(clippy::needless_range_loop)]
 
+#[allow(dead_code)]
+mod common;
 #[path = "common/ros.rs"]
 mod ros;
 
@@ -181,28 +183,13 @@ fn a_timed_force_expires() {
 
 fn collider(name: &str, ty: u8, dims: &[f64]) -> Collider {
     Collider {
-        name: name.into(),
-        shape: SolidPrimitive {
-            r#type: ty,
-            dimensions: dims.to_vec(),
-            polygon: Polygon::default(),
-        },
-        pose: Pose {
-            position: Point { x: 0.1, y: 0.0, z: 0.6 },
-            orientation: Quaternion {
-                w: 1.0,
-                ..Default::default()
-            },
-        },
         friction: 0.5,
+        ..ductile::contact::collider(name, ty, dims, nalgebra::Vector3::new(0.1, 0.0, 0.6))
     }
 }
 
 fn gripper(colliders: Vec<Collider>) -> GripperState {
-    GripperState {
-        header: Header::default(),
-        colliders,
-    }
+    ductile::contact::gripper_state(0.0, colliders)
 }
 
 #[test]
@@ -615,8 +602,6 @@ fn fracture_events_are_published_and_the_mesh_follows() {
 
 #[test]
 fn a_grasp_over_dds_reports_the_contact_wrenches() {
-    use ductile::contact::ParallelGripper;
-    use nalgebra::Vector3 as V;
     let node = TestNode::start_with("t_grasp", fast_scene("config/grasp_demo.yaml"));
     let mut c = TestClient::new("t_grasp");
     let meshes = mesh_sub(&mut c, &node.fqn);
@@ -635,17 +620,8 @@ fn a_grasp_over_dds_reports_the_contact_wrenches() {
     assert!((-on_table.colliders[0].wrench.force.z - weight).abs() < 0.01 * weight);
     let t0 = next_mesh(&meshes, "a mesh", |_| true).header.stamp.seconds() + 0.05;
     let (_, grippers) = c.input_publishers(&node.fqn);
-    let g = ParallelGripper {
-        finger: V::new(0.02, 0.03, 0.03),
-        friction: -1.0,
-    };
-    let centre = V::new(0.0, 0.0, 0.02);
-    for (stamp, c, opening) in [
-        (0.0, centre, 0.05),
-        (t0 + 0.2, centre, 0.0494),
-        (t0 + 0.7, centre + V::z() * 0.05, 0.0494),
-    ] {
-        grippers.publish(g.state(stamp, c, opening)).unwrap();
+    for g in common::grasp_plan(t0, -1.0) {
+        grippers.publish(g).unwrap();
     }
     let held = wait_until("the block held up", T, || {
         drain(&contacts)

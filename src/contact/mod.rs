@@ -549,6 +549,42 @@ impl Contacts {
     }
 }
 
+/// An axis-aligned collider of `shape_msgs/SolidPrimitive` type `r#type` (BOX, SPHERE,
+/// CYLINDER) and `dimensions`, centred on `centre` [m], with the node's default friction.
+pub fn collider(name: &str, r#type: u8, dimensions: &[f64], centre: Vector3<f64>) -> Collider {
+    Collider {
+        name: name.into(),
+        shape: SolidPrimitive {
+            r#type,
+            dimensions: dimensions.to_vec(),
+            ..Default::default()
+        },
+        pose: Pose {
+            position: Point {
+                x: centre.x,
+                y: centre.y,
+                z: centre.z,
+            },
+            orientation: Quaternion {
+                w: 1.0,
+                ..Default::default()
+            },
+        },
+        friction: -1.0,
+    }
+}
+
+/// A `GripperState` of `colliders` for the time `stamp` [s] (0 = now), in the world frame.
+pub fn gripper_state(stamp: f64, colliders: Vec<Collider>) -> GripperState {
+    GripperState {
+        header: Header {
+            stamp: Time::from_seconds(stamp),
+            frame_id: String::new(),
+        },
+        colliders,
+    }
+}
+
 /// A parallel-jaw gripper: two box fingers (`left_finger` at −x, `right_finger` at +x) whose
 /// inner faces are `opening` apart, centred on `centre`, axis-aligned. For examples, tests and
 /// benchmarks that drive a grasp.
@@ -563,32 +599,16 @@ pub struct ParallelGripper {
 impl ParallelGripper {
     /// The fingers' `GripperState` for the time `stamp` [s] (0 = now).
     pub fn state(&self, stamp: f64, centre: Vector3<f64>, opening: f64) -> GripperState {
+        let f = self.finger;
         let finger = |name: &str, side: f64| Collider {
-            name: name.into(),
-            shape: SolidPrimitive {
-                r#type: SolidPrimitive::BOX,
-                dimensions: vec![self.finger.x, self.finger.y, self.finger.z],
-                ..Default::default()
-            },
-            pose: Pose {
-                position: Point {
-                    x: centre.x + side * 0.5 * (opening + self.finger.x),
-                    y: centre.y,
-                    z: centre.z,
-                },
-                orientation: Quaternion {
-                    w: 1.0,
-                    ..Default::default()
-                },
-            },
             friction: self.friction,
+            ..collider(
+                name,
+                SolidPrimitive::BOX,
+                &[f.x, f.y, f.z],
+                centre + Vector3::x() * (side * 0.5 * (opening + f.x)),
+            )
         };
-        GripperState {
-            header: Header {
-                stamp: Time::from_seconds(stamp),
-                frame_id: String::new(),
-            },
-            colliders: vec![finger("left_finger", -1.0), finger("right_finger", 1.0)],
-        }
+        gripper_state(stamp, vec![finger("left_finger", -1.0), finger("right_finger", 1.0)])
     }
 }
