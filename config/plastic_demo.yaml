@@ -15,4 +15,4 @@ ductile:
       creep: 20.0                   # [1/s]
       max: 0.05                     # [-]
     markers:
-      stress_max: 20000.0           # [Pa] fixed colour scale, so the residual stress shows
+      stress_max: 5000.0            # [Pa] fixed colour scale, so the residual stress (~2.7 kPa) shows

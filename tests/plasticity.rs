@@ -87,6 +87,42 @@ fn one_update_follows_the_rule_applied_by_hand() {
 }
 
 #[test]
+fn the_published_stress_is_that_of_the_elastic_strain() {
+    // The corner tet (linear) after one plastic update, ε_pl = 0.1·ε (see above): the stress
+    // that the mesh and markers report is Hooke's law of ε − ε_pl at the current positions,
+    // not of the total strain (which would be ~10% higher here).
+    let d = Vector3::new(0.001, 0.0, 0.002) * L;
+    let pl = Plasticity {
+        yield_strain: 1e-3,
+        creep: 100.0,
+        max: 1.0,
+    };
+    let (mut sim, p) = one_step(ModelKind::Linear, Integrator::ImplicitEuler, pl, d);
+    let u = sim.positions()[3] - sim.mesh().vertices()[3];
+    // ∇u = u ⊗ e_z / L: the apex moves, the base does not.
+    let grad = u * Vector3::z().transpose() / L;
+    let eps = (grad + grad.transpose()) * 0.5;
+    let elastic = eps - ductile::sim::simulation::from_voigt(&p);
+    let (lambda, mu) = sim.params().material.lame();
+    let expected = ductile::sim::material::hooke(lambda, mu, &elastic);
+    let got = sim.tet_stresses()[0];
+    // Same formulas in another order: round-off, 1e-12 of the stress.
+    assert!(
+        (got.stress - expected).norm() < 1e-12 * expected.norm(),
+        "{} vs {expected}",
+        got.stress
+    );
+    assert!(
+        (got.strain - eps).norm() < 1e-12 * eps.norm(),
+        "the strain reported is the total one"
+    );
+    let vm = sim.tet_von_mises()[0];
+    assert!((vm - got.von_mises).abs() < 1e-12 * vm);
+    let total = ductile::sim::material::hooke(lambda, mu, &eps);
+    assert!((got.stress - total).norm() > 0.05 * total.norm());
+}
+
+#[test]
 fn the_permanent_set_is_the_equilibrium_of_the_plastic_strain() {
     let d = Vector3::new(0.001, 0.0, 0.002) * L;
     let pl = Plasticity {

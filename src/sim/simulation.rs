@@ -1070,17 +1070,11 @@ impl Simulation {
             return Ok(Vec::new());
         }
         self.update_rotations();
-        let (lambda, mu) = self.params.material.lame();
         let nt = self.mesh.num_tets();
         let toughness = fr.toughness;
         let sigma_of = |t: usize| -> (Matrix3<f64>, Matrix3<f64>) {
-            let re = &self.rest[t];
-            let s = TetState {
-                f: re.deformation_gradient(&self.tet_positions(t)),
-                r: self.ws.rot[t],
-            };
-            let eps = strain(self.params.model, &s) - from_voigt(&self.plastic.get(t).copied().unwrap_or([0.0; 6]));
-            (super::material::hooke(lambda, mu, &eps), s.r)
+            let (_, sigma, s) = self.tet_local_strain_stress(t);
+            (sigma, s.r)
         };
         // Bound: the largest eigenvalue of a symmetric 3×3 is at most its mean plus
         // sqrt(2/3)·‖deviator‖_F (equality when the other two are equal, as in tension).
@@ -1721,18 +1715,28 @@ impl Simulation {
             .collect()
     }
 
-    /// World-frame strain and stress of tet `t` (rotations must be current).
-    fn tet_strain_stress(&self, t: usize) -> (Matrix3<f64>, Matrix3<f64>) {
+    /// Tet `t`'s strain in the model's measure (for `corotated`, in the tet's unrotated frame),
+    /// the stress of its elastic part `ε − ε_pl` (what the element feels), and the tet's state
+    /// (rotations must be current).
+    fn tet_local_strain_stress(&self, t: usize) -> (Matrix3<f64>, Matrix3<f64>, TetState) {
         let (lambda, mu) = self.params.material.lame();
-        let model = self.params.model;
-        let re = &self.rest[t];
         let s = TetState {
-            f: re.deformation_gradient(&self.tet_positions(t)),
+            f: self.rest[t].deformation_gradient(&self.tet_positions(t)),
             r: self.ws.rot[t],
         };
-        let eps = strain(model, &s);
-        let sigma = super::material::hooke(lambda, mu, &eps);
-        match model {
+        let eps = strain(self.params.model, &s);
+        let elastic = match self.plastic.get(t) {
+            Some(pl) if self.plastic_nonzero => eps - from_voigt(pl),
+            _ => eps,
+        };
+        (eps, super::material::hooke(lambda, mu, &elastic), s)
+    }
+
+    /// World-frame strain (total) and stress (of the elastic strain) of tet `t` (rotations must
+    /// be current).
+    fn tet_strain_stress(&self, t: usize) -> (Matrix3<f64>, Matrix3<f64>) {
+        let (eps, sigma, s) = self.tet_local_strain_stress(t);
+        match self.params.model {
             ModelKind::Linear => (eps, sigma),
             ModelKind::Corotated => (s.r * eps * s.r.transpose(), s.r * sigma * s.r.transpose()),
             ModelKind::Stvk => {
