@@ -420,6 +420,9 @@ struct Workspace {
     blocks: Vec<[[Matrix3<f64>; 4]; 4]>,
     tet_energy: Vec<f64>,
     rot: Vec<Matrix3<f64>>,
+    /// The positions and model `rot` (and `c`) were computed for.
+    rot_at: Vec<Vector3<f64>>,
+    rot_model: Option<ModelKind>,
     vel: Vec<f64>,
     kv: Vec<f64>,
     rhs: Vec<f64>,
@@ -725,8 +728,15 @@ impl Simulation {
 
     /// Stage 1: per-tet rotations of the polar decomposition (warm-started; corotated only)
     /// and the rotated shape gradients `c_a = R·b_a` used by the warped refill.
+    /// Nothing to do when they were computed at the current positions with the current model
+    /// (e.g. the fracture check after a step, then the published stress).
     pub fn update_rotations(&mut self) {
-        self.update_rotations_with(false);
+        let current = self.ws.rot_model == Some(self.params.model)
+            && self.ws.rot.len() == self.mesh.num_tets()
+            && self.ws.rot_at == self.x;
+        if !current {
+            self.update_rotations_with(false);
+        }
     }
 
     /// As [`Simulation::update_rotations`]; with `predict` (once per time step) the warm start
@@ -791,13 +801,14 @@ impl Simulation {
             self.ws.q_prev_valid = valid && corotated;
         }
         self.rotations_valid = corotated;
+        self.ws.rot_at.clone_from(&self.x);
+        self.ws.rot_model = Some(self.params.model);
     }
 
-    /// Stage 2: elastic forces `f_el,i = Σ_e V_e·P_e·b_{e,a(i)}` per vertex (into the workspace)
-    /// and the elastic energy. Per-tet stresses first, then a gather per vertex (no write
-    /// conflicts, a fixed summation order). Uses the rotations of the last
-    /// [`Simulation::update_rotations`].
-    /// Stage 2: elastic forces (into `ws.forces`) and energy. The stress is that of the elastic
+    /// Stage 2: elastic forces `f_el,i = Σ_e V_e·P_e·b_{e,a(i)}` per vertex (into `ws.forces`)
+    /// and the elastic energy, with the rotations of the last [`Simulation::update_rotations`].
+    /// Per-tet stresses first, then a gather per vertex (no write conflicts, a fixed summation
+    /// order). The stress is that of the elastic
     /// strain `ε − ε_pl`; with `plastic_step = Some(h)` (once per time step) the plastic strains
     /// are first updated by the rule of [`Plasticity`].
     fn compute_forces(&mut self, plastic_step: Option<f64>) -> f64 {
