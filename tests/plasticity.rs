@@ -41,16 +41,21 @@ fn one_step(model: ModelKind, integrator: Integrator, pl: Plasticity, d: Vector3
     (sim, p)
 }
 
-#[test]
-fn one_update_follows_the_rule_applied_by_hand() {
-    // Apex moved by (0.001, 0, 0.002)·L: ε_zz = 0.002, γ_zx = ∂u_x/∂z = 0.001, the rest 0.
-    // ‖ε‖ = 2.236e-3 > yield 1e-3, so ε_pl = h·creep·ε = 0.1·ε (h = 1 ms, creep 100 1/s).
-    let d = Vector3::new(0.001, 0.0, 0.002) * L;
+/// The apex displacement and plasticity of the hand-computed update (yield 1e-3, creep 100/s).
+fn hand_case() -> (Vector3<f64>, Plasticity) {
     let pl = Plasticity {
         yield_strain: 1e-3,
         creep: 100.0,
         max: 1.0,
     };
+    (Vector3::new(0.001, 0.0, 0.002) * L, pl)
+}
+
+#[test]
+fn one_update_follows_the_rule_applied_by_hand() {
+    // Apex moved by (0.001, 0, 0.002)·L: ε_zz = 0.002, γ_zx = ∂u_x/∂z = 0.001, the rest 0.
+    // ‖ε‖ = 2.236e-3 > yield 1e-3, so ε_pl = h·creep·ε = 0.1·ε (h = 1 ms, creep 100 1/s).
+    let (d, pl) = hand_case();
     let expected = [0.0, 0.0, 2e-4, 0.0, 0.0, 1e-4];
     for integrator in [Integrator::ImplicitEuler, Integrator::ExplicitEuler] {
         for model in [ModelKind::Linear, ModelKind::Corotated] {
@@ -91,12 +96,7 @@ fn the_published_stress_is_that_of_the_elastic_strain() {
     // The corner tet (linear) after one plastic update, ε_pl = 0.1·ε (see above): the stress
     // that the mesh and markers report is Hooke's law of ε − ε_pl at the current positions,
     // not of the total strain (which would be ~10% higher here).
-    let d = Vector3::new(0.001, 0.0, 0.002) * L;
-    let pl = Plasticity {
-        yield_strain: 1e-3,
-        creep: 100.0,
-        max: 1.0,
-    };
+    let (d, pl) = hand_case();
     let (mut sim, p) = one_step(ModelKind::Linear, Integrator::ImplicitEuler, pl, d);
     let u = sim.positions()[3] - sim.mesh().vertices()[3];
     // ∇u = u ⊗ e_z / L: the apex moves, the base does not.

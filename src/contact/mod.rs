@@ -213,10 +213,6 @@ impl Contacts {
         }
     }
 
-    pub fn params(&self) -> &ContactParams {
-        &self.params
-    }
-
     pub fn set_params(&mut self, params: ContactParams) {
         self.params = params;
     }
