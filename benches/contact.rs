@@ -22,7 +22,7 @@ fn median(mut v: Vec<f64>) -> (f64, f64, f64) {
 }
 
 fn main() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/meshes/clamped_bar.msh");
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/meshes/clamped_bar.msh");
     let bar = load_mesh(std::path::Path::new(path)).expect("clamped_bar.msh").mesh;
     // (x, y, z) → (0.01 − y, x − 0.1, z): along y, centred on the origin, on the table (z ≥ 0).
     let turned: Vec<Vector3<f64>> = bar

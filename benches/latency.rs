@@ -1,6 +1,6 @@
 //! Input-to-output latency of the node over DDS: an `AppliedForce` is published, and the time
 //! until the first `~/mesh` that reflects it arrives is measured, on the 980-tet clamped bar
-//! (`shared/data/meshes/clamped_bar.msh`). Without gravity the bar at rest does not move at
+//! (`data/meshes/clamped_bar.msh`). Without gravity the bar at rest does not move at
 //! all, so the first mesh whose positions differ from the rest positions is the first that
 //! reflects the force; `~/reset` restores the exact rest state between samples.
 //!
@@ -21,7 +21,7 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 }
 
 fn run(rtf: f64, samples: usize, run_index: usize) -> [f64; 4] {
-    let mesh = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/meshes/clamped_bar.msh");
+    let mesh = concat!(env!("CARGO_MANIFEST_DIR"), "/data/meshes/clamped_bar.msh");
     let mut params = Params::defaults();
     for o in [
         format!("mesh.file:={mesh}"),

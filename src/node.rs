@@ -1,4 +1,4 @@
-//! The ROS 2 node: topics, services and parameters of SPEC §3 around a [`Session`].
+//! The ROS 2 node: topics, services and parameters around a [`Session`].
 //!
 //! One thread runs the loop — drain inputs, services and parameter requests → step → publish
 //! — so every input and parameter change lands between steps. The ros2-client spinner runs on

@@ -54,7 +54,7 @@ impl Qos {
     }
 }
 
-/// The node's topics (SPEC §3), in recording order: name relative to the node, type, QoS.
+/// The node's topics, in recording order: name relative to the node, type, QoS.
 /// The node creates them from this table, records them, and replay writes its outputs under them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum NodeTopic {

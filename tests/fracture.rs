@@ -1,4 +1,4 @@
-//! Brittle fracture physics (SPEC §1): a bar pulled along x cracks across x; below the
+//! Brittle fracture physics: a bar pulled along x cracks across x; below the
 //! toughness nothing breaks; a broken body stays stable; the same inputs give the same cracks;
 //! mass is conserved through the splits.
 

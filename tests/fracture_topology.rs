@@ -1,4 +1,4 @@
-//! Fracture topology invariants after many random vertex splits (SPEC §1): every tet keeps a
+//! Fracture topology invariants after many random vertex splits: every tet keeps a
 //! positive rest volume, total volume (so mass) is conserved, no vertex is orphaned, the
 //! surface of every piece is closed and outward, and pieces joined only by a vertex or an edge
 //! are separated (pieces by shared faces = pieces by shared vertices).

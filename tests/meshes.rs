@@ -1,4 +1,4 @@
-//! Mesh loading, validation and surface extraction on the Gmsh meshes of shared/data/meshes,
+//! Mesh loading, validation and surface extraction on the Gmsh meshes of data/meshes,
 //! TetGen round trips, generated boxes and malformed files.
 
 mod common;
@@ -47,7 +47,7 @@ fn check_surface(mesh: &TetMesh, euler: i64) {
 }
 
 #[test]
-fn loads_every_shared_gmsh_mesh() {
+fn loads_every_bundled_gmsh_mesh() {
     // (file, vertices, tets, Euler characteristic of the surface, analytic volume, tolerance)
     // Volumes of curved shapes are those of the inscribed polyhedra: below the analytic value
     // by about the chordal error of Gmsh's element size (2–6% here).

@@ -1,5 +1,5 @@
 //! The ROS 2 interface package in msg/: every definition parses, every type it names exists
-//! (in msg/ or among the standard Jazzy definitions in shared/reference/ros2_msgs), and the
+//! (in msg/ or among the standard Jazzy definitions copied into interfaces/), and the
 //! package's CMakeLists.txt and package.xml list exactly the messages and dependencies used.
 
 use ductile::msgdef::parse_msg;
@@ -12,7 +12,7 @@ fn root() -> PathBuf {
 
 fn reference(pkg: &str, name: &str) -> PathBuf {
     root()
-        .join("../shared/reference/ros2_msgs")
+        .join("interfaces")
         .join(pkg)
         .join("msg")
         .join(format!("{name}.msg"))
@@ -104,7 +104,7 @@ fn definition_text(full: &str) -> String {
         && (half == "Request" || half == "Response")
     {
         let path = root()
-            .join("../shared/reference/ros2_msgs")
+            .join("interfaces")
             .join(pkg)
             .join("srv")
             .join(format!("{srv}.srv"));
@@ -172,7 +172,7 @@ fn rust_types_match_the_definitions() {
     }
 }
 
-/// `interfaces/` holds unchanged copies of the standard definitions (scripts/vendor-interfaces),
+/// The embedded definitions are the texts of msg/ and interfaces/ (see interfaces/NOTICE.md),
 /// and every message type the Rust types use has an embedded definition.
 #[test]
 fn embedded_definitions_are_the_sources_and_complete() {

@@ -1,4 +1,4 @@
-//! Plasticity (SPEC §1): the update rule on one tet against a hand computation, the permanent
+//! Plasticity: the update rule on one tet against a hand computation, the permanent
 //! set it leaves against the hand-solved equilibrium, the clamp at `max`, and a beam that
 //! stays bent after a load beyond yield while one loaded below yield springs back.
 

@@ -1,4 +1,4 @@
-//! Topology of brittle fracture (SPEC §1): splitting a vertex along a plane, and separating
+//! Topology of brittle fracture: splitting a vertex along a plane, and separating
 //! pieces that would otherwise hang together by a single vertex or edge. Vertex ids are stable:
 //! new vertices are appended, and every tet keeps its orientation (a new vertex sits where its
 //! original is), so rest volumes stay positive and the surface stays outward.

@@ -107,7 +107,7 @@ impl Default for SimParams {
     }
 }
 
-/// The plasticity rule of SPEC §1, per tet in its unrotated frame, on strains written as
+/// The plasticity rule, per tet in its unrotated frame, on strains written as
 /// 6-vectors `[εx, εy, εz, γxy, γyz, γzx]` (engineering shear) with the Euclidean norm:
 /// `ε_el = ε − ε_pl`; if `‖ε_el‖ > yield_strain`, `ε_pl += min(h·creep, 1)·ε_el`; then if
 /// `‖ε_pl‖ > max`, `ε_pl *= max/‖ε_pl‖`. The stress is that of `ε_el`, i.e. the plastic force
@@ -148,7 +148,7 @@ fn norm6(v: &[f64; 6]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 
-/// Brittle fracture (SPEC §1): a tet whose largest principal stress (of its elastic strain)
+/// Brittle fracture: a tet whose largest principal stress (of its elastic strain)
 /// exceeds `toughness` splits one of its vertices along the plane normal to that direction.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Fracture {
@@ -1068,7 +1068,7 @@ impl Simulation {
         r
     }
 
-    /// Brittle fracture after a step (SPEC §1): the tets whose largest principal stress of the
+    /// Brittle fracture after a step: the tets whose largest principal stress of the
     /// elastic strain exceeds `fracture.toughness`, highest first (ties by tet index), each
     /// split one vertex — a crack tip of the tet if it has one, else one picked by the seeded
     /// generator — along the plane through it normal to the principal direction, up to
@@ -1316,7 +1316,7 @@ impl Simulation {
         self.v.clone_from(&self.ws.backup_v);
     }
 
-    /// Backward Euler, linearised once per step (SPEC §1):
+    /// Backward Euler, linearised once per step:
     /// `(M + hC + h²K)·Δv = h·(f_ext + Mg − f_el − C·v − h·K·v)`, `v += Δv`, `x += h·v`,
     /// with `K` the warped (corotated) or exact tangent at the start of the step.
     fn step_implicit(

@@ -43,7 +43,7 @@ pub fn distorted_box(size: Vector3<f64>, cells: [usize; 3], amount: f64, seed: u
 }
 
 pub fn meshes_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/meshes")
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("data/meshes")
 }
 
 /// Parameters with no gravity and a tight CG tolerance.

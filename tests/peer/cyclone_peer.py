@@ -40,7 +40,7 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
-SEARCH = [ROOT / "msg", ROOT.parent / "shared" / "reference" / "ros2_msgs"]
+SEARCH = [ROOT / "msg", ROOT / "interfaces"]
 PRIMITIVES = {
     "bool": bool, "byte": t.byte, "char": t.uint8, "int8": t.int8, "uint8": t.uint8, "int16": t.int16,
     "uint16": t.uint16, "int32": t.int32, "uint32": t.uint32, "int64": t.int64, "uint64": t.uint64,
