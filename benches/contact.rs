@@ -9,10 +9,10 @@
 //!
 //! `cargo bench --bench contact` (medians over 200 samples, with p10–p90).
 
-use ductile::contact::{ContactParams, ParallelGripper, collider};
+use ductile::colliders::{ContactParams, ParallelGripper, collider};
 use ductile::msgs::{GripperState, SolidPrimitive};
 use ductile::session::Session;
-use ductile::sim::{SimParams, TetMesh, load_mesh};
+use ductile_core::{SimParams, TetMesh, load_mesh};
 use nalgebra::Vector3;
 use std::time::Instant;
 
@@ -63,7 +63,7 @@ fn main() {
     for _ in 0..1000 {
         s.step().unwrap();
     }
-    let l = s.contacts().loads();
+    let l = s.sim().collider_loads();
     let held = l[0].count + l[1].count;
     assert!(held > 0 && l[2].count == 0, "the bar is not held up: {l:?}");
     let mut free = s.clone();
@@ -132,7 +132,7 @@ fn main() {
         v.dedup();
         v
     };
-    let mut pinned = ductile::sim::Simulation::new(s.sim().mesh().clone(), &touched, *s.sim().params()).unwrap();
+    let mut pinned = ductile_core::Simulation::new(s.sim().mesh().clone(), &touched, *s.sim().params()).unwrap();
     pinned.set_state(s.sim().positions(), s.sim().velocities()).unwrap();
     let mut grasp = s.clone();
     let (mut steady_grasp, mut steady_pinned, mut it_sg, mut it_sp) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());

@@ -10,9 +10,10 @@
 
 use ductile::config::Params;
 use ductile::msgs::AppliedForce;
-use ductile::record::{NodeTopic, Recorder, TopicSpec};
+use ductile::record::{Recorder, TopicSpec};
 use ductile::replay::{Input, InputBag, Pace, replay};
 use ductile::session::Session;
+use ductile::topics::NodeTopic;
 use std::time::Instant;
 
 fn median_spread(mut v: Vec<f64>) -> (f64, f64, f64) {

@@ -12,10 +12,10 @@
 //! node's simulation timeline (read from `~/mesh`), so the node moves the fingers smoothly.
 
 use clap::Parser;
-use ductile::contact::ParallelGripper;
+use ductile::colliders::ParallelGripper;
 use ductile::msgs::{ContactState, DeformedMesh, GripperState};
 use ductile::node::qos;
-use ductile::record::NodeTopic;
+use ductile::topics::NodeTopic;
 use nalgebra::Vector3;
 use ros2_client::{Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions};
 use std::time::{Duration, Instant};

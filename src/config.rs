@@ -2,11 +2,10 @@
 //! node and the headless commands, `-p name:=value` overrides, and the typed parameter table
 //! (names, types, defaults, units, ranges) that both check against.
 
-use crate::contact::ContactParams;
-use crate::msgs::{Collider, Point, Pose, Quaternion, SolidPrimitive};
-use crate::sim::{
-    CgParams, Fracture, Integrator, LoadedMesh, Material, ModelKind, NewtonParams, Plasticity, Rayleigh, SimParams,
-    TetMesh, load_mesh,
+use crate::msgs::{self, Point, Pose, Quaternion, SolidPrimitive};
+use ductile_core::{
+    CgParams, Collider, ContactParams, Fracture, Integrator, LoadedMesh, Material, ModelKind, NewtonParams, Plasticity,
+    Rayleigh, ShapeKind, SimParams, TetMesh, load_mesh,
 };
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
@@ -441,7 +440,7 @@ pub enum ConfigError {
     #[error("cannot read parameter file {path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },
     #[error("mesh.file: {0}")]
-    Mesh(#[from] crate::sim::MeshFileError),
+    Mesh(#[from] ductile_core::MeshFileError),
 }
 
 /// The declared parameter `key`, or an error naming the closest declared name.
@@ -805,23 +804,8 @@ pub struct Scene {
     pub world_frame: String,
     pub mesh: MeshSpec,
     pub sim: SimParams,
-    pub contact: ContactParams,
     /// Validated colliders that never move.
     pub static_colliders: Vec<Collider>,
-}
-
-/// Reads `contact.*`.
-pub fn contact_params(p: &Params) -> Result<ContactParams, ConfigError> {
-    let c = ContactParams {
-        stiffness: p.f64("contact.stiffness")?,
-        damping: p.f64("contact.damping")?,
-        friction: p.f64("contact.friction")?,
-    };
-    c.validate().map_err(|(key, message)| ConfigError::Invalid {
-        key: key.into(),
-        message,
-    })?;
-    Ok(c)
 }
 
 /// Reads `static_colliders.*` (parallel lists) into checked colliders.
@@ -857,17 +841,13 @@ pub fn static_colliders(p: &Params) -> Result<Vec<Collider>, ConfigError> {
     let mut colliders = Vec::with_capacity(n);
     let mut at = 0;
     for (i, (name, shape)) in names.iter().zip(shapes).enumerate() {
-        let (r#type, count) = match shape.as_str() {
-            "box" => (SolidPrimitive::BOX, 3),
-            "sphere" => (SolidPrimitive::SPHERE, 1),
-            "cylinder" => (SolidPrimitive::CYLINDER, 2),
-            other => {
-                return Err(invalid(
-                    "static_colliders.shapes",
-                    format!("[{i}] '{other}' is not box, sphere or cylinder"),
-                ));
-            }
+        let Some(kind) = ShapeKind::parse(shape) else {
+            return Err(invalid(
+                "static_colliders.shapes",
+                format!("[{i}] '{shape}' is not box, sphere or cylinder"),
+            ));
         };
+        let (r#type, count) = (crate::colliders::primitive_type(kind), kind.dimensions());
         let Some(d) = dims.get(at..at + count) else {
             return Err(invalid(
                 "static_colliders.dimensions",
@@ -879,7 +859,7 @@ pub fn static_colliders(p: &Params) -> Result<Vec<Collider>, ConfigError> {
         };
         at += count;
         let q = &poses[7 * i..7 * i + 7];
-        colliders.push(Collider {
+        colliders.push(msgs::Collider {
             name: name.clone(),
             shape: SolidPrimitive {
                 r#type,
@@ -908,8 +888,9 @@ pub fn static_colliders(p: &Params) -> Result<Vec<Collider>, ConfigError> {
             format!("{} values, but the shapes use {at}", dims.len()),
         ));
     }
-    crate::session::validate_colliders(&colliders)
-        .map_err(|e| invalid(&format!("static_colliders ({})", e.field), e.reason))?;
+    let in_field = |field: String, reason: String| invalid(&format!("static_colliders ({field})"), reason);
+    let colliders = crate::colliders::from_msgs(&colliders).map_err(|e| in_field(e.field, e.reason))?;
+    Collider::validate(&colliders).map_err(|e| in_field(e.field, e.reason))?;
     Ok(colliders)
 }
 
@@ -958,28 +939,14 @@ pub fn sim_params(p: &Params) -> Result<SimParams, ConfigError> {
             tolerance: p.f64("solver.newton_tolerance")?,
             max_iterations: p.i64("solver.newton_max_iterations")? as usize,
         },
+        contact: ContactParams {
+            stiffness: p.f64("contact.stiffness")?,
+            damping: p.f64("contact.damping")?,
+            friction: p.f64("contact.friction")?,
+        },
     };
-    sim.validate().map_err(|e| {
-        let key = match &e {
-            crate::sim::SimError::Material(crate::sim::material::MaterialError::YoungsModulus(_)) => {
-                "material.youngs_modulus"
-            }
-            crate::sim::SimError::Material(crate::sim::material::MaterialError::PoissonRatio(_)) => {
-                "material.poisson_ratio"
-            }
-            crate::sim::SimError::Material(crate::sim::material::MaterialError::Density(_)) => "material.density",
-            crate::sim::SimError::TimeStep(_) => "solver.time_step",
-            crate::sim::SimError::Gravity(_) => "gravity",
-            crate::sim::SimError::PlasticityValue { name: "yield", .. } => "plasticity.yield",
-            crate::sim::SimError::PlasticityValue { name: "creep", .. } => "plasticity.creep",
-            crate::sim::SimError::PlasticityValue { .. } => "plasticity.max",
-            crate::sim::SimError::PlasticityModel => "plasticity.yield",
-            crate::sim::SimError::Toughness(_) => "fracture.toughness",
-            crate::sim::SimError::FractureModel => "fracture.enabled",
-            _ => "solver",
-        };
-        invalid(key, e.to_string())
-    })?;
+    sim.validate()
+        .map_err(|e| invalid(e.parameter().unwrap_or("solver"), e.to_string()))?;
     Ok(sim)
 }
 
@@ -1026,7 +993,6 @@ impl Scene {
                 fixed_box,
             },
             sim: sim_params(p)?,
-            contact: contact_params(p)?,
             static_colliders: static_colliders(p)?,
         })
     }

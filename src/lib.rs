@@ -1,30 +1,18 @@
-//! ductile: soft, elasto-plastic, breakable objects for robotics stacks, simulated by
-//! corotated tetrahedral FEM.
+//! ductile: soft, elasto-plastic, breakable objects for robotics stacks, as a ROS 2 node.
 //!
-//! [`sim`] is the pure simulation core; [`contact`] touches it with rigid colliders (parry3d); [`config`] reads the ROS 2 parameter file shared by
-//! the node and the headless commands; [`vtk`] writes results for ParaView; [`msgdef`] reads
-//! the `.msg` interface definitions of `msg/` (package `ductile_msgs`).
-//!
-//! ```
-//! use ductile::sim::{SimParams, Simulation, TetMesh};
-//! use nalgebra::Vector3;
-//!
-//! // A 0.2 m bar clamped at x = 0, sagging under gravity.
-//! let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::new(0.2, 0.02, 0.02), [10, 1, 1]).unwrap();
-//! let clamp = mesh.vertices_in_box(&Vector3::repeat(-1e-9), &Vector3::new(1e-9, 1.0, 1.0));
-//! let mut sim = Simulation::new(mesh, &clamp, SimParams::default()).unwrap();
-//! for _ in 0..10 {
-//!     let report = sim.step(&[]).unwrap();
-//!     assert!(report.cg.unwrap().converged());
-//! }
-//! assert!(sim.positions().iter().all(|p| p.z <= 0.02 + 1e-12));
-//! ```
+//! This is the shell around the simulation core ([`ductile_core`]): [`config`] reads the ROS 2
+//! parameter file shared by the node and the headless commands; [`session`] turns messages into
+//! inputs of the core and its state into messages, one [`session::Session::tick`] at a time;
+//! [`colliders`] converts collider messages; [`node`] serves it over DDS; [`record`] and
+//! [`replay`] write and replay rosbag2 (MCAP) recordings, under the [`topics`] table; [`vtk`]
+//! writes results for ParaView; [`msgdef`] reads the `.msg` interface definitions of `msg/`
+//! (package `ductile_msgs`).
 
 // Index loops over small fixed ranges (vertices of a tet, components) read like the formulas.
 #![allow(clippy::needless_range_loop)]
 
+pub mod colliders;
 pub mod config;
-pub mod contact;
 pub mod msgdef;
 pub mod msgs;
 #[cfg(feature = "ros")]
@@ -35,7 +23,7 @@ pub mod record;
 pub mod replay;
 pub mod rosargs;
 pub mod session;
-pub mod sim;
+pub mod topics;
 pub mod vtk;
 
 /// Events that the DDS stack reports at error level although nothing is wrong, as

@@ -4,7 +4,7 @@
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use ductile::config::{Scene, load_params};
-use ductile::sim::{Simulation, StaticSolver};
+use ductile_core::{Simulation, StaticSolver};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -290,7 +290,7 @@ fn run() -> Result<()> {
             let mut failure = None;
             for n in 1..=steps {
                 let t = Instant::now();
-                match sim.step(&[]) {
+                match sim.step(&ductile_core::StepInput::default()) {
                     Ok(r) => {
                         step_ms.push(t.elapsed().as_secs_f64() * 1e3);
                         if let Some(cg) = r.cg {
@@ -318,7 +318,7 @@ fn run() -> Result<()> {
             let vm = sim.tet_stresses().iter().map(|s| s.von_mises).fold(0.0, f64::max);
             println!("simulated {done} steps, t = {:.4} s", sim.time());
             println!("  median step time      {median:.3} ms");
-            if done > 0 && sim.params().integrator == ductile::sim::Integrator::ImplicitEuler {
+            if done > 0 && sim.params().integrator == ductile_core::Integrator::ImplicitEuler {
                 println!(
                     "  CG iterations/step    {:.1} ({capped} steps hit the cap)",
                     cg_iters as f64 / done as f64

@@ -11,9 +11,10 @@ use crate::msgs::{
     AppliedForce, Clock, DiagnosticArray, DiagnosticStatus, GripperState, Header, KeyValue, SetBoolRequest,
     SetBoolResponse, Time, TriggerRequest, TriggerResponse,
 };
-use crate::record::{NodeTopic as Io, Recorder, TopicSpec};
+use crate::record::{Recorder, TopicSpec};
 use crate::rosargs::RosArgs;
-use crate::session::{ForceChange, Publish, Session};
+use crate::session::{self, Applied, Input, InputError, Session, TickError};
+use crate::topics::NodeTopic as Io;
 use ros2_client::dds::rustdds::mio1;
 use ros2_client::log::LogLevel;
 use ros2_client::parameters::raw;
@@ -250,7 +251,7 @@ struct Runner {
     stats: Stats,
     /// Why stepping stopped (a failed step), until reset or resumed.
     halted: Option<String>,
-    last_energy: crate::sim::Energy,
+    last_energy: ductile_core::Energy,
     // Pacing: wall instant and simulation time of the anchor.
     anchor: (Instant, f64),
     window_start: Instant,
@@ -403,7 +404,7 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
         param_srv,
         stats: Stats::default(),
         halted: None,
-        last_energy: crate::sim::Energy::default(),
+        last_energy: ductile_core::Energy::default(),
         anchor: (now, 0.0),
         window_start: now,
         last_paused_publish: now,
@@ -471,13 +472,17 @@ impl Runner {
     fn run(&mut self, stop: &AtomicBool) -> anyhow::Result<()> {
         self.publish_outputs(true);
         while !stop.load(Ordering::Relaxed) {
-            self.drain_inputs();
+            let inputs = self.drain_inputs();
             self.serve();
             let now = Instant::now();
             if now.duration_since(self.window_start).as_secs_f64() >= DIAGNOSTICS_PERIOD {
                 self.publish_diagnostics(now);
             }
             if self.settings.paused || self.halted.is_some() {
+                for input in &inputs {
+                    let r = self.session.apply(input);
+                    self.note_input(input, r);
+                }
                 if now.duration_since(self.last_paused_publish).as_secs_f64() >= PAUSED_REPUBLISH {
                     self.publish_outputs(true);
                 }
@@ -485,53 +490,37 @@ impl Runner {
                 self.anchor = (Instant::now(), self.session.time());
                 continue;
             }
-            self.step();
+            self.tick(&inputs);
             self.pace();
         }
         Ok(())
     }
 
-    fn step(&mut self) {
-        let t0 = Instant::now();
-        match self.session.step() {
-            Ok((report, _expired)) => {
-                for e in self.session.take_fracture_events() {
-                    self.info(&format!(
-                        "fracture: tet {} split vertex {} (new {}) at {:.3e} Pa; {} pieces",
-                        e.tet, e.split_vertex, e.new_vertex, e.principal_stress, e.pieces
-                    ));
-                    self.record(Io::Fracture, &e);
-                    if self.outputs.fracture.publish(e).is_err() {
-                        self.stats.publish_failures += 1;
-                    }
-                }
-                self.stats.step_ms.push(t0.elapsed().as_secs_f64() * 1e3);
-                self.stats.steps += 1;
-                self.last_energy = report.energy;
-                if let Some(cg) = report.cg {
-                    self.stats.cg_iterations.push(cg.iterations);
-                    if !cg.converged() {
-                        self.stats.cg_capped += 1;
-                    }
-                }
-                if self.outputs.clock.is_some() {
-                    let c = Clock {
-                        clock: Time::from_seconds(self.session.time()),
-                    };
-                    self.record(Io::Clock, &c);
-                    if let Some(clock) = &self.outputs.clock
-                        && clock.publish(c).is_err()
-                    {
-                        self.stats.publish_failures += 1;
-                    }
-                }
-                match self.session.publish_due() {
-                    Publish::All => self.publish_outputs(true),
-                    Publish::Mesh => self.publish_outputs(false),
-                    Publish::Nothing => {}
-                }
+    /// Counts and logs a rejected input.
+    fn note_input(&mut self, input: &Input, result: Result<Applied, InputError>) {
+        if let Err(e) = result {
+            let source = match input {
+                Input::Force(_) => "applied_force",
+                Input::Gripper(_) => "gripper",
+            };
+            self.reject(source, e.to_string());
+        }
+    }
+
+    /// One tick of the session with the inputs received, and what it produced sent out.
+    fn tick(&mut self, inputs: &[Input]) {
+        let range = (self.settings.stress_min, self.settings.stress_max);
+        let tick = self.session.tick(inputs, range);
+        for (input, r) in inputs.iter().zip(tick.applied) {
+            self.note_input(input, r);
+        }
+        let stepped = match tick.stepped {
+            Ok(s) => s,
+            Err(TickError::NonFinite) => {
+                self.halted = Some(TickError::NonFinite.to_string());
+                return;
             }
-            Err(e) => {
+            Err(TickError::Step(e)) => {
                 let msg = format!("simulation halted at t = {:.6} s: {e}", self.session.time());
                 rosout!(
                     self.node,
@@ -539,7 +528,41 @@ impl Runner {
                     "{msg}; call ~/reset (or change parameters and unpause)"
                 );
                 self.halted = Some(msg);
+                return;
             }
+        };
+        for e in stepped.fracture {
+            self.info(&format!(
+                "fracture: tet {} split vertex {} (new {}) at {:.3e} Pa; {} pieces",
+                e.tet, e.split_vertex, e.new_vertex, e.principal_stress, e.pieces
+            ));
+            self.record(Io::Fracture, &e);
+            if self.outputs.fracture.publish(e).is_err() {
+                self.stats.publish_failures += 1;
+            }
+        }
+        self.stats.step_ms.push(stepped.step_time.as_secs_f64() * 1e3);
+        self.stats.steps += 1;
+        self.last_energy = stepped.report.energy;
+        if let Some(cg) = stepped.report.cg {
+            self.stats.cg_iterations.push(cg.iterations);
+            if !cg.converged() {
+                self.stats.cg_capped += 1;
+            }
+        }
+        if self.outputs.clock.is_some() {
+            let c = Clock {
+                clock: Time::from_seconds(self.session.time()),
+            };
+            self.record(Io::Clock, &c);
+            if let Some(clock) = &self.outputs.clock
+                && clock.publish(c).is_err()
+            {
+                self.stats.publish_failures += 1;
+            }
+        }
+        if let Some(out) = stepped.outputs {
+            self.send_outputs(out);
         }
     }
 
@@ -581,11 +604,15 @@ impl Runner {
     fn publish_outputs(&mut self, markers: bool) {
         self.last_paused_publish = Instant::now();
         let range = markers.then_some((self.settings.stress_min, self.settings.stress_max));
-        let Some(out) = self.session.outputs(range) else {
-            self.halted = Some("non-finite output; nothing was published".into());
-            return;
-        };
-        // Each message that cannot be published is counted.
+        match self.session.outputs(range) {
+            Some(out) => self.send_outputs(out),
+            None => self.halted = Some(TickError::NonFinite.to_string()),
+        }
+    }
+
+    /// Records and publishes outputs; each message that cannot be published is counted.
+    fn send_outputs(&mut self, out: session::Outputs) {
+        self.last_paused_publish = Instant::now();
         self.record(Io::Mesh, &out.mesh);
         let mut failed = u64::from(self.outputs.mesh.publish(out.mesh).is_err());
         if let Some(m) = out.markers {
@@ -599,20 +626,16 @@ impl Runner {
         self.stats.publish_failures += failed;
     }
 
-    fn drain_inputs(&mut self) {
+    /// Takes the messages waiting on the input topics, each recorded as received (accepted or
+    /// not: a replay rejects it the same way).
+    fn drain_inputs(&mut self) -> Vec<Input> {
         self.input_ready = false;
+        let mut inputs = Vec::new();
         for _ in 0..MAX_DRAIN {
             match self.force_sub.take() {
                 Ok(Some((msg, _))) => {
-                    // Recorded as received, accepted or not: a replay rejects it the same way.
                     self.record(Io::Force, &msg);
-                    match self.session.apply_force(&msg) {
-                        Ok(ForceChange::Removed { existed: false, id }) => {
-                            self.reject("applied_force", format!("id: slot {id} holds no force to remove"));
-                        }
-                        Ok(_) => {}
-                        Err(e) => self.reject("applied_force", e.to_string()),
-                    }
+                    inputs.push(Input::Force(msg));
                 }
                 Ok(None) => break,
                 Err(e) => self.reject("applied_force", format!("undecodable message: {e:?}")),
@@ -622,14 +645,13 @@ impl Runner {
             match self.gripper_sub.take() {
                 Ok(Some((msg, _))) => {
                     self.record(Io::Gripper, &msg);
-                    if let Err(e) = self.session.apply_gripper(&msg) {
-                        self.reject("gripper", e.to_string());
-                    }
+                    inputs.push(Input::Gripper(msg));
                 }
                 Ok(None) => break,
                 Err(e) => self.reject("gripper", format!("undecodable message: {e:?}")),
             }
         }
+        inputs
     }
 
     fn serve(&mut self) {
@@ -759,9 +781,7 @@ impl Runner {
         }
         let sim = config::sim_params(&p).map_err(|e| e.to_string())?;
         let settings = Settings::from(&p).map_err(|e| e.to_string())?;
-        let contact = config::contact_params(&p).map_err(|e| e.to_string())?;
         self.session.sim_mut().set_params(sim).map_err(|e| e.to_string())?;
-        self.session.set_contact_params(contact);
         self.session.max_force = p.f64("input.max_force").map_err(|e| e.to_string())?;
         if settings.real_time_factor != self.settings.real_time_factor || settings.paused != self.settings.paused {
             self.anchor = (Instant::now(), self.session.time());
@@ -847,24 +867,16 @@ impl Runner {
             kv("vertices", sim.positions().len().to_string()),
             kv("tets", sim.mesh().num_tets().to_string()),
             kv("force_slots", self.session.slots().len().to_string()),
-            kv("colliders", self.session.contacts().names().count().to_string()),
+            kv("colliders", sim.collider_names().count().to_string()),
             kv(
                 "contact_vertices",
-                self.session
-                    .contacts()
-                    .loads()
-                    .iter()
-                    .map(|l| l.count)
-                    .sum::<u32>()
-                    .to_string(),
+                sim.collider_loads().iter().map(|l| l.count).sum::<u32>().to_string(),
             ),
             kv(
                 "max_penetration_m",
                 format!(
                     "{:.3e}",
-                    self.session
-                        .contacts()
-                        .loads()
+                    sim.collider_loads()
                         .iter()
                         .map(|l| l.max_penetration)
                         .fold(0.0, f64::max)

@@ -12,6 +12,7 @@
 //! the stamp of an output. Publish times are the wall clock.
 
 use crate::msgdef::full_definition;
+use crate::topics::Qos;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::io::BufWriter;
@@ -29,117 +30,6 @@ pub const TIMELINE_RECORD: &str = "ductile";
 
 /// Messages the queue holds before recording drops (about 2 s of the default outputs).
 pub const QUEUE_CAPACITY: usize = 4096;
-
-/// The QoS a topic is offered with, as rosbag2 writes it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Qos {
-    pub reliable: bool,
-    pub transient_local: bool,
-    pub depth: usize,
-}
-
-impl Qos {
-    /// `offered_qos_profiles` of rosbag2 version 8: a YAML list as a string, with the rmw
-    /// enum values (history 1 = keep last; reliability 1 = reliable, 2 = best effort;
-    /// durability 1 = transient local, 2 = volatile; liveliness 1 = automatic) and infinite
-    /// durations as rmw writes them.
-    pub fn offered_qos_profiles(&self) -> String {
-        let inf = "\n    sec: 9223372036\n    nsec: 854775807";
-        format!(
-            "- history: 1\n  depth: {}\n  reliability: {}\n  durability: {}\n  deadline:{inf}\n  lifespan:{inf}\n  liveliness: 1\n  liveliness_lease_duration:{inf}\n  avoid_ros_namespace_conventions: false",
-            self.depth,
-            if self.reliable { 1 } else { 2 },
-            if self.transient_local { 1 } else { 2 },
-        )
-    }
-}
-
-/// The node's topics, in recording order: name relative to the node, type, QoS.
-/// The node creates them from this table, records them, and replay writes its outputs under them.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum NodeTopic {
-    Force,
-    Gripper,
-    Mesh,
-    Markers,
-    Fracture,
-    Contacts,
-    Diagnostics,
-    Clock,
-}
-
-impl NodeTopic {
-    pub const ALL: [NodeTopic; 8] = [
-        NodeTopic::Force,
-        NodeTopic::Gripper,
-        NodeTopic::Mesh,
-        NodeTopic::Markers,
-        NodeTopic::Fracture,
-        NodeTopic::Contacts,
-        NodeTopic::Diagnostics,
-        NodeTopic::Clock,
-    ];
-
-    /// `~/name` (relative to the node) or `/name`.
-    pub const fn name(self) -> &'static str {
-        match self {
-            NodeTopic::Force => "~/applied_force",
-            NodeTopic::Gripper => "~/gripper",
-            NodeTopic::Mesh => "~/mesh",
-            NodeTopic::Markers => "~/stress_markers",
-            NodeTopic::Fracture => "~/fracture",
-            NodeTopic::Contacts => "~/contacts",
-            NodeTopic::Diagnostics => "/diagnostics",
-            NodeTopic::Clock => "/clock",
-        }
-    }
-
-    /// `package/msg/Type`.
-    pub const fn type_name(self) -> &'static str {
-        match self {
-            NodeTopic::Force => "ductile_msgs/msg/AppliedForce",
-            NodeTopic::Gripper => "ductile_msgs/msg/GripperState",
-            NodeTopic::Mesh => "ductile_msgs/msg/DeformedMesh",
-            NodeTopic::Markers => "visualization_msgs/msg/MarkerArray",
-            NodeTopic::Fracture => "ductile_msgs/msg/FractureEvent",
-            NodeTopic::Contacts => "ductile_msgs/msg/ContactState",
-            NodeTopic::Diagnostics => "diagnostic_msgs/msg/DiagnosticArray",
-            NodeTopic::Clock => "rosgraph_msgs/msg/Clock",
-        }
-    }
-
-    /// `(package, Type)`.
-    pub fn package_and_type(self) -> (&'static str, &'static str) {
-        let (pkg, rest) = self.type_name().split_once("/msg/").expect("package/msg/Type");
-        (pkg, rest)
-    }
-
-    pub const fn qos(self) -> Qos {
-        let (reliable, transient_local, depth) = match self {
-            NodeTopic::Force => (true, false, 100),
-            NodeTopic::Gripper => (true, false, 10),
-            NodeTopic::Mesh | NodeTopic::Markers => (true, false, 1),
-            NodeTopic::Fracture => (true, true, 100),
-            NodeTopic::Contacts | NodeTopic::Diagnostics => (true, false, 10),
-            NodeTopic::Clock => (false, false, 1),
-        };
-        Qos {
-            reliable,
-            transient_local,
-            depth,
-        }
-    }
-}
-
-// `NodeTopic::ALL[i] as usize == i`: a topic's index in the table is its discriminant
-// (checked at compile time; replay numbers its channels so).
-const _: () = {
-    let mut i = 0;
-    while i < NodeTopic::ALL.len() {
-        assert!(NodeTopic::ALL[i] as usize == i);
-        i += 1;
-    }
-};
 
 /// A topic to record.
 #[derive(Debug, Clone, PartialEq)]

@@ -11,9 +11,10 @@
 
 use crate::config::{ConfigError, Params, Scene};
 use crate::msgdef::{full_definition, parse_msg};
-use crate::msgs::{AppliedForce, GripperState};
-use crate::record::{NodeTopic, RecordError, Recorder, TIMELINE_RECORD, TopicSpec};
-use crate::session::{Publish, Session};
+use crate::record::{RecordError, Recorder, TIMELINE_RECORD, TopicSpec};
+pub use crate::session::Input;
+use crate::session::{Outputs, Session};
+use crate::topics::NodeTopic;
 use serde::de::DeserializeOwned;
 use std::path::{Path, PathBuf};
 
@@ -54,13 +55,6 @@ pub enum ReplayError {
     Record(#[from] RecordError),
     #[error("step {step} at t = {time:.6} s: {message}")]
     Step { step: u64, time: f64, message: String },
-}
-
-/// One input of the bag.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Input {
-    Force(AppliedForce),
-    Gripper(GripperState),
 }
 
 /// The inputs of a bag, on the simulation timeline.
@@ -407,15 +401,7 @@ pub fn replay(
         messages_written: 0,
     };
     let ns = |t: f64| (t * 1e9).round() as u64;
-    let publish = |session: &mut Session, markers: bool, summary: &mut ReplaySummary| -> Result<(), ReplayError> {
-        let t = ns(session.time());
-        let out = session
-            .outputs(markers.then_some((lo, hi)))
-            .ok_or_else(|| ReplayError::Step {
-                step: summary.steps,
-                time: session.time(),
-                message: "non-finite output".into(),
-            })?;
+    let record_outputs = |t: u64, out: &Outputs, summary: &mut ReplaySummary| -> Result<(), ReplayError> {
         recorder.record(ch(NodeTopic::Mesh), t, &out.mesh)?;
         summary.outputs += 1;
         if let Some(m) = &out.markers {
@@ -428,49 +414,47 @@ pub fn replay(
         }
         Ok(())
     };
-    publish(&mut session, true, &mut summary)?;
+    let first = session.outputs(Some((lo, hi))).ok_or_else(|| ReplayError::Step {
+        step: 0,
+        time: session.time(),
+        message: "non-finite output".into(),
+    })?;
+    record_outputs(ns(session.time()), &first, &mut summary)?;
     let end = bag.end_time as f64 * 1e-9;
     let start = std::time::Instant::now();
     let mut next = 0;
     while next < bag.inputs.len() || ns(session.time()) < bag.end_time {
+        // The inputs due now, recorded as applied (at the step they take effect).
         let now = ns(session.time());
+        let first_due = next;
         while next < bag.inputs.len() && bag.inputs[next].0 <= now {
             match &bag.inputs[next].1 {
                 Input::Force(f) => {
                     recorder.record(ch(NodeTopic::Force), now, f)?;
                     summary.forces += 1;
-                    let r = session.apply_force(f);
-                    if matches!(
-                        r,
-                        Err(_) | Ok(crate::session::ForceChange::Removed { existed: false, .. })
-                    ) {
-                        summary.rejected += 1;
-                    }
                 }
                 Input::Gripper(g) => {
                     recorder.record(ch(NodeTopic::Gripper), now, g)?;
                     summary.grippers += 1;
-                    if session.apply_gripper(g).is_err() {
-                        summary.rejected += 1;
-                    }
                 }
             }
             next += 1;
         }
-        session.step().map_err(|e| ReplayError::Step {
+        let tick = session.tick(bag.inputs[first_due..next].iter().map(|(_, i)| i), (lo, hi));
+        summary.rejected += tick.applied.iter().filter(|a| a.is_err()).count();
+        let stepped = tick.stepped.map_err(|e| ReplayError::Step {
             step: summary.steps + 1,
             time: session.time(),
             message: e.to_string(),
         })?;
         summary.steps += 1;
-        for e in session.take_fracture_events() {
-            recorder.record(ch(NodeTopic::Fracture), ns(session.time()), &e)?;
+        let t = ns(session.time());
+        for e in &stepped.fracture {
+            recorder.record(ch(NodeTopic::Fracture), t, e)?;
             summary.outputs += 1;
         }
-        match session.publish_due() {
-            Publish::All => publish(&mut session, true, &mut summary)?,
-            Publish::Mesh => publish(&mut session, false, &mut summary)?,
-            Publish::Nothing => {}
+        if let Some(out) = &stepped.outputs {
+            record_outputs(t, out, &mut summary)?;
         }
         if let Pace::Rate(r) = pace {
             let target = std::time::Duration::from_secs_f64(session.time() / r);

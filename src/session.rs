@@ -1,31 +1,27 @@
 //! A simulation session as the node runs it, without any middleware: input validation (forces
-//! and gripper poses), force slots, stepping, and the output messages. The node, the headless
-//! replay and the tests all drive the same [`Session`], so what a message does is defined once.
+//! and gripper poses), force slots, the tick (inputs, step, fracture events, the outputs due),
+//! and the output messages. The node, the headless replay and the tests all drive the same
+//! [`Session`] through [`Session::tick`], so what a message does, and the sequence of one step,
+//! are defined once.
 //!
 //! Inputs change state only between steps; a rejected input changes nothing and says which
 //! field was wrong and why.
 
+use crate::colliders::{contact_message, gripper_from_msg};
 use crate::config::{ConfigError, Scene};
-use crate::contact::{ContactParams, Contacts};
 use crate::msgs::{
-    AppliedForce, Collider, ColorRGBA, ContactState, DeformedMesh, FractureEvent, GripperState, Header, Marker,
-    MarkerArray, Point, Pose, Quaternion, SolidPrimitive, Time, Vector3 as MsgVector3,
+    AppliedForce, ColorRGBA, ContactState, DeformedMesh, FractureEvent, GripperState, Header, Marker, MarkerArray,
+    Point, Pose, Quaternion, Time, Vector3 as MsgVector3,
 };
-use crate::sim::{SimError, SimParams, Simulation, StepReport, TetMesh};
+use ductile_core::topology::pieces_by_faces;
+use ductile_core::{SimError, SimParams, Simulation, StepInput, StepReport, TetMesh};
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
 use std::path::Path;
+use std::time::{Duration, Instant};
 
-/// Most colliders one `GripperState` may carry.
-pub const MAX_COLLIDERS: usize = 64;
 /// Most force slots held at once.
 pub const MAX_FORCE_SLOTS: usize = 1024;
-/// Largest collider dimension [m] and distance of a collider from the origin [m]: beyond
-/// these a value is taken for a unit mistake (mm, or a wall-clock stamp in a position).
-pub const MAX_COLLIDER_SIZE: f64 = 100.0;
-pub const MAX_COLLIDER_DISTANCE: f64 = 1e4;
-/// How far from 1 a quaternion's norm may be.
-pub const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
 
 /// Why an input was rejected: the offending field and the reason.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -65,6 +61,52 @@ pub enum Publish {
     All,
 }
 
+/// An input message.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Input {
+    Force(AppliedForce),
+    Gripper(GripperState),
+}
+
+/// What an accepted input did.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Applied {
+    Force(ForceChange),
+    Gripper,
+}
+
+/// One tick: the inputs applied, then one step ([`Session::tick`]).
+#[derive(Debug)]
+pub struct Tick {
+    /// Each input's outcome, in order.
+    pub applied: Vec<Result<Applied, InputError>>,
+    /// The step, or why it failed (the state is then as before the step).
+    pub stepped: Result<Stepped, TickError>,
+}
+
+/// What a successful step of a tick produced.
+#[derive(Debug)]
+pub struct Stepped {
+    pub report: StepReport,
+    /// Force slots whose duration ran out in the step.
+    pub expired: Vec<u32>,
+    /// One event per vertex split, in order.
+    pub fracture: Vec<FractureEvent>,
+    /// The outputs due after the step ([`Session::publish_due`]), if any.
+    pub outputs: Option<Outputs>,
+    /// Wall-clock time of the step alone.
+    pub step_time: Duration,
+}
+
+/// Why a tick's step failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TickError {
+    #[error(transparent)]
+    Step(#[from] SimError),
+    #[error("non-finite output; nothing was published")]
+    NonFinite,
+}
+
 /// The output messages of one publication ([`Session::outputs`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Outputs {
@@ -89,21 +131,14 @@ pub struct ForceSlot {
 pub struct Session {
     sim: Simulation,
     world_frame: String,
-    surface: Vec<[usize; 3]>,
-    surface_vertices: Vec<usize>,
     slots: BTreeMap<u32, ForceSlot>,
-    contacts: Contacts,
     ext: Vec<Vector3<f64>>,
-    /// Simulation time before the last reset: stamps stay monotonic across resets.
-    time_offset: f64,
     topology_version: u32,
     /// Largest accepted force magnitude [N].
     pub max_force: f64,
     publish_period: f64,
     next_publish: f64,
     input_changed: bool,
-    /// The unbroken body, for a reset after fracture.
-    original: (TetMesh, Vec<usize>),
     fracture_events: Vec<FractureEvent>,
 }
 
@@ -121,33 +156,31 @@ impl Session {
     /// also looked up).
     pub fn from_scene(scene: &Scene, params_dir: Option<&Path>, max_force: f64) -> Result<Self, ConfigError> {
         let (mesh, fixed) = scene.build_mesh(params_dir)?;
-        let mut s =
-            Self::new(mesh, &fixed, scene.sim, &scene.world_frame, max_force).map_err(|e| ConfigError::Invalid {
-                key: "mesh".into(),
-                message: e.to_string(),
-            })?;
-        s.set_contact_params(scene.contact);
-        s.set_static_colliders(&scene.static_colliders);
+        let invalid = |key: &str, message: String| ConfigError::Invalid {
+            key: key.into(),
+            message,
+        };
+        let mut s = Self::new(mesh, &fixed, scene.sim, &scene.world_frame, max_force)
+            .map_err(|e| invalid("mesh", e.to_string()))?;
+        s.sim
+            .set_static_colliders(&scene.static_colliders)
+            .map_err(|e| invalid(&format!("static_colliders ({})", e.field), e.reason))?;
         Ok(s)
     }
 
-    pub fn contacts(&self) -> &Contacts {
-        &self.contacts
-    }
-
-    /// Sets `contact.*` (validated by the caller, see [`ContactParams::validate`]).
-    pub fn set_contact_params(&mut self, params: ContactParams) {
-        self.contacts.set_params(params);
-    }
-
-    /// Sets the colliders that never move (validated, see [`validate_colliders`]).
-    pub fn set_static_colliders(&mut self, colliders: &[Collider]) {
-        self.contacts.set_static(colliders);
+    /// Replaces the static colliders (as given in messages: checked, then converted).
+    pub fn set_static_colliders(&mut self, colliders: &[crate::msgs::Collider]) -> Result<(), InputError> {
+        let colliders = crate::colliders::from_msgs(colliders)?;
+        Ok(self.sim.set_static_colliders(&colliders)?)
     }
 
     /// `~/contacts` for the last step, if there is any collider.
     pub fn contact_message(&self) -> Option<ContactState> {
-        (!self.contacts.is_empty()).then(|| self.contacts.message(self.header()))
+        self.sim
+            .collider_names()
+            .next()
+            .is_some()
+            .then(|| contact_message(&self.sim, self.header()))
     }
 
     /// The output messages of the current state, as the node publishes them and replay writes
@@ -178,32 +211,18 @@ impl Session {
         world_frame: &str,
         max_force: f64,
     ) -> Result<Self, SimError> {
-        let surface = mesh.boundary_faces();
-        let original = (mesh.clone(), fixed.to_vec());
         let sim = Simulation::new(mesh, fixed, params)?;
-        let free = sim.fixed().iter().map(|f| !f).collect::<Vec<_>>();
-        let surface_vertices = sim
-            .mesh()
-            .boundary_vertices()
-            .into_iter()
-            .filter(|&v| free[v])
-            .collect();
         let n = sim.positions().len();
         Ok(Session {
             sim,
             world_frame: world_frame.to_string(),
-            surface,
-            surface_vertices,
             slots: BTreeMap::new(),
-            contacts: Contacts::new(ContactParams::default()),
             ext: vec![Vector3::zeros(); n],
-            time_offset: 0.0,
             topology_version: 0,
             max_force,
             publish_period: 1.0 / 30.0,
             next_publish: 0.0,
             input_changed: false,
-            original,
             fracture_events: Vec::new(),
         })
     }
@@ -219,18 +238,10 @@ impl Session {
     }
     /// Simulation time [s], monotonic across resets.
     pub fn time(&self) -> f64 {
-        self.time_offset + self.sim.time()
+        self.sim.time()
     }
     pub fn slots(&self) -> &BTreeMap<u32, ForceSlot> {
         &self.slots
-    }
-    /// Boundary triangles, outward.
-    pub fn surface(&self) -> &[[usize; 3]] {
-        &self.surface
-    }
-    /// Free vertices on the boundary (candidates of point forces), ascending.
-    pub fn surface_vertices(&self) -> &[usize] {
-        &self.surface_vertices
     }
 
     /// Sets the rate [Hz of simulation time] of the periodic outputs; the next is due now.
@@ -358,8 +369,8 @@ impl Session {
         let p = Vector3::new(point.x, point.y, point.z);
         let x = self.sim.positions();
         let dist = |v: usize| (x[v] - p).norm();
-        let Some(nearest) = self
-            .surface_vertices
+        let surface_vertices = self.sim.surface_vertices();
+        let Some(nearest) = surface_vertices
             .iter()
             .copied()
             .min_by(|&a, &b| dist(a).total_cmp(&dist(b)).then(a.cmp(&b)))
@@ -369,8 +380,7 @@ impl Session {
         if radius == 0.0 {
             return Ok(vec![nearest]);
         }
-        let within: Vec<usize> = self
-            .surface_vertices
+        let within: Vec<usize> = surface_vertices
             .iter()
             .copied()
             .filter(|&v| dist(v) <= radius)
@@ -389,10 +399,53 @@ impl Session {
 
     /// Validates and stores a `GripperState` (its contact physics is applied by the contact model).
     pub fn apply_gripper(&mut self, msg: &GripperState) -> Result<(), InputError> {
-        validate_gripper(msg, &self.world_frame)?;
-        self.contacts.apply(msg, self.time())?;
+        let (colliders, stamp) = gripper_from_msg(msg, &self.world_frame)?;
+        self.sim.set_gripper(&colliders, stamp)?;
         self.input_changed = true;
         Ok(())
+    }
+
+    /// Applies an input between steps. A force that removes an empty slot is refused too.
+    pub fn apply(&mut self, input: &Input) -> Result<Applied, InputError> {
+        match input {
+            Input::Force(f) => match self.apply_force(f)? {
+                ForceChange::Removed { id, existed: false } => {
+                    reject("id", format!("slot {id} holds no force to remove"))
+                }
+                change => Ok(Applied::Force(change)),
+            },
+            Input::Gripper(g) => self.apply_gripper(g).map(|()| Applied::Gripper),
+        }
+    }
+
+    /// One tick, as the node and replay run it: applies `inputs` in order, takes one step, and
+    /// makes the outputs that are due after it (`markers`: the colormap range of
+    /// `~/stress_markers`, see [`Session::markers_message`]).
+    pub fn tick<'a>(&mut self, inputs: impl IntoIterator<Item = &'a Input>, markers: (f64, f64)) -> Tick {
+        let applied = inputs.into_iter().map(|i| self.apply(i)).collect();
+        let stepped = self.step_and_outputs(markers);
+        Tick { applied, stepped }
+    }
+
+    fn step_and_outputs(&mut self, markers: (f64, f64)) -> Result<Stepped, TickError> {
+        let start = Instant::now();
+        let (report, expired) = self.step()?;
+        let step_time = start.elapsed();
+        let fracture = self.take_fracture_events();
+        let outputs = match self.publish_due() {
+            Publish::Nothing => None,
+            due => Some(
+                self.outputs((due == Publish::All).then_some(markers))
+                    .ok_or(TickError::NonFinite)?,
+            ),
+        };
+        Ok(Stepped {
+            report,
+            expired,
+            fracture,
+            outputs,
+            step_time,
+        })
     }
 
     /// One time step with the held forces. On success, timed forces count down and expire;
@@ -409,18 +462,7 @@ impl Session {
             }
             &self.ext
         };
-        let (t, h) = (self.time(), self.sim.params().time_step);
-        let springs = self.contacts.springs(
-            self.sim.positions(),
-            self.sim.velocities(),
-            &self.surface_vertices,
-            &self.surface,
-            t,
-            h,
-        );
-        let report = self.sim.step_with_springs(ext, springs)?;
-        self.contacts
-            .finish_step(self.sim.positions(), self.sim.velocities(), h);
+        let report = self.sim.step(&StepInput::forces(ext))?;
         let mut expired = Vec::new();
         for (id, s) in self.slots.iter_mut() {
             if let Some(left) = s.steps_left.as_mut() {
@@ -436,12 +478,11 @@ impl Session {
         if !expired.is_empty() {
             self.input_changed = true;
         }
-        let splits = self.sim.fracture()?;
-        if !splits.is_empty() {
-            for s in &splits {
+        if !report.splits.is_empty() {
+            let (_, pieces) = pieces_by_faces(self.sim.mesh().tets());
+            let p = |v: &nalgebra::Vector3<f64>| Point { x: v.x, y: v.y, z: v.z };
+            for s in &report.splits {
                 self.topology_version += 1;
-                let (_, pieces) = crate::sim::fracture::pieces_by_faces(self.sim.mesh().tets());
-                let p = |v: &nalgebra::Vector3<f64>| Point { x: v.x, y: v.y, z: v.z };
                 self.fracture_events.push(FractureEvent {
                     header: self.header(),
                     tet: s.tet as u32,
@@ -472,40 +513,20 @@ impl Session {
         self.topology_version
     }
 
+    /// The mesh changed (fracture, or a reset that restored the unbroken body).
     fn topology_changed(&mut self) {
-        self.surface = self.sim.mesh().boundary_faces();
-        let fixed = self.sim.fixed();
-        self.surface_vertices = self
-            .sim
-            .mesh()
-            .boundary_vertices()
-            .into_iter()
-            .filter(|&v| !fixed[v])
-            .collect();
         self.ext = vec![Vector3::zeros(); self.sim.positions().len()];
-        self.contacts.retain_vertices(&self.surface_vertices);
         self.input_changed = true;
     }
 
-    /// Back to the rest shape at rest, unbroken; forces are removed; time keeps running.
+    /// Back to the rest shape at rest, unbroken; forces and the gripper's colliders are
+    /// removed; time keeps running.
     pub fn reset(&mut self) {
-        self.time_offset += self.sim.time();
-        if self.topology_version > 0 && self.sim.mesh().num_vertices() != self.original.0.num_vertices() {
-            let params = *self.sim.params();
-            let (mesh, fixed) = self.original.clone();
-            match Simulation::new(mesh, &fixed, params) {
-                Ok(sim) => {
-                    self.sim = sim;
-                    self.topology_version += 1;
-                    self.topology_changed();
-                }
-                Err(_) => self.sim.reset(),
-            }
-        } else {
-            self.sim.reset();
+        if self.sim.reset() {
+            self.topology_version += 1;
+            self.topology_changed();
         }
         self.slots.clear();
-        self.contacts.reset();
     }
 
     fn header(&self) -> Header {
@@ -515,8 +536,10 @@ impl Session {
         }
     }
 
-    /// Per-vertex von Mises stress [Pa] of the current state.
+    /// Per-vertex von Mises stress [Pa] of the current state (brings the element rotations
+    /// up to the current positions first).
     pub fn vertex_von_mises(&mut self) -> Vec<f64> {
+        self.sim.update_rotations();
         let vm = self.sim.tet_von_mises();
         self.sim.vertex_average(&vm)
     }
@@ -533,7 +556,7 @@ impl Session {
                 .iter()
                 .flat_map(|p| [p.x as f32, p.y as f32, p.z as f32])
                 .collect(),
-            surface_triangles: flat(&mut self.surface.iter().flatten().copied()),
+            surface_triangles: flat(&mut self.sim.surface().iter().flatten().copied()),
             tets: flat(&mut self.sim.mesh().tets().iter().flatten().copied()),
             von_mises: von_mises.iter().map(|&s| s as f32).collect(),
         }
@@ -543,11 +566,12 @@ impl Session {
     /// von Mises stress (viridis) over `[lo, hi]`; `hi <= lo` = automatic (0 to the maximum
     /// on the surface).
     pub fn markers_message(&self, von_mises: &[f64], lo: f64, hi: f64) -> MarkerArray {
-        let (lo, hi) = stress_range(self.surface.iter().flatten().map(|&v| von_mises[v]), lo, hi);
+        let surface = self.sim.surface();
+        let (lo, hi) = stress_range(surface.iter().flatten().map(|&v| von_mises[v]), lo, hi);
         let x = self.sim.positions();
-        let mut points = Vec::with_capacity(self.surface.len() * 3);
-        let mut colors = Vec::with_capacity(self.surface.len() * 3);
-        for &v in self.surface.iter().flatten() {
+        let mut points = Vec::with_capacity(surface.len() * 3);
+        let mut colors = Vec::with_capacity(surface.len() * 3);
+        for &v in surface.iter().flatten() {
             points.push(Point {
                 x: x[v].x,
                 y: x[v].y,
@@ -603,96 +627,4 @@ pub fn colormap(t: f64) -> ColorRGBA {
         b: c.b as f32 / 255.0,
         a: 1.0,
     }
-}
-
-/// Checks a `GripperState`: frame, collider count, unique names, supported shapes with the
-/// right number of positive finite dimensions, finite poses with unit quaternions, finite friction.
-pub fn validate_gripper(msg: &GripperState, world_frame: &str) -> Result<(), InputError> {
-    if !frame_ok(&msg.header.frame_id, world_frame) {
-        return reject(
-            "header.frame_id",
-            format!(
-                "'{}' is not the world frame '{world_frame}' (leave it empty or use the world frame)",
-                msg.header.frame_id
-            ),
-        );
-    }
-    validate_colliders(&msg.colliders)
-}
-
-/// Checks colliders: count, unique names, supported shapes with the right number of positive
-/// finite dimensions, finite poses with unit quaternions, finite friction.
-pub fn validate_colliders(colliders: &[Collider]) -> Result<(), InputError> {
-    if colliders.len() > MAX_COLLIDERS {
-        return reject(
-            "colliders",
-            format!("{} colliders; at most {MAX_COLLIDERS} are supported", colliders.len()),
-        );
-    }
-    for (i, c) in colliders.iter().enumerate() {
-        let f = |name: &str| format!("colliders[{i}].{name}");
-        if c.name.is_empty() {
-            return reject(f("name"), "empty; every collider needs a unique name");
-        }
-        if colliders[..i].iter().any(|o| o.name == c.name) {
-            return reject(f("name"), format!("'{}' is used by an earlier collider", c.name));
-        }
-        let (kind, dims) = match c.shape.r#type {
-            SolidPrimitive::BOX => ("BOX", 3),
-            SolidPrimitive::SPHERE => ("SPHERE", 1),
-            SolidPrimitive::CYLINDER => ("CYLINDER", 2),
-            t => {
-                let name = match t {
-                    SolidPrimitive::CONE => "CONE",
-                    SolidPrimitive::PRISM => "PRISM",
-                    _ => "unknown",
-                };
-                return reject(
-                    f("shape.type"),
-                    format!("{t} ({name}) is not supported; use BOX (1), SPHERE (2) or CYLINDER (3)"),
-                );
-            }
-        };
-        let d = &c.shape.dimensions;
-        if d.len() != dims {
-            return reject(
-                f("shape.dimensions"),
-                format!("{kind} needs {dims} dimensions, got {}", d.len()),
-            );
-        }
-        if let Some(j) = d
-            .iter()
-            .position(|x| !(x.is_finite() && *x > 0.0 && *x <= MAX_COLLIDER_SIZE))
-        {
-            return reject(
-                format!("colliders[{i}].shape.dimensions[{j}]"),
-                format!("{} m must be finite, > 0 and <= {MAX_COLLIDER_SIZE} m", d[j]),
-            );
-        }
-        let p = &c.pose.position;
-        if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
-            return reject(f("pose.position"), format!("not finite: {:?}", [p.x, p.y, p.z]));
-        }
-        if (p.x * p.x + p.y * p.y + p.z * p.z).sqrt() > MAX_COLLIDER_DISTANCE {
-            return reject(
-                f("pose.position"),
-                format!(
-                    "{:?} is more than {MAX_COLLIDER_DISTANCE} m from the origin",
-                    [p.x, p.y, p.z]
-                ),
-            );
-        }
-        let q = &c.pose.orientation;
-        let norm = (q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w).sqrt();
-        if !norm.is_finite() || (norm - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
-            return reject(f("pose.orientation"), format!("not a unit quaternion (norm {norm})"));
-        }
-        if !c.friction.is_finite() {
-            return reject(
-                f("friction"),
-                format!("{} is not finite (negative = node default)", c.friction),
-            );
-        }
-    }
-    Ok(())
 }

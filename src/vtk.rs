@@ -4,7 +4,7 @@
 //! average), `fixed` (0/1). Cell fields: `stress` (9 components, row-major) [Pa], `strain` (9),
 //! `von_mises` [Pa], `principal_stress` (descending) [Pa], `max_principal_direction`.
 
-use crate::sim::{Simulation, TetStress};
+use ductile_core::{Simulation, TetStress};
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::Path;
@@ -25,6 +25,7 @@ fn data_array(out: &mut String, name: &str, components: usize, values: impl Iter
 
 /// Renders the current state of `sim` as a `.vtu` document.
 pub fn render_vtu(sim: &mut Simulation) -> String {
+    sim.update_rotations();
     let stresses: Vec<TetStress> = sim.tet_stresses();
     let vm_vertex = sim.vertex_von_mises(&stresses);
     let sim: &Simulation = sim;

@@ -1,7 +1,7 @@
 //! Scene parameter files: ROS 2 layout, defaults, overrides, and errors that name the key.
 
 use ductile::config::{ConfigError, Params, Scene, Value, load_params, param_specs};
-use ductile::sim::{Integrator, ModelKind};
+use ductile_core::{Integrator, ModelKind};
 use std::path::Path;
 
 #[test]

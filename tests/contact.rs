@@ -3,14 +3,14 @@
 mod common;
 
 use common::{GRASP_CENTRE, GraspRun, grasp_gripper, grasp_session, run_grasp, weight};
-use ductile::contact::{collider, gripper_state};
+use ductile::colliders::{collider, gripper_state};
 use ductile::msgs::{GripperState, SolidPrimitive, Time};
 use ductile::session::Session;
 use nalgebra::Vector3;
 
-fn table(s: &Session) -> &ductile::contact::ColliderLoad {
-    let i = s.contacts().names().position(|n| n == "table").unwrap();
-    &s.contacts().loads()[i]
+fn table(s: &Session) -> &ductile_core::ColliderLoad {
+    let i = s.sim().collider_names().position(|n| n == "table").unwrap();
+    &s.sim().collider_loads()[i]
 }
 
 #[test]
@@ -97,7 +97,7 @@ fn sphere(stamp: f64, centre: Vector3<f64>) -> GripperState {
 /// A 1 cm sphere lowered onto the top face (z = 4 cm) of the settled block at `(x, 0)`, in
 /// 0.25 mm increments, each reached in 0.1 s and held 0.2 s: `(depth, force on the sphere)` at
 /// the end of each hold, and the table's load at the end.
-fn press(x: f64) -> (Vec<(f64, Vector3<f64>)>, ductile::contact::ColliderLoad, f64) {
+fn press(x: f64) -> (Vec<(f64, Vector3<f64>)>, ductile_core::ColliderLoad, f64) {
     let mut s = grasp_session();
     for _ in 0..500 {
         s.step().unwrap();
@@ -112,7 +112,7 @@ fn press(x: f64) -> (Vec<(f64, Vector3<f64>)>, ductile::contact::ColliderLoad, f
         for _ in 0..300 {
             s.step().unwrap();
         }
-        forces.push((depth, s.contacts().loads()[0].force));
+        forces.push((depth, s.sim().collider_loads()[0].force));
     }
     (forces, *table(&s), weight(&s))
 }
@@ -151,7 +151,7 @@ fn bad_colliders_are_rejected_with_a_reason_and_change_nothing() {
         s.step().unwrap();
     }
     let before = s.sim().positions().to_vec();
-    let pose = s.contacts().pose_at("left_finger", s.time()).unwrap();
+    let pose = s.sim().collider_pose("left_finger", s.time()).unwrap();
     let good = g.state(0.0, GRASP_CENTRE, 0.05);
     type Spoil = Box<dyn Fn(&mut GripperState)>;
     let cases: Vec<(&str, Spoil)> = vec![
@@ -206,10 +206,10 @@ fn bad_colliders_are_rejected_with_a_reason_and_change_nothing() {
     // Nothing changed: same colliders, same poses, and the next step is the one the good
     // state would have had before the rejections.
     assert_eq!(
-        s.contacts().names().collect::<Vec<_>>(),
+        s.sim().collider_names().collect::<Vec<_>>(),
         ["left_finger", "right_finger", "table"]
     );
-    assert_eq!(s.contacts().pose_at("left_finger", s.time()).unwrap(), pose);
+    assert_eq!(s.sim().collider_pose("left_finger", s.time()).unwrap(), pose);
     assert_eq!(s.sim().positions(), &before[..]);
 }
 
@@ -220,13 +220,13 @@ fn poses_stamped_ahead_are_waypoints_on_the_simulation_timeline() {
     let high = GRASP_CENTRE + Vector3::z() * 0.1;
     s.apply_gripper(&g.state(0.0, high, 0.08)).unwrap();
     let t0 = s.time();
-    let x0 = s.contacts().pose_at("left_finger", t0).unwrap().translation.vector;
+    let x0 = s.sim().collider_pose("left_finger", t0).unwrap().translation.vector;
     // Two waypoints sent at once: up 2 cm by t0 + 0.1 s, then 2 cm along y by t0 + 0.3 s.
     s.apply_gripper(&g.state(t0 + 0.1, high + Vector3::z() * 0.02, 0.08))
         .unwrap();
     s.apply_gripper(&g.state(t0 + 0.3, high + Vector3::new(0.0, 0.02, 0.02), 0.08))
         .unwrap();
-    let at = |s: &Session, t: f64| s.contacts().pose_at("left_finger", t).unwrap().translation.vector - x0;
+    let at = |s: &Session, t: f64| s.sim().collider_pose("left_finger", t).unwrap().translation.vector - x0;
     let close = |a: Vector3<f64>, b: Vector3<f64>| (a - b).norm() < 1e-12;
     assert!(close(at(&s, t0), Vector3::zeros()));
     assert!(close(at(&s, t0 + 0.05), Vector3::new(0.0, 0.0, 0.01)));
@@ -260,10 +260,10 @@ fn poses_stamped_ahead_are_waypoints_on_the_simulation_timeline() {
     let t1 = s.time();
     s.apply_gripper(&g.state(0.0, high, 0.08)).unwrap();
     assert!(close(at(&s, t1 + 0.05), Vector3::z() * 0.0025));
-    assert!(close(at(&s, t1 + ductile::contact::STREAM_SMOOTHING), Vector3::zeros()));
+    assert!(close(at(&s, t1 + ductile_core::STREAM_SMOOTHING), Vector3::zeros()));
     // A reset removes the gripper (the static table stays).
     s.reset();
-    assert_eq!(s.contacts().names().collect::<Vec<_>>(), ["table"]);
+    assert_eq!(s.sim().collider_names().collect::<Vec<_>>(), ["table"]);
 }
 
 #[test]
@@ -288,7 +288,7 @@ fn a_blade_thinner_than_the_mesh_spacing_is_felt_between_vertices() {
         for _ in 0..300 {
             s.step().unwrap();
         }
-        let l = s.contacts().loads()[0];
+        let l = s.sim().collider_loads()[0];
         assert!(l.count > 0, "depth {depth}: no contact");
         assert!(l.force.z > last, "depth {depth}: {} N after {last} N", l.force.z);
         // The blade's edge sinks into the triangles no deeper than it was pushed (the block
@@ -362,9 +362,9 @@ fn the_readme_shelf_raises_the_beam_tip() {
     let mut max_pen: f64 = 0.0;
     for _ in 0..4000 {
         s.step().unwrap();
-        max_pen = max_pen.max(s.contacts().loads()[0].max_penetration);
+        max_pen = max_pen.max(s.sim().collider_loads()[0].max_penetration);
     }
-    let l = s.contacts().loads()[0];
+    let l = s.sim().collider_loads()[0];
     // Raised by the shelf: its top ends at 0.495 m, the tip's lowest point rests on it.
     assert!((tip(&s) - 0.495).abs() < 2e-3, "tip bottom at {}", tip(&s));
     assert!(l.count > 0 && l.force.z < 0.0, "{l:?}");

@@ -184,12 +184,12 @@ fn a_timed_force_expires() {
 fn collider(name: &str, ty: u8, dims: &[f64]) -> Collider {
     Collider {
         friction: 0.5,
-        ..ductile::contact::collider(name, ty, dims, nalgebra::Vector3::new(0.1, 0.0, 0.6))
+        ..ductile::colliders::collider(name, ty, dims, nalgebra::Vector3::new(0.1, 0.0, 0.6))
     }
 }
 
 fn gripper(colliders: Vec<Collider>) -> GripperState {
-    ductile::contact::gripper_state(0.0, colliders)
+    ductile::colliders::gripper_state(0.0, colliders)
 }
 
 #[test]

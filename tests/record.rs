@@ -3,7 +3,8 @@
 #![cfg(feature = "record")]
 
 use ductile::msgs::{DeformedMesh, Header, Time};
-use ductile::record::{NodeTopic, Recorder, TopicSpec};
+use ductile::record::{Recorder, TopicSpec};
+use ductile::topics::NodeTopic;
 
 fn mesh(i: u32, n: usize) -> DeformedMesh {
     DeformedMesh {

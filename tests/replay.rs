@@ -215,7 +215,7 @@ fn bad_bags_get_a_clear_error() {
             vec![ductile::record::TopicSpec {
                 name: "/diagnostics".into(),
                 type_name: "diagnostic_msgs/msg/DiagnosticArray".into(),
-                qos: ductile::record::Qos {
+                qos: ductile::topics::Qos {
                     reliable: true,
                     transient_local: false,
                     depth: 10,

@@ -5,7 +5,8 @@
 mod common;
 
 use common::traction_loads;
-use ductile::sim::{Fracture, SimParams, Simulation, Split, TetMesh};
+use ductile_core::StepInput;
+use ductile_core::{Fracture, SimParams, Simulation, Split, TetMesh};
 use nalgebra::Vector3;
 
 /// The default beam (0.3 × 0.05 × 0.05 m, 18×3×3 cells, E = 1 MPa), clamped at x = 0, no
@@ -28,6 +29,7 @@ fn pulled(t: f64, max_splits: usize) -> (Simulation, Vec<Vector3<f64>>) {
             max_splits_per_step: max_splits,
             seed: 3,
         },
+        damping: ductile_core::Rayleigh::NONE,
         ..Default::default()
     };
     p.damping.mass = 30.0;
@@ -40,8 +42,7 @@ fn run(sim: &mut Simulation, load: &[Vector3<f64>], steps: usize, n: usize) -> V
     for _ in 0..steps {
         let mut ext = load.to_vec();
         ext.resize(sim.positions().len(), Vector3::zeros());
-        sim.step(&ext).unwrap();
-        splits.extend(sim.fracture().unwrap());
+        splits.extend(sim.step(&StepInput::forces(&ext)).unwrap().splits);
         if splits.len() >= n {
             break;
         }
@@ -96,7 +97,7 @@ fn a_broken_body_stays_stable() {
     let mut last = energy(&mut sim);
     let first = last;
     for step in 0..1000 {
-        sim.step(&[]).unwrap();
+        sim.step(&StepInput::default()).unwrap();
         let e = energy(&mut sim);
         // Backward Euler with damping dissipates; 1e-9 of the start is round-off headroom.
         assert!(e <= last + 1e-9 * first, "step {step}: energy rose from {last} to {e}");
@@ -119,37 +120,4 @@ fn the_same_inputs_give_the_same_cracks() {
     assert!(a.len() >= 2, "{} splits", a.len());
     assert_eq!(a, b);
     assert_eq!(xa, xb);
-}
-
-/// `config/fracture_demo.yaml` does what its comments and the README say: the pull of its
-/// comment breaks the bar, with events numbered by topology version.
-#[test]
-fn the_fracture_demo_scene_breaks_when_pulled() {
-    let mut s = common::scene_session("config/fracture_demo.yaml");
-    s.apply_force(&common::tip_push([50.0, 0.0, 0.0], 0.04, 0.0)).unwrap();
-    let mut events = Vec::new();
-    for _ in 0..1000 {
-        s.step().unwrap();
-        events.extend(s.take_fracture_events());
-    }
-    assert!(!events.is_empty(), "the pull did not break the bar");
-    for (i, e) in events.iter().enumerate() {
-        assert_eq!(e.topology_version, i as u32 + 1);
-        assert!(e.principal_stress > 1e4 && e.pieces >= 1);
-        let n = (e.plane_normal.x.powi(2) + e.plane_normal.y.powi(2) + e.plane_normal.z.powi(2)).sqrt();
-        assert!((n - 1.0).abs() < 1e-9);
-    }
-    // The mesh message carries the new topology; reset brings the whole bar back.
-    let vm = s.vertex_von_mises();
-    let m = s.mesh_message(&vm);
-    assert_eq!(m.topology_version, events.len() as u32);
-    assert_eq!(m.positions.len(), 3 * s.sim().positions().len());
-    s.reset();
-    assert_eq!(s.sim().positions().len(), 304);
-    assert!(s.topology_version() > events.len() as u32);
-    eprintln!(
-        "{} splits, last: {} pieces",
-        events.len(),
-        events.last().unwrap().pieces
-    );
 }

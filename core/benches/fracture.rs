@@ -6,7 +6,8 @@
 //!
 //! `cargo bench --bench fracture` (medians over repeated runs, with the spread).
 
-use ductile::sim::{Fracture, SimParams, Simulation, TetMesh};
+use ductile_core::StepInput;
+use ductile_core::{Fracture, SimParams, Simulation, TetMesh};
 use nalgebra::Vector3;
 use std::time::Instant;
 
@@ -28,6 +29,7 @@ fn beam(toughness: f64) -> (Simulation, Vec<Vector3<f64>>) {
             max_splits_per_step: 1,
             seed: 1,
         },
+        damping: ductile_core::Rayleigh::NONE,
         ..Default::default()
     };
     p.damping.mass = 10.0;
@@ -43,15 +45,15 @@ fn main() {
     // Plain steps and steps with a check that finds nothing (toughness out of reach).
     let (mut sim, load) = beam(1e12);
     for _ in 0..20 {
-        sim.step(&load).unwrap();
+        sim.step(&StepInput::forces(&load)).unwrap();
     }
     let (mut plain, mut checked) = (Vec::new(), Vec::new());
     for _ in 0..40 {
         let t = Instant::now();
-        sim.step(&load).unwrap();
+        sim.step(&StepInput::forces(&load)).unwrap();
         plain.push(t.elapsed().as_secs_f64() * 1e3);
         let t = Instant::now();
-        sim.step(&load).unwrap();
+        sim.step(&StepInput::forces(&load)).unwrap();
         assert!(sim.fracture().unwrap().is_empty());
         checked.push(t.elapsed().as_secs_f64() * 1e3);
     }
@@ -69,7 +71,7 @@ fn main() {
     let (mut sim, load) = beam(1.5e4);
     let before = loop {
         let saved = sim.clone();
-        sim.step(&load).unwrap();
+        sim.step(&StepInput::forces(&load)).unwrap();
         if !sim.fracture().unwrap().is_empty() {
             break saved;
         }
@@ -79,11 +81,11 @@ fn main() {
     for _ in 0..7 {
         let mut a = before.clone();
         let t = Instant::now();
-        a.step(&load).unwrap();
+        a.step(&StepInput::forces(&load)).unwrap();
         same_plain.push(t.elapsed().as_secs_f64() * 1e3);
         let mut b = before.clone();
         let t = Instant::now();
-        b.step(&load).unwrap();
+        b.step(&StepInput::forces(&load)).unwrap();
         let t2 = Instant::now();
         assert_eq!(b.fracture().unwrap().len(), 1);
         rebuild.push(t2.elapsed().as_secs_f64() * 1e3);

@@ -4,8 +4,8 @@
 
 mod common;
 use common::traction_loads;
-use ductile::sim::solver::CholeskyFactor;
-use ductile::sim::{ModelKind, SimParams, Simulation, StaticSolver, Tangent, TetMesh};
+use ductile_core::linalg::CholeskyFactor;
+use ductile_core::{ModelKind, SimParams, Simulation, StaticSolver, Tangent, TetMesh};
 use nalgebra::Vector3;
 use std::f64::consts::PI;
 
@@ -18,7 +18,10 @@ const RHO: f64 = 1000.0;
 fn beam(cells: [usize; 3]) -> (TetMesh, Vec<usize>, SimParams) {
     let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::new(L, B, B), cells).unwrap();
     let clamp = common::on_plane(&mesh, 0, 0.0);
-    let mut p = SimParams::default();
+    let mut p = SimParams {
+        damping: ductile_core::Rayleigh::NONE,
+        ..SimParams::default()
+    };
     p.model = ModelKind::Linear;
     p.gravity = Vector3::zeros();
     p.material.youngs_modulus = E;

@@ -9,7 +9,7 @@
 
 mod common;
 use common::{Lcg, distorted_box, quiet_params};
-use ductile::sim::{ModelKind, Simulation, Tangent, TetMesh};
+use ductile_core::{ModelKind, Simulation, Tangent, TetMesh};
 use nalgebra::{DMatrix, Rotation3, Vector3};
 
 const MODELS: [ModelKind; 3] = [ModelKind::Linear, ModelKind::Corotated, ModelKind::Stvk];

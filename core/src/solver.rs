@@ -2,7 +2,8 @@
 //! gradients (warm-started, relative-residual stop, iteration cap, partial result with reason)
 //! and a sparse Cholesky (faer) for statics.
 
-use super::sparse::{BlockCsr, CHUNK, as_vec3, as_vec3_mut, chunked_sum, dot};
+use crate::par;
+use crate::sparse::{BlockCsr, CHUNK, as_vec3, as_vec3_mut, chunked_sum, dot};
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
 
@@ -98,11 +99,10 @@ impl ShiftedOperator<'_> {
                 Matrix3::from_diagonal(&d.diagonal().map(|v| if v.abs() > 0.0 { 1.0 / v } else { 1.0 }))
             })
         };
-        if n >= CHUNK {
-            out.par_iter_mut().enumerate().for_each(|(r, o)| *o = f(r));
-        } else {
-            out.iter_mut().enumerate().for_each(|(r, o)| *o = f(r));
-        }
+        out.par_iter_mut()
+            .enumerate()
+            .with_min_len(par::min_len_from(n, CHUNK, 1))
+            .for_each(|(r, o)| *o = f(r));
     }
 }
 
@@ -116,7 +116,7 @@ pub struct CgWorkspace {
     x32: Vec<[f32; 4]>,
     pub precond: Vec<Matrix3<f64>>,
     /// Optional two-level coarse correction added to the block-Jacobi preconditioner.
-    pub coarse: Option<super::coarse::CoarseSpace>,
+    pub coarse: Option<crate::coarse::CoarseSpace>,
 }
 
 /// Solves `A·x = b` by block-Jacobi preconditioned CG, starting from the given `x` (warm
@@ -153,7 +153,7 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
         precond,
         coarse,
     } = ws;
-    let single = op.k.single;
+    let single = op.k.is_single();
     // The coarse correction applies when the parameters ask for it and it has been set up.
     let mut coarse = coarse.as_mut().filter(|c| params.two_level && c.is_factored());
     // r = b − A·x
@@ -274,20 +274,19 @@ fn axpby_into(p: &mut [f64], z: &[f64], beta: f64, p32: Option<&mut [[f32; 4]]>)
             }
         }
     };
+    let grain = par::min_len_from(p.len(), 3 * CHUNK, 1);
     match p32 {
-        Some(p32) if p.len() >= 3 * CHUNK => {
-            p.par_chunks_mut(CHUNK)
-                .zip(z.par_chunks(CHUNK))
-                .zip(p32.par_chunks_mut(CHUNK / 3))
-                .for_each(|((p, z), q)| kernel(p, z, Some(q)));
-        }
-        Some(p32) => kernel(p, z, Some(p32)),
-        None if p.len() >= 3 * CHUNK => {
-            p.par_chunks_mut(CHUNK)
-                .zip(z.par_chunks(CHUNK))
-                .for_each(|(p, z)| kernel(p, z, None));
-        }
-        None => kernel(p, z, None),
+        Some(p32) => p
+            .par_chunks_mut(CHUNK)
+            .zip(z.par_chunks(CHUNK))
+            .zip(p32.par_chunks_mut(CHUNK / 3))
+            .with_min_len(grain)
+            .for_each(|((p, z), q)| kernel(p, z, Some(q))),
+        None => p
+            .par_chunks_mut(CHUNK)
+            .zip(z.par_chunks(CHUNK))
+            .with_min_len(grain)
+            .for_each(|(p, z)| kernel(p, z, None)),
     }
 }
 

@@ -2,7 +2,7 @@
 
 mod common;
 use common::{distorted_box, quiet_params};
-use ductile::sim::{ModelKind, Simulation, StaticSolver, Tangent};
+use ductile_core::{ModelKind, Simulation, StaticSolver, Tangent};
 use nalgebra::{Matrix3, Rotation3, SymmetricEigen, Vector3};
 
 /// An affine displacement prescribed on the boundary of a distorted mesh is reproduced

@@ -3,9 +3,9 @@
 
 mod common;
 use common::meshes_dir;
-use ductile::sim::mesh::TET_FACES;
-use ductile::sim::meshio::{parse_gmsh, parse_tetgen};
-use ductile::sim::{MeshError, MeshFileError, TetMesh, load_mesh};
+use ductile_core::TET_FACES;
+use ductile_core::{MeshError, MeshFileError, TetMesh, load_mesh};
+use ductile_core::{parse_gmsh, parse_tetgen};
 use nalgebra::Vector3;
 use std::collections::HashMap;
 use std::path::Path;

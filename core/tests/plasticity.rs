@@ -4,7 +4,8 @@
 
 mod common;
 
-use ductile::sim::{Integrator, ModelKind, Plasticity, SimParams, Simulation, TetMesh};
+use ductile_core::StepInput;
+use ductile_core::{Integrator, ModelKind, Plasticity, SimParams, Simulation, TetMesh};
 use nalgebra::Vector3;
 
 const L: f64 = 0.1;
@@ -26,6 +27,7 @@ fn params(model: ModelKind, integrator: Integrator, plasticity: Plasticity) -> S
         integrator,
         plasticity,
         gravity: Vector3::zeros(),
+        damping: ductile_core::Rayleigh::NONE,
         ..Default::default()
     }
 }
@@ -36,7 +38,7 @@ fn one_step(model: ModelKind, integrator: Integrator, pl: Plasticity, d: Vector3
     let mut x = sim.mesh().vertices().to_vec();
     x[3] += d;
     sim.set_state(&x, &[Vector3::zeros(); 4]).unwrap();
-    sim.step(&[]).unwrap();
+    sim.step(&StepInput::default()).unwrap();
     let p = sim.plastic_strains()[0];
     (sim, p)
 }
@@ -97,14 +99,14 @@ fn the_published_stress_is_that_of_the_elastic_strain() {
     // that the mesh and markers report is Hooke's law of ε − ε_pl at the current positions,
     // not of the total strain (which would be ~10% higher here).
     let (d, pl) = hand_case();
-    let (mut sim, p) = one_step(ModelKind::Linear, Integrator::ImplicitEuler, pl, d);
+    let (sim, p) = one_step(ModelKind::Linear, Integrator::ImplicitEuler, pl, d);
     let u = sim.positions()[3] - sim.mesh().vertices()[3];
     // ∇u = u ⊗ e_z / L: the apex moves, the base does not.
     let grad = u * Vector3::z().transpose() / L;
     let eps = (grad + grad.transpose()) * 0.5;
-    let elastic = eps - ductile::sim::simulation::from_voigt(&p);
+    let elastic = eps - ductile_core::from_voigt(&p);
     let (lambda, mu) = sim.params().material.lame();
-    let expected = ductile::sim::material::hooke(lambda, mu, &elastic);
+    let expected = ductile_core::hooke(lambda, mu, &elastic);
     let got = sim.tet_stresses()[0];
     // Same formulas in another order: round-off, 1e-12 of the stress.
     assert!(
@@ -118,7 +120,7 @@ fn the_published_stress_is_that_of_the_elastic_strain() {
     );
     let vm = sim.tet_von_mises()[0];
     assert!((vm - got.von_mises).abs() < 1e-12 * vm);
-    let total = ductile::sim::material::hooke(lambda, mu, &eps);
+    let total = ductile_core::hooke(lambda, mu, &eps);
     assert!((got.stress - total).norm() > 0.05 * total.norm());
 }
 
@@ -140,7 +142,7 @@ fn the_permanent_set_is_the_equilibrium_of_the_plastic_strain() {
         q.damping.mass = 1.0;
         sim.set_params(q).unwrap();
         for _ in 0..200 {
-            sim.step(&[]).unwrap();
+            sim.step(&StepInput::default()).unwrap();
         }
         assert_eq!(sim.plastic_strains()[0], p, "frozen plastic strain changed");
         let u = sim.positions()[3] - Vector3::z() * L;
@@ -190,11 +192,11 @@ fn push_and_release(pl: Plasticity) -> (f64, f64, Simulation) {
     let z0: f64 = tip.iter().map(|&v| sim.positions()[v].z).sum::<f64>() / tip.len() as f64;
     let mean_z = |sim: &Simulation| tip.iter().map(|&v| sim.positions()[v].z).sum::<f64>() / tip.len() as f64;
     for _ in 0..1000 {
-        sim.step(&ext).unwrap();
+        sim.step(&StepInput::forces(&ext)).unwrap();
     }
     let loaded = z0 - mean_z(&sim);
     for _ in 0..2000 {
-        sim.step(&[]).unwrap();
+        sim.step(&StepInput::default()).unwrap();
     }
     (loaded, z0 - mean_z(&sim), sim)
 }
@@ -243,6 +245,7 @@ fn plasticity_is_refused_with_stvk_and_reset_clears_it() {
             creep: 1.0,
             max: 1.0,
         },
+        damping: ductile_core::Rayleigh::NONE,
         ..Default::default()
     };
     assert!(bad.validate().unwrap_err().to_string().contains("stvk"));
@@ -259,30 +262,4 @@ fn plasticity_is_refused_with_stvk_and_reset_clears_it() {
     assert_ne!(p, [0.0; 6]);
     sim.reset();
     assert_eq!(sim.plastic_strains()[0], [0.0; 6]);
-}
-
-/// `config/plastic_demo.yaml` does what its comments and the README say: a 1 s push of 2 N on
-/// the free end leaves most of the bend.
-#[test]
-fn the_plastic_demo_scene_stays_bent() {
-    let mut s = common::scene_session("config/plastic_demo.yaml");
-    let tip = |s: &ductile::session::Session| {
-        let x = s.sim().positions();
-        let t: Vec<usize> = (0..x.len())
-            .filter(|&v| (s.sim().mesh().vertices()[v].x - 0.3).abs() < 1e-9)
-            .collect();
-        t.iter().map(|&v| x[v].z - s.sim().mesh().vertices()[v].z).sum::<f64>() / t.len() as f64
-    };
-    s.apply_force(&common::tip_push([0.0, 0.0, -2.0], 0.03, 1.0)).unwrap();
-    for _ in 0..1000 {
-        s.step().unwrap();
-    }
-    let loaded = -tip(&s);
-    assert!(s.slots().is_empty(), "the push expired");
-    for _ in 0..2000 {
-        s.step().unwrap();
-    }
-    let set = -tip(&s);
-    // Measured: 0.109 m under load, 0.085 m two seconds after (beam test above): at least half.
-    assert!(loaded > 0.03 && set > 0.5 * loaded, "loaded {loaded} m, set {set} m");
 }

@@ -4,6 +4,7 @@
 //! Determinism: every reduction sums fixed-size chunks in a fixed order, and assembly gathers
 //! per row in a fixed order, so results are bitwise identical for any thread count.
 
+use crate::par;
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
 
@@ -22,9 +23,9 @@ pub const NO_SLOT: u32 = u32::MAX;
 #[derive(Debug, Clone, PartialEq)]
 pub struct DofMap {
     /// Row of each vertex, or `NO_SLOT` when fixed.
-    pub row_of: Vec<u32>,
+    pub(crate) row_of: Vec<u32>,
     /// Vertex of each row.
-    pub vertex_of: Vec<u32>,
+    pub(crate) vertex_of: Vec<u32>,
 }
 
 impl DofMap {
@@ -43,31 +44,41 @@ impl DofMap {
     pub fn num_rows(&self) -> usize {
         self.vertex_of.len()
     }
+
+    /// The vertex of each row.
+    pub fn vertex_of(&self) -> &[u32] {
+        &self.vertex_of
+    }
+
+    /// The row of vertex `v`, or `None` when it is fixed.
+    pub fn row_of(&self, v: usize) -> Option<usize> {
+        self.row_of.get(v).filter(|&&r| r != NO_SLOT).map(|&r| r as usize)
+    }
 }
 
 /// Symmetric block-CSR matrix (both triangles stored), rows sorted by column.
 #[derive(Debug, Clone)]
 pub struct BlockCsr {
-    pub row_ptr: Vec<usize>,
-    pub cols: Vec<u32>,
+    row_ptr: Vec<usize>,
+    cols: Vec<u32>,
     /// Position of the diagonal block of each row.
-    pub diag: Vec<usize>,
+    diag: Vec<usize>,
     /// Block values in double precision (statics, tests, explicit damping).
-    pub vals: Vec<Matrix3<f64>>,
+    vals: Vec<Matrix3<f64>>,
     /// Block values in single precision for the upper triangle only (blocks `(r, c ≥ r)`, row by
     /// row: the values of `vals[diag[r]..row_ptr[r+1]]`), 9 per block column-major, then 3 floats
     /// of padding. This is the implicit step's operator when [`BlockCsr::single`] is set: a
     /// quarter of the memory of the f64 values. A row's lower blocks are read transposed from
     /// the rows above it, which are still in cache (narrow band). A block-vector product loads
     /// each column as 4 lanes (the 4th overlaps the next column and is discarded).
-    pub vals32: Vec<f32>,
+    vals32: Vec<f32>,
     /// Start of each row's upper blocks in `vals32` (in blocks).
-    pub up_ptr: Vec<usize>,
+    up_ptr: Vec<usize>,
     /// Per row: its lower blocks `(r, j < r)` as (upper index of block `(j, r)`, j), ascending j.
-    pub lower_ptr: Vec<usize>,
-    pub lower: Vec<(u32, u32)>,
+    lower_ptr: Vec<usize>,
+    lower: Vec<(u32, u32)>,
     /// Which of `vals` / `vals32` holds the current values.
-    pub single: bool,
+    single: bool,
 }
 
 impl BlockCsr {
@@ -147,11 +158,11 @@ impl BlockCsr {
             }
             s
         };
-        let slots = if tets.len() >= PATTERN_PARALLEL_MIN {
-            tets.par_iter().with_min_len(256).map(slot_of).collect()
-        } else {
-            tets.iter().map(slot_of).collect()
-        };
+        let slots = tets
+            .par_iter()
+            .with_min_len(par::min_len_from(tets.len(), PATTERN_PARALLEL_MIN, 256))
+            .map(slot_of)
+            .collect();
         (m, slots)
     }
 
@@ -168,12 +179,47 @@ impl BlockCsr {
         r.binary_search(&col).ok().map(|i| self.row_ptr[row] + i)
     }
 
-    pub fn fill_zero(&mut self) {
-        if self.vals.len() >= PARALLEL_MIN {
-            self.vals.par_chunks_mut(CHUNK).for_each(|c| c.fill(Matrix3::zeros()));
-        } else {
-            self.vals.fill(Matrix3::zeros());
+    /// The positions of row `r`'s blocks among all blocks.
+    pub(crate) fn row_range(&self, r: usize) -> std::ops::Range<usize> {
+        self.row_ptr[r]..self.row_ptr[r + 1]
+    }
+
+    /// The columns of row `r`, ascending.
+    pub fn row_cols(&self, r: usize) -> &[u32] {
+        &self.cols[self.row_ptr[r]..self.row_ptr[r + 1]]
+    }
+
+    /// The double-precision blocks of row `r`, in the order of [`BlockCsr::row_cols`].
+    pub fn row_blocks(&self, r: usize) -> &[Matrix3<f64>] {
+        &self.vals[self.row_ptr[r]..self.row_ptr[r + 1]]
+    }
+
+    /// Whether the current values are the single-precision copy (the implicit step's operator).
+    pub fn is_single(&self) -> bool {
+        self.single
+    }
+
+    /// Refills every row: `row(r, lo, out)` adds row `r`'s blocks into `out` (zeroed, the
+    /// blocks at `lo..` of the value array, in column order). Rows are filled in parallel for
+    /// large matrices, each by one call (disjoint writes: the same values on any thread count).
+    /// With `single` the values are then also rounded into the single-precision copy (while the
+    /// row is in cache), which becomes the current one.
+    pub(crate) fn refill_rows(&mut self, single: bool, row: impl Fn(usize, usize, &mut [Matrix3<f64>]) + Sync) {
+        self.single = single;
+        let n = self.num_rows();
+        let n_upper = *self.up_ptr.last().unwrap_or(&0);
+        if single && self.vals32.len() != 9 * n_upper + 3 {
+            self.vals32 = vec![0.0; 9 * n_upper + 3];
         }
+        let rows = Rows {
+            row_ptr: &self.row_ptr,
+            up_ptr: &self.up_ptr,
+            diag: &self.diag,
+            single,
+            grain: par::min_len(n, REFILL_GRAIN),
+        };
+        let (vals32, _) = self.vals32.split_at_mut(if single { 9 * n_upper } else { 0 });
+        rows.fill(0..n, &mut self.vals, vals32, &row);
     }
 
     /// The current diagonal block of row `r` in double precision.
@@ -224,15 +270,11 @@ impl BlockCsr {
         if self.single && !(x32_ready && scratch.len() == rows) {
             scratch.resize(rows, [0.0; 4]);
             let conv = |(o, v): (&mut [f32; 4], &Vector3<f64>)| *o = [v.x as f32, v.y as f32, v.z as f32, 0.0];
-            if 3 * rows >= PARALLEL_MIN {
-                scratch
-                    .par_iter_mut()
-                    .zip(xv.par_iter())
-                    .with_min_len(rows_per)
-                    .for_each(conv);
-            } else {
-                scratch.iter_mut().zip(xv.iter()).for_each(conv);
-            }
+            scratch
+                .par_iter_mut()
+                .zip(xv.par_iter())
+                .with_min_len(par::min_len_from(3 * rows, PARALLEL_MIN, rows_per))
+                .for_each(conv);
         }
         let x32: &[[f32; 4]] = scratch;
         let chunk = |c: usize, ys: &mut [f64]| -> f64 {
@@ -245,19 +287,13 @@ impl BlockCsr {
                     // Each block product in f32, the row sum in f64: upper blocks of the row,
                     // then its lower blocks as transposes of upper blocks of earlier rows.
                     let (ulo, uhi) = (self.up_ptr[r], self.up_ptr[r + 1]);
-                    assert!(self.vals32.len() >= 9 * uhi + 3);
-                    let base = self.vals32.as_ptr();
                     let mut acc64 = [0.0f64; 4];
                     for (k, &col) in (ulo..uhi).zip(&self.cols[self.diag[r]..hi]) {
-                        // SAFETY: 9k + 6 + 4 ≤ 9·uhi + 3 ≤ len (asserted above, padding of 3).
-                        let (c0, c1, c2) = unsafe {
-                            let p = base.add(9 * k);
-                            (
-                                std::ptr::read_unaligned(p as *const [f32; 4]),
-                                std::ptr::read_unaligned(p.add(3) as *const [f32; 4]),
-                                std::ptr::read_unaligned(p.add(6) as *const [f32; 4]),
-                            )
-                        };
+                        // A block's 9 floats and the 3 after them (the next block, or padding).
+                        let b: &[f32; 12] = self.vals32[9 * k..9 * k + 12].try_into().expect("12 floats");
+                        let c0 = [b[0], b[1], b[2], b[3]];
+                        let c1 = [b[3], b[4], b[5], b[6]];
+                        let c2 = [b[6], b[7], b[8], b[9]];
                         let v = &x32[col as usize];
                         for l in 0..4 {
                             acc64[l] += (c0[l] * v[0] + c1[l] * v[1] + c2[l] * v[2]) as f64;
@@ -381,21 +417,59 @@ pub fn as_vec3_mut(x: &mut [f64]) -> &mut [Vector3<f64>] {
     bytemuck::cast_slice_mut(x)
 }
 
-/// A raw pointer that may be shared across threads for disjoint writes.
-#[derive(Clone, Copy)]
-pub struct SharedMut<T>(pub *mut T);
-// SAFETY: users write through it only at indices that no other thread touches at the same
-// time (each stiffness row owns a disjoint value range).
-unsafe impl<T> Send for SharedMut<T> {}
-unsafe impl<T> Sync for SharedMut<T> {}
+/// Rows refilled per parallel task at least.
+const REFILL_GRAIN: usize = 128;
 
-impl<T> SharedMut<T> {
-    /// # Safety
-    /// `lo..lo + len` must be in bounds and not accessed concurrently by another thread.
-    #[inline(always)]
-    #[allow(clippy::mut_from_ref)]
-    pub unsafe fn slice(&self, lo: usize, len: usize) -> &mut [T] {
-        unsafe { std::slice::from_raw_parts_mut(self.0.add(lo), len) }
+/// The row layout of a [`BlockCsr`] for [`BlockCsr::refill_rows`]: a range of rows owns the
+/// value ranges `row_ptr[first]..row_ptr[end]` (and `9·up_ptr[first]..9·up_ptr[end]` of the
+/// single-precision copy), so ranges are split into disjoint slices and filled in parallel.
+struct Rows<'a> {
+    row_ptr: &'a [usize],
+    up_ptr: &'a [usize],
+    diag: &'a [usize],
+    single: bool,
+    grain: usize,
+}
+
+impl Rows<'_> {
+    /// Fills `rows`, whose values are `vals` (from `row_ptr[rows.start]`) and `vals32` (from
+    /// `9·up_ptr[rows.start]`, empty unless single).
+    fn fill(
+        &self,
+        rows: std::ops::Range<usize>,
+        vals: &mut [Matrix3<f64>],
+        vals32: &mut [f32],
+        row: &(impl Fn(usize, usize, &mut [Matrix3<f64>]) + Sync),
+    ) {
+        if rows.len() > self.grain {
+            let mid = rows.start + rows.len() / 2;
+            let (va, vb) = vals.split_at_mut(self.row_ptr[mid] - self.row_ptr[rows.start]);
+            let split32 = if self.single {
+                9 * (self.up_ptr[mid] - self.up_ptr[rows.start])
+            } else {
+                0
+            };
+            let (wa, wb) = vals32.split_at_mut(split32);
+            rayon::join(
+                || self.fill(rows.start..mid, va, wa, row),
+                || self.fill(mid..rows.end, vb, wb, row),
+            );
+            return;
+        }
+        let (mut vals, mut vals32) = (vals, vals32);
+        for r in rows {
+            let lo = self.row_ptr[r];
+            let (out, rest) = std::mem::take(&mut vals).split_at_mut(self.row_ptr[r + 1] - lo);
+            vals = rest;
+            out.fill(Matrix3::zeros());
+            row(r, lo, out);
+            if self.single {
+                let (out32, rest32) =
+                    std::mem::take(&mut vals32).split_at_mut(9 * (self.up_ptr[r + 1] - self.up_ptr[r]));
+                vals32 = rest32;
+                narrow_into(&out[self.diag[r] - lo..], out32);
+            }
+        }
     }
 }
 

@@ -1,11 +1,98 @@
-//! The one place where parry's glam types meet the core's nalgebra types and the ROS messages.
+//! Collider shapes, and the one place where parry's glam types meet the core's nalgebra types.
 
-use crate::msgs::{self, SolidPrimitive};
-use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Unit, Vector3};
 use parry3d_f64::bounding_volume::Aabb;
 use parry3d_f64::math::{Pose, Rotation, Vector};
 use parry3d_f64::query::contact;
-use parry3d_f64::shape::{Ball, Cuboid, Cylinder, Shape, Triangle};
+use parry3d_f64::shape::{Ball, Cuboid, Cylinder, Shape as ParryShape, Triangle};
+
+/// The kinds of collider shape, with the number of dimensions each takes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ShapeKind {
+    Box,
+    Sphere,
+    Cylinder,
+}
+
+impl ShapeKind {
+    pub const ALL: [ShapeKind; 3] = [ShapeKind::Box, ShapeKind::Sphere, ShapeKind::Cylinder];
+
+    /// `box`, `sphere` or `cylinder`.
+    pub fn name(self) -> &'static str {
+        match self {
+            ShapeKind::Box => "box",
+            ShapeKind::Sphere => "sphere",
+            ShapeKind::Cylinder => "cylinder",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.name() == s)
+    }
+
+    /// How many dimensions the shape takes: box `[x, y, z]`, sphere `[radius]`, cylinder
+    /// `[height, radius]`.
+    pub fn dimensions(self) -> usize {
+        match self {
+            ShapeKind::Box => 3,
+            ShapeKind::Sphere => 1,
+            ShapeKind::Cylinder => 2,
+        }
+    }
+}
+
+/// A collider's shape in its own frame, with the `shape_msgs/SolidPrimitive` conventions: a box
+/// of full sizes centred on the origin, a sphere about the origin, a cylinder along its z axis
+/// centred on the origin [m].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Shape {
+    Box { size: Vector3<f64> },
+    Sphere { radius: f64 },
+    Cylinder { height: f64, radius: f64 },
+}
+
+impl Shape {
+    /// The shape of `kind` with `dimensions` in the order of [`ShapeKind::dimensions`]; an
+    /// error says how many it needs. Values are checked by [`crate::Collider::validate`].
+    pub fn new(kind: ShapeKind, dimensions: &[f64]) -> Result<Self, String> {
+        let d = dimensions;
+        if d.len() != kind.dimensions() {
+            return Err(format!(
+                "{} needs {} dimensions, got {}",
+                kind.name().to_uppercase(),
+                kind.dimensions(),
+                d.len()
+            ));
+        }
+        Ok(match kind {
+            ShapeKind::Box => Shape::Box {
+                size: Vector3::new(d[0], d[1], d[2]),
+            },
+            ShapeKind::Sphere => Shape::Sphere { radius: d[0] },
+            ShapeKind::Cylinder => Shape::Cylinder {
+                height: d[0],
+                radius: d[1],
+            },
+        })
+    }
+
+    pub fn kind(&self) -> ShapeKind {
+        match self {
+            Shape::Box { .. } => ShapeKind::Box,
+            Shape::Sphere { .. } => ShapeKind::Sphere,
+            Shape::Cylinder { .. } => ShapeKind::Cylinder,
+        }
+    }
+
+    /// The dimensions in the order of [`ShapeKind::dimensions`].
+    pub fn dimensions(&self) -> Vec<f64> {
+        match *self {
+            Shape::Box { size } => vec![size.x, size.y, size.z],
+            Shape::Sphere { radius } => vec![radius],
+            Shape::Cylinder { height, radius } => vec![height, radius],
+        }
+    }
+}
 
 fn to_parry(v: &Vector3<f64>) -> Vector {
     Vector::new(v.x, v.y, v.z)
@@ -20,18 +107,9 @@ fn pose_to_parry(p: &Isometry3<f64>) -> Pose {
     Pose::from_parts(to_parry(&p.translation.vector), Rotation::from_xyzw(q.i, q.j, q.k, q.w))
 }
 
-/// A message pose as an isometry (the quaternion normalised; validation checked it is unit).
-pub fn pose_from_msg(p: &msgs::Pose) -> Isometry3<f64> {
-    let o = &p.orientation;
-    let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(o.w, o.x, o.y, o.z));
-    Isometry3::from_parts(Translation3::new(p.position.x, p.position.y, p.position.z), q)
-}
-
-/// A collider's rigid shape in parry, with the `shape_msgs/SolidPrimitive` conventions: BOX
-/// `[x, y, z]` full sizes, SPHERE `[radius]`, CYLINDER `[height, radius]` along its local z
-/// (parry's cylinder runs along y, hence the fixed local rotation).
+/// A [`Shape`] in parry (parry's cylinder runs along y, hence the fixed local rotation).
 #[derive(Debug, Clone)]
-pub struct RigidShape {
+pub(crate) struct RigidShape {
     kind: Kind,
     /// Pose of parry's shape in the collider's frame.
     local: Isometry3<f64>,
@@ -47,32 +125,29 @@ enum Kind {
 /// Where a point lies inside a shape: the nearest surface point and the outward unit normal
 /// there (world frame), and the depth [m].
 #[derive(Debug, Clone, Copy)]
-pub struct Penetration {
+pub(crate) struct Penetration {
     pub surface: Vector3<f64>,
     pub normal: Vector3<f64>,
     pub depth: f64,
 }
 
 impl RigidShape {
-    /// The shape of a validated primitive (`None` for unsupported types or dimension counts).
-    pub fn from_msg(s: &SolidPrimitive) -> Option<Self> {
-        let d = &s.dimensions;
-        let (kind, local) = match (s.r#type, d.len()) {
-            (SolidPrimitive::BOX, 3) => (
-                Kind::Box(Cuboid::new(Vector::new(0.5 * d[0], 0.5 * d[1], 0.5 * d[2]))),
+    pub(crate) fn new(s: &Shape) -> Self {
+        let (kind, local) = match *s {
+            Shape::Box { size } => (
+                Kind::Box(Cuboid::new(Vector::new(0.5 * size.x, 0.5 * size.y, 0.5 * size.z))),
                 Isometry3::identity(),
             ),
-            (SolidPrimitive::SPHERE, 1) => (Kind::Sphere(Ball::new(d[0])), Isometry3::identity()),
-            (SolidPrimitive::CYLINDER, 2) => (
-                Kind::Cylinder(Cylinder::new(0.5 * d[0], d[1])),
+            Shape::Sphere { radius } => (Kind::Sphere(Ball::new(radius)), Isometry3::identity()),
+            Shape::Cylinder { height, radius } => (
+                Kind::Cylinder(Cylinder::new(0.5 * height, radius)),
                 Isometry3::rotation(Vector3::x() * std::f64::consts::FRAC_PI_2),
             ),
-            _ => return None,
         };
-        Some(RigidShape { kind, local })
+        RigidShape { kind, local }
     }
 
-    fn shape(&self) -> &dyn Shape {
+    fn shape(&self) -> &dyn ParryShape {
         match &self.kind {
             Kind::Box(s) => s,
             Kind::Sphere(s) => s,
@@ -81,14 +156,19 @@ impl RigidShape {
     }
 
     /// World-frame bounding box `(min, max)` at the collider pose `pose`.
-    pub fn aabb(&self, pose: &Isometry3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    pub(crate) fn aabb(&self, pose: &Isometry3<f64>) -> (Vector3<f64>, Vector3<f64>) {
         let a = self.shape().compute_aabb(&pose_to_parry(&(pose * self.local)));
         (from_parry(a.mins), from_parry(a.maxs))
     }
 
     /// The penetration of `point` into the shape at `pose`, if it is inside by more than
     /// `min_depth`.
-    pub fn penetration(&self, pose: &Isometry3<f64>, point: &Vector3<f64>, min_depth: f64) -> Option<Penetration> {
+    pub(crate) fn penetration(
+        &self,
+        pose: &Isometry3<f64>,
+        point: &Vector3<f64>,
+        min_depth: f64,
+    ) -> Option<Penetration> {
         let proj = self
             .shape()
             .project_point(&pose_to_parry(&(pose * self.local)), to_parry(point), false);
@@ -107,7 +187,7 @@ impl RigidShape {
     /// How far a collider at `pose` reaches into the triangle `corners` (world frame): the
     /// triangle's deepest point, as barycentric weights of the corners, with the collider's
     /// surface point and outward normal there, if deeper than `min_depth`.
-    pub fn triangle_penetration(
+    pub(crate) fn triangle_penetration(
         &self,
         pose: &Isometry3<f64>,
         corners: &[Vector3<f64>; 3],
@@ -160,7 +240,7 @@ fn barycentric(c: &[Vector3<f64>; 3], p: &Vector3<f64>) -> Option<[f64; 3]> {
 /// parry's bounding-volume hierarchy over triangles: the indices of those whose bounding box
 /// overlaps a box.
 #[derive(Debug, Clone)]
-pub struct TriangleBvh(parry3d_f64::partitioning::Bvh);
+pub(crate) struct TriangleBvh(parry3d_f64::partitioning::Bvh);
 
 fn triangle_aabb(t: &[Vector3<f64>; 3]) -> Aabb {
     let (lo, hi) = (t[0].inf(&t[1]).inf(&t[2]), t[0].sup(&t[1]).sup(&t[2]));
@@ -168,7 +248,7 @@ fn triangle_aabb(t: &[Vector3<f64>; 3]) -> Aabb {
 }
 
 impl TriangleBvh {
-    pub fn new(triangles: impl Iterator<Item = [Vector3<f64>; 3]>) -> Self {
+    pub(crate) fn new(triangles: impl Iterator<Item = [Vector3<f64>; 3]>) -> Self {
         let leaves: Vec<Aabb> = triangles.map(|t| triangle_aabb(&t)).collect();
         TriangleBvh(parry3d_f64::partitioning::Bvh::from_leaves(
             parry3d_f64::partitioning::BvhBuildStrategy::Binned,
@@ -177,7 +257,7 @@ impl TriangleBvh {
     }
 
     /// Moves the triangles (the same ones, in the same order, as built) and refits the tree.
-    pub fn update(&mut self, triangles: impl Iterator<Item = [Vector3<f64>; 3]>) {
+    pub(crate) fn update(&mut self, triangles: impl Iterator<Item = [Vector3<f64>; 3]>) {
         for (i, t) in triangles.enumerate() {
             self.0.update_partially_if_present(triangle_aabb(&t), i as u32, 0.0);
         }
@@ -185,7 +265,7 @@ impl TriangleBvh {
     }
 
     /// Puts the leaf indices whose box overlaps `[min, max]` in `hits` (ascending).
-    pub fn overlapping(&self, min: &Vector3<f64>, max: &Vector3<f64>, hits: &mut Vec<usize>) {
+    pub(crate) fn overlapping(&self, min: &Vector3<f64>, max: &Vector3<f64>, hits: &mut Vec<usize>) {
         let b = Aabb::new(to_parry(min), to_parry(max));
         hits.clear();
         hits.extend(self.0.intersect_aabb(&b).map(|i| i as usize));
@@ -197,13 +277,8 @@ impl TriangleBvh {
 mod tests {
     use super::*;
 
-    fn primitive(r#type: u8, dimensions: &[f64]) -> RigidShape {
-        RigidShape::from_msg(&SolidPrimitive {
-            r#type,
-            dimensions: dimensions.to_vec(),
-            ..Default::default()
-        })
-        .unwrap()
+    fn primitive(kind: ShapeKind, dimensions: &[f64]) -> RigidShape {
+        RigidShape::new(&Shape::new(kind, dimensions).unwrap())
     }
 
     #[test]
@@ -211,14 +286,14 @@ mod tests {
         let at = Isometry3::translation(1.0, 2.0, 3.0);
         let p = |x: f64, y: f64, z: f64| Vector3::new(1.0 + x, 2.0 + y, 3.0 + z);
         // BOX dimensions are full sizes: [0.1, 0.02, 0.04] reaches 0.05 along x.
-        let b = primitive(SolidPrimitive::BOX, &[0.1, 0.02, 0.04]);
+        let b = primitive(ShapeKind::Box, &[0.1, 0.02, 0.04]);
         let pen = b.penetration(&at, &p(0.049, 0.0, 0.0), 0.0).unwrap();
         assert!((pen.depth - 0.001).abs() < 1e-12 && (pen.normal - Vector3::x()).norm() < 1e-12);
         assert!(b.penetration(&at, &p(0.0, 0.011, 0.0), 0.0).is_none());
         let (lo, hi) = b.aabb(&at);
         assert!((lo - p(-0.05, -0.01, -0.02)).norm() < 1e-12 && (hi - p(0.05, 0.01, 0.02)).norm() < 1e-12);
         // CYLINDER [height, radius] stands along its z axis (parry's runs along y).
-        let c = primitive(SolidPrimitive::CYLINDER, &[0.1, 0.01]);
+        let c = primitive(ShapeKind::Cylinder, &[0.1, 0.01]);
         let pen = c.penetration(&at, &p(0.0, 0.0, 0.048), 0.0).unwrap();
         assert!((pen.depth - 0.002).abs() < 1e-12 && (pen.normal - Vector3::z()).norm() < 1e-12);
         assert!(c.penetration(&at, &p(0.0, 0.02, 0.0), 0.0).is_none());
@@ -229,7 +304,7 @@ mod tests {
         assert!(c.penetration(&lying, &p(0.0, 0.04, 0.0), 0.0).is_some());
         assert!(c.penetration(&lying, &p(0.0, 0.0, 0.04), 0.0).is_none());
         // SPHERE [radius].
-        let s = primitive(SolidPrimitive::SPHERE, &[0.02]);
+        let s = primitive(ShapeKind::Sphere, &[0.02]);
         let pen = s.penetration(&at, &p(0.0, 0.0, -0.015), 0.0).unwrap();
         assert!((pen.depth - 0.005).abs() < 1e-12 && (pen.normal + Vector3::z()).norm() < 1e-12);
         // A triangle the sphere reaches into, though none of its corners is inside.

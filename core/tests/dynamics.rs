@@ -3,7 +3,8 @@
 
 mod common;
 use common::quiet_params;
-use ductile::sim::{Integrator, ModelKind, SimError, Simulation, Tangent, TetMesh};
+use ductile_core::StepInput;
+use ductile_core::{Integrator, ModelKind, SimError, SimParams, Simulation, Tangent, TetMesh};
 use nalgebra::{SymmetricEigen, Vector3};
 
 fn single_tet() -> TetMesh {
@@ -49,7 +50,7 @@ fn backward_euler_loses_energy_by_exactly_one_over_one_plus_omega_h_squared() {
         let expected = 1.0 / (1.0 + (omega * h).powi(2));
         let mut e_prev = sim.energy();
         for step in 0..20 {
-            sim.step(&[]).unwrap();
+            sim.step(&StepInput::default()).unwrap();
             let e = sim.energy();
             let ratio = (e.kinetic + e.elastic) / (e_prev.kinetic + e_prev.elastic);
             assert!(
@@ -64,7 +65,10 @@ fn backward_euler_loses_energy_by_exactly_one_over_one_plus_omega_h_squared() {
 fn clamped_bar(integrator: Integrator) -> Simulation {
     let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::new(0.2, 0.04, 0.04), [10, 2, 2]).unwrap();
     let clamp = common::on_plane(&mesh, 0, 0.0);
-    let mut p = ductile::sim::SimParams::default();
+    let mut p = SimParams {
+        damping: ductile_core::Rayleigh::NONE,
+        ..SimParams::default()
+    };
     p.integrator = integrator;
     Simulation::new(mesh, &clamp, p).unwrap()
 }
@@ -100,7 +104,7 @@ fn explicit_integration_past_its_stable_step_is_detected() {
     p.time_step = 0.9 * h_crit;
     sim.set_params(p).unwrap();
     for _ in 0..3000 {
-        sim.step(&[]).expect("stable below the limit");
+        sim.step(&StepInput::default()).expect("stable below the limit");
     }
     let x_ok = sim.positions().iter().all(|x| x.iter().all(|c| c.is_finite()));
     assert!(x_ok);
@@ -111,7 +115,7 @@ fn explicit_integration_past_its_stable_step_is_detected() {
     let mut detected = None;
     for n in 0..300 {
         let before = sim.positions().to_vec();
-        match sim.step(&[]) {
+        match sim.step(&StepInput::default()) {
             Ok(_) => {}
             Err(SimError::Unstable { .. }) => {
                 assert_eq!(before, sim.positions(), "a refused step must not change the state");
@@ -131,7 +135,10 @@ fn explicit_integration_past_its_stable_step_is_detected() {
             .all(|x| x.iter().all(|c| c.is_finite()))
     );
     // Still refused on the next call: the state has not been corrupted into something new.
-    assert!(matches!(sim.step(&[]), Err(SimError::Unstable { .. })));
+    assert!(matches!(
+        sim.step(&StepInput::default()),
+        Err(SimError::Unstable { .. })
+    ));
 }
 
 /// A tet turned inside out (its apex pushed through the base) gets a restoring force from the
@@ -151,14 +158,14 @@ fn inverted_tet_is_pushed_back_to_positive_volume() {
     sim.set_state(&x, &[Vector3::zeros(); 4]).unwrap();
     let vol = |s: &Simulation| {
         let q = s.positions();
-        ductile::sim::mesh::signed_volume(&q[0], &q[1], &q[2], &q[3])
+        ductile_core::signed_volume(&q[0], &q[1], &q[2], &q[3])
     };
     assert!(vol(&sim) < 0.0);
     // The force on the apex points back up (f_el is the internal force: motion is along −f_el).
     let (f, _) = sim.elastic_forces();
     assert!(f[3].z < 0.0, "restoring force must push the apex up, f_el = {:?}", f[3]);
     for _ in 0..2000 {
-        sim.step(&[]).unwrap();
+        sim.step(&StepInput::default()).unwrap();
     }
     let v = vol(&sim);
     assert!(((v - v0) / v0).abs() < 1e-6, "volume {v:e} vs rest {v0:e}");
@@ -177,12 +184,12 @@ fn damped_implicit_dynamics_settles_at_static_equilibrium() {
     p.cg.tolerance = 1e-10;
     dynamic.set_params(p).unwrap();
     for _ in 0..1500 {
-        let r = dynamic.step(&[]).unwrap();
+        let r = dynamic.step(&StepInput::default()).unwrap();
         assert!(r.cg.unwrap().converged());
     }
     let mut stat = clamped_bar(Integrator::ImplicitEuler);
     stat.set_params(p).unwrap();
-    let rep = stat.solve_static(&[], ductile::sim::StaticSolver::Direct).unwrap();
+    let rep = stat.solve_static(&[], ductile_core::StaticSolver::Direct).unwrap();
     assert!(rep.converged);
     let x0 = stat.mesh().vertices();
     let defl = stat
@@ -210,17 +217,24 @@ fn damped_implicit_dynamics_settles_at_static_equilibrium() {
 /// matrix: it must be below the requested 1e-6.
 #[test]
 fn single_precision_operator_meets_the_double_precision_residual() {
-    use ductile::sim::solver::{CgWorkspace, ShiftedOperator, pcg};
+    use ductile_core::linalg::{CgWorkspace, ShiftedOperator, pcg};
     let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::new(1.0, 0.1, 0.1), [60, 6, 6]).unwrap();
     let clamp = common::on_plane(&mesh, 0, 0.0);
-    let mut sim = Simulation::new(mesh, &clamp, ductile::sim::SimParams::default()).unwrap();
+    let mut sim = Simulation::new(
+        mesh,
+        &clamp,
+        SimParams {
+            damping: ductile_core::Rayleigh::NONE,
+            ..SimParams::default()
+        },
+    )
+    .unwrap();
     for _ in 0..50 {
-        sim.step(&[]).unwrap(); // a swinging, rotated state
+        sim.step(&StepInput::default()).unwrap(); // a swinging, rotated state
     }
-    let mut k64 = sim.assemble_stiffness(Tangent::Warped).clone();
+    let k64 = sim.assemble_stiffness(Tangent::Warped).clone();
     let mut k32 = k64.clone();
     k32.make_single();
-    k64.single = false;
     let m = sim.free_masses().to_vec();
     let h = 1e-3;
     let n = 3 * m.len();
@@ -240,7 +254,7 @@ fn single_precision_operator_meets_the_double_precision_residual() {
         op.block_jacobi(&mut ws.precond);
         let mut x = vec![0.0; n];
         let factor = if label == "f32" {
-            ductile::sim::simulation::SINGLE_PRECISION_TOLERANCE_FACTOR
+            ductile_core::linalg::SINGLE_PRECISION_TOLERANCE_FACTOR
         } else {
             1.0
         };

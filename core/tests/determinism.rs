@@ -3,7 +3,8 @@
 //! vector kernel to take its parallel path, with and without the two-level coarse correction.
 
 mod common;
-use ductile::sim::{SimParams, Simulation, TetMesh};
+use ductile_core::StepInput;
+use ductile_core::{SimParams, Simulation, TetMesh};
 use nalgebra::Vector3;
 
 fn run(threads: usize, two_level: bool) -> (Vec<Vector3<f64>>, Vec<usize>) {
@@ -11,7 +12,10 @@ fn run(threads: usize, two_level: bool) -> (Vec<Vector3<f64>>, Vec<usize>) {
     pool.install(|| {
         let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::new(1.0, 0.1, 0.1), [60, 6, 6]).unwrap();
         let clamp = common::on_plane(&mesh, 0, 0.0);
-        let mut p = SimParams::default();
+        let mut p = SimParams {
+            damping: ductile_core::Rayleigh::NONE,
+            ..SimParams::default()
+        };
         p.cg.two_level = two_level;
         p.cg.two_level_min_vertices = 1000;
         let mut sim = Simulation::new(mesh, &clamp, p).unwrap();
@@ -19,7 +23,7 @@ fn run(threads: usize, two_level: bool) -> (Vec<Vector3<f64>>, Vec<usize>) {
         push[sim.positions().len() - 1] = Vector3::new(0.0, 0.5, 0.0);
         let iters = (0..30)
             .map(|k| {
-                sim.step(if k < 10 { &push } else { &[] })
+                sim.step(&StepInput::forces(if k < 10 { &push } else { &[] }))
                     .unwrap()
                     .cg
                     .unwrap()

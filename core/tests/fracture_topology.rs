@@ -6,8 +6,8 @@
 mod common;
 
 use common::{Lcg, meshes_dir};
-use ductile::sim::fracture::{pieces_by_faces, pieces_by_vertices, split_and_separate};
-use ductile::sim::{TetMesh, load_mesh, mesh::boundary_faces};
+use ductile_core::topology::{pieces_by_faces, pieces_by_vertices, split_and_separate};
+use ductile_core::{TetMesh, boundary_faces, load_mesh};
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
 

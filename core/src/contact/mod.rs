@@ -1,5 +1,5 @@
-//! Contact between the object's surface and kinematic rigid colliders (gripper fingers from
-//! `~/gripper`, static shapes such as a table from the parameters), with Coulomb friction.
+//! Contact between the body's surface and kinematic rigid colliders (gripper fingers that move,
+//! static shapes such as a table), with Coulomb friction.
 //!
 //! Each step, every free surface vertex inside a collider (at the collider's pose at the end of
 //! the step) gets a penalty spring along the collider's outward normal, `k·depth`, and a
@@ -9,7 +9,7 @@
 //! stays stable at the default time step. Damping `d` acts on the velocity relative to the
 //! collider (all directions while sticking, normal only while slipping).
 //!
-//! Collider poses are waypoints on the simulation timeline: a `GripperState` stamped in the
+//! Collider poses are waypoints on the simulation timeline: a gripper state stamped in the
 //! future is reached at its stamp, moving linearly (position) and by slerp (orientation) from
 //! where the collider is when the message arrives. A pose for now or the past (stamp 0 = the
 //! arrival time) is reached after the interval since the collider's previous pose (at most
@@ -17,16 +17,12 @@
 //! interval behind; a new collider appears at its pose at once. A collider's velocity is the
 //! change of its pose over the step.
 
-pub mod convert;
+mod shape;
 
-use crate::msgs::{
-    Collider, ColliderContact, ContactState, GripperState, Header, Point, Pose, Quaternion, SolidPrimitive, Time,
-    Vector3 as MsgVector3, Wrench,
-};
-use crate::session::InputError;
-use crate::sim::VertexSpring;
-use convert::{Penetration, RigidShape, TriangleBvh, pose_from_msg};
+use crate::body::step::VertexSpring;
 use nalgebra::{Isometry3, Matrix3, Vector3};
+use shape::{Penetration, RigidShape, TriangleBvh};
+pub use shape::{Shape, ShapeKind};
 
 /// How far ahead of simulation time a pose may be stamped [s]; further is taken for a wall-clock
 /// stamp (ROS time since 1970) and rejected.
@@ -36,6 +32,12 @@ pub const MAX_STAMP_LEAD: f64 = 60.0;
 pub const STREAM_SMOOTHING: f64 = 0.1;
 /// Most waypoints one collider may have pending.
 pub const MAX_WAYPOINTS: usize = 1024;
+/// Most colliders one gripper state may carry.
+pub const MAX_COLLIDERS: usize = 64;
+/// Largest collider dimension [m] and distance of a collider from the origin [m]: beyond
+/// these a value is taken for a unit mistake (mm, or a wall-clock stamp in a position).
+pub const MAX_COLLIDER_SIZE: f64 = 100.0;
+pub const MAX_COLLIDER_DISTANCE: f64 = 1e4;
 /// Penetrations below this are not contacts [m].
 const MIN_DEPTH: f64 = 1e-12;
 /// Below this sliding speed kinetic friction is taken proportional to the speed [m/s]: the
@@ -64,17 +66,99 @@ impl Default for ContactParams {
 }
 
 impl ContactParams {
-    /// The name of the first invalid parameter and why.
-    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+    pub fn validate(&self) -> Result<(), crate::SimError> {
         if !(self.stiffness.is_finite() && self.stiffness > 0.0) {
-            return Err((
-                "contact.stiffness",
-                format!("{} N/m must be finite and > 0", self.stiffness),
-            ));
+            return Err(crate::SimError::Contact {
+                name: "stiffness",
+                reason: format!("{} N/m must be finite and > 0", self.stiffness),
+            });
         }
-        for (name, v) in [("contact.damping", self.damping), ("contact.friction", self.friction)] {
+        for (name, v) in [("damping", self.damping), ("friction", self.friction)] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err((name, format!("{v} must be finite and >= 0")));
+                return Err(crate::SimError::Contact {
+                    name,
+                    reason: format!("{v} must be finite and >= 0"),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A kinematic rigid collider: a shape at a pose, with its friction.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Collider {
+    /// Unique among the colliders of a scene.
+    pub name: String,
+    pub shape: Shape,
+    /// Pose of the shape's frame in the world frame.
+    pub pose: Isometry3<f64>,
+    /// Coulomb friction coefficient [-]; negative = `contact.friction`.
+    pub friction: f64,
+}
+
+/// Why a collider was refused: the offending field (`colliders[i].…`) and the reason.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{field}: {reason}")]
+pub struct ColliderError {
+    pub field: String,
+    pub reason: String,
+}
+
+fn refuse<T>(field: String, reason: String) -> Result<T, ColliderError> {
+    Err(ColliderError { field, reason })
+}
+
+impl Collider {
+    /// Checks colliders: count, unique names, positive finite dimensions no larger than
+    /// [`MAX_COLLIDER_SIZE`], finite positions within [`MAX_COLLIDER_DISTANCE`] of the origin,
+    /// finite friction.
+    pub fn validate(colliders: &[Collider]) -> Result<(), ColliderError> {
+        if colliders.len() > MAX_COLLIDERS {
+            return refuse(
+                "colliders".into(),
+                format!("{} colliders; at most {MAX_COLLIDERS} are supported", colliders.len()),
+            );
+        }
+        for (i, c) in colliders.iter().enumerate() {
+            let f = |name: &str| format!("colliders[{i}].{name}");
+            if c.name.is_empty() {
+                return refuse(f("name"), "empty; every collider needs a unique name".into());
+            }
+            if colliders[..i].iter().any(|o| o.name == c.name) {
+                return refuse(f("name"), format!("'{}' is used by an earlier collider", c.name));
+            }
+            let d = c.shape.dimensions();
+            if let Some(j) = d
+                .iter()
+                .position(|x| !(x.is_finite() && *x > 0.0 && *x <= MAX_COLLIDER_SIZE))
+            {
+                return refuse(
+                    format!("colliders[{i}].shape.dimensions[{j}]"),
+                    format!("{} m must be finite, > 0 and <= {MAX_COLLIDER_SIZE} m", d[j]),
+                );
+            }
+            let p = c.pose.translation.vector;
+            if !p.iter().all(|x| x.is_finite()) {
+                return refuse(f("pose.position"), format!("not finite: {:?}", [p.x, p.y, p.z]));
+            }
+            if p.norm() > MAX_COLLIDER_DISTANCE {
+                return refuse(
+                    f("pose.position"),
+                    format!(
+                        "{:?} is more than {MAX_COLLIDER_DISTANCE} m from the origin",
+                        [p.x, p.y, p.z]
+                    ),
+                );
+            }
+            if !c.pose.rotation.coords.iter().all(|x| x.is_finite()) {
+                return refuse(f("pose.orientation"), "not finite".into());
+            }
+            if !c.friction.is_finite() {
+                return refuse(
+                    f("friction"),
+                    format!("{} is not finite (negative = node default)", c.friction),
+                );
             }
         }
         Ok(())
@@ -83,7 +167,7 @@ impl ContactParams {
 
 /// One collider: its shape, friction, pose timeline and friction anchors.
 #[derive(Debug, Clone)]
-struct Body {
+struct Rigid {
     name: String,
     shape: RigidShape,
     /// Negative = `contact.friction`.
@@ -98,14 +182,14 @@ struct Body {
     is_static: bool,
 }
 
-impl Body {
+impl Rigid {
     /// A collider at its pose from time `time` on; `given`: the time its pose is for.
     fn new(c: &Collider, time: f64, given: f64, is_static: bool) -> Self {
-        Body {
+        Rigid {
             name: c.name.clone(),
-            shape: RigidShape::from_msg(&c.shape).expect("validated shape"),
+            shape: RigidShape::new(&c.shape),
             friction: c.friction,
-            timeline: vec![(time, pose_from_msg(&c.pose))],
+            timeline: vec![(time, c.pose)],
             last_given: given,
             anchors: Vec::new(),
             is_static,
@@ -182,10 +266,9 @@ pub struct ColliderLoad {
 
 /// The colliders and their contact with the object.
 #[derive(Debug, Clone, Default)]
-pub struct Contacts {
-    params: ContactParams,
+pub(crate) struct Contacts {
     /// Gripper colliders in message order, then the static ones.
-    bodies: Vec<Body>,
+    bodies: Vec<Rigid>,
     springs: Vec<VertexSpring>,
     active: Vec<Active>,
     loads: Vec<ColliderLoad>,
@@ -206,28 +289,12 @@ struct Scratch {
 }
 
 impl Contacts {
-    pub fn new(params: ContactParams) -> Self {
-        Contacts {
-            params,
-            ..Default::default()
-        }
-    }
-
-    pub fn set_params(&mut self, params: ContactParams) {
-        self.params = params;
-    }
-
-    /// Replaces the static colliders (validated `Collider`s; poses fixed).
+    /// Replaces the static colliders (validated; poses fixed).
     pub fn set_static(&mut self, colliders: &[Collider]) {
         self.bodies.retain(|b| !b.is_static);
         self.bodies
-            .extend(colliders.iter().map(|c| Body::new(c, 0.0, 0.0, true)));
+            .extend(colliders.iter().map(|c| Rigid::new(c, 0.0, 0.0, true)));
         self.loads = vec![ColliderLoad::default(); self.bodies.len()];
-    }
-
-    /// No collider at all.
-    pub fn is_empty(&self) -> bool {
-        self.bodies.is_empty()
     }
 
     /// Names of the colliders in `~/contacts` order.
@@ -245,19 +312,12 @@ impl Contacts {
         self.bodies.iter().find(|b| b.name == name).map(|b| b.pose_at(t))
     }
 
-    /// Applies a validated `GripperState` received at simulation time `now`: the colliders it
-    /// lists (others are removed), each moving to its pose by the message's stamp.
-    pub fn apply(&mut self, msg: &GripperState, now: f64) -> Result<(), InputError> {
-        let reject = |field: String, reason: String| Err(InputError { field, reason });
-        if msg.header.stamp.nanosec >= 1_000_000_000 {
-            return reject(
-                "header.stamp.nanosec".into(),
-                format!("{} is not below 1e9", msg.header.stamp.nanosec),
-            );
-        }
-        let stamp = msg.header.stamp.seconds();
+    /// Applies validated gripper colliders given at simulation time `now` for the time `stamp`
+    /// (0 = now): the colliders listed (others are removed), each moving to its pose by the
+    /// stamp.
+    pub fn apply(&mut self, colliders: &[Collider], stamp: f64, now: f64) -> Result<(), ColliderError> {
         if stamp > now + MAX_STAMP_LEAD {
-            return reject(
+            return refuse(
                 "header.stamp".into(),
                 format!(
                     "{stamp:.3} s is {:.3} s ahead of simulation time {now:.3} s (more than {MAX_STAMP_LEAD} s); \
@@ -268,9 +328,9 @@ impl Contacts {
         }
         // The time the poses are for: the stamp, or the arrival for an unstamped message.
         let given = if stamp > 0.0 { stamp } else { now };
-        for (i, c) in msg.colliders.iter().enumerate() {
+        for (i, c) in colliders.iter().enumerate() {
             if let Some(b) = self.bodies.iter().find(|b| b.is_static && b.name == c.name) {
-                return reject(
+                return refuse(
                     format!("colliders[{i}].name"),
                     format!("'{}' is a static collider from the parameters", b.name),
                 );
@@ -279,20 +339,20 @@ impl Contacts {
                 && given > now
                 && b.timeline.iter().filter(|(t, _)| *t > now && *t < given).count() >= MAX_WAYPOINTS
             {
-                return reject(
+                return refuse(
                     format!("colliders[{i}]"),
                     format!("'{}' has {MAX_WAYPOINTS} waypoints pending already", c.name),
                 );
             }
         }
-        let (statics, mut old): (Vec<Body>, Vec<Body>) =
+        let (statics, mut old): (Vec<Rigid>, Vec<Rigid>) =
             std::mem::take(&mut self.bodies).into_iter().partition(|b| b.is_static);
-        let mut bodies = Vec::with_capacity(msg.colliders.len() + statics.len());
-        for c in &msg.colliders {
+        let mut bodies = Vec::with_capacity(colliders.len() + statics.len());
+        for c in colliders {
             let body = match old.iter().position(|b| b.name == c.name) {
                 Some(k) => {
                     let mut b = old.swap_remove(k);
-                    b.shape = RigidShape::from_msg(&c.shape).expect("validated shape");
+                    b.shape = RigidShape::new(&c.shape);
                     b.friction = c.friction;
                     // A pose for now or the past (a stream of current poses) is reached one
                     // message interval later (at most STREAM_SMOOTHING), so a stream at a steady
@@ -303,11 +363,11 @@ impl Contacts {
                     } else {
                         now + (given - b.last_given).clamp(0.0, STREAM_SMOOTHING)
                     };
-                    b.add_waypoint(now, at, pose_from_msg(&c.pose));
+                    b.add_waypoint(now, at, c.pose);
                     b.last_given = given;
                     b
                 }
-                None => Body::new(c, now, given, false),
+                None => Rigid::new(c, now, given, false),
             };
             bodies.push(body);
         }
@@ -341,8 +401,10 @@ impl Contacts {
     /// collider, and, where a collider reaches into a triangle of `surface_triangles` none of
     /// whose vertices touches it (a corner or edge, or a sphere smaller than the mesh spacing,
     /// between vertices), the triangle's deepest point.
+    #[allow(clippy::too_many_arguments)]
     pub fn springs(
         &mut self,
+        params: &ContactParams,
         x: &[Vector3<f64>],
         v: &[Vector3<f64>],
         surface_vertices: &[usize],
@@ -391,7 +453,7 @@ impl Contacts {
             for &i in candidates.iter() {
                 if let Some(pen) = shape.penetration(&p1, &x[i], MIN_DEPTH) {
                     touching.push(i);
-                    self.add_spring(bi, ([i; 3], [1.0, 0.0, 0.0]), &pen, x, v, (&p0, &p1), h);
+                    self.add_spring(params, bi, ([i; 3], [1.0, 0.0, 0.0]), &pen, x, v, (&p0, &p1), h);
                 }
             }
             // `touching` is ascending, as `candidates` is.
@@ -406,7 +468,7 @@ impl Contacts {
                     let (key, weights) = canonical(&tri, weights);
                     if !seen.contains(&key) {
                         seen.push(key);
-                        self.add_spring(bi, (key, weights), &pen, x, v, (&p0, &p1), h);
+                        self.add_spring(params, bi, (key, weights), &pen, x, v, (&p0, &p1), h);
                     }
                 }
             }
@@ -421,6 +483,7 @@ impl Contacts {
     #[allow(clippy::too_many_arguments)]
     fn add_spring(
         &mut self,
+        params: &ContactParams,
         bi: usize,
         (key, weights): ([usize; 3], [f64; 3]),
         pen: &Penetration,
@@ -433,7 +496,7 @@ impl Contacts {
             stiffness: k,
             damping: d,
             friction: default_mu,
-        } = self.params;
+        } = *params;
         let b = &self.bodies[bi];
         let mu = if b.friction >= 0.0 { b.friction } else { default_mu };
         let point: Vector3<f64> = (0..3).map(|a| x[key[a]] * weights[a]).sum();
@@ -491,7 +554,7 @@ impl Contacts {
     /// After the step of length `h` succeeded with the springs of [`Contacts::springs`]:
     /// keeps the anchors of the points in contact and sums each collider's load.
     /// `x`, `v`: positions and velocities after the step.
-    pub fn finish_step(&mut self, x: &[Vector3<f64>], v: &[Vector3<f64>], h: f64) {
+    pub fn finish_step(&mut self, params: &ContactParams, x: &[Vector3<f64>], v: &[Vector3<f64>], h: f64) {
         self.loads.iter_mut().for_each(|l| *l = ColliderLoad::default());
         for b in &mut self.bodies {
             b.anchors.clear();
@@ -510,7 +573,7 @@ impl Contacts {
             // the step ended with (within the cone), so a stop turns into sticking without a jump.
             let anchor = a.anchor.unwrap_or_else(|| {
                 let f_t = f - a.normal * a.normal.dot(&f);
-                let at = point + a.normal * depth + f_t / self.params.stiffness;
+                let at = point + a.normal * depth + f_t / params.stiffness;
                 end.inverse_transform_point(&nalgebra::Point3::from(at)).coords
             });
             self.bodies[a.body].anchors.push((s.vertices, anchor));
@@ -520,91 +583,5 @@ impl Contacts {
         }
         self.springs.clear();
         self.active.clear();
-    }
-
-    /// `~/contacts`: one entry per collider.
-    pub fn message(&self, header: Header) -> ContactState {
-        let v = |v: &Vector3<f64>| MsgVector3 { x: v.x, y: v.y, z: v.z };
-        ContactState {
-            header,
-            colliders: self
-                .bodies
-                .iter()
-                .zip(&self.loads)
-                .map(|(b, l)| ColliderContact {
-                    name: b.name.clone(),
-                    wrench: Wrench {
-                        force: v(&l.force),
-                        torque: v(&l.torque),
-                    },
-                    contact_count: l.count,
-                    max_penetration: l.max_penetration,
-                })
-                .collect(),
-        }
-    }
-}
-
-/// An axis-aligned collider of `shape_msgs/SolidPrimitive` type `r#type` (BOX, SPHERE,
-/// CYLINDER) and `dimensions`, centred on `centre` [m], with the node's default friction.
-pub fn collider(name: &str, r#type: u8, dimensions: &[f64], centre: Vector3<f64>) -> Collider {
-    Collider {
-        name: name.into(),
-        shape: SolidPrimitive {
-            r#type,
-            dimensions: dimensions.to_vec(),
-            ..Default::default()
-        },
-        pose: Pose {
-            position: Point {
-                x: centre.x,
-                y: centre.y,
-                z: centre.z,
-            },
-            orientation: Quaternion {
-                w: 1.0,
-                ..Default::default()
-            },
-        },
-        friction: -1.0,
-    }
-}
-
-/// A `GripperState` of `colliders` for the time `stamp` [s] (0 = now), in the world frame.
-pub fn gripper_state(stamp: f64, colliders: Vec<Collider>) -> GripperState {
-    GripperState {
-        header: Header {
-            stamp: Time::from_seconds(stamp),
-            frame_id: String::new(),
-        },
-        colliders,
-    }
-}
-
-/// A parallel-jaw gripper: two box fingers (`left_finger` at −x, `right_finger` at +x) whose
-/// inner faces are `opening` apart, centred on `centre`, axis-aligned. For examples, tests and
-/// benchmarks that drive a grasp.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ParallelGripper {
-    /// Finger box size [m] (x = thickness).
-    pub finger: Vector3<f64>,
-    /// Friction coefficient of both fingers (negative = `contact.friction`).
-    pub friction: f64,
-}
-
-impl ParallelGripper {
-    /// The fingers' `GripperState` for the time `stamp` [s] (0 = now).
-    pub fn state(&self, stamp: f64, centre: Vector3<f64>, opening: f64) -> GripperState {
-        let f = self.finger;
-        let finger = |name: &str, side: f64| Collider {
-            friction: self.friction,
-            ..collider(
-                name,
-                SolidPrimitive::BOX,
-                &[f.x, f.y, f.z],
-                centre + Vector3::x() * (side * 0.5 * (opening + f.x)),
-            )
-        };
-        gripper_state(stamp, vec![finger("left_finger", -1.0), finger("right_finger", 1.0)])
     }
 }

@@ -3,7 +3,7 @@
 
 mod common;
 use common::{distorted_box, quiet_params, traction_loads};
-use ductile::sim::{ModelKind, Simulation, StaticSolver};
+use ductile_core::{ModelKind, Simulation, StaticSolver};
 use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
 
 /// Least-squares affine fit `u ≈ G·X + c` of the displacement; returns sym(G).

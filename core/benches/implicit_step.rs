@@ -10,8 +10,10 @@
 //! after 20 warm-up steps; `DUCTILE_BENCH_ONLY=0|1|2` runs one grid, on `DUCTILE_BENCH_THREADS` threads (default 1), with `DUCTILE_BENCH_TWO_LEVEL=1`
 //! the two-level correction).
 
-use ductile::sim::{SimParams, Simulation, Stage, TetMesh};
+use ductile_core::StepInput;
+use ductile_core::{SimParams, Simulation, Stage, TetMesh};
 use nalgebra::Vector3;
+use std::cell::Cell;
 use std::time::{Duration, Instant};
 
 /// The reference simulator's ms/step on this workload, and ductile's target (10× faster).
@@ -42,7 +44,10 @@ fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_
         let clamp: Vec<usize> = (0..mesh.num_vertices())
             .filter(|&i| mesh.vertices()[i].x.abs() < 1e-9)
             .collect();
-        let mut p = SimParams::default();
+        let mut p = SimParams {
+            damping: ductile_core::Rayleigh::NONE,
+            ..SimParams::default()
+        };
         p.time_step = 1e-3;
         p.cg.tolerance = 1e-6;
         p.cg.max_iterations = 1000;
@@ -50,7 +55,7 @@ fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_
         let tets = mesh.num_tets();
         let mut sim = Simulation::new(mesh, &clamp, p).unwrap();
         for _ in 0..warmup {
-            sim.step(&[]).unwrap();
+            sim.step(&StepInput::default()).unwrap();
         }
         let mut total = Vec::with_capacity(steps);
         let mut st: [Vec<f64>; 4] = Default::default();
@@ -58,23 +63,30 @@ fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_
         let ms = |d: Duration| d.as_secs_f64() * 1e3;
         for _ in 0..steps {
             // Stage times from the step's observer: rotations, forces, refill, solve + update.
-            let mut t = [Duration::ZERO; 4];
+            let t = Cell::new([Duration::ZERO; 4]);
             let start = Instant::now();
-            let mut last = start;
+            let last = Cell::new(start);
+            let observer = |stage: Stage| {
+                let now = Instant::now();
+                let k = match stage {
+                    // Contact (no collider here) counts with the rotations.
+                    Stage::Contact | Stage::Rotations => 0,
+                    Stage::Forces => 1,
+                    Stage::Refill => 2,
+                    Stage::Solve | Stage::Update | Stage::Fracture => 3,
+                };
+                let mut times = t.get();
+                times[k] += now - last.replace(now);
+                t.set(times);
+            };
             let r = sim
-                .step_observed(&[], &mut |stage| {
-                    let now = Instant::now();
-                    let k = match stage {
-                        Stage::Rotations => 0,
-                        Stage::Forces => 1,
-                        Stage::Refill => 2,
-                        Stage::Solve | Stage::Update => 3,
-                    };
-                    t[k] += now - last;
-                    last = now;
+                .step(&StepInput {
+                    forces: &[],
+                    observer: Some(&observer),
                 })
                 .unwrap();
             let elapsed = start.elapsed();
+            let t = t.get();
             let cg = r.cg.unwrap();
             assert!(cg.converged(), "CG did not converge: {cg:?}");
             iters += cg.iterations;

@@ -12,8 +12,8 @@
 //! operator follows rigid rotation of the body (`R·A·Rᵀ` has the coarse operator `A_c`) without
 //! refactorisation. Deformation and stiffness changes are picked up at the next rebuild.
 
-use super::model::extract_rotation;
-use super::sparse::{BlockCsr, as_vec3, as_vec3_mut};
+use crate::model::extract_rotation;
+use crate::sparse::{BlockCsr, as_vec3, as_vec3_mut};
 use nalgebra::{Matrix3, SMatrix, UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
@@ -72,7 +72,7 @@ impl CoarseSpace {
                 if size >= AGGREGATE_SIZE {
                     break;
                 }
-                for &c in &k.cols[k.row_ptr[r as usize]..k.row_ptr[r as usize + 1]] {
+                for &c in k.row_cols(r as usize) {
                     if agg_of[c as usize] == NONE && size + queue.len() < AGGREGATE_SIZE {
                         agg_of[c as usize] = count;
                         queue.push_back(c);
@@ -91,7 +91,7 @@ impl CoarseSpace {
             if sizes[a] * 4 >= AGGREGATE_SIZE || target[a] != a as u32 {
                 continue;
             }
-            if let Some(&c) = k.cols[k.row_ptr[r]..k.row_ptr[r + 1]].iter().find(|&&c| {
+            if let Some(&c) = k.row_cols(r).iter().find(|&&c| {
                 agg_of[c as usize] as usize != a && sizes[agg_of[c as usize] as usize] * 4 >= AGGREGATE_SIZE
             }) {
                 target[a] = agg_of[c as usize];
@@ -125,7 +125,7 @@ impl CoarseSpace {
         }
         let mut pairs: Vec<(u32, u32)> = Vec::new();
         for r in 0..n {
-            for &c in &k.cols[k.row_ptr[r]..k.row_ptr[r + 1]] {
+            for &c in k.row_cols(r) {
                 pairs.push((agg_of[r], agg_of[c as usize]));
             }
         }
@@ -133,7 +133,7 @@ impl CoarseSpace {
         pairs.dedup();
         let mut fine_to_pair = Vec::with_capacity(k.num_blocks());
         for r in 0..n {
-            for &c in &k.cols[k.row_ptr[r]..k.row_ptr[r + 1]] {
+            for &c in k.row_cols(r) {
                 fine_to_pair.push(pairs.binary_search(&(agg_of[r], agg_of[c as usize])).unwrap() as u32);
             }
         }
@@ -184,10 +184,11 @@ impl CoarseSpace {
         let mut max_diag: f64 = 0.0;
         for r in 0..k.num_rows() {
             let di = self.d[r].cross_matrix();
-            for kk in k.row_ptr[r]..k.row_ptr[r + 1] {
-                let c = k.cols[kk] as usize;
+            let first = k.row_range(r).start;
+            for (j, (&c, block)) in k.row_cols(r).iter().zip(k.row_blocks(r)).enumerate() {
+                let (kk, c) = (first + j, c as usize);
                 let dj = self.d[c].cross_matrix();
-                let mut kb = k.vals[kk] * b;
+                let mut kb = block * b;
                 if c == r {
                     kb += Matrix3::identity() * (a * mass[r]);
                 }

@@ -1,0 +1,177 @@
+//! Backward Euler: one linear solve per step with the warped stiffness.
+
+use super::step::{Stage, StepReport, VertexSpring, notify};
+use super::{Simulation, external_force};
+use crate::coarse::CoarseSpace;
+use crate::model::Tangent;
+use crate::params::SimError;
+use crate::solver::{CgStop, ShiftedOperator, pcg};
+use crate::sparse::{as_vec3, as_vec3_mut};
+
+/// The implicit step stores its operator in single precision when CG is asked for a relative
+/// residual of at least this. f32 rounding (6e-8 relative per entry, and of the vector) perturbs
+/// `A·x` by about 6e-8·‖|A|·|x|‖, and `‖|A|·|x|‖` stays within ~10× `‖A·x‖` because the mass
+/// term, which has no cancellation, is not small against `h²K`: a few 1e-7 of the residual (3e-7
+/// measured on the benchmark beam). CG then runs to [`SINGLE_PRECISION_TOLERANCE_FACTOR`] × the
+/// tolerance, so that the true double-precision residual meets the requested one (checked by a
+/// test). Tighter tolerances keep double precision.
+pub const SINGLE_PRECISION_MIN_TOLERANCE: f64 = 1e-6;
+/// See [`SINGLE_PRECISION_MIN_TOLERANCE`].
+pub const SINGLE_PRECISION_TOLERANCE_FACTOR: f64 = 0.7;
+
+/// Position change, relative to the mesh size, below which the implicit step's CG stops
+/// refining (1e-12: ~4,000 ulps of a coordinate, far below any physical effect, far above the
+/// round-off of a body at rest).
+pub const POSITION_ROUND_OFF: f64 = 1e-12;
+
+/// Steps between rebuilds of the coarse operator at most.
+const COARSE_REBUILD_STEPS: usize = 50;
+
+impl Simulation {
+    /// Backward Euler, linearised once per step:
+    /// `(M + hC + h²K)·Δv = h·(f_ext + Mg − f_el − C·v − h·K·v)`, `v += Δv`, `x += h·v`,
+    /// with `K` the warped (corotated) or exact tangent at the start of the step.
+    pub(super) fn step_implicit(
+        &mut self,
+        ext: &[nalgebra::Vector3<f64>],
+        springs: &[VertexSpring],
+        observe: Option<&dyn Fn(Stage)>,
+    ) -> Result<StepReport, SimError> {
+        let h = self.params.time_step;
+        let (alpha, beta) = (self.params.damping.mass, self.params.damping.stiffness);
+        let g = self.params.gravity;
+        let energy = self.element_stages(true, observe);
+        let single = self.params.cg.tolerance >= SINGLE_PRECISION_MIN_TOLERANCE;
+        self.refill(Tangent::Warped, single);
+        let (a_m, b_k) = (1.0 + h * alpha, h * beta + h * h);
+        let (fixed, dofs) = (&self.body.fixed, &self.body.dofs);
+        // Springs join the matrix as (h²·K_s + h·D_s)/b_k on their diagonal block, so that the
+        // operator a_m·M + b_k·K carries h²·K_s + h·D_s and K·v the matching h·(h·K_s + D_s)·v/b_k
+        // (b_k = h·(β + h) is exactly the factor of K·v in the right-hand side).
+        for s in springs {
+            let m = (s.stiffness * (h * h) + s.damping * h) / b_k;
+            for a in 0..3 {
+                for b in 0..3 {
+                    let (va, vb) = (s.vertices[a], s.vertices[b]);
+                    let w = s.weights[a] * s.weights[b];
+                    if w > 0.0 && !fixed[va] && !fixed[vb] {
+                        let (ra, rb) = (dofs.row_of[va] as usize, dofs.row_of[vb] as usize);
+                        self.k.add_to_block(ra, rb, &(m * w));
+                    }
+                }
+            }
+        }
+        notify(observe, Stage::Refill);
+
+        self.gather_velocity_and_kv();
+        let n = self.body.dofs.num_rows();
+        self.ws.rhs.resize(3 * n, 0.0);
+        {
+            let (body, ws) = (&self.body, &mut self.ws);
+            let rhs = as_vec3_mut(&mut ws.rhs);
+            let vel = as_vec3(&ws.vel);
+            let kv = as_vec3(&ws.kv);
+            for (r, &vi) in body.dofs.vertex_of.iter().enumerate() {
+                let i = vi as usize;
+                let m = body.mass[i];
+                let fe = external_force(ext, i);
+                rhs[r] = (fe + g * m - ws.forces[i] - vel[r] * (alpha * m) - kv[r] * (beta + h)) * h;
+            }
+            for s in springs {
+                let f = (s.force + s.damping * s.velocity) * h;
+                for a in 0..3 {
+                    let v = s.vertices[a];
+                    if s.weights[a] > 0.0 && !body.fixed[v] {
+                        rhs[body.dofs.row_of[v] as usize] += f * s.weights[a];
+                    }
+                }
+            }
+        }
+        let ws = &mut self.ws;
+        if ws.dv.len() != 3 * n {
+            ws.dv = vec![0.0; 3 * n];
+            ws.dv_prev = vec![0.0; 3 * n];
+            ws.dv_prev2 = vec![0.0; 3 * n];
+        }
+        // Warm start: extrapolate the last three steps' Δv quadratically (Δv varies smoothly).
+        for ((d, p), q) in ws.dv.iter_mut().zip(ws.dv_prev.iter_mut()).zip(ws.dv_prev2.iter_mut()) {
+            let last = *d;
+            *d = 3.0 * (last - *p) + *q;
+            *q = *p;
+            *p = last;
+        }
+        self.prepare_coarse(a_m, b_k);
+        let op = ShiftedOperator {
+            k: &self.k,
+            mass: &self.body.mass_free,
+            a: a_m,
+            b: b_k,
+        };
+        op.block_jacobi(&mut self.ws.cg.precond);
+        let mut cg = self.params.cg;
+        if single {
+            cg.tolerance *= SINGLE_PRECISION_TOLERANCE_FACTOR;
+        }
+        // A residual r moves the positions by h·‖A⁻¹r‖ ≤ h·‖r‖ / (a_m·m_min) (A ≥ a_m·M): below
+        // POSITION_ROUND_OFF of the mesh size, solving further changes nothing that matters.
+        cg.absolute_floor = POSITION_ROUND_OFF * self.body.size * a_m * self.body.min_free_mass / h;
+        let ws = &mut self.ws;
+        let outcome = pcg(&op, &ws.rhs, &mut ws.dv, &cg, &mut ws.cg);
+        if let Some(c) = ws.cg.coarse.as_mut() {
+            if c.steps_since_rebuild == 0 {
+                c.baseline_iterations = outcome.iterations;
+            }
+            c.steps_since_rebuild += 1;
+        }
+        ws.last_cg_iterations = outcome.iterations;
+        notify(observe, Stage::Solve);
+        if matches!(outcome.stop, CgStop::NonFinite | CgStop::NegativeCurvature) {
+            ws.clear_increments();
+            // Positions and velocities are untouched; the rotations were computed from those same
+            // positions, so they stay valid as the next warm start (only the increment is not).
+            ws.q_prev_valid = false;
+            return Err(SimError::Solve(outcome));
+        }
+        let dv = as_vec3(&ws.dv);
+        let s = &mut self.state;
+        for (r, &vi) in self.body.dofs.vertex_of.iter().enumerate() {
+            let i = vi as usize;
+            s.v[i] += dv[r];
+            s.x[i] += s.v[i] * h;
+        }
+        s.time += h;
+        s.steps += 1;
+        notify(observe, Stage::Update);
+        Ok(StepReport {
+            cg: Some(outcome),
+            energy,
+            ..StepReport::default()
+        })
+    }
+
+    /// Sets up the coarse correction of the implicit step's CG (meshes with at least
+    /// `cg.two_level_min_vertices` free vertices): rebuilt from the current operator when the operator
+    /// scalings changed, every `COARSE_REBUILD_STEPS` steps, or when the iteration count has
+    /// more than doubled (plus 4) since the last rebuild; otherwise only its aggregate rotations follow.
+    fn prepare_coarse(&mut self, a: f64, b: f64) {
+        let cgp = &self.params.cg;
+        if self.body.dofs.num_rows() < cgp.two_level_min_vertices.max(1) || !cgp.two_level {
+            self.ws.cg.coarse = None;
+            return;
+        }
+        let (k, ws) = (&self.k, &mut self.ws);
+        let cs = ws.cg.coarse.get_or_insert_with(|| CoarseSpace::new(k));
+        ws.xf.clear();
+        ws.xf
+            .extend(self.body.dofs.vertex_of.iter().map(|&v| self.state.x[v as usize]));
+        let stale = !cs.is_factored()
+            || cs.scalings != (a, b)
+            || cs.steps_since_rebuild >= COARSE_REBUILD_STEPS
+            || (cs.baseline_iterations > 0 && ws.last_cg_iterations > 2 * cs.baseline_iterations + 4);
+        if stale {
+            cs.rebuild(k, &self.body.mass_free, a, b, &ws.xf);
+        } else {
+            cs.update_rotations(&ws.xf);
+        }
+    }
+}

@@ -1,0 +1,510 @@
+//! The deformable body, its colliders, and its time integration and statics.
+//!
+//! Equation of motion (Vega's sign convention): `M·ẍ + C·ẋ + f_el(x) = f_ext + M·g`,
+//! lumped mass `M` (each tet gives `ρV/4` to each vertex), Rayleigh damping `C = αM + βK`.
+//! Fixed vertices are eliminated (they keep their rest position and zero velocity).
+//!
+//! A [`Simulation`] holds three kinds of data, kept apart: the body ([`Body`]: mesh, rest
+//! elements, masses, numbering; it changes only when fracture splits a vertex), the state
+//! ([`State`]: positions, velocities, rotations, plastic strains, time), and scratch space
+//! (the stiffness values and the [`Workspace`], which hold no meaning between steps beyond
+//! the solver's warm starts). [`Simulation::step`] runs the stages: contact → rotations
+//! (corotated only) → element forces → stiffness refill → solve → update → fracture. The core
+//! reads no clock: a caller that wants stage timings passes an observer in the [`StepInput`].
+
+mod explicit;
+mod fracture;
+mod implicit;
+mod queries;
+mod stages;
+mod statics;
+pub(crate) mod step;
+
+pub use explicit::ENERGY_GROWTH_LIMIT;
+pub use fracture::{Fracture, Split};
+pub use implicit::{POSITION_ROUND_OFF, SINGLE_PRECISION_MIN_TOLERANCE, SINGLE_PRECISION_TOLERANCE_FACTOR};
+pub use statics::{StaticReport, StaticSolver};
+
+use crate::contact::{Collider, ColliderError, ColliderLoad, Contacts};
+use crate::element::RestElement;
+use crate::mesh::TetMesh;
+use crate::params::{SimError, SimParams};
+use crate::solver::CgWorkspace;
+use crate::sparse::{BlockCsr, DofMap};
+use explicit::ExplicitMonitor;
+use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3};
+use stages::Incidence;
+use step::VertexSpring;
+
+/// What the body is: fixed between fractures.
+#[derive(Debug, Clone)]
+struct Body {
+    mesh: TetMesh,
+    rest: Vec<RestElement>,
+    fixed: Vec<bool>,
+    /// Lumped mass per vertex [kg].
+    mass: Vec<f64>,
+    /// Lumped mass per free row [kg].
+    mass_free: Vec<f64>,
+    /// Smallest free vertex mass [kg] and the rest mesh's bounding-box diagonal [m] (scales of
+    /// the implicit step's CG floor).
+    min_free_mass: f64,
+    size: f64,
+    dofs: DofMap,
+    inc: Incidence,
+    /// Boundary triangles (outward) and the free vertices on them (ascending).
+    surface: Vec<[usize; 3]>,
+    surface_vertices: Vec<usize>,
+}
+
+impl Body {
+    /// The body of `mesh` with the fixed-vertex mask and the rest data of every tet given,
+    /// and the stiffness pattern it assembles into.
+    fn new(mesh: TetMesh, fixed: Vec<bool>, rest: Vec<RestElement>, density: f64) -> (Self, BlockCsr) {
+        let nv = mesh.num_vertices();
+        let dofs = DofMap::new(&fixed);
+        let (k, slots) = BlockCsr::from_tets(mesh.tets(), &dofs);
+        let inc = Incidence::new(mesh.tets(), nv, &slots);
+        let (lo, hi) = mesh.vertices().iter().fold(
+            (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY)),
+            |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+        );
+        let surface = mesh.boundary_faces();
+        let surface_vertices = mesh.boundary_vertices().into_iter().filter(|&v| !fixed[v]).collect();
+        let mut body = Body {
+            size: (hi - lo).norm(),
+            mesh,
+            rest,
+            fixed,
+            mass: Vec::new(),
+            mass_free: Vec::new(),
+            min_free_mass: 0.0,
+            dofs,
+            inc,
+            surface,
+            surface_vertices,
+        };
+        body.update_mass(density);
+        (body, k)
+    }
+
+    fn update_mass(&mut self, rho: f64) {
+        self.mass = vec![0.0; self.mesh.num_vertices()];
+        for (tet, r) in self.mesh.tets().iter().zip(&self.rest) {
+            for &i in tet {
+                self.mass[i] += 0.25 * rho * r.volume;
+            }
+        }
+        self.mass_free = self.dofs.vertex_of.iter().map(|&v| self.mass[v as usize]).collect();
+        self.min_free_mass = self.mass_free.iter().copied().fold(f64::INFINITY, f64::min);
+    }
+}
+
+/// What changes as the body moves.
+#[derive(Debug, Clone)]
+struct State {
+    x: Vec<Vector3<f64>>,
+    v: Vec<Vector3<f64>>,
+    /// Per tet: the rotation of the polar decomposition (warm start of the next one), and
+    /// whether it has been computed since the rest shape.
+    rotations: Vec<UnitQuaternion<f64>>,
+    rotations_valid: bool,
+    /// Plastic strain per tet (Voigt, unrotated frame) and whether any may be nonzero.
+    plastic: Vec<[f64; 6]>,
+    plastic_nonzero: bool,
+    /// Vertices made by or split by fracture (preferred for the next splits), ascending.
+    crack_tips: Vec<usize>,
+    /// Simulation time since the last reset and before it [s]; the time is their sum.
+    time: f64,
+    time_offset: f64,
+    /// Steps since the last reset.
+    steps: u64,
+    monitor: ExplicitMonitor,
+}
+
+impl State {
+    fn at_rest(mesh: &TetMesh) -> Self {
+        State {
+            x: mesh.vertices().to_vec(),
+            v: vec![Vector3::zeros(); mesh.num_vertices()],
+            rotations: vec![UnitQuaternion::identity(); mesh.num_tets()],
+            rotations_valid: false,
+            plastic: Vec::new(),
+            plastic_nonzero: false,
+            crack_tips: Vec::new(),
+            time: 0.0,
+            time_offset: 0.0,
+            steps: 0,
+            monitor: ExplicitMonitor::default(),
+        }
+    }
+}
+
+/// Reusable scratch space (no allocation per step after the first). The rotation and
+/// velocity-increment histories are the warm starts of the next step.
+#[derive(Debug, Default, Clone)]
+struct Workspace {
+    forces: Vec<Vector3<f64>>,
+    /// Per tet: nodal forces `V·P·b_a` (force stage).
+    pv: Vec<[Vector3<f64>; 4]>,
+    /// Per tet: the rotation of the previous time step (rotation prediction).
+    q_prev: Vec<UnitQuaternion<f64>>,
+    q_prev_valid: bool,
+    /// Per tet: rotated gradients `c_a = R·b_a` (warped refill).
+    c: Vec<[Vector3<f64>; 4]>,
+    /// Per tet: full tangent blocks (exact-tangent refill only).
+    blocks: Vec<[[Matrix3<f64>; 4]; 4]>,
+    tet_energy: Vec<f64>,
+    rot: Vec<Matrix3<f64>>,
+    /// The positions and model `rot` (and `c`) were computed for.
+    rot_at: Vec<Vector3<f64>>,
+    rot_model: Option<crate::model::ModelKind>,
+    vel: Vec<f64>,
+    kv: Vec<f64>,
+    rhs: Vec<f64>,
+    dv: Vec<f64>,
+    dv_prev: Vec<f64>,
+    dv_prev2: Vec<f64>,
+    cg: CgWorkspace,
+    last_cg_iterations: usize,
+    x32: Vec<[f32; 4]>,
+    /// Free-vertex positions (coarse-space set-up).
+    xf: Vec<Vector3<f64>>,
+    backup_x: Vec<Vector3<f64>>,
+    backup_v: Vec<Vector3<f64>>,
+    /// Plastic strains at the start of the step (restored when the step is refused).
+    backup_plastic: Vec<[f64; 6]>,
+    /// Spring force per vertex (explicit step).
+    spring_forces: Vec<Vector3<f64>>,
+}
+
+impl Workspace {
+    /// Forgets the warm starts of the velocity increment.
+    fn clear_increments(&mut self) {
+        self.dv.fill(0.0);
+        self.dv_prev.fill(0.0);
+        self.dv_prev2.fill(0.0);
+    }
+}
+
+/// A deformable tet-mesh body with its colliders and its simulation state.
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    params: SimParams,
+    body: Body,
+    state: State,
+    contacts: Contacts,
+    /// The unbroken rest mesh and fixed mask, kept from the first fracture on (for reset).
+    unbroken: Option<(TetMesh, Vec<bool>)>,
+    k: BlockCsr,
+    ws: Workspace,
+}
+
+impl Simulation {
+    /// Creates a body at rest in its rest shape. `fixed` lists vertices held in place.
+    pub fn new(mesh: TetMesh, fixed: &[usize], params: SimParams) -> Result<Self, SimError> {
+        params.validate()?;
+        let nv = mesh.num_vertices();
+        let mut fixed_mask = vec![false; nv];
+        for &f in fixed {
+            if f >= nv {
+                return Err(SimError::FixedOutOfRange { vertex: f, count: nv });
+            }
+            fixed_mask[f] = true;
+        }
+        if fixed_mask.iter().all(|&f| f) {
+            return Err(SimError::AllFixed);
+        }
+        let rest: Vec<RestElement> = mesh
+            .tets()
+            .iter()
+            .map(|t| RestElement::new(t.map(|i| mesh.vertices()[i])))
+            .collect();
+        let state = State::at_rest(&mesh);
+        let (body, k) = Body::new(mesh, fixed_mask, rest, params.material.density);
+        Ok(Simulation {
+            params,
+            body,
+            state,
+            contacts: Contacts::default(),
+            unbroken: None,
+            k,
+            ws: Workspace::default(),
+        })
+    }
+
+    pub fn params(&self) -> &SimParams {
+        &self.params
+    }
+
+    /// Changes parameters between steps (material, damping, time step, solver, contact, …).
+    /// Invalid parameters are refused and change nothing.
+    pub fn set_params(&mut self, params: SimParams) -> Result<(), SimError> {
+        params.validate()?;
+        let density_changed = params.material.density != self.params.material.density;
+        self.params = params;
+        if density_changed {
+            self.body.update_mass(params.material.density);
+        }
+        self.state.monitor = ExplicitMonitor::default();
+        Ok(())
+    }
+
+    pub fn mesh(&self) -> &TetMesh {
+        &self.body.mesh
+    }
+    pub fn rest_elements(&self) -> &[RestElement] {
+        &self.body.rest
+    }
+    /// Current positions [m].
+    pub fn positions(&self) -> &[Vector3<f64>] {
+        &self.state.x
+    }
+    /// Current velocities [m/s].
+    pub fn velocities(&self) -> &[Vector3<f64>] {
+        &self.state.v
+    }
+    pub fn masses(&self) -> &[f64] {
+        &self.body.mass
+    }
+    /// Lumped mass per free row of the reduced system [kg].
+    pub fn free_masses(&self) -> &[f64] {
+        &self.body.mass_free
+    }
+    pub fn fixed(&self) -> &[bool] {
+        &self.body.fixed
+    }
+    /// Boundary triangles of the current mesh, outward.
+    pub fn surface(&self) -> &[[usize; 3]] {
+        &self.body.surface
+    }
+    /// Free vertices on the boundary (where forces and contact act), ascending.
+    pub fn surface_vertices(&self) -> &[usize] {
+        &self.body.surface_vertices
+    }
+    /// Simulation time [s]; it keeps running across resets.
+    pub fn time(&self) -> f64 {
+        self.state.time_offset + self.state.time
+    }
+    /// Steps since the last reset.
+    pub fn step_count(&self) -> u64 {
+        self.state.steps
+    }
+    /// The stiffness assembled by the last step or [`Simulation::assemble_stiffness`].
+    pub fn stiffness(&self) -> &BlockCsr {
+        &self.k
+    }
+    pub fn dof_map(&self) -> &DofMap {
+        &self.body.dofs
+    }
+    /// Plastic strain of each tet, `[εx, εy, εz, γxy, γyz, γzx]` in its unrotated frame.
+    pub fn plastic_strains(&self) -> &[[f64; 6]] {
+        &self.state.plastic
+    }
+
+    /// Sets positions and velocities (an initial condition). Fixed vertices take the given
+    /// position as their prescribed (Dirichlet) position and get zero velocity.
+    pub fn set_state(&mut self, x: &[Vector3<f64>], v: &[Vector3<f64>]) -> Result<(), SimError> {
+        let s = &mut self.state;
+        if x.len() != s.x.len() || v.len() != s.v.len() {
+            return Err(SimError::StateLength {
+                expected: s.x.len(),
+                positions: x.len(),
+                velocities: v.len(),
+            });
+        }
+        if x.iter().chain(v).any(|p| !p.iter().all(|c| c.is_finite())) {
+            return Err(SimError::NonFinite("set_state input"));
+        }
+        for i in 0..s.x.len() {
+            s.x[i] = x[i];
+            s.v[i] = if self.body.fixed[i] { Vector3::zeros() } else { v[i] };
+        }
+        s.monitor = ExplicitMonitor::default();
+        self.ws.clear_increments();
+        self.ws.q_prev_valid = false;
+        Ok(())
+    }
+
+    /// Back to the rest shape, at rest, unbroken (the mesh from before any fracture), with no
+    /// gripper collider (static colliders stay); the time keeps running. Returns whether the
+    /// mesh changed (it had been broken).
+    pub fn reset(&mut self) -> bool {
+        let time_offset = self.time();
+        let restored = match self.unbroken.take() {
+            Some((mesh, fixed)) if mesh.num_vertices() != self.body.mesh.num_vertices() => {
+                let fixed: Vec<usize> = (0..fixed.len()).filter(|&v| fixed[v]).collect();
+                match Simulation::new(mesh, &fixed, self.params) {
+                    Ok(mut fresh) => {
+                        fresh.contacts = std::mem::take(&mut self.contacts);
+                        fresh.contacts.retain_vertices(&fresh.body.surface_vertices);
+                        *self = fresh;
+                        true
+                    }
+                    Err(_) => false,
+                }
+            }
+            _ => false,
+        };
+        if !restored {
+            self.reset_state();
+        }
+        self.state.time_offset = time_offset;
+        self.contacts.reset();
+        restored
+    }
+
+    /// The rest shape at rest, time 0, no plastic strain, on the current mesh.
+    fn reset_state(&mut self) {
+        let s = &mut self.state;
+        s.x.copy_from_slice(self.body.mesh.vertices());
+        s.v.fill(Vector3::zeros());
+        s.rotations.fill(UnitQuaternion::identity());
+        s.rotations_valid = false;
+        s.time = 0.0;
+        s.steps = 0;
+        s.plastic.fill([0.0; 6]);
+        s.plastic_nonzero = false;
+        s.crack_tips.clear();
+        s.monitor = ExplicitMonitor::default();
+        self.ws.q_prev_valid = false;
+        self.ws.clear_increments();
+    }
+
+    /// Replaces the static colliders (poses fixed). Invalid colliders change nothing.
+    pub fn set_static_colliders(&mut self, colliders: &[Collider]) -> Result<(), ColliderError> {
+        Collider::validate(colliders)?;
+        self.contacts.set_static(colliders);
+        Ok(())
+    }
+
+    /// Sets the gripper's colliders, given now for the time `stamp` [s] (0 = now): the
+    /// colliders listed (the others are removed), each reaching its pose at the stamp (see the
+    /// contact model). Invalid colliders change nothing.
+    pub fn set_gripper(&mut self, colliders: &[Collider], stamp: f64) -> Result<(), ColliderError> {
+        Collider::validate(colliders)?;
+        let now = self.time();
+        self.contacts.apply(colliders, stamp, now)
+    }
+
+    /// Names of the colliders: the gripper's in the order given, then the static ones.
+    pub fn collider_names(&self) -> impl Iterator<Item = &str> {
+        self.contacts.names()
+    }
+
+    /// What each collider felt over the last step, in [`Simulation::collider_names`] order.
+    pub fn collider_loads(&self) -> &[ColliderLoad] {
+        self.contacts.loads()
+    }
+
+    /// The pose of collider `name` at time `t` [s].
+    pub fn collider_pose(&self, name: &str, t: f64) -> Option<Isometry3<f64>> {
+        self.contacts.pose_at(name, t)
+    }
+
+    /// Replaces the mesh after fracture: vertex `i ≥ old count` copies vertex `origin[i]`.
+    /// Positions, velocities, rotations, plastic strains, crack tips and time carry over; the
+    /// solver's warm start follows each new row's original vertex.
+    fn rebuild_topology(
+        &mut self,
+        rest_x: Vec<Vector3<f64>>,
+        tets: Vec<[usize; 4]>,
+        origin: &[usize],
+    ) -> Result<(), SimError> {
+        let old_n = self.state.x.len();
+        let mesh = TetMesh::new(rest_x, tets).map_err(|e| SimError::Topology(e.to_string()))?;
+        let fixed: Vec<bool> = origin.iter().map(|&o| self.body.fixed[o]).collect();
+        // Every tet keeps its rest shape (new vertices sit where their originals are).
+        let rest = std::mem::take(&mut self.body.rest);
+        let (body, k) = Body::new(mesh, fixed, rest, self.params.material.density);
+        let old = std::mem::replace(&mut self.body, body);
+        self.k = k;
+        if self.unbroken.is_none() {
+            self.unbroken = Some((old.mesh, old.fixed));
+        }
+        let copy = |a: &[Vector3<f64>]| -> Vec<Vector3<f64>> {
+            (0..origin.len())
+                .map(|i| if i < old_n { a[i] } else { a[origin[i]] })
+                .collect()
+        };
+        self.state.x = copy(&self.state.x);
+        self.state.v = copy(&self.state.v);
+        // Warm start: each new row starts from its original vertex's increment.
+        let ws = &mut self.ws;
+        if ws.dv.len() == 3 * old.dofs.num_rows() {
+            let new_rows = &self.body.dofs;
+            let remap = |old_inc: &[f64]| -> Vec<f64> {
+                let mut out = vec![0.0; 3 * new_rows.num_rows()];
+                for (r, &vtx) in new_rows.vertex_of.iter().enumerate() {
+                    let o = old.dofs.row_of[origin[vtx as usize]] as usize;
+                    out[3 * r..3 * r + 3].copy_from_slice(&old_inc[3 * o..3 * o + 3]);
+                }
+                out
+            };
+            ws.dv = remap(&ws.dv);
+            ws.dv_prev = remap(&ws.dv_prev);
+            ws.dv_prev2 = remap(&ws.dv_prev2);
+        } else {
+            ws.dv.clear();
+        }
+        // Per-tet arrays keep their meaning (same tets, same order); the others are resized
+        // where they are used; the coarse space belongs to the old pattern.
+        ws.cg.coarse = None;
+        self.contacts.retain_vertices(&self.body.surface_vertices);
+        Ok(())
+    }
+
+    fn check_forces(&self, ext: &[Vector3<f64>]) -> Result<(), SimError> {
+        if !ext.is_empty() && ext.len() != self.state.x.len() {
+            return Err(SimError::ForceCount {
+                expected: self.state.x.len(),
+                got: ext.len(),
+            });
+        }
+        if let Some(i) = ext.iter().position(|f| !f.iter().all(|c| c.is_finite())) {
+            return Err(SimError::NonFiniteForce {
+                vertex: i,
+                force: [ext[i].x, ext[i].y, ext[i].z],
+            });
+        }
+        Ok(())
+    }
+
+    fn check_springs(&self, springs: &[VertexSpring]) -> Result<(), SimError> {
+        for s in springs {
+            let vertex = s.vertices[0];
+            if let Some(&vertex) = s.vertices.iter().find(|&&v| v >= self.state.x.len()) {
+                return Err(SimError::Spring {
+                    vertex,
+                    reason: "out of range",
+                });
+            }
+            let finite = s
+                .force
+                .iter()
+                .chain(&s.velocity)
+                .chain(s.stiffness.iter())
+                .chain(s.damping.iter())
+                .chain(&s.weights);
+            if !finite.into_iter().all(|c| c.is_finite()) {
+                return Err(SimError::Spring {
+                    vertex,
+                    reason: "not finite",
+                });
+            }
+            if s.weights.iter().any(|&w| w < 0.0) {
+                return Err(SimError::Spring {
+                    vertex,
+                    reason: "negative weight",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The external force on vertex `i`: `ext` is empty (no forces) or has one per vertex.
+#[inline(always)]
+fn external_force(ext: &[Vector3<f64>], i: usize) -> Vector3<f64> {
+    ext.get(i).copied().unwrap_or_else(Vector3::zeros)
+}

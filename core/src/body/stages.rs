@@ -1,0 +1,291 @@
+//! The element stages shared by both integrators, statics and the stress queries: rotations,
+//! elastic forces and energies, and the stiffness refill.
+
+use super::Simulation;
+use super::step::{Energy, Stage, notify};
+use crate::model::{ModelKind, Tangent, TetState, extract_rotation, piola, strain, tangent_blocks};
+use crate::par;
+use crate::plasticity::{from_voigt, to_voigt};
+use crate::sparse::{BlockCsr, NO_SLOT, as_vec3_mut, chunked_sum};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use rayon::prelude::*;
+
+/// Vertex → incident (tet, local index) lists, with the stiffness slots of each incidence.
+#[derive(Debug, Clone)]
+pub(super) struct Incidence {
+    ptr: Vec<usize>,
+    list: Vec<(u32, u8)>,
+    /// For incidence (t, a): slots of blocks (a, b), b = 0..3.
+    slots: Vec<[u32; 4]>,
+}
+
+impl Incidence {
+    pub(super) fn new(tets: &[[usize; 4]], nv: usize, tet_slots: &[[u32; 16]]) -> Self {
+        let (ptr, list) = crate::mesh::vertex_incidence(tets, nv);
+        let slots = list
+            .iter()
+            .map(|&(t, a)| [0, 1, 2, 3].map(|b| tet_slots[t as usize][4 * a as usize + b]))
+            .collect();
+        Self { ptr, list, slots }
+    }
+
+    #[inline(always)]
+    fn of(&self, v: usize) -> &[(u32, u8)] {
+        &self.list[self.ptr[v]..self.ptr[v + 1]]
+    }
+
+    #[inline(always)]
+    fn slots_of(&self, v: usize) -> &[[u32; 4]] {
+        &self.slots[self.ptr[v]..self.ptr[v + 1]]
+    }
+}
+
+impl Simulation {
+    /// Brings the per-tet rotations of the polar decomposition up to the current positions
+    /// (warm-started; corotated only), with the rotated shape gradients `c_a = R·b_a` of the
+    /// warped refill. The stress queries read them, and the next step starts from them.
+    /// Nothing to do when they were computed at the current positions with the current model
+    /// (e.g. by the fracture check at the end of a step).
+    pub fn update_rotations(&mut self) {
+        if !self.rotations_current() {
+            self.update_rotations_with(false);
+        }
+    }
+
+    /// Whether the rotations were computed at the current positions with the current model.
+    pub(super) fn rotations_current(&self) -> bool {
+        self.ws.rot_model == Some(self.params.model)
+            && self.ws.rot.len() == self.body.mesh.num_tets()
+            && self.ws.rot_at == self.state.x
+    }
+
+    /// As [`Simulation::update_rotations`]; with `predict` (once per time step) the warm start
+    /// repeats each tet's last rotation increment, `q_n·q_{n−1}⁻¹·q_n`, which leaves Newton
+    /// only the change of angular velocity to correct (typically one iteration instead of two).
+    pub(super) fn update_rotations_with(&mut self, predict: bool) {
+        let nt = self.body.mesh.num_tets();
+        self.ws.rot.resize(nt, Matrix3::identity());
+        self.ws.c.resize(nt, [Vector3::zeros(); 4]);
+        self.ws.q_prev.resize(nt, UnitQuaternion::identity());
+        let corotated = self.params.model == ModelKind::Corotated;
+        let valid = self.state.rotations_valid;
+        let use_prev = predict && valid && self.ws.q_prev_valid;
+        let (tets, x, rest) = (self.body.mesh.tets(), &self.state.x, &self.body.rest);
+        let work = |t: usize,
+                    q: &mut UnitQuaternion<f64>,
+                    qp: &mut UnitQuaternion<f64>,
+                    r: &mut Matrix3<f64>,
+                    c: &mut [Vector3<f64>; 4]| {
+            if corotated {
+                let p = tets[t].map(|i| x[i]);
+                let f = rest[t].deformation_gradient(&p);
+                let guess = if use_prev {
+                    Some(*q * qp.inverse() * *q)
+                } else {
+                    valid.then_some(*q)
+                };
+                let (nq, _) = extract_rotation(&f, guess);
+                if predict {
+                    *qp = *q;
+                }
+                *q = nq;
+                *r = nq.to_rotation_matrix().into_inner();
+            } else {
+                *r = Matrix3::identity();
+            }
+            *c = rest[t].grads.map(|g| *r * g);
+        };
+        self.state
+            .rotations
+            .par_iter_mut()
+            .zip(self.ws.q_prev.par_iter_mut())
+            .zip(self.ws.rot.par_iter_mut())
+            .zip(self.ws.c.par_iter_mut())
+            .enumerate()
+            .with_min_len(par::min_len(nt, 256))
+            .for_each(|(t, (((q, qp), r), c))| work(t, q, qp, r, c));
+        if predict {
+            self.ws.q_prev_valid = valid && corotated;
+        }
+        self.state.rotations_valid = corotated;
+        self.ws.rot_at.clone_from(&self.state.x);
+        self.ws.rot_model = Some(self.params.model);
+    }
+
+    /// Elastic forces `f_el,i = Σ_e V_e·P_e·b_{e,a(i)}` per vertex (into `ws.forces`) and the
+    /// elastic energy, with the rotations of the last [`Simulation::update_rotations`].
+    /// Per-tet stresses first, then a gather per vertex (no write conflicts, a fixed summation
+    /// order). The stress is that of the elastic strain `ε − ε_pl`; with `plastic_step =
+    /// Some(h)` (once per time step) the plastic strains are first updated by the rule of
+    /// [`crate::Plasticity`].
+    pub(super) fn compute_forces(&mut self, plastic_step: Option<f64>) -> f64 {
+        let nt = self.body.mesh.num_tets();
+        let nv = self.state.x.len();
+        self.ws.pv.resize(nt, [Vector3::zeros(); 4]);
+        self.ws.tet_energy.resize(nt, 0.0);
+        self.ws.forces.resize(nv, Vector3::zeros());
+        self.state.plastic.resize(nt, [0.0; 6]);
+        let (lambda, mu) = self.params.material.lame();
+        let model = self.params.model;
+        let plasticity = self.params.plasticity;
+        let plastic_on = plasticity.enabled() || self.state.plastic_nonzero;
+        let (tets, x, rest, rot) = (self.body.mesh.tets(), &self.state.x, &self.body.rest, &self.ws.rot);
+        let per_tet = |t: usize, fa: &mut [Vector3<f64>; 4], e: &mut f64, pl: &mut [f64; 6]| {
+            let p = tets[t].map(|i| x[i]);
+            let re = &rest[t];
+            let s = TetState {
+                f: re.deformation_gradient(&p),
+                r: rot[t],
+            };
+            let mut eps = strain(model, &s);
+            if plastic_on {
+                if let Some(h) = plastic_step.filter(|_| plasticity.enabled()) {
+                    plasticity.update(h, &to_voigt(&eps), pl);
+                }
+                eps -= from_voigt(pl);
+            }
+            let (pk, psi) = piola(model, lambda, mu, &s, &eps);
+            let pv = pk * re.volume;
+            *fa = re.grads.map(|g| pv * g);
+            *e = psi * re.volume;
+        };
+        self.ws
+            .pv
+            .par_iter_mut()
+            .zip(self.ws.tet_energy.par_iter_mut())
+            .zip(self.state.plastic.par_iter_mut())
+            .enumerate()
+            .with_min_len(par::min_len(nt, 256))
+            .for_each(|(t, ((p, e), l))| per_tet(t, p, e, l));
+        if plasticity.enabled() {
+            self.state.plastic_nonzero = true;
+        }
+        let (inc, pv) = (&self.body.inc, &self.ws.pv);
+        self.ws
+            .forces
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(par::min_len(nv, 256))
+            .for_each(|(i, f)| {
+                let mut acc = Vector3::zeros();
+                for &(t, a) in inc.of(i) {
+                    acc += pv[t as usize][a as usize];
+                }
+                *f = acc;
+            });
+        chunked_sum(nt, |r| self.ws.tet_energy[r].iter().sum())
+    }
+
+    /// Refills the stiffness values (pattern fixed) with the model's tangent, row by row: each
+    /// free vertex's row sums the blocks `K_ab` of its incident tets (a = its local index).
+    /// Warped/linear blocks come straight from `c = R·b`:
+    /// `K_ab = V·[λ c_a c_bᵀ + μ c_b c_aᵀ + μ (b_a·b_b) I]`; exact tangents are formed per tet
+    /// first. With `single`, the operator is also stored in single precision.
+    pub(super) fn refill(&mut self, tangent: Tangent, single: bool) {
+        let (lambda, mu) = self.params.material.lame();
+        let model = self.params.model;
+        let exact = model == ModelKind::Stvk || (tangent == Tangent::Exact && model == ModelKind::Corotated);
+        let nt = self.body.mesh.num_tets();
+        if exact {
+            self.ws.blocks.resize(nt, [[Matrix3::zeros(); 4]; 4]);
+            let (tets, x, rest, rot) = (self.body.mesh.tets(), &self.state.x, &self.body.rest, &self.ws.rot);
+            self.ws
+                .blocks
+                .par_iter_mut()
+                .enumerate()
+                .with_min_len(par::min_len(nt, 128))
+                .for_each(|(t, kb)| {
+                    let re = &rest[t];
+                    let s = TetState {
+                        f: re.deformation_gradient(&tets[t].map(|i| x[i])),
+                        r: rot[t],
+                    };
+                    *kb = tangent_blocks(model, Tangent::Exact, lambda, mu, re, &s);
+                });
+        }
+        let (inc, rest, c, blocks) = (&self.body.inc, &self.body.rest, &self.ws.c, &self.ws.blocks);
+        let vertex_of = &self.body.dofs.vertex_of;
+        self.k.refill_rows(single, |r, lo, out| {
+            let i = vertex_of[r] as usize;
+            for (&(t, a), sl) in inc.of(i).iter().zip(inc.slots_of(i)) {
+                let (t, a) = (t as usize, a as usize);
+                let row = if exact {
+                    blocks[t][a]
+                } else {
+                    rest[t].rotated_row(&c[t], a, lambda, mu)
+                };
+                for b in 0..4 {
+                    if sl[b] != NO_SLOT {
+                        out[sl[b] as usize - lo] += row[b];
+                    }
+                }
+            }
+        });
+    }
+
+    /// Assembles the stiffness at the current state (for tests, eigen-analysis and statics).
+    pub fn assemble_stiffness(&mut self, tangent: Tangent) -> &BlockCsr {
+        self.update_rotations();
+        self.refill(tangent, false);
+        &self.k
+    }
+
+    /// Elastic forces `f_el(x)` at the current state and the elastic energy `Ψ(x)`.
+    pub fn elastic_forces(&mut self) -> (Vec<Vector3<f64>>, f64) {
+        self.update_rotations();
+        let e = self.compute_forces(None);
+        (self.ws.forces.clone(), e)
+    }
+
+    fn kinetic_energy(&self) -> f64 {
+        let (m, v) = (&self.body.mass, &self.state.v);
+        chunked_sum(v.len(), |r| r.map(|i| 0.5 * m[i] * v[i].norm_squared()).sum())
+    }
+
+    fn gravity_energy(&self) -> f64 {
+        let g = self.params.gravity;
+        let (m, x, x0) = (&self.body.mass, &self.state.x, self.body.mesh.vertices());
+        chunked_sum(x.len(), |r| r.map(|i| -m[i] * g.dot(&(x[i] - x0[i]))).sum())
+    }
+
+    /// Energies of the current state (computes rotations and forces).
+    pub fn energy(&mut self) -> Energy {
+        self.element_stages(false, None)
+    }
+
+    /// The element stages shared by both integrators and [`Simulation::energy`]: rotations
+    /// (with `predict`, once per time step, the warm start repeats the last increment), then
+    /// elastic forces; returns the energies of the current state.
+    pub(super) fn element_stages(&mut self, predict: bool, observe: Option<&dyn Fn(Stage)>) -> Energy {
+        self.update_rotations_with(predict);
+        notify(observe, Stage::Rotations);
+        let plastic_step = predict.then_some(self.params.time_step);
+        let elastic = self.compute_forces(plastic_step);
+        let energy = Energy {
+            kinetic: self.kinetic_energy(),
+            elastic,
+            gravity: self.gravity_energy(),
+        };
+        notify(observe, Stage::Forces);
+        energy
+    }
+
+    /// Gathers free-vertex velocities into `ws.vel` and returns `K·v` in `ws.kv`.
+    pub(super) fn gather_velocity_and_kv(&mut self) {
+        let n = self.body.dofs.num_rows();
+        self.ws.vel.resize(3 * n, 0.0);
+        self.ws.kv.resize(3 * n, 0.0);
+        let vel = as_vec3_mut(&mut self.ws.vel);
+        for (r, &v) in self.body.dofs.vertex_of.iter().enumerate() {
+            vel[r] = self.state.v[v as usize];
+        }
+        self.k.mul_shifted(
+            &self.ws.vel,
+            &mut self.ws.kv,
+            0.0,
+            &self.body.mass_free,
+            1.0,
+            &mut self.ws.x32,
+        );
+    }
+}

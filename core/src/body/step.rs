@@ -1,0 +1,191 @@
+//! The one step of a [`Simulation`]: what goes in, what comes out, and the stages between.
+
+use super::{Simulation, Split};
+use crate::contact::ColliderLoad;
+use crate::params::{Integrator, SimError};
+use crate::solver::CgOutcome;
+use nalgebra::{Matrix3, Vector3};
+
+/// What one step takes besides the state: the external forces, and who watches the stages.
+#[derive(Clone, Copy, Default)]
+pub struct StepInput<'a> {
+    /// External force per vertex [N]: one per vertex, or none at all (empty).
+    pub forces: &'a [Vector3<f64>],
+    /// Called as each [`Stage`] ends (e.g. to time the stages; the core reads no clock).
+    pub observer: Option<&'a dyn Fn(Stage)>,
+}
+
+impl std::fmt::Debug for StepInput<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("StepInput")
+            .field("forces", &self.forces.len())
+            .field("observer", &self.observer.is_some())
+            .finish()
+    }
+}
+
+impl<'a> StepInput<'a> {
+    /// A step with these per-vertex forces (empty = none).
+    pub fn forces(forces: &'a [Vector3<f64>]) -> Self {
+        StepInput { forces, observer: None }
+    }
+}
+
+/// A stage of [`Simulation::step`], reported to the [`StepInput::observer`] when it ends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    /// Contact springs of the colliders for this step.
+    Contact,
+    /// Per-tet rotations (corotated) and rotated shape gradients.
+    Rotations,
+    /// Elastic forces and energies.
+    Forces,
+    /// Stiffness refill (implicit, or explicit with stiffness damping).
+    Refill,
+    /// Right-hand side and linear solve (implicit only).
+    Solve,
+    /// Velocity and position update.
+    Update,
+    /// Collider loads, fracture check and vertex splits.
+    Fracture,
+}
+
+/// Tells the observer, if any, that `stage` has ended.
+#[inline]
+pub(super) fn notify(observer: Option<&dyn Fn(Stage)>, stage: Stage) {
+    if let Some(f) = observer {
+        f(stage);
+    }
+}
+
+/// Energies at the start of a step [J].
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Energy {
+    pub kinetic: f64,
+    pub elastic: f64,
+    /// `−Σ m·g·(x − x0)`.
+    pub gravity: f64,
+}
+
+impl Energy {
+    pub fn total(&self) -> f64 {
+        self.kinetic + self.elastic + self.gravity
+    }
+}
+
+/// What one step did.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct StepReport {
+    /// Simulation time after the step [s].
+    pub time: f64,
+    /// Linear solve outcome (implicit only). A capped solve is applied as it stands.
+    pub cg: Option<CgOutcome>,
+    /// Energies at the start of the step.
+    pub energy: Energy,
+    /// The contact springs that acted during the step (one per contact point).
+    pub springs: Vec<VertexSpring>,
+    /// What each collider felt over the step, in [`Simulation::collider_names`] order.
+    pub loads: Vec<ColliderLoad>,
+    /// The vertex splits fracture made after the step (the mesh has changed when not empty).
+    pub splits: Vec<Split>,
+}
+
+/// A spring acting during a time step on a point of the body that moves with up to three
+/// vertices (`Σ weights[a]·x[vertices[a]]`: a vertex, or a point of a surface triangle),
+/// linearised at the start of the step (penalty contact): at the end of the step it pushes
+/// the point with `force − stiffness·(x_{n+1} − x_n) − damping·(v_{n+1} − velocity)`, shared by
+/// the vertices in proportion to their weights. The implicit step includes `stiffness` and
+/// `damping` in its matrix (stable for any stiffness); the explicit step applies
+/// `force − damping·(v_n − velocity)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VertexSpring {
+    pub vertices: [usize; 3],
+    /// Barycentric weights (≥ 0, summing to 1); a vertex spring is `[1, 0, 0]`.
+    pub weights: [f64; 3],
+    /// [N] force at the start of the step.
+    pub force: Vector3<f64>,
+    /// [N/m] symmetric positive semi-definite.
+    pub stiffness: Matrix3<f64>,
+    /// [N·s/m] symmetric positive semi-definite.
+    pub damping: Matrix3<f64>,
+    /// [m/s] velocity the damping is relative to (the collider's, at the point).
+    pub velocity: Vector3<f64>,
+}
+
+impl VertexSpring {
+    /// The point's velocity when the vertices move with `v`.
+    pub fn point_velocity(&self, v: &[Vector3<f64>]) -> Vector3<f64> {
+        (0..3).map(|a| v[self.vertices[a]] * self.weights[a]).sum()
+    }
+
+    /// The force it exerted over a step of length `h` that ended with vertex velocities `v`
+    /// (the point moved by `h·v_point`), as the implicit step applied it.
+    pub fn force_after(&self, h: f64, v: &[Vector3<f64>]) -> Vector3<f64> {
+        let vp = self.point_velocity(v);
+        self.force - self.stiffness * (vp * h) - self.damping * (vp - self.velocity)
+    }
+}
+
+impl Simulation {
+    /// Advances one time step: the colliders' contact springs for the step, the element
+    /// stages and the integrator, then the collider loads and the fracture check (which may
+    /// split vertices: see [`StepReport::splits`]). On error the state is as it was before the
+    /// step, except for an error of the fracture check, which comes after a completed step.
+    pub fn step(&mut self, input: &StepInput) -> Result<StepReport, SimError> {
+        self.check_forces(input.forces)?;
+        let observe = input.observer;
+        let (t, h) = (self.time(), self.params.time_step);
+        let mut contacts = std::mem::take(&mut self.contacts);
+        let springs = contacts.springs(
+            &self.params.contact,
+            &self.state.x,
+            &self.state.v,
+            &self.body.surface_vertices,
+            &self.body.surface,
+            t,
+            h,
+        );
+        let integrated = self.check_springs(springs).and_then(|()| {
+            notify(observe, Stage::Contact);
+            self.integrate(input.forces, springs, observe)
+        });
+        let used = if integrated.is_ok() {
+            springs.to_vec()
+        } else {
+            Vec::new()
+        };
+        if integrated.is_ok() {
+            contacts.finish_step(&self.params.contact, &self.state.x, &self.state.v, h);
+        }
+        self.contacts = contacts;
+        let mut report = integrated?;
+        report.time = self.time();
+        report.springs = used;
+        report.loads = self.contacts.loads().to_vec();
+        report.splits = self.fracture()?;
+        notify(observe, Stage::Fracture);
+        Ok(report)
+    }
+
+    /// One step of the integrator with the given springs. A refused step leaves the state as
+    /// it was (the plastic strains too).
+    fn integrate(
+        &mut self,
+        ext: &[Vector3<f64>],
+        springs: &[super::VertexSpring],
+        observe: Option<&dyn Fn(Stage)>,
+    ) -> Result<StepReport, SimError> {
+        let plastic = self.params.plasticity.enabled();
+        if plastic {
+            self.ws.backup_plastic.clone_from(&self.state.plastic);
+        }
+        let r = match self.params.integrator {
+            Integrator::ImplicitEuler => self.step_implicit(ext, springs, observe),
+            Integrator::ExplicitEuler => self.step_explicit(ext, springs, observe),
+        };
+        if r.is_err() && plastic {
+            self.state.plastic.clone_from(&self.ws.backup_plastic);
+        }
+        r
+    }
+}

@@ -1,0 +1,71 @@
+//! ductile-core: soft, elasto-plastic, breakable bodies simulated by corotated tetrahedral FEM,
+//! touched by kinematic rigid colliders with Coulomb friction.
+//!
+//! The core knows nothing of ROS, message types, files of parameters, clocks or logging: a
+//! [`Simulation`] takes a [`StepInput`] and returns a [`StepReport`]. Its parts:
+//!
+//! - meshes ([`TetMesh`], [`load_mesh`] for Gmsh and TetGen files) and the rest elements;
+//! - material models ([`ModelKind`]: linear, corotated, StVK) and [`Material`];
+//! - assembly into a block-sparse stiffness and its solvers ([`linalg`]: PCG with block-Jacobi
+//!   and an optional two-level coarse correction, sparse Cholesky);
+//! - integrators (backward and symplectic Euler) and Newton statics;
+//! - [`Plasticity`], brittle [`Fracture`] (vertex splits, [`topology`]) and stress queries;
+//! - contact with rigid [`Collider`]s (parry3d; every conversion is in one module).
+//!
+//! ```
+//! use ductile_core::{SimParams, Simulation, StepInput, TetMesh};
+//! use nalgebra::Vector3;
+//!
+//! // A 0.2 m bar clamped at x = 0, sagging under gravity.
+//! let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::new(0.2, 0.02, 0.02), [10, 1, 1]).unwrap();
+//! let clamp = mesh.vertices_in_box(&Vector3::repeat(-1e-9), &Vector3::new(1e-9, 1.0, 1.0));
+//! let mut sim = Simulation::new(mesh, &clamp, SimParams::default()).unwrap();
+//! for _ in 0..10 {
+//!     let report = sim.step(&StepInput::default()).unwrap();
+//!     assert!(report.cg.unwrap().converged());
+//! }
+//! assert!(sim.positions().iter().all(|p| p.z <= 0.02 + 1e-12));
+//! ```
+
+// Index loops over small fixed ranges (vertices of a tet, components) read like the formulas.
+#![allow(clippy::needless_range_loop)]
+
+mod body;
+mod coarse;
+mod contact;
+mod element;
+mod material;
+mod mesh;
+mod meshio;
+mod model;
+mod par;
+mod params;
+mod plasticity;
+mod solver;
+mod sparse;
+mod stress;
+pub mod topology;
+
+pub use body::step::{Energy, Stage, StepInput, StepReport, VertexSpring};
+pub use body::{ENERGY_GROWTH_LIMIT, Fracture, Simulation, Split, StaticReport, StaticSolver};
+pub use contact::{
+    Collider, ColliderError, ColliderLoad, ContactParams, MAX_COLLIDER_DISTANCE, MAX_COLLIDER_SIZE, MAX_COLLIDERS,
+    MAX_STAMP_LEAD, MAX_WAYPOINTS, STREAM_SMOOTHING, Shape, ShapeKind,
+};
+pub use element::RestElement;
+pub use material::{Material, MaterialError, hooke};
+pub use mesh::{LoadedMesh, MeshError, TET_FACES, TetMesh, boundary_faces, signed_volume};
+pub use meshio::{MeshFileError, load_mesh, parse_gmsh, parse_tetgen};
+pub use model::{ModelKind, Tangent, extract_rotation};
+pub use params::{Integrator, NewtonParams, Rayleigh, SimError, SimParams};
+pub use plasticity::{Plasticity, from_voigt, to_voigt};
+pub use solver::{CgOutcome, CgParams, CgStop, DirectError};
+pub use stress::{TetStress, von_mises};
+
+/// Sparse matrices and solvers, for tests and tools that work on the assembled operator.
+pub mod linalg {
+    pub use crate::body::{POSITION_ROUND_OFF, SINGLE_PRECISION_MIN_TOLERANCE, SINGLE_PRECISION_TOLERANCE_FACTOR};
+    pub use crate::coarse::CoarseSpace;
+    pub use crate::solver::{CgWorkspace, CholeskyFactor, ShiftedOperator, cholesky_solve, norm, pcg};
+    pub use crate::sparse::{BlockCsr, DofMap};
+}

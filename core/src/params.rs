@@ -1,0 +1,262 @@
+//! Everything a [`crate::Simulation`] needs besides its mesh, and the errors of the core.
+
+use crate::body::Fracture;
+use crate::contact::{ColliderError, ContactParams};
+use crate::material::{Material, MaterialError};
+use crate::model::ModelKind;
+use crate::plasticity::Plasticity;
+use crate::solver::{CgOutcome, CgParams, DirectError};
+use nalgebra::Vector3;
+
+/// Time integrator (`solver.integrator`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Integrator {
+    /// Backward Euler, one linear solve per step with the warped stiffness.
+    #[default]
+    ImplicitEuler,
+    /// Symplectic Euler: no solve, stable only below the element time-step limit.
+    ExplicitEuler,
+}
+
+impl Integrator {
+    pub const ALL: [Integrator; 2] = [Integrator::ImplicitEuler, Integrator::ExplicitEuler];
+
+    pub fn parse(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|i| i.name() == s)
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::ImplicitEuler => "implicit_euler",
+            Self::ExplicitEuler => "explicit_euler",
+        }
+    }
+}
+
+/// Rayleigh damping `C = α·M + β·K`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rayleigh {
+    /// Mass-proportional coefficient α [1/s] (`damping.mass`).
+    pub mass: f64,
+    /// Stiffness-proportional coefficient β [s] (`damping.stiffness`).
+    pub stiffness: f64,
+}
+
+impl Rayleigh {
+    /// No damping at all.
+    pub const NONE: Rayleigh = Rayleigh {
+        mass: 0.0,
+        stiffness: 0.0,
+    };
+}
+
+impl Default for Rayleigh {
+    /// α = 0.5 /s, β = 0: a light mass damping that lets a scene settle (the node's default).
+    fn default() -> Self {
+        Rayleigh {
+            mass: 0.5,
+            stiffness: 0.0,
+        }
+    }
+}
+
+/// Newton–Raphson settings for statics.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NewtonParams {
+    /// Stop when `‖f_ext + Mg − f_el‖ ≤ tolerance · ‖f_ext + Mg‖` (`solver.newton_tolerance`);
+    /// without load, relative to the initial residual.
+    pub tolerance: f64,
+    /// Iteration cap (`solver.newton_max_iterations`).
+    pub max_iterations: usize,
+}
+
+impl Default for NewtonParams {
+    fn default() -> Self {
+        Self {
+            tolerance: 1e-8,
+            max_iterations: 50,
+        }
+    }
+}
+
+/// Everything the simulation needs besides the mesh.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimParams {
+    pub material: Material,
+    pub plasticity: Plasticity,
+    pub fracture: Fracture,
+    pub model: ModelKind,
+    pub integrator: Integrator,
+    /// Fixed time step h [s].
+    pub time_step: f64,
+    /// Gravity [m/s²].
+    pub gravity: Vector3<f64>,
+    pub damping: Rayleigh,
+    pub cg: CgParams,
+    pub newton: NewtonParams,
+    pub contact: ContactParams,
+}
+
+impl Default for SimParams {
+    fn default() -> Self {
+        Self {
+            material: Material::default(),
+            plasticity: Plasticity::default(),
+            fracture: Fracture::default(),
+            model: ModelKind::default(),
+            integrator: Integrator::default(),
+            time_step: 1e-3,
+            gravity: Vector3::new(0.0, 0.0, -9.81),
+            damping: Rayleigh::default(),
+            cg: CgParams::default(),
+            newton: NewtonParams::default(),
+            contact: ContactParams::default(),
+        }
+    }
+}
+
+impl SimParams {
+    pub fn validate(&self) -> Result<(), SimError> {
+        self.material.validate()?;
+        if !(self.time_step.is_finite() && self.time_step > 0.0) {
+            return Err(SimError::TimeStep(self.time_step));
+        }
+        if !self.gravity.iter().all(|g| g.is_finite()) {
+            return Err(SimError::Gravity([self.gravity.x, self.gravity.y, self.gravity.z]));
+        }
+        let pl = &self.plasticity;
+        for (name, value) in [("yield", pl.yield_strain), ("creep", pl.creep), ("max", pl.max)] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(SimError::PlasticityValue { name, value });
+            }
+        }
+        if pl.enabled() && self.model == ModelKind::Stvk {
+            return Err(SimError::PlasticityModel);
+        }
+        if !(self.fracture.toughness.is_finite() && self.fracture.toughness > 0.0) {
+            return Err(SimError::Toughness(self.fracture.toughness));
+        }
+        if self.fracture.enabled && self.model == ModelKind::Stvk {
+            return Err(SimError::FractureModel);
+        }
+        for (name, value) in [("mass", self.damping.mass), ("stiffness", self.damping.stiffness)] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(SimError::Damping { name, value });
+            }
+        }
+        for (name, value) in [
+            ("cg_tolerance", self.cg.tolerance),
+            ("newton_tolerance", self.newton.tolerance),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(SimError::Tolerance { name, value });
+            }
+        }
+        for (name, value) in [
+            ("cg_max_iterations", self.cg.max_iterations),
+            ("newton_max_iterations", self.newton.max_iterations),
+        ] {
+            if value == 0 {
+                return Err(SimError::IterationCap { name, value });
+            }
+        }
+        self.contact.validate()
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    #[error(transparent)]
+    Material(#[from] MaterialError),
+    #[error("solver.time_step must be a finite value > 0 s, got {0}")]
+    TimeStep(f64),
+    #[error("gravity must be finite, got {0:?}")]
+    Gravity([f64; 3]),
+    #[error("damping.{name} must be finite and >= 0, got {value}")]
+    Damping { name: &'static str, value: f64 },
+    #[error("solver.{name} must be finite and > 0, got {value}")]
+    Tolerance { name: &'static str, value: f64 },
+    #[error("solver.{name} must be >= 1, got {value}")]
+    IterationCap { name: &'static str, value: usize },
+    #[error("contact.{name}: {reason}")]
+    Contact { name: &'static str, reason: String },
+    #[error("fixed vertex {vertex} is out of range (mesh has {count} vertices)")]
+    FixedOutOfRange { vertex: usize, count: usize },
+    #[error("state has {positions} positions and {velocities} velocities, expected {expected} of each")]
+    StateLength {
+        expected: usize,
+        positions: usize,
+        velocities: usize,
+    },
+    #[error("every vertex is fixed: nothing to simulate")]
+    AllFixed,
+    #[error("fracture produced an invalid mesh: {0}")]
+    Topology(String),
+    #[error("plasticity.{name} must be finite and >= 0, got {value}")]
+    PlasticityValue { name: &'static str, value: f64 },
+    #[error("plasticity works in a tet's unrotated frame: it needs solver.model corotated or linear, not stvk")]
+    PlasticityModel,
+    #[error("fracture.toughness must be finite and > 0, got {0}")]
+    Toughness(f64),
+    #[error("fracture works in a tet's unrotated frame: it needs solver.model corotated or linear, not stvk")]
+    FractureModel,
+    #[error("external forces: expected {expected} vectors (one per vertex) or none, got {got}")]
+    ForceCount { expected: usize, got: usize },
+    #[error("external force on vertex {vertex} is not finite: {force:?}")]
+    NonFiniteForce { vertex: usize, force: [f64; 3] },
+    #[error("spring on vertex {vertex}: {reason}")]
+    Spring { vertex: usize, reason: &'static str },
+    #[error(transparent)]
+    Collider(#[from] ColliderError),
+    #[error(
+        "explicit integration is unstable at time step {time_step} s (step {step}): mechanical energy {energy:e} J exceeds {limit:e} J; the step was not taken (estimated stable step {stable:e} s)"
+    )]
+    Unstable {
+        step: u64,
+        time_step: f64,
+        energy: f64,
+        limit: f64,
+        stable: f64,
+    },
+    #[error("the step produced a non-finite state ({0}); the step was not taken")]
+    NonFinite(&'static str),
+    #[error("linear solve failed: {0:?}; the step was not taken")]
+    Solve(CgOutcome),
+    #[error(transparent)]
+    Direct(#[from] DirectError),
+}
+
+impl SimError {
+    /// The parameter an invalid-parameter error is about (`material.youngs_modulus`, …), if it
+    /// is about one.
+    pub fn parameter(&self) -> Option<&'static str> {
+        Some(match self {
+            SimError::Material(MaterialError::YoungsModulus(_)) => "material.youngs_modulus",
+            SimError::Material(MaterialError::PoissonRatio(_)) => "material.poisson_ratio",
+            SimError::Material(MaterialError::Density(_)) => "material.density",
+            SimError::TimeStep(_) => "solver.time_step",
+            SimError::Gravity(_) => "gravity",
+            SimError::Damping { name: "mass", .. } => "damping.mass",
+            SimError::Damping { .. } => "damping.stiffness",
+            SimError::Tolerance {
+                name: "cg_tolerance", ..
+            } => "solver.cg_tolerance",
+            SimError::Tolerance { .. } => "solver.newton_tolerance",
+            SimError::IterationCap {
+                name: "cg_max_iterations",
+                ..
+            } => "solver.cg_max_iterations",
+            SimError::IterationCap { .. } => "solver.newton_max_iterations",
+            SimError::Contact { name: "stiffness", .. } => "contact.stiffness",
+            SimError::Contact { name: "damping", .. } => "contact.damping",
+            SimError::Contact { .. } => "contact.friction",
+            SimError::PlasticityValue { name: "yield", .. } => "plasticity.yield",
+            SimError::PlasticityValue { name: "creep", .. } => "plasticity.creep",
+            SimError::PlasticityValue { .. } => "plasticity.max",
+            SimError::PlasticityModel => "plasticity.yield",
+            SimError::Toughness(_) => "fracture.toughness",
+            SimError::FractureModel => "fracture.enabled",
+            _ => return None,
+        })
+    }
+}

@@ -1,0 +1,92 @@
+//! Helpers shared by the validation tests.
+#![allow(dead_code)]
+
+use ductile_core::{CgParams, SimParams, TetMesh};
+use nalgebra::Vector3;
+use std::path::PathBuf;
+
+/// Deterministic pseudo-random numbers in [-1, 1) (64-bit LCG), so tests are repeatable.
+pub struct Lcg(pub u64);
+
+impl Lcg {
+    pub fn next(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+    pub fn vec3(&mut self) -> Vector3<f64> {
+        Vector3::new(self.next(), self.next(), self.next())
+    }
+}
+
+/// A box mesh whose interior vertices are moved randomly by up to `amount` × cell size, so
+/// that no result can lean on the regular grid.
+pub fn distorted_box(size: Vector3<f64>, cells: [usize; 3], amount: f64, seed: u64) -> TetMesh {
+    let mesh = TetMesh::generate_box(Vector3::zeros(), size, cells).unwrap();
+    let boundary = mesh.boundary_vertices();
+    let h = Vector3::new(
+        size.x / cells[0] as f64,
+        size.y / cells[1] as f64,
+        size.z / cells[2] as f64,
+    );
+    let mut rng = Lcg(seed);
+    let mut v = mesh.vertices().to_vec();
+    for (i, p) in v.iter_mut().enumerate() {
+        let d = rng.vec3();
+        if boundary.binary_search(&i).is_err() {
+            *p += d.component_mul(&h) * amount;
+        }
+    }
+    TetMesh::new(v, mesh.tets().to_vec()).unwrap()
+}
+
+pub fn meshes_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../data/meshes")
+}
+
+/// Parameters with no gravity and a tight CG tolerance.
+pub fn quiet_params() -> SimParams {
+    let mut p = SimParams {
+        damping: ductile_core::Rayleigh::NONE,
+        ..SimParams::default()
+    };
+    p.gravity = Vector3::zeros();
+    p.cg.tolerance = 1e-12;
+    p.cg.max_iterations = 10_000;
+    p
+}
+
+/// Area-weighted nodal loads of a uniform traction `t` [Pa] on the boundary triangles whose
+/// vertices all satisfy `on_face` (consistent loads of linear triangles: 1/3 of t·A each).
+pub fn traction_loads(mesh: &TetMesh, t: Vector3<f64>, on_face: impl Fn(&Vector3<f64>) -> bool) -> Vec<Vector3<f64>> {
+    let x = mesh.vertices();
+    let mut f = vec![Vector3::zeros(); x.len()];
+    for tri in mesh.boundary_faces() {
+        if tri.iter().all(|&i| on_face(&x[i])) {
+            let area = 0.5 * (x[tri[1]] - x[tri[0]]).cross(&(x[tri[2]] - x[tri[0]])).norm();
+            for &i in &tri {
+                f[i] += t * (area / 3.0);
+            }
+        }
+    }
+    f
+}
+
+/// Vertices with |x_axis − value| ≤ 1e-9.
+pub fn on_plane(mesh: &TetMesh, axis: usize, value: f64) -> Vec<usize> {
+    (0..mesh.num_vertices())
+        .filter(|&i| (mesh.vertices()[i][axis] - value).abs() <= 1e-9)
+        .collect()
+}
+
+/// CG settings with block-Jacobi alone.
+pub fn cg_params(tolerance: f64, max_iterations: usize) -> CgParams {
+    CgParams {
+        tolerance,
+        max_iterations,
+        two_level: false,
+        ..CgParams::default()
+    }
+}
