@@ -9,17 +9,17 @@
 //!
 //! `cargo bench --bench contact` (medians over 200 samples, with p10–p90).
 
-use ductile::colliders::{ContactParams, ParallelGripper, collider};
+#[path = "../core/benches/common/mod.rs"]
+mod common;
+
+use common::spread as median;
+use ductile::colliders::{ParallelGripper, collider};
 use ductile::msgs::{GripperState, SolidPrimitive};
 use ductile::session::Session;
-use ductile_core::{SimParams, TetMesh, load_mesh};
+use ductile_core::{SimParams, Stage, StepInput, TetMesh, load_mesh};
 use nalgebra::Vector3;
+use std::cell::Cell;
 use std::time::Instant;
-
-fn median(mut v: Vec<f64>) -> (f64, f64, f64) {
-    v.sort_by(f64::total_cmp);
-    (v[v.len() / 2], v[v.len() / 10], v[v.len() * 9 / 10])
-}
 
 fn main() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/meshes/clamped_bar.msh");
@@ -34,17 +34,15 @@ fn main() {
     let (nv, nt) = (mesh.num_vertices(), mesh.num_tets());
     let mut p = SimParams::default();
     p.damping.mass = 5.0;
+    p.contact.friction = 0.8;
     let mut s = Session::new(mesh, &[], p, "world", 1000.0).unwrap();
-    s.set_contact_params(ContactParams {
-        friction: 0.8,
-        ..Default::default()
-    });
     s.set_static_colliders(&[collider(
         "table",
         SolidPrimitive::BOX,
         &[0.5, 0.5, 0.02],
         Vector3::new(0.0, 0.0, -0.01),
-    )]);
+    )])
+    .unwrap();
     for _ in 0..300 {
         s.step().unwrap();
     }
@@ -68,22 +66,11 @@ fn main() {
     assert!(held > 0 && l[2].count == 0, "the bar is not held up: {l:?}");
     let mut free = s.clone();
     free.apply_gripper(&GripperState::default()).unwrap();
-    free.set_static_colliders(&[]);
-    assert!(free.contacts().is_empty());
+    free.set_static_colliders(&[]).unwrap();
+    assert!(free.sim().collider_names().next().is_none());
 
     // The contact springs of the next step; their forces at its start, as loads.
-    let next = s
-        .contacts()
-        .clone()
-        .springs(
-            s.sim().positions(),
-            s.sim().velocities(),
-            s.surface_vertices(),
-            s.surface(),
-            s.time(),
-            1e-3,
-        )
-        .to_vec();
+    let next = s.clone().step().unwrap().0.springs;
     let mut loads = vec![Vector3::zeros(); nv];
     for sp in &next {
         for a in 0..3 {
@@ -95,7 +82,7 @@ fn main() {
     for _ in 0..200 {
         let mut l = s.sim().clone();
         let t = Instant::now();
-        let r = l.step(&loads).unwrap();
+        let r = l.step(&StepInput::forces(&loads)).unwrap();
         as_loads.push(t.elapsed().as_secs_f64() * 1e3);
         it_loads.push(r.cg.unwrap().iterations as f64);
         let mut a = s.clone();
@@ -109,16 +96,27 @@ fn main() {
         without.push(t.elapsed().as_secs_f64() * 1e3);
         it_without.push(r.cg.unwrap().iterations as f64);
     }
-    // The contact stages alone: detection and springs, then the loads after the step.
+    // The contact stages alone: detection and springs (up to the end of the contact stage),
+    // then the loads after the step (from the end of the update; fracture is off).
     let mut stages = Vec::new();
     for _ in 0..200 {
-        let mut c = s.contacts().clone();
-        let (x, v) = (s.sim().positions(), s.sim().velocities());
-        let t = Instant::now();
-        let n = c.springs(x, v, s.surface_vertices(), s.surface(), s.time(), 1e-3).len();
-        c.finish_step(x, v, 1e-3);
-        stages.push(t.elapsed().as_secs_f64() * 1e3);
-        assert_eq!(n as u32, held);
+        let mut c = s.sim().clone();
+        let (start, contact, update) = (Cell::new(Instant::now()), Cell::new(0.0), Cell::new(None));
+        let observer = |stage: Stage| match stage {
+            Stage::Contact => contact.set(start.get().elapsed().as_secs_f64() * 1e3),
+            Stage::Update => update.set(Some(Instant::now())),
+            _ => {}
+        };
+        start.set(Instant::now());
+        let r = c
+            .step(&StepInput {
+                forces: &[],
+                observer: Some(&observer),
+            })
+            .unwrap();
+        let loads_ms = update.get().unwrap().elapsed().as_secs_f64() * 1e3;
+        stages.push(contact.get() + loads_ms);
+        assert_eq!(r.springs.len() as u32, held);
     }
     // Steady holding, consecutive steps: by the grasp, and by fixing the vertices the fingers
     // touch where they are (Dirichlet; no contact at all).
@@ -138,7 +136,7 @@ fn main() {
     let (mut steady_grasp, mut steady_pinned, mut it_sg, mut it_sp) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for _ in 0..50 {
         grasp.step().unwrap();
-        pinned.step(&[]).unwrap();
+        pinned.step(&StepInput::default()).unwrap();
     }
     for _ in 0..300 {
         let t = Instant::now();
@@ -146,7 +144,7 @@ fn main() {
         steady_grasp.push(t.elapsed().as_secs_f64() * 1e3);
         it_sg.push(r.cg.unwrap().iterations as f64);
         let t = Instant::now();
-        let r = pinned.step(&[]).unwrap();
+        let r = pinned.step(&StepInput::default()).unwrap();
         steady_pinned.push(t.elapsed().as_secs_f64() * 1e3);
         it_sp.push(r.cg.unwrap().iterations as f64);
     }

@@ -14,11 +14,10 @@ mod ros;
 use ductile::config::Params;
 use ductile::msgs::*;
 use ros::*;
+#[path = "../core/benches/common/mod.rs"]
+mod common;
+use common::Samples;
 use std::time::{Duration as StdDuration, Instant};
-
-fn percentile(sorted: &[f64], p: f64) -> f64 {
-    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
-}
 
 fn run(rtf: f64, samples: usize, run_index: usize) -> [f64; 4] {
     let mesh = concat!(env!("CARGO_MANIFEST_DIR"), "/data/meshes/clamped_bar.msh");
@@ -88,13 +87,8 @@ fn run(rtf: f64, samples: usize, run_index: usize) -> [f64; 4] {
     }
     drop(c);
     node.stop().unwrap();
-    lat.sort_by(f64::total_cmp);
-    [
-        percentile(&lat, 0.5),
-        percentile(&lat, 0.9),
-        percentile(&lat, 0.99),
-        *lat.last().unwrap(),
-    ]
+    let lat = Samples::new(lat);
+    [lat.median(), lat.percentile(0.9), lat.percentile(0.99), lat.max()]
 }
 
 fn main() {
@@ -116,10 +110,7 @@ fn main() {
             println!("{rtf:>8} {r:>4} {p50:>9.3} {p90:>9.3} {p99:>9.3} {max:>9.3}");
             p50s.push(p50);
         }
-        p50s.sort_by(f64::total_cmp);
-        println!(
-            "{rtf:>8} p50 median {:.3} ms, spread over runs {:.3}–{:.3} ms",
-            p50s[1], p50s[0], p50s[2]
-        );
+        let (m, lo, hi) = Samples::new(p50s).range();
+        println!("{rtf:>8} p50 median {m:.3} ms, spread over runs {lo:.3}–{hi:.3} ms");
     }
 }

@@ -16,9 +16,13 @@ use ductile::session::Session;
 use ductile::topics::NodeTopic;
 use std::time::Instant;
 
-fn median_spread(mut v: Vec<f64>) -> (f64, f64, f64) {
-    v.sort_by(f64::total_cmp);
-    (v[v.len() / 2], v[0], v[v.len() - 1])
+#[path = "../core/benches/common/mod.rs"]
+mod common;
+use common::Samples;
+
+/// `(median, min, max)`.
+fn median_spread(v: Vec<f64>) -> (f64, f64, f64) {
+    Samples::new(v).range()
 }
 
 fn beam() -> Params {

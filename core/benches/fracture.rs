@@ -6,9 +6,12 @@
 //!
 //! `cargo bench --bench fracture` (medians over repeated runs, with the spread).
 
-use ductile_core::StepInput;
-use ductile_core::{Fracture, SimParams, Simulation, TetMesh};
+mod common;
+
+use common::spread;
+use ductile_core::{Fracture, SimParams, Simulation, Stage, StepInput, TetMesh};
 use nalgebra::Vector3;
+use std::cell::Cell;
 use std::time::Instant;
 
 fn beam(toughness: f64) -> (Simulation, Vec<Vector3<f64>>) {
@@ -36,29 +39,34 @@ fn beam(toughness: f64) -> (Simulation, Vec<Vector3<f64>>) {
     (Simulation::new(mesh, &clamp, p).unwrap(), load)
 }
 
-fn median(mut v: Vec<f64>) -> (f64, f64, f64) {
-    v.sort_by(f64::total_cmp);
-    (v[v.len() / 2], v[v.len() / 10], v[v.len() * 9 / 10])
+/// The same simulation with the fracture check off.
+fn without_check(sim: &Simulation) -> Simulation {
+    let mut plain = sim.clone();
+    let mut p = *plain.params();
+    p.fracture.enabled = false;
+    plain.set_params(p).unwrap();
+    plain
 }
 
 fn main() {
     // Plain steps and steps with a check that finds nothing (toughness out of reach).
-    let (mut sim, load) = beam(1e12);
+    let (mut checked_sim, load) = beam(1e12);
+    let step = |sim: &mut Simulation| sim.step(&StepInput::forces(&load)).unwrap();
     for _ in 0..20 {
-        sim.step(&StepInput::forces(&load)).unwrap();
+        step(&mut checked_sim);
     }
+    let mut plain_sim = without_check(&checked_sim);
     let (mut plain, mut checked) = (Vec::new(), Vec::new());
     for _ in 0..40 {
         let t = Instant::now();
-        sim.step(&StepInput::forces(&load)).unwrap();
+        step(&mut plain_sim);
         plain.push(t.elapsed().as_secs_f64() * 1e3);
         let t = Instant::now();
-        sim.step(&StepInput::forces(&load)).unwrap();
-        assert!(sim.fracture().unwrap().is_empty());
+        assert!(step(&mut checked_sim).splits.is_empty());
         checked.push(t.elapsed().as_secs_f64() * 1e3);
     }
-    let (p, p10, p90) = median(plain);
-    let (c, c10, c90) = median(checked);
+    let (p, p10, p90) = spread(plain);
+    let (c, c10, c90) = spread(checked);
     println!("12,960 tets, 2,989 vertices, 2 threads available");
     println!("  plain step                      {p:7.2} ms ({p10:.2}–{p90:.2})");
     println!(
@@ -66,34 +74,44 @@ fn main() {
         c / p
     );
     // Split steps, compared with plain steps from the same state: run until the check first
-    // splits, keeping the state before that step; from clones of it, time the step alone and
-    // the step with the check that splits (and the rebuild).
+    // splits, keeping the state before that step; from clones of it, time the step without
+    // the check, and the step with the check that splits (and the rebuild, from the end of
+    // the update to the end of the fracture stage).
     let (mut sim, load) = beam(1.5e4);
     let before = loop {
         let saved = sim.clone();
-        sim.step(&StepInput::forces(&load)).unwrap();
-        if !sim.fracture().unwrap().is_empty() {
+        if !sim.step(&StepInput::forces(&load)).unwrap().splits.is_empty() {
             break saved;
         }
         assert!(sim.time() < 3.0, "no split within 3 s");
     };
     let (mut same_plain, mut split, mut rebuild) = (Vec::new(), Vec::new(), Vec::new());
     for _ in 0..7 {
-        let mut a = before.clone();
+        let mut a = without_check(&before);
         let t = Instant::now();
         a.step(&StepInput::forces(&load)).unwrap();
         same_plain.push(t.elapsed().as_secs_f64() * 1e3);
         let mut b = before.clone();
+        let updated = Cell::new(None);
+        let observer = |stage: Stage| {
+            if stage == Stage::Update {
+                updated.set(Some(Instant::now()));
+            }
+        };
         let t = Instant::now();
-        b.step(&StepInput::forces(&load)).unwrap();
-        let t2 = Instant::now();
-        assert_eq!(b.fracture().unwrap().len(), 1);
-        rebuild.push(t2.elapsed().as_secs_f64() * 1e3);
+        let r = b
+            .step(&StepInput {
+                forces: &load,
+                observer: Some(&observer),
+            })
+            .unwrap();
         split.push(t.elapsed().as_secs_f64() * 1e3);
+        rebuild.push(updated.get().unwrap().elapsed().as_secs_f64() * 1e3);
+        assert_eq!(r.splits.len(), 1);
     }
-    let (q, q10, q90) = median(same_plain);
-    let (s, s10, s90) = median(split);
-    let (r, r10, r90) = median(rebuild);
+    let (q, q10, q90) = spread(same_plain);
+    let (s, s10, s90) = spread(split);
+    let (r, r10, r90) = spread(rebuild);
     println!("  from the state before the first split (7 clones each):");
     println!("    that step, no check            {q:7.2} ms ({q10:.2}–{q90:.2})");
     println!(

@@ -10,8 +10,10 @@
 //! after 20 warm-up steps; `DUCTILE_BENCH_ONLY=0|1|2` runs one grid, on `DUCTILE_BENCH_THREADS` threads (default 1), with `DUCTILE_BENCH_TWO_LEVEL=1`
 //! the two-level correction).
 
-use ductile_core::StepInput;
-use ductile_core::{SimParams, Simulation, Stage, TetMesh};
+mod common;
+
+use common::Samples;
+use ductile_core::{SimParams, Simulation, Stage, StepInput, TetMesh};
 use nalgebra::Vector3;
 use std::cell::Cell;
 use std::time::{Duration, Instant};
@@ -26,11 +28,6 @@ struct Row {
     p90: f64,
     cg: f64,
     stages: [f64; 4],
-}
-
-fn percentile(v: &mut [f64], q: f64) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
 fn run(cells: [usize; 3], threads: usize, warmup: usize, steps: usize) -> Row {
@@ -95,13 +92,14 @@ fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_
                 st[k].push(ms(t[k]));
             }
         }
+        let (median, p10, p90) = Samples::new(total).spread();
         Row {
             tets,
-            median: percentile(&mut total, 0.5),
-            p10: percentile(&mut total, 0.1),
-            p90: percentile(&mut total, 0.9),
+            median,
+            p10,
+            p90,
             cg: iters as f64 / steps as f64,
-            stages: st.map(|mut v| percentile(&mut v, 0.5)),
+            stages: st.map(|v| Samples::new(v).median()),
         }
     })
 }
