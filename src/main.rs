@@ -61,6 +61,12 @@ enum Command {
         #[arg(long, default_value_t = 10, value_name = "K")]
         every: u64,
     },
+    /// List every parameter: type, default, unit, range, whether it changes at run time.
+    Parameters {
+        /// As the Markdown table of the README.
+        #[arg(long)]
+        markdown: bool,
+    },
     /// Replay the inputs of a recorded rosbag2 (MCAP) directory headless and record the outputs.
     #[cfg(feature = "record")]
     Replay {
@@ -188,6 +194,50 @@ impl<S> tracing_subscriber::layer::Filter<S> for Benign {
     }
 }
 
+/// `ductile parameters`: the declared parameters, one per line (or the README's table). A
+/// closed pipe (`| head`) ends the listing quietly.
+fn parameters(markdown: bool) {
+    use ductile::config::{PARAMS, default_text, number_text};
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    if markdown {
+        let _ = out.write_all(ductile::config::markdown_table().as_bytes());
+        return;
+    }
+    for s in PARAMS {
+        let range = s
+            .range
+            .map(|(lo, hi)| format!(" in [{}, {}]", number_text(lo), number_text(hi)))
+            .unwrap_or_default();
+        let choices = if s.choices.is_empty() {
+            String::new()
+        } else {
+            format!(" one of {}", s.choices.join("|"))
+        };
+        let unit = if s.unit.is_empty() {
+            String::new()
+        } else {
+            format!(" [{}]", s.unit)
+        };
+        let line = writeln!(
+            out,
+            "{} ({}{unit}, default {}{range}{choices}; {}): {}",
+            s.name,
+            s.kind().name(),
+            default_text(&s.default),
+            if s.runtime {
+                "settable at run time"
+            } else {
+                "fixed while running"
+            },
+            s.description
+        );
+        if line.is_err() {
+            return;
+        }
+    }
+}
+
 #[cfg(feature = "ros")]
 fn run_node(ros: &ductile::rosargs::RosArgs) -> Result<()> {
     use std::sync::Arc;
@@ -221,6 +271,7 @@ fn run() -> Result<()> {
         bail!("--ros-args apply to the node only; headless commands take --params-file and -p directly");
     }
     match command {
+        Command::Parameters { markdown } => parameters(markdown),
         #[cfg(feature = "record")]
         Command::Replay {
             in_bag,

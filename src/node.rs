@@ -1027,10 +1027,10 @@ fn describe(name: &str) -> raw::ParameterDescriptor {
     let Ok(spec) = spec_of(name) else {
         return empty(name, raw::ParameterType::NOT_SET, "unknown parameter", true);
     };
-    let mut d = empty(name, ros_type_code(spec.kind), spec.description, !spec.runtime);
+    let mut d = empty(name, ros_type_code(spec.kind()), &spec.described(), !spec.runtime);
     let mut constraints = Vec::new();
     if let Some((lo, hi)) = spec.range {
-        match spec.kind {
+        match spec.kind() {
             Kind::Int | Kind::IntArray => d.integer_range.push(raw::IntegerRange {
                 from_value: lo as i64,
                 to_value: hi as i64,

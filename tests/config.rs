@@ -5,10 +5,10 @@ use ductile_core::{Integrator, ModelKind};
 use std::path::Path;
 
 #[test]
-fn default_file_declares_every_parameter_and_builds_the_scene() {
+fn the_declared_defaults_build_the_scene() {
     let p = Params::defaults();
     for s in param_specs() {
-        assert!(p.get(s.name).is_some(), "config/default.yaml lacks '{}'", s.name);
+        assert!(p.get(s.name).is_some(), "no default for '{}'", s.name);
     }
     let scene = Scene::from_params(&p).unwrap();
     assert_eq!(scene.world_frame, "world");

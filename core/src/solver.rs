@@ -33,7 +33,7 @@ impl Default for CgParams {
     fn default() -> Self {
         Self {
             tolerance: 1e-6,
-            max_iterations: 500,
+            max_iterations: 200,
             two_level: false,
             absolute_floor: 0.0,
             two_level_min_vertices: 6000,

@@ -1,0 +1,419 @@
+//! Scene parameters: the ROS 2 parameter file (`ductile: ros__parameters: …`) shared by the
+//! node and the headless commands, and `-p name:=value` overrides, checked against the one
+//! table of declared parameters ([`PARAMS`]); and the [`Scene`] they describe.
+
+mod scene;
+mod table;
+
+pub use scene::{MeshSpec, Scene, sim_params, static_colliders};
+pub use table::{Init, Kind, PARAMS, ParamSpec, Target, default_text, markdown_table, number_text};
+
+use nalgebra::Vector3;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// A parameter value (the ROS 2 parameter types used here).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Value {
+    Bool(bool),
+    Int(i64),
+    Double(f64),
+    String(String),
+    IntArray(Vec<i64>),
+    DoubleArray(Vec<f64>),
+    StringArray(Vec<String>),
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("{path}: {message}")]
+    Yaml { path: String, message: String },
+    #[error("{path}: {message}")]
+    Layout { path: String, message: String },
+    #[error("unknown parameter '{key}'{}", suggestion.as_ref().map(|s| format!(" (did you mean '{s}'?)")).unwrap_or_default())]
+    Unknown { key: String, suggestion: Option<String> },
+    #[error("parameter '{key}' must be a {expected}, got {found}")]
+    Type {
+        key: String,
+        expected: &'static str,
+        found: String,
+    },
+    #[error("parameter '{key}' = {value} is out of range [{lo}, {hi}]")]
+    Range { key: String, value: f64, lo: f64, hi: f64 },
+    #[error("parameter '{key}' must have {expected} elements, got {got}")]
+    Length { key: String, expected: usize, got: usize },
+    #[error("parameter '{key}' = '{value}' is not one of {choices:?}")]
+    Choice {
+        key: String,
+        value: String,
+        choices: &'static [&'static str],
+    },
+    #[error("parameter '{key}': {message}")]
+    Invalid { key: String, message: String },
+    #[error("override '{arg}' must have the form name:=value")]
+    Override { arg: String },
+    #[error("cannot read parameter file {path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("mesh.file: {0}")]
+    Mesh(#[from] ductile_core::MeshFileError),
+}
+
+/// Every declared parameter, in the order of `config/default.yaml`.
+pub fn param_specs() -> &'static [ParamSpec] {
+    PARAMS
+}
+
+/// The declared parameter `key`, or an error naming the closest declared name.
+pub fn spec_of(key: &str) -> Result<&'static ParamSpec, ConfigError> {
+    let specs = param_specs();
+    specs.iter().find(|s| s.name == key).ok_or_else(|| {
+        let suggestion = specs
+            .iter()
+            .map(|s| (edit_distance(key, s.name), s.name))
+            .min()
+            .filter(|(d, _)| *d <= 4)
+            .map(|(_, n)| n.to_string());
+        ConfigError::Unknown {
+            key: key.into(),
+            suggestion,
+        }
+    })
+}
+
+/// Typed parameter values by dotted name.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Params {
+    values: BTreeMap<String, Value>,
+}
+
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut cur = vec![i + 1];
+        for (j, cb) in b.iter().enumerate() {
+            cur.push((prev[j] + usize::from(ca != *cb)).min(prev[j + 1] + 1).min(cur[j] + 1));
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}
+
+fn describe(v: &serde_yaml::Value) -> String {
+    serde_yaml::to_string(v)
+        .map(|s| s.trim().to_string())
+        .unwrap_or_else(|_| "?".into())
+}
+
+/// Converts a YAML value to the declared kind (an integer is accepted for a double).
+fn convert(key: &str, spec: &ParamSpec, v: &serde_yaml::Value) -> Result<Value, ConfigError> {
+    use serde_yaml::Value as Y;
+    let type_err = || ConfigError::Type {
+        key: key.into(),
+        expected: spec.kind().name(),
+        found: describe(v),
+    };
+    let num = |y: &Y| -> Option<f64> { y.as_f64().or_else(|| y.as_i64().map(|i| i as f64)) };
+    let seq = || v.as_sequence().ok_or_else(type_err);
+    let value = match spec.kind() {
+        Kind::Bool => Value::Bool(v.as_bool().ok_or_else(type_err)?),
+        Kind::Int => Value::Int(v.as_i64().ok_or_else(type_err)?),
+        Kind::Double => Value::Double(num(v).ok_or_else(type_err)?),
+        Kind::String => Value::String(v.as_str().ok_or_else(type_err)?.to_string()),
+        Kind::IntArray => Value::IntArray(
+            seq()?
+                .iter()
+                .map(|e| e.as_i64().ok_or_else(type_err))
+                .collect::<Result<_, _>>()?,
+        ),
+        Kind::DoubleArray => Value::DoubleArray(
+            seq()?
+                .iter()
+                .map(|e| num(e).ok_or_else(type_err))
+                .collect::<Result<_, _>>()?,
+        ),
+        Kind::StringArray => Value::StringArray(
+            seq()?
+                .iter()
+                .map(|e| e.as_str().map(str::to_string).ok_or_else(type_err))
+                .collect::<Result<_, _>>()?,
+        ),
+    };
+    check(key, spec, &value)?;
+    Ok(value)
+}
+
+/// Range, length and choice checks of a typed value.
+pub fn check(key: &str, spec: &ParamSpec, value: &Value) -> Result<(), ConfigError> {
+    let in_range = |x: f64| -> Result<(), ConfigError> {
+        if !x.is_finite() {
+            return Err(ConfigError::Invalid {
+                key: key.into(),
+                message: format!("{x} is not a finite number"),
+            });
+        }
+        if let Some((lo, hi)) = spec.range
+            && (x < lo || x > hi)
+        {
+            return Err(ConfigError::Range {
+                key: key.into(),
+                value: x,
+                lo,
+                hi,
+            });
+        }
+        Ok(())
+    };
+    let len = |n: usize| -> Result<(), ConfigError> {
+        match spec.len {
+            Some(e) if e != n => Err(ConfigError::Length {
+                key: key.into(),
+                expected: e,
+                got: n,
+            }),
+            _ => Ok(()),
+        }
+    };
+    match value {
+        Value::Int(i) => in_range(*i as f64),
+        Value::Double(d) => in_range(*d),
+        Value::IntArray(a) => {
+            len(a.len())?;
+            a.iter().try_for_each(|&x| in_range(x as f64))
+        }
+        Value::DoubleArray(a) => {
+            len(a.len())?;
+            a.iter().try_for_each(|&x| in_range(x))
+        }
+        Value::StringArray(a) => len(a.len()),
+        Value::String(s) if !spec.choices.is_empty() && !spec.choices.contains(&s.as_str()) => {
+            Err(ConfigError::Choice {
+                key: key.into(),
+                value: s.clone(),
+                choices: spec.choices,
+            })
+        }
+        _ => Ok(()),
+    }
+}
+
+fn flatten(prefix: &str, v: &serde_yaml::Value, out: &mut Vec<(String, serde_yaml::Value)>) {
+    match v {
+        serde_yaml::Value::Mapping(m) => {
+            for (k, v) in m {
+                let k = match k {
+                    serde_yaml::Value::String(s) => s.clone(),
+                    other => describe(other),
+                };
+                let name = if prefix.is_empty() { k } else { format!("{prefix}.{k}") };
+                flatten(&name, v, out);
+            }
+        }
+        other => out.push((prefix.to_string(), other.clone())),
+    }
+}
+
+impl Params {
+    /// The declared defaults of every parameter (what `config/default.yaml` lists).
+    pub fn defaults() -> Self {
+        Params {
+            values: PARAMS.iter().map(|s| (s.name.to_string(), s.default.value())).collect(),
+        }
+    }
+
+    /// Parses a ROS 2 parameter file for node `node` (sections `node`, `/node` and `/**` apply,
+    /// in that order of precedence) on top of `base` (or of nothing).
+    pub fn parse_file_text(text: &str, path: &str, node: &str, base: Option<&Params>) -> Result<Self, ConfigError> {
+        let doc: serde_yaml::Value = serde_yaml::from_str(text).map_err(|e| ConfigError::Yaml {
+            path: path.into(),
+            message: e.to_string(),
+        })?;
+        let layout = |m: &str| ConfigError::Layout {
+            path: path.into(),
+            message: m.into(),
+        };
+        let top = doc
+            .as_mapping()
+            .ok_or_else(|| layout("expected a mapping `<node name>: ros__parameters: …`"))?;
+        let mut out = base.cloned().unwrap_or(Params {
+            values: BTreeMap::new(),
+        });
+        let node_trim = node.trim_start_matches('/');
+        let mut matched = false;
+        for section in ["/**".to_string(), format!("/{node_trim}"), node_trim.to_string()] {
+            let Some(body) = top.get(serde_yaml::Value::String(section.clone())) else {
+                continue;
+            };
+            matched = true;
+            let params = body
+                .as_mapping()
+                .and_then(|m| m.get(serde_yaml::Value::String("ros__parameters".into())))
+                .ok_or_else(|| layout(&format!("section '{section}' has no 'ros__parameters' mapping")))?;
+            let mut flat = Vec::new();
+            flatten("", params, &mut flat);
+            for (k, v) in flat {
+                out.set_yaml(&k, &v)?;
+            }
+        }
+        if !matched {
+            let names: Vec<String> = top.keys().map(describe).collect();
+            return Err(layout(&format!(
+                "no section for node '{node_trim}' (found {names:?}; expected '{node_trim}' or '/**')"
+            )));
+        }
+        Ok(out)
+    }
+
+    /// Reads a parameter file on top of `self`.
+    pub fn with_file(&self, path: &Path, node: &str) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::parse_file_text(&text, &path.display().to_string(), node, Some(self))
+    }
+
+    /// Applies one `name:=value` override (value in YAML syntax: `2.0e6`, `[1, 2, 3]`, `true`).
+    pub fn apply_override(&mut self, arg: &str) -> Result<(), ConfigError> {
+        let (k, v) = arg
+            .split_once(":=")
+            .ok_or_else(|| ConfigError::Override { arg: arg.into() })?;
+        let v: serde_yaml::Value = serde_yaml::from_str(v).map_err(|_| ConfigError::Override { arg: arg.into() })?;
+        // An empty value (`name:=`) is YAML null: treat it as an empty string or list.
+        let v = if v.is_null() {
+            serde_yaml::Value::String(String::new())
+        } else {
+            v
+        };
+        self.set_yaml(k.trim(), &v)
+    }
+
+    fn set_yaml(&mut self, key: &str, v: &serde_yaml::Value) -> Result<(), ConfigError> {
+        let spec = spec_of(key)?;
+        // An empty string where an array is expected is an empty array.
+        let empty_seq = serde_yaml::Value::Sequence(vec![]);
+        let v = if matches!(spec.kind(), Kind::IntArray | Kind::DoubleArray | Kind::StringArray)
+            && v.as_str() == Some("")
+        {
+            &empty_seq
+        } else {
+            v
+        };
+        let value = convert(key, spec, v)?;
+        self.values.insert(key.to_string(), value);
+        Ok(())
+    }
+
+    pub fn get(&self, key: &str) -> Option<&Value> {
+        self.values.get(key)
+    }
+
+    /// Every value, by name.
+    pub fn iter(&self) -> impl Iterator<Item = (&str, &Value)> {
+        self.values.iter().map(|(k, v)| (k.as_str(), v))
+    }
+
+    /// Sets a typed value after the declared type, range, length and choice checks (an
+    /// integer is accepted for a double).
+    pub fn set_value(&mut self, key: &str, value: Value) -> Result<(), ConfigError> {
+        let spec = spec_of(key)?;
+        let value = match (spec.kind(), value) {
+            (Kind::Double, Value::Int(i)) => Value::Double(i as f64),
+            (Kind::DoubleArray, Value::IntArray(a)) => Value::DoubleArray(a.into_iter().map(|i| i as f64).collect()),
+            (_, v) => v,
+        };
+        let kind_ok = matches!(
+            (spec.kind(), &value),
+            (Kind::Bool, Value::Bool(_))
+                | (Kind::Int, Value::Int(_))
+                | (Kind::Double, Value::Double(_))
+                | (Kind::String, Value::String(_))
+                | (Kind::IntArray, Value::IntArray(_))
+                | (Kind::DoubleArray, Value::DoubleArray(_))
+                | (Kind::StringArray, Value::StringArray(_))
+        );
+        if !kind_ok {
+            return Err(ConfigError::Type {
+                key: key.into(),
+                expected: spec.kind().name(),
+                found: format!("{value:?}"),
+            });
+        }
+        check(key, spec, &value)?;
+        self.values.insert(key.to_string(), value);
+        Ok(())
+    }
+
+    fn missing(key: &str) -> ConfigError {
+        ConfigError::Invalid {
+            key: key.into(),
+            message: "is required but not set".into(),
+        }
+    }
+
+    pub fn bool(&self, key: &str) -> Result<bool, ConfigError> {
+        match self.get(key) {
+            Some(Value::Bool(b)) => Ok(*b),
+            _ => Err(Self::missing(key)),
+        }
+    }
+    pub fn f64(&self, key: &str) -> Result<f64, ConfigError> {
+        match self.get(key) {
+            Some(Value::Double(d)) => Ok(*d),
+            _ => Err(Self::missing(key)),
+        }
+    }
+    pub fn i64(&self, key: &str) -> Result<i64, ConfigError> {
+        match self.get(key) {
+            Some(Value::Int(i)) => Ok(*i),
+            _ => Err(Self::missing(key)),
+        }
+    }
+    pub fn string(&self, key: &str) -> Result<&str, ConfigError> {
+        match self.get(key) {
+            Some(Value::String(s)) => Ok(s),
+            _ => Err(Self::missing(key)),
+        }
+    }
+    pub fn string_array(&self, key: &str) -> Result<&[String], ConfigError> {
+        match self.get(key) {
+            Some(Value::StringArray(s)) => Ok(s),
+            _ => Err(Self::missing(key)),
+        }
+    }
+    pub fn f64s(&self, key: &str) -> Result<&[f64], ConfigError> {
+        match self.get(key) {
+            Some(Value::DoubleArray(a)) => Ok(a),
+            _ => Err(Self::missing(key)),
+        }
+    }
+    pub fn i64s(&self, key: &str) -> Result<&[i64], ConfigError> {
+        match self.get(key) {
+            Some(Value::IntArray(a)) => Ok(a),
+            _ => Err(Self::missing(key)),
+        }
+    }
+    pub(crate) fn vec3(&self, key: &str) -> Result<Vector3<f64>, ConfigError> {
+        let a = self.f64s(key)?;
+        if a.len() != 3 {
+            return Err(ConfigError::Length {
+                key: key.into(),
+                expected: 3,
+                got: a.len(),
+            });
+        }
+        Ok(Vector3::new(a[0], a[1], a[2]))
+    }
+}
+
+/// Defaults, then an optional parameter file, then `-p` overrides.
+pub fn load_params(file: Option<&Path>, overrides: &[String], node: &str) -> Result<Params, ConfigError> {
+    let mut p = Params::defaults();
+    if let Some(f) = file {
+        p = p.with_file(f, node)?;
+    }
+    for o in overrides {
+        p.apply_override(o)?;
+    }
+    Ok(p)
+}

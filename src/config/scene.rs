@@ -1,0 +1,284 @@
+//! The scene a parameter set describes: world frame, body (mesh and fixed vertices), the
+//! simulation core's parameters and the static colliders.
+
+use super::{ConfigError, Params};
+use crate::msgs::{self, Point, Pose, Quaternion, SolidPrimitive};
+use ductile_core::{
+    CgParams, Collider, ContactParams, Fracture, Integrator, LoadedMesh, Material, ModelKind, NewtonParams, Plasticity,
+    Rayleigh, ShapeKind, SimParams, TetMesh, load_mesh,
+};
+use nalgebra::Vector3;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Where the mesh comes from and which vertices are fixed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeshSpec {
+    /// Mesh file ("" → generated box).
+    pub file: String,
+    pub box_size: Vector3<f64>,
+    pub box_cells: [usize; 3],
+    pub box_origin: Vector3<f64>,
+    pub scale: f64,
+    pub fixed_group: String,
+    /// Fixed box `(min, max)`, if set.
+    pub fixed_box: Option<(Vector3<f64>, Vector3<f64>)>,
+}
+
+/// A complete scene: world frame, mesh and simulation parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    pub world_frame: String,
+    pub mesh: MeshSpec,
+    pub sim: SimParams,
+    /// Validated colliders that never move.
+    pub static_colliders: Vec<Collider>,
+}
+
+/// Reads `static_colliders.*` (parallel lists) into checked colliders.
+pub fn static_colliders(p: &Params) -> Result<Vec<Collider>, ConfigError> {
+    let names = p.string_array("static_colliders.names")?;
+    let shapes = p.string_array("static_colliders.shapes")?;
+    let dims = p.f64s("static_colliders.dimensions")?;
+    let poses = p.f64s("static_colliders.poses")?;
+    let friction = p.f64s("static_colliders.friction")?;
+    let invalid = |key: &str, message: String| ConfigError::Invalid {
+        key: key.into(),
+        message,
+    };
+    let n = names.len();
+    if shapes.len() != n {
+        return Err(invalid(
+            "static_colliders.shapes",
+            format!("{} shapes for {n} names", shapes.len()),
+        ));
+    }
+    if poses.len() != 7 * n {
+        return Err(invalid(
+            "static_colliders.poses",
+            format!("{} values for {n} colliders; 7 each (x y z qx qy qz qw)", poses.len()),
+        ));
+    }
+    if !(friction.is_empty() || friction.len() == n) {
+        return Err(invalid(
+            "static_colliders.friction",
+            format!("{} values for {n} colliders; one each, or none", friction.len()),
+        ));
+    }
+    let mut colliders = Vec::with_capacity(n);
+    let mut at = 0;
+    for (i, (name, shape)) in names.iter().zip(shapes).enumerate() {
+        let Some(kind) = ShapeKind::parse(shape) else {
+            return Err(invalid(
+                "static_colliders.shapes",
+                format!("[{i}] '{shape}' is not box, sphere or cylinder"),
+            ));
+        };
+        let (r#type, count) = (crate::colliders::primitive_type(kind), kind.dimensions());
+        let Some(d) = dims.get(at..at + count) else {
+            return Err(invalid(
+                "static_colliders.dimensions",
+                format!(
+                    "{} values are too few: collider {i} ('{name}', {shape}) needs {count} from index {at}",
+                    dims.len()
+                ),
+            ));
+        };
+        at += count;
+        let q = &poses[7 * i..7 * i + 7];
+        colliders.push(msgs::Collider {
+            name: name.clone(),
+            shape: SolidPrimitive {
+                r#type,
+                dimensions: d.to_vec(),
+                ..Default::default()
+            },
+            pose: Pose {
+                position: Point {
+                    x: q[0],
+                    y: q[1],
+                    z: q[2],
+                },
+                orientation: Quaternion {
+                    x: q[3],
+                    y: q[4],
+                    z: q[5],
+                    w: q[6],
+                },
+            },
+            friction: friction.get(i).copied().unwrap_or(-1.0),
+        });
+    }
+    if at != dims.len() {
+        return Err(invalid(
+            "static_colliders.dimensions",
+            format!("{} values, but the shapes use {at}", dims.len()),
+        ));
+    }
+    let in_field = |field: String, reason: String| invalid(&format!("static_colliders ({field})"), reason);
+    let colliders = crate::colliders::from_msgs(&colliders).map_err(|e| in_field(e.field, e.reason))?;
+    Collider::validate(&colliders).map_err(|e| in_field(e.field, e.reason))?;
+    Ok(colliders)
+}
+
+/// Reads the simulation parameters (material, model, integrator, solver, damping, gravity).
+pub fn sim_params(p: &Params) -> Result<SimParams, ConfigError> {
+    let invalid = |key: &str, message: String| ConfigError::Invalid {
+        key: key.into(),
+        message,
+    };
+    let model =
+        ModelKind::parse(p.string("solver.model")?).ok_or_else(|| invalid("solver.model", "unknown model".into()))?;
+    let integrator = Integrator::parse(p.string("solver.integrator")?)
+        .ok_or_else(|| invalid("solver.integrator", "unknown integrator".into()))?;
+    let sim = SimParams {
+        fracture: Fracture {
+            enabled: p.bool("fracture.enabled")?,
+            toughness: p.f64("fracture.toughness")?,
+            max_splits_per_step: p.i64("fracture.max_splits_per_step")? as usize,
+            seed: p.i64("fracture.seed")? as u64,
+        },
+        plasticity: Plasticity {
+            yield_strain: p.f64("plasticity.yield")?,
+            creep: p.f64("plasticity.creep")?,
+            max: p.f64("plasticity.max")?,
+        },
+        material: Material {
+            youngs_modulus: p.f64("material.youngs_modulus")?,
+            poisson_ratio: p.f64("material.poisson_ratio")?,
+            density: p.f64("material.density")?,
+        },
+        model,
+        integrator,
+        time_step: p.f64("solver.time_step")?,
+        gravity: p.vec3("gravity")?,
+        damping: Rayleigh {
+            mass: p.f64("damping.mass")?,
+            stiffness: p.f64("damping.stiffness")?,
+        },
+        cg: CgParams {
+            tolerance: p.f64("solver.cg_tolerance")?,
+            max_iterations: p.i64("solver.cg_max_iterations")? as usize,
+            two_level: p.bool("solver.two_level")?,
+            ..CgParams::default()
+        },
+        newton: NewtonParams {
+            tolerance: p.f64("solver.newton_tolerance")?,
+            max_iterations: p.i64("solver.newton_max_iterations")? as usize,
+        },
+        contact: ContactParams {
+            stiffness: p.f64("contact.stiffness")?,
+            damping: p.f64("contact.damping")?,
+            friction: p.f64("contact.friction")?,
+        },
+    };
+    sim.validate()
+        .map_err(|e| invalid(e.parameter().unwrap_or("solver"), e.to_string()))?;
+    Ok(sim)
+}
+
+impl Scene {
+    pub fn from_params(p: &Params) -> Result<Self, ConfigError> {
+        let cells = p.i64s("mesh.box_cells")?;
+        let (min, max) = (p.f64s("mesh.fixed_box_min")?, p.f64s("mesh.fixed_box_max")?);
+        let fixed_box = match (min.len(), max.len()) {
+            (0, 0) => None,
+            (3, 3) => {
+                let (lo, hi) = (
+                    Vector3::new(min[0], min[1], min[2]),
+                    Vector3::new(max[0], max[1], max[2]),
+                );
+                if (0..3).any(|a| lo[a] > hi[a]) {
+                    return Err(ConfigError::Invalid {
+                        key: "mesh.fixed_box_min".into(),
+                        message: format!("{min:?} must not exceed mesh.fixed_box_max {max:?}"),
+                    });
+                }
+                Some((lo, hi))
+            }
+            (a, b) => {
+                let key = if a != 0 && a != 3 {
+                    "mesh.fixed_box_min"
+                } else {
+                    "mesh.fixed_box_max"
+                };
+                return Err(ConfigError::Invalid {
+                    key: key.into(),
+                    message: format!("both corners need 3 values, or both none (got {a} and {b})"),
+                });
+            }
+        };
+        Ok(Scene {
+            world_frame: p.string("world_frame")?.to_string(),
+            mesh: MeshSpec {
+                file: p.string("mesh.file")?.to_string(),
+                box_size: p.vec3("mesh.box_size")?,
+                box_cells: [cells[0] as usize, cells[1] as usize, cells[2] as usize],
+                box_origin: p.vec3("mesh.box_origin")?,
+                scale: p.f64("mesh.scale")?,
+                fixed_group: p.string("mesh.fixed_group")?.to_string(),
+                fixed_box,
+            },
+            sim: sim_params(p)?,
+            static_colliders: static_colliders(p)?,
+        })
+    }
+
+    /// Loads or generates the mesh and collects the fixed vertices (group ∪ box, ascending).
+    /// A relative `mesh.file` is looked up in the working directory, then beside `params_dir`.
+    pub fn build_mesh(&self, params_dir: Option<&Path>) -> Result<(TetMesh, Vec<usize>), ConfigError> {
+        let m = &self.mesh;
+        let loaded = if m.file.is_empty() {
+            let mesh =
+                TetMesh::generate_box(m.box_origin, m.box_size, m.box_cells).map_err(|e| ConfigError::Invalid {
+                    key: "mesh.box_size".into(),
+                    message: e.to_string(),
+                })?;
+            LoadedMesh {
+                mesh,
+                groups: BTreeMap::new(),
+            }
+        } else {
+            let mut path = PathBuf::from(&m.file);
+            if path.is_relative()
+                && !path.exists()
+                && let Some(dir) = params_dir
+                && dir.join(&path).exists()
+            {
+                path = dir.join(&path);
+            }
+            let mut l = load_mesh(&path)?;
+            if m.scale != 1.0 {
+                l.mesh = l.mesh.scaled(m.scale).map_err(|e| ConfigError::Invalid {
+                    key: "mesh.scale".into(),
+                    message: e.to_string(),
+                })?;
+            }
+            l
+        };
+        let mut fixed = Vec::new();
+        if !m.fixed_group.is_empty() {
+            let g = loaded.groups.get(&m.fixed_group).ok_or_else(|| ConfigError::Invalid {
+                key: "mesh.fixed_group".into(),
+                message: format!(
+                    "no physical group '{}' in the mesh (groups: {:?})",
+                    m.fixed_group,
+                    loaded.groups.keys().collect::<Vec<_>>()
+                ),
+            })?;
+            fixed.extend_from_slice(g);
+        }
+        if let Some((lo, hi)) = &m.fixed_box {
+            fixed.extend(loaded.mesh.vertices_in_box(lo, hi));
+        }
+        fixed.sort_unstable();
+        fixed.dedup();
+        if fixed.len() == loaded.mesh.num_vertices() {
+            return Err(ConfigError::Invalid {
+                key: "mesh.fixed_box_min".into(),
+                message: "every vertex is fixed; nothing would move".into(),
+            });
+        }
+        Ok((loaded.mesh, fixed))
+    }
+}

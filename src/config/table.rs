@@ -1,0 +1,567 @@
+//! Every parameter, declared once: name, default (which gives its type), unit, range,
+//! description, whether the running node takes a new value, and what it sets.
+//!
+//! From this table come the built-in defaults ([`super::Params::defaults`]), the checks of
+//! every value (file, `-p`, remote `set_parameters`), the ROS parameter descriptors, the
+//! `ductile parameters` listing and the README's parameter table; `config/default.yaml` is
+//! checked against it by a test.
+
+use super::Value;
+
+/// The type a parameter must have.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    Bool,
+    Int,
+    Double,
+    String,
+    IntArray,
+    DoubleArray,
+    StringArray,
+}
+
+impl Kind {
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Bool => "bool",
+            Kind::Int => "integer",
+            Kind::Double => "double",
+            Kind::String => "string",
+            Kind::IntArray => "integer array",
+            Kind::DoubleArray => "double array",
+            Kind::StringArray => "string array",
+        }
+    }
+}
+
+/// A parameter's default value, as a constant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Init {
+    Bool(bool),
+    Int(i64),
+    Double(f64),
+    Str(&'static str),
+    Ints(&'static [i64]),
+    Doubles(&'static [f64]),
+    Strs(&'static [&'static str]),
+}
+
+impl Init {
+    pub fn kind(&self) -> Kind {
+        match self {
+            Init::Bool(_) => Kind::Bool,
+            Init::Int(_) => Kind::Int,
+            Init::Double(_) => Kind::Double,
+            Init::Str(_) => Kind::String,
+            Init::Ints(_) => Kind::IntArray,
+            Init::Doubles(_) => Kind::DoubleArray,
+            Init::Strs(_) => Kind::StringArray,
+        }
+    }
+
+    pub fn value(&self) -> Value {
+        match *self {
+            Init::Bool(b) => Value::Bool(b),
+            Init::Int(i) => Value::Int(i),
+            Init::Double(d) => Value::Double(d),
+            Init::Str(s) => Value::String(s.into()),
+            Init::Ints(a) => Value::IntArray(a.to_vec()),
+            Init::Doubles(a) => Value::DoubleArray(a.to_vec()),
+            Init::Strs(a) => Value::StringArray(a.iter().map(|s| s.to_string()).collect()),
+        }
+    }
+}
+
+/// What a parameter sets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Target {
+    /// The body: its mesh and fixed vertices (read once, at start).
+    Body,
+    /// The simulation core's parameters ([`ductile_core::SimParams`]).
+    Simulation,
+    /// The static colliders of the scene.
+    Colliders,
+    /// The node: frames, publishing, pacing, input limits.
+    Node,
+    /// The recording.
+    Recording,
+}
+
+impl Target {
+    pub fn name(self) -> &'static str {
+        match self {
+            Target::Body => "body",
+            Target::Simulation => "simulation",
+            Target::Colliders => "colliders",
+            Target::Node => "node",
+            Target::Recording => "recording",
+        }
+    }
+}
+
+/// One declared parameter.
+#[derive(Debug, Clone, Copy)]
+pub struct ParamSpec {
+    pub name: &'static str,
+    pub default: Init,
+    /// SI unit (`""` for a number without one, or a string, flag or name).
+    pub unit: &'static str,
+    /// Inclusive range of a number and of every element of a numeric array.
+    pub range: Option<(f64, f64)>,
+    /// Required array length (None = any).
+    pub len: Option<usize>,
+    /// Allowed strings (empty = any).
+    pub choices: &'static [&'static str],
+    /// The running node accepts a new value between steps; the others need a restart.
+    pub runtime: bool,
+    pub target: Target,
+    pub description: &'static str,
+}
+
+impl ParamSpec {
+    pub fn kind(&self) -> Kind {
+        self.default.kind()
+    }
+
+    /// The description with the unit, as the ROS descriptor gives it.
+    pub fn described(&self) -> String {
+        if self.unit.is_empty() {
+            self.description.to_string()
+        } else {
+            format!("{} [{}]", self.description, self.unit)
+        }
+    }
+}
+
+/// Largest magnitude of a number with no tighter physical bound.
+const BIG: f64 = 1e300;
+
+const fn p(name: &'static str, default: Init, target: Target, description: &'static str) -> ParamSpec {
+    ParamSpec {
+        name,
+        default,
+        unit: "",
+        range: None,
+        len: None,
+        choices: &[],
+        runtime: false,
+        target,
+        description,
+    }
+}
+
+impl ParamSpec {
+    const fn unit(mut self, unit: &'static str) -> Self {
+        self.unit = unit;
+        self
+    }
+    const fn range(mut self, lo: f64, hi: f64) -> Self {
+        self.range = Some((lo, hi));
+        self
+    }
+    const fn len(mut self, n: usize) -> Self {
+        self.len = Some(n);
+        self
+    }
+    const fn choices(mut self, choices: &'static [&'static str]) -> Self {
+        self.choices = choices;
+        self
+    }
+    /// Takes effect between two steps of the running node.
+    const fn runtime(mut self) -> Self {
+        self.runtime = true;
+        self
+    }
+}
+
+use Init::*;
+use Target::*;
+
+/// Every parameter the scene understands, in the order of `config/default.yaml`.
+pub static PARAMS: &[ParamSpec] = &[
+    p("world_frame", Str("world"), Node, "frame of every input and output"),
+    p(
+        "mesh.file",
+        Str(""),
+        Body,
+        "volume mesh: .msh (Gmsh ASCII 2.2/4.1) or .node (TetGen); \"\" = generate a box. A relative path is looked up in the working directory, then beside the parameter file",
+    ),
+    p(
+        "mesh.box_size",
+        Doubles(&[0.3, 0.05, 0.05]),
+        Body,
+        "generated box size (x, y, z)",
+    )
+    .unit("m")
+    .range(1e-9, BIG)
+    .len(3),
+    p(
+        "mesh.box_cells",
+        Ints(&[18, 3, 3]),
+        Body,
+        "generated box: hex cells per axis, 6 tets each",
+    )
+    .range(1.0, 1000.0)
+    .len(3),
+    p(
+        "mesh.box_origin",
+        Doubles(&[0.0, -0.025, 0.5]),
+        Body,
+        "min corner of the generated box",
+    )
+    .unit("m")
+    .len(3),
+    p(
+        "mesh.scale",
+        Double(1.0),
+        Body,
+        "scale applied to a loaded mesh (e.g. 0.001 for a mesh in mm)",
+    )
+    .range(1e-12, BIG),
+    p(
+        "mesh.fixed_group",
+        Str(""),
+        Body,
+        "Gmsh physical group whose vertices are fixed (\"\" = none)",
+    ),
+    p(
+        "mesh.fixed_box_min",
+        Doubles(&[-0.001, -1.0, -1.0]),
+        Body,
+        "vertices inside [min, max] are fixed ([] = none)",
+    )
+    .unit("m"),
+    p(
+        "mesh.fixed_box_max",
+        Doubles(&[0.001, 1.0, 2.0]),
+        Body,
+        "max corner of the fixed box ([] = none)",
+    )
+    .unit("m"),
+    p(
+        "material.youngs_modulus",
+        Double(1.0e6),
+        Simulation,
+        "Young's modulus E",
+    )
+    .unit("Pa")
+    .range(1e-300, BIG)
+    .runtime(),
+    p(
+        "material.poisson_ratio",
+        Double(0.3),
+        Simulation,
+        "Poisson ratio nu, -1 < nu < 0.5",
+    )
+    .range(-0.999_999, 0.499_999)
+    .runtime(),
+    p("material.density", Double(1000.0), Simulation, "density rho")
+        .unit("kg/m^3")
+        .range(1e-300, BIG)
+        .runtime(),
+    p(
+        "damping.mass",
+        Double(0.5),
+        Simulation,
+        "Rayleigh mass damping alpha (C = alpha*M + beta*K)",
+    )
+    .unit("1/s")
+    .range(0.0, BIG)
+    .runtime(),
+    p(
+        "damping.stiffness",
+        Double(0.0),
+        Simulation,
+        "Rayleigh stiffness damping beta",
+    )
+    .unit("s")
+    .range(0.0, BIG)
+    .runtime(),
+    p("gravity", Doubles(&[0.0, 0.0, -9.81]), Simulation, "gravity")
+        .unit("m/s^2")
+        .len(3)
+        .runtime(),
+    p(
+        "plasticity.yield",
+        Double(0.0),
+        Simulation,
+        "elastic strain norm above which the material flows; 0 = elastic only",
+    )
+    .range(0.0, BIG)
+    .runtime(),
+    p(
+        "plasticity.creep",
+        Double(50.0),
+        Simulation,
+        "rate at which plastic strain follows the elastic strain",
+    )
+    .unit("1/s")
+    .range(0.0, BIG)
+    .runtime(),
+    p("plasticity.max", Double(0.2), Simulation, "largest plastic strain norm")
+        .range(0.0, BIG)
+        .runtime(),
+    p(
+        "fracture.enabled",
+        Bool(false),
+        Simulation,
+        "brittle fracture: a tet whose largest principal stress exceeds the toughness splits a vertex",
+    )
+    .runtime(),
+    p(
+        "fracture.toughness",
+        Double(1.0e4),
+        Simulation,
+        "largest principal stress a tet bears before it cracks",
+    )
+    .unit("Pa")
+    .range(1e-300, BIG)
+    .runtime(),
+    p(
+        "fracture.max_splits_per_step",
+        Int(1),
+        Simulation,
+        "most vertex splits per time step",
+    )
+    .range(0.0, 1e6)
+    .runtime(),
+    p(
+        "fracture.seed",
+        Int(0),
+        Simulation,
+        "seed of the split-vertex choice where no crack tip decides",
+    )
+    .range(0.0, 9.0e15),
+    p(
+        "solver.model",
+        Str("corotated"),
+        Simulation,
+        "element model: corotated, linear or stvk",
+    )
+    .choices(&["corotated", "linear", "stvk"]),
+    p(
+        "solver.integrator",
+        Str("implicit_euler"),
+        Simulation,
+        "time integrator: implicit_euler or explicit_euler",
+    )
+    .choices(&["implicit_euler", "explicit_euler"]),
+    p("solver.time_step", Double(0.001), Simulation, "fixed time step h")
+        .unit("s")
+        .range(1e-9, 1.0),
+    p(
+        "solver.cg_tolerance",
+        Double(1.0e-6),
+        Simulation,
+        "relative residual of the implicit step's CG",
+    )
+    .range(1e-16, 1.0)
+    .runtime(),
+    p(
+        "solver.cg_max_iterations",
+        Int(200),
+        Simulation,
+        "CG iteration cap per step",
+    )
+    .range(1.0, 1e7)
+    .runtime(),
+    p(
+        "solver.two_level",
+        Bool(false),
+        Simulation,
+        "on meshes of 6,000 free vertices or more, add a coarse correction (rigid motions of vertex aggregates) to CG's block-Jacobi preconditioner",
+    ),
+    p(
+        "solver.newton_tolerance",
+        Double(1.0e-8),
+        Simulation,
+        "relative residual of nonlinear statics (Newton)",
+    )
+    .range(1e-16, 1.0)
+    .runtime(),
+    p(
+        "solver.newton_max_iterations",
+        Int(50),
+        Simulation,
+        "Newton iteration cap (statics)",
+    )
+    .range(1.0, 1e4)
+    .runtime(),
+    p(
+        "publish_rate",
+        Double(30.0),
+        Node,
+        "rate of ~/mesh and ~/stress_markers, in simulation time",
+    )
+    .unit("Hz")
+    .range(0.01, 1e4)
+    .runtime(),
+    p(
+        "real_time_factor",
+        Double(1.0),
+        Node,
+        "simulated seconds per wall-clock second (1 = real time, 0 = as fast as possible)",
+    )
+    .range(0.0, 1e6)
+    .runtime(),
+    p(
+        "publish_clock",
+        Bool(false),
+        Node,
+        "publish simulation time on /clock every step (for use_sim_time nodes)",
+    ),
+    p(
+        "paused",
+        Bool(false),
+        Node,
+        "stop stepping (inputs are still validated; outputs still published); ~/pause sets it",
+    )
+    .runtime(),
+    p(
+        "markers.stress_min",
+        Double(0.0),
+        Node,
+        "von Mises stress at the low end of the ~/stress_markers colormap",
+    )
+    .unit("Pa")
+    .range(0.0, BIG)
+    .runtime(),
+    p(
+        "markers.stress_max",
+        Double(0.0),
+        Node,
+        "von Mises stress at the high end of the colormap; <= stress_min = automatic (0 to the current maximum)",
+    )
+    .unit("Pa")
+    .range(0.0, BIG)
+    .runtime(),
+    p(
+        "input.max_force",
+        Double(1000.0),
+        Node,
+        "largest accepted AppliedForce magnitude",
+    )
+    .unit("N")
+    .range(0.0, BIG)
+    .runtime(),
+    p(
+        "contact.stiffness",
+        Double(1.0e4),
+        Simulation,
+        "penalty stiffness per contact vertex, normal and tangential (stick)",
+    )
+    .unit("N/m")
+    .range(1e-300, BIG)
+    .runtime(),
+    p(
+        "contact.damping",
+        Double(1.0),
+        Simulation,
+        "contact damping per contact vertex, on the velocity relative to the collider",
+    )
+    .unit("N s/m")
+    .range(0.0, BIG)
+    .runtime(),
+    p(
+        "contact.friction",
+        Double(0.5),
+        Simulation,
+        "Coulomb friction coefficient of colliders that give a negative one",
+    )
+    .range(0.0, BIG)
+    .runtime(),
+    p(
+        "static_colliders.names",
+        Strs(&[]),
+        Colliders,
+        "names of colliders that never move (e.g. a table); one entry per collider",
+    ),
+    p(
+        "static_colliders.shapes",
+        Strs(&[]),
+        Colliders,
+        "per static collider: box, sphere or cylinder",
+    ),
+    p(
+        "static_colliders.dimensions",
+        Doubles(&[]),
+        Colliders,
+        "per static collider, in order: box x y z (full sizes), sphere radius, cylinder height radius (along its z)",
+    )
+    .unit("m"),
+    p(
+        "static_colliders.poses",
+        Doubles(&[]),
+        Colliders,
+        "per static collider, 7 values: x y z [m] qx qy qz qw (centre and unit quaternion, world frame)",
+    ),
+    p(
+        "static_colliders.friction",
+        Doubles(&[]),
+        Colliders,
+        "per static collider: Coulomb friction coefficient (negative = contact.friction); [] = all contact.friction",
+    ),
+    p(
+        "record",
+        Str(""),
+        Recording,
+        "rosbag2 directory to record to (must not exist); \"\" = no recording",
+    ),
+    p(
+        "record_topics",
+        Strs(&[]),
+        Recording,
+        "topics to record (e.g. mesh, ~/applied_force, /diagnostics); [] = every input and output",
+    ),
+];
+
+/// The parameter table in Markdown, one row per parameter (the README's table).
+pub fn markdown_table() -> String {
+    let mut out = String::from(
+        "| name | type | default | unit | range | at run time | sets | meaning |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    for s in PARAMS {
+        let range = match (s.range, s.choices) {
+            (Some((lo, hi)), _) => format!("{} … {}", number_text(lo), number_text(hi)),
+            (_, c) if !c.is_empty() => c.join(", "),
+            _ => String::new(),
+        };
+        let kind = match s.len {
+            Some(n) => format!("{}[{n}]", s.kind().name()),
+            None => s.kind().name().to_string(),
+        };
+        out.push_str(&format!(
+            "| `{}` | {kind} | `{}` | {} | {range} | {} | {} | {} |\n",
+            s.name,
+            default_text(&s.default),
+            s.unit,
+            if s.runtime { "yes" } else { "restart" },
+            s.target.name(),
+            s.description.replace('|', "\\|"),
+        ));
+    }
+    out
+}
+
+/// A number as a reader writes it: `1e-300`, `0.5`, `1000`, `9e15`.
+pub fn number_text(x: f64) -> String {
+    if x != 0.0 && (x.abs() >= 1e6 || x.abs() < 1e-3) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}
+
+/// The default as it reads in a parameter file.
+pub fn default_text(d: &Init) -> String {
+    let list = |items: Vec<String>| format!("[{}]", items.join(", "));
+    match *d {
+        Bool(b) => b.to_string(),
+        Int(i) => i.to_string(),
+        Double(x) => number_text(x),
+        Str(s) => format!("{s:?}"),
+        Ints(a) => list(a.iter().map(|i| i.to_string()).collect()),
+        Doubles(a) => list(a.iter().map(|&x| number_text(x)).collect()),
+        Strs(a) => list(a.iter().map(|s| format!("{s:?}")).collect()),
+    }
+}
