@@ -7,11 +7,14 @@
 //! Inputs change state only between steps; a rejected input changes nothing and says which
 //! field was wrong and why.
 
-use crate::colliders::{contact_message, gripper_from_msg};
+mod messages;
+
+pub use messages::{colormap, stress_range};
+
+use crate::colliders::gripper_from_msg;
 use crate::config::{ConfigError, Scene};
 use crate::msgs::{
-    AppliedForce, ColorRGBA, ContactState, DeformedMesh, FractureEvent, GripperState, Header, Marker, MarkerArray,
-    Point, Pose, Quaternion, Time, Vector3 as MsgVector3,
+    AppliedForce, ContactState, DeformedMesh, FractureEvent, GripperState, MarkerArray, Point, Vector3 as MsgVector3,
 };
 use ductile_core::topology::pieces_by_faces;
 use ductile_core::{SimError, SimParams, Simulation, StepInput, StepReport, TetMesh};
@@ -172,36 +175,6 @@ impl Session {
     pub fn set_static_colliders(&mut self, colliders: &[crate::msgs::Collider]) -> Result<(), InputError> {
         let colliders = crate::colliders::from_msgs(colliders)?;
         Ok(self.sim.set_static_colliders(&colliders)?)
-    }
-
-    /// `~/contacts` for the last step, if there is any collider.
-    pub fn contact_message(&self) -> Option<ContactState> {
-        self.sim
-            .collider_names()
-            .next()
-            .is_some()
-            .then(|| contact_message(&self.sim, self.header()))
-    }
-
-    /// The output messages of the current state, as the node publishes them and replay writes
-    /// them: `~/mesh`; `~/stress_markers` if `markers` gives the colormap range (see
-    /// [`Session::markers_message`]); `~/contacts` if there is any collider. `None` if a value is
-    /// not finite (the core never accepts a non-finite state: this guards the conversions).
-    pub fn outputs(&mut self, markers: Option<(f64, f64)>) -> Option<Outputs> {
-        let vm = self.vertex_von_mises();
-        let mesh = self.mesh_message(&vm);
-        let contacts = self.contact_message();
-        let wrenches = contacts.iter().flat_map(|c| &c.colliders).flat_map(|c| {
-            let (f, t) = (&c.wrench.force, &c.wrench.torque);
-            [f.x, f.y, f.z, t.x, t.y, t.z, c.max_penetration]
-        });
-        let finite = mesh.positions.iter().chain(&mesh.von_mises).all(|x| x.is_finite())
-            && wrenches.into_iter().all(f64::is_finite);
-        finite.then(|| Outputs {
-            markers: markers.map(|(lo, hi)| self.markers_message(&vm, lo, hi)),
-            mesh,
-            contacts,
-        })
     }
 
     pub fn new(
@@ -527,104 +500,5 @@ impl Session {
             self.topology_changed();
         }
         self.slots.clear();
-    }
-
-    fn header(&self) -> Header {
-        Header {
-            stamp: Time::from_seconds(self.time()),
-            frame_id: self.world_frame.clone(),
-        }
-    }
-
-    /// Per-vertex von Mises stress [Pa] of the current state (brings the element rotations
-    /// up to the current positions first).
-    pub fn vertex_von_mises(&mut self) -> Vec<f64> {
-        self.sim.update_rotations();
-        let vm = self.sim.tet_von_mises();
-        self.sim.vertex_average(&vm)
-    }
-
-    /// The `~/mesh` message for the current state and its per-vertex stress.
-    pub fn mesh_message(&self, von_mises: &[f64]) -> DeformedMesh {
-        let flat = |idx: &mut dyn Iterator<Item = usize>| idx.map(|i| i as u32).collect::<Vec<u32>>();
-        DeformedMesh {
-            header: self.header(),
-            topology_version: self.topology_version,
-            positions: self
-                .sim
-                .positions()
-                .iter()
-                .flat_map(|p| [p.x as f32, p.y as f32, p.z as f32])
-                .collect(),
-            surface_triangles: flat(&mut self.sim.surface().iter().flatten().copied()),
-            tets: flat(&mut self.sim.mesh().tets().iter().flatten().copied()),
-            von_mises: von_mises.iter().map(|&s| s as f32).collect(),
-        }
-    }
-
-    /// The `~/stress_markers` message: the deformed surface as one TRIANGLE_LIST coloured by
-    /// von Mises stress (viridis) over `[lo, hi]`; `hi <= lo` = automatic (0 to the maximum
-    /// on the surface).
-    pub fn markers_message(&self, von_mises: &[f64], lo: f64, hi: f64) -> MarkerArray {
-        let surface = self.sim.surface();
-        let (lo, hi) = stress_range(surface.iter().flatten().map(|&v| von_mises[v]), lo, hi);
-        let x = self.sim.positions();
-        let mut points = Vec::with_capacity(surface.len() * 3);
-        let mut colors = Vec::with_capacity(surface.len() * 3);
-        for &v in surface.iter().flatten() {
-            points.push(Point {
-                x: x[v].x,
-                y: x[v].y,
-                z: x[v].z,
-            });
-            colors.push(colormap((von_mises[v] - lo) / (hi - lo)));
-        }
-        MarkerArray {
-            markers: vec![Marker {
-                header: self.header(),
-                ns: "stress".into(),
-                id: 0,
-                r#type: Marker::TRIANGLE_LIST,
-                action: Marker::ADD,
-                pose: Pose {
-                    position: Point::default(),
-                    orientation: Quaternion {
-                        w: 1.0,
-                        ..Default::default()
-                    },
-                },
-                scale: MsgVector3 { x: 1.0, y: 1.0, z: 1.0 },
-                color: ColorRGBA {
-                    r: 1.0,
-                    g: 1.0,
-                    b: 1.0,
-                    a: 1.0,
-                },
-                points,
-                colors,
-                ..Default::default()
-            }],
-        }
-    }
-}
-
-/// The colormap range: `[lo, hi]` if `hi > lo`, else `[0, max(values)]` (or `[0, 1]` when
-/// every value is 0).
-pub fn stress_range(values: impl Iterator<Item = f64>, lo: f64, hi: f64) -> (f64, f64) {
-    if hi > lo {
-        return (lo, hi);
-    }
-    let max = values.fold(0.0, f64::max);
-    (0.0, if max > 0.0 { max } else { 1.0 })
-}
-
-/// Viridis (perceptually uniform) at `t`, clamped to `[0, 1]`; opaque.
-pub fn colormap(t: f64) -> ColorRGBA {
-    let c = colorous::VIRIDIS.eval_continuous(if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 });
-    ColorRGBA {
-        r: c.r as f32 / 255.0,
-        g: c.g as f32 / 255.0,
-        b: c.b as f32 / 255.0,
-        a: 1.0,
     }
 }

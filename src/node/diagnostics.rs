@@ -1,0 +1,131 @@
+//! `/diagnostics`: what the node reports once a second.
+
+use super::{Io, Runner};
+use crate::msgs::{DiagnosticArray, DiagnosticStatus, Header, KeyValue, Time};
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+/// Counters and timing windows reported on `/diagnostics`.
+#[derive(Default)]
+pub(super) struct Stats {
+    pub(super) step_ms: Vec<f64>,
+    pub(super) cg_iterations: Vec<usize>,
+    pub(super) cg_capped: u64,
+    pub(super) window_sim: f64,
+    pub(super) rejected: BTreeMap<&'static str, u64>,
+    pub(super) last_rejection: String,
+    pub(super) publish_failures: u64,
+    pub(super) steps: u64,
+}
+
+impl Runner {
+    pub(super) fn publish_diagnostics(&mut self, now: Instant) {
+        let wall = now.duration_since(self.window_start).as_secs_f64();
+        let sim_dt = self.session.time() - self.stats.window_sim;
+        let mut step_ms = std::mem::take(&mut self.stats.step_ms);
+        step_ms.sort_by(f64::total_cmp);
+        let median = step_ms.get(step_ms.len() / 2).copied().unwrap_or(0.0);
+        let max = step_ms.last().copied().unwrap_or(0.0);
+        let cg = std::mem::take(&mut self.stats.cg_iterations);
+        let cg_mean = if cg.is_empty() {
+            0.0
+        } else {
+            cg.iter().sum::<usize>() as f64 / cg.len() as f64
+        };
+        let rtf = sim_dt / wall;
+        let target = self.settings.real_time_factor;
+        let rejected_total: u64 = self.stats.rejected.values().sum();
+        let (level, message) = if let Some(h) = &self.halted {
+            (DiagnosticStatus::ERROR, h.clone())
+        } else if self.settings.paused {
+            (DiagnosticStatus::OK, "paused".to_string())
+        } else if target > 0.0 && rtf < 0.9 * target {
+            (
+                DiagnosticStatus::WARN,
+                format!("slower than requested: real-time factor {rtf:.3} of {target}"),
+            )
+        } else if let Some(n) = self.recording.as_ref().map(|r| r.recorder.dropped()).filter(|n| *n > 0) {
+            (
+                DiagnosticStatus::WARN,
+                format!("the recorder fell behind: {n} messages were not recorded"),
+            )
+        } else if self.stats.cg_capped > 0 {
+            (
+                DiagnosticStatus::WARN,
+                format!("{} steps hit solver.cg_max_iterations", self.stats.cg_capped),
+            )
+        } else {
+            (DiagnosticStatus::OK, "running".to_string())
+        };
+        let sim = self.session.sim();
+        let kv = |k: &str, v: String| KeyValue {
+            key: k.into(),
+            value: v,
+        };
+        let mut values = vec![
+            kv("sim_time_s", format!("{:.6}", self.session.time())),
+            kv("steps", self.stats.steps.to_string()),
+            kv("step_time_median_ms", format!("{median:.4}")),
+            kv("step_time_max_ms", format!("{max:.4}")),
+            kv("steps_in_window", step_ms.len().to_string()),
+            kv("cg_iterations_mean", format!("{cg_mean:.2}")),
+            kv("cg_iterations_max", cg.iter().max().copied().unwrap_or(0).to_string()),
+            kv("cg_capped_steps", self.stats.cg_capped.to_string()),
+            kv("real_time_factor", format!("{rtf:.4}")),
+            kv("real_time_factor_target", format!("{target}")),
+            kv("kinetic_energy_J", format!("{:.6e}", self.last_energy.kinetic)),
+            kv("elastic_energy_J", format!("{:.6e}", self.last_energy.elastic)),
+            kv("vertices", sim.positions().len().to_string()),
+            kv("tets", sim.mesh().num_tets().to_string()),
+            kv("force_slots", self.session.slots().len().to_string()),
+            kv("colliders", sim.collider_names().count().to_string()),
+            kv(
+                "contact_vertices",
+                sim.collider_loads().iter().map(|l| l.count).sum::<u32>().to_string(),
+            ),
+            kv(
+                "max_penetration_m",
+                format!(
+                    "{:.3e}",
+                    sim.collider_loads()
+                        .iter()
+                        .map(|l| l.max_penetration)
+                        .fold(0.0, f64::max)
+                ),
+            ),
+            kv("paused", self.settings.paused.to_string()),
+            kv("rejected_inputs", rejected_total.to_string()),
+        ];
+        for source in ["applied_force", "gripper", "parameters"] {
+            values.push(kv(
+                &format!("rejected_{source}"),
+                self.stats.rejected.get(source).copied().unwrap_or(0).to_string(),
+            ));
+        }
+        values.push(kv("last_rejection", self.stats.last_rejection.clone()));
+        values.push(kv("publish_failures", self.stats.publish_failures.to_string()));
+        if let Some(rec) = &self.recording {
+            values.push(kv("record_dropped", rec.recorder.dropped().to_string()));
+        }
+        let msg = DiagnosticArray {
+            header: Header {
+                stamp: Time::from_seconds(self.session.time()),
+                frame_id: String::new(),
+            },
+            status: vec![DiagnosticStatus {
+                level,
+                name: format!("{}: simulation", ros2_client::rosout::RosoutRaw::base_name(&self.node)),
+                message,
+                hardware_id: self.node.fully_qualified_name(),
+                values,
+            }],
+        };
+        self.record(Io::Diagnostics, &msg);
+        if self.outputs.diagnostics.publish(msg).is_err() {
+            self.stats.publish_failures += 1;
+        }
+        self.stats.cg_capped = 0;
+        self.stats.window_sim = self.session.time();
+        self.window_start = now;
+    }
+}
