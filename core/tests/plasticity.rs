@@ -8,50 +8,7 @@ use ductile_core::StepInput;
 use ductile_core::{Integrator, ModelKind, Plasticity, SimParams, Simulation, TetMesh};
 use nalgebra::Vector3;
 
-const L: f64 = 0.1;
-
-/// The corner tet x0 = 0, x1 = L·e_x, x2 = L·e_y, x3 = L·e_z with its base fixed: only the
-/// apex (vertex 3) moves. Its shape gradients are b1 = e_x/L, b2 = e_y/L, b3 = e_z/L.
-fn corner_tet(params: SimParams) -> Simulation {
-    let mesh = TetMesh::new(
-        vec![Vector3::zeros(), Vector3::x() * L, Vector3::y() * L, Vector3::z() * L],
-        vec![[0, 1, 2, 3]],
-    )
-    .unwrap();
-    Simulation::new(mesh, &[0, 1, 2], params).unwrap()
-}
-
-fn params(model: ModelKind, integrator: Integrator, plasticity: Plasticity) -> SimParams {
-    SimParams {
-        model,
-        integrator,
-        plasticity,
-        gravity: Vector3::zeros(),
-        damping: ductile_core::Rayleigh::NONE,
-        ..Default::default()
-    }
-}
-
-/// Apex displaced by `d` at rest; one step; returns the tet's plastic strain.
-fn one_step(model: ModelKind, integrator: Integrator, pl: Plasticity, d: Vector3<f64>) -> (Simulation, [f64; 6]) {
-    let mut sim = corner_tet(params(model, integrator, pl));
-    let mut x = sim.mesh().vertices().to_vec();
-    x[3] += d;
-    sim.set_state(&x, &[Vector3::zeros(); 4]).unwrap();
-    sim.step(&StepInput::default()).unwrap();
-    let p = sim.plastic_strains()[0];
-    (sim, p)
-}
-
-/// The apex displacement and plasticity of the hand-computed update (yield 1e-3, creep 100/s).
-fn hand_case() -> (Vector3<f64>, Plasticity) {
-    let pl = Plasticity {
-        yield_strain: 1e-3,
-        creep: 100.0,
-        max: 1.0,
-    };
-    (Vector3::new(0.001, 0.0, 0.002) * L, pl)
-}
+use common::{L, hand_case, one_step, plastic_params};
 
 #[test]
 fn one_update_follows_the_rule_applied_by_hand() {
@@ -91,37 +48,6 @@ fn one_update_follows_the_rule_applied_by_hand() {
     assert!((norm - 1e-3).abs() < 1e-15, "‖ε_pl‖ = {norm}");
     // Direction kept: ε_pl ∥ ε.
     assert!((p[5] / p[2] - 0.5).abs() < 1e-12);
-}
-
-#[test]
-fn the_published_stress_is_that_of_the_elastic_strain() {
-    // The corner tet (linear) after one plastic update, ε_pl = 0.1·ε (see above): the stress
-    // that the mesh and markers report is Hooke's law of ε − ε_pl at the current positions,
-    // not of the total strain (which would be ~10% higher here).
-    let (d, pl) = hand_case();
-    let (sim, p) = one_step(ModelKind::Linear, Integrator::ImplicitEuler, pl, d);
-    let u = sim.positions()[3] - sim.mesh().vertices()[3];
-    // ∇u = u ⊗ e_z / L: the apex moves, the base does not.
-    let grad = u * Vector3::z().transpose() / L;
-    let eps = (grad + grad.transpose()) * 0.5;
-    let elastic = eps - ductile_core::from_voigt(&p);
-    let (lambda, mu) = sim.params().material.lame();
-    let expected = ductile_core::hooke(lambda, mu, &elastic);
-    let got = sim.tet_stresses()[0];
-    // Same formulas in another order: round-off, 1e-12 of the stress.
-    assert!(
-        (got.stress - expected).norm() < 1e-12 * expected.norm(),
-        "{} vs {expected}",
-        got.stress
-    );
-    assert!(
-        (got.strain - eps).norm() < 1e-12 * eps.norm(),
-        "the strain reported is the total one"
-    );
-    let vm = sim.tet_von_mises()[0];
-    assert!((vm - got.von_mises).abs() < 1e-12 * vm);
-    let total = ductile_core::hooke(lambda, mu, &eps);
-    assert!((got.stress - total).norm() > 0.05 * total.norm());
 }
 
 #[test]
@@ -182,7 +108,7 @@ fn push_and_release(pl: Plasticity) -> (f64, f64, Simulation) {
     let tip: Vec<usize> = (0..mesh.num_vertices())
         .filter(|&v| (mesh.vertices()[v].x - 0.3).abs() < 1e-9)
         .collect();
-    let mut p = params(ModelKind::Corotated, Integrator::ImplicitEuler, pl);
+    let mut p = plastic_params(ModelKind::Corotated, Integrator::ImplicitEuler, pl);
     p.damping.mass = 30.0;
     let mut sim = Simulation::new(mesh, &clamp, p).unwrap();
     let mut ext = vec![Vector3::zeros(); sim.positions().len()];

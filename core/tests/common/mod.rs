@@ -1,7 +1,7 @@
 //! Helpers shared by the validation tests.
 #![allow(dead_code)]
 
-use ductile_core::{CgParams, SimParams, TetMesh};
+use ductile_core::{CgParams, Integrator, ModelKind, Plasticity, SimParams, Simulation, StepInput, TetMesh};
 use nalgebra::Vector3;
 use std::path::PathBuf;
 
@@ -89,4 +89,50 @@ pub fn cg_params(tolerance: f64, max_iterations: usize) -> CgParams {
         two_level: false,
         ..CgParams::default()
     }
+}
+
+/// One tet with plasticity, for the plasticity tests.
+pub const L: f64 = 0.1;
+
+/// The corner tet x0 = 0, x1 = L·e_x, x2 = L·e_y, x3 = L·e_z with its base fixed: only the
+/// apex (vertex 3) moves. Its shape gradients are b1 = e_x/L, b2 = e_y/L, b3 = e_z/L.
+pub fn corner_tet(params: SimParams) -> Simulation {
+    let mesh = TetMesh::new(
+        vec![Vector3::zeros(), Vector3::x() * L, Vector3::y() * L, Vector3::z() * L],
+        vec![[0, 1, 2, 3]],
+    )
+    .unwrap();
+    Simulation::new(mesh, &[0, 1, 2], params).unwrap()
+}
+
+pub fn plastic_params(model: ModelKind, integrator: Integrator, plasticity: Plasticity) -> SimParams {
+    SimParams {
+        model,
+        integrator,
+        plasticity,
+        gravity: Vector3::zeros(),
+        damping: ductile_core::Rayleigh::NONE,
+        ..Default::default()
+    }
+}
+
+/// Apex displaced by `d` at rest; one step; returns the tet's plastic strain.
+pub fn one_step(model: ModelKind, integrator: Integrator, pl: Plasticity, d: Vector3<f64>) -> (Simulation, [f64; 6]) {
+    let mut sim = corner_tet(plastic_params(model, integrator, pl));
+    let mut x = sim.mesh().vertices().to_vec();
+    x[3] += d;
+    sim.set_state(&x, &[Vector3::zeros(); 4]).unwrap();
+    sim.step(&StepInput::default()).unwrap();
+    let p = sim.plastic_strains()[0];
+    (sim, p)
+}
+
+/// The apex displacement and plasticity of the hand-computed update (yield 1e-3, creep 100/s).
+pub fn hand_case() -> (Vector3<f64>, Plasticity) {
+    let pl = Plasticity {
+        yield_strain: 1e-3,
+        creep: 100.0,
+        max: 1.0,
+    };
+    (Vector3::new(0.001, 0.0, 0.002) * L, pl)
 }
