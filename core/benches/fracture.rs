@@ -4,7 +4,7 @@
 //! the same step with the check that splits one vertex and rebuilds the body (target: the split
 //! step costs at most 3 plain steps).
 //!
-//! `cargo bench --bench fracture` (medians over repeated runs, with the spread).
+//! `cargo bench -p ductile-core --bench fracture` (medians over repeated runs, with the spread).
 
 mod common;
 

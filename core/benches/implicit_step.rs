@@ -6,7 +6,7 @@
 //! step, the median time of each stage, the ratio to the reference simulator's published times
 //! and to the 10× target, and the growth exponent of step cost with tet count.
 //!
-//! `cargo bench --bench implicit_step` (env `DUCTILE_BENCH_STEPS`, default 200 measured steps
+//! `cargo bench -p ductile-core --bench implicit_step` (env `DUCTILE_BENCH_STEPS`, default 200 measured steps
 //! after 20 warm-up steps; `DUCTILE_BENCH_ONLY=0|1|2` runs one grid, on `DUCTILE_BENCH_THREADS` threads (default 1), with `DUCTILE_BENCH_TWO_LEVEL=1`
 //! the two-level correction).
 
