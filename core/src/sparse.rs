@@ -288,12 +288,12 @@ impl BlockCsr {
                     // then its lower blocks as transposes of upper blocks of earlier rows.
                     let (ulo, uhi) = (self.up_ptr[r], self.up_ptr[r + 1]);
                     let mut acc64 = [0.0f64; 4];
-                    for (k, &col) in (ulo..uhi).zip(&self.cols[self.diag[r]..hi]) {
-                        // A block's 9 floats and the 3 after them (the next block, or padding).
-                        let b: &[f32; 12] = self.vals32[9 * k..9 * k + 12].try_into().expect("12 floats");
-                        let c0 = [b[0], b[1], b[2], b[3]];
-                        let c1 = [b[3], b[4], b[5], b[6]];
-                        let c2 = [b[6], b[7], b[8], b[9]];
+                    let blocks = self.vals32[9 * ulo..9 * uhi].chunks_exact(9);
+                    for (b, &col) in blocks.zip(&self.cols[self.diag[r]..hi]) {
+                        // The block's columns as 4 lanes (the 4th is not used).
+                        let c0 = [b[0], b[1], b[2], 0.0];
+                        let c1 = [b[3], b[4], b[5], 0.0];
+                        let c2 = [b[6], b[7], b[8], 0.0];
                         let v = &x32[col as usize];
                         for l in 0..4 {
                             acc64[l] += (c0[l] * v[0] + c1[l] * v[1] + c2[l] * v[2]) as f64;
