@@ -245,21 +245,14 @@ fn fused_update(
         }
         (rr, rz)
     };
-    let parts: Vec<(f64, f64)> = if n >= 3 * CHUNK {
-        x.par_chunks_mut(CHUNK)
-            .zip(r.par_chunks_mut(CHUNK))
-            .zip(z.par_chunks_mut(CHUNK))
-            .enumerate()
-            .map(|(c, ((x, r), z))| kernel(c, x, r, z))
-            .collect()
-    } else {
-        x.chunks_mut(CHUNK)
-            .zip(r.chunks_mut(CHUNK))
-            .zip(z.chunks_mut(CHUNK))
-            .enumerate()
-            .map(|(c, ((x, r), z))| kernel(c, x, r, z))
-            .collect()
-    };
+    let parts: Vec<(f64, f64)> = x
+        .par_chunks_mut(CHUNK)
+        .zip(r.par_chunks_mut(CHUNK))
+        .zip(z.par_chunks_mut(CHUNK))
+        .enumerate()
+        .with_min_len(par::min_len_from(n, 3 * CHUNK, 1))
+        .map(|(c, ((x, r), z))| kernel(c, x, r, z))
+        .collect();
     parts.iter().fold((0.0, 0.0), |(a, b), (c, d)| (a + c, b + d))
 }
 

@@ -320,14 +320,12 @@ impl BlockCsr {
             }
             d
         };
-        let parts: Vec<f64> = if 3 * rows >= PARALLEL_MIN {
-            y.par_chunks_mut(CHUNK)
-                .enumerate()
-                .map(|(c, ys)| chunk(c, ys))
-                .collect()
-        } else {
-            y.chunks_mut(CHUNK).enumerate().map(|(c, ys)| chunk(c, ys)).collect()
-        };
+        let parts: Vec<f64> = y
+            .par_chunks_mut(CHUNK)
+            .enumerate()
+            .with_min_len(par::min_len_from(3 * rows, PARALLEL_MIN, 1))
+            .map(|(c, ys)| chunk(c, ys))
+            .collect();
         parts.iter().sum()
     }
 
@@ -482,10 +480,10 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
 pub fn chunked_sum(n: usize, part: impl Fn(std::ops::Range<usize>) -> f64 + Sync) -> f64 {
     let nchunks = n.div_ceil(CHUNK);
     let range = |c: usize| c * CHUNK..((c + 1) * CHUNK).min(n);
-    if n >= PARALLEL_MIN {
-        let parts: Vec<f64> = (0..nchunks).into_par_iter().map(|c| part(range(c))).collect();
-        parts.iter().sum()
-    } else {
-        (0..nchunks).map(|c| part(range(c))).sum()
-    }
+    let parts: Vec<f64> = (0..nchunks)
+        .into_par_iter()
+        .with_min_len(par::min_len_from(n, PARALLEL_MIN, 1))
+        .map(|c| part(range(c)))
+        .collect();
+    parts.iter().sum()
 }
