@@ -9,9 +9,10 @@
 //! `cargo bench --bench record` (3 runs each; medians and the spread).
 
 use ductile::config::Params;
+use ductile::input::Input;
 use ductile::msgs::AppliedForce;
 use ductile::record::{Recorder, TopicSpec};
-use ductile::replay::{Input, InputBag, Pace, replay};
+use ductile::replay::{InputBag, Pace, replay};
 use ductile::session::Session;
 use ductile::topics::NodeTopic;
 use std::time::Instant;

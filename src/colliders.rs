@@ -3,11 +3,11 @@
 //! (frame, primitive type, unit quaternion); and builders of gripper messages for examples,
 //! tests and benchmarks.
 
+use crate::input::InputError;
 use crate::msgs::{
     self, ColliderContact, ContactState, GripperState, Header, Point, Pose, Quaternion, SolidPrimitive, Time,
     Vector3 as MsgVector3, Wrench,
 };
-use crate::session::InputError;
 use ductile_core::{Collider, ColliderError, ColliderLoad, Shape, ShapeKind, Simulation};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 

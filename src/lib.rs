@@ -13,6 +13,7 @@
 
 pub mod colliders;
 pub mod config;
+pub mod input;
 pub mod msgdef;
 pub mod msgs;
 #[cfg(feature = "ros")]

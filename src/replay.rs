@@ -10,9 +10,9 @@
 //! first step that starts at or after `t`, as in the node.
 
 use crate::config::{ConfigError, Params, Scene};
+use crate::input::Input;
 use crate::msgdef::{full_definition, parse_msg};
 use crate::record::{RecordError, Recorder, TIMELINE_RECORD, TopicSpec};
-pub use crate::session::Input;
 use crate::session::{Outputs, Session};
 use crate::topics::NodeTopic;
 use serde::de::DeserializeOwned;

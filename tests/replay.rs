@@ -131,8 +131,8 @@ fn small_bag(dir: &Path) -> PathBuf {
     let src = dir.join("src");
     let inputs = ductile::replay::InputBag {
         inputs: vec![
-            (0, ductile::replay::Input::Force(push(1, -1.0, 0))),
-            (50_000_000, ductile::replay::Input::Force(push(1, 0.0, 0))),
+            (0, ductile::input::Input::Force(push(1, -1.0, 0))),
+            (50_000_000, ductile::input::Input::Force(push(1, 0.0, 0))),
         ],
         // 2 s: ~200 outputs, several chunks (the inputs are in the first).
         end_time: 2_000_000_000,
@@ -289,7 +289,7 @@ fn replays_with_fracture_are_identical() {
         z: 0.0,
     };
     let bag = ductile::replay::InputBag {
-        inputs: vec![(0, ductile::replay::Input::Force(pull))],
+        inputs: vec![(0, ductile::input::Input::Force(pull))],
         end_time: 600_000_000,
         force_topic: Some("/ductile/applied_force".into()),
         gripper_topic: None,

@@ -52,7 +52,7 @@ impl CoarseSpace {
     /// unaggregated row (deterministic); aggregates below a quarter of the target size join a
     /// neighbour.
     pub fn new(k: &BlockCsr) -> Self {
-        super::solver::sequential_faer();
+        crate::par::sequential_faer();
         let n = k.num_rows();
         const NONE: u32 = u32::MAX;
         let mut agg_of = vec![NONE; n];

@@ -43,23 +43,25 @@ mod params;
 mod plasticity;
 mod solver;
 mod sparse;
+mod spring;
 mod stress;
 pub mod topology;
 
-pub use body::step::{Energy, Stage, StepInput, StepReport, VertexSpring};
-pub use body::{ENERGY_GROWTH_LIMIT, Fracture, Simulation, Split, StaticReport, StaticSolver};
+pub use body::step::{Energy, Stage, StepInput, StepReport};
+pub use body::{ENERGY_GROWTH_LIMIT, Simulation, Split, StaticReport, StaticSolver};
 pub use contact::{
-    Collider, ColliderError, ColliderLoad, ContactParams, MAX_COLLIDER_DISTANCE, MAX_COLLIDER_SIZE, MAX_COLLIDERS,
-    MAX_STAMP_LEAD, MAX_WAYPOINTS, STREAM_SMOOTHING, Shape, ShapeKind,
+    Collider, ColliderError, ColliderLoad, MAX_COLLIDER_DISTANCE, MAX_COLLIDER_SIZE, MAX_COLLIDERS, MAX_STAMP_LEAD,
+    MAX_WAYPOINTS, STREAM_SMOOTHING, Shape, ShapeKind,
 };
 pub use element::RestElement;
 pub use material::{Material, MaterialError, hooke};
 pub use mesh::{LoadedMesh, MeshError, TET_FACES, TetMesh, boundary_faces, signed_volume};
 pub use meshio::{MeshFileError, load_mesh, parse_gmsh, parse_tetgen};
 pub use model::{ModelKind, Tangent, extract_rotation};
-pub use params::{Integrator, NewtonParams, Rayleigh, SimError, SimParams};
+pub use params::{ContactParams, Fracture, Integrator, NewtonParams, Rayleigh, SimError, SimParams};
 pub use plasticity::{Plasticity, from_voigt, to_voigt};
 pub use solver::{CgOutcome, CgParams, CgStop, DirectError};
+pub use spring::VertexSpring;
 pub use stress::{TetStress, von_mises};
 
 /// Sparse matrices and solvers, for tests and tools that work on the assembled operator.

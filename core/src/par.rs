@@ -20,3 +20,11 @@ pub(crate) fn min_len(n: usize, grain: usize) -> usize {
 pub(crate) fn min_len_from(n: usize, from: usize, grain: usize) -> usize {
     if n >= from { grain } else { usize::MAX }
 }
+
+/// Makes faer run its factorisations and solves on the calling thread, so that their results
+/// (and everything downstream) do not depend on the number of worker threads.
+pub(crate) fn sequential_faer() {
+    if faer::get_global_parallelism() != faer::Par::Seq {
+        faer::set_global_parallelism(faer::Par::Seq);
+    }
+}

@@ -1,7 +1,5 @@
 //! Everything a [`crate::Simulation`] needs besides its mesh, and the errors of the core.
 
-use crate::body::Fracture;
-use crate::contact::{ColliderError, ContactParams};
 use crate::material::{Material, MaterialError};
 use crate::model::ModelKind;
 use crate::plasticity::Plasticity;
@@ -164,6 +162,70 @@ impl SimParams {
     }
 }
 
+/// Brittle fracture: a tet whose largest principal stress (of its elastic strain) exceeds
+/// `toughness` splits one of its vertices along the plane normal to that direction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fracture {
+    pub enabled: bool,
+    /// [Pa]
+    pub toughness: f64,
+    pub max_splits_per_step: usize,
+    /// Seed of the choice of the split vertex where no crack tip decides it.
+    pub seed: u64,
+}
+
+impl Default for Fracture {
+    fn default() -> Self {
+        Fracture {
+            enabled: false,
+            toughness: 1e4,
+            max_splits_per_step: 1,
+            seed: 0,
+        }
+    }
+}
+
+/// Contact parameters (`contact.*`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactParams {
+    /// Penalty stiffness per contact vertex, normal and tangential [N/m].
+    pub stiffness: f64,
+    /// Damping per contact vertex [N·s/m].
+    pub damping: f64,
+    /// Coulomb friction coefficient of colliders whose own is negative [-].
+    pub friction: f64,
+}
+
+impl Default for ContactParams {
+    fn default() -> Self {
+        ContactParams {
+            stiffness: 1e4,
+            damping: 1.0,
+            friction: 0.5,
+        }
+    }
+}
+
+impl ContactParams {
+    pub fn validate(&self) -> Result<(), SimError> {
+        if !(self.stiffness.is_finite() && self.stiffness > 0.0) {
+            return Err(SimError::Contact {
+                name: "stiffness",
+                reason: format!("{} N/m must be finite and > 0", self.stiffness),
+            });
+        }
+        for (name, v) in [("damping", self.damping), ("friction", self.friction)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(SimError::Contact {
+                    name,
+                    reason: format!("{v} must be finite and >= 0"),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SimError {
     #[error(transparent)]
@@ -206,8 +268,6 @@ pub enum SimError {
     NonFiniteForce { vertex: usize, force: [f64; 3] },
     #[error("spring on vertex {vertex}: {reason}")]
     Spring { vertex: usize, reason: &'static str },
-    #[error(transparent)]
-    Collider(#[from] ColliderError),
     #[error(
         "explicit integration is unstable at time step {time_step} s (step {step}): mechanical energy {energy:e} J exceeds {limit:e} J; the step was not taken (estimated stable step {stable:e} s)"
     )]

@@ -299,17 +299,9 @@ pub struct CholeskyFactor {
     llt: faer::sparse::linalg::solvers::Llt<usize, f64>,
 }
 
-/// Makes faer run its factorisations and solves on the calling thread, so that their results
-/// (and everything downstream) do not depend on the number of worker threads.
-pub fn sequential_faer() {
-    if faer::get_global_parallelism() != faer::Par::Seq {
-        faer::set_global_parallelism(faer::Par::Seq);
-    }
-}
-
 impl CholeskyFactor {
     pub fn new(k: &BlockCsr, mass: &[f64], a: f64, b: f64) -> Result<Self, DirectError> {
-        sequential_faer();
+        par::sequential_faer();
         let m = k.to_faer_lower(a, mass, b);
         let llt = m
             .sp_cholesky(faer::Side::Lower)

@@ -13,12 +13,13 @@ mod setup;
 pub use setup::{NodeSetup, domain_id_from_env, qos};
 
 use crate::config::{self, ConfigError, Params};
+use crate::input::{Input, InputError};
 use crate::msgs::{
     AppliedForce, Clock, DiagnosticArray, GripperState, SetBoolRequest, SetBoolResponse, Time, TriggerRequest,
     TriggerResponse,
 };
 use crate::record::{Recorder, TopicSpec};
-use crate::session::{self, Applied, Input, InputError, Session, TickError};
+use crate::session::{self, Applied, Session, TickError};
 use crate::topics::NodeTopic as Io;
 use diagnostics::Stats;
 use parameters::{ParameterServers, to_ros};

@@ -13,6 +13,8 @@ pub use messages::{colormap, stress_range};
 
 use crate::colliders::gripper_from_msg;
 use crate::config::{ConfigError, Scene};
+use crate::input::reject;
+use crate::input::{Input, InputError};
 use crate::msgs::{
     AppliedForce, ContactState, DeformedMesh, FractureEvent, GripperState, MarkerArray, Point, Vector3 as MsgVector3,
 };
@@ -25,21 +27,6 @@ use std::time::{Duration, Instant};
 
 /// Most force slots held at once.
 pub const MAX_FORCE_SLOTS: usize = 1024;
-
-/// Why an input was rejected: the offending field and the reason.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{field}: {reason}")]
-pub struct InputError {
-    pub field: String,
-    pub reason: String,
-}
-
-fn reject<T>(field: impl Into<String>, reason: impl Into<String>) -> Result<T, InputError> {
-    Err(InputError {
-        field: field.into(),
-        reason: reason.into(),
-    })
-}
 
 /// What an accepted `AppliedForce` did.
 #[derive(Debug, Clone, PartialEq)]
@@ -62,13 +49,6 @@ pub enum Publish {
     Mesh,
     /// `~/mesh` and `~/stress_markers`: the publish period has come round.
     All,
-}
-
-/// An input message.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Input {
-    Force(AppliedForce),
-    Gripper(GripperState),
 }
 
 /// What an accepted input did.

@@ -6,29 +6,6 @@ use crate::topology::split_and_separate;
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
 
-/// Brittle fracture: a tet whose largest principal stress (of its elastic strain) exceeds
-/// `toughness` splits one of its vertices along the plane normal to that direction.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Fracture {
-    pub enabled: bool,
-    /// [Pa]
-    pub toughness: f64,
-    pub max_splits_per_step: usize,
-    /// Seed of the choice of the split vertex where no crack tip decides it.
-    pub seed: u64,
-}
-
-impl Default for Fracture {
-    fn default() -> Self {
-        Fracture {
-            enabled: false,
-            toughness: 1e4,
-            max_splits_per_step: 1,
-            seed: 0,
-        }
-    }
-}
-
 /// One vertex split by fracture.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Split {

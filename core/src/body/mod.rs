@@ -21,7 +21,7 @@ mod statics;
 pub(crate) mod step;
 
 pub use explicit::ENERGY_GROWTH_LIMIT;
-pub use fracture::{Fracture, Split};
+pub use fracture::Split;
 pub use implicit::{POSITION_ROUND_OFF, SINGLE_PRECISION_MIN_TOLERANCE, SINGLE_PRECISION_TOLERANCE_FACTOR};
 pub use statics::{StaticReport, StaticSolver};
 

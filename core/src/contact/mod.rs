@@ -19,7 +19,8 @@
 
 mod shape;
 
-use crate::body::step::VertexSpring;
+use crate::params::ContactParams;
+use crate::spring::VertexSpring;
 use nalgebra::{Isometry3, Matrix3, Vector3};
 use shape::{Penetration, RigidShape, TriangleBvh};
 pub use shape::{Shape, ShapeKind};
@@ -43,47 +44,6 @@ const MIN_DEPTH: f64 = 1e-12;
 /// Below this sliding speed kinetic friction is taken proportional to the speed [m/s]: the
 /// friction damper stays finite (`μ·f_n / SLIP_SPEED`) as sliding stops.
 const SLIP_SPEED: f64 = 1e-3;
-
-/// Contact parameters (`contact.*`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ContactParams {
-    /// Penalty stiffness per contact vertex, normal and tangential [N/m].
-    pub stiffness: f64,
-    /// Damping per contact vertex [N·s/m].
-    pub damping: f64,
-    /// Coulomb friction coefficient of colliders whose own is negative [-].
-    pub friction: f64,
-}
-
-impl Default for ContactParams {
-    fn default() -> Self {
-        ContactParams {
-            stiffness: 1e4,
-            damping: 1.0,
-            friction: 0.5,
-        }
-    }
-}
-
-impl ContactParams {
-    pub fn validate(&self) -> Result<(), crate::SimError> {
-        if !(self.stiffness.is_finite() && self.stiffness > 0.0) {
-            return Err(crate::SimError::Contact {
-                name: "stiffness",
-                reason: format!("{} N/m must be finite and > 0", self.stiffness),
-            });
-        }
-        for (name, v) in [("damping", self.damping), ("friction", self.friction)] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(crate::SimError::Contact {
-                    name,
-                    reason: format!("{v} must be finite and >= 0"),
-                });
-            }
-        }
-        Ok(())
-    }
-}
 
 /// A kinematic rigid collider: a shape at a pose, with its friction.
 #[derive(Debug, Clone, PartialEq)]
