@@ -218,17 +218,7 @@ fn damped_implicit_dynamics_settles_at_static_equilibrium() {
 #[test]
 fn single_precision_operator_meets_the_double_precision_residual() {
     use ductile_core::linalg::{CgWorkspace, ShiftedOperator, pcg};
-    let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::new(1.0, 0.1, 0.1), [60, 6, 6]).unwrap();
-    let clamp = common::on_plane(&mesh, 0, 0.0);
-    let mut sim = Simulation::new(
-        mesh,
-        &clamp,
-        SimParams {
-            damping: ductile_core::Rayleigh::NONE,
-            ..SimParams::default()
-        },
-    )
-    .unwrap();
+    let mut sim = common::clamped_beam(Vector3::new(1.0, 0.1, 0.1), [60, 6, 6]);
     for _ in 0..50 {
         sim.step(&StepInput::default()).unwrap(); // a swinging, rotated state
     }

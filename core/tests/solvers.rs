@@ -5,21 +5,11 @@ mod common;
 use common::{cg_params, quiet_params, traction_loads};
 use ductile_core::StepInput;
 use ductile_core::linalg::{CgWorkspace, CholeskyFactor, ShiftedOperator, pcg};
-use ductile_core::{CgParams, CgStop, ModelKind, SimParams, Simulation, StaticSolver, Tangent, TetMesh};
+use ductile_core::{CgParams, CgStop, ModelKind, Simulation, StaticSolver, Tangent, TetMesh};
 use nalgebra::Vector3;
 
 fn beam_system() -> (Simulation, Vec<f64>) {
-    let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::new(0.5, 0.05, 0.05), [20, 2, 2]).unwrap();
-    let clamp = common::on_plane(&mesh, 0, 0.0);
-    let mut sim = Simulation::new(
-        mesh,
-        &clamp,
-        SimParams {
-            damping: ductile_core::Rayleigh::NONE,
-            ..SimParams::default()
-        },
-    )
-    .unwrap();
+    let mut sim = common::clamped_beam(Vector3::new(0.5, 0.05, 0.05), [20, 2, 2]);
     sim.assemble_stiffness(Tangent::Warped);
     let m = sim.free_masses().to_vec();
     let b: Vec<f64> = (0..3 * m.len())
@@ -167,17 +157,7 @@ fn newton_solves_a_large_deflection_cantilever() {
 #[test]
 fn two_level_correction_cuts_iterations_and_gives_the_same_solution() {
     use ductile_core::linalg::CoarseSpace;
-    let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::new(1.0, 0.1, 0.1), [60, 6, 6]).unwrap();
-    let clamp = common::on_plane(&mesh, 0, 0.0);
-    let mut sim = Simulation::new(
-        mesh,
-        &clamp,
-        SimParams {
-            damping: ductile_core::Rayleigh::NONE,
-            ..SimParams::default()
-        },
-    )
-    .unwrap();
+    let mut sim = common::clamped_beam(Vector3::new(1.0, 0.1, 0.1), [60, 6, 6]);
     for _ in 0..100 {
         sim.step(&StepInput::default()).unwrap(); // swinging: rotated, deformed
     }

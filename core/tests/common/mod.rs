@@ -46,6 +46,18 @@ pub fn meshes_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../data/meshes")
 }
 
+/// A box of `size` [m] in `cells` hex cells clamped at x = 0, with the default parameters
+/// but no damping.
+pub fn clamped_beam(size: Vector3<f64>, cells: [usize; 3]) -> Simulation {
+    let mesh = TetMesh::generate_box(Vector3::zeros(), size, cells).unwrap();
+    let clamp = on_plane(&mesh, 0, 0.0);
+    let p = SimParams {
+        damping: ductile_core::Rayleigh::NONE,
+        ..SimParams::default()
+    };
+    Simulation::new(mesh, &clamp, p).unwrap()
+}
+
 /// Parameters with no gravity and a tight CG tolerance.
 pub fn quiet_params() -> SimParams {
     let mut p = SimParams {
