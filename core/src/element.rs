@@ -17,7 +17,7 @@ pub struct RestElement {
     pub volume: f64,
     /// Shape-function gradients `b_a` [1/m].
     pub grads: [Vector3<f64>; 4],
-    /// `V·(b_a·b_b)` for the pairs `a ≤ b` in the order of [`pair_index`] [m]: with `V`, `λ`,
+    /// `V·(b_a·b_b)` for the pairs `a ≤ b` in the order of `pair_index` [m]: with `V`, `λ`,
     /// `μ` and the gradients this is all of `Ke` (see [`RestElement::rotated_row`]).
     pub gram: [f64; 10],
 }

@@ -16,7 +16,7 @@ pub struct CgParams {
     pub max_iterations: usize,
     /// Add the two-level coarse correction (`solver.two_level`) to block-Jacobi in the
     /// implicit step on meshes with at least `two_level_min_vertices` free vertices (see
-    /// [`super::coarse`]): a third fewer iterations on the 43,740-tet benchmark beam, for a
+    /// [`crate::linalg::CoarseSpace`]): a third fewer iterations on the 43,740-tet benchmark beam, for a
     /// step time that is the same within this machine's noise; off by default.
     pub two_level: bool,
     /// Also stop when `‖b − A·x‖ ≤ absolute_floor` (0 = never): set by the implicit step to the
