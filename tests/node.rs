@@ -3,7 +3,6 @@
 #![cfg(feature = "ros")]
 #![allow(clippy::needless_range_loop)]
 
-#[allow(dead_code)]
 mod common;
 #[path = "common/ros.rs"]
 mod ros;

@@ -46,7 +46,7 @@ fn backward_euler_loses_energy_by_exactly_one_over_one_plus_omega_h_squared() {
         sim.set_params(p).unwrap();
         let mut x = mesh.vertices().to_vec();
         x[3] += dir * 1e-3;
-        sim.set_state(&x, &vec![Vector3::zeros(); 4]).unwrap();
+        sim.set_state(&x, &[Vector3::zeros(); 4]).unwrap();
         let expected = 1.0 / (1.0 + (omega * h).powi(2));
         let mut e_prev = sim.energy();
         for step in 0..20 {
