@@ -41,10 +41,7 @@ struct Args {
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
-    let domain: u16 = match std::env::var("ROS_DOMAIN_ID") {
-        Ok(s) if !s.is_empty() => s.parse()?,
-        _ => 0,
-    };
+    let domain = ductile::node::domain_id_from_env()?;
     let context = Context::with_options(ContextOptions::new().domain_id(domain))
         .map_err(|e| anyhow::anyhow!("cannot start DDS on domain {domain}: {e:?}"))?;
     let mut node = context

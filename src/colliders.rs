@@ -1,6 +1,7 @@
 //! Colliders between their messages (`ductile_msgs/Collider`, `shape_msgs/SolidPrimitive`,
 //! `ductile_msgs/ContactState`) and the core's [`Collider`]s, with the message-level checks
-//! (frame, primitive type, unit quaternion); and builders of gripper messages for examples,
+//! (frame, collider count, stamp, primitive type and its number of dimensions, unit
+//! quaternion; the core checks the values); and builders of gripper messages for examples,
 //! tests and benchmarks.
 
 use crate::input::InputError;

@@ -3,7 +3,8 @@
 //! This is the shell around the simulation core ([`ductile_core`]): [`config`] reads the ROS 2
 //! parameter file shared by the node and the headless commands; [`session`] turns messages into
 //! inputs of the core and its state into messages, one [`session::Session::tick`] at a time;
-//! [`colliders`] converts collider messages; [`node`] serves it over DDS; [`record`] and
+//! [`input`] names an input message and why one was rejected; [`colliders`] converts collider
+//! messages; [`node`] serves it over DDS; [`rosargs`] reads ROS 2 arguments; [`record`] and
 //! [`replay`] write and replay rosbag2 (MCAP) recordings, under the [`topics`] table; [`vtk`]
 //! writes results for ParaView; [`msgdef`] reads the `.msg` interface definitions of `msg/`
 //! (package `ductile_msgs`).

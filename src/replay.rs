@@ -453,7 +453,12 @@ pub fn replay(
             recorder.record(ch(NodeTopic::Fracture), t, e)?;
             summary.outputs += 1;
         }
-        if let Some(out) = &stepped.outputs {
+        let due = stepped.outputs.map_err(|e| ReplayError::Step {
+            step: summary.steps,
+            time: session.time(),
+            message: e.to_string(),
+        })?;
+        if let Some(out) = &due {
             record_outputs(t, out, &mut summary)?;
         }
         if let Pace::Rate(r) = pace {

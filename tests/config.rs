@@ -1,13 +1,13 @@
 //! Scene parameter files: ROS 2 layout, defaults, overrides, and errors that name the key.
 
-use ductile::config::{ConfigError, Params, Scene, Value, load_params, param_specs};
+use ductile::config::{ConfigError, PARAMS, Params, Scene, Value, load_params};
 use ductile_core::{Integrator, ModelKind};
 use std::path::Path;
 
 #[test]
 fn the_declared_defaults_build_the_scene() {
     let p = Params::defaults();
-    for s in param_specs() {
+    for s in PARAMS {
         assert!(p.get(s.name).is_some(), "no default for '{}'", s.name);
     }
     let scene = Scene::from_params(&p).unwrap();

@@ -59,7 +59,8 @@ fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_
         let mut iters = 0;
         let ms = |d: Duration| d.as_secs_f64() * 1e3;
         for _ in 0..steps {
-            // Stage times from the step's observer: rotations, forces, refill, solve + update.
+            // Stage times from the step's observer: rotations (with the contact stage, empty here),
+            // forces, refill, solve (with the update and the fracture stage, off here).
             let t = Cell::new([Duration::ZERO; 4]);
             let start = Instant::now();
             let last = Cell::new(start);

@@ -1,6 +1,8 @@
 //! When the per-tet, per-vertex and per-row loops run in parallel.
 //!
-//! Every such loop is written once, as a rayon iterator, and given [`min_len`]: below
+//! Every loop that runs in parallel only on large inputs is written once, as a rayon iterator,
+//! and given [`min_len`] (the coarse space's loops, which exist only on large meshes, always
+//! run in parallel): below
 //! [`PAR_MIN`] items the iterator is never split, so it runs whole on the calling thread; above,
 //! rayon splits it into pieces of at least the loop's grain. The results do not depend on the
 //! split: each item is written by one closure call, and sums go through fixed chunks

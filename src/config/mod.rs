@@ -58,14 +58,9 @@ pub enum ConfigError {
     Mesh(#[from] ductile_core::MeshFileError),
 }
 
-/// Every declared parameter, in the order of `config/default.yaml`.
-pub fn param_specs() -> &'static [ParamSpec] {
-    PARAMS
-}
-
 /// The declared parameter `key`, or an error naming the closest declared name.
 pub fn spec_of(key: &str) -> Result<&'static ParamSpec, ConfigError> {
-    let specs = param_specs();
+    let specs = PARAMS;
     specs.iter().find(|s| s.name == key).ok_or_else(|| {
         let suggestion = specs
             .iter()

@@ -19,7 +19,7 @@ use crate::msgs::{
     TriggerResponse,
 };
 use crate::record::{Recorder, TopicSpec};
-use crate::session::{self, Applied, Session, TickError};
+use crate::session::{self, Applied, NonFiniteOutput, Session};
 use crate::topics::NodeTopic as Io;
 use diagnostics::Stats;
 use parameters::{ParameterServers, to_ros};
@@ -319,17 +319,13 @@ impl Runner {
     fn run(&mut self, stop: &AtomicBool) -> anyhow::Result<()> {
         self.publish_outputs(true);
         while !stop.load(Ordering::Relaxed) {
-            let inputs = self.drain_inputs();
+            self.drain_inputs();
             self.serve();
             let now = Instant::now();
             if now.duration_since(self.window_start).as_secs_f64() >= DIAGNOSTICS_PERIOD {
                 self.publish_diagnostics(now);
             }
             if self.settings.paused || self.halted.is_some() {
-                for input in &inputs {
-                    let r = self.session.apply(input);
-                    self.note_input(input, r);
-                }
                 if now.duration_since(self.last_paused_publish).as_secs_f64() >= PAUSED_REPUBLISH {
                     self.publish_outputs(true);
                 }
@@ -337,14 +333,15 @@ impl Runner {
                 self.anchor = (Instant::now(), self.session.time());
                 continue;
             }
-            self.tick(&inputs);
+            self.tick();
             self.pace();
         }
         Ok(())
     }
 
-    /// Counts and logs a rejected input.
-    fn note_input(&mut self, input: &Input, result: Result<Applied, InputError>) {
+    /// Applies an input; a rejected one is counted and logged.
+    fn apply(&mut self, input: Input) {
+        let result: Result<Applied, InputError> = self.session.apply(&input);
         if let Err(e) = result {
             let source = match input {
                 Input::Force(_) => "applied_force",
@@ -354,20 +351,13 @@ impl Runner {
         }
     }
 
-    /// One tick of the session with the inputs received, and what it produced sent out.
-    fn tick(&mut self, inputs: &[Input]) {
+    /// One tick of the session (its inputs were applied as they arrived), and what it
+    /// produced sent out.
+    fn tick(&mut self) {
         let range = (self.settings.stress_min, self.settings.stress_max);
-        let tick = self.session.tick(inputs, range);
-        for (input, r) in inputs.iter().zip(tick.applied) {
-            self.note_input(input, r);
-        }
-        let stepped = match tick.stepped {
+        let stepped = match self.session.tick([], range).stepped {
             Ok(s) => s,
-            Err(TickError::NonFinite) => {
-                self.halted = Some(TickError::NonFinite.to_string());
-                return;
-            }
-            Err(TickError::Step(e)) => {
+            Err(e) => {
                 let msg = format!("simulation halted at t = {:.6} s: {e}", self.session.time());
                 rosout!(
                     self.node,
@@ -408,9 +398,15 @@ impl Runner {
                 self.stats.publish_failures += 1;
             }
         }
-        if let Some(out) = stepped.outputs {
-            self.send_outputs(out);
+        match stepped.outputs {
+            Ok(Some(out)) => self.send_outputs(out),
+            Ok(None) => {}
+            Err(e) => self.halt_on(e),
         }
+    }
+
+    fn halt_on(&mut self, e: NonFiniteOutput) {
+        self.halted = Some(format!("{e}; nothing was published"));
     }
 
     /// Waits until the wall clock catches up with simulation time. An input that arrives
@@ -453,7 +449,7 @@ impl Runner {
         let range = markers.then_some((self.settings.stress_min, self.settings.stress_max));
         match self.session.outputs(range) {
             Some(out) => self.send_outputs(out),
-            None => self.halted = Some(TickError::NonFinite.to_string()),
+            None => self.halt_on(NonFiniteOutput),
         }
     }
 
@@ -473,16 +469,16 @@ impl Runner {
         self.stats.publish_failures += failed;
     }
 
-    /// Takes the messages waiting on the input topics, each recorded as received (accepted or
-    /// not: a replay rejects it the same way).
-    fn drain_inputs(&mut self) -> Vec<Input> {
+    /// Takes the messages waiting on the input topics and applies them (before the services
+    /// of this round), each recorded as received, accepted or not: a replay rejects it the
+    /// same way.
+    fn drain_inputs(&mut self) {
         self.input_ready = false;
-        let mut inputs = Vec::new();
         for _ in 0..MAX_DRAIN {
             match self.force_sub.take() {
                 Ok(Some((msg, _))) => {
                     self.record(Io::Force, &msg);
-                    inputs.push(Input::Force(msg));
+                    self.apply(Input::Force(msg));
                 }
                 Ok(None) => break,
                 Err(e) => self.reject("applied_force", format!("undecodable message: {e:?}")),
@@ -492,13 +488,12 @@ impl Runner {
             match self.gripper_sub.take() {
                 Ok(Some((msg, _))) => {
                     self.record(Io::Gripper, &msg);
-                    inputs.push(Input::Gripper(msg));
+                    self.apply(Input::Gripper(msg));
                 }
                 Ok(None) => break,
                 Err(e) => self.reject("gripper", format!("undecodable message: {e:?}")),
             }
         }
-        inputs
     }
 
     fn serve(&mut self) {

@@ -3,7 +3,7 @@
 //! between steps (all of a request, or none with the reason).
 
 use super::{Runner, Settings};
-use crate::config::{self, Kind, Value, param_specs, spec_of};
+use crate::config::{self, Kind, PARAMS, Value, spec_of};
 use ros2_client::parameters::raw;
 use ros2_client::rcl_interfaces as rcl;
 use ros2_client::{ParameterValue, Server};
@@ -202,7 +202,7 @@ fn list_parameters(prefixes: &[String], depth: u64) -> rcl::ListParametersResult
         names: vec![],
         prefixes: vec![],
     };
-    let names = std::iter::once(USE_SIM_TIME).chain(param_specs().iter().map(|s| s.name));
+    let names = std::iter::once(USE_SIM_TIME).chain(PARAMS.iter().map(|s| s.name));
     for name in names {
         let all = prefixes.is_empty() && within(name);
         let matched = prefixes.iter().any(|prefix| {
@@ -285,7 +285,7 @@ mod tests {
     #[test]
     fn every_parameter_is_listed_and_described() {
         let all = list_parameters(&[], 0);
-        assert_eq!(all.names.len(), param_specs().len() + 1);
+        assert_eq!(all.names.len(), PARAMS.len() + 1);
         // rclcpp counts the separator after the prefix: depth 2 = the prefix's direct children.
         let solver = list_parameters(&["solver".into()], 2);
         assert!(

@@ -63,8 +63,8 @@ pub enum Applied {
 pub struct Tick {
     /// Each input's outcome, in order.
     pub applied: Vec<Result<Applied, InputError>>,
-    /// The step, or why it failed (the state is then as before the step).
-    pub stepped: Result<Stepped, TickError>,
+    /// The step, or why it failed (see [`Simulation::step`]).
+    pub stepped: Result<Stepped, SimError>,
 }
 
 /// What a successful step of a tick produced.
@@ -75,20 +75,18 @@ pub struct Stepped {
     pub expired: Vec<u32>,
     /// One event per vertex split, in order.
     pub fracture: Vec<FractureEvent>,
-    /// The outputs due after the step ([`Session::publish_due`]), if any.
-    pub outputs: Option<Outputs>,
+    /// The outputs due after the step ([`Session::publish_due`]), if any, or
+    /// [`NonFiniteOutput`] (nothing can be published).
+    pub outputs: Result<Option<Outputs>, NonFiniteOutput>,
     /// Wall-clock time of the step alone.
     pub step_time: Duration,
 }
 
-/// Why a tick's step failed.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum TickError {
-    #[error(transparent)]
-    Step(#[from] SimError),
-    #[error("non-finite output; nothing was published")]
-    NonFinite,
-}
+/// An output held a value that is not finite (the core never accepts a non-finite state:
+/// this guards the conversions).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("non-finite output")]
+pub struct NonFiniteOutput;
 
 /// The output messages of one publication ([`Session::outputs`]).
 #[derive(Debug, Clone, PartialEq)]
@@ -151,7 +149,7 @@ impl Session {
         Ok(s)
     }
 
-    /// Replaces the static colliders (as given in messages: checked, then converted).
+    /// Replaces the static colliders (as given in messages: converted, then checked).
     pub fn set_static_colliders(&mut self, colliders: &[crate::msgs::Collider]) -> Result<(), InputError> {
         let colliders = crate::colliders::from_msgs(colliders)?;
         Ok(self.sim.set_static_colliders(&colliders)?)
@@ -380,17 +378,17 @@ impl Session {
         Tick { applied, stepped }
     }
 
-    fn step_and_outputs(&mut self, markers: (f64, f64)) -> Result<Stepped, TickError> {
+    fn step_and_outputs(&mut self, markers: (f64, f64)) -> Result<Stepped, SimError> {
         let start = Instant::now();
         let (report, expired) = self.step()?;
         let step_time = start.elapsed();
         let fracture = self.take_fracture_events();
         let outputs = match self.publish_due() {
-            Publish::Nothing => None,
-            due => Some(
-                self.outputs((due == Publish::All).then_some(markers))
-                    .ok_or(TickError::NonFinite)?,
-            ),
+            Publish::Nothing => Ok(None),
+            due => self
+                .outputs((due == Publish::All).then_some(markers))
+                .map(Some)
+                .ok_or(NonFiniteOutput),
         };
         Ok(Stepped {
             report,

@@ -331,10 +331,10 @@ impl Simulation {
     /// mesh changed (it had been broken).
     pub fn reset(&mut self) -> bool {
         let time_offset = self.time();
-        let restored = match self.unbroken.take() {
+        let restored = match &self.unbroken {
             Some((mesh, fixed)) if mesh.num_vertices() != self.body.mesh.num_vertices() => {
                 let fixed: Vec<usize> = (0..fixed.len()).filter(|&v| fixed[v]).collect();
-                match Simulation::new(mesh, &fixed, self.params) {
+                match Simulation::new(mesh.clone(), &fixed, self.params) {
                     Ok(mut fresh) => {
                         fresh.contacts = std::mem::take(&mut self.contacts);
                         fresh.contacts.retain_vertices(&fresh.body.surface_vertices);

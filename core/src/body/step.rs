@@ -1,7 +1,6 @@
 //! The one step of a [`Simulation`]: what goes in, what comes out, and the stages between.
 
 use super::{Simulation, Split};
-use crate::contact::ColliderLoad;
 use crate::params::{Integrator, SimError};
 use crate::solver::CgOutcome;
 pub use crate::spring::VertexSpring;
@@ -74,7 +73,7 @@ impl Energy {
     }
 }
 
-/// What one step did.
+/// What one step did. What each collider felt over it is [`Simulation::collider_loads`].
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct StepReport {
     /// Simulation time after the step [s].
@@ -85,8 +84,6 @@ pub struct StepReport {
     pub energy: Energy,
     /// The contact springs that acted during the step (one per contact point).
     pub springs: Vec<VertexSpring>,
-    /// What each collider felt over the step, in [`Simulation::collider_names`] order.
-    pub loads: Vec<ColliderLoad>,
     /// The vertex splits fracture made after the step (the mesh has changed when not empty).
     pub splits: Vec<Split>,
 }
@@ -126,7 +123,6 @@ impl Simulation {
         let mut report = integrated?;
         report.time = self.time();
         report.springs = used;
-        report.loads = self.contacts.loads().to_vec();
         report.splits = self.fracture()?;
         notify(observe, Stage::Fracture);
         Ok(report)

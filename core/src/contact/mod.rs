@@ -33,7 +33,7 @@ pub const MAX_STAMP_LEAD: f64 = 60.0;
 pub const STREAM_SMOOTHING: f64 = 0.1;
 /// Most waypoints one collider may have pending.
 pub const MAX_WAYPOINTS: usize = 1024;
-/// Most colliders one gripper state may carry.
+/// Most colliders of one gripper state, and of the static ones.
 pub const MAX_COLLIDERS: usize = 64;
 /// Largest collider dimension [m] and distance of a collider from the origin [m]: beyond
 /// these a value is taken for a unit mistake (mm, or a wall-clock stamp in a position).
@@ -117,7 +117,7 @@ impl Collider {
             if !c.friction.is_finite() {
                 return refuse(
                     f("friction"),
-                    format!("{} is not finite (negative = node default)", c.friction),
+                    format!("{} is not finite (negative = contact.friction)", c.friction),
                 );
             }
         }
@@ -257,12 +257,12 @@ impl Contacts {
         self.loads = vec![ColliderLoad::default(); self.bodies.len()];
     }
 
-    /// Names of the colliders in `~/contacts` order.
+    /// Names of the colliders in gripper-then-static order.
     pub fn names(&self) -> impl Iterator<Item = &str> {
         self.bodies.iter().map(|b| b.name.as_str())
     }
 
-    /// Loads of the last step, in `~/contacts` order.
+    /// Loads of the last step, in gripper-then-static order.
     pub fn loads(&self) -> &[ColliderLoad] {
         &self.loads
     }

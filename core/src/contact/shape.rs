@@ -76,14 +76,6 @@ impl Shape {
         })
     }
 
-    pub fn kind(&self) -> ShapeKind {
-        match self {
-            Shape::Box { .. } => ShapeKind::Box,
-            Shape::Sphere { .. } => ShapeKind::Sphere,
-            Shape::Cylinder { .. } => ShapeKind::Cylinder,
-        }
-    }
-
     /// The dimensions in the order of [`ShapeKind::dimensions`].
     pub fn dimensions(&self) -> Vec<f64> {
         match *self {
