@@ -88,6 +88,99 @@ fn mcap_err(path: &Path, e: mcap::McapError) -> ReplayError {
     }
 }
 
+/// The largest record a bag may hold, compressed or not [bytes]: a length beyond it (a
+/// corrupted length field) is an error, not an allocation.
+pub const MAX_RECORD_BYTES: usize = 256 << 20;
+
+/// A bag channel: its topic, message encoding and schema (name, encoding, text).
+struct BagChannel {
+    topic: String,
+    message_encoding: String,
+    schema: Option<(String, String, Vec<u8>)>,
+}
+
+/// One message of a bag.
+struct BagMessage<'a> {
+    channel_id: u16,
+    channel: &'a BagChannel,
+    log_time: u64,
+    data: &'a [u8],
+}
+
+/// Why reading the messages of a bag stopped early.
+enum ReadStop {
+    Mcap(mcap::McapError),
+    Replay(ReplayError),
+}
+
+/// Reads the messages of the MCAP file `buf` in order, calling `on_message` for each. Every
+/// record length is bounded by [`MAX_RECORD_BYTES`] and by what the file holds, and each chunk's
+/// CRC is checked before any of its records is read, so a corrupted file gives an error, never
+/// an allocation by a corrupted length or a message from a damaged chunk.
+fn read_messages(
+    buf: &[u8],
+    mut on_message: impl FnMut(BagMessage) -> Result<(), ReplayError>,
+) -> Result<(), ReadStop> {
+    use mcap::records::Record;
+    use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_skip_end_magic(true)
+            .with_validate_chunk_crcs(true)
+            .with_prevalidate_chunk_crcs(true)
+            .with_record_length_limit(MAX_RECORD_BYTES),
+    );
+    let mut schemas: std::collections::BTreeMap<u16, (String, String, Vec<u8>)> = Default::default();
+    let mut channels: std::collections::BTreeMap<u16, BagChannel> = Default::default();
+    let mut at = 0usize;
+    while let Some(event) = reader.next_event() {
+        match event.map_err(ReadStop::Mcap)? {
+            LinearReadEvent::ReadRequest(n) => {
+                let n = n.min(buf.len() - at);
+                reader.insert(n).copy_from_slice(&buf[at..at + n]);
+                reader.notify_read(n);
+                at += n;
+            }
+            LinearReadEvent::Record { data, opcode } => {
+                match mcap::parse_record(opcode, data).map_err(ReadStop::Mcap)? {
+                    Record::Schema { header, data } => {
+                        schemas.insert(header.id, (header.name, header.encoding, data.into_owned()));
+                    }
+                    Record::Channel(c) => {
+                        let schema = schemas.get(&c.schema_id).cloned();
+                        channels.insert(
+                            c.id,
+                            BagChannel {
+                                topic: c.topic,
+                                message_encoding: c.message_encoding,
+                                schema,
+                            },
+                        );
+                    }
+                    Record::Message { header, data } => {
+                        let channel =
+                            channels
+                                .get(&header.channel_id)
+                                .ok_or(ReadStop::Mcap(mcap::McapError::UnknownChannel(
+                                    header.sequence,
+                                    header.channel_id,
+                                )))?;
+                        on_message(BagMessage {
+                            channel_id: header.channel_id,
+                            channel,
+                            log_time: header.log_time,
+                            data: &data,
+                        })
+                        .map_err(ReadStop::Replay)?;
+                    }
+                    _ => {}
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
 /// `(field name, type)` in order.
 type Layout = Vec<(String, String)>;
 
@@ -194,6 +287,10 @@ pub fn read_inputs(dir: &Path) -> Result<InputBag, ReplayError> {
         )));
     }
     let declared = info.get("message_count").and_then(|v| v.as_u64());
+    let duration = info
+        .get("duration")
+        .and_then(|d| d.get("nanoseconds"))
+        .and_then(|v| v.as_u64());
     let path = dir.join(&files[0]);
     let buf = std::fs::read(&path).map_err(|source| ReplayError::Io {
         path: path.clone(),
@@ -214,44 +311,26 @@ pub fn read_inputs(dir: &Path) -> Result<InputBag, ReplayError> {
         }
     }
 
-    let options = mcap::read::Options::ValidateChunkCrcs | mcap::read::Options::IgnoreEndMagic;
-    let stream = mcap::MessageStream::new_with_options(&buf, options).map_err(|e| mcap_err(&path, e))?;
     let mut raw: Vec<(u64, Input)> = Vec::new();
     let (mut first, mut last) = (u64::MAX, 0u64);
     let mut read = 0usize;
-    let mut truncated = None;
     let mut checked: Vec<u16> = Vec::new();
     let (mut force_topic, mut gripper_topic) = (None, None);
     let mut others = std::collections::BTreeSet::new();
-    #[allow(clippy::explicit_counter_loop)] // `read` is also the count reported on truncation
-    for m in stream {
-        let m = match m {
-            Ok(m) => m,
-            Err(mcap::McapError::UnexpectedEof) | Err(mcap::McapError::UnexpectedEoc) => {
-                let lost = declared.map(|d| format!("{} of {d} messages", d.saturating_sub(read as u64)));
-                truncated = Some(format!(
-                    "{} ends inside a record ({} bytes): replaying the {read} messages of its complete chunks; lost: {}",
-                    path.display(),
-                    buf.len(),
-                    lost.unwrap_or_else(|| "the rest of the file".into())
-                ));
-                break;
-            }
-            Err(e) => return Err(mcap_err(&path, e)),
-        };
+    let stopped = read_messages(&buf, |m| {
         read += 1;
         first = first.min(m.log_time);
         last = last.max(m.log_time);
-        let Some(schema) = m.channel.schema.as_ref() else {
+        let Some((ty, schema_encoding, schema_data)) = m.channel.schema.as_ref() else {
             others.insert(format!("{} (no schema)", m.channel.topic));
-            continue;
+            return Ok(());
         };
-        let ty = schema.name.as_str();
+        let ty = ty.as_str();
         let is_force = ty == FORCE_TYPE || ty == "ductile_msgs/AppliedForce";
         let is_gripper = ty == GRIPPER_TYPE || ty == "ductile_msgs/GripperState";
         if !is_force && !is_gripper {
             others.insert(format!("{} ({ty})", m.channel.topic));
-            continue;
+            return Ok(());
         }
         let canonical = if is_force { FORCE_TYPE } else { GRIPPER_TYPE };
         let schema_err = |message: String| ReplayError::Schema {
@@ -259,15 +338,15 @@ pub fn read_inputs(dir: &Path) -> Result<InputBag, ReplayError> {
             topic: m.channel.topic.clone(),
             message,
         };
-        if !checked.contains(&m.channel.id) {
+        if !checked.contains(&m.channel_id) {
             if m.channel.message_encoding != "cdr" {
                 return Err(schema_err(format!(
                     "message encoding '{}', expected 'cdr'",
                     m.channel.message_encoding
                 )));
             }
-            check_schema(canonical, &schema.encoding, &schema.data).map_err(schema_err)?;
-            checked.push(m.channel.id);
+            check_schema(canonical, schema_encoding, schema_data).map_err(schema_err)?;
+            checked.push(m.channel_id);
         }
         let decode_err = |message: String| ReplayError::Decode {
             path: path.clone(),
@@ -278,12 +357,52 @@ pub fn read_inputs(dir: &Path) -> Result<InputBag, ReplayError> {
         };
         let input = if is_force {
             force_topic.get_or_insert_with(|| m.channel.topic.clone());
-            Input::Force(decode(&m.data).map_err(decode_err)?)
+            Input::Force(decode(m.data).map_err(decode_err)?)
         } else {
             gripper_topic.get_or_insert_with(|| m.channel.topic.clone());
-            Input::Gripper(decode(&m.data).map_err(decode_err)?)
+            Input::Gripper(decode(m.data).map_err(decode_err)?)
         };
         raw.push((m.log_time, input));
+        Ok(())
+    });
+    let truncated = match stopped {
+        Ok(()) => None,
+        Err(ReadStop::Mcap(mcap::McapError::UnexpectedEof | mcap::McapError::UnexpectedEoc)) => {
+            let lost = declared.map(|d| format!("{} of {d} messages", d.saturating_sub(read as u64)));
+            Some(format!(
+                "{} ends inside a record ({} bytes): replaying the {read} messages of its complete chunks; lost: {}",
+                path.display(),
+                buf.len(),
+                lost.unwrap_or_else(|| "the rest of the file".into())
+            ))
+        }
+        Err(ReadStop::Mcap(e)) => return Err(mcap_err(&path, e)),
+        Err(ReadStop::Replay(e)) => return Err(e),
+    };
+    // A corrupted log time (in a chunk whose CRC is 0, i.e. not recorded) must not make replay
+    // run for days: the messages span at most the stated duration (1 s of slack for rounding),
+    // and there are at most the stated number of them.
+    let span = last.saturating_sub(if simulation_timeline { 0 } else { first.min(last) });
+    if let Some(d) = duration
+        && read > 0
+        && span > d.saturating_add(1_000_000_000)
+    {
+        return Err(ReplayError::Corrupt {
+            path,
+            message: format!(
+                "messages span {:.3} s, more than the bag's duration of {:.3} s (metadata.yaml)",
+                span as f64 * 1e-9,
+                d as f64 * 1e-9
+            ),
+        });
+    }
+    if let Some(d) = declared
+        && read as u64 > d
+    {
+        return Err(ReplayError::Corrupt {
+            path,
+            message: format!("{read} messages, more than the {d} of metadata.yaml"),
+        });
     }
     if force_topic.is_none() && gripper_topic.is_none() {
         // A session in which nobody sent anything still has the input channels.
