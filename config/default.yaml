@@ -12,6 +12,7 @@ ductile:
       box_cells: [18, 3, 3]         # hex cells per axis, 6 tets each (972 tets)
       box_origin: [0.0, -0.025, 0.5] # [m] min corner of the generated box
       scale: 1.0                    # scale applied to a loaded mesh
+      max_tets: 1000000             # most tets the body may have; a larger mesh is refused
       fixed_group: ""               # Gmsh physical group whose vertices are fixed ("" = none)
       fixed_box_min: [-0.001, -1.0, -1.0] # [m] vertices inside [min, max] are fixed ([] = none)
       fixed_box_max: [0.001, 1.0, 2.0]    # [m]

@@ -32,9 +32,9 @@ struct SceneArgs {
     /// Override a parameter, e.g. `-p material.youngs_modulus:=2.0e6` (repeatable).
     #[arg(short = 'p', value_name = "NAME:=VALUE")]
     param: Vec<String>,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
-    threads: Option<usize>,
+    /// Worker threads (default: all cores; at most 256).
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..=256))]
+    threads: Option<u16>,
 }
 
 #[derive(Subcommand)]
@@ -51,14 +51,14 @@ enum Command {
     Simulate {
         #[command(flatten)]
         scene: SceneArgs,
-        /// Number of time steps.
-        #[arg(long)]
+        /// Number of time steps (at most 10⁸).
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=100_000_000))]
         steps: u64,
         /// Output directory (created) for `ductile.pvd` and its `.vtu` frames.
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
         /// Write a frame every K steps (and the last one).
-        #[arg(long, default_value_t = 10, value_name = "K")]
+        #[arg(long, default_value_t = 10, value_name = "K", value_parser = clap::value_parser!(u64).range(1..))]
         every: u64,
     },
     /// List every parameter: type, default, unit, range, whether it changes at run time.
@@ -87,10 +87,10 @@ enum Command {
 }
 
 /// `--threads N`: the size of the worker pool (default: all cores).
-fn set_threads(threads: Option<usize>) -> Result<()> {
+fn set_threads(threads: Option<u16>) -> Result<()> {
     if let Some(n) = threads {
         rayon::ThreadPoolBuilder::new()
-            .num_threads(n.max(1))
+            .num_threads(usize::from(n))
             .build_global()
             .context("setting the thread count")?;
     }
@@ -335,7 +335,7 @@ fn run() -> Result<()> {
             bar.set_style(
                 ProgressStyle::with_template("{bar:40} {pos}/{len} steps  {elapsed_precise} eta {eta}  {msg}").unwrap(),
             );
-            let mut step_ms = Vec::with_capacity(steps as usize);
+            let mut step_ms = Vec::with_capacity(steps.min(1 << 20) as usize);
             let mut cg_iters = 0usize;
             let mut capped = 0usize;
             let mut failure = None;

@@ -237,3 +237,43 @@ fn replay_writes_a_new_bag_and_refuses_a_non_bag() {
     assert!(stderr.contains("no metadata.yaml"), "{stderr}");
     std::fs::remove_dir_all(d).ok();
 }
+
+/// Command-line values without a bound used to panic, abort or stall: `--steps 2^64−1`
+/// (capacity overflow), `--every 0` (division by zero), `--threads 100000`, a box of 6·10⁹ tets
+/// (a 24 GB allocation). Each is now refused with a message naming it, before any work.
+#[test]
+fn unbounded_command_line_values_are_refused() {
+    let d = tmp("bounds");
+    let out = d.join("out");
+    for (args, says) in [
+        (vec!["simulate", "--steps", "18446744073709551615"], "--steps"),
+        (vec!["simulate", "--steps", "10", "--every", "0"], "--every"),
+        (vec!["simulate", "--steps", "10", "--threads", "100000"], "--threads"),
+        (
+            vec!["static", "-p", "mesh.box_cells:=[1000, 1000, 1000]"],
+            "more than mesh.max_tets",
+        ),
+        (
+            vec!["static", "-p", "gravity:=[0, 0, -1e300]"],
+            "out of range [-10000, 10000]",
+        ),
+        (
+            vec!["static", "-p", "material.youngs_modulus:=1e300"],
+            "out of range [0.001, 1e13]",
+        ),
+    ] {
+        let o = ductile()
+            .args(&args)
+            .arg("--out")
+            .arg(&out)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{args:?} was accepted");
+        assert!(o.status.code().is_some(), "{args:?} died of a signal: {stderr}");
+        assert!(stderr.contains(says), "{args:?}: {stderr}");
+    }
+    assert!(!out.exists(), "something was written");
+    std::fs::remove_dir_all(d).ok();
+}

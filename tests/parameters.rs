@@ -77,3 +77,22 @@ fn readme_table_is_the_declared_table() {
         "README's parameter table is out of date: replace it with `cargo run -- parameters --markdown`"
     );
 }
+
+/// Every numeric parameter has a physical range (no 1e300 reaches the simulation), and a range
+/// error prints its bounds as a reader writes them, not as 300 digits.
+#[test]
+fn every_number_is_bounded() {
+    use ductile::config::Kind;
+    for s in PARAMS {
+        let numeric = matches!(s.kind(), Kind::Int | Kind::Double | Kind::IntArray | Kind::DoubleArray);
+        let (lo, hi) = s.range.unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
+        assert!(
+            !numeric || (lo >= -1e13 && hi <= 1e16),
+            "'{}' is not bounded: [{lo:e}, {hi:e}]",
+            s.name
+        );
+    }
+    let mut p = Params::defaults();
+    let e = p.apply_override("contact.stiffness:=1e300").unwrap_err().to_string();
+    assert_eq!(e, "parameter 'contact.stiffness' = 1e300 is out of range [0.001, 1e12]");
+}

@@ -38,7 +38,7 @@ pub enum ConfigError {
         expected: &'static str,
         found: String,
     },
-    #[error("parameter '{key}' = {value} is out of range [{lo}, {hi}]")]
+    #[error("parameter '{key}' = {} is out of range [{}, {}]", number_text(*value), number_text(*lo), number_text(*hi))]
     Range { key: String, value: f64, lo: f64, hi: f64 },
     #[error("parameter '{key}' must have {expected} elements, got {got}")]
     Length { key: String, expected: usize, got: usize },

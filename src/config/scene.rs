@@ -23,6 +23,8 @@ pub struct MeshSpec {
     pub fixed_group: String,
     /// Fixed box `(min, max)`, if set.
     pub fixed_box: Option<(Vector3<f64>, Vector3<f64>)>,
+    /// Most tets the body may have (a generated box is refused before it is allocated).
+    pub max_tets: usize,
 }
 
 /// A complete scene: world frame, mesh and simulation parameters.
@@ -216,6 +218,7 @@ impl Scene {
                 box_cells: [cells[0] as usize, cells[1] as usize, cells[2] as usize],
                 box_origin: p.vec3("mesh.box_origin")?,
                 scale: p.f64("mesh.scale")?,
+                max_tets: p.i64("mesh.max_tets")? as usize,
                 fixed_group: p.string("mesh.fixed_group")?.to_string(),
                 fixed_box,
             },
@@ -229,6 +232,16 @@ impl Scene {
     pub fn build_mesh(&self, params_dir: Option<&Path>) -> Result<(TetMesh, Vec<usize>), ConfigError> {
         let m = &self.mesh;
         let loaded = if m.file.is_empty() {
+            let tets = 6 * m.box_cells.iter().product::<usize>();
+            if tets > m.max_tets {
+                return Err(ConfigError::Invalid {
+                    key: "mesh.box_cells".into(),
+                    message: format!(
+                        "{:?} cells make {tets} tets, more than mesh.max_tets = {}",
+                        m.box_cells, m.max_tets
+                    ),
+                });
+            }
             let mesh =
                 TetMesh::generate_box(m.box_origin, m.box_size, m.box_cells).map_err(|e| ConfigError::Invalid {
                     key: "mesh.box_size".into(),
@@ -248,6 +261,17 @@ impl Scene {
                 path = dir.join(&path);
             }
             let mut l = load_mesh(&path)?;
+            if l.mesh.num_tets() > m.max_tets {
+                return Err(ConfigError::Invalid {
+                    key: "mesh.file".into(),
+                    message: format!(
+                        "{} has {} tets, more than mesh.max_tets = {}",
+                        path.display(),
+                        l.mesh.num_tets(),
+                        m.max_tets
+                    ),
+                });
+            }
             if m.scale != 1.0 {
                 l.mesh = l.mesh.scaled(m.scale).map_err(|e| ConfigError::Invalid {
                     key: "mesh.scale".into(),

@@ -133,9 +133,6 @@ impl ParamSpec {
     }
 }
 
-/// Largest magnitude of a number with no tighter physical bound.
-const BIG: f64 = 1e300;
-
 const fn p(name: &'static str, default: Init, target: Target, description: &'static str) -> ParamSpec {
     ParamSpec {
         name,
@@ -193,7 +190,7 @@ pub static PARAMS: &[ParamSpec] = &[
         "generated box size (x, y, z)",
     )
     .unit("m")
-    .range(1e-9, BIG)
+    .range(1e-6, 1e3)
     .len(3),
     p(
         "mesh.box_cells",
@@ -210,14 +207,22 @@ pub static PARAMS: &[ParamSpec] = &[
         "min corner of the generated box",
     )
     .unit("m")
-    .len(3),
+    .len(3)
+    .range(-1e4, 1e4),
     p(
         "mesh.scale",
         Double(1.0),
         Body,
         "scale applied to a loaded mesh (e.g. 0.001 for a mesh in mm)",
     )
-    .range(1e-12, BIG),
+    .range(1e-9, 1e9),
+    p(
+        "mesh.max_tets",
+        Int(1_000_000),
+        Body,
+        "most tets the body may have (about 1.5 kB of memory each); a larger mesh is refused before it is built",
+    )
+    .range(1.0, 1e8),
     p(
         "mesh.fixed_group",
         Str(""),
@@ -230,14 +235,16 @@ pub static PARAMS: &[ParamSpec] = &[
         Body,
         "vertices inside [min, max] are fixed ([] = none)",
     )
-    .unit("m"),
+    .unit("m")
+    .range(-1e6, 1e6),
     p(
         "mesh.fixed_box_max",
         Doubles(&[0.001, 1.0, 2.0]),
         Body,
         "max corner of the fixed box ([] = none)",
     )
-    .unit("m"),
+    .unit("m")
+    .range(-1e6, 1e6),
     p(
         "material.youngs_modulus",
         Double(1.0e6),
@@ -245,7 +252,7 @@ pub static PARAMS: &[ParamSpec] = &[
         "Young's modulus E",
     )
     .unit("Pa")
-    .range(1e-300, BIG)
+    .range(1e-3, 1e13)
     .runtime(),
     p(
         "material.poisson_ratio",
@@ -257,7 +264,7 @@ pub static PARAMS: &[ParamSpec] = &[
     .runtime(),
     p("material.density", Double(1000.0), Simulation, "density rho")
         .unit("kg/m^3")
-        .range(1e-300, BIG)
+        .range(1e-3, 1e5)
         .runtime(),
     p(
         "damping.mass",
@@ -266,7 +273,7 @@ pub static PARAMS: &[ParamSpec] = &[
         "Rayleigh mass damping alpha (C = alpha*M + beta*K)",
     )
     .unit("1/s")
-    .range(0.0, BIG)
+    .range(0.0, 1e6)
     .runtime(),
     p(
         "damping.stiffness",
@@ -275,19 +282,20 @@ pub static PARAMS: &[ParamSpec] = &[
         "Rayleigh stiffness damping beta",
     )
     .unit("s")
-    .range(0.0, BIG)
+    .range(0.0, 1e3)
     .runtime(),
     p("gravity", Doubles(&[0.0, 0.0, -9.81]), Simulation, "gravity")
         .unit("m/s^2")
         .len(3)
-        .runtime(),
+        .runtime()
+        .range(-1e4, 1e4),
     p(
         "plasticity.yield",
         Double(0.0),
         Simulation,
         "elastic strain norm above which the material flows; 0 = elastic only",
     )
-    .range(0.0, BIG)
+    .range(0.0, 10.0)
     .runtime(),
     p(
         "plasticity.creep",
@@ -296,10 +304,10 @@ pub static PARAMS: &[ParamSpec] = &[
         "rate at which plastic strain follows the elastic strain",
     )
     .unit("1/s")
-    .range(0.0, BIG)
+    .range(0.0, 1e6)
     .runtime(),
     p("plasticity.max", Double(0.2), Simulation, "largest plastic strain norm")
-        .range(0.0, BIG)
+        .range(0.0, 10.0)
         .runtime(),
     p(
         "fracture.enabled",
@@ -315,7 +323,7 @@ pub static PARAMS: &[ParamSpec] = &[
         "largest principal stress a tet bears before it cracks",
     )
     .unit("Pa")
-    .range(1e-300, BIG)
+    .range(1e-3, 1e13)
     .runtime(),
     p(
         "fracture.max_splits_per_step",
@@ -323,7 +331,7 @@ pub static PARAMS: &[ParamSpec] = &[
         Simulation,
         "most vertex splits per time step",
     )
-    .range(0.0, 1e6)
+    .range(0.0, 1000.0)
     .runtime(),
     p(
         "fracture.seed",
@@ -363,7 +371,7 @@ pub static PARAMS: &[ParamSpec] = &[
         Simulation,
         "CG iteration cap per step",
     )
-    .range(1.0, 1e7)
+    .range(1.0, 1e5)
     .runtime(),
     p(
         "solver.two_level",
@@ -424,7 +432,7 @@ pub static PARAMS: &[ParamSpec] = &[
         "von Mises stress at the low end of the ~/stress_markers colormap",
     )
     .unit("Pa")
-    .range(0.0, BIG)
+    .range(0.0, 1e13)
     .runtime(),
     p(
         "markers.stress_max",
@@ -433,7 +441,7 @@ pub static PARAMS: &[ParamSpec] = &[
         "von Mises stress at the high end of the colormap; <= stress_min = automatic (0 to the current maximum)",
     )
     .unit("Pa")
-    .range(0.0, BIG)
+    .range(0.0, 1e13)
     .runtime(),
     p(
         "input.max_force",
@@ -442,7 +450,7 @@ pub static PARAMS: &[ParamSpec] = &[
         "largest accepted AppliedForce magnitude",
     )
     .unit("N")
-    .range(0.0, BIG)
+    .range(0.0, 1e9)
     .runtime(),
     p(
         "contact.stiffness",
@@ -451,7 +459,7 @@ pub static PARAMS: &[ParamSpec] = &[
         "penalty stiffness per contact vertex, normal and tangential (stick)",
     )
     .unit("N/m")
-    .range(1e-300, BIG)
+    .range(1e-3, 1e12)
     .runtime(),
     p(
         "contact.damping",
@@ -460,7 +468,7 @@ pub static PARAMS: &[ParamSpec] = &[
         "contact damping per contact vertex, on the velocity relative to the collider",
     )
     .unit("N s/m")
-    .range(0.0, BIG)
+    .range(0.0, 1e9)
     .runtime(),
     p(
         "contact.friction",
@@ -468,7 +476,7 @@ pub static PARAMS: &[ParamSpec] = &[
         Simulation,
         "Coulomb friction coefficient of colliders that give a negative one",
     )
-    .range(0.0, BIG)
+    .range(0.0, 100.0)
     .runtime(),
     p(
         "static_colliders.names",
@@ -488,19 +496,22 @@ pub static PARAMS: &[ParamSpec] = &[
         Colliders,
         "per static collider, in order: box x y z (full sizes), sphere radius, cylinder height radius (along its z)",
     )
-    .unit("m"),
+    .unit("m")
+    .range(1e-9, 100.0),
     p(
         "static_colliders.poses",
         Doubles(&[]),
         Colliders,
         "per static collider, 7 values: x y z [m] qx qy qz qw (centre and unit quaternion, world frame)",
-    ),
+    )
+    .range(-1e4, 1e4),
     p(
         "static_colliders.friction",
         Doubles(&[]),
         Colliders,
         "per static collider: Coulomb friction coefficient (negative = contact.friction); [] = all contact.friction",
-    ),
+    )
+    .range(-1.0, 100.0),
     p(
         "record",
         Str(""),

@@ -94,6 +94,7 @@ impl Runner {
                 ),
             ),
             kv("paused", self.settings.paused.to_string()),
+            kv("stepping", (!self.settings.paused && self.halted.is_none()).to_string()),
             kv("rejected_inputs", rejected_total.to_string()),
         ];
         for source in ["applied_force", "gripper", "parameters"] {
