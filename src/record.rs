@@ -19,7 +19,7 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync_channel};
 use std::thread::JoinHandle;
 
 /// The CDR encapsulation header: CDR, little endian, no options.
@@ -30,6 +30,14 @@ pub const TIMELINE_RECORD: &str = "ductile";
 
 /// Messages the queue holds before recording drops (about 2 s of the default outputs).
 pub const QUEUE_CAPACITY: usize = 4096;
+
+/// A chunk is closed and written out at least this often [wall-clock s], so that a killed
+/// recording loses at most about this much.
+pub const CHUNK_PERIOD_S: f64 = 1.0;
+
+/// `custom_data.ductile_recording` in `metadata.yaml`: written at the start, completed at the end.
+pub const RECORDING_IN_PROGRESS: &str = "in progress";
+pub const RECORDING_COMPLETE: &str = "complete";
 
 /// A topic to record.
 #[derive(Debug, Clone, PartialEq)]
@@ -157,6 +165,12 @@ impl Recorder {
             ]);
             channels.push(writer.add_channel(schema_ids[&t.type_name], &t.name, "cdr", &meta)?);
         }
+        // metadata.yaml from the start (with no counts yet), so that a recording killed before
+        // its end is still a bag that tools open; finish() writes the counts.
+        write_metadata_file(
+            dir,
+            &metadata_yaml(&topics, &vec![0; topics.len()], &file_name, 0, 0, false),
+        )?;
         let (tx, rx) = sync_channel::<Item>(capacity);
         let dropped = Arc::new(AtomicU64::new(0));
         let d = Arc::clone(&dropped);
@@ -264,7 +278,25 @@ fn write_loop(
     let mut counts = vec![0u64; topics.len()];
     let mut sequence = vec![0u32; topics.len()];
     let (mut first, mut last) = (u64::MAX, 0u64);
-    for item in rx {
+    let period = std::time::Duration::from_secs_f64(CHUNK_PERIOD_S);
+    let mut chunk_started = std::time::Instant::now();
+    let mut pending = false;
+    loop {
+        let item = match rx.recv_timeout(period.saturating_sub(chunk_started.elapsed())) {
+            Ok(item) => item,
+            Err(RecvTimeoutError::Timeout) => {
+                if pending {
+                    writer.flush()?;
+                    pending = false;
+                }
+                chunk_started = std::time::Instant::now();
+                continue;
+            }
+            Err(RecvTimeoutError::Disconnected) => break,
+        };
+        if !pending {
+            chunk_started = std::time::Instant::now();
+        }
         sequence[item.channel] = sequence[item.channel].wrapping_add(1);
         writer.write_to_known_channel(
             &mcap::records::MessageHeader {
@@ -278,12 +310,17 @@ fn write_loop(
         counts[item.channel] += 1;
         first = first.min(item.log_time);
         last = last.max(item.log_time);
+        pending = true;
+        if chunk_started.elapsed() >= period {
+            writer.flush()?;
+            pending = false;
+        }
     }
     let total: u64 = counts.iter().sum();
     if total == 0 {
         first = 0;
     }
-    let metadata = metadata_yaml(&topics, &counts, &file_name, first, last.saturating_sub(first));
+    let metadata = metadata_yaml(&topics, &counts, &file_name, first, last.saturating_sub(first), true);
     writer.write_metadata(&mcap::records::Metadata {
         name: "rosbag2".into(),
         metadata: BTreeMap::from([("serialized_metadata".to_string(), metadata.clone())]),
@@ -308,21 +345,25 @@ fn write_loop(
         path: dir.join(&file_name),
         source,
     })?;
-    let meta_path = dir.join("metadata.yaml");
-    std::fs::write(
-        &meta_path,
-        format!("rosbag2_bagfile_information:\n{}", indent(&metadata)),
-    )
-    .map_err(|source| RecordError::Io {
-        path: meta_path.clone(),
-        source,
-    })?;
+    write_metadata_file(&dir, &metadata)?;
     Ok(BagSummary {
         dir,
         messages: total,
         per_topic: topics.iter().map(|t| t.name.clone()).zip(counts).collect(),
         dropped: dropped.load(Ordering::Relaxed),
     })
+}
+
+/// Writes `dir/metadata.yaml` with the body `metadata` (replaced whole: written beside, then
+/// renamed, so that a kill never leaves half a file).
+fn write_metadata_file(dir: &Path, metadata: &str) -> Result<(), RecordError> {
+    let (path, part) = (dir.join("metadata.yaml"), dir.join(".metadata.yaml.part"));
+    let io = |source| RecordError::Io {
+        path: path.clone(),
+        source,
+    };
+    std::fs::write(&part, format!("rosbag2_bagfile_information:\n{}", indent(metadata))).map_err(io)?;
+    std::fs::rename(&part, &path).map_err(io)
 }
 
 fn indent(s: &str) -> String {
@@ -346,7 +387,15 @@ fn yaml_string(s: &str) -> String {
 }
 
 /// The body of `rosbag2_bagfile_information` (rosbag2 version 8).
-fn metadata_yaml(topics: &[TopicSpec], counts: &[u64], file: &str, start: u64, duration: u64) -> String {
+/// `complete`: the recording has finished (else the counts are not known yet).
+fn metadata_yaml(
+    topics: &[TopicSpec],
+    counts: &[u64],
+    file: &str,
+    start: u64,
+    duration: u64,
+    complete: bool,
+) -> String {
     let total: u64 = counts.iter().sum();
     let mut y = String::new();
     y.push_str("version: 8\nstorage_identifier: mcap\n");
@@ -367,6 +416,14 @@ fn metadata_yaml(topics: &[TopicSpec], counts: &[u64], file: &str, start: u64, d
         "files:\n  - path: {}\n    starting_time:\n      nanoseconds_since_epoch: {start}\n    duration:\n      nanoseconds: {duration}\n    message_count: {total}\n",
         yaml_string(file)
     ));
-    y.push_str("custom_data: ~\nros_distro: jazzy\n");
+    let state = if complete {
+        RECORDING_COMPLETE
+    } else {
+        RECORDING_IN_PROGRESS
+    };
+    y.push_str(&format!(
+        "custom_data:\n  ductile_recording: {}\nros_distro: jazzy\n",
+        yaml_string(state)
+    ));
     y
 }

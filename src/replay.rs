@@ -119,6 +119,7 @@ enum ReadStop {
 /// an allocation by a corrupted length or a message from a damaged chunk.
 fn read_messages(
     buf: &[u8],
+    channels: &mut std::collections::BTreeMap<u16, BagChannel>,
     mut on_message: impl FnMut(BagMessage) -> Result<(), ReplayError>,
 ) -> Result<(), ReadStop> {
     use mcap::records::Record;
@@ -131,7 +132,6 @@ fn read_messages(
             .with_record_length_limit(MAX_RECORD_BYTES),
     );
     let mut schemas: std::collections::BTreeMap<u16, (String, String, Vec<u8>)> = Default::default();
-    let mut channels: std::collections::BTreeMap<u16, BagChannel> = Default::default();
     let mut at = 0usize;
     while let Some(event) = reader.next_event() {
         match event.map_err(ReadStop::Mcap)? {
@@ -254,11 +254,38 @@ pub fn decode<T: DeserializeOwned>(data: &[u8]) -> Result<T, String> {
     r.map(|(v, _)| v).map_err(|e| e.to_string())
 }
 
-/// Reads the inputs of the bag directory `dir`.
-pub fn read_inputs(dir: &Path) -> Result<InputBag, ReplayError> {
+/// What `metadata.yaml` says of a bag: its one MCAP file, and the message count and duration
+/// when the recording finished.
+struct BagInfo {
+    file: String,
+    declared: Option<u64>,
+    duration: Option<u64>,
+    /// Why the counts are not known (no metadata.yaml, or a recording that did not finish).
+    unfinished: Option<String>,
+}
+
+fn bag_info(dir: &Path) -> Result<BagInfo, ReplayError> {
     let meta_path = dir.join("metadata.yaml");
     if !meta_path.exists() {
-        return Err(ReplayError::NoMetadata(dir.into()));
+        // A recording killed before it wrote its metadata: its one MCAP file, if it has one.
+        let mcaps: Vec<String> = std::fs::read_dir(dir)
+            .map_err(|source| ReplayError::Io {
+                path: dir.into(),
+                source,
+            })?
+            .filter_map(|e| e.ok())
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".mcap"))
+            .collect();
+        let [file] = &mcaps[..] else {
+            return Err(ReplayError::NoMetadata(dir.into()));
+        };
+        return Ok(BagInfo {
+            file: file.clone(),
+            declared: None,
+            duration: None,
+            unfinished: Some("the bag has no metadata.yaml".into()),
+        });
     }
     let meta_err = |message: String| ReplayError::Metadata {
         path: meta_path.clone(),
@@ -281,16 +308,46 @@ pub fn read_inputs(dir: &Path) -> Result<InputBag, ReplayError> {
         .and_then(|v| v.as_sequence())
         .map(|s| s.iter().filter_map(|f| f.as_str().map(str::to_string)).collect())
         .unwrap_or_default();
-    if files.len() != 1 {
+    let [file] = &files[..] else {
         return Err(meta_err(format!(
             "expected one file in relative_file_paths, found {files:?}"
         )));
+    };
+    let in_progress = info
+        .get("custom_data")
+        .and_then(|c| c.get("ductile_recording"))
+        .and_then(|v| v.as_str())
+        == Some(crate::record::RECORDING_IN_PROGRESS);
+    if in_progress {
+        return Ok(BagInfo {
+            file: file.clone(),
+            declared: None,
+            duration: None,
+            unfinished: Some("the recording did not finish (metadata.yaml says it is in progress)".into()),
+        });
     }
-    let declared = info.get("message_count").and_then(|v| v.as_u64());
-    let duration = info
-        .get("duration")
-        .and_then(|d| d.get("nanoseconds"))
-        .and_then(|v| v.as_u64());
+    Ok(BagInfo {
+        file: file.clone(),
+        declared: info.get("message_count").and_then(|v| v.as_u64()),
+        duration: info
+            .get("duration")
+            .and_then(|d| d.get("nanoseconds"))
+            .and_then(|v| v.as_u64()),
+        unfinished: None,
+    })
+}
+
+/// Reads the inputs of the bag directory `dir`. A recording that did not finish (killed: no
+/// metadata.yaml, or one that says it is in progress, or a file cut inside a record) gives the
+/// messages of its complete chunks, with a note of how many were recovered.
+pub fn read_inputs(dir: &Path) -> Result<InputBag, ReplayError> {
+    let BagInfo {
+        file,
+        declared,
+        duration,
+        unfinished,
+    } = bag_info(dir)?;
+    let files = [file];
     let path = dir.join(&files[0]);
     let buf = std::fs::read(&path).map_err(|source| ReplayError::Io {
         path: path.clone(),
@@ -317,7 +374,8 @@ pub fn read_inputs(dir: &Path) -> Result<InputBag, ReplayError> {
     let mut checked: Vec<u16> = Vec::new();
     let (mut force_topic, mut gripper_topic) = (None, None);
     let mut others = std::collections::BTreeSet::new();
-    let stopped = read_messages(&buf, |m| {
+    let mut channels = Default::default();
+    let stopped = read_messages(&buf, &mut channels, |m| {
         read += 1;
         first = first.min(m.log_time);
         last = last.max(m.log_time);
@@ -366,11 +424,17 @@ pub fn read_inputs(dir: &Path) -> Result<InputBag, ReplayError> {
         Ok(())
     });
     let truncated = match stopped {
-        Ok(()) => None,
+        Ok(()) => unfinished.map(|why| {
+            format!(
+                "{why}: replaying the {read} messages recovered from the complete chunks of {}",
+                path.display()
+            )
+        }),
         Err(ReadStop::Mcap(mcap::McapError::UnexpectedEof | mcap::McapError::UnexpectedEoc)) => {
             let lost = declared.map(|d| format!("{} of {d} messages", d.saturating_sub(read as u64)));
             Some(format!(
-                "{} ends inside a record ({} bytes): replaying the {read} messages of its complete chunks; lost: {}",
+                "{}{} ends inside a record ({} bytes): replaying the {read} messages recovered from its complete chunks; lost: {}",
+                unfinished.map(|why| format!("{why}; ")).unwrap_or_default(),
                 path.display(),
                 buf.len(),
                 lost.unwrap_or_else(|| "the rest of the file".into())
@@ -406,23 +470,23 @@ pub fn read_inputs(dir: &Path) -> Result<InputBag, ReplayError> {
     }
     if force_topic.is_none() && gripper_topic.is_none() {
         // A session in which nobody sent anything still has the input channels.
-        if let Ok(Some(summary)) = mcap::Summary::read(&buf) {
-            for ch in summary.channels.values() {
-                let Some(schema) = ch.schema.as_ref() else { continue };
-                let topic = if schema.name == FORCE_TYPE {
-                    &mut force_topic
-                } else if schema.name == GRIPPER_TYPE {
-                    &mut gripper_topic
-                } else {
-                    continue;
-                };
-                check_schema(&schema.name, &schema.encoding, &schema.data).map_err(|message| ReplayError::Schema {
-                    path: path.clone(),
-                    topic: ch.topic.clone(),
-                    message,
-                })?;
-                topic.get_or_insert_with(|| ch.topic.clone());
-            }
+        for ch in channels.values() {
+            let Some((name, encoding, data)) = ch.schema.as_ref() else {
+                continue;
+            };
+            let topic = if name == FORCE_TYPE {
+                &mut force_topic
+            } else if name == GRIPPER_TYPE {
+                &mut gripper_topic
+            } else {
+                continue;
+            };
+            check_schema(name, encoding, data).map_err(|message| ReplayError::Schema {
+                path: path.clone(),
+                topic: ch.topic.clone(),
+                message,
+            })?;
+            topic.get_or_insert_with(|| ch.topic.clone());
         }
     }
     if force_topic.is_none() && gripper_topic.is_none() {

@@ -277,3 +277,59 @@ fn unbounded_command_line_values_are_refused() {
     assert!(!out.exists(), "something was written");
     std::fs::remove_dir_all(d).ok();
 }
+
+/// A recording killed with SIGKILL replays: `metadata.yaml` is there from the start (saying the
+/// recording is in progress), chunks are closed at least once a second, and replay recovers
+/// the messages of the complete chunks and says so.
+///
+/// What went wrong: after SIGKILL 5 s into a recording the directory held `NAME_0.mcap` only;
+/// `ductile replay` said "no metadata.yaml" and rosbags could not open it.
+#[cfg(feature = "ros")]
+#[test]
+fn a_killed_recording_replays_its_complete_chunks() {
+    let d = tmp("killed");
+    let bag = d.join("session");
+    let mut node = ductile()
+        .args([
+            "--ros-args",
+            "-r",
+            &format!("__ns:=/t_cli_killed_{}", std::process::id()),
+        ])
+        .args(["-p", "real_time_factor:=1.0", "-p"])
+        .arg(format!("record:={}", bag.display()))
+        .env("ROS_DOMAIN_ID", "77")
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // 3.5 s of wall time at real time: at least two chunks closed by the 1 s period.
+    std::thread::sleep(std::time::Duration::from_millis(3500));
+    node.kill().unwrap();
+    node.wait().unwrap();
+    let meta = std::fs::read_to_string(bag.join("metadata.yaml")).expect("metadata.yaml exists");
+    assert!(meta.contains("ductile_recording: \"in progress\""), "{meta}");
+    let inputs = ductile::replay::read_inputs(&bag).unwrap();
+    let note = inputs
+        .truncated
+        .as_deref()
+        .expect("a note that the recording did not finish");
+    assert!(note.contains("did not finish"), "{note}");
+    // Killed at ~3.5 s of simulation time (real time, started ~0.3 s after launch): the
+    // complete chunks reach at least 1.5 s (at most ~1 s lost, plus start-up).
+    assert!(
+        inputs.end_time > 1_500_000_000,
+        "recovered up to {} s",
+        inputs.end_time as f64 * 1e-9
+    );
+    let out = d.join("replayed");
+    let o = ductile()
+        .args(["replay"])
+        .arg(&bag)
+        .args(["--fast", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    assert!(stderr.contains("did not finish"), "{stderr}");
+    std::fs::remove_dir_all(d).ok();
+}

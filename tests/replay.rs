@@ -164,9 +164,18 @@ fn bad_bags_get_a_clear_error() {
     };
     let err = |d: &Path| read_inputs(d).unwrap_err().to_string();
 
-    // Missing metadata.yaml.
+    // Missing metadata.yaml (a recording killed before its end, from an older build): the one
+    // MCAP file is read, with a note; with no MCAP file either, an error.
     let d = copy("nometa");
     std::fs::remove_file(d.join("metadata.yaml")).unwrap();
+    let bag = read_inputs(&d).unwrap();
+    assert_eq!(bag.inputs.len(), 2);
+    let note = bag.truncated.unwrap();
+    assert!(
+        note.contains("no metadata.yaml") && note.contains("127 messages"),
+        "{note}"
+    );
+    std::fs::remove_file(mcap_of(&d)).unwrap();
     assert!(err(&d).contains("no metadata.yaml"), "{}", err(&d));
 
     // Another storage plugin.
