@@ -12,14 +12,17 @@
 //! the stamp of an output. Publish times are the wall clock.
 
 use crate::msgdef::full_definition;
+#[cfg(test)]
+use crate::topics::NodeTopic;
 use crate::topics::Qos;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::io::BufWriter;
+use std::io::{Seek, Write};
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync_channel};
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 
 /// The CDR encapsulation header: CDR, little endian, no options.
@@ -88,6 +91,8 @@ pub struct Recorder {
     tx: Option<SyncSender<Item>>,
     thread: Option<JoinHandle<Result<BagSummary, RecordError>>>,
     dropped: Arc<AtomicU64>,
+    /// Why the writer stopped (a write error: full disk, I/O error), once it has.
+    failure: Arc<Mutex<Option<String>>>,
     topics: Vec<TopicSpec>,
     /// Wait for room in the queue instead of dropping (headless replay: nothing is live).
     blocking: bool,
@@ -142,11 +147,28 @@ impl Recorder {
             path: path.clone(),
             source,
         })?;
+        Self::start_on(dir, file_name, topics, schemas, capacity, library, BufWriter::new(file))
+    }
+
+    /// [`Recorder::start`] on the open output `out` of the MCAP file `file_name` in `dir`.
+    fn start_on<W: Output>(
+        dir: &Path,
+        file_name: String,
+        topics: Vec<TopicSpec>,
+        schemas: BTreeMap<String, String>,
+        capacity: usize,
+        library: &str,
+        out: W,
+    ) -> Result<Self, RecordError> {
+        let io = |source| RecordError::Io {
+            path: dir.to_path_buf(),
+            source,
+        };
         let mut writer = mcap::WriteOptions::new()
             .profile("ros2")
             .library(library)
             .compression(Some(mcap::Compression::Zstd))
-            .create(BufWriter::new(file))?;
+            .create(out)?;
         // First in the data section, so that even a truncated recording says what its log
         // times are.
         writer.write_metadata(&mcap::records::Metadata {
@@ -173,17 +195,36 @@ impl Recorder {
         )?;
         let (tx, rx) = sync_channel::<Item>(capacity);
         let dropped = Arc::new(AtomicU64::new(0));
-        let d = Arc::clone(&dropped);
+        let failure = Arc::new(Mutex::new(None));
+        let (d, f) = (Arc::clone(&dropped), Arc::clone(&failure));
         let t2 = topics.clone();
         let dir2 = dir.to_path_buf();
         let thread = std::thread::Builder::new()
             .name("recorder".into())
-            .spawn(move || write_loop(writer, rx, channels, t2, dir2, file_name, d))
+            .spawn(move || {
+                let path = dir2.join(&file_name);
+                let r = write_loop(writer, rx, channels, t2, dir2, file_name, d);
+                if let Err(e) = &r {
+                    // The receiver is gone with this thread: senders see that and stop.
+                    let mut why = format!("{}: {e}", path.display());
+                    let (mut last, mut cause) = (e.to_string(), std::error::Error::source(e));
+                    while let Some(c) = cause {
+                        let text = c.to_string();
+                        if !last.ends_with(&text) {
+                            why.push_str(&format!(": {text}"));
+                        }
+                        (last, cause) = (text, c.source());
+                    }
+                    *f.lock().unwrap_or_else(|p| p.into_inner()) = Some(why);
+                }
+                r
+            })
             .map_err(io)?;
         Ok(Recorder {
             tx: Some(tx),
             thread: Some(thread),
             dropped,
+            failure,
             topics,
             blocking: false,
         })
@@ -219,10 +260,12 @@ impl Recorder {
         }
         match tx.try_send(item) {
             Ok(()) => true,
-            Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => {
+            Err(TrySendError::Full(_)) => {
                 self.dropped.fetch_add(1, Ordering::Relaxed);
                 false
             }
+            // The writer stopped on an error ([`Recorder::failure`]): not a drop.
+            Err(TrySendError::Disconnected(_)) => false,
         }
     }
 
@@ -238,6 +281,12 @@ impl Recorder {
     /// Messages not recorded because the queue was full.
     pub fn dropped(&self) -> u64 {
         self.dropped.load(Ordering::Relaxed)
+    }
+
+    /// Why the recording stopped, if a write failed (e.g. the disk is full): the file and the
+    /// cause. What was written before stays replayable (its complete chunks).
+    pub fn failure(&self) -> Option<String> {
+        self.failure.lock().unwrap_or_else(|p| p.into_inner()).clone()
     }
 
     /// Writes everything queued, finishes the MCAP file (summary, indexes) and writes
@@ -266,8 +315,8 @@ impl Drop for Recorder {
     }
 }
 
-fn write_loop(
-    mut writer: mcap::Writer<BufWriter<std::fs::File>>,
+fn write_loop<W: Output>(
+    mut writer: mcap::Writer<W>,
     rx: Receiver<Item>,
     channels: Vec<u16>,
     topics: Vec<TopicSpec>,
@@ -336,12 +385,7 @@ fn write_loop(
         ]),
     })?;
     writer.finish()?;
-    let mut inner = writer.into_inner();
-    std::io::Write::flush(&mut inner).map_err(|source| RecordError::Io {
-        path: dir.join(&file_name),
-        source,
-    })?;
-    inner.get_ref().sync_all().map_err(|source| RecordError::Io {
+    writer.into_inner().sync().map_err(|source| RecordError::Io {
         path: dir.join(&file_name),
         source,
     })?;
@@ -352,6 +396,18 @@ fn write_loop(
         per_topic: topics.iter().map(|t| t.name.clone()).zip(counts).collect(),
         dropped: dropped.load(Ordering::Relaxed),
     })
+}
+
+/// Where the MCAP file is written: flushed and synced to its storage at the end.
+trait Output: Write + Seek + Send + 'static {
+    fn sync(&mut self) -> std::io::Result<()>;
+}
+
+impl Output for BufWriter<std::fs::File> {
+    fn sync(&mut self) -> std::io::Result<()> {
+        self.flush()?;
+        self.get_ref().sync_all()
+    }
 }
 
 /// Writes `dir/metadata.yaml` with the body `metadata` (replaced whole: written beside, then
@@ -426,4 +482,92 @@ fn metadata_yaml(
         yaml_string(state)
     ));
     y
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A disk that fills up after `room` bytes: every later write fails as `write(2)` does on
+    /// a full file system.
+    struct FullDisk {
+        data: std::io::Cursor<Vec<u8>>,
+        room: usize,
+    }
+
+    impl Write for FullDisk {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            let pos = self.data.position() as usize;
+            if pos + buf.len() > self.room {
+                return Err(std::io::Error::from_raw_os_error(28)); // ENOSPC
+            }
+            self.data.write(buf)
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    impl Seek for FullDisk {
+        fn seek(&mut self, to: std::io::SeekFrom) -> std::io::Result<u64> {
+            self.data.seek(to)
+        }
+    }
+
+    impl Output for FullDisk {
+        fn sync(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    /// What went wrong: on a full disk the node said for 12 s that "the recorder fell behind",
+    /// and the real error came only at shutdown. Now the writer stops at the first failed write
+    /// (within a chunk period), says why and where, and counts nothing as dropped.
+    #[test]
+    fn a_full_disk_stops_the_recording_with_its_cause() {
+        let dir = std::env::temp_dir().join(format!("ductile_full_disk_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let topics = vec![TopicSpec {
+            name: "/ductile/mesh".into(),
+            type_name: NodeTopic::Mesh.type_name().into(),
+            qos: NodeTopic::Mesh.qos(),
+        }];
+        let schemas = BTreeMap::from([(
+            NodeTopic::Mesh.type_name().to_string(),
+            full_definition(NodeTopic::Mesh.type_name()).unwrap(),
+        )]);
+        let disk = FullDisk {
+            data: std::io::Cursor::new(Vec::new()),
+            room: 64 * 1024,
+        };
+        let r = Recorder::start_on(&dir, "bag_0.mcap".into(), topics, schemas, 64, "test", disk).unwrap();
+        // Incompressible payloads of 4 kB at 1 kHz: the 64 kB fill within the first chunk
+        // period; the writer must have stopped within two periods.
+        let mut h = 1u64;
+        let start = std::time::Instant::now();
+        while r.failure().is_none() {
+            assert!(
+                start.elapsed().as_secs_f64() < 3.0 * CHUNK_PERIOD_S,
+                "no failure reported"
+            );
+            let data: Vec<u8> = (0..4096)
+                .map(|_| {
+                    h ^= h << 13;
+                    h ^= h >> 7;
+                    h ^= h << 17;
+                    h as u8
+                })
+                .collect();
+            r.record_bytes(0, 0, data);
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+        let failure = r.failure().unwrap();
+        assert!(failure.contains("bag_0.mcap"), "{failure}");
+        assert!(failure.to_lowercase().contains("no space"), "{failure}");
+        assert!(!r.record_bytes(0, 0, vec![0; 8]), "accepted after the failure");
+        assert_eq!(r.dropped(), 0, "the failure was counted as drops");
+        assert!(r.finish().is_err());
+        std::fs::remove_dir_all(dir).ok();
+    }
 }

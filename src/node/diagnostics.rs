@@ -35,8 +35,11 @@ impl Runner {
         let rtf = sim_dt / wall;
         let target = self.settings.real_time_factor;
         let rejected_total: u64 = self.stats.rejected.values().sum();
+        let record_failure = self.recording.as_ref().and_then(|r| r.recorder.failure());
         let (level, message) = if let Some(h) = &self.halted {
             (DiagnosticStatus::ERROR, h.clone())
+        } else if let Some(why) = record_failure {
+            (DiagnosticStatus::ERROR, format!("recording stopped: {why}"))
         } else if self.settings.paused {
             (DiagnosticStatus::OK, "paused".to_string())
         } else if target > 0.0 && rtf < 0.9 * target {

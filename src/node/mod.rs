@@ -52,6 +52,8 @@ const MAX_LAG: f64 = 0.25;
 struct Recording {
     recorder: Recorder,
     channels: [Option<usize>; 8],
+    /// The write failure has been logged.
+    failure_logged: bool,
 }
 
 struct Outputs {
@@ -298,11 +300,24 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
 impl Runner {
     /// Records `msg` on `io` at the current simulation time, if that topic is recorded.
     fn record<T: serde::Serialize>(&mut self, io: Io, msg: &T) {
-        let Some(rec) = &self.recording else { return };
+        let Some(rec) = &mut self.recording else { return };
         let Some(ch) = rec.channels[io as usize] else { return };
         let t = (self.session.time() * 1e9).round() as u64;
-        if let Err(e) = rec.recorder.record(ch, t, msg) {
-            tracing::warn!("recording: {e}");
+        match rec.recorder.record(ch, t, msg) {
+            Err(e) => tracing::warn!("recording: {e}"),
+            Ok(true) => {}
+            Ok(false) => {
+                if !rec.failure_logged
+                    && let Some(why) = rec.recorder.failure()
+                {
+                    rec.failure_logged = true;
+                    rosout!(
+                        self.node,
+                        LogLevel::Error,
+                        "recording stopped: {why}; what was written replays; the simulation goes on"
+                    );
+                }
+            }
         }
     }
 
@@ -578,5 +593,9 @@ fn start_recording(
         &format!("ductile {}", env!("CARGO_PKG_VERSION")),
     )
     .map_err(|e| anyhow::anyhow!("parameter 'record': {e}"))?;
-    Ok(Some(Recording { recorder, channels }))
+    Ok(Some(Recording {
+        recorder,
+        channels,
+        failure_logged: false,
+    }))
 }
