@@ -434,7 +434,7 @@ fn replay(in_bag: &Path, scene: &SceneArgs, out: &Path, rate: f64, fast: bool) -
         summary.steps as f64 / wall
     );
     println!(
-        "  inputs                {} forces, {} gripper states ({} rejected, as live)",
+        "  inputs                {} forces, {} gripper states ({} rejected)",
         summary.forces, summary.grippers, summary.rejected
     );
     println!("  outputs               {} messages", summary.outputs);

@@ -189,6 +189,8 @@ fn bad_colliders_are_rejected_with_a_reason_and_change_nothing() {
         ("friction", Box::new(|m| m.colliders[0].friction = f64::NAN)),
         ("name", Box::new(|m| m.colliders[1].name = "left_finger".into())),
         ("name", Box::new(|m| m.colliders[0].name = "table".into())),
+        // A 1 MB name was echoed in every ~/contacts (30 MB/s from one message).
+        ("name", Box::new(|m| m.colliders[0].name = "x".repeat(1 << 20))),
         ("header.stamp", Box::new(|m| m.header.stamp = Time::from_seconds(1.7e9))),
         (
             "header.stamp.nanosec",

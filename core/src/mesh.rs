@@ -31,6 +31,8 @@ pub enum MeshError {
     Degenerate { tet: usize, volume: f64, edge: f64 },
     #[error("vertex {vertex} belongs to no tet")]
     OrphanVertex { vertex: usize },
+    #[error("tet {tet} has the vertices of tet {first}: a tet listed twice would count twice in mass and stiffness")]
+    DuplicateTet { tet: usize, first: usize },
     #[error("box mesh needs positive finite size and at least one cell per axis, got size {size:?}, cells {cells:?}")]
     BadBox { size: [f64; 3], cells: [usize; 3] },
 }
@@ -81,6 +83,22 @@ impl TetMesh {
         }
         if let Some(vertex) = used.iter().position(|u| !u) {
             return Err(MeshError::OrphanVertex { vertex });
+        }
+        let mut sorted: Vec<([usize; 4], usize)> = tets
+            .iter()
+            .enumerate()
+            .map(|(t, tet)| {
+                let mut k = *tet;
+                k.sort_unstable();
+                (k, t)
+            })
+            .collect();
+        sorted.sort_unstable();
+        if let Some(w) = sorted.windows(2).find(|w| w[0].0 == w[1].0) {
+            return Err(MeshError::DuplicateTet {
+                tet: w[1].1,
+                first: w[0].1,
+            });
         }
         Ok(Self { vertices, tets })
     }

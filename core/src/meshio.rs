@@ -45,11 +45,20 @@ pub fn load_mesh(path: &Path) -> Result<LoadedMesh, MeshFileError> {
     }
 }
 
+/// The text of the regular file `path` (a FIFO or device would block or never end).
 fn read(path: &Path) -> Result<String, MeshFileError> {
-    std::fs::read_to_string(path).map_err(|source| MeshFileError::Io {
+    let io = |source| MeshFileError::Io {
         path: path.to_path_buf(),
         source,
-    })
+    };
+    let meta = std::fs::metadata(path).map_err(io)?;
+    if !meta.is_file() {
+        return Err(MeshFileError::Content {
+            path: path.to_path_buf(),
+            message: "not a regular file".into(),
+        });
+    }
+    std::fs::read_to_string(path).map_err(io)
 }
 
 /// A line cursor that knows its 1-based line number, for error messages.
@@ -264,7 +273,9 @@ pub fn parse_gmsh(text: &str, path: &Path) -> Result<LoadedMesh, MeshFileError> 
                     for _ in 0..n {
                         let l = c.next("node line \"<id> <x> <y> <z>\"")?;
                         let v: Vec<f64> = c.numbers_min(l, 4, "node line \"<id> <x> <y> <z>\"")?;
-                        raw.nodes.insert(v[0] as u64, Vector3::new(v[1], v[2], v[3]));
+                        if raw.nodes.insert(v[0] as u64, Vector3::new(v[1], v[2], v[3])).is_some() {
+                            return Err(c.err("a node id not used before", format!("node {} again", v[0])));
+                        }
                     }
                     c.expect("$EndNodes")?;
                 }
@@ -275,7 +286,8 @@ pub fn parse_gmsh(text: &str, path: &Path) -> Result<LoadedMesh, MeshFileError> 
                         let l = c.next("node block header")?;
                         let b: Vec<i64> = c.numbers_min(l, 4, "\"<entityDim> <entityTag> <parametric> <numNodes>\"")?;
                         let count = b[3] as usize;
-                        let mut tags = Vec::with_capacity(count);
+                        // The count is the file's word: reserve no more than a file could hold.
+                        let mut tags = Vec::with_capacity(count.min(1 << 20));
                         for _ in 0..count {
                             let l = c.next("node tag")?;
                             tags.push(c.numbers_min::<u64>(l, 1, "node tag")?[0]);
@@ -283,7 +295,9 @@ pub fn parse_gmsh(text: &str, path: &Path) -> Result<LoadedMesh, MeshFileError> 
                         for tag in tags {
                             let l = c.next("node coordinates \"<x> <y> <z>\"")?;
                             let v: Vec<f64> = c.numbers_min(l, 3, "node coordinates \"<x> <y> <z>\"")?;
-                            raw.nodes.insert(tag, Vector3::new(v[0], v[1], v[2]));
+                            if raw.nodes.insert(tag, Vector3::new(v[0], v[1], v[2])).is_some() {
+                                return Err(c.err("a node tag not used before", format!("node {tag} again")));
+                            }
                         }
                     }
                     c.expect("$EndNodes")?;
@@ -406,7 +420,9 @@ pub fn parse_tetgen(
         if v[0] < 0.0 || v[0].fract() != 0.0 {
             return Err(c.err("a non-negative integer point index", l));
         }
-        raw.nodes.insert(v[0] as u64, Vector3::new(v[1], v[2], v[3]));
+        if raw.nodes.insert(v[0] as u64, Vector3::new(v[1], v[2], v[3])).is_some() {
+            return Err(c.err("a point index not used before", format!("point {} again", v[0])));
+        }
     }
     let mut c = Cursor::new(ele_text, ele_path, true);
     let l = c.next("header \"<#tets> <nodes per tet> <#attributes>\"")?;

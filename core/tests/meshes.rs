@@ -311,3 +311,34 @@ fn malformed_gmsh41_and_tetgen_files_report_line() {
     // TET_FACES is the outward convention the surface relies on.
     assert_eq!(TET_FACES[3], [1, 2, 3]);
 }
+
+/// What went wrong: a mesh listing every tet twice was accepted (double mass and stiffness),
+/// and a FIFO given as a mesh file blocked the loader forever.
+#[test]
+fn duplicated_tets_and_non_regular_files_are_refused() {
+    let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::repeat(1.0), [1, 1, 1]).unwrap();
+    let mut tets = mesh.tets().to_vec();
+    tets.push([tets[2][1], tets[2][0], tets[2][3], tets[2][2]]); // tet 2 again, reordered
+    let e = TetMesh::new(mesh.vertices().to_vec(), tets).unwrap_err();
+    assert_eq!(e, MeshError::DuplicateTet { tet: 6, first: 2 });
+
+    let dir = std::env::temp_dir().join(format!("ductile_fifo_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let fifo = dir.join("pipe.msh");
+    let made = std::process::Command::new("mkfifo").arg(&fifo).status().unwrap();
+    assert!(made.success());
+    let e = load_mesh(&fifo).unwrap_err().to_string();
+    assert!(e.contains("not a regular file"), "{e}");
+    let e = load_mesh(&dir).unwrap_err().to_string(); // a directory named like a mesh
+    assert!(e.contains("unsupported") || e.contains("not a regular file"), "{e}");
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// What went wrong: a node id given twice silently replaced the first node, and the error that
+/// followed blamed an inverted tet. Now the second use is the error, with its line.
+#[test]
+fn a_node_id_given_twice_is_an_error_at_its_line() {
+    let text = "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n4\n1 0 0 0\n2 1 0 0\n3 0 1 0\n2 0 0 1\n$EndNodes\n";
+    let e = parse_gmsh(text, Path::new("twice.msh")).unwrap_err().to_string();
+    assert!(e.contains("twice.msh:9") && e.contains("node 2 again"), "{e}");
+}

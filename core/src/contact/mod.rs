@@ -33,6 +33,8 @@ pub const MAX_STAMP_LEAD: f64 = 60.0;
 pub const STREAM_SMOOTHING: f64 = 0.1;
 /// Most waypoints one collider may have pending.
 pub const MAX_WAYPOINTS: usize = 1024;
+/// Longest collider name [bytes]: names are echoed in every `ContactState`.
+pub const MAX_COLLIDER_NAME: usize = 128;
 /// Most colliders of one gripper state, and of the static ones.
 pub const MAX_COLLIDERS: usize = 64;
 /// Largest collider dimension [m] and distance of a collider from the origin [m]: beyond
@@ -84,6 +86,12 @@ impl Collider {
             let f = |name: &str| format!("colliders[{i}].{name}");
             if c.name.is_empty() {
                 return refuse(f("name"), "empty; every collider needs a unique name".into());
+            }
+            if c.name.len() > MAX_COLLIDER_NAME {
+                return refuse(
+                    f("name"),
+                    format!("{} bytes; at most {MAX_COLLIDER_NAME}", c.name.len()),
+                );
             }
             if colliders[..i].iter().any(|o| o.name == c.name) {
                 return refuse(f("name"), format!("'{}' is used by an earlier collider", c.name));
