@@ -189,6 +189,21 @@ fn the_node_stops_cleanly_on_sigterm() {
     assert!(!err.contains("ERROR"), "errors logged on a clean shutdown: {err}");
 }
 
+/// The node on the built-in scene in its own namespace and domain, at `rtf`, recording to `bag`.
+#[cfg(feature = "ros")]
+fn recording_node(name: &str, domain: u16, rtf: f64, bag: &std::path::Path) -> Command {
+    let mut c = ductile();
+    c.args([
+        "--ros-args",
+        "-r",
+        &format!("__ns:=/t_cli_{name}_{}", std::process::id()),
+    ])
+    .args(["-p", &format!("real_time_factor:={rtf}"), "-p"])
+    .arg(format!("record:={}", bag.display()))
+    .env("ROS_DOMAIN_ID", domain.to_string());
+    c
+}
+
 /// `ductile replay` on a bag the node wrote: a summary, a new bag, and a clear error for a
 /// directory that is not a bag.
 #[cfg(feature = "ros")]
@@ -196,17 +211,7 @@ fn the_node_stops_cleanly_on_sigterm() {
 fn replay_writes_a_new_bag_and_refuses_a_non_bag() {
     let d = tmp("replay");
     let bag = d.join("session");
-    let mut node = ductile()
-        .args([
-            "--ros-args",
-            "-r",
-            &format!("__ns:=/t_cli_replay_{}", std::process::id()),
-        ])
-        .args(["-p", "real_time_factor:=0.0", "-p"])
-        .arg(format!("record:={}", bag.display()))
-        .env("ROS_DOMAIN_ID", "76")
-        .spawn()
-        .unwrap();
+    let mut node = recording_node("replay", 76, 0.0, &bag).spawn().unwrap();
     std::thread::sleep(std::time::Duration::from_millis(1500));
     Command::new("kill")
         .args(["-INT", &node.id().to_string()])
@@ -289,15 +294,7 @@ fn unbounded_command_line_values_are_refused() {
 fn a_killed_recording_replays_its_complete_chunks() {
     let d = tmp("killed");
     let bag = d.join("session");
-    let mut node = ductile()
-        .args([
-            "--ros-args",
-            "-r",
-            &format!("__ns:=/t_cli_killed_{}", std::process::id()),
-        ])
-        .args(["-p", "real_time_factor:=1.0", "-p"])
-        .arg(format!("record:={}", bag.display()))
-        .env("ROS_DOMAIN_ID", "77")
+    let mut node = recording_node("killed", 77, 1.0, &bag)
         .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap();
