@@ -1,0 +1,213 @@
+//! The fault suite: every decoder of outside data fed generated damage, to show that none of
+//! them panics or aborts (a clear error, or a bounded result, is the only way out).
+//!
+//! - bags (`replay::read_inputs`): the committed grasp bag with 1–3 flipped bytes, a byte
+//!   inserted or removed, a cut, or a copied span;
+//! - CDR of every input type (`AppliedForce`, `GripperState`): random bytes and damaged
+//!   valid encodings;
+//! - mesh files: damaged Gmsh (the clamped bar) and TetGen (a generated box) texts;
+//! - parameter files: damaged `config/default.yaml`.
+//!
+//! `cargo bench --bench faults` (env `DUCTILE_FAULT_CASES`, default 100,000 per decoder).
+//! Prints cases, clean errors and accepted inputs per decoder, and the failures (panics, or a
+//! bag read to a timeline beyond its duration); exits non-zero if there is any. A case that
+//! aborted the process would end the run: its absence is part of the result.
+
+use ductile::colliders::ParallelGripper;
+use ductile::config::Params;
+use ductile::msgs::{AppliedForce, GripperState};
+use ductile::record::serialize;
+use ductile::replay::{decode, read_inputs};
+use ductile_core::{TetMesh, parse_gmsh, parse_tetgen};
+use nalgebra::Vector3;
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::Path;
+use std::time::Instant;
+
+/// Seeded xorshift64.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n.max(1) as u64) as usize
+    }
+}
+
+/// One generated damage of `base`.
+fn damage(base: &[u8], rng: &mut Rng) -> Vec<u8> {
+    let mut b = base.to_vec();
+    match rng.below(6) {
+        0..=1 => {
+            for _ in 0..1 + rng.below(3) {
+                let i = rng.below(b.len());
+                b[i] ^= 1 << rng.below(8);
+            }
+        }
+        2 => {
+            let i = rng.below(b.len() + 1);
+            b.insert(i, rng.next() as u8);
+        }
+        3 => {
+            if !b.is_empty() {
+                b.remove(rng.below(b.len()));
+            }
+        }
+        4 => b.truncate(rng.below(b.len() + 1)),
+        _ => {
+            let (from, len) = (rng.below(b.len()), 1 + rng.below(64));
+            let span: Vec<u8> = b[from..(from + len).min(b.len())].to_vec();
+            let at = rng.below(b.len() + 1);
+            b.splice(at..at, span);
+        }
+    }
+    b
+}
+
+/// Cases run, clean errors, accepted inputs and failures of one decoder.
+#[derive(Default)]
+struct Tally {
+    cases: u64,
+    errors: u64,
+    accepted: u64,
+    failures: Vec<String>,
+}
+
+impl Tally {
+    /// Runs one case: `Ok(true)` accepted, `Ok(false)` refused with an error, `Err` a failure.
+    fn run(&mut self, what: impl FnOnce() -> Result<bool, String>) {
+        self.cases += 1;
+        match catch_unwind(AssertUnwindSafe(what)) {
+            Ok(Ok(true)) => self.accepted += 1,
+            Ok(Ok(false)) => self.errors += 1,
+            Ok(Err(f)) => self.failures.push(f),
+            Err(_) => self.failures.push(format!("case {}: panicked", self.cases)),
+        }
+    }
+}
+
+fn main() {
+    let cases: u64 = std::env::var("DUCTILE_FAULT_CASES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(100_000);
+    // Panics are counted, not printed.
+    std::panic::set_hook(Box::new(|_| {}));
+    let mut rng = Rng(0x2545_f491_4f6c_dd1d);
+    let mut all: Vec<(&str, Tally, f64)> = Vec::new();
+
+    // Bags.
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/grasp_demo");
+    let bag = std::fs::read(src.join("grasp_demo_0.mcap")).unwrap();
+    let dir = std::env::temp_dir().join(format!("ductile_faults_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::copy(src.join("metadata.yaml"), dir.join("metadata.yaml")).unwrap();
+    let (mut t, start) = (Tally::default(), Instant::now());
+    for _ in 0..cases {
+        let b = damage(&bag, &mut rng);
+        std::fs::write(dir.join("grasp_demo_0.mcap"), &b).unwrap();
+        t.run(|| match read_inputs(&dir) {
+            Ok(r) if r.end_time > 6_533_000_000 => Err(format!("timeline {} s", r.end_time as f64 * 1e-9)),
+            Ok(_) => Ok(true),
+            Err(_) => Ok(false),
+        });
+    }
+    std::fs::remove_dir_all(&dir).ok();
+    all.push(("bag (MCAP)", t, start.elapsed().as_secs_f64()));
+
+    // CDR of the input types.
+    let force = serialize(&AppliedForce {
+        id: 7,
+        vertex: -1,
+        radius: 0.02,
+        ..Default::default()
+    })
+    .unwrap();
+    let g = ParallelGripper {
+        finger: Vector3::new(0.02, 0.03, 0.03),
+        friction: -1.0,
+    };
+    let gripper = serialize(&g.state(0.5, Vector3::zeros(), 0.02)).unwrap();
+    for (name, valid) in [("CDR AppliedForce", &force), ("CDR GripperState", &gripper)] {
+        let (mut t, start) = (Tally::default(), Instant::now());
+        for k in 0..cases {
+            let b = if k % 4 == 0 {
+                (0..rng.below(256)).map(|_| rng.next() as u8).collect()
+            } else {
+                damage(valid, &mut rng)
+            };
+            t.run(|| {
+                Ok(if name.ends_with("AppliedForce") {
+                    decode::<AppliedForce>(&b).is_ok()
+                } else {
+                    decode::<GripperState>(&b).is_ok()
+                })
+            });
+        }
+        all.push((name, t, start.elapsed().as_secs_f64()));
+    }
+
+    // Mesh files.
+    let msh = std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("data/meshes/clamped_bar.msh")).unwrap();
+    let (mut t, start) = (Tally::default(), Instant::now());
+    for _ in 0..cases {
+        let text = String::from_utf8_lossy(&damage(&msh, &mut rng)).into_owned();
+        t.run(|| Ok(parse_gmsh(&text, Path::new("damaged.msh")).is_ok()));
+    }
+    all.push(("Gmsh .msh", t, start.elapsed().as_secs_f64()));
+    let bx = TetMesh::generate_box(Vector3::zeros(), Vector3::repeat(1.0), [3, 2, 2]).unwrap();
+    let mut node = format!("{} 3 0 0\n", bx.num_vertices());
+    for (i, p) in bx.vertices().iter().enumerate() {
+        node.push_str(&format!("{i} {} {} {}\n", p.x, p.y, p.z));
+    }
+    let mut ele = format!("{} 4 0\n", bx.num_tets());
+    for (i, t) in bx.tets().iter().enumerate() {
+        ele.push_str(&format!("{i} {} {} {} {}\n", t[0], t[1], t[2], t[3]));
+    }
+    let (mut t, start) = (Tally::default(), Instant::now());
+    for k in 0..cases {
+        let (n, e) = if k % 2 == 0 {
+            (String::from_utf8_lossy(&damage(node.as_bytes(), &mut rng)).into_owned(), ele.clone())
+        } else {
+            (node.clone(), String::from_utf8_lossy(&damage(ele.as_bytes(), &mut rng)).into_owned())
+        };
+        t.run(|| Ok(parse_tetgen(&n, Path::new("d.node"), &e, Path::new("d.ele")).is_ok()));
+    }
+    all.push(("TetGen .node/.ele", t, start.elapsed().as_secs_f64()));
+
+    // Parameter files.
+    let yaml = std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("config/default.yaml")).unwrap();
+    let (mut t, start) = (Tally::default(), Instant::now());
+    for _ in 0..cases {
+        let text = String::from_utf8_lossy(&damage(&yaml, &mut rng)).into_owned();
+        t.run(|| Ok(Params::parse_file_text(&text, "damaged.yaml", "ductile", Some(&Params::defaults())).is_ok()));
+    }
+    all.push(("parameter file", t, start.elapsed().as_secs_f64()));
+
+    println!(
+        "{:<20} {:>9} {:>9} {:>9} {:>9} {:>8}",
+        "decoder", "cases", "errors", "accepted", "failures", "s"
+    );
+    let mut failed = 0;
+    for (name, t, s) in &all {
+        println!(
+            "{name:<20} {:>9} {:>9} {:>9} {:>9} {s:>8.1}",
+            t.cases,
+            t.errors,
+            t.accepted,
+            t.failures.len()
+        );
+        for f in t.failures.iter().take(5) {
+            println!("    {f}");
+        }
+        failed += t.failures.len();
+    }
+    if failed > 0 {
+        std::process::exit(1);
+    }
+}
