@@ -172,9 +172,15 @@ fn main() {
     let (mut t, start) = (Tally::default(), Instant::now());
     for k in 0..cases {
         let (n, e) = if k % 2 == 0 {
-            (String::from_utf8_lossy(&damage(node.as_bytes(), &mut rng)).into_owned(), ele.clone())
+            (
+                String::from_utf8_lossy(&damage(node.as_bytes(), &mut rng)).into_owned(),
+                ele.clone(),
+            )
         } else {
-            (node.clone(), String::from_utf8_lossy(&damage(ele.as_bytes(), &mut rng)).into_owned())
+            (
+                node.clone(),
+                String::from_utf8_lossy(&damage(ele.as_bytes(), &mut rng)).into_owned(),
+            )
         };
         t.run(|| Ok(parse_tetgen(&n, Path::new("d.node"), &e, Path::new("d.ele")).is_ok()));
     }
