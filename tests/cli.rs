@@ -330,3 +330,23 @@ fn a_killed_recording_replays_its_complete_chunks() {
     assert!(stderr.contains("did not finish"), "{stderr}");
     std::fs::remove_dir_all(d).ok();
 }
+
+/// What went wrong: file errors printed their cause two or three times
+/// ("cannot read x.msh: No such file…: cannot read x.msh: No such file…: No such file…").
+#[test]
+fn an_error_names_its_cause_once() {
+    let o = ductile()
+        .args([
+            "static",
+            "-p",
+            "mesh.file:=/nonexistent/bar.msh",
+            "--out",
+            "/nonexistent/o.vtu",
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert_eq!(stderr.matches("No such file or directory").count(), 1, "{stderr}");
+    assert_eq!(stderr.matches("/nonexistent/bar.msh").count(), 1, "{stderr}");
+}
