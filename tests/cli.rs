@@ -189,6 +189,18 @@ fn the_node_stops_cleanly_on_sigterm() {
     assert!(!err.contains("ERROR"), "errors logged on a clean shutdown: {err}");
 }
 
+/// `ductile replay BAG --fast --out OUT`.
+#[cfg(feature = "ros")]
+fn replay_fast(bag: &std::path::Path, out: &std::path::Path) -> std::process::Output {
+    ductile()
+        .arg("replay")
+        .arg(bag)
+        .args(["--fast", "--out"])
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
 /// The node on the built-in scene in its own namespace and domain, at `rtf`, recording to `bag`.
 #[cfg(feature = "ros")]
 fn recording_node(name: &str, domain: u16, rtf: f64, bag: &std::path::Path) -> Command {
@@ -219,13 +231,7 @@ fn replay_writes_a_new_bag_and_refuses_a_non_bag() {
         .unwrap();
     assert!(node.wait().unwrap().success());
     let out = d.join("replayed");
-    let o = ductile()
-        .args(["replay"])
-        .arg(&bag)
-        .args(["--fast", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
+    let o = replay_fast(&bag, &out);
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{stdout}{}", String::from_utf8_lossy(&o.stderr));
     assert!(stdout.contains("replayed") && stdout.contains("steps/s"), "{stdout}");
@@ -318,13 +324,7 @@ fn a_killed_recording_replays_its_complete_chunks() {
         inputs.end_time as f64 * 1e-9
     );
     let out = d.join("replayed");
-    let o = ductile()
-        .args(["replay"])
-        .arg(&bag)
-        .args(["--fast", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
+    let o = replay_fast(&bag, &out);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{stderr}");
     assert!(stderr.contains("did not finish"), "{stderr}");

@@ -152,6 +152,15 @@ struct RawMesh {
 }
 
 impl RawMesh {
+    /// Adds node `id` read at the cursor's line; an id given twice is an error there (it
+    /// would silently move the first node).
+    fn add_node(&mut self, c: &Cursor, id: u64, p: Vector3<f64>, what: &str) -> Result<(), MeshFileError> {
+        if self.nodes.insert(id, p).is_some() {
+            return Err(c.err(format!("a {what} id not used before"), format!("{what} {id} again")));
+        }
+        Ok(())
+    }
+
     fn into_loaded(self, path: &Path) -> Result<LoadedMesh, MeshFileError> {
         let content = |message: String| MeshFileError::Content {
             path: path.to_path_buf(),
@@ -273,9 +282,7 @@ pub fn parse_gmsh(text: &str, path: &Path) -> Result<LoadedMesh, MeshFileError> 
                     for _ in 0..n {
                         let l = c.next("node line \"<id> <x> <y> <z>\"")?;
                         let v: Vec<f64> = c.numbers_min(l, 4, "node line \"<id> <x> <y> <z>\"")?;
-                        if raw.nodes.insert(v[0] as u64, Vector3::new(v[1], v[2], v[3])).is_some() {
-                            return Err(c.err("a node id not used before", format!("node {} again", v[0])));
-                        }
+                        raw.add_node(&c, v[0] as u64, Vector3::new(v[1], v[2], v[3]), "node")?;
                     }
                     c.expect("$EndNodes")?;
                 }
@@ -295,9 +302,7 @@ pub fn parse_gmsh(text: &str, path: &Path) -> Result<LoadedMesh, MeshFileError> 
                         for tag in tags {
                             let l = c.next("node coordinates \"<x> <y> <z>\"")?;
                             let v: Vec<f64> = c.numbers_min(l, 3, "node coordinates \"<x> <y> <z>\"")?;
-                            if raw.nodes.insert(tag, Vector3::new(v[0], v[1], v[2])).is_some() {
-                                return Err(c.err("a node tag not used before", format!("node {tag} again")));
-                            }
+                            raw.add_node(&c, tag, Vector3::new(v[0], v[1], v[2]), "node")?;
                         }
                     }
                     c.expect("$EndNodes")?;
@@ -420,9 +425,7 @@ pub fn parse_tetgen(
         if v[0] < 0.0 || v[0].fract() != 0.0 {
             return Err(c.err("a non-negative integer point index", l));
         }
-        if raw.nodes.insert(v[0] as u64, Vector3::new(v[1], v[2], v[3])).is_some() {
-            return Err(c.err("a point index not used before", format!("point {} again", v[0])));
-        }
+        raw.add_node(&c, v[0] as u64, Vector3::new(v[1], v[2], v[3]), "point")?;
     }
     let mut c = Cursor::new(ele_text, ele_path, true);
     let l = c.next("header \"<#tets> <nodes per tet> <#attributes>\"")?;
