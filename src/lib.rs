@@ -27,6 +27,7 @@ pub mod rosargs;
 pub mod session;
 pub mod topics;
 pub mod vtk;
+pub mod yaml;
 
 /// Events that the DDS stack reports at error level although nothing is wrong, as
 /// `(target, message start)`: the node's default log filter drops exactly these.

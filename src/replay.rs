@@ -295,7 +295,7 @@ fn bag_info(dir: &Path) -> Result<BagInfo, ReplayError> {
         path: meta_path.clone(),
         source,
     })?;
-    let meta: serde_yaml::Value = serde_yaml::from_str(&text).map_err(|e| meta_err(e.to_string()))?;
+    let meta = crate::yaml::parse(&text).map_err(meta_err)?;
     let info = meta
         .get("rosbag2_bagfile_information")
         .ok_or_else(|| meta_err("no rosbag2_bagfile_information".into()))?;
@@ -305,7 +305,7 @@ fn bag_info(dir: &Path) -> Result<BagInfo, ReplayError> {
     }
     let files: Vec<String> = info
         .get("relative_file_paths")
-        .and_then(|v| v.as_sequence())
+        .and_then(|v| v.as_array())
         .map(|s| s.iter().filter_map(|f| f.as_str().map(str::to_string)).collect())
         .unwrap_or_default();
     let [file] = &files[..] else {

@@ -70,7 +70,7 @@ fn bad_files_and_values_are_errors_naming_the_key() {
         ),
         (
             "ductile:\n  ros__parameters:\n    material: {density: fast}\n",
-            "'material.density' must be a double, got fast",
+            "'material.density' must be of type double, got \"fast\"",
         ),
         (
             "ductile:\n  ros__parameters:\n    gravity: [0, 0]\n",
@@ -86,7 +86,7 @@ fn bad_files_and_values_are_errors_naming_the_key() {
         ),
         (
             "ductile:\n  ros__parameters:\n    solver: {cg_max_iterations: 2.5}\n",
-            "'solver.cg_max_iterations' must be a integer",
+            "'solver.cg_max_iterations' must be of type integer",
         ),
         (
             "other_node:\n  ros__parameters:\n    gravity: [0, 0, 0]\n",
@@ -152,4 +152,18 @@ fn scene_errors_name_the_key() {
             .to_string()
             .contains("every vertex is fixed")
     );
+}
+
+/// Deep nesting used to take quadratic time (100,000 `[` took over 40 s); it is now an error at
+/// the depth bound after reading the text once.
+#[test]
+fn deeply_nested_files_are_refused() {
+    for n in [40, 100_000] {
+        let text = format!("ductile:\n  ros__parameters:\n    gravity: {}\n", "[".repeat(n));
+        let e = err(&text);
+        assert!(matches!(e, ConfigError::Yaml { .. }), "{n}: {e}");
+    }
+    let mut p = Params::defaults();
+    assert!(p.apply_override(&format!("gravity:={}", "[".repeat(100_000))).is_err());
+    assert_eq!(p, Params::defaults());
 }

@@ -408,7 +408,7 @@ fn parameters_are_served_set_between_steps_and_bad_values_refused() {
         (
             "material.density",
             raw::ParameterValue::from(ros2_client::ParameterValue::String("heavy".into())),
-            "must be a double",
+            "must be of type double",
         ),
         ("materials.density", double(900.0), "unknown parameter"),
         (

@@ -32,7 +32,7 @@ pub enum ConfigError {
     Layout { path: String, message: String },
     #[error("unknown parameter '{key}'{}", suggestion.as_ref().map(|s| format!(" (did you mean '{s}'?)")).unwrap_or_default())]
     Unknown { key: String, suggestion: Option<String> },
-    #[error("parameter '{key}' must be a {expected}, got {found}")]
+    #[error("parameter '{key}' must be of type {expected}, got {found}")]
     Type {
         key: String,
         expected: &'static str,
@@ -94,22 +94,17 @@ fn edit_distance(a: &str, b: &str) -> usize {
     prev[b.len()]
 }
 
-fn describe(v: &serde_yaml::Value) -> String {
-    serde_yaml::to_string(v)
-        .map(|s| s.trim().to_string())
-        .unwrap_or_else(|_| "?".into())
-}
+use crate::yaml::{self, Value as Yaml, describe};
 
 /// Converts a YAML value to the declared kind (an integer is accepted for a double).
-fn convert(key: &str, spec: &ParamSpec, v: &serde_yaml::Value) -> Result<Value, ConfigError> {
-    use serde_yaml::Value as Y;
+fn convert(key: &str, spec: &ParamSpec, v: &Yaml) -> Result<Value, ConfigError> {
     let type_err = || ConfigError::Type {
         key: key.into(),
         expected: spec.kind().name(),
         found: describe(v),
     };
-    let num = |y: &Y| -> Option<f64> { y.as_f64().or_else(|| y.as_i64().map(|i| i as f64)) };
-    let seq = || v.as_sequence().ok_or_else(type_err);
+    let num = |y: &Yaml| -> Option<f64> { y.as_f64().or_else(|| y.as_i64().map(|i| i as f64)) };
+    let seq = || v.as_array().ok_or_else(type_err);
     let value = match spec.kind() {
         Kind::Bool => Value::Bool(v.as_bool().ok_or_else(type_err)?),
         Kind::Int => Value::Int(v.as_i64().ok_or_else(type_err)?),
@@ -192,15 +187,11 @@ pub fn check(key: &str, spec: &ParamSpec, value: &Value) -> Result<(), ConfigErr
     }
 }
 
-fn flatten(prefix: &str, v: &serde_yaml::Value, out: &mut Vec<(String, serde_yaml::Value)>) {
+fn flatten(prefix: &str, v: &Yaml, out: &mut Vec<(String, Yaml)>) {
     match v {
-        serde_yaml::Value::Mapping(m) => {
+        Yaml::Object(m) => {
             for (k, v) in m {
-                let k = match k {
-                    serde_yaml::Value::String(s) => s.clone(),
-                    other => describe(other),
-                };
-                let name = if prefix.is_empty() { k } else { format!("{prefix}.{k}") };
+                let name = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
                 flatten(&name, v, out);
             }
         }
@@ -219,16 +210,16 @@ impl Params {
     /// Parses a ROS 2 parameter file for node `node` (sections `node`, `/node` and `/**` apply,
     /// in that order of precedence) on top of `base` (or of nothing).
     pub fn parse_file_text(text: &str, path: &str, node: &str, base: Option<&Params>) -> Result<Self, ConfigError> {
-        let doc: serde_yaml::Value = serde_yaml::from_str(text).map_err(|e| ConfigError::Yaml {
+        let doc = yaml::parse(text).map_err(|message| ConfigError::Yaml {
             path: path.into(),
-            message: e.to_string(),
+            message,
         })?;
         let layout = |m: &str| ConfigError::Layout {
             path: path.into(),
             message: m.into(),
         };
         let top = doc
-            .as_mapping()
+            .as_object()
             .ok_or_else(|| layout("expected a mapping `<node name>: ros__parameters: …`"))?;
         let mut out = base.cloned().unwrap_or(Params {
             values: BTreeMap::new(),
@@ -236,13 +227,13 @@ impl Params {
         let node_trim = node.trim_start_matches('/');
         let mut matched = false;
         for section in ["/**".to_string(), format!("/{node_trim}"), node_trim.to_string()] {
-            let Some(body) = top.get(serde_yaml::Value::String(section.clone())) else {
+            let Some(body) = top.get(&section) else {
                 continue;
             };
             matched = true;
             let params = body
-                .as_mapping()
-                .and_then(|m| m.get(serde_yaml::Value::String("ros__parameters".into())))
+                .as_object()
+                .and_then(|m| m.get("ros__parameters"))
                 .ok_or_else(|| layout(&format!("section '{section}' has no 'ros__parameters' mapping")))?;
             let mut flat = Vec::new();
             flatten("", params, &mut flat);
@@ -251,7 +242,7 @@ impl Params {
             }
         }
         if !matched {
-            let names: Vec<String> = top.keys().map(describe).collect();
+            let names: Vec<&String> = top.keys().collect();
             return Err(layout(&format!(
                 "no section for node '{node_trim}' (found {names:?}; expected '{node_trim}' or '/**')"
             )));
@@ -273,20 +264,20 @@ impl Params {
         let (k, v) = arg
             .split_once(":=")
             .ok_or_else(|| ConfigError::Override { arg: arg.into() })?;
-        let v: serde_yaml::Value = serde_yaml::from_str(v).map_err(|_| ConfigError::Override { arg: arg.into() })?;
+        let v = yaml::parse(v).map_err(|_| ConfigError::Override { arg: arg.into() })?;
         // An empty value (`name:=`) is YAML null: treat it as an empty string or list.
         let v = if v.is_null() {
-            serde_yaml::Value::String(String::new())
+            Yaml::String(String::new())
         } else {
             v
         };
         self.set_yaml(k.trim(), &v)
     }
 
-    fn set_yaml(&mut self, key: &str, v: &serde_yaml::Value) -> Result<(), ConfigError> {
+    fn set_yaml(&mut self, key: &str, v: &Yaml) -> Result<(), ConfigError> {
         let spec = spec_of(key)?;
         // An empty string where an array is expected is an empty array.
-        let empty_seq = serde_yaml::Value::Sequence(vec![]);
+        let empty_seq = Yaml::Array(vec![]);
         let v = if matches!(spec.kind(), Kind::IntArray | Kind::DoubleArray | Kind::StringArray)
             && v.as_str() == Some("")
         {
