@@ -191,7 +191,11 @@ fn flatten(prefix: &str, v: &Yaml, out: &mut Vec<(String, Yaml)>) {
     match v {
         Yaml::Object(m) => {
             for (k, v) in m {
-                let name = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                let name = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
                 flatten(&name, v, out);
             }
         }
@@ -266,11 +270,7 @@ impl Params {
             .ok_or_else(|| ConfigError::Override { arg: arg.into() })?;
         let v = yaml::parse(v).map_err(|_| ConfigError::Override { arg: arg.into() })?;
         // An empty value (`name:=`) is YAML null: treat it as an empty string or list.
-        let v = if v.is_null() {
-            Yaml::String(String::new())
-        } else {
-            v
-        };
+        let v = if v.is_null() { Yaml::String(String::new()) } else { v };
         self.set_yaml(k.trim(), &v)
     }
 

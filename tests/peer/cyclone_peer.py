@@ -10,8 +10,11 @@ The peer starts the node binary in its own namespace, then
   4. publishes a NaN force and sees it rejected and counted,
   5. reads ~/stress_markers (a TRIANGLE_LIST over the surface, opaque colours),
      then presses its finger onto the beam and reads the wrench on it from ~/contacts,
-  6. stops the node with SIGINT and checks that it exits cleanly,
-  7. opens the session the node recorded (parameter `record`) with the Python MCAP and rosbags
+  6. calls ~/set_parameters (rmw_fastrtps framing: rq/<node>/set_parametersRequest) with 200
+     unknown names and gets all 200 refusals back in one ~7 kB reply (a reply larger than one RTPS
+     fragment), then a small call, which must not stall behind it,
+  7. stops the node with SIGINT and checks that it exits cleanly,
+  8. opens the session the node recorded (parameter `record`) with the Python MCAP and rosbags
      readers and finds there the force it sent, the NaN force it sent (inputs are recorded as
      received) and the very mesh it received.
 
@@ -47,6 +50,49 @@ PRIMITIVES = {
     "float32": t.float32, "float64": t.float64, "string": str,
 }
 _types = {}
+
+
+# rcl_interfaces, as rosidl makes it (rcl_interfaces/msg/ParameterValue.msg, Parameter.msg,
+# SetParametersResult.msg and srv/SetParameters.srv of ROS 2 Jazzy).
+@dataclasses.dataclass
+@annotations.final
+class ParameterValue(IdlStruct, typename="rcl_interfaces::msg::dds_::ParameterValue_"):
+    type: t.uint8
+    bool_value: bool
+    integer_value: t.int64
+    double_value: t.float64
+    string_value: str
+    byte_array_value: t.sequence[t.byte]
+    bool_array_value: t.sequence[bool]
+    integer_array_value: t.sequence[t.int64]
+    double_array_value: t.sequence[t.float64]
+    string_array_value: t.sequence[str]
+
+
+@dataclasses.dataclass
+@annotations.final
+class Parameter(IdlStruct, typename="rcl_interfaces::msg::dds_::Parameter_"):
+    name: str
+    value: ParameterValue
+
+
+@dataclasses.dataclass
+@annotations.final
+class SetParametersRequest(IdlStruct, typename="rcl_interfaces::srv::dds_::SetParameters_Request_"):
+    parameters: t.sequence[Parameter]
+
+
+@dataclasses.dataclass
+@annotations.final
+class SetParametersResult(IdlStruct, typename="rcl_interfaces::msg::dds_::SetParametersResult_"):
+    successful: bool
+    reason: str
+
+
+@dataclasses.dataclass
+@annotations.final
+class SetParametersResponse(IdlStruct, typename="rcl_interfaces::srv::dds_::SetParameters_Response_"):
+    results: t.sequence[SetParametersResult]
 
 
 def msg_file(pkg, name):
@@ -305,6 +351,30 @@ def run(domain, fqn):
         fail(f"contact: penetration {k.max_penetration}, wrench {k.wrench}")
     print(f"cyclone peer: tip moved {dy * 1e3:.3f} mm along +y; {len(m.points) // 3} marker triangles; "
           f"finger pressed with {k.wrench.force.z:.2f} N at {k.contact_count} contact points")
+
+    # A reply larger than one RTPS fragment (~1,270 bytes on a 1,400-byte MTU) carries its
+    # related-sample identity as inline QoS in every DATA_FRAG; it used to be written one byte off,
+    # so Cyclone dropped it ("parameter length 6144 out of bounds") and later replies stalled.
+    svc_qos = Qos(reliable, Policy.History.KeepLast(10), xcdr1)
+    requests = DataWriter(dp, Topic(dp, f"rq{fqn}/set_parametersRequest", SetParametersRequest), qos=svc_qos)
+    replies = DataReader(dp, Topic(dp, f"rr{fqn}/set_parametersReply", SetParametersResponse), qos=svc_qos)
+    wait("the node's set_parameters request reader and reply writer",
+         lambda: True if requests.get_matched_subscriptions() and replies.get_matched_publications() else None)
+    time.sleep(0.5)  # the reply writer must also have matched our reader
+
+    def call(names):
+        value = ParameterValue(3, False, 0, 1.0, "", [], [], [], [], [])
+        requests.write(SetParametersRequest([Parameter(nm, value) for nm in names]))
+        got = wait(f"the reply to set_parameters of {len(names)} parameters",
+                   lambda: (replies.take(N=1) or [None])[0], timeout=10.0)
+        if len(got.results) != len(names) or any(
+                r.successful or nm not in r.reason for r, nm in zip(got.results, names)):
+            fail(f"set_parameters of {len(names)} unknown names: {got.results[:3]} ...")
+        return len(got.serialize())
+
+    big = call([f"no_such_parameter_{i}" for i in range(200)])
+    small = call(["no_such_parameter"])
+    print(f"cyclone peer: set_parameters replies of {big} bytes (200 results) and {small} bytes arrived")
     return (moved.header.stamp.sec, moved.header.stamp.nanosec), list(moved.positions)
 
 
