@@ -321,8 +321,7 @@ pub fn parse_gmsh(text: &str, path: &Path) -> Result<LoadedMesh, MeshFileError> 
                             return Err(c.err(format!("{ntags} tags and the element's nodes"), l));
                         }
                         let nodes: Vec<u64> = v[3 + ntags..].iter().map(|&x| x as u64).collect();
-                        let dim = element_dim(ty);
-                        push_element(&c, l, ty, &nodes, &mut raw)?;
+                        let dim = push_element(&c, l, ty, &nodes, &mut raw)?;
                         if ntags >= 1 && v[3] != 0 {
                             grouped.push((vec![(dim, v[3] as i32)], nodes));
                         }
@@ -383,24 +382,71 @@ pub fn parse_gmsh(text: &str, path: &Path) -> Result<LoadedMesh, MeshFileError> 
     raw.into_loaded(path)
 }
 
-fn element_dim(ty: i64) -> i32 {
-    match ty {
-        15 => 0,
-        1 | 8 | 26 | 27 | 28 => 1,
-        2 | 3 | 9 | 10 | 16 | 20 | 21 | 22 | 23 | 24 | 25 => 2,
-        _ => 3,
-    }
+/// A Gmsh element type: its dimension, its number of nodes and its name (the types of the
+/// Gmsh file format reference, `MSH` 2.2 and 4.1).
+fn gmsh_element(ty: i64) -> Option<(i32, usize, &'static str)> {
+    Some(match ty {
+        15 => (0, 1, "point"),
+        1 => (1, 2, "2-node line"),
+        8 => (1, 3, "3-node line"),
+        26 => (1, 4, "4-node line"),
+        27 => (1, 5, "5-node line"),
+        28 => (1, 6, "6-node line"),
+        2 => (2, 3, "3-node triangle"),
+        9 => (2, 6, "6-node triangle"),
+        20 => (2, 9, "9-node triangle"),
+        21 => (2, 10, "10-node triangle"),
+        22 => (2, 12, "12-node triangle"),
+        23 => (2, 15, "15-node triangle"),
+        24 => (2, 15, "15-node incomplete triangle"),
+        25 => (2, 21, "21-node triangle"),
+        3 => (2, 4, "4-node quadrangle"),
+        10 => (2, 9, "9-node quadrangle"),
+        16 => (2, 8, "8-node quadrangle"),
+        4 => (3, 4, "4-node tetrahedron"),
+        11 => (3, 10, "10-node tetrahedron"),
+        29 => (3, 20, "20-node tetrahedron"),
+        30 => (3, 35, "35-node tetrahedron"),
+        31 => (3, 56, "56-node tetrahedron"),
+        5 => (3, 8, "8-node hexahedron"),
+        12 => (3, 27, "27-node hexahedron"),
+        17 => (3, 20, "20-node hexahedron"),
+        92 => (3, 64, "64-node hexahedron"),
+        93 => (3, 125, "125-node hexahedron"),
+        6 => (3, 6, "6-node prism"),
+        13 => (3, 18, "18-node prism"),
+        18 => (3, 15, "15-node prism"),
+        7 => (3, 5, "5-node pyramid"),
+        14 => (3, 14, "14-node pyramid"),
+        19 => (3, 13, "13-node pyramid"),
+        _ => return None,
+    })
 }
 
-fn push_element(c: &Cursor, line: &str, ty: i64, nodes: &[u64], raw: &mut RawMesh) -> Result<(), MeshFileError> {
-    // 4 = linear tet, 11 = quadratic tet (corners first), 29/30/31 = higher-order tets.
-    if matches!(ty, 4 | 11 | 29 | 30 | 31) {
-        if nodes.len() < 4 {
-            return Err(c.err("4 tet nodes", line));
+/// Checks one element and keeps it if it is a tetrahedron (its 4 corners; higher-order nodes are
+/// dropped). Points, lines and surface elements are kept only for their physical groups; another
+/// volume element or an unknown type is an error, as is a node count the type does not have.
+/// Returns the element's dimension.
+fn push_element(c: &Cursor, line: &str, ty: i64, nodes: &[u64], raw: &mut RawMesh) -> Result<i32, MeshFileError> {
+    let Some((dim, count, name)) = gmsh_element(ty) else {
+        return Err(c.err("a Gmsh element type (1-31, 92 or 93)", format!("element type {ty}: {line}")));
+    };
+    if nodes.len() != count {
+        return Err(c.err(
+            format!("{count} nodes for a {name} (element type {ty})"),
+            format!("{} nodes: {line}", nodes.len()),
+        ));
+    }
+    if dim == 3 {
+        if !name.ends_with("tetrahedron") {
+            return Err(c.err(
+                "tetrahedra only (mesh the volume with tetrahedra, e.g. `gmsh -3` with its default algorithm)",
+                format!("a {name} (element type {ty})"),
+            ));
         }
         raw.tets.push([nodes[0], nodes[1], nodes[2], nodes[3]]);
     }
-    Ok(())
+    Ok(dim)
 }
 
 /// Parses TetGen `.node` and `.ele` text. TetGen lists tets in either orientation depending on

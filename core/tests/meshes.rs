@@ -342,3 +342,33 @@ fn a_node_id_given_twice_is_an_error_at_its_line() {
     let e = parse_gmsh(text, Path::new("twice.msh")).unwrap_err().to_string();
     assert!(e.contains("twice.msh:9") && e.contains("node 2 again"), "{e}");
 }
+
+/// What went wrong: an element type ductile does not know was skipped silently, so a hexahedral
+/// or mistyped mesh lost volume without a word. Now every element line is checked against the
+/// Gmsh types: another volume element, an unknown type or a wrong node count is an error at its line.
+#[test]
+fn unknown_and_non_tet_elements_are_errors_at_their_line() {
+    let p = Path::new("t.msh");
+    for (element, wanted) in [
+        ("2 99 2 0 1 1 2 3 4\n", "Gmsh element type"),
+        ("2 5 2 0 1 1 2 3 4 1 2 3 4\n", "tetrahedra only"),
+        ("2 4 2 0 1 1 2 3 4 4\n", "4 nodes for a 4-node tetrahedron"),
+        ("2 2 2 0 1 1 2\n", "3 nodes for a 3-node triangle"),
+    ] {
+        let text = GOOD_22.replace("2 4 2 0 1 1 2 3 4\n", element);
+        let (line, expected) = syntax_line(parse_gmsh(&text, p).unwrap_err());
+        assert_eq!(line, 18, "{element}");
+        assert!(expected.contains(wanted), "{element}: {expected}");
+    }
+    // Gmsh 4.1: an element block of an unknown type.
+    let text = std::fs::read_to_string(meshes_dir().join("clamped_bar.msh")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let block = lines.iter().position(|l| *l == "$Elements").unwrap() + 2;
+    let mut bad: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
+    let mut fields: Vec<&str> = lines[block].split_whitespace().collect();
+    fields[2] = "77";
+    bad[block] = fields.join(" ");
+    let (line, expected) = syntax_line(parse_gmsh(&bad.join("\n"), Path::new("c.msh")).unwrap_err());
+    assert_eq!(line, block + 2);
+    assert!(expected.contains("Gmsh element type"), "{expected}");
+}
