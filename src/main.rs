@@ -437,6 +437,9 @@ fn replay(in_bag: &Path, scene: &SceneArgs, out: &Path, rate: f64, fast: bool) -
         "  inputs                {} forces, {} gripper states ({} rejected)",
         summary.forces, summary.grippers, summary.rejected
     );
+    if let Some(why) = &summary.first_rejection {
+        println!("  first rejection       {why}");
+    }
     println!("  outputs               {} messages", summary.outputs);
     println!("wrote {} messages to {}", summary.messages_written, out.display());
     Ok(())

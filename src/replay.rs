@@ -55,6 +55,11 @@ pub enum ReplayError {
     Record(#[from] RecordError),
     #[error("step {step} at t = {time:.6} s: {message}")]
     Step { step: u64, time: f64, message: String },
+    #[error(
+        "this scene rejected all {inputs} inputs of the recording (the first: {first}), so the replay \
+         reproduces none of it (is the scene the recording's?); the outputs are in {out}"
+    )]
+    AllRejected { inputs: usize, first: String, out: PathBuf },
 }
 
 /// The inputs of a bag, on the simulation timeline.
@@ -531,6 +536,8 @@ pub struct ReplaySummary {
     pub forces: usize,
     pub grippers: usize,
     pub rejected: usize,
+    /// Why the first rejected input was rejected.
+    pub first_rejection: Option<String>,
     pub outputs: u64,
     pub messages_written: u64,
 }
@@ -580,6 +587,7 @@ pub fn replay(
         forces: 0,
         grippers: 0,
         rejected: 0,
+        first_rejection: None,
         outputs: 0,
         messages_written: 0,
     };
@@ -624,7 +632,10 @@ pub fn replay(
             next += 1;
         }
         let tick = session.tick(bag.inputs[first_due..next].iter().map(|(_, i)| i), (lo, hi));
-        summary.rejected += tick.applied.iter().filter(|a| a.is_err()).count();
+        for e in tick.applied.iter().filter_map(|a| a.as_ref().err()) {
+            summary.rejected += 1;
+            summary.first_rejection.get_or_insert_with(|| e.to_string());
+        }
         let stepped = tick.stepped.map_err(|e| ReplayError::Step {
             step: summary.steps + 1,
             time: session.time(),
@@ -658,5 +669,13 @@ pub fn replay(
     summary.sim_time = session.time();
     let written = recorder.finish()?;
     summary.messages_written = written.messages;
+    let inputs = summary.forces + summary.grippers;
+    if let Some(first) = summary.first_rejection.clone().filter(|_| summary.rejected == inputs) {
+        return Err(ReplayError::AllRejected {
+            inputs,
+            first,
+            out: out.to_path_buf(),
+        });
+    }
     Ok(summary)
 }

@@ -315,3 +315,56 @@ fn replays_with_fracture_are_identical() {
     assert!(ma == mb, "replays differ");
     std::fs::remove_dir_all(dir).ok();
 }
+
+/// What went wrong: a replay on a scene that rejected every input of the recording (73 of 73,
+/// none live) exited 0 saying "(73 rejected, as live)". A replay that applies none of the
+/// recording's inputs is now an error naming the first rejection; one that applies some is not.
+#[test]
+fn a_replay_that_rejects_every_input_is_an_error() {
+    use ductile::record::{Recorder, TopicSpec};
+    use ductile::topics::NodeTopic;
+    let dir = tmp("all_rejected");
+    let write = |name: &str, vertices: &[i32]| -> PathBuf {
+        let bag = dir.join(name);
+        let topic = TopicSpec {
+            name: "/ductile/applied_force".into(),
+            type_name: NodeTopic::Force.type_name().into(),
+            qos: NodeTopic::Force.qos(),
+        };
+        let rec = Recorder::start(&bag, vec![topic], 16, "test").unwrap().blocking();
+        for (i, &v) in vertices.iter().enumerate() {
+            let mut f = push(i as u32 + 1, 1.0, 0);
+            f.vertex = v;
+            rec.record(0, i as u64 * 10_000_000, &f).unwrap();
+        }
+        rec.finish().unwrap();
+        bag
+    };
+    // The default beam has 304 vertices: 100,000 is none of them.
+    let bag = write("none", &[100_000, 100_000, 100_000]);
+    let e = replay(
+        &read_inputs(&bag).unwrap(),
+        &params(&[]),
+        None,
+        &dir.join("none_out"),
+        Pace::Fast,
+        |_, _| {},
+    )
+    .unwrap_err();
+    match &e {
+        ReplayError::AllRejected { inputs: 3, first, .. } => assert!(first.contains("100000"), "{e}"),
+        other => panic!("expected AllRejected, got {other}"),
+    }
+    let bag = write("some", &[100_000, 300]);
+    let s = replay(
+        &read_inputs(&bag).unwrap(),
+        &params(&[]),
+        None,
+        &dir.join("some_out"),
+        Pace::Fast,
+        |_, _| {},
+    )
+    .unwrap();
+    assert_eq!((s.forces, s.rejected), (2, 1));
+    std::fs::remove_dir_all(dir).ok();
+}

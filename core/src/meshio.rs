@@ -429,7 +429,10 @@ fn gmsh_element(ty: i64) -> Option<(i32, usize, &'static str)> {
 /// Returns the element's dimension.
 fn push_element(c: &Cursor, line: &str, ty: i64, nodes: &[u64], raw: &mut RawMesh) -> Result<i32, MeshFileError> {
     let Some((dim, count, name)) = gmsh_element(ty) else {
-        return Err(c.err("a Gmsh element type (1-31, 92 or 93)", format!("element type {ty}: {line}")));
+        return Err(c.err(
+            "a Gmsh element type (1-31, 92 or 93)",
+            format!("element type {ty}: {line}"),
+        ));
     };
     if nodes.len() != count {
         return Err(c.err(
