@@ -7,6 +7,10 @@
 //! same step with no collider at all (the bar let go: other dynamics, other CG work); with the
 //! CG iterations of each and the contact stages alone (detection, springs, loads).
 //!
+//! Then the worst case the bounds allow on the built-in beam: 64 boxes of 100 m (the largest
+//! collider count and size) engulfing it, one step against the same step with no collider, with
+//! the contact points kept (at most `contact.max_points`) and left out.
+//!
 //! `cargo bench --bench contact` (medians over 200 samples, with p10–p90).
 
 #[path = "../core/benches/common/mod.rs"]
@@ -184,5 +188,53 @@ fn main() {
         (w / f - 1.0) * 100.0,
         (w / o - 1.0) * 100.0,
         c / f * 100.0
+    );
+    engulfed();
+}
+
+/// 64 boxes of 100 m around the built-in beam: every surface vertex inside every box.
+fn engulfed() {
+    use ductile::colliders::gripper_state;
+    use ductile::config::{Params, Scene};
+    let scene = Scene::from_params(&Params::defaults()).expect("built-in scene");
+    let mut free = Session::from_scene(&scene, None, 1e3).expect("built-in scene");
+    for _ in 0..50 {
+        free.step().unwrap();
+    }
+    let mut s = free.clone();
+    let boxes = (0..ductile_core::MAX_COLLIDERS)
+        .map(|i| collider(&format!("box{i}"), SolidPrimitive::BOX, &[100.0; 3], Vector3::zeros()))
+        .collect();
+    s.apply_gripper(&gripper_state(s.time(), boxes)).unwrap();
+    for _ in 0..20 {
+        s.step().unwrap();
+    }
+    let (mut with, mut without, mut kept, mut dropped) = (Vec::new(), Vec::new(), 0, 0);
+    for _ in 0..200 {
+        let mut a = s.clone();
+        let t = Instant::now();
+        let (r, _) = a.step().unwrap();
+        with.push(t.elapsed().as_secs_f64() * 1e3);
+        (kept, dropped) = (r.springs.len(), r.contacts_dropped);
+        let mut b = free.clone();
+        let t = Instant::now();
+        b.step().unwrap();
+        without.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    let h = s.sim().params().time_step * 1e3;
+    let (w, w10, w90) = median(with);
+    let (o, o10, o90) = median(without);
+    println!(
+        "built-in beam engulfed by {} boxes of 100 m: {kept} contact points kept, {dropped} left out (contact.max_points)",
+        ductile_core::MAX_COLLIDERS
+    );
+    println!(
+        "  step engulfed                            {w:6.3} ms ({w10:.3}–{w90:.3})  → real-time factor {:.2}",
+        h / w
+    );
+    println!(
+        "  same step, no collider                   {o:6.3} ms ({o10:.3}–{o90:.3})  → real-time factor {:.2}; engulfed / free {:.1}×",
+        h / o,
+        w / o
     );
 }

@@ -60,11 +60,13 @@ ductile:
 
     input:
       max_force: 1000.0             # [N] larger AppliedForce magnitudes are rejected
+      max_rate: 5000.0              # [1/s] per input topic; messages beyond it are dropped and counted
 
     contact:                        # gripper (~/gripper) and static colliders touching the surface
       stiffness: 1.0e4              # [N/m] penalty per contact vertex, normal and tangential (stick)
       damping: 1.0                  # [N s/m] per contact vertex, on the velocity relative to the collider
       friction: 0.5                 # [-] Coulomb coefficient of colliders that give a negative one
+      max_points: 4096              # most contact points per step (the deepest kept; the rest counted)
 
     static_colliders:               # shapes that never move, as parallel lists (one entry each)
       names: []                     # e.g. [table]

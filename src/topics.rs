@@ -87,7 +87,7 @@ impl NodeTopic {
 
     pub const fn qos(self) -> Qos {
         let (reliable, transient_local, depth) = match self {
-            NodeTopic::Force => (true, false, 100),
+            NodeTopic::Force => (true, false, 1000),
             NodeTopic::Gripper => (true, false, 10),
             NodeTopic::Mesh | NodeTopic::Markers => (true, false, 1),
             NodeTopic::Fracture => (true, true, 100),

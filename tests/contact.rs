@@ -372,3 +372,53 @@ fn the_readme_shelf_raises_the_beam_tip() {
     assert!(l.count > 0 && l.force.z < 0.0, "{l:?}");
     assert!(max_pen < 1e-3, "penetration {max_pen}");
 }
+
+/// What went wrong: 64 boxes of 100 m engulfing the beam made 5,312 contact points a step and
+/// cut the real-time factor to 0.11. Now a step keeps at most `contact.max_points`, the deepest
+/// (ties: the earlier), and reports how many it left out.
+#[test]
+fn a_step_keeps_the_deepest_contact_points_up_to_the_limit() {
+    let mut s = grasp_session();
+    for _ in 0..50 {
+        s.step().unwrap();
+    }
+    // A box over the block's upper half, reaching 5 mm below its top: many points at
+    // several depths (the vertices of the top face, a layer under it, the sides).
+    let top = GRASP_CENTRE.z + 0.02;
+    let t = s.time();
+    let lid = gripper_state(
+        t,
+        vec![collider(
+            "lid",
+            SolidPrimitive::BOX,
+            &[0.2, 0.2, 0.1],
+            GRASP_CENTRE.xy().push(top + 0.05 - 0.005),
+        )],
+    );
+    s.apply_gripper(&lid).unwrap();
+    let mut capped = s.clone();
+    let (all, _) = s.step().unwrap();
+    let n = all.springs.len();
+    assert_eq!(all.contacts_dropped, 0);
+    let max = n / 3;
+    let mut p = capped.sim().params().clone();
+    p.contact.max_points = max;
+    capped.sim_mut().set_params(p).unwrap();
+    let (kept, _) = capped.step().unwrap();
+    assert_eq!((kept.springs.len(), kept.contacts_dropped), (max, n - max));
+    // At the first step in contact the spring force is k·depth along the normal (the anchor is
+    // the surface point): the kept points are the `max` largest forces of the uncapped step,
+    // in its order, with the same values (same state, same detection).
+    let mut order: Vec<usize> = (0..n).collect();
+    let f = |i: usize| all.springs[i].force.norm();
+    order.sort_by(|&a, &b| f(b).total_cmp(&f(a)).then(a.cmp(&b)));
+    let mut top_max = order[..max].to_vec();
+    top_max.sort_unstable();
+    let expected: Vec<_> = top_max
+        .iter()
+        .map(|&i| (all.springs[i].vertices, all.springs[i].force))
+        .collect();
+    let got: Vec<_> = kept.springs.iter().map(|sp| (sp.vertices, sp.force)).collect();
+    assert_eq!(got, expected);
+    println!("{n} contact points; {max} kept");
+}

@@ -644,3 +644,71 @@ fn a_grasp_over_dds_reports_the_contact_wrenches() {
     }
     node.stop().unwrap();
 }
+
+/// What went wrong: 20,000 forces in one second lost 17% at the node's reader with nothing
+/// counting them. Now every message a publisher sent is accounted for on /diagnostics: received
+/// (then applied or rejected), dropped over `input.max_rate`, or lost before the node read it
+/// (a gap in the publisher's sequence numbers): the three add up to what was sent.
+#[test]
+fn a_flood_of_inputs_is_accounted_for_message_by_message() {
+    use ros2_client::qos::{History, Reliability, WhenFull};
+    let node = TestNode::start("t_flood", &[QUIET[0], "input.max_rate:=2000.0"]);
+    let mut c = TestClient::new("t_flood");
+    let diags = c.subscribe::<DiagnosticArray>("/diagnostics", "diagnostic_msgs/DiagnosticArray", qos(true, false, 10));
+    // A KEEP_ALL writer that blocks rather than refuse: it sends everything as fast as the
+    // node's reader acknowledges.
+    let keep_all = ros2_client::QosProfile {
+        history: History::KeepAll,
+        reliability: Reliability::Reliable {
+            when_full: WhenFull::DEFAULT,
+        },
+        ..qos(true, false, 100)
+    };
+    let forces: ros2_client::Publisher<AppliedForce> = c.publisher(
+        &format!("{}/applied_force", node.fqn),
+        "ductile_msgs/AppliedForce",
+        keep_all,
+    );
+    const SENT: u64 = 20_000;
+    let t0 = std::time::Instant::now();
+    for i in 0..SENT {
+        // Micro-newton forces held on slots 1..=8: each one a valid input. A full writer
+        // queue refuses the message (it was not sent): send it again.
+        let msg = force_msg(1 + (i % 8) as u32, [0.0, 0.0, 1e-6], 0.0);
+        while forces.publish(msg.clone()).is_err() {
+            std::thread::yield_now();
+        }
+    }
+    let sending = t0.elapsed().as_secs_f64();
+    let count = |v: &std::collections::BTreeMap<String, String>, k: &str| -> u64 { v[k].parse().unwrap() };
+    let (level, v) = wait_until("diagnostics accounting for every message sent", T, || {
+        drain(&diags).into_iter().rev().find_map(|d| {
+            let (level, v) = diagnostics_of(&d, &node.fqn)?;
+            let total = count(&v, "received_applied_force")
+                + count(&v, "dropped_applied_force")
+                + count(&v, "lost_applied_force");
+            (total >= SENT).then_some((level, v))
+        })
+    });
+    let (received, dropped, lost) = (
+        count(&v, "received_applied_force"),
+        count(&v, "dropped_applied_force"),
+        count(&v, "lost_applied_force"),
+    );
+    println!("sent {SENT} in {sending:.2} s: received {received}, dropped {dropped}, lost {lost}");
+    // Every message once: no message counted twice, none missing.
+    assert_eq!(received + dropped + lost, SENT);
+    // The rate limit: at most 2000/s over the time it took, plus one 0.1 s burst.
+    let elapsed = t0.elapsed().as_secs_f64();
+    assert!(
+        received as f64 <= 2000.0 * elapsed + 200.0 + 1.0,
+        "{received} in {elapsed:.2} s"
+    );
+    assert!(
+        dropped > 0,
+        "20,000 messages faster than 2000/s must be dropped in part"
+    );
+    // Received ones are valid: none rejected.
+    assert_eq!(v["rejected_applied_force"], "0");
+    let _ = level;
+}

@@ -194,6 +194,9 @@ pub struct ContactParams {
     pub damping: f64,
     /// Coulomb friction coefficient of colliders whose own is negative [-].
     pub friction: f64,
+    /// Most contact points per step: beyond it the deepest are kept (see
+    /// [`StepReport::contacts_dropped`](crate::StepReport::contacts_dropped)).
+    pub max_points: usize,
 }
 
 impl Default for ContactParams {
@@ -202,6 +205,7 @@ impl Default for ContactParams {
             stiffness: 1e4,
             damping: 1.0,
             friction: 0.5,
+            max_points: 4096,
         }
     }
 }
@@ -212,6 +216,12 @@ impl ContactParams {
             return Err(SimError::Contact {
                 name: "stiffness",
                 reason: format!("{} N/m must be finite and > 0", self.stiffness),
+            });
+        }
+        if self.max_points == 0 {
+            return Err(SimError::Contact {
+                name: "max_points",
+                reason: "0; at least 1 contact point per step".into(),
             });
         }
         for (name, v) in [("damping", self.damping), ("friction", self.friction)] {

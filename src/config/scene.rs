@@ -172,6 +172,7 @@ pub fn sim_params(p: &Params) -> Result<SimParams, ConfigError> {
             stiffness: p.f64("contact.stiffness")?,
             damping: p.f64("contact.damping")?,
             friction: p.f64("contact.friction")?,
+            max_points: p.i64("contact.max_points")? as usize,
         },
     };
     sim.validate()

@@ -453,6 +453,15 @@ pub static PARAMS: &[ParamSpec] = &[
     .range(0.0, 1e9)
     .runtime(),
     p(
+        "input.max_rate",
+        Double(5000.0),
+        Node,
+        "messages per second taken from each input topic (bursts of 0.1 s worth); the rest are dropped, counted in /diagnostics and not recorded",
+    )
+    .unit("1/s")
+    .range(1.0, 1e6)
+    .runtime(),
+    p(
         "contact.stiffness",
         Double(1.0e4),
         Simulation,
@@ -477,6 +486,14 @@ pub static PARAMS: &[ParamSpec] = &[
         "Coulomb friction coefficient of colliders that give a negative one",
     )
     .range(0.0, 100.0)
+    .runtime(),
+    p(
+        "contact.max_points",
+        Int(4096),
+        Simulation,
+        "most contact points per step; beyond it the deepest are kept and the rest counted in /diagnostics",
+    )
+    .range(1.0, 1e6)
     .runtime(),
     p(
         "static_colliders.names",

@@ -16,6 +16,16 @@ pub(super) struct Stats {
     pub(super) last_rejection: String,
     pub(super) publish_failures: u64,
     pub(super) steps: u64,
+    /// Per input topic (applied_force, gripper), since the start: samples that never reached
+    /// the node (sequence gaps), samples over `input.max_rate`, samples taken (then applied
+    /// or rejected).
+    pub(super) inputs_lost: [u64; 2],
+    pub(super) inputs_taken: [u64; 2],
+    pub(super) inputs_dropped: [u64; 2],
+    /// Contact points beyond `contact.max_points` in this window.
+    pub(super) contacts_dropped: u64,
+    /// The input totals at the last report (to tell what is new).
+    pub(super) inputs_reported: u64,
 }
 
 impl Runner {
@@ -35,6 +45,8 @@ impl Runner {
         let rtf = sim_dt / wall;
         let target = self.settings.real_time_factor;
         let rejected_total: u64 = self.stats.rejected.values().sum();
+        let inputs_total: u64 = self.stats.inputs_lost.iter().chain(&self.stats.inputs_dropped).sum();
+        let inputs_new = inputs_total - self.stats.inputs_reported;
         let record_failure = self.recording.as_ref().and_then(|r| r.recorder.failure());
         let (level, message) = if let Some(h) = &self.halted {
             (DiagnosticStatus::ERROR, h.clone())
@@ -51,6 +63,22 @@ impl Runner {
             (
                 DiagnosticStatus::WARN,
                 format!("the recorder fell behind: {n} messages were not recorded"),
+            )
+        } else if inputs_new > 0 {
+            (
+                DiagnosticStatus::WARN,
+                format!(
+                    "{inputs_new} input messages lost or over input.max_rate in the last {wall:.1} s \
+                     (lost_* and dropped_* count them)"
+                ),
+            )
+        } else if self.stats.contacts_dropped > 0 {
+            (
+                DiagnosticStatus::WARN,
+                format!(
+                    "{} contact points beyond contact.max_points left out in the last {wall:.1} s",
+                    self.stats.contacts_dropped
+                ),
             )
         } else if self.stats.cg_capped > 0 {
             (
@@ -106,6 +134,18 @@ impl Runner {
                 self.stats.rejected.get(source).copied().unwrap_or(0).to_string(),
             ));
         }
+        for (k, source) in ["applied_force", "gripper"].iter().enumerate() {
+            values.push(kv(
+                &format!("received_{source}"),
+                self.stats.inputs_taken[k].to_string(),
+            ));
+            values.push(kv(&format!("lost_{source}"), self.stats.inputs_lost[k].to_string()));
+            values.push(kv(
+                &format!("dropped_{source}"),
+                self.stats.inputs_dropped[k].to_string(),
+            ));
+        }
+        values.push(kv("contact_points_dropped", self.stats.contacts_dropped.to_string()));
         values.push(kv("last_rejection", self.stats.last_rejection.clone()));
         values.push(kv("publish_failures", self.stats.publish_failures.to_string()));
         if let Some(rec) = &self.recording {
@@ -129,6 +169,8 @@ impl Runner {
             self.stats.publish_failures += 1;
         }
         self.stats.cg_capped = 0;
+        self.stats.contacts_dropped = 0;
+        self.stats.inputs_reported = inputs_total;
         self.stats.window_sim = self.session.time();
         self.window_start = now;
     }

@@ -13,7 +13,7 @@ mod setup;
 pub use setup::{NodeSetup, domain_id_from_env, qos};
 
 use crate::config::{self, ConfigError, Params};
-use crate::input::{Input, InputError};
+use crate::input::{Input, InputError, RateLimit, SequenceGaps};
 use crate::msgs::{
     AppliedForce, Clock, DiagnosticArray, GripperState, SetBoolRequest, SetBoolResponse, Time, TriggerRequest,
     TriggerResponse,
@@ -72,6 +72,7 @@ struct Settings {
     paused: bool,
     stress_min: f64,
     stress_max: f64,
+    max_input_rate: f64,
 }
 
 impl Settings {
@@ -82,6 +83,7 @@ impl Settings {
             paused: p.bool("paused")?,
             stress_min: p.f64("markers.stress_min")?,
             stress_max: p.f64("markers.stress_max")?,
+            max_input_rate: p.f64("input.max_rate")?,
         })
     }
 }
@@ -94,6 +96,10 @@ struct Runner {
     outputs: Outputs,
     force_sub: Subscription<AppliedForce>,
     gripper_sub: Subscription<GripperState>,
+    /// Per input topic (force, gripper): what came in over `input.max_rate`, and the samples
+    /// that never reached the node, by publisher.
+    input_limits: [RateLimit; 2],
+    input_gaps: [SequenceGaps<ros2_client::Gid>; 2],
     reset_srv: Server<TriggerRequest, TriggerResponse>,
     pause_srv: Server<SetBoolRequest, SetBoolResponse>,
     param_srv: ParameterServers,
@@ -118,6 +124,7 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
     let max_force = setup.params.f64("input.max_force")?;
     let mut session = Session::from_scene(&scene, setup.params_dir.as_deref(), max_force)?;
     let settings = Settings::from(&setup.params)?;
+    let max_input_rate = settings.max_input_rate;
     session.set_publish_rate(settings.publish_rate);
 
     let context = Context::with_options(ContextOptions::new().domain_id(setup.domain_id))
@@ -248,6 +255,8 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
         outputs,
         force_sub,
         gripper_sub,
+        input_limits: [0, 1].map(|_| RateLimit::new(max_input_rate)),
+        input_gaps: Default::default(),
         reset_srv,
         pause_srv,
         param_srv,
@@ -396,6 +405,7 @@ impl Runner {
         self.stats.step_ms.push(stepped.step_time.as_secs_f64() * 1e3);
         self.stats.steps += 1;
         self.last_energy = stepped.report.energy;
+        self.stats.contacts_dropped += stepped.report.contacts_dropped as u64;
         if let Some(cg) = stepped.report.cg {
             self.stats.cg_iterations.push(cg.iterations);
             if !cg.converged() {
@@ -491,9 +501,11 @@ impl Runner {
         self.input_ready = false;
         for _ in 0..MAX_DRAIN {
             match self.force_sub.take() {
-                Ok(Some((msg, _))) => {
-                    self.record(Io::Force, &msg);
-                    self.apply(Input::Force(msg));
+                Ok(Some((msg, info))) => {
+                    if self.admit(0, &info) {
+                        self.record(Io::Force, &msg);
+                        self.apply(Input::Force(msg));
+                    }
                 }
                 Ok(None) => break,
                 Err(e) => self.reject("applied_force", format!("undecodable message: {e:?}")),
@@ -501,14 +513,30 @@ impl Runner {
         }
         for _ in 0..MAX_DRAIN {
             match self.gripper_sub.take() {
-                Ok(Some((msg, _))) => {
-                    self.record(Io::Gripper, &msg);
-                    self.apply(Input::Gripper(msg));
+                Ok(Some((msg, info))) => {
+                    if self.admit(1, &info) {
+                        self.record(Io::Gripper, &msg);
+                        self.apply(Input::Gripper(msg));
+                    }
                 }
                 Ok(None) => break,
                 Err(e) => self.reject("gripper", format!("undecodable message: {e:?}")),
             }
         }
+    }
+
+    /// Counts the samples of input `k` (0 force, 1 gripper) lost before this one, and whether
+    /// this one is within `input.max_rate` (else it is counted as dropped).
+    fn admit(&mut self, k: usize, info: &ros2_client::MessageInfo) -> bool {
+        self.stats.inputs_lost[k] += self.input_gaps[k].observe(info.publisher_gid(), info.sequence_number());
+        self.input_limits[k].set_rate(self.settings.max_input_rate);
+        let admitted = self.input_limits[k].admit(Instant::now());
+        if admitted {
+            self.stats.inputs_taken[k] += 1;
+        } else {
+            self.stats.inputs_dropped[k] += 1;
+        }
+        admitted
     }
 
     fn serve(&mut self) {

@@ -84,6 +84,8 @@ pub struct StepReport {
     pub energy: Energy,
     /// The contact springs that acted during the step (one per contact point).
     pub springs: Vec<VertexSpring>,
+    /// Contact points beyond `contact.max_points` that the step left out (the deepest are kept).
+    pub contacts_dropped: usize,
     /// The vertex splits fracture made after the step (the mesh has changed when not empty).
     pub splits: Vec<Split>,
 }
@@ -123,6 +125,7 @@ impl Simulation {
         let mut report = integrated?;
         report.time = self.time();
         report.springs = used;
+        report.contacts_dropped = self.contacts.dropped();
         report.splits = self.fracture()?;
         notify(observe, Stage::Fracture);
         Ok(report)

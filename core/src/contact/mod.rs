@@ -243,6 +243,8 @@ pub(crate) struct Contacts {
     /// parry's BVH over the surface triangles it was built for (refitted while they stay).
     triangles: Option<(Vec<[usize; 3]>, TriangleBvh)>,
     scratch: Scratch,
+    /// Contact points of the last step beyond `ContactParams::max_points`, not applied.
+    dropped: usize,
 }
 
 /// Buffers of [`Contacts::springs`] kept between steps (no allocation per step).
@@ -254,6 +256,12 @@ struct Scratch {
     candidates: Vec<usize>,
     touching: Vec<usize>,
     seen: Vec<[usize; 3]>,
+    order: Vec<usize>,
+    keep: Vec<bool>,
+    /// Per vertex: a free surface vertex.
+    free: Vec<bool>,
+    /// Per vertex: touching the collider being checked.
+    touches: Vec<bool>,
 }
 
 impl Contacts {
@@ -394,6 +402,13 @@ impl Contacts {
         let bvh = &built.1;
         let mut sc = std::mem::take(&mut self.scratch);
         sc.end_poses.clear();
+        sc.free.clear();
+        sc.free.resize(x.len(), false);
+        for &i in surface_vertices {
+            sc.free[i] = true;
+        }
+        sc.touches.clear();
+        sc.touches.resize(x.len(), false);
         for bi in 0..self.bodies.len() {
             let (p0, p1) = (self.bodies[bi].pose_at(t), self.bodies[bi].pose_at(t + h));
             sc.end_poses.push(p1);
@@ -406,29 +421,29 @@ impl Contacts {
                 candidates,
                 touching,
                 seen,
+                free,
+                touches,
                 ..
             } = &mut sc;
             bvh.overlapping(&lo, &hi, hits);
             candidates.clear();
-            candidates.extend(
-                hits.iter()
-                    .flat_map(|&k| surface_triangles[k])
-                    .filter(|i| surface_vertices.binary_search(i).is_ok()),
-            );
+            candidates.extend(hits.iter().flat_map(|&k| surface_triangles[k]).filter(|&i| free[i]));
             candidates.sort_unstable();
             candidates.dedup();
             touching.clear();
             for &i in candidates.iter() {
                 if let Some(pen) = shape.penetration(&p1, &x[i], MIN_DEPTH) {
                     touching.push(i);
+                    touches[i] = true;
                     self.add_spring(params, bi, ([i; 3], [1.0, 0.0, 0.0]), &pen, x, v, (&p0, &p1), h);
                 }
             }
-            // `touching` is ascending, as `candidates` is.
             seen.clear();
             for &k in hits.iter() {
                 let tri = surface_triangles[k];
-                if tri.iter().any(|i| touching.binary_search(i).is_ok()) {
+                // A triangle with a vertex in contact is held by that vertex; one of fixed
+                // vertices only cannot move.
+                if tri.iter().any(|&i| touches[i]) || tri.iter().all(|&i| !free[i]) {
                     continue;
                 }
                 let corners = tri.map(|i| x[i]);
@@ -440,10 +455,52 @@ impl Contacts {
                     }
                 }
             }
+            for &i in touching.iter() {
+                touches[i] = false;
+            }
         }
         self.triangles = Some(built);
+        self.limit_points(params.max_points, &mut sc);
         self.scratch = sc;
         &self.springs
+    }
+
+    /// Keeps the `max` deepest contact points (of equal depth, the earlier), in their order;
+    /// the others are counted in [`Contacts::dropped`]. This bounds the work of a step whatever
+    /// the colliders (64 boxes engulfing a body made 5,312 points).
+    fn limit_points(&mut self, max: usize, sc: &mut Scratch) {
+        let n = self.springs.len();
+        self.dropped = n.saturating_sub(max);
+        if self.dropped == 0 {
+            return;
+        }
+        let active = &self.active;
+        sc.order.clear();
+        sc.order.extend(0..n);
+        sc.order.select_nth_unstable_by(max - 1, |&a, &b| {
+            active[b].depth.total_cmp(&active[a].depth).then(a.cmp(&b))
+        });
+        sc.keep.clear();
+        sc.keep.resize(n, false);
+        for &i in &sc.order[..max] {
+            sc.keep[i] = true;
+        }
+        let keep = &sc.keep;
+        let mut i = 0;
+        self.springs.retain(|_| {
+            i += 1;
+            keep[i - 1]
+        });
+        let mut i = 0;
+        self.active.retain(|_| {
+            i += 1;
+            keep[i - 1]
+        });
+    }
+
+    /// Contact points the last [`Contacts::springs`] found beyond the limit and left out.
+    pub fn dropped(&self) -> usize {
+        self.dropped
     }
 
     /// The contact spring of the point `Σ w·x[key]` (`key` sorted; a vertex is `[i; 3]` with
@@ -464,6 +521,7 @@ impl Contacts {
             stiffness: k,
             damping: d,
             friction: default_mu,
+            ..
         } = *params;
         let b = &self.bodies[bi];
         let mu = if b.friction >= 0.0 { b.friction } else { default_mu };
