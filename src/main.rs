@@ -128,6 +128,7 @@ fn max_displacement(sim: &Simulation) -> f64 {
 
 /// Default log filter: info for ductile; the DDS stack only from warnings, without the
 /// routine events it reports at error level (`ductile::BENIGN_LOG_EVENTS`).
+#[cfg(feature = "ros")]
 fn init_logging(level: Option<&str>) -> Result<()> {
     use tracing_subscriber::{EnvFilter, Layer, layer::SubscriberExt, util::SubscriberInitExt};
     let base = match level {
@@ -153,15 +154,18 @@ fn init_logging(level: Option<&str>) -> Result<()> {
 }
 
 /// Drops the events of `ductile::BENIGN_LOG_EVENTS` (matched by target and message start).
+#[cfg(feature = "ros")]
 struct Benign;
 
 /// The message and, for events forwarded from the `log` crate, their original target.
+#[cfg(feature = "ros")]
 #[derive(Default)]
 struct EventText {
     message: String,
     log_target: Option<String>,
 }
 
+#[cfg(feature = "ros")]
 impl tracing::field::Visit for EventText {
     fn record_str(&mut self, field: &tracing::field::Field, value: &str) {
         match field.name() {
@@ -177,6 +181,7 @@ impl tracing::field::Visit for EventText {
     }
 }
 
+#[cfg(feature = "ros")]
 impl<S> tracing_subscriber::layer::Filter<S> for Benign {
     fn enabled(&self, _: &tracing::Metadata<'_>, _: &tracing_subscriber::layer::Context<'_, S>) -> bool {
         true

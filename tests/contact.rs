@@ -401,7 +401,7 @@ fn a_step_keeps_the_deepest_contact_points_up_to_the_limit() {
     let n = all.springs.len();
     assert_eq!(all.contacts_dropped, 0);
     let max = n / 3;
-    let mut p = capped.sim().params().clone();
+    let mut p = *capped.sim().params();
     p.contact.max_points = max;
     capped.sim_mut().set_params(p).unwrap();
     let (kept, _) = capped.step().unwrap();
