@@ -296,3 +296,138 @@ pub fn full_definition(name: &str) -> Result<String, String> {
     append(&name, &mut std::collections::BTreeSet::new(), &mut out)?;
     Ok(out)
 }
+
+/// The `type_id` of a field in the ROS 2 type description (`type_description_interfaces/msg/
+/// FieldType`): the element type, plus 48 for a fixed array, 96 for a bounded sequence and 144
+/// for an unbounded one.
+fn field_type_id(ty: &FieldType) -> u32 {
+    let element = match (ty.is_primitive(), ty.name.as_str()) {
+        (false, _) => 1, // NESTED_TYPE
+        (true, "int8") => 2,
+        // `char` is `uint8` in the interface definition language, `byte` an octet.
+        (true, "uint8" | "char") => 3,
+        (true, "int16") => 4,
+        (true, "uint16") => 5,
+        (true, "int32") => 6,
+        (true, "uint32") => 7,
+        (true, "int64") => 8,
+        (true, "uint64") => 9,
+        (true, "float32") => 10,
+        (true, "float64") => 11,
+        (true, "bool") => 15,
+        (true, "byte") => 16,
+        (true, "string") if ty.string_bound.is_some() => 21,
+        (true, "string") => 17,
+        (true, "wstring") if ty.string_bound.is_some() => 22,
+        (true, _) => 18, // wstring
+    };
+    element
+        + match ty.array {
+            Array::None => 0,
+            Array::Fixed(_) => 48,
+            Array::Bounded(_) => 96,
+            Array::Unbounded => 144,
+        }
+}
+
+/// The RIHS01 type hash of `package/Type` (or `package/msg/Type`) as rosidl computes it: the
+/// SHA-256 of its type description (the type's fields and every type it references, sorted by
+/// name, without default values) as canonical JSON, written `RIHS01_<64 hex digits>`. rosbag2
+/// stores it per topic (`type_description_hash`); Jazzy's rmw announces it in discovery.
+pub fn type_hash(name: &str) -> Result<String, String> {
+    use sha2::Digest;
+    use std::collections::BTreeMap;
+    use std::fmt::Write;
+    let quote = |s: &str| serde_json::to_string(s).expect("a string serialises");
+    let ros_name = |n: &str| n.replacen('/', "/msg/", 1);
+    /// `{"type_name": …, "fields": […]}` of `name` (`package/Type`), and its references in `all`.
+    fn describe(
+        name: &str,
+        all: &mut BTreeMap<String, String>,
+        quote: &dyn Fn(&str) -> String,
+        ros_name: &dyn Fn(&str) -> String,
+    ) -> Result<String, String> {
+        let text = definition(name).ok_or_else(|| format!("no definition of {name} is embedded"))?;
+        let def = parse_msg(text).map_err(|e| format!("{name}: {e}"))?;
+        let pkg = name.split('/').next().unwrap_or_default();
+        let mut fields = Vec::new();
+        for (ty, field) in def.fields() {
+            let nested = if ty.is_primitive() {
+                String::new()
+            } else {
+                let dep = format!("{}/{}", ty.package.as_deref().unwrap_or(pkg), ty.name);
+                if !all.contains_key(&dep) {
+                    // Mark before recursing: a type that refers to itself ends here.
+                    all.insert(dep.clone(), String::new());
+                    let d = describe(&dep, all, quote, ros_name)?;
+                    all.insert(dep.clone(), d);
+                }
+                ros_name(&dep)
+            };
+            let capacity = match ty.array {
+                Array::Fixed(n) | Array::Bounded(n) => n,
+                Array::None | Array::Unbounded => 0,
+            };
+            fields.push(format!(
+                "{{\"name\": {}, \"type\": {{\"type_id\": {}, \"capacity\": {capacity}, \"string_capacity\": {}, \"nested_type_name\": {}}}}}",
+                quote(field),
+                field_type_id(ty),
+                ty.string_bound.unwrap_or(0),
+                quote(&nested)
+            ));
+        }
+        if fields.is_empty() {
+            // An empty structure gets the member rosidl gives it.
+            fields.push(
+                "{\"name\": \"structure_needs_at_least_one_member\", \"type\": {\"type_id\": 3, \"capacity\": 0, \"string_capacity\": 0, \"nested_type_name\": \"\"}}"
+                    .into(),
+            );
+        }
+        Ok(format!(
+            "{{\"type_name\": {}, \"fields\": [{}]}}",
+            quote(&ros_name(name)),
+            fields.join(", ")
+        ))
+    }
+    let name = name.replacen("/msg/", "/", 1);
+    let mut all = BTreeMap::new();
+    all.insert(name.clone(), String::new());
+    let own = describe(&name, &mut all, &quote, &ros_name)?;
+    all.remove(&name);
+    // Sorted by the full name `package/msg/Type`, as `package/Type` sorts the same way.
+    let refs: Vec<&str> = all.values().map(String::as_str).collect();
+    let json = format!(
+        "{{\"type_description\": {own}, \"referenced_type_descriptions\": [{}]}}",
+        refs.join(", ")
+    );
+    let digest = sha2::Sha256::digest(json.as_bytes());
+    let mut out = String::from("RIHS01_");
+    for b in digest {
+        let _ = write!(out, "{b:02x}");
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod hash_tests {
+    use super::*;
+
+    /// The hash ROS 2 Jazzy's rosidl gives `std_msgs/msg/Header`: an independent computation
+    /// (the Cyclone peer test checks every recorded type against rosbags' computation too).
+    #[test]
+    fn known_jazzy_type_hashes() {
+        assert_eq!(
+            type_hash("std_msgs/msg/Header").unwrap(),
+            "RIHS01_f49fb3ae2cf070f793645ff749683ac6b06203e41c891e17701b1cb597ce6a01"
+        );
+    }
+
+    #[test]
+    fn every_embedded_type_has_a_hash() {
+        for (name, _) in definitions() {
+            let h = type_hash(name).unwrap();
+            assert!(h.len() == 7 + 64 && h.starts_with("RIHS01_"), "{name}: {h}");
+        }
+        assert!(type_hash("nope/Nothing").is_err());
+    }
+}

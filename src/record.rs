@@ -183,7 +183,7 @@ impl Recorder {
         for t in &topics {
             let meta = BTreeMap::from([
                 ("offered_qos_profiles".to_string(), t.qos.offered_qos_profiles()),
-                ("topic_type_hash".to_string(), String::new()),
+                ("topic_type_hash".to_string(), topic_hash(&t.type_name)),
             ]);
             channels.push(writer.add_channel(schema_ids[&t.type_name], &t.name, "cdr", &meta)?);
         }
@@ -412,6 +412,12 @@ impl Output for BufWriter<std::fs::File> {
 
 /// Writes `dir/metadata.yaml` with the body `metadata` (replaced whole: written beside, then
 /// renamed, so that a kill never leaves half a file).
+/// The RIHS01 hash of a recorded type (its schema was built from the same definitions, so the
+/// hash exists for every type a recording accepted).
+fn topic_hash(type_name: &str) -> String {
+    crate::msgdef::type_hash(type_name).unwrap_or_default()
+}
+
 fn write_metadata_file(dir: &Path, metadata: &str) -> Result<(), RecordError> {
     let (path, part) = (dir.join("metadata.yaml"), dir.join(".metadata.yaml.part"));
     let io = |source| RecordError::Io {
@@ -460,10 +466,11 @@ fn metadata_yaml(
     y.push_str(&format!("message_count: {total}\ntopics_with_message_count:\n"));
     for (t, c) in topics.iter().zip(counts) {
         y.push_str(&format!(
-            "  - topic_metadata:\n      name: {}\n      type: {}\n      serialization_format: cdr\n      offered_qos_profiles: {}\n      type_description_hash: \"\"\n    message_count: {c}\n",
+            "  - topic_metadata:\n      name: {}\n      type: {}\n      serialization_format: cdr\n      offered_qos_profiles: {}\n      type_description_hash: {}\n    message_count: {c}\n",
             yaml_string(&t.name),
             yaml_string(&t.type_name),
             yaml_string(&t.qos.offered_qos_profiles()),
+            yaml_string(&topic_hash(&t.type_name)),
         ));
     }
     y.push_str("compression_format: \"\"\ncompression_mode: \"\"\n");

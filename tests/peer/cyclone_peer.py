@@ -214,7 +214,7 @@ def check_recording(bag, fqn, seen):
         if summary.get(topic, {}).get("count", 0) == 0:
             fail(f"nothing recorded on {topic}")
     print(f"cyclone peer: recording holds {sum(t['count'] for t in summary.values())} messages, "
-          "read alike by mcap-ros2-support and rosbags")
+          "read alike by mcap-ros2-support and rosbags, type hashes as rosbags computes them")
 
 
 def run(domain, fqn):

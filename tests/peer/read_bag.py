@@ -36,6 +36,7 @@ def read(bag):
     # Reader 1: mcap + mcap-ros2-support.
     summary = {}
     first = {}
+    channel_hash = {}
     with mcap_files[0].open("rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         header = reader.get_header()
@@ -50,6 +51,7 @@ def read(bag):
         for ch in s.channels.values():
             if ch.message_encoding != "cdr" or "offered_qos_profiles" not in ch.metadata:
                 fail(f"channel {ch.topic}: encoding {ch.message_encoding}, metadata {ch.metadata}")
+            channel_hash[ch.topic] = ch.metadata.get("topic_type_hash")
         for schema, channel, message, decoded in reader.iter_decoded_messages():
             t = summary.setdefault(channel.topic, {"count": 0, "type": schema.name})
             t["count"] += 1
@@ -78,6 +80,13 @@ def read(bag):
                 head, body = part.split("\n", 1)
                 add.update(get_types_from_msg(body, head.removeprefix("MSG: ")))
             store.register(add)
+        # The RIHS01 type hash in metadata.yaml, against rosbags' own computation from the
+        # embedded schema.
+        for c in r.connections:
+            if c.digest != store.hash_rihs01(c.msgtype) or channel_hash.get(c.topic) != c.digest:
+                fail(f"{c.topic}: type_description_hash {c.digest!r}, in the MCAP channel "
+                     f"{channel_hash.get(c.topic)!r}, rosbags computes "
+                     f"{store.hash_rihs01(c.msgtype)}")
         counts = {}
         for c, timestamp, raw in r.messages():
             msg = store.deserialize_cdr(raw, c.msgtype)
