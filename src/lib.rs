@@ -29,9 +29,15 @@ pub mod topics;
 pub mod vtk;
 pub mod yaml;
 
-/// Events that the DDS stack reports at error level although nothing is wrong, as
+/// Events that the DDS stack reports at warning or error level although nothing is wrong, as
 /// `(target, message start)`: the node's default log filter drops exactly these.
 pub const BENIGN_LOG_EVENTS: &[(&str, &str)] = &[
     // Node::drop signals a spinner that stop_spinner() has already stopped.
     ("ros2_client::node", "Cannot notify spin task to stop"),
+    // Every service has a server per request layout; the rmw_fastrtps-layout one sees each
+    // rmw_cyclonedds request too (which carries its id in the payload) and warns of it.
+    (
+        "ros2_client::service::wrappers",
+        "RequestWrapper::unwrap: related_sample_identity missing",
+    ),
 ];

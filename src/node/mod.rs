@@ -8,6 +8,7 @@
 
 mod diagnostics;
 mod parameters;
+mod service;
 mod setup;
 
 pub use setup::{NodeSetup, domain_id_from_env, qos};
@@ -26,8 +27,8 @@ use parameters::{ParameterServers, to_ros};
 use ros2_client::dds::rustdds::mio1;
 use ros2_client::log::LogLevel;
 use ros2_client::{
-    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher, Server,
-    ServiceMapping, ServiceTypeName, Subscription, rosout,
+    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher,
+    ServiceTypeName, Subscription, rosout,
 };
 use setup::{service_qos, topic_qos};
 use std::sync::Arc;
@@ -100,8 +101,8 @@ struct Runner {
     /// that never reached the node, by publisher.
     input_limits: [RateLimit; 2],
     input_gaps: [SequenceGaps<ros2_client::Gid>; 2],
-    reset_srv: Server<TriggerRequest, TriggerResponse>,
-    pause_srv: Server<SetBoolRequest, SetBoolResponse>,
+    reset_srv: service::Service<TriggerRequest, TriggerResponse>,
+    pause_srv: service::Service<SetBoolRequest, SetBoolResponse>,
     param_srv: ParameterServers,
     stats: Stats,
     /// Why stepping stopped (a failed step), until reset or resumed.
@@ -183,14 +184,12 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
     }
     macro_rules! server {
         ($rel:expr, $pkg:expr, $ty:expr) => {{
-            node.create_server(
-                ServiceMapping::Enhanced,
+            service::Service::new(
+                &mut node,
                 &resolve($rel)?,
                 &ServiceTypeName::new($pkg, $ty),
                 service_qos(),
-                service_qos(),
-            )
-            .map_err(|e| anyhow::anyhow!("service {}: {e:?}", $rel))?
+            )?
         }};
     }
 

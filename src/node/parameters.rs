@@ -2,11 +2,12 @@
 //! ranges and read-only flags are those of the parameter table, and a change is applied
 //! between steps (all of a request, or none with the reason).
 
+use super::service::Service as Server;
 use super::{Runner, Settings};
 use crate::config::{self, Kind, PARAMS, Value, spec_of};
+use ros2_client::ParameterValue;
 use ros2_client::parameters::raw;
 use ros2_client::rcl_interfaces as rcl;
-use ros2_client::{ParameterValue, Server};
 use std::time::Instant;
 
 pub(super) struct ParameterServers {

@@ -10,9 +10,10 @@ The peer starts the node binary in its own namespace, then
   4. publishes a NaN force and sees it rejected and counted,
   5. reads ~/stress_markers (a TRIANGLE_LIST over the surface, opaque colours),
      then presses its finger onto the beam and reads the wrench on it from ~/contacts,
-  6. calls ~/set_parameters (rmw_fastrtps framing: rq/<node>/set_parametersRequest) with 200
-     unknown names and gets all 200 refusals back in one ~7 kB reply (a reply larger than one RTPS
-     fragment), then a small call, which must not stall behind it,
+  6. calls every service as rmw_cyclonedds_cpp frames it (a 16-byte header before request and
+     reply): set_parameters with 200 unknown names (all 200 refusals back in one ~10 kB reply,
+     larger than one RTPS fragment), then set, get, get types, set atomically, list and describe
+     parameters, pause, resume and reset, each reply matched by its header,
   7. stops the node with SIGINT and checks that it exits cleanly,
   8. opens the session the node recorded (parameter `record`) with the Python MCAP and rosbags
      readers and finds there the force it sent, the NaN force it sent (inputs are recorded as
@@ -52,8 +53,9 @@ PRIMITIVES = {
 _types = {}
 
 
-# rcl_interfaces, as rosidl makes it (rcl_interfaces/msg/ParameterValue.msg, Parameter.msg,
-# SetParametersResult.msg and srv/SetParameters.srv of ROS 2 Jazzy).
+# Service types as rmw_cyclonedds_cpp puts them on the wire: rosidl's request and response
+# structures (rcl_interfaces and std_srvs of ROS 2 Jazzy) after a 16-byte header
+# `uint64 guid; int64 seq` (rmw_cyclonedds' cdds_request_header), which the reply carries back.
 @dataclasses.dataclass
 @annotations.final
 class ParameterValue(IdlStruct, typename="rcl_interfaces::msg::dds_::ParameterValue_"):
@@ -78,12 +80,6 @@ class Parameter(IdlStruct, typename="rcl_interfaces::msg::dds_::Parameter_"):
 
 @dataclasses.dataclass
 @annotations.final
-class SetParametersRequest(IdlStruct, typename="rcl_interfaces::srv::dds_::SetParameters_Request_"):
-    parameters: t.sequence[Parameter]
-
-
-@dataclasses.dataclass
-@annotations.final
 class SetParametersResult(IdlStruct, typename="rcl_interfaces::msg::dds_::SetParametersResult_"):
     successful: bool
     reason: str
@@ -91,8 +87,66 @@ class SetParametersResult(IdlStruct, typename="rcl_interfaces::msg::dds_::SetPar
 
 @dataclasses.dataclass
 @annotations.final
-class SetParametersResponse(IdlStruct, typename="rcl_interfaces::srv::dds_::SetParameters_Response_"):
-    results: t.sequence[SetParametersResult]
+class FloatingPointRange(IdlStruct, typename="rcl_interfaces::msg::dds_::FloatingPointRange_"):
+    from_value: t.float64
+    to_value: t.float64
+    step: t.float64
+
+
+@dataclasses.dataclass
+@annotations.final
+class IntegerRange(IdlStruct, typename="rcl_interfaces::msg::dds_::IntegerRange_"):
+    from_value: t.int64
+    to_value: t.int64
+    step: t.uint64
+
+
+@dataclasses.dataclass
+@annotations.final
+class ParameterDescriptor(IdlStruct, typename="rcl_interfaces::msg::dds_::ParameterDescriptor_"):
+    name: str
+    type: t.uint8
+    description: str
+    additional_constraints: str
+    read_only: bool
+    dynamic_typing: bool
+    floating_point_range: t.sequence[FloatingPointRange, 1]
+    integer_range: t.sequence[IntegerRange, 1]
+
+
+@dataclasses.dataclass
+@annotations.final
+class ListParametersResult(IdlStruct, typename="rcl_interfaces::msg::dds_::ListParametersResult_"):
+    names: t.sequence[str]
+    prefixes: t.sequence[str]
+
+
+def service_type(name, **fields):
+    """An IDL class `name` with the rmw_cyclonedds header before `fields`."""
+    ann = {"header_guid": t.uint64, "header_seq": t.int64, **fields}
+    cls = types.new_class(name.rsplit("::", 1)[1], (IdlStruct,), {"typename": name},
+                          lambda ns: ns.update({"__annotations__": ann}))
+    return dataclasses.dataclass(annotations.final(cls))
+
+
+SERVICES = {
+    # service: (package/Type, request fields, response fields)
+    "reset": ("std_srvs::srv::dds_::Trigger", {"structure_needs_at_least_one_member": t.uint8},
+              {"success": bool, "message": str}),
+    "pause": ("std_srvs::srv::dds_::SetBool", {"data": bool}, {"success": bool, "message": str}),
+    "get_parameters": ("rcl_interfaces::srv::dds_::GetParameters", {"names": t.sequence[str]},
+                       {"values": t.sequence[ParameterValue]}),
+    "set_parameters": ("rcl_interfaces::srv::dds_::SetParameters", {"parameters": t.sequence[Parameter]},
+                       {"results": t.sequence[SetParametersResult]}),
+    "get_parameter_types": ("rcl_interfaces::srv::dds_::GetParameterTypes", {"names": t.sequence[str]},
+                            {"types": t.sequence[t.uint8]}),
+    "set_parameters_atomically": ("rcl_interfaces::srv::dds_::SetParametersAtomically",
+                                  {"parameters": t.sequence[Parameter]}, {"result": SetParametersResult}),
+    "list_parameters": ("rcl_interfaces::srv::dds_::ListParameters",
+                        {"prefixes": t.sequence[str], "depth": t.uint64}, {"result": ListParametersResult}),
+    "describe_parameters": ("rcl_interfaces::srv::dds_::DescribeParameters", {"names": t.sequence[str]},
+                            {"descriptors": t.sequence[ParameterDescriptor]}),
+}
 
 
 def msg_file(pkg, name):
@@ -352,29 +406,70 @@ def run(domain, fqn):
     print(f"cyclone peer: tip moved {dy * 1e3:.3f} mm along +y; {len(m.points) // 3} marker triangles; "
           f"finger pressed with {k.wrench.force.z:.2f} N at {k.contact_count} contact points")
 
-    # A reply larger than one RTPS fragment (~1,270 bytes on a 1,400-byte MTU) carries its
-    # related-sample identity as inline QoS in every DATA_FRAG; it used to be written one byte off,
-    # so Cyclone dropped it ("parameter length 6144 out of bounds") and later replies stalled.
+    # The services as rmw_cyclonedds_cpp calls them. A reply larger than one RTPS fragment
+    # (~1,270 bytes on a 1,400-byte MTU) carries its related-sample identity as inline QoS in
+    # every DATA_FRAG; it used to be written one byte off, so Cyclone dropped it ("parameter
+    # length 6144 out of bounds") and later replies stalled.
     svc_qos = Qos(reliable, Policy.History.KeepLast(10), xcdr1)
-    requests = DataWriter(dp, Topic(dp, f"rq{fqn}/set_parametersRequest", SetParametersRequest), qos=svc_qos)
-    replies = DataReader(dp, Topic(dp, f"rr{fqn}/set_parametersReply", SetParametersResponse), qos=svc_qos)
-    wait("the node's set_parameters request reader and reply writer",
-         lambda: True if requests.get_matched_subscriptions() and replies.get_matched_publications() else None)
-    time.sleep(0.5)  # the reply writer must also have matched our reader
+    guid = 0x0123456789ABCDEF
+    endpoints = {}
+    for name, (ty, req_fields, resp_fields) in SERVICES.items():
+        Req = service_type(f"{ty}_Request_", **req_fields)
+        Resp = service_type(f"{ty}_Response_", **resp_fields)
+        endpoints[name] = (Req, DataWriter(dp, Topic(dp, f"rq{fqn}/{name}Request", Req), qos=svc_qos),
+                           DataReader(dp, Topic(dp, f"rr{fqn}/{name}Reply", Resp), qos=svc_qos))
+    for name, (_, w, r) in endpoints.items():
+        wait(f"the node's {name} request reader and reply writer",
+             lambda: True if w.get_matched_subscriptions() and r.get_matched_publications() else None)
+    time.sleep(0.5)  # the reply writers must also have matched our readers
+    seq = [0]
 
-    def call(names):
-        value = ParameterValue(3, False, 0, 1.0, "", [], [], [], [], [])
-        requests.write(SetParametersRequest([Parameter(nm, value) for nm in names]))
-        got = wait(f"the reply to set_parameters of {len(names)} parameters",
-                   lambda: (replies.take(N=1) or [None])[0], timeout=10.0)
-        if len(got.results) != len(names) or any(
-                r.successful or nm not in r.reason for r, nm in zip(got.results, names)):
-            fail(f"set_parameters of {len(names)} unknown names: {got.results[:3]} ...")
-        return len(got.serialize())
+    def call(name, **fields):
+        Req, w, r = endpoints[name]
+        seq[0] += 1
+        w.write(Req(header_guid=guid, header_seq=seq[0], **fields))
+        got = wait(f"the reply to {name}", lambda: (r.take(N=1) or [None])[0], timeout=10.0)
+        if (got.header_guid, got.header_seq) != (guid, seq[0]):
+            fail(f"{name}: reply header {got.header_guid:#x}/{got.header_seq}, sent {guid:#x}/{seq[0]}")
+        return got
 
-    big = call([f"no_such_parameter_{i}" for i in range(200)])
-    small = call(["no_such_parameter"])
-    print(f"cyclone peer: set_parameters replies of {big} bytes (200 results) and {small} bytes arrived")
+    def set_parameters(names, value):
+        got = call("set_parameters", parameters=[Parameter(nm, value) for nm in names])
+        return got, len(got.serialize())
+
+    double = lambda x: ParameterValue(3, False, 0, x, "", [], [], [], [], [])  # noqa: E731
+    got, big = set_parameters([f"no_such_parameter_{i}" for i in range(200)], double(1.0))
+    if len(got.results) != 200 or any(r.successful or f"no_such_parameter_{i}" not in r.reason
+                                        for i, r in enumerate(got.results)):
+        fail(f"set_parameters of 200 unknown names: {got.results[:3]} ...")
+    got, small = set_parameters(["publish_rate"], double(50.0))
+    if not got.results[0].successful:
+        fail(f"set publish_rate: {got.results[0]}")
+    got = call("get_parameters", names=["publish_rate", "material.youngs_modulus"])
+    if [v.double_value for v in got.values] != [50.0, 1.0e6] or {v.type for v in got.values} != {3}:
+        fail(f"get_parameters: {got.values}")
+    if list(call("get_parameter_types", names=["publish_rate", "paused"]).types) != [3, 1]:
+        fail("get_parameter_types")
+    atomic = call("set_parameters_atomically", parameters=[Parameter("publish_rate", double(60.0)),
+                                                           Parameter("no_such_parameter", double(1.0))])
+    if atomic.result.successful or call("get_parameters", names=["publish_rate"]).values[0].double_value != 50.0:
+        fail(f"set_parameters_atomically with one unknown name changed something: {atomic.result}")
+    names = call("list_parameters", prefixes=[], depth=0).result.names
+    if "material.youngs_modulus" not in names or "publish_rate" not in names:
+        fail(f"list_parameters: {names[:5]} ... ({len(names)})")
+    d = call("describe_parameters", names=["material.youngs_modulus"]).descriptors[0]
+    if d.name != "material.youngs_modulus" or d.read_only or d.floating_point_range[0].to_value != 1e13:
+        fail(f"describe_parameters: {d}")
+    if call("pause", data=True).message != "paused":
+        fail("pause")
+    paused = call("get_parameters", names=["paused"]).values[0]
+    if not paused.bool_value or call("pause", data=False).message != "running":
+        fail(f"pause then resume: {paused}")
+    reset = call("reset", structure_needs_at_least_one_member=0)
+    if not reset.success or not reset.message.startswith("back to the rest shape"):
+        fail(f"reset: {reset}")
+    print(f"cyclone peer: all 8 services called as rmw_cyclonedds frames them (header, reply matched); "
+          f"set_parameters replies of {big} bytes (200 results) and {small} bytes")
     return (moved.header.stamp.sec, moved.header.stamp.nanosec), list(moved.positions)
 
 
