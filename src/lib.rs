@@ -40,4 +40,7 @@ pub const BENIGN_LOG_EVENTS: &[(&str, &str)] = &[
         "ros2_client::service::wrappers",
         "RequestWrapper::unwrap: related_sample_identity missing",
     ),
+    // Without a sourced ROS 2 environment there is no distribution to compare with (a sourced
+    // one of another distribution is still reported, at error level).
+    ("ros2_client::distributions", "ROS_DISTRO is not set"),
 ];

@@ -146,11 +146,61 @@ fn init_logging(level: Option<&str>) -> Result<()> {
         .with(
             tracing_subscriber::fmt::layer()
                 .with_writer(std::io::stderr)
+                .with_ansi(log_colours())
+                .event_format(LogLine)
                 .with_filter(filter)
                 .with_filter(Benign),
         )
         .init();
     Ok(())
+}
+
+/// Colours on a terminal only; `NO_COLOR` (any value) turns them off, `RUST_LOG_STYLE`
+/// (`always`, `never`, `auto`) decides when set.
+#[cfg(feature = "ros")]
+fn log_colours() -> bool {
+    use std::io::IsTerminal;
+    match std::env::var("RUST_LOG_STYLE").as_deref() {
+        Ok("always") => true,
+        Ok("never") => false,
+        _ => std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none(),
+    }
+}
+
+/// One log line: UTC time, level, target (the original one for events from the `log` crate),
+/// message and fields; spans are left out (ros2-client wraps each /rosout line in one).
+#[cfg(feature = "ros")]
+struct LogLine;
+
+#[cfg(feature = "ros")]
+impl<S, N> tracing_subscriber::fmt::FormatEvent<S, N> for LogLine
+where
+    S: tracing::Subscriber + for<'a> tracing_subscriber::registry::LookupSpan<'a>,
+    N: for<'a> tracing_subscriber::fmt::FormatFields<'a> + 'static,
+{
+    fn format_event(
+        &self,
+        ctx: &tracing_subscriber::fmt::FmtContext<'_, S, N>,
+        mut w: tracing_subscriber::fmt::format::Writer<'_>,
+        event: &tracing::Event<'_>,
+    ) -> std::fmt::Result {
+        use tracing_subscriber::fmt::{FormatFields, time::FormatTime};
+        tracing_subscriber::fmt::time::SystemTime.format_time(&mut w)?;
+        let level = *event.metadata().level();
+        let (start, end) = match (w.has_ansi_escapes(), level) {
+            (false, _) => ("", ""),
+            (true, tracing::Level::ERROR) => ("\x1b[31m", "\x1b[0m"),
+            (true, tracing::Level::WARN) => ("\x1b[33m", "\x1b[0m"),
+            (true, tracing::Level::INFO) => ("\x1b[32m", "\x1b[0m"),
+            (true, _) => ("\x1b[2m", "\x1b[0m"),
+        };
+        let mut text = EventText::default();
+        event.record(&mut text);
+        let target = text.log_target.as_deref().unwrap_or(event.metadata().target());
+        write!(w, " {start}{level:>5}{end} {target}: ")?;
+        ctx.format_fields(w.by_ref(), event)?;
+        writeln!(w)
+    }
 }
 
 /// Drops the events of `ductile::BENIGN_LOG_EVENTS` (matched by target and message start).

@@ -164,6 +164,8 @@ fn the_node_stops_cleanly_on_sigterm() {
     let mut child = ductile()
         .args(["--ros-args", "-r", &format!("__ns:=/t_sigterm_{}", std::process::id())])
         .env("ROS_DOMAIN_ID", "75")
+        .env_remove("ROS_DISTRO")
+        .env_remove("RUST_LOG_STYLE")
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
@@ -187,6 +189,13 @@ fn the_node_stops_cleanly_on_sigterm() {
     assert!(status.success(), "exit {status:?}: {err}");
     assert!(err.contains("shutting down"), "{err}");
     assert!(!err.contains("ERROR"), "errors logged on a clean shutdown: {err}");
+    // Logs to a pipe (what went wrong: ANSI colour codes, `rosout_raw:` span prefixes, and a
+    // ROS_DISTRO warning on every start without ROS): plain lines, one target each.
+    assert!(!err.contains('\x1b'), "colour codes in a piped log: {err:?}");
+    assert!(!err.contains("rosout_raw") && !err.contains("ROS_DISTRO"), "{err}");
+    for line in err.lines() {
+        assert_eq!(line.matches(": ").count().min(1), 1, "a line without a target: {line}");
+    }
 }
 
 /// `ductile replay BAG --fast --out OUT`.
