@@ -253,8 +253,12 @@ ros_msg!(
 );
 
 impl Marker {
+    pub const CUBE: i32 = 1;
+    pub const SPHERE: i32 = 2;
+    pub const CYLINDER: i32 = 3;
     pub const TRIANGLE_LIST: i32 = 11;
     pub const ADD: i32 = 0;
+    pub const DELETE: i32 = 2;
     pub const DELETEALL: i32 = 3;
 }
 

@@ -422,3 +422,77 @@ fn a_step_keeps_the_deepest_contact_points_up_to_the_limit() {
     assert_eq!(got, expected);
     println!("{n} contact points; {max} kept");
 }
+
+/// What went wrong: RViz showed the object but not the fingers or the table it touches. Now
+/// `~/stress_markers` carries one translucent marker per collider (namespace `colliders`) at its
+/// pose and size, with a stable id, and a DELETE when it goes.
+#[test]
+fn stress_markers_show_every_collider_and_delete_the_ones_gone() {
+    use ductile::msgs::Marker;
+    let mut s = grasp_session();
+    let centre = GRASP_CENTRE + Vector3::new(0.0, 0.0, 0.05);
+    s.apply_gripper(&gripper_state(
+        0.0,
+        vec![
+            collider("probe", SolidPrimitive::SPHERE, &[0.01], centre),
+            collider(
+                "rod",
+                SolidPrimitive::CYLINDER,
+                &[0.08, 0.005],
+                centre + Vector3::new(0.1, 0.0, 0.0),
+            ),
+        ],
+    ))
+    .unwrap();
+    s.step().unwrap();
+    let colliders = |s: &mut Session| -> Vec<Marker> {
+        let out = s.outputs(Some((0.0, 0.0))).unwrap();
+        let m = out.markers.unwrap().markers;
+        assert_eq!((m[0].ns.as_str(), m[0].r#type), ("stress", Marker::TRIANGLE_LIST));
+        m.into_iter().filter(|m| m.ns == "colliders").collect()
+    };
+    let shown = colliders(&mut s);
+    // The gripper's in message order, then the static table.
+    let kinds: Vec<_> = shown.iter().map(|m| (m.r#type, m.action)).collect();
+    assert_eq!(
+        kinds,
+        [
+            (Marker::SPHERE, Marker::ADD),
+            (Marker::CYLINDER, Marker::ADD),
+            (Marker::CUBE, Marker::ADD)
+        ]
+    );
+    let scale = |m: &Marker| [m.scale.x, m.scale.y, m.scale.z];
+    assert_eq!(scale(&shown[0]), [0.02; 3], "a sphere's scale is its diameter");
+    assert_eq!(
+        scale(&shown[1]),
+        [0.01, 0.01, 0.08],
+        "a cylinder: diameter, diameter, height"
+    );
+    assert_eq!(scale(&shown[2]), [0.4, 0.4, 0.02], "a box: its full sizes");
+    let p = &shown[0].pose.position;
+    assert_eq!([p.x, p.y, p.z], [centre.x, centre.y, centre.z]);
+    assert_eq!(shown[2].pose.position.z, -0.01);
+    assert!(
+        shown
+            .iter()
+            .all(|m| m.color.a > 0.0 && m.color.a < 1.0 && m.header.frame_id == "world")
+    );
+    let ids: Vec<i32> = shown.iter().map(|m| m.id).collect();
+    // The rod goes: its id is deleted, the others keep theirs.
+    s.apply_gripper(&gripper_state(
+        0.0,
+        vec![collider("probe", SolidPrimitive::SPHERE, &[0.01], centre)],
+    ))
+    .unwrap();
+    s.step().unwrap();
+    let next = colliders(&mut s);
+    let got: Vec<_> = next.iter().map(|m| (m.id, m.action)).collect();
+    assert_eq!(
+        got,
+        [(ids[1], Marker::DELETE), (ids[0], Marker::ADD), (ids[2], Marker::ADD)]
+    );
+    // Once deleted, it is not deleted again.
+    s.step().unwrap();
+    assert_eq!(colliders(&mut s).len(), 2);
+}

@@ -6,6 +6,8 @@ use crate::msgs::{
     ColorRGBA, ContactState, DeformedMesh, Header, Marker, MarkerArray, Point, Pose, Quaternion, Time,
     Vector3 as MsgVector3,
 };
+use ductile_core::Shape;
+use nalgebra::{Isometry3, Vector3};
 
 impl Session {
     /// `~/contacts` for the last step, if there is any collider.
@@ -73,8 +75,91 @@ impl Session {
 
     /// The `~/stress_markers` message: the deformed surface as one TRIANGLE_LIST coloured by
     /// von Mises stress (viridis) over `[lo, hi]`; `hi <= lo` = automatic (0 to the maximum
-    /// on the surface).
-    pub fn markers_message(&self, von_mises: &[f64], lo: f64, hi: f64) -> MarkerArray {
+    /// on the surface); then, in namespace `colliders`, one translucent CUBE, SPHERE or CYLINDER
+    /// per collider at its pose (gripper blue, static grey; each keeps its id while it exists),
+    /// and a DELETE for each collider gone since the last message.
+    pub fn markers_message(&mut self, von_mises: &[f64], lo: f64, hi: f64) -> MarkerArray {
+        let mut m = self.stress_marker(von_mises, lo, hi);
+        m.markers.extend(self.collider_markers());
+        m
+    }
+
+    fn collider_markers(&mut self) -> Vec<Marker> {
+        let header = self.header();
+        let placed: Vec<(String, Shape, Isometry3<f64>, bool)> = self
+            .sim
+            .colliders_now()
+            .map(|(n, s, p, st)| (n.to_string(), s, p, st))
+            .collect();
+        let mut markers = Vec::with_capacity(placed.len());
+        let gone: Vec<String> = self
+            .collider_markers
+            .keys()
+            .filter(|k| !placed.iter().any(|(n, ..)| n == *k))
+            .cloned()
+            .collect();
+        for name in gone {
+            let id = self.collider_markers.remove(&name).expect("listed");
+            markers.push(Marker {
+                header: header.clone(),
+                ns: "colliders".into(),
+                id,
+                action: Marker::DELETE,
+                ..Default::default()
+            });
+        }
+        for (name, shape, pose, is_static) in placed {
+            let id = match self.collider_markers.get(&name) {
+                Some(&id) => id,
+                None => {
+                    self.last_marker_id += 1;
+                    self.collider_markers.insert(name, self.last_marker_id);
+                    self.last_marker_id
+                }
+            };
+            let (r#type, scale) = match shape {
+                Shape::Box { size } => (Marker::CUBE, size),
+                Shape::Sphere { radius } => (Marker::SPHERE, Vector3::repeat(2.0 * radius)),
+                // RViz's cylinder runs along its z, as the collider's does.
+                Shape::Cylinder { height, radius } => {
+                    (Marker::CYLINDER, Vector3::new(2.0 * radius, 2.0 * radius, height))
+                }
+            };
+            let (t, q) = (pose.translation.vector, pose.rotation.quaternion());
+            let grey = if is_static { 0.6 } else { 0.35 };
+            markers.push(Marker {
+                header: header.clone(),
+                ns: "colliders".into(),
+                id,
+                r#type,
+                action: Marker::ADD,
+                pose: Pose {
+                    position: Point { x: t.x, y: t.y, z: t.z },
+                    orientation: Quaternion {
+                        x: q.i,
+                        y: q.j,
+                        z: q.k,
+                        w: q.w,
+                    },
+                },
+                scale: MsgVector3 {
+                    x: scale.x,
+                    y: scale.y,
+                    z: scale.z,
+                },
+                color: ColorRGBA {
+                    r: grey as f32,
+                    g: if is_static { 0.6 } else { 0.55 },
+                    b: if is_static { 0.6 } else { 0.9 },
+                    a: 0.4,
+                },
+                ..Default::default()
+            });
+        }
+        markers
+    }
+
+    fn stress_marker(&self, von_mises: &[f64], lo: f64, hi: f64) -> MarkerArray {
         let surface = self.sim.surface();
         let (lo, hi) = stress_range(surface.iter().flatten().map(|&v| von_mises[v]), lo, hi);
         let x = self.sim.positions();

@@ -121,6 +121,10 @@ pub struct Session {
     next_publish: f64,
     input_changed: bool,
     fracture_events: Vec<FractureEvent>,
+    /// The marker id of each collider shown in `~/stress_markers` (ids are never reused), and
+    /// the last id given.
+    collider_markers: BTreeMap<String, i32>,
+    last_marker_id: i32,
 }
 
 /// Whether `frame` is acceptable for an input in `world`.
@@ -175,6 +179,8 @@ impl Session {
             next_publish: 0.0,
             input_changed: false,
             fracture_events: Vec::new(),
+            collider_markers: BTreeMap::new(),
+            last_marker_id: 0,
         })
     }
 

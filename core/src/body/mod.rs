@@ -25,7 +25,7 @@ pub use fracture::Split;
 pub use implicit::{POSITION_ROUND_OFF, SINGLE_PRECISION_MIN_TOLERANCE, SINGLE_PRECISION_TOLERANCE_FACTOR};
 pub use statics::{StaticReport, StaticSolver};
 
-use crate::contact::{Collider, ColliderError, ColliderLoad, Contacts};
+use crate::contact::{Collider, ColliderError, ColliderLoad, Contacts, Shape};
 use crate::element::RestElement;
 use crate::mesh::TetMesh;
 use crate::params::{SimError, SimParams};
@@ -395,6 +395,12 @@ impl Simulation {
     /// What each collider felt over the last step, in [`Simulation::collider_names`] order.
     pub fn collider_loads(&self) -> &[ColliderLoad] {
         self.contacts.loads()
+    }
+
+    /// Each collider now: name, shape, pose and whether it is static, in
+    /// [`Simulation::collider_names`] order.
+    pub fn colliders_now(&self) -> impl Iterator<Item = (&str, Shape, Isometry3<f64>, bool)> {
+        self.contacts.placed_at(self.time())
     }
 
     /// The pose of collider `name` at time `t` [s].

@@ -137,6 +137,8 @@ impl Collider {
 #[derive(Debug, Clone)]
 struct Rigid {
     name: String,
+    /// The shape as given, and as parry sees it.
+    given: Shape,
     shape: RigidShape,
     /// Negative = `contact.friction`.
     friction: f64,
@@ -155,6 +157,7 @@ impl Rigid {
     fn new(c: &Collider, time: f64, given: f64, is_static: bool) -> Self {
         Rigid {
             name: c.name.clone(),
+            given: c.shape,
             shape: RigidShape::new(&c.shape),
             friction: c.friction,
             timeline: vec![(time, c.pose)],
@@ -276,6 +279,13 @@ impl Contacts {
     /// Names of the colliders in gripper-then-static order.
     pub fn names(&self) -> impl Iterator<Item = &str> {
         self.bodies.iter().map(|b| b.name.as_str())
+    }
+
+    /// Each collider at time `t`: name, shape, pose, and whether it is static.
+    pub fn placed_at(&self, t: f64) -> impl Iterator<Item = (&str, Shape, Isometry3<f64>, bool)> {
+        self.bodies
+            .iter()
+            .map(move |b| (b.name.as_str(), b.given, b.pose_at(t), b.is_static))
     }
 
     /// Loads of the last step, in gripper-then-static order.
