@@ -22,6 +22,8 @@ pub mod node;
 #[cfg(feature = "record")]
 pub mod record;
 #[cfg(feature = "record")]
+pub mod render;
+#[cfg(feature = "record")]
 pub mod replay;
 pub mod rosargs;
 pub mod session;

@@ -84,6 +84,28 @@ enum Command {
         #[arg(long)]
         fast: bool,
     },
+    /// Draw a PNG of a deformed object: its surface coloured by von Mises stress with a colour
+    /// bar, and the colliders, from a `.vtu` or a bag.
+    #[cfg(feature = "record")]
+    Render {
+        /// A `.vtu` of `static`/`simulate`, or a bag directory (its `~/mesh`).
+        input: PathBuf,
+        /// Output `.png` file.
+        #[arg(long, value_name = "FILE")]
+        out: PathBuf,
+        /// Bag only: the last mesh at or before this simulation time [s] (default: the last).
+        #[arg(long, value_name = "SECONDS")]
+        time: Option<f64>,
+        /// Camera azimuth and elevation [deg], e.g. `-60,25`.
+        #[arg(long, value_name = "AZ,EL", default_value = "-60,25", allow_hyphen_values = true)]
+        view: String,
+        /// Image size [px], e.g. `640x400`.
+        #[arg(long, value_name = "WxH", default_value = "640x400")]
+        size: String,
+        /// Colour-map range [Pa], e.g. `0,5e4` (default: 0 to the largest stress).
+        #[arg(long, value_name = "LO,HI")]
+        range: Option<String>,
+    },
 }
 
 /// `--threads N`: the size of the worker pool (default: all cores).
@@ -335,6 +357,15 @@ fn run() -> Result<()> {
             rate,
             fast,
         } => replay(&in_bag, &scene, &out, rate, fast)?,
+        #[cfg(feature = "record")]
+        Command::Render {
+            input,
+            out,
+            time,
+            view,
+            size,
+            range,
+        } => render(&input, &out, time, &view, &size, range.as_deref())?,
         Command::Static { scene, out } => {
             let mut sim = build(&scene)?;
             let t = Instant::now();
@@ -497,6 +528,62 @@ fn replay(in_bag: &Path, scene: &SceneArgs, out: &Path, rate: f64, fast: bool) -
     }
     println!("  outputs               {} messages", summary.outputs);
     println!("wrote {} messages to {}", summary.messages_written, out.display());
+    Ok(())
+}
+
+/// `ductile render`.
+#[cfg(feature = "record")]
+fn render(
+    input: &std::path::Path,
+    out: &std::path::Path,
+    time: Option<f64>,
+    view: &str,
+    size: &str,
+    range: Option<&str>,
+) -> Result<()> {
+    use ductile::render::{Picture, View};
+    fn pair<T: std::str::FromStr>(text: &str, sep: char, what: &str) -> Result<(T, T)> {
+        let (a, b) = text
+            .split_once(sep)
+            .with_context(|| format!("{what} '{text}': expected two values separated by '{sep}'"))?;
+        let parse = |v: &str| {
+            v.trim()
+                .parse::<T>()
+                .map_err(|_| anyhow::anyhow!("{what} '{text}': '{v}' is not a number"))
+        };
+        Ok((parse(a)?, parse(b)?))
+    }
+    let (azimuth, elevation) = pair::<f64>(view, ',', "--view")?;
+    let (width, height) = pair::<u32>(size, 'x', "--size")?;
+    let range = range.map(|r| pair::<f64>(r, ',', "--range")).transpose()?;
+    if let Some(t) = time
+        && !(t.is_finite() && t >= 0.0)
+    {
+        bail!("--time {t}: a simulation time >= 0 s");
+    }
+    let v = View {
+        azimuth,
+        elevation,
+        width,
+        height,
+        range,
+    };
+    let picture = if input.is_dir() {
+        Picture::from_bag(input, time)?
+    } else {
+        if time.is_some() {
+            bail!("--time applies to a bag, not to {}", input.display());
+        }
+        Picture::from_vtu(input)?
+    };
+    let img = ductile::render::render(&picture, &v)?;
+    ductile::render::save_png(&img, out)?;
+    println!(
+        "wrote {} ({width}x{height}: {} surface triangles, {} colliders)",
+        out.display(),
+        picture.triangles.len(),
+        picture.colliders.len()
+    );
     Ok(())
 }
 

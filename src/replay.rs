@@ -11,6 +11,7 @@
 
 use crate::config::{ConfigError, Params, Scene};
 use crate::input::Input;
+use crate::msgs::{DeformedMesh, MarkerArray};
 use crate::msgdef::{full_definition, parse_msg};
 use crate::record::{RecordError, Recorder, TIMELINE_RECORD, TopicSpec};
 use crate::session::{Outputs, Session};
@@ -33,6 +34,8 @@ pub enum ReplayError {
     Mcap { path: PathBuf, message: String },
     #[error("{path}: corrupt: {message}")]
     Corrupt { path: PathBuf, message: String },
+    #[error("{path}: no {what}")]
+    Missing { path: PathBuf, what: String },
     #[error("{path}: no input topic (types {FORCE_TYPE} or {GRIPPER_TYPE}); it has {found}")]
     NoInputs { path: PathBuf, found: String },
     #[error("{path}: topic {topic}: {message}")]
@@ -678,4 +681,58 @@ pub fn replay(
         });
     }
     Ok(summary)
+}
+
+/// The last `ductile_msgs/msg/DeformedMesh` of the bag `dir` logged at or before `time` [s]
+/// (default: the last one), and the `visualization_msgs/msg/MarkerArray` logged with it, if
+/// any (what `ductile render` draws). An unfinished recording gives what its complete chunks hold.
+pub fn read_mesh(dir: &Path, time: Option<f64>) -> Result<(DeformedMesh, Option<MarkerArray>), ReplayError> {
+    let BagInfo { file, .. } = bag_info(dir)?;
+    let path = dir.join(&file);
+    let buf = std::fs::read(&path).map_err(|source| ReplayError::Io {
+        path: path.clone(),
+        source,
+    })?;
+    let until = time.map(|t| (t.max(0.0) * 1e9).round() as u64).unwrap_or(u64::MAX);
+    let (mut mesh, mut markers): (Option<(u64, Vec<u8>)>, Option<(u64, Vec<u8>)>) = (None, None);
+    let mut channels = Default::default();
+    let stopped = read_messages(&buf, &mut channels, |m| {
+        let Some((ty, ..)) = m.channel.schema.as_ref() else {
+            return Ok(());
+        };
+        if m.log_time <= until && m.channel.message_encoding == "cdr" {
+            let slot = match ty.as_str() {
+                "ductile_msgs/msg/DeformedMesh" => &mut mesh,
+                "visualization_msgs/msg/MarkerArray" => &mut markers,
+                _ => return Ok(()),
+            };
+            if slot.as_ref().is_none_or(|(t, _)| m.log_time >= *t) {
+                *slot = Some((m.log_time, m.data.to_vec()));
+            }
+        }
+        Ok(())
+    });
+    match stopped {
+        Ok(()) | Err(ReadStop::Mcap(mcap::McapError::UnexpectedEof | mcap::McapError::UnexpectedEoc)) => {}
+        Err(ReadStop::Mcap(e)) => return Err(mcap_err(&path, e)),
+        Err(ReadStop::Replay(e)) => return Err(e),
+    }
+    let when = time.map(|t| format!(" at or before {t} s")).unwrap_or_default();
+    let (t, data) = mesh.ok_or_else(|| ReplayError::Missing {
+        path: path.clone(),
+        what: format!("ductile_msgs/msg/DeformedMesh message{when}"),
+    })?;
+    let decode_err = |topic: &str, message: String| ReplayError::Decode {
+        path: path.clone(),
+        topic: topic.into(),
+        index: 0,
+        log_time: t,
+        message,
+    };
+    let mesh: DeformedMesh = decode(&data).map_err(|e| decode_err("~/mesh", e))?;
+    let markers = match markers.filter(|(mt, _)| *mt == t) {
+        Some((_, d)) => Some(decode::<MarkerArray>(&d).map_err(|e| decode_err("~/stress_markers", e))?),
+        None => None,
+    };
+    Ok((mesh, markers))
 }
