@@ -98,7 +98,7 @@ impl View {
                 BAR_ROOM as u32 + 33
             )));
         }
-        if !self.azimuth.is_finite() || !(self.elevation.is_finite() && self.elevation.abs() <= 90.0) {
+        if !(self.azimuth.is_finite() && self.elevation.is_finite() && self.elevation.abs() <= 90.0) {
             return Err(RenderError::View(format!(
                 "--view {},{}: the azimuth must be finite and the elevation within ±90°",
                 self.azimuth, self.elevation
@@ -131,7 +131,11 @@ impl Picture {
                 self.positions.len()
             )));
         }
-        if let Some(t) = self.triangles.iter().find(|t| t.iter().any(|&i| i >= self.positions.len())) {
+        if let Some(t) = self
+            .triangles
+            .iter()
+            .find(|t| t.iter().any(|&i| i >= self.positions.len()))
+        {
             return Err(err(format!(
                 "triangle {t:?} names a vertex beyond the {}",
                 self.positions.len()
@@ -159,7 +163,8 @@ impl Picture {
                 .descendants()
                 .filter(|n| n.has_tag_name("DataArray"))
                 .find(|n| {
-                    n.parent().is_some_and(|p| p.has_tag_name(parent)) && name.is_none_or(|w| n.attribute("Name") == Some(w))
+                    n.parent().is_some_and(|p| p.has_tag_name(parent))
+                        && name.is_none_or(|w| n.attribute("Name") == Some(w))
                 })
                 .ok_or_else(|| err(format!("no {parent} DataArray {}", name.unwrap_or(""))))?;
             node.text()
@@ -184,7 +189,12 @@ impl Picture {
             if v.iter().any(|&i| i >= positions.len()) {
                 return Err(err(format!("a tet names a point beyond the {}", positions.len())));
             }
-            for f in [[v[1], v[2], v[3]], [v[0], v[3], v[2]], [v[0], v[1], v[3]], [v[0], v[2], v[1]]] {
+            for f in [
+                [v[1], v[2], v[3]],
+                [v[0], v[3], v[2]],
+                [v[0], v[1], v[3]],
+                [v[0], v[2], v[1]],
+            ] {
                 let mut key = f;
                 key.sort_unstable();
                 faces.entry(key).or_insert((f, 0)).1 += 1;
@@ -469,8 +479,10 @@ fn format_tick(v: f64) -> String {
         format!("{v:.0}")
     } else if a >= 10.0 {
         format!("{v:.1}")
-    } else {
+    } else if a >= 0.01 {
         format!("{v:.2}")
+    } else {
+        format!("{v:.1e}")
     }
 }
 
@@ -478,7 +490,9 @@ fn format_tick(v: f64) -> String {
 fn draw_text(img: &mut Pixmap, text: &str, x: f32, y: f32, size: f32) {
     use ab_glyph::{Font, FontRef, ScaleFont, point};
     static FONT: &[u8] = include_bytes!("../data/fonts/DejaVuSans.ttf");
-    let Ok(font) = FontRef::try_from_slice(FONT) else { return };
+    let Ok(font) = FontRef::try_from_slice(FONT) else {
+        return;
+    };
     let scaled = font.as_scaled(size);
     let (w, h) = (img.width() as i32, img.height() as i32);
     let data = img.data_mut();
@@ -487,7 +501,9 @@ fn draw_text(img: &mut Pixmap, text: &str, x: f32, y: f32, size: f32) {
         let id = font.glyph_id(ch);
         let glyph = id.with_scale_and_position(size, point(pen, y));
         pen += scaled.h_advance(id);
-        let Some(outline) = font.outline_glyph(glyph) else { continue };
+        let Some(outline) = font.outline_glyph(glyph) else {
+            continue;
+        };
         let b = outline.px_bounds();
         outline.draw(|gx, gy, coverage| {
             let (px, py) = (b.min.x as i32 + gx as i32, b.min.y as i32 + gy as i32);

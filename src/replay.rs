@@ -11,8 +11,8 @@
 
 use crate::config::{ConfigError, Params, Scene};
 use crate::input::Input;
-use crate::msgs::{DeformedMesh, MarkerArray};
 use crate::msgdef::{full_definition, parse_msg};
+use crate::msgs::{DeformedMesh, MarkerArray};
 use crate::record::{RecordError, Recorder, TIMELINE_RECORD, TopicSpec};
 use crate::session::{Outputs, Session};
 use crate::topics::NodeTopic;
@@ -694,7 +694,9 @@ pub fn read_mesh(dir: &Path, time: Option<f64>) -> Result<(DeformedMesh, Option<
         source,
     })?;
     let until = time.map(|t| (t.max(0.0) * 1e9).round() as u64).unwrap_or(u64::MAX);
-    let (mut mesh, mut markers): (Option<(u64, Vec<u8>)>, Option<(u64, Vec<u8>)>) = (None, None);
+    // The latest (log time, bytes) of each.
+    type Latest = Option<(u64, Vec<u8>)>;
+    let (mut mesh, mut markers): (Latest, Latest) = (None, None);
     let mut channels = Default::default();
     let stopped = read_messages(&buf, &mut channels, |m| {
         let Some((ty, ..)) = m.channel.schema.as_ref() else {

@@ -1,0 +1,169 @@
+//! `ductile render`: a known scene drawn and checked pixel by pixel.
+#![cfg(feature = "record")]
+
+use ductile::render::{Picture, Solid, SolidKind, View, render};
+use nalgebra::{Isometry3, Vector3};
+
+/// The unit cube's surface, outward, with every vertex at `stress`.
+fn cube(stress: f64) -> Picture {
+    let positions: Vec<Vector3<f64>> = (0..8)
+        .map(|i| Vector3::new((i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64))
+        .collect();
+    let quads = [
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+    ];
+    let triangles = quads
+        .iter()
+        .flat_map(|[a, b, c, d]| [[*a, *b, *c], [*a, *c, *d]])
+        .collect();
+    Picture {
+        positions,
+        triangles,
+        von_mises: vec![stress; 8],
+        colliders: vec![],
+    }
+}
+
+fn rgb(img: &tiny_skia::Pixmap, x: u32, y: u32) -> [f64; 3] {
+    let p = img.pixel(x, y).unwrap().demultiply();
+    [p.red() as f64, p.green() as f64, p.blue() as f64]
+}
+
+fn near(a: [f64; 3], b: [f64; 3], tol: f64) -> bool {
+    a.iter().zip(&b).all(|(x, y)| (x - y).abs() <= tol)
+}
+
+#[test]
+fn a_cube_seen_face_on_fills_its_square_in_the_colour_of_its_stress() {
+    // Seen from +x (azimuth 0, elevation 0) the cube is a unit square. The plot area is the image
+    // less 120 px for the bar: 400 × 400 px here, of which the object takes 84% of a side.
+    let view = View {
+        azimuth: 0.0,
+        elevation: 0.0,
+        width: 520,
+        height: 400,
+        range: Some((0.0, 1.0)),
+    };
+    let img = render(&cube(0.0), &view).unwrap();
+    let covered = (0..400u32)
+        .flat_map(|y| (0..400u32).map(move |x| (x, y)))
+        .filter(|&(x, y)| rgb(&img, x, y).iter().any(|&c| c < 250.0))
+        .count() as f64;
+    let side = 400.0 * (1.0 - 2.0 * 0.08);
+    // The edges are smoothed over about a pixel: ±1 px on each side of the square is 2%.
+    assert!(
+        (covered / (side * side) - 1.0).abs() < 0.02,
+        "{covered} px vs {}",
+        side * side
+    );
+    // The face towards the camera, at stress 0: viridis(0) = (68, 1, 84), shaded by the light
+    // (towards the camera + 0.5 up − 0.3 right): 0.35 + 0.65 / |(1, −0.3, 0.5)| = 0.9115.
+    let s = 0.35 + 0.65 / (1.0f64 + 0.09 + 0.25).sqrt();
+    let want = [68.0 * s, 1.0 * s, 84.0 * s];
+    // ±2 of 255: rounding of the colour map, the shade and the 8-bit pixels.
+    assert!(
+        near(rgb(&img, 200, 200), want, 2.0),
+        "{:?} vs {want:?}",
+        rgb(&img, 200, 200)
+    );
+    // At stress 1 (the top of the range) the same face is viridis(1) = (253, 231, 37), shaded.
+    let hot = render(&cube(1.0), &view).unwrap();
+    let want = [253.0 * s, 231.0 * s, 37.0 * s];
+    assert!(
+        near(rgb(&hot, 200, 200), want, 2.0),
+        "{:?} vs {want:?}",
+        rgb(&hot, 200, 200)
+    );
+    // The colour bar (from 12% to 88% of the height, 14 px right of the plot, 18 px wide):
+    // viridis(1) at its top, viridis(0) at its bottom (each within one of its 128 steps).
+    assert!(
+        near(rgb(&img, 423, 50), [253.0, 231.0, 37.0], 8.0),
+        "{:?}",
+        rgb(&img, 423, 50)
+    );
+    assert!(
+        near(rgb(&img, 423, 350), [68.0, 1.0, 84.0], 8.0),
+        "{:?}",
+        rgb(&img, 423, 350)
+    );
+    // Its labels: dark text right of the bar.
+    let text = (40..360u32)
+        .flat_map(|y| (442..520u32).map(move |x| (x, y)))
+        .filter(|&(x, y)| rgb(&img, x, y).iter().all(|&c| c < 100.0))
+        .count();
+    assert!(text > 50, "{text} label pixels");
+}
+
+#[test]
+fn colliders_are_drawn_translucent_over_the_object() {
+    let view = View {
+        azimuth: 0.0,
+        elevation: 0.0,
+        width: 520,
+        height: 400,
+        range: Some((0.0, 1.0)),
+    };
+    let bare = render(&cube(0.0), &view).unwrap();
+    let mut p = cube(0.0);
+    // A plate in front of the cube (nearer the camera, at x = 1.5), covering its middle.
+    p.colliders.push(Solid {
+        kind: SolidKind::Box,
+        pose: Isometry3::translation(1.5, 0.5, 0.5),
+        scale: Vector3::new(0.1, 0.5, 0.5),
+    });
+    let with = render(&p, &view).unwrap();
+    let (a, b) = (rgb(&bare, 200, 200), rgb(&with, 200, 200));
+    // Translucent: the object shows through, changed but not hidden.
+    assert!(
+        a != b && b.iter().zip(&a).all(|(x, y)| (x - y).abs() < 60.0),
+        "{a:?} → {b:?}"
+    );
+    assert_eq!(
+        rgb(&bare, 20, 200),
+        rgb(&with, 20, 200),
+        "outside the plate nothing changes"
+    );
+}
+
+#[test]
+fn bad_views_are_refused_with_the_reason() {
+    let p = cube(0.0);
+    for (v, wanted) in [
+        (
+            View {
+                width: 10,
+                ..View::default()
+            },
+            "--size",
+        ),
+        (
+            View {
+                elevation: 120.0,
+                ..View::default()
+            },
+            "elevation",
+        ),
+        (
+            View {
+                azimuth: f64::NAN,
+                ..View::default()
+            },
+            "azimuth",
+        ),
+        (
+            View {
+                range: Some((1.0, 1.0)),
+                ..View::default()
+            },
+            "--range",
+        ),
+    ] {
+        let e = render(&p, &v).unwrap_err().to_string();
+        assert!(e.contains(wanted), "{e}");
+    }
+}
