@@ -359,3 +359,64 @@ fn an_error_names_its_cause_once() {
     assert_eq!(stderr.matches("No such file or directory").count(), 1, "{stderr}");
     assert_eq!(stderr.matches("/nonexistent/bar.msh").count(), 1, "{stderr}");
 }
+
+/// `ductile render` of a `static` result: a PNG of the requested size; bad values are refused.
+#[cfg(feature = "record")]
+#[test]
+fn render_draws_a_vtu_and_refuses_bad_values() {
+    let d = tmp("render");
+    let vtu = d.join("beam.vtu");
+    assert!(
+        ductile()
+            .args(["static", "--out"])
+            .arg(&vtu)
+            .output()
+            .unwrap()
+            .status
+            .success()
+    );
+    let png = d.join("beam.png");
+    let o = ductile()
+        .arg("render")
+        .arg(&vtu)
+        .args(["--out"])
+        .arg(&png)
+        .args(["--size", "300x200", "--view=-90,0"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let bytes = std::fs::read(&png).unwrap();
+    // PNG signature, then the IHDR chunk: width and height, big-endian.
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    assert_eq!(
+        (&bytes[16..20], &bytes[20..24]),
+        (&300u32.to_be_bytes()[..], &200u32.to_be_bytes()[..])
+    );
+    for (args, wanted) in [
+        (vec!["--size", "10x10"], "--size"),
+        (vec!["--size", "big"], "--size"),
+        (vec!["--view", "0,100"], "elevation"),
+        (vec!["--time", "1"], "--time applies to a bag"),
+    ] {
+        let o = ductile()
+            .arg("render")
+            .arg(&vtu)
+            .arg("--out")
+            .arg(d.join("x.png"))
+            .args(&args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains(wanted), "{args:?}: {err}");
+    }
+    let o = ductile()
+        .arg("render")
+        .arg(d.join("none.vtu"))
+        .arg("--out")
+        .arg(d.join("x.png"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    std::fs::remove_dir_all(d).ok();
+}
