@@ -52,6 +52,8 @@ ductile:
     publish_rate: 30.0              # [Hz] ~/mesh and ~/stress_markers, in simulation time
     real_time_factor: 1.0           # 1 = real time, 0 = as fast as possible
     publish_clock: false            # publish /clock (simulation time)
+    foxglove_port: 0                # live view for the Foxglove app (ws://foxglove_address:port); 0 = off
+    foxglove_address: 127.0.0.1     # 127.0.0.1 = this machine only; 0.0.0.0 = every interface
     paused: false                   # start paused (~/pause toggles it)
 
     markers:

@@ -419,6 +419,19 @@ pub static PARAMS: &[ParamSpec] = &[
         "publish simulation time on /clock every step (for use_sim_time nodes)",
     ),
     p(
+        "foxglove_port",
+        Int(0),
+        Node,
+        "TCP port of the live view for Foxglove (its WebSocket protocol, no ROS needed); 0 = off",
+    )
+    .range(0.0, 65535.0),
+    p(
+        "foxglove_address",
+        Str("127.0.0.1"),
+        Node,
+        "address the live view listens on (127.0.0.1: this machine only; 0.0.0.0: every interface)",
+    ),
+    p(
         "paused",
         Bool(false),
         Node,

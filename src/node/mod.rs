@@ -7,6 +7,7 @@
 //! the parameter table and a change is applied between steps or refused with a reason.
 
 mod diagnostics;
+mod live;
 mod parameters;
 mod service;
 mod setup;
@@ -113,6 +114,8 @@ struct Runner {
     window_start: Instant,
     last_paused_publish: Instant,
     recording: Option<Recording>,
+    /// The Foxglove WebSocket server, when `foxglove_port` is set.
+    live: Option<live::LiveView>,
     /// Readiness of the input subscriptions, for waking the pacing wait.
     poll: mio1::Poll,
     events: mio1::Events,
@@ -216,6 +219,18 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
     let force_sub = io!(subscription, Io::Force);
     let gripper_sub = io!(subscription, Io::Gripper);
     let recording = start_recording(&setup.params, publish_clock, &fqn, &resolve)?;
+    let live = match setup.params.i64("foxglove_port")? {
+        0 => None,
+        port => {
+            let topics = Io::ALL
+                .into_iter()
+                .filter(|&io| io != Io::Clock || publish_clock)
+                .map(|io| Ok((io, resolve(io.name())?.to_string())))
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            let address = setup.params.string("foxglove_address")?;
+            Some(live::LiveView::start(address, port as u16, &fqn, &topics)?)
+        }
+    };
     let reset_srv = server!("~/reset", "std_srvs", "Trigger");
     let pause_srv = server!("~/pause", "std_srvs", "SetBool");
     let param_srv = ParameterServers {
@@ -269,6 +284,7 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
         events: mio1::Events::with_capacity(16),
         input_ready: false,
         recording,
+        live,
     };
     let sim = runner.session.sim();
     runner.info(&format!(
@@ -281,8 +297,20 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
         runner.settings.real_time_factor,
         runner.settings.publish_rate
     ));
+    if let Some(live) = &runner.live {
+        let address = runner
+            .params
+            .string("foxglove_address")
+            .unwrap_or("127.0.0.1")
+            .to_string();
+        runner.info(&format!(
+            "live view for Foxglove at ws://{address}:{} (open a connection in the Foxglove app)",
+            live.port()
+        ));
+    }
     let result = runner.run(&stop);
     runner.info("shutting down");
+    drop(runner.live.take());
     if let Some(rec) = runner.recording.take() {
         match rec.recorder.finish() {
             Ok(sum) if sum.dropped == 0 => {
@@ -308,9 +336,12 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
 impl Runner {
     /// Records `msg` on `io` at the current simulation time, if that topic is recorded.
     fn record<T: serde::Serialize>(&mut self, io: Io, msg: &T) {
+        let t = (self.session.time() * 1e9).round() as u64;
+        if let Some(live) = &self.live {
+            live.log(io, msg, t);
+        }
         let Some(rec) = &mut self.recording else { return };
         let Some(ch) = rec.channels[io as usize] else { return };
-        let t = (self.session.time() * 1e9).round() as u64;
         match rec.recorder.record(ch, t, msg) {
             Err(e) => tracing::warn!("recording: {e}"),
             Ok(true) => {}

@@ -14,8 +14,10 @@ The peer starts the node binary in its own namespace, then
      reply): set_parameters with 200 unknown names (all 200 refusals back in one ~10 kB reply,
      larger than one RTPS fragment), then set, get, get types, set atomically, list and describe
      parameters, pause, resume and reset, each reply matched by its header,
-  7. stops the node with SIGINT and checks that it exits cleanly,
-  8. opens the session the node recorded (parameter `record`) with the Python MCAP and rosbags
+  7. connects to the node's live view (Foxglove WebSocket, parameter foxglove_port), sees its
+     topics advertised with their schemas, subscribes to ~/mesh and decodes the pushed beam,
+  8. stops the node with SIGINT and checks that it exits cleanly,
+  9. opens the session the node recorded (parameter `record`) with the Python MCAP and rosbags
      readers and finds there the force it sent, the NaN force it sent (inputs are recorded as
      received) and the very mesh it received.
 
@@ -30,6 +32,7 @@ import os
 import pathlib
 import re
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -225,6 +228,9 @@ def main():
     ap.add_argument("--domain", type=int, default=int(os.environ.get("DUCTILE_TEST_DOMAIN", "74")))
     args = ap.parse_args()
     ns = f"cyclone_peer_{os.getpid()}"
+    with socket.socket() as sock:  # a free TCP port for the live view
+        sock.bind(("127.0.0.1", 0))
+        live_port = sock.getsockname()[1]
     fqn = f"/{ns}/ductile"
     env = dict(os.environ, ROS_DOMAIN_ID=str(args.domain), RUST_LOG="warn")
     tmp = tempfile.mkdtemp(prefix="ductile_peer_")
@@ -232,10 +238,10 @@ def main():
     node = subprocess.Popen(
         [args.node, "--ros-args", "-r", f"__ns:=/{ns}",
          "-p", "gravity:=[0.0, 0.0, 0.0]", "-p", "damping.mass:=30.0", "-p", "publish_rate:=100.0",
-         "-p", f"record:={bag}"],
+         "-p", f"record:={bag}", "-p", f"foxglove_port:={live_port}"],
         env=env)
     try:
-        seen = run(args.domain, fqn)
+        seen = run(args.domain, fqn, live_port)
     finally:
         if node.poll() is None:
             node.send_signal(signal.SIGINT)
@@ -271,7 +277,49 @@ def check_recording(bag, fqn, seen):
           "read alike by mcap-ros2-support and rosbags, type hashes as rosbags computes them")
 
 
-def run(domain, fqn):
+def check_live_view(port, fqn, rest, tip_dy):
+    """The node's Foxglove WebSocket server: advertises its topics with their ros2msg schemas,
+    and a subscriber to ~/mesh gets CDR that rosbags decodes from the advertised schema, with
+    the beam as it is now (pushed, not at rest)."""
+    import json
+    import struct
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    from websockets.sync.client import connect
+    with connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"], open_timeout=10) as ws:
+        channels = {}
+        end = time.time() + 10
+        while time.time() < end and f"{fqn}/mesh" not in channels:
+            m = ws.recv(timeout=10)
+            if isinstance(m, str) and json.loads(m)["op"] == "advertise":
+                channels.update({c["topic"]: c for c in json.loads(m)["channels"]})
+        for topic in (f"{fqn}/mesh", f"{fqn}/stress_markers", "/diagnostics", f"{fqn}/applied_force"):
+            c = channels.get(topic)
+            if c is None or c["encoding"] != "cdr" or c["schemaEncoding"] != "ros2msg":
+                fail(f"live view: {topic} advertised as {c}")
+        mesh = channels[f"{fqn}/mesh"]
+        store = get_typestore(Stores.EMPTY)
+        parts = mesh["schema"].split("=" * 80 + "\n")
+        add = get_types_from_msg(parts[0], mesh["schemaName"])
+        for part in parts[1:]:
+            head, body = part.split("\n", 1)
+            add.update(get_types_from_msg(body, head.removeprefix("MSG: ")))
+        store.register(add)
+        ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 7, "channelId": mesh["id"]}]}))
+        while True:
+            m = ws.recv(timeout=10)
+            if isinstance(m, bytes) and m[0] == 1:
+                sub, stamp = struct.unpack_from("<IQ", m, 1)
+                if sub != 7:
+                    fail(f"live view: a message for subscription {sub}")
+                msg = store.deserialize_cdr(m[13:], mesh["schemaName"])
+                break
+    if len(msg.positions) != len(rest.positions) or abs(tip_dy(msg) - tip_dy(rest)) < 1e-4:
+        fail(f"live view: mesh of {len(msg.positions) // 3} vertices, tip moved {tip_dy(msg)} m")
+    print(f"cyclone peer: live view (Foxglove WebSocket) advertised {len(channels)} channels; a mesh at "
+          f"t = {stamp * 1e-9:.3f} s decoded from its schema, tip moved {tip_dy(msg) * 1e3:.3f} mm")
+
+
+def run(domain, fqn, live_port):
     Mesh = idl_type("ductile_msgs", "DeformedMesh")
     Force = idl_type("ductile_msgs", "AppliedForce")
     Gripper = idl_type("ductile_msgs", "GripperState")
@@ -405,6 +453,8 @@ def run(domain, fqn):
         fail(f"contact: penetration {k.max_penetration}, wrench {k.wrench}")
     print(f"cyclone peer: tip moved {dy * 1e3:.3f} mm along +y; {len(m.points) // 3} marker triangles; "
           f"finger pressed with {k.wrench.force.z:.2f} N at {k.contact_count} contact points")
+
+    check_live_view(live_port, fqn, rest, tip_dy)
 
     # The services as rmw_cyclonedds_cpp calls them. A reply larger than one RTPS fragment
     # (~1,270 bytes on a 1,400-byte MTU) carries its related-sample identity as inline QoS in

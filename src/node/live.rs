@@ -1,0 +1,90 @@
+//! The live view without ROS: a Foxglove WebSocket server in the node (parameter
+//! `foxglove_port`, 0 = off) that advertises the node's topics under their ROS names with their
+//! `ros2msg` schemas and `cdr` encoding, and sends each message as it is published. The Foxglove
+//! app connects to `ws://ADDRESS:PORT` and decodes them as it decodes a ROS 2 bag. Each client
+//! has a bounded queue (`BACKLOG` messages) that drops its oldest message when full, so a slow or
+//! vanished client never holds up the simulation.
+
+use super::Io;
+use crate::msgdef::full_definition;
+use std::sync::Arc;
+
+/// Messages queued per client before the oldest is dropped.
+const BACKLOG: usize = 256;
+
+pub(super) struct LiveView {
+    /// The channels' context, alive as long as they are.
+    _context: Arc<foxglove::Context>,
+    handle: Option<foxglove::WebSocketServerHandle>,
+    /// The channel of each topic of `Io::ALL`, by index.
+    channels: Vec<Option<Arc<foxglove::RawChannel>>>,
+}
+
+impl LiveView {
+    /// Serves the topics `(topic, fully qualified name)` on `address:port`; returns the view and
+    /// the port it listens on.
+    pub(super) fn start(address: &str, port: u16, node: &str, topics: &[(Io, String)]) -> anyhow::Result<Self> {
+        let ctx = foxglove::Context::new();
+        let mut channels = vec![None; Io::ALL.len()];
+        for (io, name) in topics {
+            let definition = full_definition(io.type_name()).map_err(|e| anyhow::anyhow!("{e}"))?;
+            let channel = foxglove::ChannelBuilder::new(name.as_str())
+                .schema(foxglove::Schema::new(
+                    io.type_name(),
+                    "ros2msg",
+                    definition.into_bytes(),
+                ))
+                .message_encoding("cdr")
+                .context(&ctx)
+                .build_raw()
+                .map_err(|e| anyhow::anyhow!("live view channel {name}: {e}"))?;
+            channels[*io as usize] = Some(channel);
+        }
+        let handle = foxglove::WebSocketServer::new()
+            .name(node)
+            .bind(address, port)
+            .message_backlog_size(BACKLOG)
+            .context(&ctx)
+            .start_blocking()
+            .map_err(|e| anyhow::anyhow!("live view (Foxglove WebSocket) on {address}:{port}: {e}"))?;
+        Ok(LiveView {
+            _context: ctx,
+            handle: Some(handle),
+            channels,
+        })
+    }
+
+    /// The port the server listens on.
+    pub(super) fn port(&self) -> u16 {
+        self.handle.as_ref().map_or(0, |h| h.port())
+    }
+
+    /// Sends `msg` on `io`'s channel, stamped `time_ns` (simulation time), if a client subscribed.
+    pub(super) fn log<T: serde::Serialize>(&self, io: Io, msg: &T, time_ns: u64) {
+        let Some(Some(channel)) = self.channels.get(io as usize) else {
+            return;
+        };
+        if !channel.has_sinks() {
+            return;
+        }
+        if let Ok(bytes) = crate::record::serialize(msg) {
+            channel.log_with_meta(
+                &bytes,
+                foxglove::PartialMetadata {
+                    log_time: Some(time_ns),
+                },
+            );
+        }
+    }
+}
+
+impl Drop for LiveView {
+    fn drop(&mut self) {
+        for c in self.channels.iter().flatten() {
+            c.close();
+        }
+        if let Some(h) = self.handle.take() {
+            h.stop().wait_blocking();
+        }
+    }
+}
