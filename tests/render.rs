@@ -29,6 +29,17 @@ fn cube(stress: f64) -> Picture {
     }
 }
 
+/// From +x (azimuth 0, elevation 0), 520 × 400 px, stresses 0 to 1 Pa.
+fn face_on() -> View {
+    View {
+        azimuth: 0.0,
+        elevation: 0.0,
+        width: 520,
+        height: 400,
+        range: Some((0.0, 1.0)),
+    }
+}
+
 fn rgb(img: &tiny_skia::Pixmap, x: u32, y: u32) -> [f64; 3] {
     let p = img.pixel(x, y).unwrap().demultiply();
     [p.red() as f64, p.green() as f64, p.blue() as f64]
@@ -42,13 +53,7 @@ fn near(a: [f64; 3], b: [f64; 3], tol: f64) -> bool {
 fn a_cube_seen_face_on_fills_its_square_in_the_colour_of_its_stress() {
     // Seen from +x (azimuth 0, elevation 0) the cube is a unit square. The plot area is the image
     // less 120 px for the bar: 400 × 400 px here, of which the object takes 84% of a side.
-    let view = View {
-        azimuth: 0.0,
-        elevation: 0.0,
-        width: 520,
-        height: 400,
-        range: Some((0.0, 1.0)),
-    };
+    let view = face_on();
     let img = render(&cube(0.0), &view).unwrap();
     let covered = (0..400u32)
         .flat_map(|y| (0..400u32).map(move |x| (x, y)))
@@ -101,13 +106,7 @@ fn a_cube_seen_face_on_fills_its_square_in_the_colour_of_its_stress() {
 
 #[test]
 fn colliders_are_drawn_translucent_over_the_object() {
-    let view = View {
-        azimuth: 0.0,
-        elevation: 0.0,
-        width: 520,
-        height: 400,
-        range: Some((0.0, 1.0)),
-    };
+    let view = face_on();
     let bare = render(&cube(0.0), &view).unwrap();
     let mut p = cube(0.0);
     // A plate in front of the cube (nearer the camera, at x = 1.5), covering its middle.
