@@ -277,7 +277,7 @@ def check_recording(bag, fqn, seen):
           "read alike by mcap-ros2-support and rosbags, type hashes as rosbags computes them")
 
 
-def check_live_view(port, fqn, rest, tip_dy):
+def check_live_view(port, fqn, rest, tip_dy, diag_values):
     """The node's Foxglove WebSocket server: advertises its topics with their ros2msg schemas,
     and a subscriber to ~/mesh gets CDR that rosbags decodes from the advertised schema, with
     the beam as it is now (pushed, not at rest)."""
@@ -317,6 +317,34 @@ def check_live_view(port, fqn, rest, tip_dy):
         fail(f"live view: mesh of {len(msg.positions) // 3} vertices, tip moved {tip_dy(msg)} m")
     print(f"cyclone peer: live view (Foxglove WebSocket) advertised {len(channels)} channels; a mesh at "
           f"t = {stamp * 1e-9:.3f} s decoded from its schema, tip moved {tip_dy(msg) * 1e3:.3f} mm")
+
+    # A client that subscribes to the meshes and markers (~2 MB/s) and then reads nothing: its
+    # queue fills and drops, and the simulation keeps its pace (real-time factor 1 requested;
+    # 0.8 leaves room for this machine's load).
+    stalled = connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"], open_timeout=10)
+    subs = [{"id": i, "channelId": channels[f"{fqn}/{t}"]["id"]} for i, t in enumerate(("mesh", "stress_markers"))]
+    stalled.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+
+    def latest_rtf():
+        # The last report on /diagnostics: its real-time factor over the second before it.
+        end, last = time.time() + 5, None
+        while time.time() < end and last is None:
+            for v in iter(diag_values, None):
+                last = v
+            time.sleep(0.05)
+        if last is None:
+            fail("no /diagnostics")
+        return float(last["real_time_factor"])
+
+    latest_rtf()  # what was queued before the stall
+    time.sleep(3.0)
+    first = latest_rtf()
+    time.sleep(1.1)
+    rtf = min(first, latest_rtf())
+    stalled.close()
+    if rtf < 0.8:
+        fail(f"with a stalled live-view client the real-time factor fell to {rtf:.2f}")
+    print(f"cyclone peer: with a stalled live-view client subscribed to the meshes, real-time factor {rtf:.2f}")
 
 
 def run(domain, fqn, live_port):
@@ -454,7 +482,7 @@ def run(domain, fqn, live_port):
     print(f"cyclone peer: tip moved {dy * 1e3:.3f} mm along +y; {len(m.points) // 3} marker triangles; "
           f"finger pressed with {k.wrench.force.z:.2f} N at {k.contact_count} contact points")
 
-    check_live_view(live_port, fqn, rest, tip_dy)
+    check_live_view(live_port, fqn, rest, tip_dy, diag_values)
 
     # The services as rmw_cyclonedds_cpp calls them. A reply larger than one RTPS fragment
     # (~1,270 bytes on a 1,400-byte MTU) carries its related-sample identity as inline QoS in
