@@ -13,6 +13,7 @@
 //! refactorisation. Deformation and stiffness changes are picked up at the next rebuild.
 
 use crate::model::extract_rotation;
+use crate::par;
 use crate::sparse::{BlockCsr, as_vec3, as_vec3_mut};
 use nalgebra::{Matrix3, SMatrix, UnitQuaternion, Vector3};
 use rayon::prelude::*;
@@ -255,7 +256,7 @@ impl CoarseSpace {
             .par_iter_mut()
             .zip(self.rot.par_iter_mut())
             .enumerate()
-            .with_min_len(16)
+            .with_min_len(par::grain(16))
             .for_each(|(g, (q, r))| work(g, q, r));
     }
 
@@ -268,27 +269,33 @@ impl CoarseSpace {
         let rc = &mut self.rc;
         rc.resize(6 * na, 0.0);
         let (ptr, rows, d, rot) = (&self.agg_ptr, &self.agg_rows, &self.d, &self.rot);
-        rc.par_chunks_mut(6).enumerate().with_min_len(8).for_each(|(g, out)| {
-            let mut t = Vector3::zeros();
-            let mut w = Vector3::zeros();
-            let rt = rot[g].transpose();
-            for &i in &rows[ptr[g]..ptr[g + 1]] {
-                let s = rt * rv[i as usize];
-                t += s;
-                w += d[i as usize].cross(&s);
-            }
-            out.copy_from_slice(&[t.x, t.y, t.z, w.x, w.y, w.z]);
-        });
+        rc.par_chunks_mut(6)
+            .enumerate()
+            .with_min_len(par::grain(8))
+            .for_each(|(g, out)| {
+                let mut t = Vector3::zeros();
+                let mut w = Vector3::zeros();
+                let rt = rot[g].transpose();
+                for &i in &rows[ptr[g]..ptr[g + 1]] {
+                    let s = rt * rv[i as usize];
+                    t += s;
+                    w += d[i as usize].cross(&s);
+                }
+                out.copy_from_slice(&[t.x, t.y, t.z, w.x, w.y, w.z]);
+            });
         let nc = rc.len();
         factor.solve_in_place(faer::MatMut::from_column_major_slice_mut(rc, nc, 1));
         let rc = &self.rc;
         let agg_of = &self.agg_of;
         let zv = as_vec3_mut(z);
-        zv.par_iter_mut().enumerate().with_min_len(512).for_each(|(i, zi)| {
-            let g = agg_of[i] as usize;
-            let y = &rc[6 * g..6 * g + 6];
-            let (t, w) = (Vector3::new(y[0], y[1], y[2]), Vector3::new(y[3], y[4], y[5]));
-            *zi += rot[g] * (t + w.cross(&d[i]));
-        });
+        zv.par_iter_mut()
+            .enumerate()
+            .with_min_len(par::grain(512))
+            .for_each(|(i, zi)| {
+                let g = agg_of[i] as usize;
+                let y = &rc[6 * g..6 * g + 6];
+                let (t, w) = (Vector3::new(y[0], y[1], y[2]), Vector3::new(y[3], y[4], y[5]));
+                *zi += rot[g] * (t + w.cross(&d[i]));
+            });
     }
 }

@@ -1,8 +1,8 @@
 //! When the per-tet, per-vertex and per-row loops run in parallel.
 //!
 //! Every loop that runs in parallel only on large inputs is written once, as a rayon iterator,
-//! and given [`min_len`] (the coarse space's loops, which exist only on large meshes, always
-//! run in parallel): below
+//! and given [`min_len`] (the coarse space's loops, which exist only on large meshes, run in
+//! parallel whenever there is more than one worker thread): below
 //! [`PAR_MIN`] items the iterator is never split, so it runs whole on the calling thread; above,
 //! rayon splits it into pieces of at least the loop's grain. The results do not depend on the
 //! split: each item is written by one closure call, and sums go through fixed chunks
@@ -17,10 +17,21 @@ pub(crate) fn min_len(n: usize, grain: usize) -> usize {
     min_len_from(n, PAR_MIN, grain)
 }
 
-/// As [`min_len`], parallel from `from` items on.
+/// As [`min_len`], parallel from `from` items on. With one worker thread every loop runs on
+/// the calling thread: splitting it would only hand it to the pool's one thread and wait.
 #[inline]
 pub(crate) fn min_len_from(n: usize, from: usize, grain: usize) -> usize {
-    if n >= from { grain } else { usize::MAX }
+    if n >= from && rayon::current_num_threads() > 1 {
+        grain
+    } else {
+        usize::MAX
+    }
+}
+
+/// The `with_min_len` of a loop that runs in parallel at any size (with more than one worker).
+#[inline]
+pub(crate) fn grain(grain: usize) -> usize {
+    min_len_from(1, 0, grain)
 }
 
 /// Makes faer run its factorisations and solves on the calling thread, so that their results
