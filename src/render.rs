@@ -16,6 +16,8 @@ use tiny_skia::{Color, FillRule, Paint, PathBuilder, Pixmap, PixmapPaint, Rect, 
 pub const SIZE_RANGE: (u32, u32) = (64, 4096);
 /// Room at the right for the colour bar and its labels [px].
 const BAR_ROOM: f32 = 120.0;
+/// Largest `.vtu` read [bytes] (an ASCII grid of ~10⁷ tets).
+pub const MAX_VTU_BYTES: u64 = 2 << 30;
 /// Margin around the object, as a fraction of the plot area.
 const MARGIN: f64 = 0.08;
 
@@ -23,6 +25,8 @@ const MARGIN: f64 = 0.08;
 pub enum RenderError {
     #[error("{path}: {message}")]
     Input { path: PathBuf, message: String },
+    #[error(transparent)]
+    Bag(#[from] crate::replay::ReplayError),
     #[error("{0}")]
     View(String),
     #[error("{path}: {message}")]
@@ -156,6 +160,10 @@ impl Picture {
             path: path.to_path_buf(),
             message,
         };
+        let size = std::fs::metadata(path).map_err(|e| err(e.to_string()))?.len();
+        if size > MAX_VTU_BYTES {
+            return Err(err(format!("{size} bytes; at most {MAX_VTU_BYTES} are read")));
+        }
         let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
         let doc = roxmltree::Document::parse(&text).map_err(|e| err(format!("not XML: {e}")))?;
         let array = |parent: &str, name: Option<&str>| -> Result<Vec<f64>, RenderError> {
@@ -215,11 +223,7 @@ impl Picture {
     /// The last `~/mesh` of a bag at or before `time` [s] (default: the last one), with the
     /// colliders of the `~/stress_markers` recorded at the same time.
     pub fn from_bag(dir: &Path, time: Option<f64>) -> Result<Self, RenderError> {
-        let err = |message: String| RenderError::Input {
-            path: dir.to_path_buf(),
-            message,
-        };
-        let (mesh, markers) = crate::replay::read_mesh(dir, time).map_err(|e| err(e.to_string()))?;
+        let (mesh, markers) = crate::replay::read_mesh(dir, time)?;
         let p = Picture::from_messages(&mesh, markers.as_ref());
         p.check(dir)?;
         Ok(p)
@@ -259,7 +263,8 @@ fn solid_of(m: &Marker) -> Option<Solid> {
     let (p, q) = (&m.pose.position, &m.pose.orientation);
     let rotation = UnitQuaternion::try_new(Quaternion::new(q.w, q.x, q.y, q.z), 1e-9)?;
     let scale = Vector3::new(m.scale.x, m.scale.y, m.scale.z);
-    scale.iter().all(|s| s.is_finite() && *s > 0.0).then_some(Solid {
+    let placed = [p.x, p.y, p.z].iter().all(|x| x.is_finite());
+    (placed && scale.iter().all(|s| s.is_finite() && *s > 0.0)).then_some(Solid {
         kind,
         pose: Isometry3::from_parts(Translation3::new(p.x, p.y, p.z), rotation),
         scale,
