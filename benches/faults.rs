@@ -6,7 +6,8 @@
 //! - CDR of every input type (`AppliedForce`, `GripperState`): random bytes and damaged
 //!   valid encodings;
 //! - mesh files: damaged Gmsh (the clamped bar) and TetGen (a generated box) texts;
-//! - parameter files: damaged `config/default.yaml`.
+//! - parameter files: damaged `config/default.yaml`;
+//! - `.vtu` files of `ductile render`: a damaged grid of a box, drawn when accepted.
 //!
 //! `cargo bench --bench faults` (env `DUCTILE_FAULT_CASES`, default 100,000 per decoder).
 //! Prints cases, clean errors and accepted inputs per decoder, and the failures (panics, or a
@@ -185,6 +186,32 @@ fn main() {
         t.run(|| Ok(parse_tetgen(&n, Path::new("d.node"), &e, Path::new("d.ele")).is_ok()));
     }
     all.push(("TetGen .node/.ele", t, start.elapsed().as_secs_f64()));
+
+    // `.vtu` files for `ductile render`, drawn when they are accepted.
+    let vtu_path = std::env::temp_dir().join(format!("ductile_faults_{}.vtu", std::process::id()));
+    let mut sim = ductile_core::Simulation::new(bx.clone(), &[0], ductile_core::SimParams::default()).unwrap();
+    ductile::vtk::write_vtu(&mut sim, &vtu_path).unwrap();
+    let vtu = std::fs::read(&vtu_path).unwrap();
+    std::fs::remove_file(&vtu_path).ok();
+    let view = ductile::render::View {
+        width: 200,
+        height: 100,
+        ..Default::default()
+    };
+    let (mut t, start) = (Tally::default(), Instant::now());
+    for _ in 0..cases {
+        let text = String::from_utf8_lossy(&damage(&vtu, &mut rng)).into_owned();
+        t.run(
+            || match ductile::render::Picture::from_vtu_text(&text, Path::new("damaged.vtu")) {
+                Ok(p) => ductile::render::render(&p, &view)
+                    .map(|_| true)
+                    .map_err(|e| e.to_string())
+                    .or(Ok(false)),
+                Err(_) => Ok(false),
+            },
+        );
+    }
+    all.push(("render .vtu", t, start.elapsed().as_secs_f64()));
 
     // Parameter files.
     let yaml = std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("config/default.yaml")).unwrap();

@@ -165,7 +165,16 @@ impl Picture {
             return Err(err(format!("{size} bytes; at most {MAX_VTU_BYTES} are read")));
         }
         let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
-        let doc = roxmltree::Document::parse(&text).map_err(|e| err(format!("not XML: {e}")))?;
+        Self::from_vtu_text(&text, path)
+    }
+
+    /// As [`Picture::from_vtu`], from the file's text (`path` names it in errors).
+    pub fn from_vtu_text(text: &str, path: &Path) -> Result<Self, RenderError> {
+        let err = |message: String| RenderError::Input {
+            path: path.to_path_buf(),
+            message,
+        };
+        let doc = roxmltree::Document::parse(text).map_err(|e| err(format!("not XML: {e}")))?;
         let array = |parent: &str, name: Option<&str>| -> Result<Vec<f64>, RenderError> {
             let node = doc
                 .descendants()
