@@ -28,35 +28,47 @@ pub(crate) fn reject<T>(field: impl Into<String>, reason: impl Into<String>) -> 
 /// publisher numbers its samples 1, 2, 3, …, so a jump from 7 to 10 means that 8 and 9 were
 /// lost on the way (a reader queue that overflowed, a best-effort network loss). Samples sent
 /// before the first one seen from a publisher are not counted. At most [`Self::MAX_PUBLISHERS`]
-/// publishers are followed; beyond that the one with the smallest key is forgotten.
+/// publishers are followed; beyond that the one heard from longest ago is forgotten.
 #[derive(Debug, Clone)]
 pub struct SequenceGaps<K> {
-    last: std::collections::BTreeMap<K, i64>,
+    /// Per publisher: the last sequence number seen, and when (in samples observed).
+    last: std::collections::BTreeMap<K, (i64, u64)>,
+    observed: u64,
 }
 
 impl<K: Ord> Default for SequenceGaps<K> {
     fn default() -> Self {
         SequenceGaps {
             last: Default::default(),
+            observed: 0,
         }
     }
 }
 
-impl<K: Ord> SequenceGaps<K> {
+impl<K: Ord + Clone> SequenceGaps<K> {
     pub const MAX_PUBLISHERS: usize = 1024;
 
     /// Notes sample `seq` of `publisher` and returns how many of its samples were skipped
     /// since the last one seen. A number at or below the last one (a repeat) skips none.
     pub fn observe(&mut self, publisher: K, seq: i64) -> u64 {
-        if let Some(last) = self.last.get_mut(&publisher) {
+        self.observed += 1;
+        if let Some((last, when)) = self.last.get_mut(&publisher) {
             let skipped = seq.saturating_sub(*last).saturating_sub(1).max(0) as u64;
             *last = (*last).max(seq);
+            *when = self.observed;
             return skipped;
         }
         if self.last.len() >= Self::MAX_PUBLISHERS {
-            self.last.pop_first();
+            let oldest = self
+                .last
+                .iter()
+                .min_by_key(|(_, (_, when))| *when)
+                .map(|(k, _)| k.clone());
+            if let Some(oldest) = oldest {
+                self.last.remove(&oldest);
+            }
         }
-        self.last.insert(publisher, seq);
+        self.last.insert(publisher, (seq, self.observed));
         0
     }
 }
@@ -125,6 +137,20 @@ mod tests {
         assert_eq!(g.observe('a', 8), 0, "an old one");
         assert_eq!(g.observe('b', 3), 1);
         assert_eq!(g.observe('b', i64::MAX), (i64::MAX - 4) as u64);
+    }
+
+    #[test]
+    fn a_full_table_forgets_the_publisher_heard_from_longest_ago() {
+        let mut g = SequenceGaps::default();
+        let n = SequenceGaps::<usize>::MAX_PUBLISHERS;
+        for p in 0..n {
+            g.observe(p, 1);
+        }
+        // Publisher 0 speaks again: it is now the latest heard from, 1 the oldest.
+        assert_eq!(g.observe(0, 2), 0);
+        g.observe(n, 1); // a new one: 1 is forgotten
+        assert_eq!(g.observe(0, 4), 1, "0 is still followed");
+        assert_eq!(g.observe(1, 5), 0, "1 starts over: its gap is not counted");
     }
 
     #[test]

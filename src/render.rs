@@ -150,6 +150,12 @@ impl Picture {
         {
             return Err(err("a position or stress is not finite".into()));
         }
+        if self.colliders.iter().any(|c| {
+            let t = c.pose.translation.vector;
+            !(t.iter().chain(c.scale.iter()).all(|x| x.is_finite()) && c.scale.iter().all(|x| *x > 0.0))
+        }) {
+            return Err(err("a collider's pose or size is not finite and positive".into()));
+        }
         Ok(())
     }
 
@@ -164,7 +170,14 @@ impl Picture {
         if size > MAX_VTU_BYTES {
             return Err(err(format!("{size} bytes; at most {MAX_VTU_BYTES} are read")));
         }
-        let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
+        // Bounded read: a FIFO or device reports no size.
+        let mut text = String::new();
+        let file = std::fs::File::open(path).map_err(|e| err(e.to_string()))?;
+        std::io::Read::read_to_string(&mut std::io::Read::take(file, MAX_VTU_BYTES + 1), &mut text)
+            .map_err(|e| err(e.to_string()))?;
+        if text.len() as u64 > MAX_VTU_BYTES {
+            return Err(err(format!("longer than {MAX_VTU_BYTES} bytes")));
+        }
         Self::from_vtu_text(&text, path)
     }
 
@@ -201,6 +214,9 @@ impl Picture {
             return Err(err("cells other than tetrahedra (VTK type 10)".into()));
         }
         let mut faces: std::collections::BTreeMap<[usize; 3], ([usize; 3], u32)> = Default::default();
+        if connectivity.iter().any(|i| !(*i >= 0.0 && i.fract() == 0.0)) {
+            return Err(err("a connectivity entry is not a point index".into()));
+        }
         for tet in connectivity.chunks_exact(4) {
             let v: Vec<usize> = tet.iter().map(|&i| i as usize).collect();
             if v.iter().any(|&i| i >= positions.len()) {
@@ -351,9 +367,7 @@ fn shade(n: &Vector3<f64>, light: &Vector3<f64>) -> f32 {
 /// The picture as an image.
 pub fn render(p: &Picture, view: &View) -> Result<Pixmap, RenderError> {
     view.check()?;
-    if p.triangles.is_empty() || p.positions.is_empty() {
-        return Err(RenderError::View("nothing to draw".into()));
-    }
+    p.check(Path::new("the picture"))?;
     let (az, el) = (view.azimuth.to_radians(), view.elevation.to_radians());
     // Towards the camera; the screen's right and up.
     let towards = Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());

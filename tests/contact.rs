@@ -496,3 +496,32 @@ fn stress_markers_show_every_collider_and_delete_the_ones_gone() {
     s.step().unwrap();
     assert_eq!(colliders(&mut s).len(), 2);
 }
+
+/// What went wrong: after the last collider went, steps went on reporting the contact points the
+/// last capped step had left out.
+#[test]
+fn left_out_contact_points_are_counted_per_step() {
+    use ductile::config::{Params, Scene};
+    let scene = Scene::from_params(&Params::defaults()).unwrap();
+    let mut s = Session::from_scene(&scene, None, 1e3).unwrap();
+    let mut p = *s.sim().params();
+    p.contact.max_points = 10;
+    s.sim_mut().set_params(p).unwrap();
+    let lid = collider(
+        "lid",
+        SolidPrimitive::BOX,
+        &[1.0, 1.0, 1.0],
+        Vector3::new(0.15, 0.0, 0.525),
+    );
+    s.apply_gripper(&gripper_state(0.0, vec![lid])).unwrap();
+    let (r, _) = s.step().unwrap();
+    assert!(
+        r.springs.len() == 10 && r.contacts_dropped > 0,
+        "{} / {}",
+        r.springs.len(),
+        r.contacts_dropped
+    );
+    s.reset();
+    let (r, _) = s.step().unwrap();
+    assert_eq!((r.springs.len(), r.contacts_dropped), (0, 0));
+}

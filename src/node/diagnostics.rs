@@ -45,8 +45,14 @@ impl Runner {
         let rtf = sim_dt / wall;
         let target = self.settings.real_time_factor;
         let rejected_total: u64 = self.stats.rejected.values().sum();
-        let inputs_total: u64 = self.stats.inputs_lost.iter().chain(&self.stats.inputs_dropped).sum();
-        let inputs_new = inputs_total - self.stats.inputs_reported;
+        // Saturating: a publisher's sequence numbers come from the network.
+        let inputs_total = self
+            .stats
+            .inputs_lost
+            .iter()
+            .chain(&self.stats.inputs_dropped)
+            .fold(0u64, |a, &b| a.saturating_add(b));
+        let inputs_new = inputs_total.saturating_sub(self.stats.inputs_reported);
         let record_failure = self.recording.as_ref().and_then(|r| r.recorder.failure());
         let (level, message) = if let Some(h) = &self.halted {
             (DiagnosticStatus::ERROR, h.clone())

@@ -435,7 +435,10 @@ impl Runner {
         self.stats.step_ms.push(stepped.step_time.as_secs_f64() * 1e3);
         self.stats.steps += 1;
         self.last_energy = stepped.report.energy;
-        self.stats.contacts_dropped += stepped.report.contacts_dropped as u64;
+        self.stats.contacts_dropped = self
+            .stats
+            .contacts_dropped
+            .saturating_add(stepped.report.contacts_dropped as u64);
         if let Some(cg) = stepped.report.cg {
             self.stats.cg_iterations.push(cg.iterations);
             if !cg.converged() {
@@ -558,7 +561,8 @@ impl Runner {
     /// Counts the samples of input `k` (0 force, 1 gripper) lost before this one, and whether
     /// this one is within `input.max_rate` (else it is counted as dropped).
     fn admit(&mut self, k: usize, info: &ros2_client::MessageInfo) -> bool {
-        self.stats.inputs_lost[k] += self.input_gaps[k].observe(info.publisher_gid(), info.sequence_number());
+        let lost = self.input_gaps[k].observe(info.publisher_gid(), info.sequence_number());
+        self.stats.inputs_lost[k] = self.stats.inputs_lost[k].saturating_add(lost);
         self.input_limits[k].set_rate(self.settings.max_input_rate);
         let admitted = self.input_limits[k].admit(Instant::now());
         if admitted {

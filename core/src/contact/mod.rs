@@ -372,6 +372,7 @@ impl Contacts {
         self.loads = vec![ColliderLoad::default(); self.bodies.len()];
         self.springs.clear();
         self.active.clear();
+        self.dropped = 0;
     }
 
     /// Vertex ids changed (fracture): anchors of points no longer on the surface go.
@@ -400,6 +401,7 @@ impl Contacts {
     ) -> &[VertexSpring] {
         self.springs.clear();
         self.active.clear();
+        self.dropped = 0;
         if self.bodies.is_empty() || surface_vertices.is_empty() {
             return &self.springs;
         }
