@@ -8,7 +8,7 @@
 //! target/release/ductile render /tmp/plastic --out plastic.png
 //! ```
 
-use ductile::msgs::{AppliedForce, Duration, GripperState, Header, Point, Time, Vector3};
+use ductile::msgs::{AppliedForce, GripperState};
 use ductile::record::{Recorder, TopicSpec};
 use ductile::topics::NodeTopic;
 
@@ -49,30 +49,8 @@ fn main() {
     )
     .expect("a new bag directory")
     .blocking();
-    let secs = duration.floor();
-    let push = AppliedForce {
-        header: Header {
-            stamp: Time::default(),
-            frame_id: "world".into(),
-        },
-        id: 1,
-        vertex: -1,
-        point: Point {
-            x: point[0],
-            y: point[1],
-            z: point[2],
-        },
-        radius,
-        force: Vector3 {
-            x: force[0],
-            y: force[1],
-            z: force[2],
-        },
-        duration: Duration {
-            sec: secs as i32,
-            nanosec: ((duration - secs) * 1e9).round() as u32,
-        },
-    };
+    let mut push = AppliedForce::new(1, -1, point, radius, force, duration);
+    push.header.frame_id = "world".into();
     rec.record(0, 0, &push).expect("recorded");
     rec.record(1, (until * 1e9).round() as u64, &GripperState::default())
         .expect("recorded");

@@ -90,6 +90,15 @@ impl Time {
 }
 
 impl Duration {
+    /// Whole nanoseconds of `seconds` ≥ 0 (saturating at the `int32` range).
+    pub fn from_seconds(seconds: f64) -> Self {
+        let t = Time::from_seconds(seconds);
+        Duration {
+            sec: t.sec,
+            nanosec: t.nanosec,
+        }
+    }
+
     /// `None` if `nanosec` is not below 1e9 (not a normalised duration).
     pub fn seconds(&self) -> Option<f64> {
         (self.nanosec < 1_000_000_000).then_some(self.sec as f64 + self.nanosec as f64 * 1e-9)
@@ -157,6 +166,30 @@ ros_msg!(
         duration: Duration,
     }
 );
+impl AppliedForce {
+    /// A force `force` [N] in slot `id` on `vertex` (or, with `vertex` −1, on the surface vertices
+    /// within `radius` of `point`), for `duration` [s] (0 = until replaced), in the world frame.
+    pub fn new(id: u32, vertex: i32, point: [f64; 3], radius: f64, force: [f64; 3], duration: f64) -> Self {
+        AppliedForce {
+            header: Header::default(),
+            id,
+            vertex,
+            point: Point {
+                x: point[0],
+                y: point[1],
+                z: point[2],
+            },
+            radius,
+            force: Vector3 {
+                x: force[0],
+                y: force[1],
+                z: force[2],
+            },
+            duration: Duration::from_seconds(duration),
+        }
+    }
+}
+
 ros_msg!(
     /// `ductile_msgs/Collider`: one kinematic shape.
     Collider = "ductile_msgs/Collider" {

@@ -16,27 +16,7 @@ pub fn scene_session(file: &str) -> ductile::session::Session {
 /// A force `f` [N] on the default beam's free end (the surface vertices within `radius` of the
 /// tip face's centre), for `duration` [s] (0 = until replaced).
 pub fn tip_push(f: [f64; 3], radius: f64, duration: f64) -> ductile::msgs::AppliedForce {
-    use ductile::msgs::{AppliedForce, Duration, Point, Vector3 as V};
-    AppliedForce {
-        id: 1,
-        vertex: -1,
-        point: Point {
-            x: 0.3,
-            y: 0.0,
-            z: 0.525,
-        },
-        radius,
-        force: V {
-            x: f[0],
-            y: f[1],
-            z: f[2],
-        },
-        duration: Duration {
-            sec: duration.floor() as i32,
-            nanosec: ((duration - duration.floor()) * 1e9).round() as u32,
-        },
-        ..Default::default()
-    }
+    ductile::msgs::AppliedForce::new(1, -1, [0.3, 0.0, 0.525], radius, f, duration)
 }
 
 /// Centre of the block of `config/grasp_demo.yaml` at rest [m].
