@@ -1,7 +1,7 @@
 //! What an input does to a session, without DDS: force slots, sharing, expiry, rejection.
 
 use ductile::config::{Params, Scene};
-use ductile::msgs::{AppliedForce, Duration, Point, Vector3};
+use ductile::msgs::{AppliedForce, Duration};
 use ductile::session::{ForceChange, Session};
 
 fn session() -> Session {
@@ -13,21 +13,8 @@ fn session() -> Session {
 
 fn push(id: u32, vertex: i32, point: [f64; 3], radius: f64, force: [f64; 3], duration: Duration) -> AppliedForce {
     AppliedForce {
-        id,
-        vertex,
-        point: Point {
-            x: point[0],
-            y: point[1],
-            z: point[2],
-        },
-        radius,
-        force: Vector3 {
-            x: force[0],
-            y: force[1],
-            z: force[2],
-        },
         duration,
-        ..Default::default()
+        ..AppliedForce::new(id, vertex, point, radius, force, 0.0)
     }
 }
 
