@@ -681,13 +681,13 @@ fn a_flood_of_inputs_is_accounted_for_message_by_message() {
     }
     let sending = t0.elapsed().as_secs_f64();
     let count = |v: &std::collections::BTreeMap<String, String>, k: &str| -> u64 { v[k].parse().unwrap() };
-    let (level, v) = wait_until("diagnostics accounting for every message sent", T, || {
+    let v = wait_until("diagnostics accounting for every message sent", T, || {
         drain(&diags).into_iter().rev().find_map(|d| {
-            let (level, v) = diagnostics_of(&d, &node.fqn)?;
+            let (_, v) = diagnostics_of(&d, &node.fqn)?;
             let total = count(&v, "received_applied_force")
                 + count(&v, "dropped_applied_force")
                 + count(&v, "lost_applied_force");
-            (total >= SENT).then_some((level, v))
+            (total >= SENT).then_some(v)
         })
     });
     let (received, dropped, lost) = (
@@ -710,5 +710,4 @@ fn a_flood_of_inputs_is_accounted_for_message_by_message() {
     );
     // Received ones are valid: none rejected.
     assert_eq!(v["rejected_applied_force"], "0");
-    let _ = level;
 }

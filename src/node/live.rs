@@ -59,17 +59,16 @@ impl LiveView {
         self.handle.as_ref().map_or(0, |h| h.port())
     }
 
-    /// Sends `msg` on `io`'s channel, stamped `time_ns` (simulation time), if a client subscribed.
-    pub(super) fn log<T: serde::Serialize>(&self, io: Io, msg: &T, time_ns: u64) {
-        let Some(Some(channel)) = self.channels.get(io as usize) else {
-            return;
-        };
-        if !channel.has_sinks() {
-            return;
-        }
-        if let Ok(bytes) = crate::record::serialize(msg) {
+    /// Whether a client subscribed to `io`'s channel.
+    pub(super) fn wants(&self, io: Io) -> bool {
+        matches!(self.channels.get(io as usize), Some(Some(c)) if c.has_sinks())
+    }
+
+    /// Sends the CDR bytes of a message on `io`'s channel, stamped `time_ns` (simulation time).
+    pub(super) fn log(&self, io: Io, cdr: &[u8], time_ns: u64) {
+        if let Some(Some(channel)) = self.channels.get(io as usize) {
             channel.log_with_meta(
-                &bytes,
+                cdr,
                 foxglove::PartialMetadata {
                     log_time: Some(time_ns),
                 },

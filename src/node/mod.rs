@@ -335,28 +335,35 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
 
 impl Runner {
     /// Records `msg` on `io` at the current simulation time, if that topic is recorded.
+    /// Records `msg` and sends it to the live view's subscribers, serialized once for both.
     fn record<T: serde::Serialize>(&mut self, io: Io, msg: &T) {
         let t = (self.session.time() * 1e9).round() as u64;
-        if let Some(live) = &self.live {
-            live.log(io, msg, t);
+        let live = self.live.as_ref().filter(|l| l.wants(io));
+        let channel = self.recording.as_ref().and_then(|r| r.channels[io as usize]);
+        if live.is_none() && channel.is_none() {
+            return;
         }
-        let Some(rec) = &mut self.recording else { return };
-        let Some(ch) = rec.channels[io as usize] else { return };
-        match rec.recorder.record(ch, t, msg) {
-            Err(e) => tracing::warn!("recording: {e}"),
-            Ok(true) => {}
-            Ok(false) => {
-                if !rec.failure_logged
-                    && let Some(why) = rec.recorder.failure()
-                {
-                    rec.failure_logged = true;
-                    rosout!(
-                        self.node,
-                        LogLevel::Error,
-                        "recording stopped: {why}; what was written replays; the simulation goes on"
-                    );
-                }
-            }
+        let data = match crate::record::serialize(msg) {
+            Ok(d) => d,
+            Err(e) => return tracing::warn!("serializing {}: {e}", io.name()),
+        };
+        if let Some(live) = live {
+            live.log(io, &data, t);
+        }
+        let (Some(rec), Some(ch)) = (&mut self.recording, channel) else {
+            return;
+        };
+        // Not queued: a full queue (counted by the recorder) or a write failure, logged once.
+        if !rec.recorder.record_bytes(ch, t, data)
+            && !rec.failure_logged
+            && let Some(why) = rec.recorder.failure()
+        {
+            rec.failure_logged = true;
+            rosout!(
+                self.node,
+                LogLevel::Error,
+                "recording stopped: {why}; what was written replays; the simulation goes on"
+            );
         }
     }
 
@@ -563,7 +570,6 @@ impl Runner {
     fn admit(&mut self, k: usize, info: &ros2_client::MessageInfo) -> bool {
         let lost = self.input_gaps[k].observe(info.publisher_gid(), info.sequence_number());
         self.stats.inputs_lost[k] = self.stats.inputs_lost[k].saturating_add(lost);
-        self.input_limits[k].set_rate(self.settings.max_input_rate);
         let admitted = self.input_limits[k].admit(Instant::now());
         if admitted {
             self.stats.inputs_taken[k] += 1;

@@ -181,6 +181,9 @@ impl Runner {
             self.halted = None;
         }
         self.settings = settings;
+        for limit in &mut self.input_limits {
+            limit.set_rate(self.settings.max_input_rate);
+        }
         for (name, _) in changes {
             let v = to_ros(p.get(name).expect("just set"));
             if let Err(e) = self.node.set_parameter(name, v) {

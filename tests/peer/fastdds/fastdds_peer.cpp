@@ -69,21 +69,18 @@ public:
     }
 
     // Reliable, volatile, keep-last `depth`: the rmw default for topics and services.
-    template <class PubSub> DataWriter* writer(const std::string& name, int depth = 10) {
-        DataWriterQos q = DATAWRITER_QOS_DEFAULT;
+    template <class Qos> static Qos rmw_default(Qos q, int depth) {
         q.reliability().kind = RELIABLE_RELIABILITY_QOS;
         q.durability().kind = VOLATILE_DURABILITY_QOS;
         q.history().kind = KEEP_LAST_HISTORY_QOS;
         q.history().depth = depth;
-        return pub_->create_datawriter(topic<PubSub>(name), q);
+        return q;
+    }
+    template <class PubSub> DataWriter* writer(const std::string& name, int depth = 10) {
+        return pub_->create_datawriter(topic<PubSub>(name), rmw_default(DATAWRITER_QOS_DEFAULT, depth));
     }
     template <class PubSub> DataReader* reader(const std::string& name, int depth = 10) {
-        DataReaderQos q = DATAREADER_QOS_DEFAULT;
-        q.reliability().kind = RELIABLE_RELIABILITY_QOS;
-        q.durability().kind = VOLATILE_DURABILITY_QOS;
-        q.history().kind = KEEP_LAST_HISTORY_QOS;
-        q.history().depth = depth;
-        return sub_->create_datareader(topic<PubSub>(name), q);
+        return sub_->create_datareader(topic<PubSub>(name), rmw_default(DATAREADER_QOS_DEFAULT, depth));
     }
 
     // The latest sample waiting on `r`, if any.
