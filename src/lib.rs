@@ -4,7 +4,7 @@
 //! parameter file shared by the node and the headless commands; [`session`] turns messages into
 //! inputs of the core and its state into messages, one [`session::Session::tick`] at a time;
 //! [`input`] names an input message and why one was rejected; [`colliders`] converts collider
-//! messages; [`node`] serves it over DDS; [`rosargs`] reads ROS 2 arguments; [`record`] and
+//! messages; [`node`] serves it over DDS; [`rosargs`] reads ROS 2 arguments and [`sros2`] the security environment; [`record`] and
 //! [`replay`] write and replay rosbag2 (MCAP) recordings, under the [`topics`] table; [`vtk`]
 //! writes results for ParaView; [`msgdef`] reads the `.msg` interface definitions of `msg/`
 //! (package `ductile_msgs`).
@@ -27,6 +27,7 @@ pub mod render;
 pub mod replay;
 pub mod rosargs;
 pub mod session;
+pub mod sros2;
 pub mod topics;
 pub mod vtk;
 pub mod yaml;

@@ -1,6 +1,7 @@
 //! The ROS 2 command-line conventions: everything between `--ros-args` and `--` (or the end)
 //! is ROS arguments — `--params-file F`, `-p/--param name:=value`, `-r/--remap from:=to`
-//! (`__node`, `__name`, `__ns` or a topic/service name), `--log-level L`.
+//! (`__node`, `__name`, `__ns` or a topic/service name), `--log-level L`, `-e/--enclave E`
+//! (the SROS2 enclave).
 
 use std::path::PathBuf;
 
@@ -15,6 +16,8 @@ pub struct RosArgs {
     /// Topic and service remaps `(from, to)`.
     pub remaps: Vec<(String, String)>,
     pub log_level: Option<String>,
+    /// The SROS2 enclave (`--enclave /ductile`), an absolute ROS name.
+    pub enclave: Option<String>,
 }
 
 /// A malformed ROS argument.
@@ -105,9 +108,17 @@ pub fn split(args: &[String]) -> Result<(Vec<String>, RosArgs), RosArgsError> {
                 ros.log_level = Some(value(i, a)?);
                 i += 1;
             }
+            "-e" | "--enclave" => {
+                let v = value(i, a)?;
+                if !crate::sros2::valid_enclave(&v) {
+                    return Err(RosArgsError(format!("enclave '{v}' is not an absolute ROS name like /ductile")));
+                }
+                ros.enclave = Some(v);
+                i += 1;
+            }
             other => {
                 return Err(RosArgsError(format!(
-                    "unsupported argument '{other}' (supported: --params-file F, -p name:=value, -r from:=to, --log-level L)"
+                    "unsupported argument '{other}' (supported: --params-file F, -p name:=value, -r from:=to, --log-level L, --enclave E)"
                 )));
             }
         }
@@ -138,6 +149,8 @@ mod tests {
             "__ns:=/lab/",
             "-r",
             "~/mesh:=/viz/mesh",
+            "--enclave",
+            "/lab/ductile",
             "--",
             "extra",
         ]))
@@ -148,6 +161,7 @@ mod tests {
         assert_eq!(ros.node_name.as_deref(), Some("soft"));
         assert_eq!(ros.namespace.as_deref(), Some("/lab"));
         assert_eq!(ros.remaps, vec![("~/mesh".to_string(), "/viz/mesh".to_string())]);
+        assert_eq!(ros.enclave.as_deref(), Some("/lab/ductile"));
     }
 
     #[test]
@@ -157,7 +171,10 @@ mod tests {
             &["--ros-args", "-p", "noequals"],
             &["--ros-args", "-r", "__node:=bad name"],
             &["--ros-args", "-r", "__ns:=/a//b"],
-            &["--ros-args", "--enclave", "/x"],
+            &["--ros-args", "--enclave", "x"],
+            &["--ros-args", "--enclave", "/a/../b"],
+            &["--ros-args", "--enclave"],
+            &["--ros-args", "--security", "/x"],
         ] {
             assert!(split(&s(bad)).is_err(), "{bad:?} should be refused");
         }

@@ -122,6 +122,27 @@ struct Runner {
     input_ready: bool,
 }
 
+/// The DDS context: the domain and, under SROS2, the enclave's security files.
+fn context_options(setup: &NodeSetup) -> anyhow::Result<ContextOptions> {
+    let options = ContextOptions::new().domain_id(setup.domain_id);
+    let Some(security) = &setup.security else {
+        return Ok(options);
+    };
+    #[cfg(feature = "sros2")]
+    {
+        tracing::info!(
+            "SROS2: enclave {} from {} ({})",
+            security.enclave,
+            security.dir.display(),
+            if security.enforce { "Enforce" } else { "Permissive" }
+        );
+        // SROS2 keys are not encrypted; RustDDS ignores the password.
+        Ok(options.enable_security(&security.dir, String::new()))
+    }
+    #[cfg(not(feature = "sros2"))]
+    anyhow::bail!("SROS2 enclave {}: this ductile was built without `--features sros2`", security.enclave)
+}
+
 /// Runs the node until `stop` is set (SIGINT/SIGTERM in the binary).
 pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
     let scene = config::Scene::from_params(&setup.params)?;
@@ -131,7 +152,7 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
     let max_input_rate = settings.max_input_rate;
     session.set_publish_rate(settings.publish_rate);
 
-    let context = Context::with_options(ContextOptions::new().domain_id(setup.domain_id))
+    let context = Context::with_options(context_options(&setup)?)
         .map_err(|e| anyhow::anyhow!("cannot start DDS on domain {}: {e:?}", setup.domain_id))?;
     let node_name = NodeName::new(&setup.namespace, &setup.name)
         .map_err(|e| anyhow::anyhow!("node name '{}' in '{}': {e:?}", setup.name, setup.namespace))?;

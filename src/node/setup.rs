@@ -3,6 +3,7 @@
 
 use crate::config::Params;
 use crate::rosargs::RosArgs;
+use crate::sros2;
 use crate::topics::NodeTopic;
 use ros2_client::QosProfile;
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
@@ -18,6 +19,8 @@ pub struct NodeSetup {
     pub namespace: String,
     pub domain_id: u16,
     pub remaps: Vec<(String, String)>,
+    /// SROS2 security, when the environment turns it on (see [`crate::sros2`]).
+    pub security: Option<crate::sros2::Security>,
 }
 
 /// `ROS_DOMAIN_ID` (unset or empty = 0).
@@ -38,7 +41,8 @@ pub fn domain_id_from_env() -> anyhow::Result<u16> {
 
 impl NodeSetup {
     /// Defaults, the parameter files and `-p` overrides of the ROS arguments, node name and
-    /// namespace remaps, `ROS_DOMAIN_ID`.
+    /// namespace remaps, `ROS_DOMAIN_ID`, and SROS2 security from `ROS_SECURITY_*` and
+    /// `--enclave`.
     pub fn from_ros_args(ros: &RosArgs) -> anyhow::Result<Self> {
         let name = ros.node_name.clone().unwrap_or_else(|| "ductile".into());
         let mut params = Params::defaults();
@@ -58,6 +62,14 @@ impl NodeSetup {
             namespace: ros.namespace.clone().unwrap_or_else(|| "/".into()),
             domain_id: domain_id_from_env()?,
             remaps: ros.remaps.clone(),
+            security: match sros2::decide(&sros2::ProcessEnv, ros.enclave.as_deref())? {
+                sros2::Decision::Off => None,
+                sros2::Decision::On(s) => Some(s),
+                sros2::Decision::Unsecured(warning) => {
+                    tracing::warn!("{warning}");
+                    None
+                }
+            },
         })
     }
 }

@@ -54,6 +54,7 @@ impl TestNode {
             namespace: format!("/{ns}"),
             domain_id: test_domain(),
             remaps,
+            security: None,
         };
         let stop = Arc::new(AtomicBool::new(false));
         let s = Arc::clone(&stop);

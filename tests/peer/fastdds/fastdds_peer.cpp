@@ -4,8 +4,15 @@
 // client's reply-reader GUID as its related sample identity and a reply matched by the
 // related sample identity it carries back.
 //
-// usage: fastdds_peer <domain> <node fully qualified name>   (the node already running, with
-// gravity off; see scripts/test). Exits 0 when every check passes; prints FAIL: and exits 1 else.
+// usage: fastdds_peer <domain> <node fully qualified name> [--security DIR] [--expect-silence S]
+// (the node already running, with gravity off and publish_rate 100; see tests/peer/fastdds_peer.sh).
+// Exits 0 when every check passes; prints FAIL: and exits 1 else.
+//
+// --security DIR: runs under DDS Security from the SROS2 enclave directory DIR (identity_ca.cert.pem,
+// cert.pem, key.pem, permissions_ca.cert.pem, governance.p7s, permissions.p7s), with the built-in
+// plugins as rmw_fastrtps_cpp configures them.
+// --expect-silence S: instead of the checks below, expects to get nothing from a secured node for
+// S seconds: no mesh, no match of its endpoints, no reply to a set_parameters of publish_rate.
 //
 //   1. reads ~/mesh (304 vertices of the built-in beam) and /diagnostics (the node's status),
 //   2. pushes the free end with an AppliedForce along +y and sees the mesh move that way,
@@ -57,8 +64,22 @@ static void wait_for(const std::string& what, const std::function<bool()>& ready
 
 class Peer {
 public:
-    Peer(int domain, std::string fqn) : fqn_(std::move(fqn)) {
-        dp_ = DomainParticipantFactory::get_instance()->create_participant(domain, PARTICIPANT_QOS_DEFAULT);
+    Peer(int domain, std::string fqn, const std::string& security) : fqn_(std::move(fqn)) {
+        DomainParticipantQos qos = PARTICIPANT_QOS_DEFAULT;
+        if (!security.empty()) {
+            auto& p = qos.properties().properties();
+            auto file = [&](const char* name) { return "file://" + security + "/" + name; };
+            p.emplace_back("dds.sec.auth.plugin", "builtin.PKI-DH");
+            p.emplace_back("dds.sec.auth.builtin.PKI-DH.identity_ca", file("identity_ca.cert.pem"));
+            p.emplace_back("dds.sec.auth.builtin.PKI-DH.identity_certificate", file("cert.pem"));
+            p.emplace_back("dds.sec.auth.builtin.PKI-DH.private_key", file("key.pem"));
+            p.emplace_back("dds.sec.access.plugin", "builtin.Access-Permissions");
+            p.emplace_back("dds.sec.access.builtin.Access-Permissions.permissions_ca", file("permissions_ca.cert.pem"));
+            p.emplace_back("dds.sec.access.builtin.Access-Permissions.governance", file("governance.p7s"));
+            p.emplace_back("dds.sec.access.builtin.Access-Permissions.permissions", file("permissions.p7s"));
+            p.emplace_back("dds.sec.crypto.plugin", "builtin.AES-GCM-GMAC");
+        }
+        dp_ = DomainParticipantFactory::get_instance()->create_participant(domain, qos);
         if (!dp_) fail("no participant");
         pub_ = dp_->create_publisher(PUBLISHER_QOS_DEFAULT);
         sub_ = dp_->create_subscriber(SUBSCRIBER_QOS_DEFAULT);
@@ -122,6 +143,25 @@ public:
         return reply;
     }
 
+    // Writes a set_parameters request without waiting for the service to match; true when a reply
+    // to it (or any reply) arrives within `seconds`.
+    bool set_parameters_answered(rcl_srv::SetParameters_Request_& request, double seconds) {
+        auto* requests = writer<rcl_srv::SetParameters_Request_PubSubType>("rq" + fqn_ + "/set_parametersRequest");
+        auto* replies = reader<rcl_srv::SetParameters_Response_PubSubType>("rr" + fqn_ + "/set_parametersReply");
+        eprosima::fastrtps::rtps::WriteParams params;
+        params.related_sample_identity().writer_guid() = replies->guid();
+        auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+        while (std::chrono::steady_clock::now() < end) {
+            requests->write(&request, params);
+            rcl_srv::SetParameters_Response_ m;
+            SampleInfo info;
+            while (replies->take_next_sample(&m, &info) == ReturnCode_t::RETCODE_OK)
+                if (info.valid_data) return true;
+            std::this_thread::sleep_for(std::chrono::milliseconds(100));
+        }
+        return false;
+    }
+
     const std::string fqn_;
 
 private:
@@ -170,9 +210,37 @@ static rcl::Parameter_ double_parameter(const std::string& name, double value) {
     return p;
 }
 
+// Expects nothing from the node for `seconds`: no mesh, no matched endpoint, no reply (the node is
+// secured and this peer is not let in).
+static int expect_silence(Peer& peer, double seconds) {
+    const std::string& fqn = peer.fqn_;
+    auto* meshes = peer.reader<ductile::DeformedMesh_PubSubType>("rt" + fqn + "/mesh", 1);
+    rcl_srv::SetParameters_Request_ rate;
+    rate.parameters().push_back(double_parameter("publish_rate", 7.0));
+    if (peer.set_parameters_answered(rate, seconds)) fail("a set_parameters reply reached a peer that should be shut out");
+    ductile::DeformedMesh_ m;
+    if (peer.take_last(meshes, m)) fail("a mesh reached a peer that should be shut out");
+    SubscriptionMatchedStatus matched;
+    meshes->get_subscription_matched_status(matched);
+    if (matched.total_count != 0) fail("the node's mesh writer matched a peer that should be shut out");
+    std::printf("fastdds peer: shut out as expected: no mesh, no match, no reply to set_parameters in %.0f s\n", seconds);
+    return 0;
+}
+
 int main(int argc, char** argv) {
-    if (argc != 3) fail("usage: fastdds_peer <domain> <node fully qualified name>");
-    Peer peer(std::atoi(argv[1]), argv[2]);
+    const char* usage = "usage: fastdds_peer <domain> <node fully qualified name> [--security DIR] [--expect-silence S]";
+    if (argc < 3) fail(usage);
+    std::string security;
+    double silence = 0.0;
+    for (int i = 3; i < argc; i += 2) {
+        std::string flag = argv[i];
+        if (i + 1 >= argc) fail(usage);
+        if (flag == "--security") security = argv[i + 1];
+        else if (flag == "--expect-silence") silence = std::atof(argv[i + 1]);
+        else fail(usage);
+    }
+    Peer peer(std::atoi(argv[1]), argv[2], security);
+    if (silence > 0.0) return expect_silence(peer, silence);
     const std::string& fqn = peer.fqn_;
 
     // 1. The mesh and the node's status.
@@ -214,7 +282,14 @@ int main(int argc, char** argv) {
         return moved > 1e-4;
     });
 
-    // 3. Parameters: a reply of 200 results (larger than one fragment), then a set and a get.
+    // 3. Parameters: publish_rate still as the node started (no shut-out peer set it), a reply of
+    // 200 results (larger than one fragment), then a set and a get.
+    rcl_srv::GetParameters_Request_ initial;
+    initial.names({"publish_rate"});
+    auto started = peer.call<rcl_srv::GetParameters_Request_PubSubType, rcl_srv::GetParameters_Response_PubSubType,
+                             rcl_srv::GetParameters_Request_, rcl_srv::GetParameters_Response_>("get_parameters", initial);
+    if (started.values().size() != 1 || started.values()[0].double_value() != 100.0)
+        fail("publish_rate is not the 100 Hz the node started with");
     rcl_srv::SetParameters_Request_ unknown;
     for (int i = 0; i < 200; ++i)
         unknown.parameters().push_back(double_parameter("no_such_parameter_" + std::to_string(i), 1.0));
