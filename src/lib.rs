@@ -46,4 +46,18 @@ pub const BENIGN_LOG_EVENTS: &[(&str, &str)] = &[
     // Without a sourced ROS 2 environment there is no distribution to compare with (a sourced
     // one of another distribution is still reported, at error level).
     ("ros2_client::distributions", "ROS_DISTRO is not set"),
+    // Under SROS2, the endpoints of a peer are matched before their keys arrive: the first
+    // samples to and from it cannot be encoded yet, and keys that come before the endpoint are
+    // kept and set when it is matched. Reliable delivery resends what was not encoded.
+    ("rustdds::security::security_plugins", "Could not find a remote EndpointCryptoHandle for the"),
+    (
+        "rustdds::rtps::writer",
+        "Failed to send message to readers. Encoding failed: SecurityError { msg: \"Could not find a remote EndpointCryptoHandle for the",
+    ),
+    (
+        "rustdds::rtps::reader",
+        "Failed to send message to writers. Encoding failed: SecurityError { msg: \"Could not find a remote EndpointCryptoHandle for the",
+    ),
+    ("rustdds::discovery::secure_discovery", "Failed to set remote writer GUID"),
+    ("rustdds::discovery::secure_discovery", "Failed to set remote reader GUID"),
 ];
