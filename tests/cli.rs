@@ -125,31 +125,35 @@ fn unstable_explicit_run_stops_with_the_reason_and_keeps_its_frames() {
 #[cfg(feature = "ros")]
 #[test]
 fn the_node_refuses_bad_arguments_with_a_reason() {
-    let cases: [(&[&str], Option<&str>, &str); 5] = [
-        (
-            &["--ros-args", "-p", "material.density:=-5.0"],
-            None,
-            "material.density",
-        ),
+    let enforce = [("ROS_SECURITY_ENABLE", "true"), ("ROS_SECURITY_STRATEGY", "Enforce")];
+    let no_keystore = [enforce[0], enforce[1], ("ROS_SECURITY_KEYSTORE", "/nonexistent/keystore")];
+    let cases: [(&[&str], &[(&str, &str)], &str); 8] = [
+        (&["--ros-args", "-p", "material.density:=-5.0"], &[], "material.density"),
         (
             &["--ros-args", "-p", "materials.density:=5.0"],
-            None,
+            &[],
             "did you mean 'material.density'",
         ),
         (
-            &["--ros-args", "--enclave", "/x"],
-            None,
-            "unsupported argument '--enclave'",
+            &["--ros-args", "--security", "/x"],
+            &[],
+            "unsupported argument '--security'",
         ),
-        (&["--ros-args", "-r", "__ns:=/bad//ns"], None, "namespace"),
-        (&[], Some("999"), "ROS_DOMAIN_ID"),
+        (&["--ros-args", "--enclave", "ductile"], &[], "enclave 'ductile' is not an absolute ROS name"),
+        (&["--ros-args", "-r", "__ns:=/bad//ns"], &[], "namespace"),
+        (&[], &[("ROS_DOMAIN_ID", "999")], "ROS_DOMAIN_ID"),
+        // SROS2 with ROS_SECURITY_STRATEGY=Enforce refuses to run without its security files.
+        (&["--ros-args", "--enclave", "/ductile"], &enforce, "ROS_SECURITY_KEYSTORE is not set"),
+        (
+            &["--ros-args", "--enclave", "/ductile"],
+            &no_keystore,
+            "no enclave '/ductile' in the keystore: /nonexistent/keystore/enclaves/ductile is not a directory",
+        ),
     ];
-    for (args, domain, expected) in cases {
+    for (args, env, expected) in cases {
         let mut cmd = ductile();
         cmd.args(args).current_dir(env!("CARGO_MANIFEST_DIR"));
-        if let Some(d) = domain {
-            cmd.env("ROS_DOMAIN_ID", d);
-        }
+        cmd.envs(env.iter().copied());
         let o = cmd.output().unwrap();
         let stderr = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{args:?}: {stderr}");

@@ -47,9 +47,12 @@ namespace rcl = rcl_interfaces::msg::dds_;
 namespace rcl_srv = rcl_interfaces::srv::dds_;
 namespace std_srv = std_srvs::srv::dds_;
 
+// Ends at once: std::exit would run static destructors under the running DDS threads.
 [[noreturn]] static void fail(const std::string& what) {
     std::fprintf(stderr, "FAIL: %s\n", what.c_str());
-    std::exit(1);
+    std::fflush(stderr);
+    std::fflush(stdout);
+    std::_Exit(1);
 }
 
 // Polls `ready` every 5 ms until it returns true or `seconds` pass.
