@@ -60,4 +60,7 @@ pub const BENIGN_LOG_EVENTS: &[(&str, &str)] = &[
     ),
     ("rustdds::discovery::secure_discovery", "Failed to set remote writer GUID"),
     ("rustdds::discovery::secure_discovery", "Failed to set remote reader GUID"),
+    // Under SROS2, a participant without security sent a submessage to one of the node's
+    // protected endpoints: it is dropped, as it should be (the refusal is the point).
+    ("rustdds::rtps::message_receiver", "No reader with unprotected submessages found for the"),
 ];
