@@ -49,7 +49,10 @@ pub const BENIGN_LOG_EVENTS: &[(&str, &str)] = &[
     // Under SROS2, the endpoints of a peer are matched before their keys arrive: the first
     // samples to and from it cannot be encoded yet, and keys that come before the endpoint are
     // kept and set when it is matched. Reliable delivery resends what was not encoded.
-    ("rustdds::security::security_plugins", "Could not find a remote EndpointCryptoHandle for the"),
+    (
+        "rustdds::security::security_plugins",
+        "Could not find a remote EndpointCryptoHandle for the",
+    ),
     (
         "rustdds::rtps::writer",
         "Failed to send message to readers. Encoding failed: SecurityError { msg: \"Could not find a remote EndpointCryptoHandle for the",
@@ -58,9 +61,18 @@ pub const BENIGN_LOG_EVENTS: &[(&str, &str)] = &[
         "rustdds::rtps::reader",
         "Failed to send message to writers. Encoding failed: SecurityError { msg: \"Could not find a remote EndpointCryptoHandle for the",
     ),
-    ("rustdds::discovery::secure_discovery", "Failed to set remote writer GUID"),
-    ("rustdds::discovery::secure_discovery", "Failed to set remote reader GUID"),
+    (
+        "rustdds::discovery::secure_discovery",
+        "Failed to set remote writer GUID",
+    ),
+    (
+        "rustdds::discovery::secure_discovery",
+        "Failed to set remote reader GUID",
+    ),
     // Under SROS2, a participant without security sent a submessage to one of the node's
     // protected endpoints: it is dropped, as it should be (the refusal is the point).
-    ("rustdds::rtps::message_receiver", "No reader with unprotected submessages found for the"),
+    (
+        "rustdds::rtps::message_receiver",
+        "No reader with unprotected submessages found for the",
+    ),
 ];

@@ -111,7 +111,9 @@ pub fn split(args: &[String]) -> Result<(Vec<String>, RosArgs), RosArgsError> {
             "-e" | "--enclave" => {
                 let v = value(i, a)?;
                 if !crate::sros2::valid_enclave(&v) {
-                    return Err(RosArgsError(format!("enclave '{v}' is not an absolute ROS name like /ductile")));
+                    return Err(RosArgsError(format!(
+                        "enclave '{v}' is not an absolute ROS name like /ductile"
+                    )));
                 }
                 ros.enclave = Some(v);
                 i += 1;

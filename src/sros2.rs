@@ -108,9 +108,7 @@ pub fn decide(env: &dyn Env, enclave_arg: Option<&str>) -> anyhow::Result<Decisi
         return unusable(format!("{} lacks {}", dir.display(), missing.join(", ")));
     }
     if !cfg!(feature = "sros2") {
-        return unusable(
-            "this ductile was built without SROS2 support (build it with `--features sros2`)".into(),
-        );
+        return unusable("this ductile was built without SROS2 support (build it with `--features sros2`)".into());
     }
     Ok(Decision::On(Security { enclave, dir, enforce }))
 }
@@ -120,7 +118,12 @@ fn missing_files(dir: &Path) -> Vec<&'static str> {
     ENCLAVE_FILES
         .iter()
         .copied()
-        .filter(|f| std::fs::File::open(dir.join(f)).and_then(|h| h.metadata()).map(|m| !m.is_file()).unwrap_or(true))
+        .filter(|f| {
+            std::fs::File::open(dir.join(f))
+                .and_then(|h| h.metadata())
+                .map(|m| !m.is_file())
+                .unwrap_or(true)
+        })
         .collect()
 }
 
@@ -162,7 +165,11 @@ mod tests {
     fn finds_the_enclave_from_the_argument_or_the_override() {
         let ks = keystore(&[]);
         let k = ks.path().to_str().unwrap();
-        let base = [("ROS_SECURITY_ENABLE", "true"), ("ROS_SECURITY_STRATEGY", "Enforce"), ("ROS_SECURITY_KEYSTORE", k)];
+        let base = [
+            ("ROS_SECURITY_ENABLE", "true"),
+            ("ROS_SECURITY_STRATEGY", "Enforce"),
+            ("ROS_SECURITY_KEYSTORE", k),
+        ];
         let d = decide(&vars(&base), Some("/lab/ductile"));
         if cfg!(feature = "sros2") {
             let Decision::On(s) = d.unwrap() else { panic!("not on") };
@@ -171,7 +178,9 @@ mod tests {
             assert!(s.enforce);
             let mut over = base.to_vec();
             over.push(("ROS_SECURITY_ENCLAVE_OVERRIDE", "/lab/ductile"));
-            let Decision::On(s) = decide(&vars(&over), Some("/elsewhere")).unwrap() else { panic!("not on") };
+            let Decision::On(s) = decide(&vars(&over), Some("/elsewhere")).unwrap() else {
+                panic!("not on")
+            };
             assert_eq!(s.enclave, "/lab/ductile");
         } else {
             let e = d.unwrap_err().to_string();
@@ -194,7 +203,9 @@ mod tests {
             if let Some(k) = keystore {
                 v.push(("ROS_SECURITY_KEYSTORE", k));
             }
-            let Decision::Unsecured(w) = decide(&vars(&v), enclave).unwrap() else { panic!("{expect}") };
+            let Decision::Unsecured(w) = decide(&vars(&v), enclave).unwrap() else {
+                panic!("{expect}")
+            };
             assert!(w.contains(expect) && w.contains("WITHOUT security"), "{w}");
             v.push(("ROS_SECURITY_STRATEGY", "Enforce"));
             let e = decide(&vars(&v), enclave).unwrap_err().to_string();

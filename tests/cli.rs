@@ -126,8 +126,14 @@ fn unstable_explicit_run_stops_with_the_reason_and_keeps_its_frames() {
 #[test]
 fn the_node_refuses_bad_arguments_with_a_reason() {
     let enforce = [("ROS_SECURITY_ENABLE", "true"), ("ROS_SECURITY_STRATEGY", "Enforce")];
-    let no_keystore = [enforce[0], enforce[1], ("ROS_SECURITY_KEYSTORE", "/nonexistent/keystore")];
-    let cases: [(&[&str], &[(&str, &str)], &str); 8] = [
+    let no_keystore = [
+        enforce[0],
+        enforce[1],
+        ("ROS_SECURITY_KEYSTORE", "/nonexistent/keystore"),
+    ];
+    // (arguments, environment, expected in the error)
+    type Case<'a> = (&'a [&'a str], &'a [(&'a str, &'a str)], &'a str);
+    let cases: [Case; 8] = [
         (&["--ros-args", "-p", "material.density:=-5.0"], &[], "material.density"),
         (
             &["--ros-args", "-p", "materials.density:=5.0"],
@@ -139,11 +145,19 @@ fn the_node_refuses_bad_arguments_with_a_reason() {
             &[],
             "unsupported argument '--security'",
         ),
-        (&["--ros-args", "--enclave", "ductile"], &[], "enclave 'ductile' is not an absolute ROS name"),
+        (
+            &["--ros-args", "--enclave", "ductile"],
+            &[],
+            "enclave 'ductile' is not an absolute ROS name",
+        ),
         (&["--ros-args", "-r", "__ns:=/bad//ns"], &[], "namespace"),
         (&[], &[("ROS_DOMAIN_ID", "999")], "ROS_DOMAIN_ID"),
         // SROS2 with ROS_SECURITY_STRATEGY=Enforce refuses to run without its security files.
-        (&["--ros-args", "--enclave", "/ductile"], &enforce, "ROS_SECURITY_KEYSTORE is not set"),
+        (
+            &["--ros-args", "--enclave", "/ductile"],
+            &enforce,
+            "ROS_SECURITY_KEYSTORE is not set",
+        ),
         (
             &["--ros-args", "--enclave", "/ductile"],
             &no_keystore,

@@ -140,7 +140,10 @@ fn context_options(setup: &NodeSetup) -> anyhow::Result<ContextOptions> {
         Ok(options.enable_security(&security.dir, String::new()))
     }
     #[cfg(not(feature = "sros2"))]
-    anyhow::bail!("SROS2 enclave {}: this ductile was built without `--features sros2`", security.enclave)
+    anyhow::bail!(
+        "SROS2 enclave {}: this ductile was built without `--features sros2`",
+        security.enclave
+    )
 }
 
 /// Runs the node until `stop` is set (SIGINT/SIGTERM in the binary).
