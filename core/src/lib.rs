@@ -45,6 +45,8 @@ mod solver;
 mod sparse;
 mod spring;
 mod stress;
+pub mod surface;
+mod surfaceio;
 pub mod topology;
 
 pub use body::step::{Energy, Stage, StepInput, StepReport};
@@ -63,6 +65,7 @@ pub use plasticity::{Plasticity, from_voigt, to_voigt};
 pub use solver::{CgOutcome, CgParams, CgStop, DirectError};
 pub use spring::VertexSpring;
 pub use stress::{TetStress, von_mises};
+pub use surfaceio::{MAX_SURFACE_BYTES, is_surface_file, load_surface};
 
 /// Sparse matrices and solvers, for tests and tools that work on the assembled operator.
 pub mod linalg {

@@ -120,6 +120,38 @@ impl TetMesh {
         {
             return Err(bad);
         }
+        Self::grid(
+            origin,
+            Vector3::from_fn(|a, _| size[a] / cells[a] as f64),
+            cells,
+            |_, _, _| true,
+        )
+    }
+
+    /// The cells `(i, j, k)` of the `n[0] × n[1] × n[2]` grid of cubes of edge `cell` from
+    /// `origin` for which `keep` holds, each split into 6 tets as [`Self::generate_box`] splits
+    /// them; grid vertices of no kept cell are left out.
+    pub fn generate_cells(
+        origin: Vector3<f64>,
+        cell: f64,
+        n: [usize; 3],
+        keep: impl Fn(usize, usize, usize) -> bool,
+    ) -> Result<Self, MeshError> {
+        if n.contains(&0) || !(cell.is_finite() && cell > 0.0) || !origin.iter().all(|o| o.is_finite()) {
+            return Err(MeshError::BadBox {
+                size: [cell * n[0] as f64, cell * n[1] as f64, cell * n[2] as f64],
+                cells: n,
+            });
+        }
+        Self::grid(origin, Vector3::repeat(cell), n, keep)
+    }
+
+    fn grid(
+        origin: Vector3<f64>,
+        step: Vector3<f64>,
+        cells: [usize; 3],
+        keep: impl Fn(usize, usize, usize) -> bool,
+    ) -> Result<Self, MeshError> {
         // Number along the axis with the most cells last (slowest): for a beam the vertex graph
         // then has a narrow band, which keeps each stiffness row's neighbours and incident tets
         // close in memory.
@@ -133,7 +165,7 @@ impl TetMesh {
                 for s0 in 0..=n[order[0]] {
                     let mut p = [0usize; 3];
                     (p[order[0]], p[order[1]], p[order[2]]) = (s0, s1, s2);
-                    vertices.push(origin + Vector3::from_fn(|a, _| size[a] * p[a] as f64 / n[a] as f64));
+                    vertices.push(origin + Vector3::from_fn(|a, _| step[a] * p[a] as f64));
                 }
             }
         }
@@ -145,6 +177,9 @@ impl TetMesh {
                 for s0 in 0..n[order[0]] {
                     let mut base = [0usize; 3];
                     (base[order[0]], base[order[1]], base[order[2]]) = (s0, s1, s2);
+                    if !keep(base[0], base[1], base[2]) {
+                        continue;
+                    }
                     let flip = base.map(|b| b % 2);
                     let corner = |l: [usize; 3]| idx([0, 1, 2].map(|a| base[a] + (l[a] ^ flip[a])));
                     for perm in PERMS {
@@ -163,7 +198,26 @@ impl TetMesh {
                 }
             }
         }
-        Self::new(vertices, tets)
+        // Leave out the vertices of no kept cell, keeping the order of the others.
+        let mut used = vec![false; vertices.len()];
+        for t in &tets {
+            for &v in t {
+                used[v] = true;
+            }
+        }
+        if used.iter().all(|&u| u) {
+            return Self::new(vertices, tets);
+        }
+        let mut renumber = vec![usize::MAX; vertices.len()];
+        let mut kept = Vec::with_capacity(vertices.len());
+        for (i, v) in vertices.into_iter().enumerate() {
+            if used[i] {
+                renumber[i] = kept.len();
+                kept.push(v);
+            }
+        }
+        let tets = tets.into_iter().map(|t| t.map(|v| renumber[v])).collect();
+        Self::new(kept, tets)
     }
 
     pub fn vertices(&self) -> &[Vector3<f64>] {
