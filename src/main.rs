@@ -124,7 +124,10 @@ fn build(scene: &SceneArgs) -> Result<Simulation> {
     let params = load_params(scene.params_file.as_deref(), &scene.param, "ductile")?;
     let sc = Scene::from_params(&params)?;
     let dir = scene.params_file.as_deref().and_then(Path::parent);
-    let (mesh, fixed) = sc.build_mesh(dir)?;
+    let ductile::config::BuiltMesh { mesh, fixed, surface } = sc.build_mesh(dir)?;
+    if let Some(s) = &surface {
+        eprintln!("{}", s.summary());
+    }
     eprintln!(
         "mesh: {} vertices, {} tets, {} fixed; model {}, integrator {}, h = {} s",
         mesh.num_vertices(),

@@ -37,10 +37,13 @@ pub enum NodeTopic {
     Contacts,
     Diagnostics,
     Clock,
+    /// The user's surface, when the body was meshed from one (last: older bags number the
+    /// others as before).
+    Surface,
 }
 
 impl NodeTopic {
-    pub const ALL: [NodeTopic; 8] = [
+    pub const ALL: [NodeTopic; 9] = [
         NodeTopic::Force,
         NodeTopic::Gripper,
         NodeTopic::Mesh,
@@ -49,6 +52,7 @@ impl NodeTopic {
         NodeTopic::Contacts,
         NodeTopic::Diagnostics,
         NodeTopic::Clock,
+        NodeTopic::Surface,
     ];
 
     /// `~/name` (relative to the node) or `/name`.
@@ -62,6 +66,7 @@ impl NodeTopic {
             NodeTopic::Contacts => "~/contacts",
             NodeTopic::Diagnostics => "/diagnostics",
             NodeTopic::Clock => "/clock",
+            NodeTopic::Surface => "~/surface",
         }
     }
 
@@ -70,7 +75,7 @@ impl NodeTopic {
         match self {
             NodeTopic::Force => "ductile_msgs/msg/AppliedForce",
             NodeTopic::Gripper => "ductile_msgs/msg/GripperState",
-            NodeTopic::Mesh => "ductile_msgs/msg/DeformedMesh",
+            NodeTopic::Mesh | NodeTopic::Surface => "ductile_msgs/msg/DeformedMesh",
             NodeTopic::Markers => "visualization_msgs/msg/MarkerArray",
             NodeTopic::Fracture => "ductile_msgs/msg/FractureEvent",
             NodeTopic::Contacts => "ductile_msgs/msg/ContactState",
@@ -89,7 +94,7 @@ impl NodeTopic {
         let (reliable, transient_local, depth) = match self {
             NodeTopic::Force => (true, false, 1000),
             NodeTopic::Gripper => (true, false, 10),
-            NodeTopic::Mesh | NodeTopic::Markers => (true, false, 1),
+            NodeTopic::Mesh | NodeTopic::Markers | NodeTopic::Surface => (true, false, 1),
             NodeTopic::Fracture => (true, true, 100),
             NodeTopic::Contacts | NodeTopic::Diagnostics => (true, false, 10),
             NodeTopic::Clock => (false, false, 1),

@@ -14,7 +14,8 @@ fn the_declared_defaults_build_the_scene() {
     assert_eq!(scene.world_frame, "world");
     assert_eq!(scene.sim.model, ModelKind::Corotated);
     assert_eq!(scene.sim.integrator, Integrator::ImplicitEuler);
-    let (mesh, fixed) = scene.build_mesh(None).unwrap();
+    let built = scene.build_mesh(None).unwrap();
+    let (mesh, fixed) = (built.mesh, built.fixed);
     assert_eq!(mesh.num_tets(), 6 * 18 * 3 * 3);
     // The clamp box holds exactly the x = 0 face: 4 × 4 vertices.
     assert_eq!(fixed.len(), 16);

@@ -5,7 +5,7 @@
 mod scene;
 mod table;
 
-pub use scene::{MeshSpec, Scene, sim_params, static_colliders};
+pub use scene::{AUTO_CELLS_ACROSS, BuiltMesh, EmbeddedSurface, MeshSpec, Scene, sim_params, static_colliders};
 pub use table::{Init, Kind, PARAMS, ParamSpec, Target, default_text, markdown_table, number_text};
 
 use nalgebra::Vector3;

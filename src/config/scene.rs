@@ -5,9 +5,10 @@ use super::{ConfigError, Params};
 use crate::msgs::{self, Point, Pose, Quaternion, SolidPrimitive};
 use ductile_core::{
     CgParams, Collider, ContactParams, Fracture, Integrator, LoadedMesh, Material, ModelKind, NewtonParams, Plasticity,
-    Rayleigh, ShapeKind, SimParams, TetMesh, load_mesh,
+    Rayleigh, ShapeKind, SimParams, TetMesh, is_surface_file, load_mesh, load_surface,
+    surface::{Embedding, Surface, voxelize},
 };
-use nalgebra::Vector3;
+use nalgebra::{Quaternion as NaQuaternion, UnitQuaternion, Vector3};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -25,7 +26,62 @@ pub struct MeshSpec {
     pub fixed_box: Option<(Vector3<f64>, Vector3<f64>)>,
     /// Most tets the body may have (a generated box is refused before it is allocated).
     pub max_tets: usize,
+    /// Grid cell edge for a surface file [m] (0 = automatic).
+    pub resolution: f64,
+    /// Placement of a loaded mesh: `x ↦ orientation · (scale x) + position`.
+    pub position: Vector3<f64>,
+    pub orientation: UnitQuaternion<f64>,
 }
+
+/// A user's surface, placed in the world, with the embedding that carries it on the body.
+#[derive(Debug, Clone)]
+pub struct EmbeddedSurface {
+    pub surface: Surface,
+    pub embedding: Embedding,
+    /// Edges of the surface used by one triangle (0 for a closed surface).
+    pub open_edges: usize,
+    /// The grid cell edge used [m], and the small pieces dropped (count, volume [m³]).
+    pub cell: f64,
+    pub crumbs: usize,
+    pub crumb_volume: f64,
+}
+
+impl EmbeddedSurface {
+    /// What became of the surface: its size, the grid, and what a user should know of it
+    /// (open edges, dropped pieces).
+    pub fn summary(&self) -> String {
+        let mut text = format!(
+            "surface: {} vertices, {} triangles, meshed on {:.4} m cells",
+            self.surface.vertices().len(),
+            self.surface.triangles().len(),
+            self.cell
+        );
+        if self.open_edges > 0 {
+            text += &format!(
+                "; warning: {} open edges (not watertight: holes are filled by the winding number)",
+                self.open_edges
+            );
+        }
+        if self.crumbs > 0 {
+            text += &format!(
+                "; warning: {} small pieces dropped ({:.3e} m³, joined to the body by an edge or a corner at most)",
+                self.crumbs, self.crumb_volume
+            );
+        }
+        text
+    }
+}
+
+/// The body: its tet mesh, its fixed vertices (ascending) and, for a surface file, the surface.
+#[derive(Debug, Clone)]
+pub struct BuiltMesh {
+    pub mesh: TetMesh,
+    pub fixed: Vec<usize>,
+    pub surface: Option<EmbeddedSurface>,
+}
+
+/// Cells across the longest extent of a surface when `mesh.resolution` is 0.
+pub const AUTO_CELLS_ACROSS: f64 = 20.0;
 
 /// A complete scene: world frame, mesh and simulation parameters.
 #[derive(Debug, Clone, PartialEq)]
@@ -211,6 +267,14 @@ impl Scene {
                 });
             }
         };
+        let q = p.f64s("mesh.orientation")?;
+        let quaternion = NaQuaternion::new(q[3], q[0], q[1], q[2]);
+        if (quaternion.norm() - 1.0).abs() > 1e-3 {
+            return Err(ConfigError::Invalid {
+                key: "mesh.orientation".into(),
+                message: format!("{q:?} is not a unit quaternion [qx, qy, qz, qw] (length {})", quaternion.norm()),
+            });
+        }
         Ok(Scene {
             world_frame: p.string("world_frame")?.to_string(),
             mesh: MeshSpec {
@@ -222,6 +286,9 @@ impl Scene {
                 max_tets: p.i64("mesh.max_tets")? as usize,
                 fixed_group: p.string("mesh.fixed_group")?.to_string(),
                 fixed_box,
+                resolution: p.f64("mesh.resolution")?,
+                position: p.vec3("mesh.position")?,
+                orientation: UnitQuaternion::from_quaternion(quaternion),
             },
             sim: sim_params(p)?,
             static_colliders: static_colliders(p)?,
@@ -230,8 +297,10 @@ impl Scene {
 
     /// Loads or generates the mesh and collects the fixed vertices (group ∪ box, ascending).
     /// A relative `mesh.file` is looked up in the working directory, then beside `params_dir`.
-    pub fn build_mesh(&self, params_dir: Option<&Path>) -> Result<(TetMesh, Vec<usize>), ConfigError> {
+    pub fn build_mesh(&self, params_dir: Option<&Path>) -> Result<BuiltMesh, ConfigError> {
         let m = &self.mesh;
+        let place = |x: &Vector3<f64>| m.orientation * (x * m.scale) + m.position;
+        let mut surface = None;
         let loaded = if m.file.is_empty() {
             let tets = 6 * m.box_cells.iter().product::<usize>();
             if tets > m.max_tets {
@@ -261,6 +330,14 @@ impl Scene {
             {
                 path = dir.join(&path);
             }
+            if is_surface_file(&path) {
+                let (mesh, embedded) = self.mesh_surface(&path)?;
+                surface = Some(embedded);
+                LoadedMesh {
+                    mesh,
+                    groups: BTreeMap::new(),
+                }
+            } else {
             let mut l = load_mesh(&path)?;
             if l.mesh.num_tets() > m.max_tets {
                 return Err(ConfigError::Invalid {
@@ -273,13 +350,15 @@ impl Scene {
                     ),
                 });
             }
-            if m.scale != 1.0 {
-                l.mesh = l.mesh.scaled(m.scale).map_err(|e| ConfigError::Invalid {
-                    key: "mesh.scale".into(),
-                    message: e.to_string(),
-                })?;
+            if m.scale != 1.0 || m.position != Vector3::zeros() || m.orientation != UnitQuaternion::identity() {
+                l.mesh = TetMesh::new(l.mesh.vertices().iter().map(place).collect(), l.mesh.tets().to_vec())
+                    .map_err(|e| ConfigError::Invalid {
+                        key: "mesh.scale".into(),
+                        message: e.to_string(),
+                    })?;
             }
             l
+            }
         };
         let mut fixed = Vec::new();
         if !m.fixed_group.is_empty() {
@@ -304,6 +383,50 @@ impl Scene {
                 message: "every vertex is fixed; nothing would move".into(),
             });
         }
-        Ok((loaded.mesh, fixed))
+        Ok(BuiltMesh {
+            mesh: loaded.mesh,
+            fixed,
+            surface,
+        })
+    }
+
+    /// Loads the surface at `path`, places it, meshes the grid cells inside it and embeds it.
+    fn mesh_surface(&self, path: &Path) -> Result<(TetMesh, EmbeddedSurface), ConfigError> {
+        let m = &self.mesh;
+        let invalid = |key: &str, message: String| ConfigError::Invalid {
+            key: key.into(),
+            message,
+        };
+        let surface = load_surface(path)?
+            .mapped(|x| m.orientation * (x * m.scale) + m.position)
+            .map_err(|e| invalid("mesh.scale", format!("{}: {e}", path.display())))?;
+        let (lo, hi) = surface.bounds();
+        let cell = if m.resolution > 0.0 {
+            m.resolution
+        } else {
+            (hi - lo).max() / AUTO_CELLS_ACROSS
+        };
+        let v = voxelize(&surface, cell, m.max_tets as u64).map_err(|e| {
+            use ductile_core::surface::VoxelizeError as E;
+            match e {
+                E::TooManyTets { .. } | E::Empty { .. } | E::BadCell(_) => {
+                    invalid("mesh.resolution", format!("{}: {e} (mesh.max_tets = {})", path.display(), m.max_tets))
+                }
+                E::Mesh(e) => invalid("mesh.file", format!("{}: {e}", path.display())),
+            }
+        })?;
+        let embedding = Embedding::new(&v.mesh, surface.vertices());
+        let open_edges = surface.open_edges();
+        Ok((
+            v.mesh,
+            EmbeddedSurface {
+                surface,
+                embedding,
+                open_edges,
+                cell,
+                crumbs: v.crumbs,
+                crumb_volume: v.crumb_volume,
+            },
+        ))
     }
 }

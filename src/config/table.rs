@@ -181,7 +181,7 @@ pub static PARAMS: &[ParamSpec] = &[
         "mesh.file",
         Str(""),
         Body,
-        "volume mesh: .msh (Gmsh ASCII 2.2/4.1) or .node (TetGen); \"\" = generate a box. A relative path is looked up in the working directory, then beside the parameter file",
+        "the object: a volume mesh (.msh: Gmsh ASCII 2.2/4.1; .node: TetGen) or a surface (.stl binary or ASCII, .obj, .ply binary or ASCII) meshed on a grid of cells of mesh.resolution; \"\" = generate a box. A relative path is looked up in the working directory, then beside the parameter file",
     ),
     p(
         "mesh.box_size",
@@ -216,6 +216,31 @@ pub static PARAMS: &[ParamSpec] = &[
         "scale applied to a loaded mesh (e.g. 0.001 for a mesh in mm)",
     )
     .range(1e-9, 1e9),
+    p(
+        "mesh.resolution",
+        Double(0.0),
+        Body,
+        "edge of the grid cells that mesh a surface file (6 tets each, kept where their centre is inside the surface); 0 = 1/20 of the surface's longest extent (after mesh.scale)",
+    )
+    .unit("m")
+    .range(0.0, 1e3),
+    p(
+        "mesh.position",
+        Doubles(&[0.0, 0.0, 0.0]),
+        Body,
+        "where a loaded mesh (volume or surface) is placed in world_frame: its file origin goes here, after mesh.scale and mesh.orientation",
+    )
+    .unit("m")
+    .len(3)
+    .range(-1e4, 1e4),
+    p(
+        "mesh.orientation",
+        Doubles(&[0.0, 0.0, 0.0, 1.0]),
+        Body,
+        "rotation of a loaded mesh about its file origin, as a unit quaternion [qx, qy, qz, qw] (normalized; within 1e-3 of unit length)",
+    )
+    .len(4)
+    .range(-1.0, 1.0),
     p(
         "mesh.max_tets",
         Int(1_000_000),

@@ -53,13 +53,14 @@ const MAX_LAG: f64 = 0.25;
 /// The recording and the channel of each recorded topic.
 struct Recording {
     recorder: Recorder,
-    channels: [Option<usize>; 8],
+    channels: [Option<usize>; Io::ALL.len()],
     /// The write failure has been logged.
     failure_logged: bool,
 }
 
 struct Outputs {
     mesh: Publisher<crate::msgs::DeformedMesh>,
+    surface: Publisher<crate::msgs::DeformedMesh>,
     markers: Publisher<crate::msgs::MarkerArray>,
     fracture: Publisher<crate::msgs::FractureEvent>,
     contacts: Publisher<crate::msgs::ContactState>,
@@ -230,6 +231,7 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
     let publish_clock = setup.params.bool("publish_clock")?;
     let outputs = Outputs {
         mesh: io!(publisher, Io::Mesh),
+        surface: io!(publisher, Io::Surface),
         markers: io!(publisher, Io::Markers),
         fracture: io!(publisher, Io::Fracture),
         contacts: io!(publisher, Io::Contacts),
@@ -321,6 +323,14 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
         runner.settings.real_time_factor,
         runner.settings.publish_rate
     ));
+    if let Some(surface) = runner.session.surface() {
+        let text = format!("{}; published on ~/surface", surface.summary());
+        if surface.open_edges > 0 || surface.crumbs > 0 {
+            rosout!(runner.node, LogLevel::Warn, "{text}");
+        } else {
+            runner.info(&text);
+        }
+    }
     if let Some(live) = &runner.live {
         let address = runner
             .params
@@ -547,6 +557,10 @@ impl Runner {
         self.last_paused_publish = Instant::now();
         self.record(Io::Mesh, &out.mesh);
         let mut failed = u64::from(self.outputs.mesh.publish(out.mesh).is_err());
+        if let Some(s) = out.surface {
+            self.record(Io::Surface, &s);
+            failed += u64::from(self.outputs.surface.publish(s).is_err());
+        }
         if let Some(m) = out.markers {
             self.record(Io::Markers, &m);
             failed += u64::from(self.outputs.markers.publish(m).is_err());
@@ -646,7 +660,7 @@ fn start_recording(
     }
     let wanted = params.string_array("record_topics")?;
     let mut specs = Vec::new();
-    let mut channels = [None; 8];
+    let mut channels = [None; Io::ALL.len()];
     let mut matched = vec![false; wanted.len()];
     for io in Io::ALL {
         if io == Io::Clock && !publish_clock {

@@ -31,13 +31,43 @@ impl Session {
             let (f, t) = (&c.wrench.force, &c.wrench.torque);
             [f.x, f.y, f.z, t.x, t.y, t.z, c.max_penetration]
         });
+        let surface = self.surface_message(&vm);
+        let surface_values = surface.iter().flat_map(|s| s.positions.iter().chain(&s.von_mises));
         let finite = mesh.positions.iter().chain(&mesh.von_mises).all(|x| x.is_finite())
+            && surface_values.into_iter().all(|x| x.is_finite())
             && wrenches.into_iter().all(f64::is_finite);
         finite.then(|| Outputs {
             markers: markers.map(|(lo, hi)| self.markers_message(&vm, lo, hi)),
             mesh,
+            surface,
             contacts,
         })
+    }
+
+    /// The user's surface as the body carries it, when it was meshed from one: `~/surface`
+    /// (positions and triangles of the user's file, placed; von Mises stress interpolated from
+    /// the embedding tet's vertices, never below 0; `tets` empty).
+    pub fn surface_message(&self, von_mises: &[f64]) -> Option<DeformedMesh> {
+        let s = self.surface.as_ref()?;
+        let mesh = self.sim.mesh();
+        let positions = s.embedding.positions(mesh, self.sim.positions());
+        let stress = s.embedding.tet.iter().zip(&s.embedding.weights).map(|(&t, w)| {
+            let tet = mesh.tets()[t as usize];
+            (0..4).map(|k| w[k] * von_mises[tet[k]]).sum::<f64>().max(0.0)
+        });
+        Some(DeformedMesh {
+            header: self.header(),
+            topology_version: 0,
+            positions: positions.iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect(),
+            surface_triangles: s.surface.triangles().iter().flatten().map(|&i| i as u32).collect(),
+            tets: Vec::new(),
+            von_mises: stress.map(|x| x as f32).collect(),
+        })
+    }
+
+    /// The user's surface, placed in the world, and its embedding in the body (if any).
+    pub fn surface(&self) -> Option<&crate::config::EmbeddedSurface> {
+        self.surface.as_ref()
     }
 
     pub(super) fn header(&self) -> Header {

@@ -12,7 +12,7 @@ mod messages;
 pub use messages::{colormap, stress_range};
 
 use crate::colliders::gripper_from_msg;
-use crate::config::{ConfigError, Scene};
+use crate::config::{ConfigError, EmbeddedSurface, Scene};
 use crate::input::reject;
 use crate::input::{Input, InputError};
 use crate::msgs::{
@@ -92,6 +92,8 @@ pub struct NonFiniteOutput;
 #[derive(Debug, Clone, PartialEq)]
 pub struct Outputs {
     pub mesh: DeformedMesh,
+    /// `~/surface`, when the body was meshed from a user's surface.
+    pub surface: Option<DeformedMesh>,
     pub markers: Option<MarkerArray>,
     pub contacts: Option<ContactState>,
 }
@@ -125,6 +127,8 @@ pub struct Session {
     /// the last id given.
     collider_markers: BTreeMap<String, i32>,
     last_marker_id: i32,
+    /// The user's surface, when the body was meshed from one.
+    surface: Option<EmbeddedSurface>,
 }
 
 /// Whether `frame` is acceptable for an input in `world`.
@@ -140,13 +144,14 @@ impl Session {
     /// Builds the scene's mesh and simulation (`params_dir`: where relative mesh paths are
     /// also looked up).
     pub fn from_scene(scene: &Scene, params_dir: Option<&Path>, max_force: f64) -> Result<Self, ConfigError> {
-        let (mesh, fixed) = scene.build_mesh(params_dir)?;
+        let built = scene.build_mesh(params_dir)?;
         let invalid = |key: &str, message: String| ConfigError::Invalid {
             key: key.into(),
             message,
         };
-        let mut s = Self::new(mesh, &fixed, scene.sim, &scene.world_frame, max_force)
+        let mut s = Self::new(built.mesh, &built.fixed, scene.sim, &scene.world_frame, max_force)
             .map_err(|e| invalid("mesh", e.to_string()))?;
+        s.surface = built.surface;
         s.sim
             .set_static_colliders(&scene.static_colliders)
             .map_err(|e| invalid(&format!("static_colliders ({})", e.field), e.reason))?;
@@ -181,6 +186,7 @@ impl Session {
             fracture_events: Vec::new(),
             collider_markers: BTreeMap::new(),
             last_marker_id: 0,
+            surface: None,
         })
     }
 
