@@ -120,8 +120,8 @@ fn read_obj(bytes: &[u8]) -> Result<Parsed, String> {
             triangles.push([base + t[0] as usize, base + t[1] as usize, base + t[2] as usize]);
         }
     }
-    if vertices.is_empty() {
-        return Err("OBJ: no vertices ('v x y z' lines)".into());
+    if triangles.is_empty() {
+        return Err("OBJ: no triangles (no 'f' line with 3 or more vertices)".into());
     }
     Ok((vertices, triangles))
 }
