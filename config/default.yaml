@@ -7,11 +7,14 @@ ductile:
     world_frame: world              # frame of every input and output
 
     mesh:
-      file: ""                      # .msh (Gmsh 2.2/4.1 ASCII) or .node (TetGen); "" = generate a box
+      file: ""                      # .msh (Gmsh) or .node (TetGen) volume, .stl/.obj/.ply surface; "" = generate a box
       box_size: [0.3, 0.05, 0.05]   # [m] generated box size (x, y, z)
       box_cells: [18, 3, 3]         # hex cells per axis, 6 tets each (972 tets)
       box_origin: [0.0, -0.025, 0.5] # [m] min corner of the generated box
       scale: 1.0                    # scale applied to a loaded mesh
+      resolution: 0.0               # [m] grid cell edge for a surface; 0 = 1/20 of its longest extent
+      position: [0.0, 0.0, 0.0]     # [m] where a loaded mesh's origin is placed
+      orientation: [0.0, 0.0, 0.0, 1.0] # rotation of a loaded mesh [qx, qy, qz, qw]
       max_tets: 1000000             # most tets the body may have; a larger mesh is refused
       fixed_group: ""               # Gmsh physical group whose vertices are fixed ("" = none)
       fixed_box_min: [-0.001, -1.0, -1.0] # [m] vertices inside [min, max] are fixed ([] = none)
