@@ -119,7 +119,13 @@ fn set_threads(threads: Option<u16>) -> Result<()> {
     Ok(())
 }
 
-fn build(scene: &SceneArgs) -> Result<Simulation> {
+/// `result.vtu` → `result_surface.vtu`, beside it.
+fn surface_path(out: &Path) -> PathBuf {
+    let stem = out.file_stem().and_then(|s| s.to_str()).unwrap_or("result");
+    out.with_file_name(format!("{stem}_surface.vtu"))
+}
+
+fn build(scene: &SceneArgs) -> Result<(Simulation, Option<ductile::config::EmbeddedSurface>)> {
     set_threads(scene.threads)?;
     let params = load_params(scene.params_file.as_deref(), &scene.param, "ductile")?;
     let sc = Scene::from_params(&params)?;
@@ -140,7 +146,7 @@ fn build(scene: &SceneArgs) -> Result<Simulation> {
     if fixed.is_empty() {
         eprintln!("note: no vertex is fixed; the body is free (it falls under gravity)");
     }
-    Ok(Simulation::new(mesh, &fixed, sc.sim)?)
+    Ok((Simulation::new(mesh, &fixed, sc.sim)?, surface))
 }
 
 fn max_displacement(sim: &Simulation) -> f64 {
@@ -370,11 +376,16 @@ fn run() -> Result<()> {
             range,
         } => render(&input, &out, time, &view, &size, range.as_deref())?,
         Command::Static { scene, out } => {
-            let mut sim = build(&scene)?;
+            let (mut sim, surface) = build(&scene)?;
             let t = Instant::now();
             let rep = sim.solve_static(&[], StaticSolver::Direct)?;
             let elapsed = t.elapsed();
             ductile::vtk::write_vtu(&mut sim, &out).with_context(|| format!("writing {}", out.display()))?;
+            let surface_out = surface.as_ref().map(|s| (s, surface_path(&out)));
+            if let Some((s, path)) = &surface_out {
+                ductile::vtk::write_surface_vtu(&mut sim, s, path)
+                    .with_context(|| format!("writing {}", path.display()))?;
+            }
             let vm = sim.tet_stresses().iter().map(|s| s.von_mises).fold(0.0, f64::max);
             println!(
                 "static equilibrium: {}",
@@ -394,6 +405,9 @@ fn run() -> Result<()> {
             println!("  max von Mises stress  {:.6e} Pa", vm);
             println!("  solve time            {:.1} ms", elapsed.as_secs_f64() * 1e3);
             println!("wrote {}", out.display());
+            if let Some((_, path)) = &surface_out {
+                println!("wrote {} (the surface)", path.display());
+            }
             if !rep.converged {
                 bail!(
                     "static solve did not converge (relative residual {:.3e})",
@@ -410,14 +424,27 @@ fn run() -> Result<()> {
             if every == 0 {
                 bail!("--every must be at least 1");
             }
-            let mut sim = build(&scene)?;
+            let (mut sim, surface) = build(&scene)?;
             std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
             let mut frames = Vec::new();
+            // With a user's surface, each frame also has surface_NNNNNN.vtu, listed in surface.pvd.
             let frame = |sim: &mut Simulation, frames: &mut Vec<(f64, String)>| -> Result<()> {
                 let name = format!("frame_{:06}.vtu", sim.step_count());
                 ductile::vtk::write_vtu(sim, &out.join(&name)).with_context(|| format!("writing {name}"))?;
                 frames.push((sim.time(), name));
-                ductile::vtk::write_pvd(&out.join("ductile.pvd"), frames).context("writing ductile.pvd")
+                ductile::vtk::write_pvd(&out.join("ductile.pvd"), frames).context("writing ductile.pvd")?;
+                if let Some(s) = &surface {
+                    let surface_frames: Vec<(f64, String)> = frames
+                        .iter()
+                        .map(|(t, n)| (*t, n.replacen("frame_", "surface_", 1)))
+                        .collect();
+                    let name = &surface_frames.last().expect("just pushed").1;
+                    ductile::vtk::write_surface_vtu(sim, s, &out.join(name))
+                        .with_context(|| format!("writing {name}"))?;
+                    ductile::vtk::write_pvd(&out.join("surface.pvd"), &surface_frames)
+                        .context("writing surface.pvd")?;
+                }
+                Ok(())
             };
             frame(&mut sim, &mut frames)?;
             let bar = ProgressBar::new(steps);

@@ -1,4 +1,5 @@
-//! VTK XML unstructured grids (`.vtu`) and ParaView collections (`.pvd`) of a simulation state.
+//! VTK XML unstructured grids (`.vtu`) and ParaView collections (`.pvd`) of a simulation state,
+//! and of a user's surface carried by it.
 //!
 //! Point fields: `displacement` [m], `velocity` [m/s], `von_mises` [Pa] (volume-weighted vertex
 //! average), `fixed` (0/1). Cell fields: `stress` (9 components, row-major) [Pa], `strain` (9),
@@ -109,12 +110,78 @@ pub fn render_vtu(sim: &mut Simulation) -> String {
     s
 }
 
-/// Writes the current state of `sim` to `path` (`.vtu`).
-pub fn write_vtu(sim: &mut Simulation, path: &Path) -> std::io::Result<()> {
-    let text = render_vtu(sim);
+/// Renders a user's surface as the body of `sim` carries it, as a `.vtu` of triangles with the
+/// point fields `displacement` [m] (from where the user placed it) and `von_mises` [Pa]
+/// (interpolated from the body's vertex average).
+pub fn render_surface_vtu(sim: &mut Simulation, surface: &crate::config::EmbeddedSurface) -> String {
+    sim.update_rotations();
+    let stresses: Vec<TetStress> = sim.tet_stresses();
+    let vm_vertex = sim.vertex_von_mises(&stresses);
+    let (x, vm) = surface.carried(sim.mesh(), sim.positions(), &vm_vertex);
+    let x0 = surface.surface.vertices();
+    let tris = surface.surface.triangles();
+    let mut s = String::with_capacity(128 * x.len() + 64 * tris.len());
+    s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n  <UnstructuredGrid>\n");
+    let _ = writeln!(
+        s,
+        "    <Piece NumberOfPoints=\"{}\" NumberOfCells=\"{}\">",
+        x.len(),
+        tris.len()
+    );
+    s.push_str("      <Points>\n");
+    data_array(&mut s, "Points", 3, x.iter().flat_map(|p| [p.x, p.y, p.z]));
+    s.push_str("      </Points>\n      <Cells>\n");
+    s.push_str("        <DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n");
+    for t in tris {
+        let _ = writeln!(s, "          {} {} {}", t[0], t[1], t[2]);
+    }
+    s.push_str(
+        "        </DataArray>\n        <DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n          ",
+    );
+    for i in 0..tris.len() {
+        let _ = write!(s, "{} ", 3 * (i + 1));
+    }
+    s.push_str(
+        "\n        </DataArray>\n        <DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">\n          ",
+    );
+    for _ in 0..tris.len() {
+        s.push_str("5 ");
+    }
+    s.push_str("\n        </DataArray>\n      </Cells>\n");
+    s.push_str("      <PointData Vectors=\"displacement\" Scalars=\"von_mises\">\n");
+    data_array(
+        &mut s,
+        "displacement",
+        3,
+        x.iter().zip(x0).flat_map(|(p, q)| {
+            let d = p - q;
+            [d.x, d.y, d.z]
+        }),
+    );
+    data_array(&mut s, "von_mises", 1, vm.iter().copied());
+    s.push_str("      </PointData>\n    </Piece>\n  </UnstructuredGrid>\n</VTKFile>\n");
+    s
+}
+
+/// Writes `text` to `path`.
+fn write_text(text: &str, path: &Path) -> std::io::Result<()> {
     let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
     f.write_all(text.as_bytes())?;
     f.flush()
+}
+
+/// Writes a user's surface as `sim` carries it to `path` (`.vtu`, see [`render_surface_vtu`]).
+pub fn write_surface_vtu(
+    sim: &mut Simulation,
+    surface: &crate::config::EmbeddedSurface,
+    path: &Path,
+) -> std::io::Result<()> {
+    write_text(&render_surface_vtu(sim, surface), path)
+}
+
+/// Writes the current state of `sim` to `path` (`.vtu`).
+pub fn write_vtu(sim: &mut Simulation, path: &Path) -> std::io::Result<()> {
+    write_text(&render_vtu(sim), path)
 }
 
 /// Writes a ParaView collection listing `(time [s], file name)` entries.

@@ -438,3 +438,38 @@ fn render_draws_a_vtu_and_refuses_bad_values() {
     assert_eq!(o.status.code(), Some(1));
     std::fs::remove_dir_all(d).ok();
 }
+
+#[test]
+fn static_writes_the_users_surface_beside_the_vtu() {
+    // The bunny at 10 cm, its lowest centimetre clamped, sagging under gravity.
+    let s = ductile_core::load_surface(std::path::Path::new("data/surfaces/bunny.obj")).unwrap();
+    let (lo, _) = s.bounds();
+    let top_of_clamp = (lo.z + 0.2) * 0.05;
+    let d = tmp("surface");
+    let out = d.join("bunny.vtu");
+    let o = ductile()
+        .args([
+            "static",
+            "-p",
+            "mesh.file:=data/surfaces/bunny.obj",
+            "-p",
+            "mesh.scale:=0.05",
+            "-p",
+            "mesh.fixed_box_min:=[-1.0, -1.0, -1.0]",
+            "-p",
+            &format!("mesh.fixed_box_max:=[1.0, 1.0, {top_of_clamp}]"),
+            "--out",
+        ])
+        .arg(&out)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    let (stdout, stderr) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "{stdout}\n{stderr}");
+    assert!(stderr.contains("surface: 453 vertices, 902 triangles"), "{stderr}");
+    assert!(stdout.contains("bunny_surface.vtu (the surface)"), "{stdout}");
+    let vtu = std::fs::read_to_string(d.join("bunny_surface.vtu")).unwrap();
+    assert!(vtu.contains("NumberOfPoints=\"453\" NumberOfCells=\"902\""));
+    assert!(vtu.matches("5 ").count() >= 902);
+    std::fs::remove_dir_all(&d).unwrap();
+}

@@ -15,9 +15,15 @@ fn bunny_on_table(file: &str) -> (Params, UnitQuaternion<f64>, Vector3<f64>) {
     let scale = 0.05;
     let q = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_2);
     let s = load_surface(Path::new(file)).unwrap();
-    let lowest = s.vertices().iter().map(|v| (q * (v * scale)).z).fold(f64::INFINITY, f64::min);
+    let lowest = s
+        .vertices()
+        .iter()
+        .map(|v| (q * (v * scale)).z)
+        .fold(f64::INFINITY, f64::min);
     let position = Vector3::new(0.0, 0.0, -lowest);
-    let mut p = Params::defaults().with_file(Path::new("config/grasp_demo.yaml"), "ductile").unwrap();
+    let mut p = Params::defaults()
+        .with_file(Path::new("config/grasp_demo.yaml"), "ductile")
+        .unwrap();
     let qc = q.coords; // [x, y, z, w]
     for o in [
         format!("mesh.file:={file}"),
@@ -46,7 +52,11 @@ fn the_surface_is_published_where_the_user_placed_it() {
         let placed = q * (v * 0.05) + position;
         for a in 0..3 {
             let got = surface.positions[3 * k + a] as f64;
-            assert!((got - placed[a]).abs() < 2e-8, "vertex {k} axis {a}: {got} vs {}", placed[a]);
+            assert!(
+                (got - placed[a]).abs() < 2e-8,
+                "vertex {k} axis {a}: {got} vs {}",
+                placed[a]
+            );
         }
     }
     // At rest under gravity the stress is small and finite; none below 0.
@@ -70,7 +80,11 @@ fn the_bunny_on_a_table_presses_with_its_weight() {
     let t = s.sim().collider_loads()[i];
     // Settled (1.5 s at 5/s mass damping, as the block of tests/contact.rs): the table carries
     // the weight within 1%.
-    assert!(((-t.force.z) - w).abs() < 0.01 * w, "table force {:?} vs weight {w}", t.force);
+    assert!(
+        ((-t.force.z) - w).abs() < 0.01 * w,
+        "table force {:?} vs weight {w}",
+        t.force
+    );
 }
 
 #[test]
@@ -96,7 +110,11 @@ fn bad_surface_files_are_refused_with_the_file_named() {
         p.apply_override(&format!("mesh.file:={}", path.display())).unwrap();
         p.apply_override("mesh.fixed_box_min:=[]").unwrap();
         p.apply_override("mesh.fixed_box_max:=[]").unwrap();
-        let e = Scene::from_params(&p).unwrap().build_mesh(None).unwrap_err().to_string();
+        let e = Scene::from_params(&p)
+            .unwrap()
+            .build_mesh(None)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains(expect) && e.contains(name), "{name}: {e}");
     }
     let mut p = Params::defaults();

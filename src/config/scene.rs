@@ -47,6 +47,23 @@ pub struct EmbeddedSurface {
 }
 
 impl EmbeddedSurface {
+    /// The surface as the body carries it: its vertices for the body's positions `x` (of
+    /// `mesh`), and `vertex_values` of the body (e.g. von Mises stress) interpolated to them by
+    /// the same weights, never below 0.
+    pub fn carried(&self, mesh: &TetMesh, x: &[Vector3<f64>], vertex_values: &[f64]) -> (Vec<Vector3<f64>>, Vec<f64>) {
+        let values = self
+            .embedding
+            .tet
+            .iter()
+            .zip(&self.embedding.weights)
+            .map(|(&t, w)| {
+                let tet = mesh.tets()[t as usize];
+                (0..4).map(|k| w[k] * vertex_values[tet[k]]).sum::<f64>().max(0.0)
+            })
+            .collect();
+        (self.embedding.positions(mesh, x), values)
+    }
+
     /// What became of the surface: its size, the grid, and what a user should know of it
     /// (open edges, dropped pieces).
     pub fn summary(&self) -> String {
@@ -272,7 +289,10 @@ impl Scene {
         if (quaternion.norm() - 1.0).abs() > 1e-3 {
             return Err(ConfigError::Invalid {
                 key: "mesh.orientation".into(),
-                message: format!("{q:?} is not a unit quaternion [qx, qy, qz, qw] (length {})", quaternion.norm()),
+                message: format!(
+                    "{q:?} is not a unit quaternion [qx, qy, qz, qw] (length {})",
+                    quaternion.norm()
+                ),
             });
         }
         Ok(Scene {
@@ -338,26 +358,26 @@ impl Scene {
                     groups: BTreeMap::new(),
                 }
             } else {
-            let mut l = load_mesh(&path)?;
-            if l.mesh.num_tets() > m.max_tets {
-                return Err(ConfigError::Invalid {
-                    key: "mesh.file".into(),
-                    message: format!(
-                        "{} has {} tets, more than mesh.max_tets = {}",
-                        path.display(),
-                        l.mesh.num_tets(),
-                        m.max_tets
-                    ),
-                });
-            }
-            if m.scale != 1.0 || m.position != Vector3::zeros() || m.orientation != UnitQuaternion::identity() {
-                l.mesh = TetMesh::new(l.mesh.vertices().iter().map(place).collect(), l.mesh.tets().to_vec())
-                    .map_err(|e| ConfigError::Invalid {
-                        key: "mesh.scale".into(),
-                        message: e.to_string(),
-                    })?;
-            }
-            l
+                let mut l = load_mesh(&path)?;
+                if l.mesh.num_tets() > m.max_tets {
+                    return Err(ConfigError::Invalid {
+                        key: "mesh.file".into(),
+                        message: format!(
+                            "{} has {} tets, more than mesh.max_tets = {}",
+                            path.display(),
+                            l.mesh.num_tets(),
+                            m.max_tets
+                        ),
+                    });
+                }
+                if m.scale != 1.0 || m.position != Vector3::zeros() || m.orientation != UnitQuaternion::identity() {
+                    l.mesh = TetMesh::new(l.mesh.vertices().iter().map(place).collect(), l.mesh.tets().to_vec())
+                        .map_err(|e| ConfigError::Invalid {
+                            key: "mesh.scale".into(),
+                            message: e.to_string(),
+                        })?;
+                }
+                l
             }
         };
         let mut fixed = Vec::new();
@@ -409,9 +429,10 @@ impl Scene {
         let v = voxelize(&surface, cell, m.max_tets as u64).map_err(|e| {
             use ductile_core::surface::VoxelizeError as E;
             match e {
-                E::TooManyTets { .. } | E::Empty { .. } | E::BadCell(_) => {
-                    invalid("mesh.resolution", format!("{}: {e} (mesh.max_tets = {})", path.display(), m.max_tets))
-                }
+                E::TooManyTets { .. } | E::Empty { .. } | E::BadCell(_) => invalid(
+                    "mesh.resolution",
+                    format!("{}: {e} (mesh.max_tets = {})", path.display(), m.max_tets),
+                ),
                 E::Mesh(e) => invalid("mesh.file", format!("{}: {e}", path.display())),
             }
         })?;

@@ -49,19 +49,17 @@ impl Session {
     /// the embedding tet's vertices, never below 0; `tets` empty).
     pub fn surface_message(&self, von_mises: &[f64]) -> Option<DeformedMesh> {
         let s = self.surface.as_ref()?;
-        let mesh = self.sim.mesh();
-        let positions = s.embedding.positions(mesh, self.sim.positions());
-        let stress = s.embedding.tet.iter().zip(&s.embedding.weights).map(|(&t, w)| {
-            let tet = mesh.tets()[t as usize];
-            (0..4).map(|k| w[k] * von_mises[tet[k]]).sum::<f64>().max(0.0)
-        });
+        let (positions, stress) = s.carried(self.sim.mesh(), self.sim.positions(), von_mises);
         Some(DeformedMesh {
             header: self.header(),
             topology_version: 0,
-            positions: positions.iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect(),
+            positions: positions
+                .iter()
+                .flat_map(|p| [p.x as f32, p.y as f32, p.z as f32])
+                .collect(),
             surface_triangles: s.surface.triangles().iter().flatten().map(|&i| i as u32).collect(),
             tets: Vec::new(),
-            von_mises: stress.map(|x| x as f32).collect(),
+            von_mises: stress.iter().map(|&x| x as f32).collect(),
         })
     }
 
