@@ -41,7 +41,10 @@ fn the_surface_is_published_where_the_user_placed_it() {
     let (p, q, position) = bunny_on_table("data/surfaces/bunny.obj");
     let mut s = Session::from_scene(&Scene::from_params(&p).unwrap(), None, 1000.0).unwrap();
     let input = load_surface(Path::new("data/surfaces/bunny.obj")).unwrap();
-    let out = s.outputs(None).unwrap();
+    let out = s.outputs(Some((0.0, 0.0))).unwrap();
+    // ~/stress_markers draws the user's surface: one point per triangle corner.
+    let markers = out.markers.expect("markers");
+    assert_eq!(markers.markers[0].points.len(), 3 * 902);
     let surface = out.surface.expect("~/surface");
     assert!(surface.tets.is_empty());
     assert_eq!(surface.surface_triangles.len(), 3 * 902);

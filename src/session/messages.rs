@@ -187,19 +187,27 @@ impl Session {
         markers
     }
 
+    /// The deformed surface coloured by stress: the user's surface when the body was meshed
+    /// from one, else the body's boundary.
     fn stress_marker(&self, von_mises: &[f64], lo: f64, hi: f64) -> MarkerArray {
-        let surface = self.sim.surface();
-        let (lo, hi) = stress_range(surface.iter().flatten().map(|&v| von_mises[v]), lo, hi);
-        let x = self.sim.positions();
-        let mut points = Vec::with_capacity(surface.len() * 3);
-        let mut colors = Vec::with_capacity(surface.len() * 3);
-        for &v in surface.iter().flatten() {
+        let carried = self
+            .surface
+            .as_ref()
+            .map(|s| (s.carried(self.sim.mesh(), self.sim.positions(), von_mises), s.surface.triangles()));
+        let (x, stress, triangles): (&[Vector3<f64>], &[f64], &[[usize; 3]]) = match &carried {
+            Some(((x, stress), triangles)) => (x, stress, triangles),
+            None => (self.sim.positions(), von_mises, self.sim.surface()),
+        };
+        let (lo, hi) = stress_range(triangles.iter().flatten().map(|&v| stress[v]), lo, hi);
+        let mut points = Vec::with_capacity(triangles.len() * 3);
+        let mut colors = Vec::with_capacity(triangles.len() * 3);
+        for &v in triangles.iter().flatten() {
             points.push(Point {
                 x: x[v].x,
                 y: x[v].y,
                 z: x[v].z,
             });
-            colors.push(colormap((von_mises[v] - lo) / (hi - lo)));
+            colors.push(colormap((stress[v] - lo) / (hi - lo)));
         }
         MarkerArray {
             markers: vec![Marker {
