@@ -77,7 +77,7 @@ fn main() {
     let next = s.clone().step().unwrap().0.springs;
     let mut loads = vec![Vector3::zeros(); nv];
     for sp in &next {
-        for a in 0..3 {
+        for a in 0..4 {
             loads[sp.vertices[a]] += sp.force * sp.weights[a];
         }
     }
@@ -128,7 +128,7 @@ fn main() {
         let mut v: Vec<usize> = next
             .iter()
             .filter(|sp| sp.force.z.abs() < sp.force.norm())
-            .flat_map(|sp| (0..3).filter(|&a| sp.weights[a] > 0.0).map(|a| sp.vertices[a]))
+            .flat_map(|sp| (0..4).filter(|&a| sp.weights[a] != 0.0).map(|a| sp.vertices[a]))
             .collect();
         v.sort_unstable();
         v.dedup();

@@ -88,6 +88,34 @@ fn the_bunny_on_a_table_presses_with_its_weight() {
         "table force {:?} vs weight {w}",
         t.force
     );
+    // It touches with the bunny's own surface: every contact point of the next step is a vertex
+    // of the user's surface as the body carries it (the message's f32 positions round at 1e-8
+    // m for 10 cm; the step moves them by well under a micrometre at rest: 1e-6), none deeper
+    // than 0.5 mm into the table (its weight over the penalty springs: ~0.1 mm).
+    let carried = |s: &mut Session| -> Vec<Vector3<f64>> {
+        let out = s.outputs(None).unwrap().surface.unwrap();
+        out.positions
+            .chunks_exact(3)
+            .map(|c| Vector3::new(c[0] as f64, c[1] as f64, c[2] as f64))
+            .collect()
+    };
+    let before = carried(&mut s);
+    let (report, _) = s.step().unwrap();
+    assert!(t.count > 0 && !report.springs.is_empty());
+    let x = s.sim().positions();
+    for sp in &report.springs {
+        let point: Vector3<f64> = (0..4).map(|a| x[sp.vertices[a]] * sp.weights[a]).sum();
+        let nearest = before.iter().map(|c| (c - point).norm()).fold(f64::INFINITY, f64::min);
+        assert!(
+            nearest < 1e-6,
+            "contact point {point:?} is {nearest} m from the surface's vertices"
+        );
+        assert!(point.z > -5e-4, "{point:?}");
+    }
+    eprintln!(
+        "bunny on the table: {} contact points on its surface",
+        report.springs.len()
+    );
 }
 
 #[test]

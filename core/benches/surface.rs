@@ -63,7 +63,10 @@ fn main() {
         println!("  {name:34} {m:8.2} ms ({lo:.2}–{hi:.2})");
         m
     };
-    println!("duck.obj (4,212 triangles) at 40 cells across: {tets} tets, {} threads", rayon::current_num_threads());
+    println!(
+        "duck.obj (4,212 triangles) at 40 cells across: {tets} tets, {} threads",
+        rayon::current_num_threads()
+    );
     row("read (OBJ)", read);
     row("winding numbers + tet mesh", mesh);
     row("embedding", embed);

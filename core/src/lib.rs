@@ -50,10 +50,10 @@ mod surfaceio;
 pub mod topology;
 
 pub use body::step::{Energy, Stage, StepInput, StepReport};
-pub use body::{ENERGY_GROWTH_LIMIT, Simulation, Split, StaticReport, StaticSolver};
+pub use body::{ENERGY_GROWTH_LIMIT, MAX_CARRIED_WEIGHT, Simulation, Split, StaticReport, StaticSolver};
 pub use contact::{
-    Collider, ColliderError, ColliderLoad, MAX_COLLIDER_DISTANCE, MAX_COLLIDER_NAME, MAX_COLLIDER_SIZE, MAX_COLLIDERS,
-    MAX_STAMP_LEAD, MAX_WAYPOINTS, STREAM_SMOOTHING, Shape, ShapeKind,
+    CarriedPoints, Collider, ColliderError, ColliderLoad, MAX_COLLIDER_DISTANCE, MAX_COLLIDER_NAME, MAX_COLLIDER_SIZE,
+    MAX_COLLIDERS, MAX_STAMP_LEAD, MAX_WAYPOINTS, STREAM_SMOOTHING, Shape, ShapeKind,
 };
 pub use element::RestElement;
 pub use material::{Material, MaterialError, hooke};

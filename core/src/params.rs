@@ -278,6 +278,8 @@ pub enum SimError {
     NonFiniteForce { vertex: usize, force: [f64; 3] },
     #[error("spring on vertex {vertex}: {reason}")]
     Spring { vertex: usize, reason: &'static str },
+    #[error("carried points: {reason}")]
+    Carried { reason: &'static str },
     #[error(
         "explicit integration is unstable at time step {time_step} s (step {step}): mechanical energy {energy:e} J exceeds {limit:e} J; the step was not taken (estimated stable step {stable:e} s)"
     )]

@@ -424,7 +424,7 @@ property double z\nelement face 1\nproperty list uchar uint vertex_indices\nend_
             (b"ply\nformat ascii 2.0\nend_header\n", "cannot read"),
             (b"solid\n", "no 'end_header'"),
             (
-                b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nend_header\n1 2\n",
+                b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nend_header\n1 2\n\n\n\n",
                 "ends before",
             ),
             (

@@ -127,9 +127,12 @@ fn the_embedded_surface_reproduces_itself_and_follows_affine_motion() {
     for (p, q) in e.positions(&m, &moved).iter().zip(bunny.vertices()) {
         assert!((p - (a * q + b)).norm() < 1e-12);
     }
-    // Points outside every tet (at most a few near the surface) still get weights that sum to 1.
+    // A surface vertex outside every tet (the cells are kept by their centres, so about half
+    // of them are, by up to half a cell diagonal) is carried by the nearest tet: its weights
+    // still sum to 1, and stay within the bound the body accepts (measured: −1.2 to 3.2).
     for w in &e.weights {
         assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        assert!(w.iter().all(|x| x.abs() <= ductile_core::MAX_CARRIED_WEIGHT), "{w:?}");
     }
 }
 

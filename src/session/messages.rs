@@ -190,10 +190,12 @@ impl Session {
     /// The deformed surface coloured by stress: the user's surface when the body was meshed
     /// from one, else the body's boundary.
     fn stress_marker(&self, von_mises: &[f64], lo: f64, hi: f64) -> MarkerArray {
-        let carried = self
-            .surface
-            .as_ref()
-            .map(|s| (s.carried(self.sim.mesh(), self.sim.positions(), von_mises), s.surface.triangles()));
+        let carried = self.surface.as_ref().map(|s| {
+            (
+                s.carried(self.sim.mesh(), self.sim.positions(), von_mises),
+                s.surface.triangles(),
+            )
+        });
         let (x, stress, triangles): (&[Vector3<f64>], &[f64], &[[usize; 3]]) = match &carried {
             Some(((x, stress), triangles)) => (x, stress, triangles),
             None => (self.sim.positions(), von_mises, self.sim.surface()),

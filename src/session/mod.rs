@@ -151,6 +151,16 @@ impl Session {
         };
         let mut s = Self::new(built.mesh, &built.fixed, scene.sim, &scene.world_frame, max_force)
             .map_err(|e| invalid("mesh", e.to_string()))?;
+        if let Some(surface) = &built.surface {
+            // Contact acts on the user's surface, carried by the tets, not on the grid's boundary.
+            s.sim
+                .carry_points(ductile_core::CarriedPoints {
+                    tet: surface.embedding.tet.clone(),
+                    weights: surface.embedding.weights.clone(),
+                    triangles: surface.surface.triangles().to_vec(),
+                })
+                .map_err(|e| invalid("mesh.file", e.to_string()))?;
+        }
         s.surface = built.surface;
         s.sim
             .set_static_colliders(&scene.static_colliders)

@@ -59,7 +59,7 @@ impl Simulation {
             ws.spring_forces.resize(s.x.len(), Vector3::zeros());
             for sp in springs {
                 let f = sp.force - sp.damping * (sp.point_velocity(&s.v) - sp.velocity);
-                for a in 0..3 {
+                for a in 0..4 {
                     ws.spring_forces[sp.vertices[a]] += f * sp.weights[a];
                 }
             }

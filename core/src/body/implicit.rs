@@ -50,11 +50,11 @@ impl Simulation {
         // (b_k = h·(β + h) is exactly the factor of K·v in the right-hand side).
         for s in springs {
             let m = (s.stiffness * (h * h) + s.damping * h) / b_k;
-            for a in 0..3 {
-                for b in 0..3 {
+            for a in 0..4 {
+                for b in 0..4 {
                     let (va, vb) = (s.vertices[a], s.vertices[b]);
                     let w = s.weights[a] * s.weights[b];
-                    if w > 0.0 && !fixed[va] && !fixed[vb] {
+                    if w != 0.0 && !fixed[va] && !fixed[vb] {
                         let (ra, rb) = (dofs.row_of[va] as usize, dofs.row_of[vb] as usize);
                         self.k.add_to_block(ra, rb, &(m * w));
                     }
@@ -79,9 +79,9 @@ impl Simulation {
             }
             for s in springs {
                 let f = (s.force + s.damping * s.velocity) * h;
-                for a in 0..3 {
+                for a in 0..4 {
                     let v = s.vertices[a];
-                    if s.weights[a] > 0.0 && !body.fixed[v] {
+                    if s.weights[a] != 0.0 && !body.fixed[v] {
                         rhs[body.dofs.row_of[v] as usize] += f * s.weights[a];
                     }
                 }

@@ -25,7 +25,7 @@ pub use fracture::Split;
 pub use implicit::{POSITION_ROUND_OFF, SINGLE_PRECISION_MIN_TOLERANCE, SINGLE_PRECISION_TOLERANCE_FACTOR};
 pub use statics::{StaticReport, StaticSolver};
 
-use crate::contact::{Collider, ColliderError, ColliderLoad, Contacts, Shape};
+use crate::contact::{CarriedPoints, Collider, ColliderError, ColliderLoad, Contacts, Shape};
 use crate::element::RestElement;
 use crate::mesh::TetMesh;
 use crate::params::{SimError, SimParams};
@@ -187,6 +187,18 @@ impl Workspace {
     }
 }
 
+/// Largest magnitude of a weight of a carried point. A point inside its tet has weights in
+/// [0, 1]; one outside (a user's surface sticks out of the grid cells kept by their centres by
+/// up to half a cell diagonal) has negative ones, about −d/H for a distance d outside a face of
+/// a tet of height H: up to about −3 at d = 0.87 h for the slimmest of the 6 tets of a cell.
+/// Beyond this bound the point would be a lever on its tet rather than carried by it.
+pub const MAX_CARRIED_WEIGHT: f64 = 6.0;
+
+/// Weights summing to 1 (within 1e-9), each finite and within ±[`MAX_CARRIED_WEIGHT`].
+fn barycentric(w: &[f64; 4]) -> bool {
+    w.iter().all(|x| x.is_finite() && x.abs() <= MAX_CARRIED_WEIGHT) && (w.iter().sum::<f64>() - 1.0).abs() <= 1e-9
+}
+
 /// A deformable tet-mesh body with its colliders and its simulation state.
 #[derive(Debug, Clone)]
 pub struct Simulation {
@@ -194,6 +206,9 @@ pub struct Simulation {
     body: Body,
     state: State,
     contacts: Contacts,
+    /// Points carried by the tets (a user's surface) on which contact acts instead of the
+    /// boundary, if set (see [`Simulation::carry_points`]).
+    carried: Option<CarriedPoints>,
     /// The unbroken rest mesh and fixed mask, kept from the first fracture on (for reset).
     unbroken: Option<(TetMesh, Vec<bool>)>,
     k: BlockCsr,
@@ -227,6 +242,7 @@ impl Simulation {
             body,
             state,
             contacts: Contacts::default(),
+            carried: None,
             unbroken: None,
             k,
             ws: Workspace::default(),
@@ -252,6 +268,36 @@ impl Simulation {
 
     pub fn mesh(&self) -> &TetMesh {
         &self.body.mesh
+    }
+
+    /// Makes contact act on `points` (each `Σ weights[a]·x[tet[a]]` of tet `points.tet[k]`:
+    /// a user's surface embedded in the body) instead of on the body's boundary. Tets keep
+    /// their indices through fracture, so the points stay carried. Refused, changing nothing,
+    /// if a tet index is out of range, a weight is not finite, the weights of a point do not
+    /// sum to 1 or exceed [`MAX_CARRIED_WEIGHT`], or a triangle names a point that does not
+    /// exist.
+    pub fn carry_points(&mut self, points: CarriedPoints) -> Result<(), SimError> {
+        let n = self.body.mesh.num_tets();
+        let bad = |reason: &'static str| Err(SimError::Carried { reason });
+        if points.tet.len() != points.weights.len() {
+            return bad("as many weights as points are needed");
+        }
+        if points.tet.iter().any(|&t| t as usize >= n) {
+            return bad("a tet index is out of range");
+        }
+        if !points.weights.iter().all(barycentric) {
+            return bad("weights must be finite, sum to 1 and lie within ±MAX_CARRIED_WEIGHT");
+        }
+        if points.triangles.iter().flatten().any(|&i| i >= points.tet.len()) {
+            return bad("a triangle names a point that does not exist");
+        }
+        self.carried = Some(points);
+        Ok(())
+    }
+
+    /// The carried points, if any (see [`Simulation::carry_points`]).
+    pub fn carried_points(&self) -> Option<&CarriedPoints> {
+        self.carried.as_ref()
     }
     pub fn rest_elements(&self) -> &[RestElement] {
         &self.body.rest
@@ -338,6 +384,7 @@ impl Simulation {
                     Ok(mut fresh) => {
                         fresh.contacts = std::mem::take(&mut self.contacts);
                         fresh.contacts.retain_vertices(&fresh.body.surface_vertices);
+                        fresh.carried = self.carried.take();
                         *self = fresh;
                         true
                     }
@@ -498,10 +545,10 @@ impl Simulation {
                     reason: "not finite",
                 });
             }
-            if s.weights.iter().any(|&w| w < 0.0) {
+            if !barycentric(&s.weights) {
                 return Err(SimError::Spring {
                     vertex,
-                    reason: "negative weight",
+                    reason: "weights not barycentric (summing to 1, each within ±MAX_CARRIED_WEIGHT)",
                 });
             }
         }

@@ -106,6 +106,9 @@ impl Simulation {
             &self.state.v,
             &self.body.surface_vertices,
             &self.body.surface,
+            self.carried
+                .as_ref()
+                .map(|c| (c, self.body.mesh.tets(), self.body.fixed.as_slice())),
             t,
             h,
         );

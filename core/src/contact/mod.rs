@@ -148,7 +148,7 @@ struct Rigid {
     last_given: f64,
     /// Contact point (a vertex `[i; 3]`, or a triangle's sorted vertices) and its friction
     /// anchor in the collider's frame, sorted by point (rebuilt each step in place).
-    anchors: Vec<([usize; 3], Vector3<f64>)>,
+    anchors: Vec<([usize; 4], Vector3<f64>)>,
     is_static: bool,
 }
 
@@ -198,14 +198,14 @@ impl Rigid {
 /// ascending, the last repeated with weight 0 — so a point on an edge shared by two triangles,
 /// or at a corner, is the same contact from either triangle, and a point at a vertex is keyed
 /// like that vertex.
-fn canonical(tri: &[usize; 3], weights: [f64; 3]) -> ([usize; 3], [f64; 3]) {
+fn canonical(tri: &[usize; 3], weights: [f64; 3]) -> ([usize; 4], [f64; 4]) {
     let mut used: Vec<(usize, f64)> = (0..3)
         .filter(|&a| weights[a] > 1e-9)
         .map(|a| (tri[a], weights[a]))
         .collect();
     used.sort_unstable_by_key(|&(v, _)| v);
     let total: f64 = used.iter().map(|&(_, w)| w).sum();
-    let (mut key, mut w) = ([used[used.len() - 1].0; 3], [0.0; 3]);
+    let (mut key, mut w) = ([used[used.len() - 1].0; 4], [0.0; 4]);
     for (k, &(v, wv)) in used.iter().enumerate() {
         key[k] = v;
         w[k] = wv / total;
@@ -217,6 +217,9 @@ fn canonical(tri: &[usize; 3], weights: [f64; 3]) -> ([usize; 3], [f64; 3]) {
 #[derive(Debug, Clone, Copy)]
 struct Active {
     body: usize,
+    /// The point's identity, for its friction anchor: its vertices and weights' key (see
+    /// [`canonical`]), or `[usize::MAX, k, k, k]` for carried point `k`.
+    key: [usize; 4],
     normal: Vector3<f64>,
     depth: f64,
     /// The friction anchor (collider frame) while sticking; `None` while slipping.
@@ -233,6 +236,16 @@ pub struct ColliderLoad {
     pub count: u32,
     /// [m]
     pub max_penetration: f64,
+}
+
+/// Points carried by the body's tets — the vertices of a user's surface, each the affine
+/// combination `Σ weights[a]·x[tet[a]]` of its tet's vertices — on which contact acts instead
+/// of the body's boundary; `triangles` join them (the user's triangles), for the broad phase.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CarriedPoints {
+    pub tet: Vec<u32>,
+    pub weights: Vec<[f64; 4]>,
+    pub triangles: Vec<[usize; 3]>,
 }
 
 /// The colliders and their contact with the object.
@@ -258,7 +271,9 @@ struct Scratch {
     hits: Vec<usize>,
     candidates: Vec<usize>,
     touching: Vec<usize>,
-    seen: Vec<[usize; 3]>,
+    seen: Vec<[usize; 4]>,
+    /// Carried points: positions and velocities of this step.
+    carried_x: Vec<Vector3<f64>>,
     order: Vec<usize>,
     keep: Vec<bool>,
     /// Per vertex: a free surface vertex.
@@ -396,6 +411,7 @@ impl Contacts {
         v: &[Vector3<f64>],
         surface_vertices: &[usize],
         surface_triangles: &[[usize; 3]],
+        carried: Option<(&CarriedPoints, &[[usize; 4]], &[bool])>,
         t: f64,
         h: f64,
     ) -> &[VertexSpring] {
@@ -403,6 +419,10 @@ impl Contacts {
         self.active.clear();
         self.dropped = 0;
         if self.bodies.is_empty() || surface_vertices.is_empty() {
+            return &self.springs;
+        }
+        if let Some((points, tets, fixed)) = carried {
+            self.carried_springs(params, x, v, points, tets, fixed, t, h);
             return &self.springs;
         }
         let corners = surface_triangles.iter().map(|t| t.map(|i| x[i]));
@@ -447,7 +467,16 @@ impl Contacts {
                 if let Some(pen) = shape.penetration(&p1, &x[i], MIN_DEPTH) {
                     touching.push(i);
                     touches[i] = true;
-                    self.add_spring(params, bi, ([i; 3], [1.0, 0.0, 0.0]), &pen, x, v, (&p0, &p1), h);
+                    self.add_spring(
+                        params,
+                        bi,
+                        ([i; 4], [i; 4], [1.0, 0.0, 0.0, 0.0]),
+                        &pen,
+                        x,
+                        v,
+                        (&p0, &p1),
+                        h,
+                    );
                 }
             }
             seen.clear();
@@ -463,7 +492,7 @@ impl Contacts {
                     let (key, weights) = canonical(&tri, weights);
                     if !seen.contains(&key) {
                         seen.push(key);
-                        self.add_spring(params, bi, (key, weights), &pen, x, v, (&p0, &p1), h);
+                        self.add_spring(params, bi, (key, key, weights), &pen, x, v, (&p0, &p1), h);
                     }
                 }
             }
@@ -515,14 +544,70 @@ impl Contacts {
         self.dropped
     }
 
-    /// The contact spring of the point `Σ w·x[key]` (`key` sorted; a vertex is `[i; 3]` with
-    /// weights `[1, 0, 0]`) in collider `bi` moving from pose `p0` to `p1` over the step.
+    /// The springs of the step for carried points (see [`CarriedPoints`]): every carried
+    /// point with a free vertex that is inside a collider. `tets` are the body's tets, `fixed`
+    /// its vertices' fixed flags.
+    #[allow(clippy::too_many_arguments)]
+    fn carried_springs(
+        &mut self,
+        params: &ContactParams,
+        x: &[Vector3<f64>],
+        v: &[Vector3<f64>],
+        points: &CarriedPoints,
+        tets: &[[usize; 4]],
+        fixed: &[bool],
+        t: f64,
+        h: f64,
+    ) {
+        let mut sc = std::mem::take(&mut self.scratch);
+        sc.carried_x.clear();
+        sc.carried_x
+            .extend(points.tet.iter().zip(&points.weights).map(|(&k, w)| {
+                let tet = tets[k as usize];
+                (0..4).map(|a| x[tet[a]] * w[a]).sum::<Vector3<f64>>()
+            }));
+        let corners = points.triangles.iter().map(|t| t.map(|i| sc.carried_x[i]));
+        match &mut self.triangles {
+            Some((tris, bvh)) if tris.as_slice() == points.triangles.as_slice() => bvh.update(corners),
+            slot => *slot = Some((points.triangles.clone(), TriangleBvh::new(corners))),
+        }
+        let built = self.triangles.take().expect("just built");
+        sc.end_poses.clear();
+        for bi in 0..self.bodies.len() {
+            let (p0, p1) = (self.bodies[bi].pose_at(t), self.bodies[bi].pose_at(t + h));
+            sc.end_poses.push(p1);
+            let shape = self.bodies[bi].shape.clone();
+            let (lo, hi) = shape.aabb(&p1);
+            built.1.overlapping(&lo, &hi, &mut sc.hits);
+            sc.candidates.clear();
+            sc.candidates.extend(sc.hits.iter().flat_map(|&k| points.triangles[k]));
+            sc.candidates.sort_unstable();
+            sc.candidates.dedup();
+            for &k in &sc.candidates {
+                let tet = tets[points.tet[k] as usize];
+                if tet.iter().all(|&i| fixed[i]) {
+                    continue;
+                }
+                if let Some(pen) = shape.penetration(&p1, &sc.carried_x[k], MIN_DEPTH) {
+                    let id = [usize::MAX, k, k, k];
+                    self.add_spring(params, bi, (id, tet, points.weights[k]), &pen, x, v, (&p0, &p1), h);
+                }
+            }
+        }
+        self.triangles = Some(built);
+        self.limit_points(params.max_points, &mut sc);
+        self.scratch = sc;
+    }
+
+    /// The contact spring of the point `Σ w·x[vertices]` with identity `key` (for a point of
+    /// the body's surface its `vertices`, sorted; a vertex is `[i; 4]` with weights
+    /// `[1, 0, 0, 0]`) in collider `bi` moving from pose `p0` to `p1` over the step.
     #[allow(clippy::too_many_arguments)]
     fn add_spring(
         &mut self,
         params: &ContactParams,
         bi: usize,
-        (key, weights): ([usize; 3], [f64; 3]),
+        (key, vertices, weights): ([usize; 4], [usize; 4], [f64; 4]),
         pen: &Penetration,
         x: &[Vector3<f64>],
         v: &[Vector3<f64>],
@@ -537,8 +622,8 @@ impl Contacts {
         } = *params;
         let b = &self.bodies[bi];
         let mu = if b.friction >= 0.0 { b.friction } else { default_mu };
-        let point: Vector3<f64> = (0..3).map(|a| x[key[a]] * weights[a]).sum();
-        let vp: Vector3<f64> = (0..3).map(|a| v[key[a]] * weights[a]).sum();
+        let point: Vector3<f64> = (0..4).map(|a| x[vertices[a]] * weights[a]).sum();
+        let vp: Vector3<f64> = (0..4).map(|a| v[vertices[a]] * weights[a]).sum();
         let n = pen.normal;
         let nn = n * n.transpose();
         let tangent = Matrix3::identity() - nn;
@@ -574,7 +659,7 @@ impl Contacts {
             )
         };
         self.springs.push(VertexSpring {
-            vertices: key,
+            vertices,
             weights,
             force: n * fn0 + force_t,
             stiffness: nn * k + stiff_t,
@@ -583,6 +668,7 @@ impl Contacts {
         });
         self.active.push(Active {
             body: bi,
+            key,
             normal: n,
             depth: pen.depth,
             anchor,
@@ -599,7 +685,7 @@ impl Contacts {
         }
         for (s, a) in self.springs.iter().zip(&self.active) {
             let f = s.force_after(h, v);
-            let point: Vector3<f64> = (0..3).map(|k| x[s.vertices[k]] * s.weights[k]).sum();
+            let point: Vector3<f64> = (0..4).map(|k| x[s.vertices[k]] * s.weights[k]).sum();
             let end = &self.scratch.end_poses[a.body];
             let load = &mut self.loads[a.body];
             load.force -= f;
@@ -614,7 +700,7 @@ impl Contacts {
                 let at = point + a.normal * depth + f_t / params.stiffness;
                 end.inverse_transform_point(&nalgebra::Point3::from(at)).coords
             });
-            self.bodies[a.body].anchors.push((s.vertices, anchor));
+            self.bodies[a.body].anchors.push((a.key, anchor));
         }
         for b in &mut self.bodies {
             b.anchors.sort_unstable_by_key(|(k, _)| *k);
