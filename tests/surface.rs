@@ -36,6 +36,75 @@ fn bunny_on_table(file: &str) -> (Params, UnitQuaternion<f64>, Vector3<f64>) {
     (p, q, position)
 }
 
+/// The closest point to `p` on triangle `abc` (Ericson, Real-Time Collision Detection, 5.1.5).
+fn closest_on_triangle(p: Vector3<f64>, a: Vector3<f64>, b: Vector3<f64>, c: Vector3<f64>) -> Vector3<f64> {
+    let (ab, ac, ap) = (b - a, c - a, p - a);
+    let (d1, d2) = (ab.dot(&ap), ac.dot(&ap));
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return a;
+    }
+    let bp = p - b;
+    let (d3, d4) = (ab.dot(&bp), ac.dot(&bp));
+    if d3 >= 0.0 && d4 <= d3 {
+        return b;
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        return a + ab * (d1 / (d1 - d3));
+    }
+    let cp = p - c;
+    let (d5, d6) = (ab.dot(&cp), ac.dot(&cp));
+    if d6 >= 0.0 && d5 <= d6 {
+        return c;
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        return a + ac * (d2 / (d2 - d6));
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && d4 - d3 >= 0.0 && d5 - d6 >= 0.0 {
+        return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+    }
+    let denom = 1.0 / (va + vb + vc);
+    a + ab * (vb * denom) + ac * (vc * denom)
+}
+
+/// The user's surface as the session carries it now (`~/surface`): vertices and triangles.
+fn carried(s: &mut Session) -> (Vec<Vector3<f64>>, Vec<u32>) {
+    let out = s.outputs(None).unwrap().surface.unwrap();
+    let v = out
+        .positions
+        .chunks_exact(3)
+        .map(|c| Vector3::new(c[0] as f64, c[1] as f64, c[2] as f64))
+        .collect();
+    (v, out.surface_triangles)
+}
+
+/// The contact points of `report` (positions after its step) and the largest distance from one
+/// of them to the surface `(vertices, triangles)`.
+fn contact_points(
+    s: &Session,
+    report: &ductile_core::StepReport,
+    surface: &(Vec<Vector3<f64>>, Vec<u32>),
+) -> (Vec<Vector3<f64>>, f64) {
+    let x = s.sim().positions();
+    let (v, t) = surface;
+    let points: Vec<Vector3<f64>> = report
+        .springs
+        .iter()
+        .map(|sp| (0..4).map(|a| x[sp.vertices[a]] * sp.weights[a]).sum())
+        .collect();
+    let worst = points
+        .iter()
+        .map(|&p| {
+            t.chunks_exact(3)
+                .map(|t| (closest_on_triangle(p, v[t[0] as usize], v[t[1] as usize], v[t[2] as usize]) - p).norm())
+                .fold(f64::INFINITY, f64::min)
+        })
+        .fold(0.0, f64::max);
+    (points, worst)
+}
+
 #[test]
 fn the_surface_is_published_where_the_user_placed_it() {
     let (p, q, position) = bunny_on_table("data/surfaces/bunny.obj");
@@ -88,33 +157,19 @@ fn the_bunny_on_a_table_presses_with_its_weight() {
         "table force {:?} vs weight {w}",
         t.force
     );
-    // It touches with the bunny's own surface: every contact point of the next step is a vertex
-    // of the user's surface as the body carries it (the message's f32 positions round at 1e-8
-    // m for 10 cm; the step moves them by well under a micrometre at rest: 1e-6), none deeper
-    // than 0.5 mm into the table (its weight over the penalty springs: ~0.1 mm).
-    let carried = |s: &mut Session| -> Vec<Vector3<f64>> {
-        let out = s.outputs(None).unwrap().surface.unwrap();
-        out.positions
-            .chunks_exact(3)
-            .map(|c| Vector3::new(c[0] as f64, c[1] as f64, c[2] as f64))
-            .collect()
-    };
-    let before = carried(&mut s);
+    // It touches with the bunny's own surface: every contact point of the next step lies on a
+    // triangle of the user's surface as the body carries it (the message's f32 positions round
+    // at 1e-8 m for 10 cm; at rest the body barely deforms between its points: 1e-6), none
+    // deeper than 0.5 mm into the table (its weight over the penalty springs: ~0.1 mm).
+    let surface = carried(&mut s);
     let (report, _) = s.step().unwrap();
     assert!(t.count > 0 && !report.springs.is_empty());
-    let x = s.sim().positions();
-    for sp in &report.springs {
-        let point: Vector3<f64> = (0..4).map(|a| x[sp.vertices[a]] * sp.weights[a]).sum();
-        let nearest = before.iter().map(|c| (c - point).norm()).fold(f64::INFINITY, f64::min);
-        assert!(
-            nearest < 1e-6,
-            "contact point {point:?} is {nearest} m from the surface's vertices"
-        );
-        assert!(point.z > -5e-4, "{point:?}");
-    }
+    let (points, worst) = contact_points(&s, &report, &surface);
+    assert!(worst < 1e-6, "a contact point is {worst} m off the bunny's surface");
+    assert!(points.iter().all(|p| p.z > -5e-4), "{points:?}");
     eprintln!(
-        "bunny on the table: {} contact points on its surface",
-        report.springs.len()
+        "bunny on the table: {} contact points, at most {worst:.1e} m off its surface",
+        points.len()
     );
 }
 
@@ -153,4 +208,60 @@ fn bad_surface_files_are_refused_with_the_file_named() {
     let e = Scene::from_params(&p).unwrap_err().to_string();
     assert!(e.contains("mesh.orientation") && e.contains("unit quaternion"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn two_fingers_lift_the_mug_by_its_own_surface() {
+    // config/mug_demo.yaml: the rubber mug (an open surface) on the table. Settle 0.2 s, then
+    // close two 2 × 4 × 6 cm box fingers across its body (8.2 cm) by 2.5 mm and lift 3 cm by
+    // +0.7 s; hold 0.2 s.
+    let p = Params::defaults()
+        .with_file(Path::new("config/mug_demo.yaml"), "ductile")
+        .unwrap();
+    let mut s = Session::from_scene(&Scene::from_params(&p).unwrap(), None, 1000.0).unwrap();
+    let w = weight(&s);
+    for _ in 0..200 {
+        s.step().unwrap();
+    }
+    let g = ductile::colliders::ParallelGripper {
+        finger: Vector3::new(0.02, 0.04, 0.06),
+        friction: -1.0,
+    };
+    let centre = Vector3::new(0.0, 0.0, 0.05);
+    let (t0, z0) = (s.time(), common::centroid(&s).z);
+    for state in [
+        g.state(0.0, centre, 0.082 + 0.004),
+        g.state(t0 + 0.2, centre, 0.082 - 0.0025),
+        g.state(t0 + 0.7, centre + Vector3::z() * 0.03, 0.082 - 0.0025),
+    ] {
+        s.apply_gripper(&state).unwrap();
+    }
+    let mut report = None;
+    for _ in 0..900 {
+        report = Some(s.step().unwrap().0);
+    }
+    let rise = common::centroid(&s).z - z0;
+    let loads = s.sim().collider_loads();
+    // Lifted with the fingers (3 cm) but for the slip of a soft grasp (a few mm), and held
+    // off the table: the fingers carry its weight (within 5%: 0.4 s after the lift it still
+    // swings a little), the table nothing.
+    assert!(rise > 0.025, "the mug rose {rise} m");
+    assert_eq!(loads[2].count, 0, "still on the table");
+    let fz = loads[0].force.z + loads[1].force.z;
+    assert!((-fz - w).abs() < 0.05 * w, "fingers carry {} N of {w} N", -fz);
+    // Every finger contact is a point of the mug's own surface, carried by the body: at rest
+    // on the user's triangles (to 1e-12, tests of ductile-core), now where the body took it.
+    // A carried triangle stays straight between its vertices (the mug's sides are single
+    // triangles 10 cm long) while the body under a finger is dented by the squeeze (1.25 mm a
+    // side), so a point is off the carried triangle by at most about that dent: 2 mm.
+    let surface = carried(&mut s);
+    let report = report.unwrap();
+    let (points, worst) = contact_points(&s, &report, &surface);
+    assert!(points.len() >= 20, "{} contact points", points.len());
+    assert!(worst < 2e-3, "a contact point is {worst} m off the mug's surface");
+    eprintln!(
+        "mug: rose {rise:.4} m, fingers carry {:.3} of {w:.3} N, {} contact points, at most {worst:.1e} m off its surface",
+        -fz,
+        points.len()
+    );
 }

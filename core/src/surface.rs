@@ -118,6 +118,56 @@ impl Surface {
             .sum()
     }
 
+    /// Points on the surface no farther apart than about `spacing`: its vertices, points along
+    /// each edge (shared edges once) and a lattice inside each triangle. Contact acts on these
+    /// (a coarse surface has few vertices: a flat side spanned by long triangles would let a
+    /// finger sink between them). At most `max_points`; refused beyond with the count.
+    pub fn sample_points(&self, spacing: f64, max_points: usize) -> Result<Vec<Vector3<f64>>, usize> {
+        let v = &self.vertices;
+        let divisions = |a: &Vector3<f64>, b: &Vector3<f64>| ((a - b).norm() / spacing).ceil().clamp(1.0, 1e6) as usize;
+        // Count first (bounded), then fill.
+        let mut edges: HashMap<(usize, usize), usize> = HashMap::new();
+        let mut count = self.vertices.len();
+        for t in &self.triangles {
+            for k in 0..3 {
+                let (a, b) = (t[k].min(t[(k + 1) % 3]), t[k].max(t[(k + 1) % 3]));
+                if let std::collections::hash_map::Entry::Vacant(e) = edges.entry((a, b)) {
+                    let n = divisions(&v[a], &v[b]);
+                    e.insert(n);
+                    count = count.saturating_add(n - 1);
+                }
+            }
+            let n = (0..3)
+                .map(|k| divisions(&v[t[k]], &v[t[(k + 1) % 3]]))
+                .max()
+                .unwrap_or(1);
+            // Interior lattice points: i, j ≥ 1, i + j ≤ n − 1.
+            count = count.saturating_add(n.saturating_sub(1) * n.saturating_sub(2) / 2);
+            if count > max_points {
+                return Err(count);
+            }
+        }
+        let mut points = self.vertices.clone();
+        let mut keys: Vec<_> = edges.into_iter().collect();
+        keys.sort_unstable();
+        for ((a, b), n) in keys {
+            points.extend((1..n).map(|i| v[a] + (v[b] - v[a]) * (i as f64 / n as f64)));
+        }
+        for t in &self.triangles {
+            let [a, b, c] = t.map(|i| v[i]);
+            let n = (0..3)
+                .map(|k| divisions(&v[t[k]], &v[t[(k + 1) % 3]]))
+                .max()
+                .unwrap_or(1);
+            for i in 1..n {
+                for j in 1..n - i {
+                    points.push(a + (b - a) * (i as f64 / n as f64) + (c - a) * (j as f64 / n as f64));
+                }
+            }
+        }
+        Ok(points)
+    }
+
     /// The surface moved by `f` (vertex by vertex).
     pub fn mapped(&self, f: impl Fn(&Vector3<f64>) -> Vector3<f64>) -> Result<Self, SurfaceError> {
         Self::new(self.vertices.iter().map(f).collect(), self.triangles.clone())
@@ -583,6 +633,35 @@ mod tests {
         // is well above it), so the mesh is the whole cube: 1000 cells, volume 1 (to round-off).
         assert_eq!(v.cells, 1000);
         assert!((v.mesh.total_volume() - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn sample_points_cover_the_triangles_at_the_spacing() {
+        let s = cube();
+        // Unit edges at spacing 0.25: 4 divisions per edge (the diagonals √2: 6). Every point
+        // lies on the cube's surface (a coordinate at 0 or 1, to round-off) and none twice.
+        let p = s.sample_points(0.25, 100_000).unwrap();
+        assert!(p.len() > 8 + 12 * 3);
+        for q in &p {
+            assert!(q.iter().any(|&c| c.abs() < 1e-15 || (c - 1.0).abs() < 1e-15), "{q:?}");
+            assert!(q.iter().all(|&c| (-1e-15..=1.0 + 1e-15).contains(&c)));
+        }
+        let mut keys: Vec<[u64; 3]> = p
+            .iter()
+            .map(|q| [q.x, q.y, q.z].map(|c| (c * 1e9).round() as u64))
+            .collect();
+        keys.sort_unstable();
+        keys.dedup();
+        assert_eq!(keys.len(), p.len());
+        // No point of a face is farther than the spacing from its nearest sample point.
+        for i in 0..=20 {
+            for j in 0..=20 {
+                let q = Vector3::new(i as f64 / 20.0, j as f64 / 20.0, 0.0);
+                let d = p.iter().map(|x| (x - q).norm()).fold(f64::INFINITY, f64::min);
+                assert!(d <= 0.25, "{q:?}: {d}");
+            }
+        }
+        assert!(matches!(s.sample_points(1e-4, 1000), Err(n) if n > 1000));
     }
 
     #[test]

@@ -38,6 +38,10 @@ pub struct MeshSpec {
 pub struct EmbeddedSurface {
     pub surface: Surface,
     pub embedding: Embedding,
+    /// The points contact acts on (the surface sampled at the cell size, see
+    /// [`Surface::sample_points`]) and their embedding.
+    pub contact_points: Vec<Vector3<f64>>,
+    pub contact_embedding: Embedding,
     /// Edges of the surface used by one triangle (0 for a closed surface).
     pub open_edges: usize,
     /// The grid cell edge used [m], and the small pieces dropped (count, volume [m³]).
@@ -96,6 +100,9 @@ pub struct BuiltMesh {
     pub fixed: Vec<usize>,
     pub surface: Option<EmbeddedSurface>,
 }
+
+/// Most points a surface is sampled at for contact (one per cell size along it).
+pub const MAX_CONTACT_SAMPLES: usize = 2_000_000;
 
 /// Cells across the longest extent of a surface when `mesh.resolution` is 0.
 pub const AUTO_CELLS_ACROSS: f64 = 20.0;
@@ -437,12 +444,24 @@ impl Scene {
             }
         })?;
         let embedding = Embedding::new(&v.mesh, surface.vertices());
+        let contact_points = surface.sample_points(cell, MAX_CONTACT_SAMPLES).map_err(|n| {
+            invalid(
+                "mesh.resolution",
+                format!(
+                    "{}: sampling the surface every {cell} m for contact gives {n} points, more than {MAX_CONTACT_SAMPLES}",
+                    path.display()
+                ),
+            )
+        })?;
+        let contact_embedding = Embedding::new(&v.mesh, &contact_points);
         let open_edges = surface.open_edges();
         Ok((
             v.mesh,
             EmbeddedSurface {
                 surface,
                 embedding,
+                contact_points,
+                contact_embedding,
                 open_edges,
                 cell,
                 crumbs: v.crumbs,

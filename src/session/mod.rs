@@ -152,12 +152,14 @@ impl Session {
         let mut s = Self::new(built.mesh, &built.fixed, scene.sim, &scene.world_frame, max_force)
             .map_err(|e| invalid("mesh", e.to_string()))?;
         if let Some(surface) = &built.surface {
-            // Contact acts on the user's surface, carried by the tets, not on the grid's boundary.
+            // Contact acts on the user's surface (sampled at the cell size), carried by the tets,
+            // not on the grid's boundary.
             s.sim
                 .carry_points(ductile_core::CarriedPoints {
-                    tet: surface.embedding.tet.clone(),
-                    weights: surface.embedding.weights.clone(),
-                    triangles: surface.surface.triangles().to_vec(),
+                    tet: surface.contact_embedding.tet.clone(),
+                    weights: surface.contact_embedding.weights.clone(),
+                    // Each point its own box in the broad phase.
+                    triangles: (0..surface.contact_points.len()).map(|k| [k; 3]).collect(),
                 })
                 .map_err(|e| invalid("mesh.file", e.to_string()))?;
         }
