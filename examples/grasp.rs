@@ -7,8 +7,9 @@
 //! cargo run --release --example grasp -- --node /ductile --lift 0.05 --friction 0.0
 //! ```
 //!
-//! The fingers are sized and placed from the object's current bounding box (from `~/mesh`):
-//! they face each other along x. The poses are published once, as waypoints stamped on the
+//! The fingers are sized and placed from the object's current bounding box — of the user's
+//! surface (`~/surface`) when the object was loaded from one (`config/mug_demo.yaml`: add
+//! `--squeeze 0.03`), else of `~/mesh` — and face each other along x. The poses are published once, as waypoints stamped on the
 //! node's simulation timeline (read from `~/mesh`), so the node moves the fingers smoothly.
 
 use clap::Parser;
@@ -75,6 +76,10 @@ fn main() -> anyhow::Result<()> {
     let mesh = node
         .create_subscription::<DeformedMesh>(&t, Some(q))
         .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let (t, q) = topic(&node, NodeTopic::Surface)?;
+    let surface = node
+        .create_subscription::<DeformedMesh>(&t, Some(q))
+        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
     let (t, q) = topic(&node, NodeTopic::Contacts)?;
     let contacts = node
         .create_subscription::<ContactState>(&t, Some(q))
@@ -98,7 +103,17 @@ fn main() -> anyhow::Result<()> {
         anyhow::ensure!(Instant::now() < deadline, "no ductile node found at {}", args.node);
         std::thread::sleep(Duration::from_millis(10));
     };
-    let (lo, hi) = bounds(&first);
+    // A node meshing a user's surface publishes it along with ~/mesh: its bounds are the
+    // object's real shape (the grid cells stick out of it by up to half a cell).
+    let mut shape = None;
+    let wait = Instant::now() + Duration::from_millis(500);
+    while shape.is_none() && Instant::now() < wait {
+        if let Ok(Some((m, _))) = surface.take() {
+            shape = Some(m);
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let (lo, hi) = bounds(shape.as_ref().unwrap_or(&first));
     let centre = (lo + hi) / 2.0;
     let size = hi - lo;
     let g = ParallelGripper {
