@@ -146,7 +146,13 @@ fn build(scene: &SceneArgs) -> Result<(Simulation, Option<ductile::config::Embed
     if fixed.is_empty() {
         eprintln!("note: no vertex is fixed; the body is free (it falls under gravity)");
     }
-    Ok((Simulation::new(mesh, &fixed, sc.sim)?, surface))
+    let mut sim = Simulation::new(mesh, &fixed, sc.sim)?;
+    sim.set_static_colliders(&sc.static_colliders)
+        .map_err(|e| anyhow::anyhow!("static_colliders ({}): {}", e.field, e.reason))?;
+    if let Some(s) = &surface {
+        sim.carry_points(s.carried_points())?;
+    }
+    Ok((sim, surface))
 }
 
 fn max_displacement(sim: &Simulation) -> f64 {

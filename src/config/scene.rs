@@ -51,6 +51,16 @@ pub struct EmbeddedSurface {
 }
 
 impl EmbeddedSurface {
+    /// The points contact acts on, as the body carries them (for
+    /// [`ductile_core::Simulation::carry_points`]); each point its own box in the broad phase.
+    pub fn carried_points(&self) -> ductile_core::CarriedPoints {
+        ductile_core::CarriedPoints {
+            tet: self.contact_embedding.tet.clone(),
+            weights: self.contact_embedding.weights.clone(),
+            triangles: (0..self.contact_points.len()).map(|k| [k; 3]).collect(),
+        }
+    }
+
     /// The surface as the body carries it: its vertices for the body's positions `x` (of
     /// `mesh`), and `vertex_values` of the body (e.g. von Mises stress) interpolated to them by
     /// the same weights, never below 0.

@@ -155,12 +155,7 @@ impl Session {
             // Contact acts on the user's surface (sampled at the cell size), carried by the tets,
             // not on the grid's boundary.
             s.sim
-                .carry_points(ductile_core::CarriedPoints {
-                    tet: surface.contact_embedding.tet.clone(),
-                    weights: surface.contact_embedding.weights.clone(),
-                    // Each point its own box in the broad phase.
-                    triangles: (0..surface.contact_points.len()).map(|k| [k; 3]).collect(),
-                })
+                .carry_points(surface.carried_points())
                 .map_err(|e| invalid("mesh.file", e.to_string()))?;
         }
         s.surface = built.surface;
