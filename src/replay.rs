@@ -566,9 +566,14 @@ pub fn replay(
         .unwrap_or("/ductile")
         .to_string();
     // Inputs (as applied) and the outputs replay makes, under the node's names and QoS: the
-    // node's topics up to ~/contacts, the channel of each its index in NodeTopic::ALL.
-    let recorded = &NodeTopic::ALL[..=NodeTopic::Contacts as usize];
-    let ch = |t: NodeTopic| t as usize;
+    // node's topics up to ~/contacts, and ~/surface when the object is a user's surface; the
+    // channel of each its index in this list.
+    let mut recorded = NodeTopic::ALL[..=NodeTopic::Contacts as usize].to_vec();
+    if session.surface().is_some() {
+        recorded.push(NodeTopic::Surface);
+    }
+    let channel_of = recorded.clone();
+    let ch = move |t: NodeTopic| channel_of.iter().position(|&r| r == t).expect("a recorded topic");
     let recorder = Recorder::start(
         out,
         recorded
@@ -598,6 +603,10 @@ pub fn replay(
     let record_outputs = |t: u64, out: &Outputs, summary: &mut ReplaySummary| -> Result<(), ReplayError> {
         recorder.record(ch(NodeTopic::Mesh), t, &out.mesh)?;
         summary.outputs += 1;
+        if let Some(s) = &out.surface {
+            recorder.record(ch(NodeTopic::Surface), t, s)?;
+            summary.outputs += 1;
+        }
         if let Some(m) = &out.markers {
             recorder.record(ch(NodeTopic::Markers), t, m)?;
             summary.outputs += 1;

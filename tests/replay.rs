@@ -368,3 +368,43 @@ fn a_replay_that_rejects_every_input_is_an_error() {
     assert_eq!((s.forces, s.rejected), (2, 1));
     std::fs::remove_dir_all(dir).ok();
 }
+
+#[test]
+fn a_users_surface_is_replayed_on_its_topic() {
+    let dir = tmp("surface");
+    let p = params(&[
+        "mesh.file:=data/surfaces/bunny.ply",
+        "mesh.scale:=0.05",
+        "mesh.fixed_box_min:=[]",
+        "mesh.fixed_box_max:=[]",
+        "gravity:=[0.0, 0.0, 0.0]",
+        "publish_rate:=50.0",
+    ]);
+    let bag = ductile::replay::InputBag {
+        inputs: vec![(0, ductile::input::Input::Force(push(1, -0.5, 100_000_000)))],
+        end_time: 200_000_000,
+        force_topic: Some("/ductile/applied_force".into()),
+        gripper_topic: None,
+        truncated: None,
+        simulation_timeline: true,
+    };
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    replay(&bag, &p, None, &a, Pace::Fast, |_, _| {}).unwrap();
+    replay(&bag, &p, None, &b, Pace::Fast, |_, _| {}).unwrap();
+    let (ma, mb) = (messages(&a, &["/surface"]), messages(&b, &["/surface"]));
+    // One ~/surface per ~/mesh (50 Hz over 0.2 s, and after the step the push took effect).
+    let meshes = messages(&a, &["/mesh"]).len();
+    assert!(
+        ma.len() >= 10 && ma.len() == meshes,
+        "{} surfaces, {meshes} meshes",
+        ma.len()
+    );
+    assert!(ma == mb, "replays differ");
+    let first: DeformedMesh = ductile::replay::decode(&ma[0].2).unwrap();
+    assert_eq!(
+        (first.positions.len(), first.surface_triangles.len()),
+        (3 * 453, 3 * 902)
+    );
+    assert!(first.tets.is_empty());
+    std::fs::remove_dir_all(dir).ok();
+}

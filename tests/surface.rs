@@ -12,7 +12,11 @@ use std::path::Path;
 /// The bunny scaled to 10 cm (its longest extent, 1.98 → 0.099 m), turned 90° about z, resting
 /// on the grasp demo's table (top face at z = 0) with nothing fixed.
 fn bunny_on_table(file: &str) -> (Params, UnitQuaternion<f64>, Vector3<f64>) {
-    let scale = 0.05;
+    on_table(file, 0.05)
+}
+
+/// The object of `file` scaled by `scale`, turned 90° about z, resting on the grasp demo's table.
+fn on_table(file: &str, scale: f64) -> (Params, UnitQuaternion<f64>, Vector3<f64>) {
     let q = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_2);
     let s = load_surface(Path::new(file)).unwrap();
     let lowest = s
@@ -264,4 +268,29 @@ fn two_fingers_lift_the_mug_by_its_own_surface() {
         -fz,
         points.len()
     );
+}
+
+#[test]
+fn every_object_of_data_surfaces_loads_and_simulates() {
+    // Each object at the automatic resolution (20 cells across), on the table under gravity:
+    // 50 steps, its surface published with every vertex of the file, finite.
+    for (file, scale) in [
+        ("bunny.obj", 0.05),
+        ("bunny_binary.stl", 0.05),
+        ("bunny.ply", 0.05),
+        ("teddy.obj", 0.1),
+        ("duck.obj", 0.05),
+        ("mug.obj", 1.0),
+        ("l_finger.stl", 1.0),
+    ] {
+        let path = format!("data/surfaces/{file}");
+        let (p, _, _) = on_table(&path, scale);
+        let mut s = Session::from_scene(&Scene::from_params(&p).unwrap(), None, 1000.0).unwrap();
+        for _ in 0..50 {
+            s.step().unwrap_or_else(|e| panic!("{file}: {e}"));
+        }
+        let n = load_surface(Path::new(&path)).unwrap().vertices().len();
+        let out = s.outputs(Some((0.0, 0.0))).expect("finite");
+        assert_eq!(out.surface.unwrap().positions.len(), 3 * n, "{file}");
+    }
 }

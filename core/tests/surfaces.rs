@@ -143,3 +143,25 @@ fn too_fine_a_resolution_is_refused_with_its_count() {
     assert!(e.contains("tets, more than the 2000000 allowed"), "{e}");
     let _ = TetMesh::generate_box(Vector3::zeros(), Vector3::repeat(1.0), [1, 1, 1]).unwrap();
 }
+
+#[test]
+fn an_ascii_stl_reads_as_its_binary_twin() {
+    // The binary bunny written out as ASCII STL (f32 coordinates printed exactly): the same
+    // vertices and triangles come back.
+    let binary = load("bunny_binary.stl");
+    let mut text = String::from("solid bunny\n");
+    for t in binary.triangles() {
+        text += "  facet normal 0 0 0\n    outer loop\n";
+        for &i in t {
+            let v = binary.vertices()[i];
+            text += &format!("      vertex {:e} {:e} {:e}\n", v.x as f32, v.y as f32, v.z as f32);
+        }
+        text += "    endloop\n  endfacet\n";
+    }
+    text += "endsolid bunny\n";
+    let path = std::env::temp_dir().join(format!("ductile_ascii_{}.stl", std::process::id()));
+    std::fs::write(&path, text).unwrap();
+    let ascii = load_surface(&path).unwrap();
+    std::fs::remove_file(&path).unwrap();
+    assert_eq!(ascii, binary);
+}
