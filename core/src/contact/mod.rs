@@ -248,6 +248,9 @@ pub struct CarriedPoints {
     pub triangles: Vec<[usize; 3]>,
 }
 
+/// Carried points with the body's tets and its vertices' fixed flags, for one step.
+pub(crate) type Carried<'a> = (&'a CarriedPoints, &'a [[usize; 4]], &'a [bool]);
+
 /// The colliders and their contact with the object.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Contacts {
@@ -411,7 +414,7 @@ impl Contacts {
         v: &[Vector3<f64>],
         surface_vertices: &[usize],
         surface_triangles: &[[usize; 3]],
-        carried: Option<(&CarriedPoints, &[[usize; 4]], &[bool])>,
+        carried: Option<Carried>,
         t: f64,
         h: f64,
     ) -> &[VertexSpring] {
