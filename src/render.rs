@@ -210,13 +210,31 @@ impl Picture {
         let positions: Vec<Vector3<f64>> = points.chunks_exact(3).map(|c| Vector3::new(c[0], c[1], c[2])).collect();
         let connectivity = array("Cells", Some("connectivity"))?;
         let types = array("Cells", Some("types"))?;
-        if types.iter().any(|&t| t != 10.0) || connectivity.len() != 4 * types.len() {
-            return Err(err("cells other than tetrahedra (VTK type 10)".into()));
-        }
-        let mut faces: std::collections::BTreeMap<[usize; 3], ([usize; 3], u32)> = Default::default();
         if connectivity.iter().any(|i| !(*i >= 0.0 && i.fract() == 0.0)) {
             return Err(err("a connectivity entry is not a point index".into()));
         }
+        // A user's surface (`result_surface.vtu`): triangles, drawn as they are.
+        if !types.is_empty() && types.iter().all(|&t| t == 5.0) && connectivity.len() == 3 * types.len() {
+            if connectivity.iter().any(|&i| i as usize >= positions.len()) {
+                return Err(err(format!("a triangle names a point beyond the {}", positions.len())));
+            }
+            let triangles = connectivity
+                .chunks_exact(3)
+                .map(|t| [t[0] as usize, t[1] as usize, t[2] as usize])
+                .collect();
+            let p = Picture {
+                positions,
+                triangles,
+                von_mises: array("PointData", Some("von_mises"))?,
+                colliders: vec![],
+            };
+            p.check(path)?;
+            return Ok(p);
+        }
+        if types.iter().any(|&t| t != 10.0) || connectivity.len() != 4 * types.len() {
+            return Err(err("cells other than tetrahedra (VTK type 10) or triangles (type 5)".into()));
+        }
+        let mut faces: std::collections::BTreeMap<[usize; 3], ([usize; 3], u32)> = Default::default();
         for tet in connectivity.chunks_exact(4) {
             let v: Vec<usize> = tet.iter().map(|&i| i as usize).collect();
             if v.iter().any(|&i| i >= positions.len()) {

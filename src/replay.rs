@@ -693,8 +693,8 @@ pub fn replay(
 }
 
 /// The last `ductile_msgs/msg/DeformedMesh` of the bag `dir` logged at or before `time` [s]
-/// (default: the last one), and the `visualization_msgs/msg/MarkerArray` logged with it, if
-/// any (what `ductile render` draws). An unfinished recording gives what its complete chunks hold.
+/// (default: the last one; `~/surface` when one was logged with it), and the
+/// `visualization_msgs/msg/MarkerArray` logged with it, if any (what `ductile render` draws). An unfinished recording gives what its complete chunks hold.
 pub fn read_mesh(dir: &Path, time: Option<f64>) -> Result<(DeformedMesh, Option<MarkerArray>), ReplayError> {
     let BagInfo { file, .. } = bag_info(dir)?;
     let path = dir.join(&file);
@@ -705,7 +705,7 @@ pub fn read_mesh(dir: &Path, time: Option<f64>) -> Result<(DeformedMesh, Option<
     let until = time.map(|t| (t.max(0.0) * 1e9).round() as u64).unwrap_or(u64::MAX);
     // The latest (log time, bytes) of each.
     type Latest = Option<(u64, Vec<u8>)>;
-    let (mut mesh, mut markers): (Latest, Latest) = (None, None);
+    let (mut mesh, mut surface, mut markers): (Latest, Latest, Latest) = (None, None, None);
     let mut channels = Default::default();
     let stopped = read_messages(&buf, &mut channels, |m| {
         let Some((ty, ..)) = m.channel.schema.as_ref() else {
@@ -713,6 +713,7 @@ pub fn read_mesh(dir: &Path, time: Option<f64>) -> Result<(DeformedMesh, Option<
         };
         if m.log_time <= until && m.channel.message_encoding == "cdr" {
             let slot = match ty.as_str() {
+                "ductile_msgs/msg/DeformedMesh" if m.channel.topic.ends_with("/surface") => &mut surface,
                 "ductile_msgs/msg/DeformedMesh" => &mut mesh,
                 "visualization_msgs/msg/MarkerArray" => &mut markers,
                 _ => return Ok(()),
@@ -740,7 +741,12 @@ pub fn read_mesh(dir: &Path, time: Option<f64>) -> Result<(DeformedMesh, Option<
         log_time: t,
         message,
     };
-    let mesh: DeformedMesh = decode(&data).map_err(|e| decode_err("~/mesh", e))?;
+    // A user's surface published with the mesh is what the object looks like.
+    let (data, topic) = match surface.filter(|(st, _)| *st == t) {
+        Some((_, d)) => (d, "~/surface"),
+        None => (data, "~/mesh"),
+    };
+    let mesh: DeformedMesh = decode(&data).map_err(|e| decode_err(topic, e))?;
     let markers = match markers.filter(|(mt, _)| *mt == t) {
         Some((_, d)) => Some(decode::<MarkerArray>(&d).map_err(|e| decode_err("~/stress_markers", e))?),
         None => None,

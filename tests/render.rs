@@ -166,3 +166,30 @@ fn bad_views_are_refused_with_the_reason() {
         assert!(e.contains(wanted), "{e}");
     }
 }
+
+#[test]
+fn a_surface_vtu_is_drawn_as_its_triangles() {
+    // The unit cube's 12 triangles written as a `result_surface.vtu` (VTK type 5) read back as
+    // exactly those triangles; a file mixing tets and triangles is refused.
+    let c = cube(1.0);
+    let points: String = c.positions.iter().map(|p| format!("{} {} {} ", p.x, p.y, p.z)).collect();
+    let conn: String = c.triangles.iter().flatten().map(|i| format!("{i} ")).collect();
+    let offsets: String = (1..=c.triangles.len()).map(|i| format!("{} ", 3 * i)).collect();
+    let vtu = |types: String| {
+        format!(
+            "<?xml version=\"1.0\"?><VTKFile type=\"UnstructuredGrid\"><UnstructuredGrid><Piece>\
+             <Points><DataArray>{points}</DataArray></Points><Cells>\
+             <DataArray Name=\"connectivity\">{conn}</DataArray><DataArray Name=\"offsets\">{offsets}</DataArray>\
+             <DataArray Name=\"types\">{types}</DataArray></Cells>\
+             <PointData><DataArray Name=\"von_mises\">{}</DataArray></PointData></Piece></UnstructuredGrid></VTKFile>",
+            "1 ".repeat(8)
+        )
+    };
+    let path = std::path::Path::new("cube_surface.vtu");
+    let p = Picture::from_vtu_text(&vtu("5 ".repeat(12)), path).unwrap();
+    assert_eq!(p.triangles, c.triangles);
+    assert_eq!(p.positions, c.positions);
+    let mixed = format!("10 {}", "5 ".repeat(11));
+    let e = Picture::from_vtu_text(&vtu(mixed), path).unwrap_err().to_string();
+    assert!(e.contains("other than tetrahedra"), "{e}");
+}

@@ -406,5 +406,8 @@ fn a_users_surface_is_replayed_on_its_topic() {
         (3 * 453, 3 * 902)
     );
     assert!(first.tets.is_empty());
+    // `ductile render` of the bag draws the user's surface, not the grid's boundary.
+    let (drawn, _) = ductile::replay::read_mesh(&a, None).unwrap();
+    assert_eq!(drawn.surface_triangles.len(), 3 * 902);
     std::fs::remove_dir_all(dir).ok();
 }
