@@ -232,7 +232,9 @@ impl Picture {
             return Ok(p);
         }
         if types.iter().any(|&t| t != 10.0) || connectivity.len() != 4 * types.len() {
-            return Err(err("cells other than tetrahedra (VTK type 10) or triangles (type 5)".into()));
+            return Err(err(
+                "cells other than tetrahedra (VTK type 10) or triangles (type 5)".into()
+            ));
         }
         let mut faces: std::collections::BTreeMap<[usize; 3], ([usize; 3], u32)> = Default::default();
         for tet in connectivity.chunks_exact(4) {

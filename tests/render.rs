@@ -172,7 +172,11 @@ fn a_surface_vtu_is_drawn_as_its_triangles() {
     // The unit cube's 12 triangles written as a `result_surface.vtu` (VTK type 5) read back as
     // exactly those triangles; a file mixing tets and triangles is refused.
     let c = cube(1.0);
-    let points: String = c.positions.iter().map(|p| format!("{} {} {} ", p.x, p.y, p.z)).collect();
+    let points: String = c
+        .positions
+        .iter()
+        .map(|p| format!("{} {} {} ", p.x, p.y, p.z))
+        .collect();
     let conn: String = c.triangles.iter().flatten().map(|i| format!("{i} ")).collect();
     let offsets: String = (1..=c.triangles.len()).map(|i| format!("{} ", 3 * i)).collect();
     let vtu = |types: String| {
