@@ -7,7 +7,10 @@
 //!   valid encodings;
 //! - mesh files: damaged Gmsh (the clamped bar) and TetGen (a generated box) texts;
 //! - parameter files: damaged `config/default.yaml`;
-//! - `.vtu` files of `ductile render`: a damaged grid of a box, drawn when accepted.
+//! - `.vtu` files of `ductile render`: a damaged grid of a box, drawn when accepted;
+//! - surface files: the bunny as OBJ, binary STL, binary PLY, and ASCII STL and PLY written
+//!   here, damaged (a tenth of the cases each: meshing is the costly part); an accepted one is
+//!   meshed (10 cells across, at most 200,000 tets) and its vertices embedded.
 //!
 //! `cargo bench --bench faults` (env `DUCTILE_FAULT_CASES`, default 100,000 per decoder).
 //! Prints cases, clean errors and accepted inputs per decoder, and the failures (panics, or a
@@ -212,6 +215,75 @@ fn main() {
         );
     }
     all.push(("render .vtu", t, start.elapsed().as_secs_f64()));
+
+    // Surface files: loaded, and when accepted meshed and embedded.
+    let surfaces = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/surfaces");
+    let bunny = ductile_core::load_surface(&surfaces.join("bunny.obj")).unwrap();
+    let mut ascii_stl = String::from("solid bunny\n");
+    let mut ascii_ply = format!(
+        "ply\nformat ascii 1.0\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\n\
+         element face {}\nproperty list uchar int vertex_indices\nend_header\n",
+        bunny.vertices().len(),
+        bunny.triangles().len()
+    );
+    for v in bunny.vertices() {
+        ascii_ply += &format!("{} {} {}\n", v.x, v.y, v.z);
+    }
+    for t in bunny.triangles() {
+        ascii_ply += &format!("3 {} {} {}\n", t[0], t[1], t[2]);
+        ascii_stl += "facet normal 0 0 0\nouter loop\n";
+        for &i in t {
+            let v = bunny.vertices()[i];
+            ascii_stl += &format!("vertex {} {} {}\n", v.x, v.y, v.z);
+        }
+        ascii_stl += "endloop\nendfacet\n";
+    }
+    ascii_stl += "endsolid bunny\n";
+    let inputs: [(&str, &str, Vec<u8>); 5] = [
+        (
+            "surface .obj",
+            "obj",
+            std::fs::read(surfaces.join("bunny.obj")).unwrap(),
+        ),
+        (
+            "surface .stl binary",
+            "stl",
+            std::fs::read(surfaces.join("bunny_binary.stl")).unwrap(),
+        ),
+        (
+            "surface .ply binary",
+            "ply",
+            std::fs::read(surfaces.join("bunny.ply")).unwrap(),
+        ),
+        ("surface .stl ASCII", "stl", ascii_stl.into_bytes()),
+        ("surface .ply ASCII", "ply", ascii_ply.into_bytes()),
+    ];
+    for (name, ext, valid) in &inputs {
+        let path = std::path::PathBuf::from(format!("damaged.{ext}"));
+        let (mut t, start) = (Tally::default(), Instant::now());
+        for _ in 0..cases / 10 {
+            let b = damage(valid, &mut rng);
+            t.run(|| match ductile_core::parse_surface(&b, &path) {
+                Ok(s) => {
+                    let (lo, hi) = s.bounds();
+                    match ductile_core::surface::voxelize(&s, (hi - lo).max() / 10.0, 200_000) {
+                        Ok(v) => {
+                            let e = ductile_core::surface::Embedding::new(&v.mesh, s.vertices());
+                            let x = e.positions(&v.mesh, v.mesh.vertices());
+                            if x.iter().all(|p| p.iter().all(|c| c.is_finite())) {
+                                Ok(true)
+                            } else {
+                                Err("a non-finite embedded position".into())
+                            }
+                        }
+                        Err(_) => Ok(false),
+                    }
+                }
+                Err(_) => Ok(false),
+            });
+        }
+        all.push((*name, t, start.elapsed().as_secs_f64()));
+    }
 
     // Parameter files.
     let yaml = std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("config/default.yaml")).unwrap();

@@ -65,7 +65,7 @@ pub use plasticity::{Plasticity, from_voigt, to_voigt};
 pub use solver::{CgOutcome, CgParams, CgStop, DirectError};
 pub use spring::VertexSpring;
 pub use stress::{TetStress, von_mises};
-pub use surfaceio::{MAX_SURFACE_BYTES, is_surface_file, load_surface};
+pub use surfaceio::{MAX_SURFACE_BYTES, is_surface_file, load_surface, parse_surface};
 
 /// Sparse matrices and solvers, for tests and tools that work on the assembled operator.
 pub mod linalg {

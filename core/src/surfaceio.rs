@@ -46,6 +46,16 @@ pub fn load_surface(path: &Path) -> Result<Surface, MeshFileError> {
         )));
     }
     let bytes = std::fs::read(path).map_err(io)?;
+    parse_surface(&bytes, path)
+}
+
+/// Reads the surface in `bytes`, in the format `path`'s extension names (`path` names it in
+/// errors).
+pub fn parse_surface(bytes: &[u8], path: &Path) -> Result<Surface, MeshFileError> {
+    let content = |message: String| MeshFileError::Content {
+        path: path.to_path_buf(),
+        message,
+    };
     if bytes.is_empty() {
         return Err(content("the file is empty".into()));
     }
@@ -54,9 +64,9 @@ pub fn load_surface(path: &Path) -> Result<Surface, MeshFileError> {
         .and_then(|e| e.to_str())
         .map(|e| e.to_ascii_lowercase());
     let (vertices, triangles) = match ext.as_deref() {
-        Some("stl") => read_stl(&bytes).map_err(content)?,
-        Some("obj") => read_obj(&bytes).map_err(content)?,
-        Some("ply") => read_ply(&bytes).map_err(content)?,
+        Some("stl") => read_stl(bytes).map_err(content)?,
+        Some("obj") => read_obj(bytes).map_err(content)?,
+        Some("ply") => read_ply(bytes).map_err(content)?,
         _ => {
             return Err(MeshFileError::UnknownFormat {
                 path: path.to_path_buf(),
