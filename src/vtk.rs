@@ -24,6 +24,58 @@ fn data_array(out: &mut String, name: &str, components: usize, values: impl Iter
     out.push_str("\n        </DataArray>\n");
 }
 
+/// Opens a `.vtu` document of one piece: its points `x`, its cells (each of `N` point indices,
+/// VTK cell type `kind`), and its point data, starting with `displacement` (`x − x0`).
+fn open_piece<const N: usize>(
+    s: &mut String,
+    x: &[nalgebra::Vector3<f64>],
+    x0: &[nalgebra::Vector3<f64>],
+    cells: &[[usize; N]],
+    kind: u8,
+) {
+    s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n  <UnstructuredGrid>\n");
+    let _ = writeln!(
+        s,
+        "    <Piece NumberOfPoints=\"{}\" NumberOfCells=\"{}\">",
+        x.len(),
+        cells.len()
+    );
+    s.push_str("      <Points>\n");
+    data_array(s, "Points", 3, x.iter().flat_map(|p| [p.x, p.y, p.z]));
+    s.push_str("      </Points>\n      <Cells>\n");
+    s.push_str("        <DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n");
+    for c in cells {
+        s.push_str("         ");
+        for i in c {
+            let _ = write!(s, " {i}");
+        }
+        s.push('\n');
+    }
+    s.push_str(
+        "        </DataArray>\n        <DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n          ",
+    );
+    for i in 0..cells.len() {
+        let _ = write!(s, "{} ", N * (i + 1));
+    }
+    s.push_str(
+        "\n        </DataArray>\n        <DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">\n          ",
+    );
+    for _ in 0..cells.len() {
+        let _ = write!(s, "{kind} ");
+    }
+    s.push_str("\n        </DataArray>\n      </Cells>\n");
+    s.push_str("      <PointData Vectors=\"displacement\" Scalars=\"von_mises\">\n");
+    data_array(
+        s,
+        "displacement",
+        3,
+        x.iter().zip(x0).flat_map(|(p, q)| {
+            let d = p - q;
+            [d.x, d.y, d.z]
+        }),
+    );
+}
+
 /// Renders the current state of `sim` as a `.vtu` document.
 pub fn render_vtu(sim: &mut Simulation) -> String {
     sim.update_rotations();
@@ -34,43 +86,7 @@ pub fn render_vtu(sim: &mut Simulation) -> String {
     let x = sim.positions();
     let x0 = mesh.vertices();
     let mut s = String::with_capacity(256 * x.len() + 512 * mesh.num_tets());
-    s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n  <UnstructuredGrid>\n");
-    let _ = writeln!(
-        s,
-        "    <Piece NumberOfPoints=\"{}\" NumberOfCells=\"{}\">",
-        x.len(),
-        mesh.num_tets()
-    );
-    s.push_str("      <Points>\n");
-    data_array(&mut s, "Points", 3, x.iter().flat_map(|p| [p.x, p.y, p.z]));
-    s.push_str("      </Points>\n      <Cells>\n");
-    s.push_str("        <DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n");
-    for t in mesh.tets() {
-        let _ = writeln!(s, "          {} {} {} {}", t[0], t[1], t[2], t[3]);
-    }
-    s.push_str(
-        "        </DataArray>\n        <DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n          ",
-    );
-    for i in 0..mesh.num_tets() {
-        let _ = write!(s, "{} ", 4 * (i + 1));
-    }
-    s.push_str(
-        "\n        </DataArray>\n        <DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">\n          ",
-    );
-    for _ in 0..mesh.num_tets() {
-        s.push_str("10 ");
-    }
-    s.push_str("\n        </DataArray>\n      </Cells>\n");
-    s.push_str("      <PointData Vectors=\"displacement\" Scalars=\"von_mises\">\n");
-    data_array(
-        &mut s,
-        "displacement",
-        3,
-        x.iter().zip(x0).flat_map(|(p, q)| {
-            let d = p - q;
-            [d.x, d.y, d.z]
-        }),
-    );
+    open_piece(&mut s, x, x0, mesh.tets(), 10);
     data_array(
         &mut s,
         "velocity",
@@ -121,43 +137,7 @@ pub fn render_surface_vtu(sim: &mut Simulation, surface: &crate::config::Embedde
     let x0 = surface.surface.vertices();
     let tris = surface.surface.triangles();
     let mut s = String::with_capacity(128 * x.len() + 64 * tris.len());
-    s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n  <UnstructuredGrid>\n");
-    let _ = writeln!(
-        s,
-        "    <Piece NumberOfPoints=\"{}\" NumberOfCells=\"{}\">",
-        x.len(),
-        tris.len()
-    );
-    s.push_str("      <Points>\n");
-    data_array(&mut s, "Points", 3, x.iter().flat_map(|p| [p.x, p.y, p.z]));
-    s.push_str("      </Points>\n      <Cells>\n");
-    s.push_str("        <DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n");
-    for t in tris {
-        let _ = writeln!(s, "          {} {} {}", t[0], t[1], t[2]);
-    }
-    s.push_str(
-        "        </DataArray>\n        <DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n          ",
-    );
-    for i in 0..tris.len() {
-        let _ = write!(s, "{} ", 3 * (i + 1));
-    }
-    s.push_str(
-        "\n        </DataArray>\n        <DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">\n          ",
-    );
-    for _ in 0..tris.len() {
-        s.push_str("5 ");
-    }
-    s.push_str("\n        </DataArray>\n      </Cells>\n");
-    s.push_str("      <PointData Vectors=\"displacement\" Scalars=\"von_mises\">\n");
-    data_array(
-        &mut s,
-        "displacement",
-        3,
-        x.iter().zip(x0).flat_map(|(p, q)| {
-            let d = p - q;
-            [d.x, d.y, d.z]
-        }),
-    );
+    open_piece(&mut s, &x, x0, tris, 5);
     data_array(&mut s, "von_mises", 1, vm.iter().copied());
     s.push_str("      </PointData>\n    </Piece>\n  </UnstructuredGrid>\n</VTKFile>\n");
     s

@@ -126,21 +126,29 @@ fn a_live_session_replays_to_the_same_output_bytes() {
     std::fs::remove_dir_all(dir).ok();
 }
 
-/// A small ductile bag: a held force and its removal, recorded headless.
-fn small_bag(dir: &Path) -> PathBuf {
-    let src = dir.join("src");
-    let inputs = ductile::replay::InputBag {
-        inputs: vec![
-            (0, ductile::input::Input::Force(push(1, -1.0, 0))),
-            (50_000_000, ductile::input::Input::Force(push(1, 0.0, 0))),
-        ],
-        // 2 s: ~200 outputs, several chunks (the inputs are in the first).
-        end_time: 2_000_000_000,
+/// A bag of forces on `/ductile/applied_force` at their times [ns], `end_time` [ns] long.
+fn forces_bag(forces: Vec<(u64, AppliedForce)>, end_time: u64) -> ductile::replay::InputBag {
+    ductile::replay::InputBag {
+        inputs: forces
+            .into_iter()
+            .map(|(t, f)| (t, ductile::input::Input::Force(f)))
+            .collect(),
+        end_time,
         force_topic: Some("/ductile/applied_force".into()),
         gripper_topic: None,
         truncated: None,
         simulation_timeline: true,
-    };
+    }
+}
+
+/// A small ductile bag: a held force and its removal, recorded headless.
+fn small_bag(dir: &Path) -> PathBuf {
+    let src = dir.join("src");
+    // 2 s: ~200 outputs, several chunks (the inputs are in the first).
+    let inputs = forces_bag(
+        vec![(0, push(1, -1.0, 0)), (50_000_000, push(1, 0.0, 0))],
+        2_000_000_000,
+    );
     replay(&inputs, &params(&[]), None, &src, Pace::Fast, |_, _| {}).unwrap();
     src
 }
@@ -297,14 +305,7 @@ fn replays_with_fracture_are_identical() {
         y: 0.0,
         z: 0.0,
     };
-    let bag = ductile::replay::InputBag {
-        inputs: vec![(0, ductile::input::Input::Force(pull))],
-        end_time: 600_000_000,
-        force_topic: Some("/ductile/applied_force".into()),
-        gripper_topic: None,
-        truncated: None,
-        simulation_timeline: true,
-    };
+    let bag = forces_bag(vec![(0, pull)], 600_000_000);
     let (a, b) = (dir.join("a"), dir.join("b"));
     replay(&bag, &p, None, &a, Pace::Fast, |_, _| {}).unwrap();
     replay(&bag, &p, None, &b, Pace::Fast, |_, _| {}).unwrap();
@@ -380,14 +381,7 @@ fn a_users_surface_is_replayed_on_its_topic() {
         "gravity:=[0.0, 0.0, 0.0]",
         "publish_rate:=50.0",
     ]);
-    let bag = ductile::replay::InputBag {
-        inputs: vec![(0, ductile::input::Input::Force(push(1, -0.5, 100_000_000)))],
-        end_time: 200_000_000,
-        force_topic: Some("/ductile/applied_force".into()),
-        gripper_topic: None,
-        truncated: None,
-        simulation_timeline: true,
-    };
+    let bag = forces_bag(vec![(0, push(1, -0.5, 100_000_000))], 200_000_000);
     let (a, b) = (dir.join("a"), dir.join("b"));
     replay(&bag, &p, None, &a, Pace::Fast, |_, _| {}).unwrap();
     replay(&bag, &p, None, &b, Pace::Fast, |_, _| {}).unwrap();

@@ -118,8 +118,8 @@ impl Surface {
             .sum()
     }
 
-    /// Points on the surface no farther apart than about `spacing`: its vertices, points along
-    /// each edge (shared edges once) and a lattice inside each triangle. Contact acts on these
+    /// Points on the surface no farther apart than about `spacing`: the vertices of its
+    /// triangles, points along each edge (shared edges once) and a lattice inside each triangle. Contact acts on these
     /// (a coarse surface has few vertices: a flat side spanned by long triangles would let a
     /// finger sink between them). At most `max_points`; refused beyond with the count.
     pub fn sample_points(&self, spacing: f64, max_points: usize) -> Result<Vec<Vector3<f64>>, usize> {
@@ -127,7 +127,13 @@ impl Surface {
         let divisions = |a: &Vector3<f64>, b: &Vector3<f64>| ((a - b).norm() / spacing).ceil().clamp(1.0, 1e6) as usize;
         // Count first (bounded), then fill.
         let mut edges: HashMap<(usize, usize), usize> = HashMap::new();
-        let mut count = self.vertices.len();
+        let mut used = vec![false; v.len()];
+        for t in &self.triangles {
+            for &i in t {
+                used[i] = true;
+            }
+        }
+        let mut count = used.iter().filter(|&&u| u).count();
         for t in &self.triangles {
             for k in 0..3 {
                 let (a, b) = (t[k].min(t[(k + 1) % 3]), t[k].max(t[(k + 1) % 3]));
@@ -147,7 +153,8 @@ impl Surface {
                 return Err(count);
             }
         }
-        let mut points = self.vertices.clone();
+        // The vertices of triangles (a vertex of none is not on the surface).
+        let mut points: Vec<Vector3<f64>> = v.iter().zip(&used).filter(|(_, u)| **u).map(|(p, _)| *p).collect();
         let mut keys: Vec<_> = edges.into_iter().collect();
         keys.sort_unstable();
         for ((a, b), n) in keys {
@@ -370,7 +377,8 @@ pub fn voxelize(surface: &Surface, cell: f64, max_tets: u64) -> Result<Voxelized
     let (lo, hi) = surface.bounds();
     let extent = hi - lo;
     let counts = extent.map(|e| (e / cell).ceil().max(1.0));
-    let tets = counts.iter().map(|&c| c.min(1e7)).product::<f64>() * 6.0;
+    // In f64: a product beyond any usize is refused here, not overflowed below.
+    let tets = counts.iter().product::<f64>() * 6.0;
     if tets > max_tets as f64 {
         return Err(VoxelizeError::TooManyTets {
             cell,

@@ -92,7 +92,10 @@ fn read_stl(bytes: &[u8]) -> Result<Parsed, String> {
         ));
     }
     let mesh = if binary {
-        let mut cursor = std::io::Cursor::new(bytes);
+        // stl_io reads a file starting with "solid " as ASCII: blank that word of the header.
+        let mut copy = bytes.to_vec();
+        copy[..5].fill(b' ');
+        let mut cursor = std::io::Cursor::new(copy.as_slice());
         stl_io::create_stl_reader(&mut cursor)
             .and_then(|mut r| r.as_indexed_triangles())
             .map_err(|e| format!("binary STL: {e}"))?
@@ -118,8 +121,13 @@ fn read_obj(bytes: &[u8]) -> Result<Parsed, String> {
     };
     let mut reader = std::io::BufReader::new(bytes);
     // Materials are not needed: every `mtllib` resolves to none.
-    let (models, _) =
-        tobj::load_obj_buf(&mut reader, &options, |_| Ok(Default::default())).map_err(|e| format!("OBJ: {e}"))?;
+    // tobj's index arithmetic is unchecked (a panic with overflow checks on, for an index near
+    // i64::MIN): a panic is an error like any other.
+    let loaded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        tobj::load_obj_buf(&mut reader, &options, |_| Ok(Default::default()))
+    }))
+    .map_err(|_| "OBJ: an index is out of any range".to_string())?;
+    let (models, _) = loaded.map_err(|e| format!("OBJ: {e}"))?;
     let mut vertices = Vec::new();
     let mut triangles = Vec::new();
     for m in &models {

@@ -165,3 +165,12 @@ fn an_ascii_stl_reads_as_its_binary_twin() {
     std::fs::remove_file(&path).unwrap();
     assert_eq!(ascii, binary);
 }
+
+#[test]
+fn a_binary_stl_whose_header_says_solid_is_read_as_binary() {
+    // Some exporters begin the 80-byte header of a binary STL with "solid ": the size decides.
+    let mut bytes = std::fs::read(data("bunny_binary.stl")).unwrap();
+    bytes[..12].copy_from_slice(b"solid bunny ");
+    let s = ductile_core::parse_surface(&bytes, Path::new("exported.stl")).unwrap();
+    assert_eq!(s, load("bunny_binary.stl"));
+}

@@ -42,6 +42,8 @@ pub struct EmbeddedSurface {
     /// [`Surface::sample_points`]) and their embedding.
     pub contact_points: Vec<Vector3<f64>>,
     pub contact_embedding: Embedding,
+    /// Sampled points left out of contact: too far outside every tet (on a dropped piece).
+    pub uncarried: usize,
     /// Edges of the surface used by one triangle (0 for a closed surface).
     pub open_edges: usize,
     /// The grid cell edge used [m], and the small pieces dropped (count, volume [m³]).
@@ -91,6 +93,12 @@ impl EmbeddedSurface {
             text += &format!(
                 "; warning: {} open edges (not watertight: holes are filled by the winding number)",
                 self.open_edges
+            );
+        }
+        if self.uncarried > 0 {
+            text += &format!(
+                "; warning: {} surface points too far from the body to be carried are left out of contact",
+                self.uncarried
             );
         }
         if self.crumbs > 0 {
@@ -463,7 +471,22 @@ impl Scene {
                 ),
             )
         })?;
-        let contact_embedding = Embedding::new(&v.mesh, &contact_points);
+        let all = Embedding::new(&v.mesh, &contact_points);
+        // Points far outside every tet (on a dropped piece) would be levers, not carried: left
+        // out of contact and counted.
+        let keep: Vec<usize> = (0..contact_points.len())
+            .filter(|&k| {
+                all.weights[k]
+                    .iter()
+                    .all(|w| w.abs() <= ductile_core::MAX_CARRIED_WEIGHT)
+            })
+            .collect();
+        let uncarried = contact_points.len() - keep.len();
+        let contact_points: Vec<Vector3<f64>> = keep.iter().map(|&k| contact_points[k]).collect();
+        let contact_embedding = Embedding {
+            tet: keep.iter().map(|&k| all.tet[k]).collect(),
+            weights: keep.iter().map(|&k| all.weights[k]).collect(),
+        };
         let open_edges = surface.open_edges();
         Ok((
             v.mesh,
@@ -472,6 +495,7 @@ impl Scene {
                 embedding,
                 contact_points,
                 contact_embedding,
+                uncarried,
                 open_edges,
                 cell,
                 crumbs: v.crumbs,

@@ -325,7 +325,7 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
     ));
     if let Some(surface) = runner.session.surface() {
         let text = format!("{}; published on ~/surface", surface.summary());
-        if surface.open_edges > 0 || surface.crumbs > 0 {
+        if surface.open_edges > 0 || surface.crumbs > 0 || surface.uncarried > 0 {
             rosout!(runner.node, LogLevel::Warn, "{text}");
         } else {
             runner.info(&text);

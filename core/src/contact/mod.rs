@@ -393,11 +393,12 @@ impl Contacts {
         self.dropped = 0;
     }
 
-    /// Vertex ids changed (fracture): anchors of points no longer on the surface go.
+    /// Vertex ids changed (fracture): anchors of points no longer on the surface go (carried
+    /// points stay: tets keep their indices).
     pub fn retain_vertices(&mut self, surface: &[usize]) {
         for b in &mut self.bodies {
             b.anchors
-                .retain(|(key, _)| key.iter().all(|v| surface.binary_search(v).is_ok()));
+                .retain(|(key, _)| key[0] == usize::MAX || key.iter().all(|v| surface.binary_search(v).is_ok()));
         }
     }
 
