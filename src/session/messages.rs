@@ -9,6 +9,9 @@ use crate::msgs::{
 use ductile_core::Shape;
 use nalgebra::{Isometry3, Vector3};
 
+/// A user's surface as carried: its vertex positions and interpolated vertex values.
+pub type Carried = (Vec<Vector3<f64>>, Vec<f64>);
+
 impl Session {
     /// `~/contacts` for the last step, if there is any collider.
     pub fn contact_message(&self) -> Option<ContactState> {
@@ -31,13 +34,15 @@ impl Session {
             let (f, t) = (&c.wrench.force, &c.wrench.torque);
             [f.x, f.y, f.z, t.x, t.y, t.z, c.max_penetration]
         });
-        let surface = self.surface_message(&vm);
+        // The user's surface as carried, once for ~/surface and ~/stress_markers.
+        let carried = self.carried_surface(&vm);
+        let surface = carried.as_ref().and_then(|c| self.surface_message(c));
         let surface_values = surface.iter().flat_map(|s| s.positions.iter().chain(&s.von_mises));
         let finite = mesh.positions.iter().chain(&mesh.von_mises).all(|x| x.is_finite())
             && surface_values.into_iter().all(|x| x.is_finite())
             && wrenches.into_iter().all(f64::is_finite);
         finite.then(|| Outputs {
-            markers: markers.map(|(lo, hi)| self.markers_message(&vm, lo, hi)),
+            markers: markers.map(|(lo, hi)| self.markers_message(&vm, carried.as_ref(), lo, hi)),
             mesh,
             surface,
             contacts,
@@ -46,10 +51,10 @@ impl Session {
 
     /// The user's surface as the body carries it, when it was meshed from one: `~/surface`
     /// (positions and triangles of the user's file, placed; von Mises stress interpolated from
-    /// the embedding tet's vertices, never below 0; `tets` empty).
-    pub fn surface_message(&self, von_mises: &[f64]) -> Option<DeformedMesh> {
+    /// the embedding tet's vertices, never below 0; `tets` empty), from its
+    /// [`Session::carried_surface`].
+    pub fn surface_message(&self, (positions, stress): &Carried) -> Option<DeformedMesh> {
         let s = self.surface.as_ref()?;
-        let (positions, stress) = s.carried(self.sim.mesh(), self.sim.positions(), von_mises);
         Some(DeformedMesh {
             header: self.header(),
             topology_version: 0,
@@ -61,6 +66,13 @@ impl Session {
             tets: Vec::new(),
             von_mises: stress.iter().map(|&x| x as f32).collect(),
         })
+    }
+
+    /// The user's surface as the body carries it now, with `von_mises` (per body vertex)
+    /// interpolated to its vertices; `None` without a user's surface.
+    pub fn carried_surface(&self, von_mises: &[f64]) -> Option<Carried> {
+        let s = self.surface.as_ref()?;
+        Some(s.carried(self.sim.mesh(), self.sim.positions(), von_mises))
     }
 
     /// The user's surface, placed in the world, and its embedding in the body (if any).
@@ -106,8 +118,10 @@ impl Session {
     /// on the surface); then, in namespace `colliders`, one translucent CUBE, SPHERE or CYLINDER
     /// per collider at its pose (gripper blue, static grey; each keeps its id while it exists),
     /// and a DELETE for each collider gone since the last message.
-    pub fn markers_message(&mut self, von_mises: &[f64], lo: f64, hi: f64) -> MarkerArray {
-        let mut m = self.stress_marker(von_mises, lo, hi);
+    /// With a user's surface, `carried` is its [`Session::carried_surface`], drawn instead of
+    /// the body's boundary.
+    pub fn markers_message(&mut self, von_mises: &[f64], carried: Option<&Carried>, lo: f64, hi: f64) -> MarkerArray {
+        let mut m = self.stress_marker(von_mises, carried, lo, hi);
         m.markers.extend(self.collider_markers());
         m
     }
@@ -189,16 +203,10 @@ impl Session {
 
     /// The deformed surface coloured by stress: the user's surface when the body was meshed
     /// from one, else the body's boundary.
-    fn stress_marker(&self, von_mises: &[f64], lo: f64, hi: f64) -> MarkerArray {
-        let carried = self.surface.as_ref().map(|s| {
-            (
-                s.carried(self.sim.mesh(), self.sim.positions(), von_mises),
-                s.surface.triangles(),
-            )
-        });
-        let (x, stress, triangles): (&[Vector3<f64>], &[f64], &[[usize; 3]]) = match &carried {
-            Some(((x, stress), triangles)) => (x, stress, triangles),
-            None => (self.sim.positions(), von_mises, self.sim.surface()),
+    fn stress_marker(&self, von_mises: &[f64], carried: Option<&Carried>, lo: f64, hi: f64) -> MarkerArray {
+        let (x, stress, triangles): (&[Vector3<f64>], &[f64], &[[usize; 3]]) = match (carried, &self.surface) {
+            (Some((x, stress)), Some(s)) => (x, stress, s.surface.triangles()),
+            _ => (self.sim.positions(), von_mises, self.sim.surface()),
         };
         let (lo, hi) = stress_range(triangles.iter().flatten().map(|&v| stress[v]), lo, hi);
         let mut points = Vec::with_capacity(triangles.len() * 3);
