@@ -52,8 +52,8 @@ pub mod topology;
 pub use body::step::{Energy, Stage, StepInput, StepReport};
 pub use body::{ENERGY_GROWTH_LIMIT, MAX_CARRIED_WEIGHT, Simulation, Split, StaticReport, StaticSolver};
 pub use contact::{
-    CarriedPoints, Collider, ColliderError, ColliderLoad, MAX_COLLIDER_DISTANCE, MAX_COLLIDER_NAME, MAX_COLLIDER_SIZE,
-    MAX_COLLIDERS, MAX_STAMP_LEAD, MAX_WAYPOINTS, STREAM_SMOOTHING, Shape, ShapeKind,
+    CarriedPoints, Collider, ColliderError, ColliderLoad, DEPTH_WINDOW, MAX_COLLIDER_DISTANCE, MAX_COLLIDER_NAME,
+    MAX_COLLIDER_SIZE, MAX_COLLIDERS, MAX_STAMP_LEAD, MAX_WAYPOINTS, PairLoad, STREAM_SMOOTHING, Shape, ShapeKind,
 };
 pub use element::RestElement;
 pub use material::{Material, MaterialError, hooke};
@@ -71,6 +71,6 @@ pub use surfaceio::{MAX_SURFACE_BYTES, is_surface_file, load_surface, parse_surf
 pub mod linalg {
     pub use crate::body::{POSITION_ROUND_OFF, SINGLE_PRECISION_MIN_TOLERANCE, SINGLE_PRECISION_TOLERANCE_FACTOR};
     pub use crate::coarse::CoarseSpace;
-    pub use crate::solver::{CgWorkspace, CholeskyFactor, ShiftedOperator, cholesky_solve, norm, pcg};
+    pub use crate::solver::{CgWorkspace, CholeskyFactor, ExtraBlock, ShiftedOperator, cholesky_solve, norm, pcg};
     pub use crate::sparse::{BlockCsr, DofMap};
 }

@@ -128,6 +128,19 @@ impl TetMesh {
         )
     }
 
+    /// One mesh of several (each part's vertices and tets after the previous parts'), with
+    /// the part of each tet (for [`crate::Simulation::set_objects`]).
+    pub fn join(parts: &[TetMesh]) -> Result<(Self, Vec<u32>), MeshError> {
+        let (mut vertices, mut tets, mut object) = (Vec::new(), Vec::new(), Vec::new());
+        for (k, part) in parts.iter().enumerate() {
+            let base = vertices.len();
+            vertices.extend_from_slice(&part.vertices);
+            tets.extend(part.tets.iter().map(|t| t.map(|v| v + base)));
+            object.extend(std::iter::repeat_n(k as u32, part.tets.len()));
+        }
+        Ok((Self::new(vertices, tets)?, object))
+    }
+
     /// The cells `(i, j, k)` of the `n[0] × n[1] × n[2]` grid of cubes of edge `cell` from
     /// `origin` for which `keep` holds, each split into 6 tets as [`Self::generate_box`] splits
     /// them; grid vertices of no kept cell are left out.

@@ -197,6 +197,10 @@ pub struct ContactParams {
     /// Most contact points per step: beyond it the deepest are kept (see
     /// [`StepReport::contacts_dropped`](crate::StepReport::contacts_dropped)).
     pub max_points: usize,
+    /// Contact of the body with itself: between its objects, its broken pieces, and parts of
+    /// one piece folded onto each other (`contact.self_contact`), with `stiffness`, `damping`
+    /// and `friction` as for colliders.
+    pub self_contact: bool,
 }
 
 impl Default for ContactParams {
@@ -206,6 +210,7 @@ impl Default for ContactParams {
             damping: 1.0,
             friction: 0.5,
             max_points: 4096,
+            self_contact: true,
         }
     }
 }
@@ -252,6 +257,8 @@ pub enum SimError {
     IterationCap { name: &'static str, value: usize },
     #[error("contact.{name}: {reason}")]
     Contact { name: &'static str, reason: String },
+    #[error("object labels: {0}")]
+    Objects(String),
     #[error("fixed vertex {vertex} is out of range (mesh has {count} vertices)")]
     FixedOutOfRange { vertex: usize, count: usize },
     #[error("state has {positions} positions and {velocities} velocities, expected {expected} of each")]

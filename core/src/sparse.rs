@@ -232,6 +232,11 @@ impl BlockCsr {
         }
     }
 
+    /// Whether block `(r, c)` is in the pattern.
+    pub fn has_block(&self, r: usize, c: usize) -> bool {
+        self.slot(r, c as u32).is_some()
+    }
+
     /// Adds `m` to block `(r, c)`, which must be in the pattern (both precisions when the
     /// values are single; the single-precision copy keeps the upper blocks, so a symmetric
     /// update must add to `(r, c)` and `(c, r)`, as the double-precision values do).

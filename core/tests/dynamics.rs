@@ -239,6 +239,7 @@ fn single_precision_operator_meets_the_double_precision_residual() {
             mass: &m,
             a: 1.0,
             b: h * h,
+            extra: &[],
         };
         let mut ws = CgWorkspace::default();
         op.block_jacobi(&mut ws.precond);
@@ -256,6 +257,7 @@ fn single_precision_operator_meets_the_double_precision_residual() {
             mass: &m,
             a: 1.0,
             b: h * h,
+            extra: &[],
         };
         let mut ax = vec![0.0; n];
         exact.apply(&x, &mut ax, &mut Vec::new());

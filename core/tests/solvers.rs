@@ -40,6 +40,7 @@ fn cg_matches_the_direct_solution() {
         mass: m,
         a: 1.0,
         b: h2,
+        extra: &[],
     };
     let mut ws = CgWorkspace::default();
     op.block_jacobi(&mut ws.precond);
@@ -64,6 +65,7 @@ fn cg_reports_partial_results_with_the_reason() {
         mass: m,
         a: 0.0,
         b: 1.0,
+        extra: &[],
     };
     let mut ws = CgWorkspace::default();
     op.block_jacobi(&mut ws.precond);
@@ -83,6 +85,7 @@ fn cg_reports_partial_results_with_the_reason() {
         mass: m,
         a: 1.0,
         b: -1.0,
+        extra: &[],
     };
     let mut x = vec![0.0; b.len()];
     let out = pcg(&neg, &b, &mut x, &cg_params(1e-12, 1000), &mut ws);
@@ -169,6 +172,7 @@ fn two_level_correction_cuts_iterations_and_gives_the_same_solution() {
         mass: &m,
         a,
         b: h2,
+        extra: &[],
     };
     let b: Vec<f64> = (0..3 * m.len())
         .map(|i| if i % 3 == 2 { -9.81e-3 * m[i / 3] } else { 0.0 })

@@ -271,6 +271,7 @@ pub fn sim_params(p: &Params) -> Result<SimParams, ConfigError> {
             damping: p.f64("contact.damping")?,
             friction: p.f64("contact.friction")?,
             max_points: p.i64("contact.max_points")? as usize,
+            self_contact: p.bool("contact.self_contact")?,
         },
     };
     sim.validate()

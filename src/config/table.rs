@@ -534,6 +534,13 @@ pub static PARAMS: &[ParamSpec] = &[
     .range(1.0, 1e6)
     .runtime(),
     p(
+        "contact.self_contact",
+        Bool(true),
+        Simulation,
+        "contact of the objects with each other and with themselves (broken pieces, folds), with the stiffness, damping and friction above",
+    )
+    .runtime(),
+    p(
         "static_colliders.names",
         Strs(&[]),
         Colliders,

@@ -5,7 +5,7 @@ use super::{Simulation, external_force};
 use crate::coarse::CoarseSpace;
 use crate::model::Tangent;
 use crate::params::SimError;
-use crate::solver::{CgStop, ShiftedOperator, pcg};
+use crate::solver::{CgStop, ExtraBlock, ShiftedOperator, pcg};
 use crate::sparse::{as_vec3, as_vec3_mut};
 
 /// The implicit step stores its operator in single precision when CG is asked for a relative
@@ -48,6 +48,9 @@ impl Simulation {
         // Springs join the matrix as (h²·K_s + h·D_s)/b_k on their diagonal block, so that the
         // operator a_m·M + b_k·K carries h²·K_s + h·D_s and K·v the matching h·(h·K_s + D_s)·v/b_k
         // (b_k = h·(β + h) is exactly the factor of K·v in the right-hand side).
+        // A self-contact spring couples vertices that share no tet: those blocks are applied
+        // beside the matrix (`extra`).
+        self.ws.extra.clear();
         for s in springs {
             let m = (s.stiffness * (h * h) + s.damping * h) / b_k;
             for a in 0..4 {
@@ -56,7 +59,15 @@ impl Simulation {
                     let w = s.weights[a] * s.weights[b];
                     if w != 0.0 && !fixed[va] && !fixed[vb] {
                         let (ra, rb) = (dofs.row_of[va] as usize, dofs.row_of[vb] as usize);
-                        self.k.add_to_block(ra, rb, &(m * w));
+                        if self.k.has_block(ra, rb) {
+                            self.k.add_to_block(ra, rb, &(m * w));
+                        } else {
+                            self.ws.extra.push(ExtraBlock {
+                                row: ra as u32,
+                                col: rb as u32,
+                                m: m * w,
+                            });
+                        }
                     }
                 }
             }
@@ -101,11 +112,13 @@ impl Simulation {
             *p = last;
         }
         self.prepare_coarse(a_m, b_k);
+        let extra = std::mem::take(&mut self.ws.extra);
         let op = ShiftedOperator {
             k: &self.k,
             mass: &self.body.mass_free,
             a: a_m,
             b: b_k,
+            extra: &extra,
         };
         op.block_jacobi(&mut self.ws.cg.precond);
         let mut cg = self.params.cg;
@@ -124,6 +137,7 @@ impl Simulation {
             c.steps_since_rebuild += 1;
         }
         ws.last_cg_iterations = outcome.iterations;
+        ws.extra = extra;
         notify(observe, Stage::Solve);
         if matches!(outcome.stop, CgStop::NonFinite | CgStop::NegativeCurvature) {
             ws.clear_increments();

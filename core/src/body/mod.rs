@@ -55,13 +55,27 @@ struct Body {
     /// Boundary triangles (outward) and the free vertices on them (ascending).
     surface: Vec<[usize; 3]>,
     surface_vertices: Vec<usize>,
+    /// Object of each vertex (see [`Simulation::set_objects`]).
+    object: Vec<u32>,
 }
 
 impl Body {
     /// The body of `mesh` with the fixed-vertex mask and the rest data of every tet given,
     /// and the stiffness pattern it assembles into.
-    fn new(mesh: TetMesh, fixed: Vec<bool>, rest: Vec<RestElement>, density: f64) -> (Self, BlockCsr) {
+    fn new(
+        mesh: TetMesh,
+        fixed: Vec<bool>,
+        rest: Vec<RestElement>,
+        density: f64,
+        tet_object: &[u32],
+    ) -> (Self, BlockCsr) {
         let nv = mesh.num_vertices();
+        let mut object = vec![0u32; nv];
+        for (tet, &o) in mesh.tets().iter().zip(tet_object) {
+            for &v in tet {
+                object[v] = o;
+            }
+        }
         let dofs = DofMap::new(&fixed);
         let (k, slots) = BlockCsr::from_tets(mesh.tets(), &dofs);
         let inc = Incidence::new(mesh.tets(), nv, &slots);
@@ -83,6 +97,7 @@ impl Body {
             inc,
             surface,
             surface_vertices,
+            object,
         };
         body.update_mass(density);
         (body, k)
@@ -176,6 +191,8 @@ struct Workspace {
     backup_plastic: Vec<[f64; 6]>,
     /// Spring force per vertex (explicit step).
     spring_forces: Vec<Vector3<f64>>,
+    /// Spring blocks outside the stiffness pattern (implicit step).
+    extra: Vec<crate::solver::ExtraBlock>,
 }
 
 impl Workspace {
@@ -211,6 +228,8 @@ pub struct Simulation {
     carried: Option<CarriedPoints>,
     /// The unbroken rest mesh and fixed mask, kept from the first fracture on (for reset).
     unbroken: Option<(TetMesh, Vec<bool>)>,
+    /// Object of each tet (empty: one object, 0); tets keep their indices through fracture.
+    tet_object: Vec<u32>,
     k: BlockCsr,
     ws: Workspace,
 }
@@ -236,7 +255,7 @@ impl Simulation {
             .map(|t| RestElement::new(t.map(|i| mesh.vertices()[i])))
             .collect();
         let state = State::at_rest(&mesh);
-        let (body, k) = Body::new(mesh, fixed_mask, rest, params.material.density);
+        let (body, k) = Body::new(mesh, fixed_mask, rest, params.material.density, &[]);
         Ok(Simulation {
             params,
             body,
@@ -244,6 +263,7 @@ impl Simulation {
             contacts: Contacts::default(),
             carried: None,
             unbroken: None,
+            tet_object: Vec::new(),
             k,
             ws: Workspace::default(),
         })
@@ -293,6 +313,48 @@ impl Simulation {
         }
         self.carried = Some(points);
         Ok(())
+    }
+
+    /// Labels the tets by object (`tet_object[t]`; all 0 by default): several objects are one
+    /// mesh of disjoint parts, and contact between them (and of each with itself) is reported by
+    /// pair of objects ([`Simulation::pair_loads`]). Refused, changing nothing, unless there is
+    /// one label per tet and the tets around each vertex all have the same one.
+    pub fn set_objects(&mut self, tet_object: &[u32]) -> Result<(), SimError> {
+        let tets = self.body.mesh.tets();
+        if tet_object.len() != tets.len() {
+            return Err(SimError::Objects(format!(
+                "{} labels for {} tets",
+                tet_object.len(),
+                tets.len()
+            )));
+        }
+        let mut object = vec![u32::MAX; self.body.mesh.num_vertices()];
+        for (tet, &o) in tets.iter().zip(tet_object) {
+            for &v in tet {
+                if object[v] != u32::MAX && object[v] != o {
+                    return Err(SimError::Objects(format!(
+                        "vertex {v} belongs to tets of objects {} and {o}",
+                        object[v]
+                    )));
+                }
+                object[v] = o;
+            }
+        }
+        object.iter_mut().filter(|o| **o == u32::MAX).for_each(|o| *o = 0);
+        self.tet_object = tet_object.to_vec();
+        self.body.object = object;
+        Ok(())
+    }
+
+    /// Object of each vertex (see [`Simulation::set_objects`]).
+    pub fn vertex_objects(&self) -> &[u32] {
+        &self.body.object
+    }
+
+    /// What the objects pressed on each other with (and each on itself) over the last step, by
+    /// pair of objects ascending.
+    pub fn pair_loads(&self) -> &[crate::contact::PairLoad] {
+        self.contacts.pair_loads()
     }
 
     /// The carried points, if any (see [`Simulation::carry_points`]).
@@ -385,6 +447,9 @@ impl Simulation {
                         fresh.contacts = std::mem::take(&mut self.contacts);
                         fresh.contacts.retain_vertices(&fresh.body.surface_vertices);
                         fresh.carried = self.carried.take();
+                        fresh.tet_object = std::mem::take(&mut self.tet_object);
+                        fresh.body.object.clone_from(&self.body.object);
+                        fresh.body.object.truncate(fresh.body.mesh.num_vertices());
                         *self = fresh;
                         true
                     }
@@ -469,7 +534,7 @@ impl Simulation {
         let fixed: Vec<bool> = origin.iter().map(|&o| self.body.fixed[o]).collect();
         // Every tet keeps its rest shape (new vertices sit where their originals are).
         let rest = std::mem::take(&mut self.body.rest);
-        let (body, k) = Body::new(mesh, fixed, rest, self.params.material.density);
+        let (body, k) = Body::new(mesh, fixed, rest, self.params.material.density, &self.tet_object);
         let old = std::mem::replace(&mut self.body, body);
         self.k = k;
         if self.unbroken.is_none() {
@@ -545,15 +610,22 @@ impl Simulation {
                     reason: "not finite",
                 });
             }
-            if !barycentric(&s.weights) {
+            if !barycentric(&s.weights) && !relative(&s.weights) {
                 return Err(SimError::Spring {
                     vertex,
-                    reason: "weights not barycentric (summing to 1, each within ±MAX_CARRIED_WEIGHT)",
+                    reason: "weights neither barycentric (summing to 1, each within ±MAX_CARRIED_WEIGHT) \
+                             nor relative (1 and a triangle's negated weights)",
                 });
             }
         }
         Ok(())
     }
+}
+
+/// The weights of a point relative to a triangle point (self-contact): 1, then three in
+/// [−1, 0] summing to −1 (within 1e-9).
+fn relative(w: &[f64; 4]) -> bool {
+    w[0] == 1.0 && w[1..].iter().all(|x| (-1.0..=0.0).contains(x)) && w.iter().sum::<f64>().abs() <= 1e-9
 }
 
 /// The external force on vertex `i`: `ext` is empty (no forces) or has one per vertex.

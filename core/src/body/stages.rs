@@ -6,7 +6,7 @@ use super::step::{Energy, Stage, notify};
 use crate::model::{ModelKind, Tangent, TetState, extract_rotation, piola, strain, tangent_blocks};
 use crate::par;
 use crate::plasticity::{from_voigt, to_voigt};
-use crate::sparse::{BlockCsr, NO_SLOT, as_vec3_mut, chunked_sum};
+use crate::sparse::{BlockCsr, NO_SLOT, as_vec3, as_vec3_mut, chunked_sum};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
@@ -287,5 +287,10 @@ impl Simulation {
             1.0,
             &mut self.ws.x32,
         );
+        // The spring blocks outside the pattern (self-contact) belong to K too.
+        let (vel, kv) = (as_vec3(&self.ws.vel), as_vec3_mut(&mut self.ws.kv));
+        for e in &self.ws.extra {
+            kv[e.row as usize] += e.m * vel[e.col as usize];
+        }
     }
 }

@@ -153,6 +153,7 @@ impl Simulation {
             mass: &self.body.mass_free,
             a: 0.0,
             b: 1.0,
+            extra: &[],
         };
         op.block_jacobi(&mut self.ws.cg.precond);
         let mut dx = vec![0.0; res.len()];

@@ -1,6 +1,7 @@
 //! The one step of a [`Simulation`]: what goes in, what comes out, and the stages between.
 
 use super::{Simulation, Split};
+use crate::contact::BodyView;
 use crate::params::{Integrator, SimError};
 use crate::solver::CgOutcome;
 pub use crate::spring::VertexSpring;
@@ -100,7 +101,7 @@ impl Simulation {
         let observe = input.observer;
         let (t, h) = (self.time(), self.params.time_step);
         let mut contacts = std::mem::take(&mut self.contacts);
-        let springs = contacts.springs(
+        contacts.springs(
             &self.params.contact,
             &self.state.x,
             &self.state.v,
@@ -112,6 +113,15 @@ impl Simulation {
             t,
             h,
         );
+        let view = BodyView {
+            x: &self.state.x,
+            v: &self.state.v,
+            tets: self.body.mesh.tets(),
+            surface: &self.body.surface,
+            surface_vertices: &self.body.surface_vertices,
+            object: &self.body.object,
+        };
+        let springs = contacts.self_springs(&self.params.contact, &view);
         let integrated = self.check_springs(springs).and_then(|()| {
             notify(observe, Stage::Contact);
             self.integrate(input.forces, springs, observe)

@@ -18,12 +18,16 @@
 //! change of its pose over the step.
 
 mod shape;
+mod touching;
 
 use crate::params::ContactParams;
 use crate::spring::VertexSpring;
 use nalgebra::{Isometry3, Matrix3, Vector3};
 use shape::{Penetration, RigidShape, TriangleBvh};
 pub use shape::{Shape, ShapeKind};
+pub(crate) use touching::BodyView;
+use touching::SelfContact;
+pub use touching::{DEPTH_WINDOW, PairLoad};
 
 /// How far ahead of simulation time a pose may be stamped [s]; further is taken for a wall-clock
 /// stamp (ROS time since 1970) and rejected.
@@ -45,7 +49,7 @@ pub const MAX_COLLIDER_DISTANCE: f64 = 1e4;
 const MIN_DEPTH: f64 = 1e-12;
 /// Below this sliding speed kinetic friction is taken proportional to the speed [m/s]: the
 /// friction damper stays finite (`μ·f_n / SLIP_SPEED`) as sliding stops.
-const SLIP_SPEED: f64 = 1e-3;
+pub(crate) const SLIP_SPEED: f64 = 1e-3;
 
 /// A kinematic rigid collider: a shape at a pose, with its friction.
 #[derive(Debug, Clone, PartialEq)]
@@ -264,6 +268,8 @@ pub(crate) struct Contacts {
     scratch: Scratch,
     /// Contact points of the last step beyond `ContactParams::max_points`, not applied.
     dropped: usize,
+    /// Contact of the body with itself (its objects and pieces).
+    touching: SelfContact,
 }
 
 /// Buffers of [`Contacts::springs`] kept between steps (no allocation per step).
@@ -391,6 +397,7 @@ impl Contacts {
         self.springs.clear();
         self.active.clear();
         self.dropped = 0;
+        self.touching.reset();
     }
 
     /// Vertex ids changed (fracture): anchors of points no longer on the surface go (carried
@@ -543,9 +550,28 @@ impl Contacts {
         });
     }
 
-    /// Contact points the last [`Contacts::springs`] found beyond the limit and left out.
+    /// Contact points the last [`Contacts::springs`] and [`Contacts::self_springs`] found beyond
+    /// the limit and left out.
     pub fn dropped(&self) -> usize {
-        self.dropped
+        self.dropped + self.touching.dropped()
+    }
+
+    /// Appends the springs of the body's contact with itself (see the `touching` module) to the
+    /// colliders' springs of [`Contacts::springs`], within what is left of `max_points`; returns
+    /// all the springs of the step.
+    pub fn self_springs(&mut self, params: &ContactParams, body: &BodyView) -> &[VertexSpring] {
+        let budget = params.max_points.saturating_sub(self.springs.len());
+        if params.self_contact {
+            self.touching.springs(params, body, budget, &mut self.springs);
+        } else {
+            self.touching.reset();
+        }
+        &self.springs
+    }
+
+    /// Loads between objects (and of an object on itself) of the last step.
+    pub fn pair_loads(&self) -> &[PairLoad] {
+        self.touching.loads()
     }
 
     /// The springs of the step for carried points (see [`CarriedPoints`]): every carried
@@ -709,6 +735,8 @@ impl Contacts {
         for b in &mut self.bodies {
             b.anchors.sort_unstable_by_key(|(k, _)| *k);
         }
+        let rigid = self.active.len();
+        self.touching.finish_step(&self.springs[rigid..], v, h);
         self.springs.clear();
         self.active.clear();
     }

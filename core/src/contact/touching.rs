@@ -1,0 +1,325 @@
+//! Contact of the body with itself: between its objects, between the pieces fracture made, and
+//! between parts of one piece that fold onto each other.
+//!
+//! Each step, every free surface vertex `p` is tested against the surface triangles near it
+//! (parry's BVH over the surface, refitted while the surface stays): `p` touches triangle `T`
+//! when it lies behind `T` (depth `δ = −n_T·(p − a) > 0`, `n_T` the outward unit normal), by less
+//! than [`DEPTH_WINDOW`] × `T`'s longest edge, its projection on `T`'s plane falls inside `T`,
+//! the surfaces face each other (`n_p·n_T < 0`, `n_p` the area-weighted vertex normal), and `T`
+//! holds neither `p` nor a vertex sharing a tet with `p` (its own neighbourhood). Of the
+//! triangles `p` touches, the nearest (smallest depth) acts: a penalty spring `k·δ` along `n_T`
+//! on the point `p − Σ wᵢ·tᵢ` (weights `[1, −w₀, −w₁, −w₂]`: the triangle's vertices take the
+//! reaction in proportion to the projection's barycentric weights, so momentum is conserved),
+//! damped by `d` along `n_T` and by kinetic friction `μ·k·δ / max(|v_t|, SLIP_SPEED)` across
+//! it. The springs are linearised into the implicit step's matrix like the colliders' ones.
+//!
+//! The depth window keeps a point from being pulled through a thin part: a point can be caught
+//! only by a triangle within half an element of it, so a wall at least an element thick is never
+//! mistaken for a penetration from its far side. A point that has gone deeper than the window in
+//! one step is not caught (the penalty keeps depths far below it: `W/(N·k)` for a weight `W` on
+//! `N` points).
+
+use super::SLIP_SPEED;
+use super::shape::TriangleBvh;
+use crate::params::ContactParams;
+use crate::spring::VertexSpring;
+use nalgebra::{Matrix3, Vector3};
+
+/// How deep behind a triangle a point may be caught, as a fraction of the triangle's longest
+/// edge (see the module docs).
+pub const DEPTH_WINDOW: f64 = 0.5;
+/// Depths below this are not contacts [m].
+const MIN_DEPTH: f64 = 1e-12;
+/// Barycentric round-off allowed at a triangle's edges.
+const EDGE_TOLERANCE: f64 = 1e-9;
+
+/// What two objects (or an object and itself, `a == b`) pressed on each other with over the
+/// last step.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PairLoad {
+    /// The objects, `a ≤ b`.
+    pub a: u32,
+    pub b: u32,
+    /// [N] force on `a` from `b` (world frame); for `a == b` the forces cancel and this sums
+    /// the forces on the touching points (one side of each contact).
+    pub force: Vector3<f64>,
+    /// [N] sum of the magnitudes of the normal forces.
+    pub normal_force: f64,
+    pub count: u32,
+    /// [m]
+    pub max_penetration: f64,
+}
+
+/// One self-contact spring of the step being taken.
+#[derive(Debug, Clone, Copy)]
+struct Touch {
+    /// The objects of the point and of the triangle.
+    objects: (u32, u32),
+    normal: Vector3<f64>,
+    depth: f64,
+}
+
+/// Self-contact state: the tree over the surface, the neighbourhoods, and the last loads.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct SelfContact {
+    /// The surface and vertex count the tree and the neighbourhoods were built for.
+    surface: Vec<[usize; 3]>,
+    num_vertices: usize,
+    bvh: Option<TriangleBvh>,
+    /// Per vertex: the vertices sharing a tet with it, ascending (compressed rows).
+    ring_ptr: Vec<usize>,
+    ring: Vec<u32>,
+    /// Scratch: per-vertex normals, per-triangle unit normals and windows, query hits.
+    vertex_normals: Vec<Vector3<f64>>,
+    tri_normals: Vec<Vector3<f64>>,
+    windows: Vec<f64>,
+    hits: Vec<usize>,
+    found: Vec<(VertexSpring, Touch)>,
+    touches: Vec<Touch>,
+    loads: Vec<PairLoad>,
+    dropped: usize,
+}
+
+/// The body as self-contact sees it for one step.
+pub(crate) struct BodyView<'a> {
+    pub x: &'a [Vector3<f64>],
+    pub v: &'a [Vector3<f64>],
+    pub tets: &'a [[usize; 4]],
+    /// Outward boundary triangles, and the free vertices on them (ascending).
+    pub surface: &'a [[usize; 3]],
+    pub surface_vertices: &'a [usize],
+    /// Object of each vertex.
+    pub object: &'a [u32],
+}
+
+impl SelfContact {
+    /// Forgets the last step's loads (reset).
+    pub fn reset(&mut self) {
+        self.loads.clear();
+        self.touches.clear();
+        self.dropped = 0;
+    }
+
+    /// Loads of the last step, by pair of objects (ascending).
+    pub fn loads(&self) -> &[PairLoad] {
+        &self.loads
+    }
+
+    /// Points found beyond the budget of the last step and left out.
+    pub fn dropped(&self) -> usize {
+        self.dropped
+    }
+
+    fn rebuild(&mut self, body: &BodyView) {
+        let nv = body.x.len();
+        let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(body.tets.len() * 12);
+        for t in body.tets {
+            for a in 0..4 {
+                for b in 0..4 {
+                    if a != b {
+                        pairs.push((t[a] as u32, t[b] as u32));
+                    }
+                }
+            }
+        }
+        pairs.sort_unstable();
+        pairs.dedup();
+        self.ring_ptr.clear();
+        self.ring_ptr.resize(nv + 1, 0);
+        for &(a, _) in &pairs {
+            self.ring_ptr[a as usize + 1] += 1;
+        }
+        for i in 0..nv {
+            self.ring_ptr[i + 1] += self.ring_ptr[i];
+        }
+        self.ring = pairs.into_iter().map(|(_, b)| b).collect();
+        self.surface = body.surface.to_vec();
+        self.num_vertices = nv;
+        self.bvh = Some(TriangleBvh::new(body.surface.iter().map(|t| t.map(|i| body.x[i]))));
+    }
+
+    fn near(&self, p: usize, q: usize) -> bool {
+        p == q
+            || self.ring[self.ring_ptr[p]..self.ring_ptr[p + 1]]
+                .binary_search(&(q as u32))
+                .is_ok()
+    }
+
+    /// Appends to `out` the self-contact springs of the step (at most `budget`:
+    /// beyond it the deepest are kept, in vertex order).
+    pub fn springs(&mut self, params: &ContactParams, body: &BodyView, budget: usize, out: &mut Vec<VertexSpring>) {
+        self.touches.clear();
+        self.dropped = 0;
+        if body.surface.is_empty() || body.surface_vertices.is_empty() {
+            return;
+        }
+        let x = body.x;
+        if self.num_vertices != x.len() || self.surface.as_slice() != body.surface || self.bvh.is_none() {
+            self.rebuild(body);
+        } else if let Some(bvh) = self.bvh.as_mut() {
+            bvh.update(body.surface.iter().map(|t| t.map(|i| x[i])));
+        }
+        self.vertex_normals.clear();
+        self.vertex_normals.resize(x.len(), Vector3::zeros());
+        self.tri_normals.clear();
+        self.windows.clear();
+        let mut widest: f64 = 0.0;
+        for tri in body.surface {
+            let [a, b, c] = tri.map(|i| x[i]);
+            let n = (b - a).cross(&(c - a));
+            for &i in tri {
+                self.vertex_normals[i] += n;
+            }
+            let len = n.norm();
+            self.tri_normals
+                .push(if len > 0.0 { n / len } else { Vector3::zeros() });
+            let edge = (b - a).norm().max((c - b).norm()).max((a - c).norm());
+            let w = DEPTH_WINDOW * edge;
+            self.windows.push(w);
+            widest = widest.max(w);
+        }
+        if !widest.is_finite() {
+            return;
+        }
+        let bvh = self.bvh.take().expect("built above");
+        self.found.clear();
+        for &p in body.surface_vertices {
+            let xp = x[p];
+            let reach = Vector3::repeat(widest);
+            bvh.overlapping(&(xp - reach), &(xp + reach), &mut self.hits);
+            let np = self.vertex_normals[p];
+            let mut best: Option<(f64, usize, [f64; 3])> = None;
+            for &k in &self.hits {
+                let tri = body.surface[k];
+                if tri.iter().any(|&q| self.near(p, q)) {
+                    continue;
+                }
+                let n = self.tri_normals[k];
+                let a = x[tri[0]];
+                let depth = -n.dot(&(xp - a));
+                if !(depth > MIN_DEPTH && depth < self.windows[k]) || np.dot(&n) >= 0.0 {
+                    continue;
+                }
+                let Some(w) = barycentric(&(xp + n * depth), &tri.map(|i| x[i])) else {
+                    continue;
+                };
+                if best.is_none_or(|(d, _, _)| depth < d) {
+                    best = Some((depth, k, w));
+                }
+            }
+            let Some((depth, k, w)) = best else { continue };
+            let tri = body.surface[k];
+            let n = self.tri_normals[k];
+            let vertices = [p, tri[0], tri[1], tri[2]];
+            let weights = [1.0, -w[0], -w[1], -w[2]];
+            let vp: Vector3<f64> = (0..4).map(|j| body.v[vertices[j]] * weights[j]).sum();
+            let nn = n * n.transpose();
+            let tangent = Matrix3::identity() - nn;
+            let fn0 = params.stiffness * depth;
+            let speed = (tangent * vp).norm().max(SLIP_SPEED);
+            let spring = VertexSpring {
+                vertices,
+                weights,
+                force: n * fn0,
+                stiffness: nn * params.stiffness,
+                damping: nn * params.damping + tangent * (params.friction * fn0 / speed),
+                velocity: Vector3::zeros(),
+            };
+            let touch = Touch {
+                objects: (body.object[p], body.object[tri[0]]),
+                normal: n,
+                depth,
+            };
+            self.found.push((spring, touch));
+        }
+        self.bvh = Some(bvh);
+        if self.found.len() > budget {
+            self.dropped = self.found.len() - budget;
+            // The deepest `budget`, kept in vertex order.
+            let mut order: Vec<usize> = (0..self.found.len()).collect();
+            let found = &self.found;
+            order.sort_by(|&i, &j| found[j].1.depth.total_cmp(&found[i].1.depth).then(i.cmp(&j)));
+            order.truncate(budget);
+            order.sort_unstable();
+            let kept: Vec<(VertexSpring, Touch)> = order.iter().map(|&i| self.found[i]).collect();
+            self.found = kept;
+        }
+        for (s, t) in self.found.drain(..) {
+            out.push(s);
+            self.touches.push(t);
+        }
+    }
+
+    /// After the step of length `h` succeeded with `springs` (those [`SelfContact::springs`]
+    /// appended, in order), ending with velocities `v`: sums the loads by pair of objects.
+    pub fn finish_step(&mut self, springs: &[VertexSpring], v: &[Vector3<f64>], h: f64) {
+        self.loads.clear();
+        for (s, t) in springs.iter().zip(&self.touches) {
+            let f = s.force_after(h, v);
+            let (a, b, sign) = if t.objects.0 <= t.objects.1 {
+                (t.objects.0, t.objects.1, 1.0)
+            } else {
+                (t.objects.1, t.objects.0, -1.0)
+            };
+            let at = match self.loads.binary_search_by_key(&(a, b), |l| (l.a, l.b)) {
+                Ok(i) => i,
+                Err(i) => {
+                    self.loads.insert(
+                        i,
+                        PairLoad {
+                            a,
+                            b,
+                            ..PairLoad::default()
+                        },
+                    );
+                    i
+                }
+            };
+            let load = &mut self.loads[at];
+            load.force += f * sign;
+            load.normal_force += t.normal.dot(&f).abs();
+            load.count += 1;
+            let depth = t.depth - t.normal.dot(&s.point_velocity(v)) * h;
+            load.max_penetration = load.max_penetration.max(depth);
+        }
+        self.touches.clear();
+    }
+}
+
+/// Barycentric weights of `q` (in the triangle's plane) in triangle `t`, if inside (within
+/// round-off).
+fn barycentric(q: &Vector3<f64>, t: &[Vector3<f64>; 3]) -> Option<[f64; 3]> {
+    let (e0, e1, d) = (t[1] - t[0], t[2] - t[0], q - t[0]);
+    let (d00, d01, d11) = (e0.dot(&e0), e0.dot(&e1), e1.dot(&e1));
+    let (d20, d21) = (d.dot(&e0), d.dot(&e1));
+    let den = d00 * d11 - d01 * d01;
+    if !(den > 0.0) {
+        return None;
+    }
+    let w1 = (d11 * d20 - d01 * d21) / den;
+    let w2 = (d00 * d21 - d01 * d20) / den;
+    let w0 = 1.0 - w1 - w2;
+    let w = [w0, w1, w2];
+    if !w.iter().all(|&c| c >= -EDGE_TOLERANCE) {
+        return None;
+    }
+    let w = w.map(|c| c.max(0.0));
+    let sum: f64 = w.iter().sum();
+    Some(w.map(|c| c / sum))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn barycentric_weights_reproduce_the_point_and_refuse_outside() {
+        let t = [Vector3::zeros(), Vector3::x(), Vector3::y()];
+        let q = Vector3::new(0.2, 0.3, 0.0);
+        let w = barycentric(&q, &t).unwrap();
+        let back: Vector3<f64> = (0..3).map(|i| t[i] * w[i]).sum();
+        assert!((back - q).norm() < 1e-15);
+        assert!(barycentric(&Vector3::new(0.6, 0.6, 0.0), &t).is_none());
+        assert!(barycentric(&Vector3::new(-0.01, 0.5, 0.0), &t).is_none());
+    }
+}
