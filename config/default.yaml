@@ -40,7 +40,6 @@ ductile:
       enabled: false                # brittle fracture
       toughness: 1.0e4              # [Pa] largest principal stress a tet bears
       max_splits_per_step: 1        # vertex splits per step at most
-      seed: 0                       # seed of the split-vertex choice
 
     solver:
       model: corotated              # corotated | linear | stvk

@@ -1,20 +1,42 @@
-# ductile — fracture demo: a brittle bar that breaks when pulled.
-# The beam of the default scene, without gravity, cracking where its largest principal stress
-# passes 10 kPa. Pull its free end along +x and it breaks across its length:
+# ductile — fracture demo: a notched bar on two supports, pushed down in the middle until it
+# cracks from the notch across into two pieces, which fall onto the table and come to rest.
+# The bar (0.205 x 0.02 x 0.03 m, 123 g, data/meshes/notched_bar.msh) has a 5 x 10 mm notch
+# across the middle of its bottom face; it lies on two 1 cm wide supports 18 cm apart, 5 cm
+# above the table. Push its top in the middle (15 N for 0.1 s):
 #   cargo run --release -- --ros-args --params-file config/fracture_demo.yaml
 #   ros2 topic pub --once /ductile/applied_force ductile_msgs/msg/AppliedForce \
-#     "{id: 1, vertex: -1, point: {x: 0.3, y: 0.0, z: 0.525}, radius: 0.04, force: {x: 50.0}}"
+#     "{id: 1, vertex: -1, point: {x: 0.1025, y: 0.0, z: 0.08}, radius: 0.012, force: {z: -15.0}, duration: {sec: 0, nanosec: 100000000}}"
 #   ros2 topic echo /ductile/fracture     # one FractureEvent per split (transient local)
-# ~/reset restores the unbroken bar.
+# ~/reset restores the unbroken bar on its supports.
 ductile:
   ros__parameters:
-    gravity: [0.0, 0.0, 0.0]        # [m/s^2]
+    mesh:
+      file: data/meshes/notched_bar.msh
+      fixed_box_min: []             # nothing fixed: the supports carry it
+      fixed_box_max: []
+    material:
+      youngs_modulus: 1.0e6         # [Pa]
+      poisson_ratio: 0.3
+      density: 1000.0               # [kg/m^3]
     damping:
-      mass: 30.0                    # [1/s]
+      mass: 2.0                     # [1/s]
     fracture:
       enabled: true
-      toughness: 1.0e4              # [Pa] largest principal stress a tet bears
+      toughness: 1.0e5              # [Pa] largest principal stress around a vertex it bears
       max_splits_per_step: 2
-      seed: 1
+    solver:
+      cg_max_iterations: 500        # the stiff bar and its contacts need more than the default 200
+    contact:
+      stiffness: 1.0e4              # [N/m] per contact point
+      damping: 1.0                  # [N s/m] per contact point
+      friction: 0.5
+    static_colliders:
+      names: [table, left_support, right_support]
+      shapes: [box, box, box]
+      dimensions: [0.4, 0.3, 0.02, 0.01, 0.06, 0.05, 0.01, 0.06, 0.05] # [m]
+      poses: [0.1025, 0.0, -0.01, 0.0, 0.0, 0.0, 1.0,
+              0.0125, 0.0, 0.025, 0.0, 0.0, 0.0, 1.0,
+              0.1925, 0.0, 0.025, 0.0, 0.0, 0.0, 1.0] # table top z = 0; supports' tops z = 0.05
+      friction: [0.5, 0.5, 0.5]
     markers:
-      stress_max: 20000.0           # [Pa] fixed colour scale up to twice the toughness
+      stress_max: 2.0e5             # [Pa] fixed colour scale up to twice the toughness

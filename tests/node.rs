@@ -570,7 +570,18 @@ fn fast_scene(file: &str) -> ductile::config::Params {
 
 #[test]
 fn fracture_events_are_published_and_the_mesh_follows() {
-    let node = TestNode::start_with("t_fracture", fast_scene("config/fracture_demo.yaml"));
+    // The default beam, brittle at 10 kPa, without gravity, pulled along its length.
+    let mut scene = ductile::config::Params::defaults();
+    for o in [
+        "real_time_factor:=0.0",
+        "gravity:=[0.0, 0.0, 0.0]",
+        "damping.mass:=30.0",
+        "fracture.enabled:=true",
+        "fracture.max_splits_per_step:=2",
+    ] {
+        scene.apply_override(o).unwrap();
+    }
+    let node = TestNode::start_with("t_fracture", scene);
     let mut c = TestClient::new("t_fracture");
     let meshes = mesh_sub(&mut c, &node.fqn);
     let events = c.subscribe::<FractureEvent>(

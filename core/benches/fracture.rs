@@ -30,7 +30,6 @@ fn beam(toughness: f64) -> (Simulation, Vec<Vector3<f64>>) {
             enabled: true,
             toughness,
             max_splits_per_step: 1,
-            seed: 1,
         },
         damping: ductile_core::Rayleigh::NONE,
         ..Default::default()

@@ -134,6 +134,10 @@ impl SimParams {
         if !(self.fracture.toughness.is_finite() && self.fracture.toughness > 0.0) {
             return Err(SimError::Toughness(self.fracture.toughness));
         }
+        let r = self.fracture.release_fraction;
+        if !(0.0..=1.0).contains(&r) {
+            return Err(SimError::ReleaseFraction(r));
+        }
         if self.fracture.enabled && self.model == ModelKind::Stvk {
             return Err(SimError::FractureModel);
         }
@@ -162,16 +166,20 @@ impl SimParams {
     }
 }
 
-/// Brittle fracture: a tet whose largest principal stress (of its elastic strain) exceeds
-/// `toughness` splits one of its vertices along the plane normal to that direction.
+/// Brittle fracture: a vertex whose largest principal stress (of the elastic strain, averaged
+/// over the tets around it by volume) exceeds `toughness` is split along the plane normal to
+/// that direction.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Fracture {
     pub enabled: bool,
     /// [Pa]
     pub toughness: f64,
     pub max_splits_per_step: usize,
-    /// Seed of the choice of the split vertex where no crack tip decides it.
-    pub seed: u64,
+    /// A force all of whose vertices are on pieces smaller than this fraction of their object's
+    /// volume is released (`fracture.release_fraction`, in [0, 1]; applied by the caller that
+    /// holds the forces, see [`crate::Simulation::pieces`]): a chip that breaks off under a load
+    /// does not fly away carrying it.
+    pub release_fraction: f64,
 }
 
 impl Default for Fracture {
@@ -180,7 +188,7 @@ impl Default for Fracture {
             enabled: false,
             toughness: 1e4,
             max_splits_per_step: 1,
-            seed: 0,
+            release_fraction: 0.01,
         }
     }
 }
@@ -277,6 +285,8 @@ pub enum SimError {
     PlasticityModel,
     #[error("fracture.toughness must be finite and > 0, got {0}")]
     Toughness(f64),
+    #[error("fracture.release_fraction must be within [0, 1], got {0}")]
+    ReleaseFraction(f64),
     #[error("fracture works in a tet's unrotated frame: it needs solver.model corotated or linear, not stvk")]
     FractureModel,
     #[error("external forces: expected {expected} vectors (one per vertex) or none, got {got}")]
@@ -334,6 +344,7 @@ impl SimError {
             SimError::PlasticityValue { .. } => "plasticity.max",
             SimError::PlasticityModel => "plasticity.yield",
             SimError::Toughness(_) => "fracture.toughness",
+            SimError::ReleaseFraction(_) => "fracture.release_fraction",
             SimError::FractureModel => "fracture.enabled",
             _ => return None,
         })

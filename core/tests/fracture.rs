@@ -27,7 +27,6 @@ fn pulled(t: f64, max_splits: usize) -> (Simulation, Vec<Vector3<f64>>) {
             enabled: true,
             toughness: 1e4,
             max_splits_per_step: max_splits,
-            seed: 3,
         },
         damping: ductile_core::Rayleigh::NONE,
         ..Default::default()

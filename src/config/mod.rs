@@ -50,6 +50,8 @@ pub enum ConfigError {
     },
     #[error("parameter '{key}': {message}")]
     Invalid { key: String, message: String },
+    #[error("parameter '{key}' was removed: {why}; delete it")]
+    Removed { key: String, why: &'static str },
     #[error("override '{arg}' must have the form name:=value")]
     Override { arg: String },
     #[error("cannot read parameter file {path}: {source}")]
@@ -58,8 +60,17 @@ pub enum ConfigError {
     Mesh(#[from] ductile_core::MeshFileError),
 }
 
+/// Parameters of earlier versions, and why they went.
+const REMOVED: &[(&str, &str)] = &[(
+    "fracture.seed",
+    "the crack criterion (stress averaged around each vertex) makes no random choice",
+)];
+
 /// The declared parameter `key`, or an error naming the closest declared name.
 pub fn spec_of(key: &str) -> Result<&'static ParamSpec, ConfigError> {
+    if let Some(&(_, why)) = REMOVED.iter().find(|(k, _)| *k == key) {
+        return Err(ConfigError::Removed { key: key.into(), why });
+    }
     let specs = PARAMS;
     specs.iter().find(|s| s.name == key).ok_or_else(|| {
         let suggestion = specs

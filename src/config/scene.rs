@@ -236,7 +236,7 @@ pub fn sim_params(p: &Params) -> Result<SimParams, ConfigError> {
             enabled: p.bool("fracture.enabled")?,
             toughness: p.f64("fracture.toughness")?,
             max_splits_per_step: p.i64("fracture.max_splits_per_step")? as usize,
-            seed: p.i64("fracture.seed")? as u64,
+            release_fraction: p.f64("fracture.release_fraction")?,
         },
         plasticity: Plasticity {
             yield_strain: p.f64("plasticity.yield")?,

@@ -338,14 +338,14 @@ pub static PARAMS: &[ParamSpec] = &[
         "fracture.enabled",
         Bool(false),
         Simulation,
-        "brittle fracture: a tet whose largest principal stress exceeds the toughness splits a vertex",
+        "brittle fracture: a vertex whose largest principal stress, averaged over its tets, exceeds the toughness is split",
     )
     .runtime(),
     p(
         "fracture.toughness",
         Double(1.0e4),
         Simulation,
-        "largest principal stress a tet bears before it cracks",
+        "largest principal stress, averaged over the tets around a vertex, the body bears before it cracks there",
     )
     .unit("Pa")
     .range(1e-3, 1e13)
@@ -359,12 +359,13 @@ pub static PARAMS: &[ParamSpec] = &[
     .range(0.0, 1000.0)
     .runtime(),
     p(
-        "fracture.seed",
-        Int(0),
+        "fracture.release_fraction",
+        Double(0.01),
         Simulation,
-        "seed of the split-vertex choice where no crack tip decides",
+        "an applied force whose vertices all end up on broken-off pieces smaller than this fraction of the object is released (and logged)",
     )
-    .range(0.0, 9.0e15),
+    .range(0.0, 1.0)
+    .runtime(),
     p(
         "solver.model",
         Str("corotated"),

@@ -463,6 +463,16 @@ impl Runner {
                 return;
             }
         };
+        for r in &stepped.released {
+            rosout!(
+                self.node,
+                LogLevel::Warn,
+                "force {} released: fracture left all its vertices on pieces of at most {:.3e} m³ ({:.2}% of the object, below fracture.release_fraction)",
+                r.id,
+                r.volume,
+                100.0 * r.fraction
+            );
+        }
         for e in stepped.fracture {
             self.info(&format!(
                 "fracture: tet {} split vertex {} (new {}) at {:.3e} Pa; {} pieces",

@@ -75,6 +75,8 @@ pub struct Stepped {
     pub expired: Vec<u32>,
     /// One event per vertex split, in order.
     pub fracture: Vec<FractureEvent>,
+    /// Forces released because fracture left all their vertices on small pieces.
+    pub released: Vec<ReleasedForce>,
     /// The outputs due after the step ([`Session::publish_due`]), if any, or
     /// [`NonFiniteOutput`] (nothing can be published).
     pub outputs: Result<Option<Outputs>, NonFiniteOutput>,
@@ -96,6 +98,16 @@ pub struct Outputs {
     pub surface: Option<DeformedMesh>,
     pub markers: Option<MarkerArray>,
     pub contacts: Option<ContactState>,
+}
+
+/// A force released after fracture: all its vertices were on pieces smaller than
+/// `fracture.release_fraction` of their object.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReleasedForce {
+    pub id: u32,
+    /// The largest piece its vertices were on [m³], and that piece's share of its object.
+    pub volume: f64,
+    pub fraction: f64,
 }
 
 /// A force held in a slot.
@@ -123,6 +135,7 @@ pub struct Session {
     next_publish: f64,
     input_changed: bool,
     fracture_events: Vec<FractureEvent>,
+    released: Vec<ReleasedForce>,
     /// The marker id of each collider shown in `~/stress_markers` (ids are never reused), and
     /// the last id given.
     collider_markers: BTreeMap<String, i32>,
@@ -191,6 +204,7 @@ impl Session {
             next_publish: 0.0,
             input_changed: false,
             fracture_events: Vec::new(),
+            released: Vec::new(),
             collider_markers: BTreeMap::new(),
             last_marker_id: 0,
             surface: None,
@@ -402,6 +416,7 @@ impl Session {
         let (report, expired) = self.step()?;
         let step_time = start.elapsed();
         let fracture = self.take_fracture_events();
+        let released = std::mem::take(&mut self.released);
         let outputs = match self.publish_due() {
             Publish::Nothing => Ok(None),
             due => self
@@ -413,6 +428,7 @@ impl Session {
             report,
             expired,
             fracture,
+            released,
             outputs,
             step_time,
         })
@@ -469,9 +485,43 @@ impl Session {
                     pieces: pieces as u32,
                 });
             }
+            self.release_forces_on_small_pieces();
             self.topology_changed();
         }
         Ok((report, expired))
+    }
+
+    /// Removes the forces all of whose vertices are now on pieces smaller than
+    /// `fracture.release_fraction` of their object (noted for [`Stepped::released`]).
+    fn release_forces_on_small_pieces(&mut self) {
+        let fraction = self.sim.params().fracture.release_fraction;
+        if self.slots.is_empty() || fraction <= 0.0 {
+            return;
+        }
+        let pieces = self.sim.pieces();
+        let released: Vec<ReleasedForce> = self
+            .slots
+            .iter()
+            .filter(|(_, s)| pieces.all_on_small_pieces(&s.vertices, fraction))
+            .map(|(&id, s)| {
+                let p = s
+                    .vertices
+                    .iter()
+                    .map(|&v| pieces.of_vertex[v] as usize)
+                    .max_by(|&a, &b| pieces.volume[a].total_cmp(&pieces.volume[b]))
+                    .unwrap_or(0);
+                let whole = pieces.object_volume[pieces.object[p] as usize];
+                ReleasedForce {
+                    id,
+                    volume: pieces.volume[p],
+                    fraction: pieces.volume[p] / whole,
+                }
+            })
+            .collect();
+        for r in &released {
+            self.slots.remove(&r.id);
+        }
+        self.released.extend(released);
     }
 
     /// The fracture events since the last call, in order.

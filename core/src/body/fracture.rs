@@ -6,10 +6,45 @@ use crate::topology::split_and_separate;
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
 
+/// Least share of a split vertex's tets (by rest volume) on each side of the crack plane.
+const MIN_SIDE_SHARE: f64 = 0.25;
+
+/// Fewest tets of a piece fracture may cut off.
+const MIN_PIECE_TETS: usize = 24;
+
+/// Whether a piece of fewer than `min` tets holds one of the tets `seeds` (by a search through
+/// shared faces from each, stopped at `min` tets).
+fn leaves_small_piece(tets: &[[usize; 4]], nv: usize, seeds: &[usize], min: usize) -> bool {
+    let (start, list) = crate::mesh::vertex_incidence(tets, nv);
+    let around = |v: usize| list[start[v]..start[v + 1]].iter().map(|&(t, _)| t as usize);
+    let mut seen: Vec<usize> = Vec::with_capacity(min);
+    for &seed in seeds {
+        seen.clear();
+        seen.push(seed);
+        let mut k = 0;
+        while k < seen.len() && seen.len() < min {
+            let t = tets[seen[k]];
+            k += 1;
+            for skip in 0..4 {
+                let face: Vec<usize> = (0..4).filter(|&i| i != skip).map(|i| t[i]).collect();
+                for q in around(face[0]) {
+                    if !seen.contains(&q) && face.iter().all(|f| tets[q].contains(f)) {
+                        seen.push(q);
+                    }
+                }
+            }
+        }
+        if seen.len() < min {
+            return true;
+        }
+    }
+    false
+}
+
 /// One vertex split by fracture.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Split {
-    /// Tet whose stress exceeded the toughness.
+    /// The tet around the split vertex with the largest normal stress across the crack plane.
     pub tet: usize,
     /// Vertex split (kept by the negative side) and the new vertex (the positive side).
     pub vertex: usize,
@@ -17,20 +52,25 @@ pub struct Split {
     /// A point of the crack plane (the vertex's position) and its unit normal (world frame).
     pub plane_point: Vector3<f64>,
     pub normal: Vector3<f64>,
-    /// Largest principal stress of the tet [Pa].
+    /// Largest principal stress averaged around the split vertex [Pa] (what passed the
+    /// toughness).
     pub principal_stress: f64,
     /// Further vertices added to separate pieces touching at a vertex or edge.
     pub separated: Vec<(usize, usize)>,
 }
 
 impl Simulation {
-    /// Brittle fracture after a step: the tets whose largest principal stress of the
-    /// elastic strain exceeds `fracture.toughness`, highest first (ties by tet index), each
-    /// split one vertex — a crack tip of the tet if it has one, else one picked by the seeded
-    /// generator — along the plane through it normal to the principal direction, up to
-    /// `max_splits_per_step`; then pieces touching at a vertex or edge are separated. The body
-    /// is rebuilt (sparsity, mass, incidence) keeping positions, velocities, rotations, plastic
-    /// strains and the solver's warm start. Returns the splits made.
+    /// Brittle fracture after a step. The criterion reads the stress field, not single tets:
+    /// at each free vertex the stress of the elastic strain is averaged over the tets around
+    /// it, weighted by their rest volumes, and a vertex whose averaged largest principal stress
+    /// exceeds `fracture.toughness` is split along the plane through it normal to that principal
+    /// direction. Vertices go highest first (ties by index), up to `max_splits_per_step`, a
+    /// vertex next to one split this step waiting for the next; then pieces touching at a
+    /// vertex or edge are separated. Averaging over a vertex's neighbourhood picks where the
+    /// field is high over a region (a notch, a crack's tip) rather than a single tet under a
+    /// point load, and gives the crack one plane through its tip. The body is rebuilt
+    /// (sparsity, mass, incidence) keeping positions, velocities, rotations, plastic strains and
+    /// the solver's warm start. Returns the splits made.
     pub(super) fn fracture(&mut self) -> Result<Vec<Split>, SimError> {
         let fr = self.params.fracture;
         if !fr.enabled || fr.max_splits_per_step == 0 {
@@ -38,130 +78,134 @@ impl Simulation {
         }
         self.update_rotations();
         let nt = self.body.mesh.num_tets();
+        let nv = self.body.mesh.num_vertices();
         let toughness = fr.toughness;
         let rot = &self.ws.rot;
-        let sigma_of = |t: usize| -> (Matrix3<f64>, Matrix3<f64>) {
-            let (_, sigma, s) = self.tet_local_strain_stress(t, rot);
-            (sigma, s.r)
-        };
-        // Bound: the largest eigenvalue of a symmetric 3×3 is at most its mean plus
-        // sqrt(2/3)·‖deviator‖_F (equality when the other two are equal, as in tension).
-        let bound = |t: usize| -> Option<(f64, usize)> {
-            let (sigma, _) = sigma_of(t);
-            let mean = sigma.trace() / 3.0;
-            let b = mean + (2.0f64 / 3.0).sqrt() * (sigma - Matrix3::identity() * mean).norm();
-            (b > toughness).then_some((b, t))
-        };
-        let mut bounds: Vec<(f64, usize)> = (0..nt)
+        // World-frame stress of each tet.
+        let world: Vec<Matrix3<f64>> = (0..nt)
             .into_par_iter()
             .with_min_len(crate::par::min_len(nt, 256))
-            .filter_map(bound)
+            .map(|t| {
+                let (_, sigma, s) = self.tet_local_strain_stress(t, rot);
+                s.r * sigma * s.r.transpose()
+            })
             .collect();
-        if bounds.is_empty() {
-            return Ok(Vec::new());
-        }
-        bounds.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
-        // Exact principal stresses, computed lazily in the order of the bounds: a candidate is
-        // taken once no tet still unsolved could exceed it, so the order is that of a full sort
-        // by (stress descending, tet ascending) without solving every tet.
-        let exact = |t: usize| -> (f64, Vector3<f64>) {
-            let (sigma, r) = sigma_of(t);
+        let (body, fixed) = (&self.body, &self.body.fixed);
+        let averaged = |v: usize| -> Matrix3<f64> {
+            let (mut sum, mut vol) = (Matrix3::zeros(), 0.0);
+            for &(t, _) in body.inc.of(v) {
+                let w = body.rest[t as usize].volume;
+                sum += world[t as usize] * w;
+                vol += w;
+            }
+            if vol > 0.0 { sum / vol } else { Matrix3::zeros() }
+        };
+        // Bound: the largest eigenvalue of a symmetric 3×3 is at most its mean plus
+        // sqrt(2/3)·‖deviator‖_F (equality when the other two are equal, as in tension); only
+        // the vertices past it are solved exactly.
+        let candidate = |v: usize| -> Option<(f64, usize, Vector3<f64>)> {
+            if fixed[v] {
+                return None;
+            }
+            let sigma = averaged(v);
+            let mean = sigma.trace() / 3.0;
+            if mean + (2.0f64 / 3.0).sqrt() * (sigma - Matrix3::identity() * mean).norm() <= toughness {
+                return None;
+            }
             let eig = nalgebra::SymmetricEigen::new(sigma);
             let i = eig.eigenvalues.imax();
-            (eig.eigenvalues[i], r * eig.eigenvectors.column(i).into_owned())
+            let s1 = eig.eigenvalues[i];
+            (s1 > toughness).then(|| (s1, v, eig.eigenvectors.column(i).into_owned()))
         };
-        let mut solved: Vec<(f64, usize, Vector3<f64>)> = Vec::new();
-        let mut next_bound = 0;
-        let mut candidates = std::iter::from_fn(|| {
-            loop {
-                // The best solved so far (stress descending, tet ascending).
-                let best = solved
-                    .iter()
-                    .enumerate()
-                    .max_by(|(_, a), (_, b)| a.0.total_cmp(&b.0).then(b.1.cmp(&a.1)))
-                    .map(|(i, c)| (i, c.0));
-                let bounded = bounds.get(next_bound).map(|b| b.0);
-                match (best, bounded) {
-                    (Some((i, s1)), b) if b.is_none_or(|b| s1 > b) => return Some(solved.swap_remove(i)),
-                    (_, Some(_)) => {
-                        let t = bounds[next_bound].1;
-                        next_bound += 1;
-                        let (s1, n) = exact(t);
-                        if s1 > toughness {
-                            solved.push((s1, t, n));
-                        }
-                    }
-                    (_, None) => return None,
-                }
-            }
-        });
+        let mut candidates: Vec<(f64, usize, Vector3<f64>)> = (0..nv)
+            .into_par_iter()
+            .with_min_len(crate::par::min_len(nv, 256))
+            .filter_map(candidate)
+            .collect();
+        if candidates.is_empty() {
+            return Ok(Vec::new());
+        }
+        candidates.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
         let mut tets = self.body.mesh.tets().to_vec();
         let mut rest_x = self.body.mesh.vertices().to_vec();
         let mut x = self.state.x.clone();
         let mut origin: Vec<usize> = (0..x.len()).collect();
-        let mut touched = vec![false; nt];
+        let mut touched = vec![false; nv];
         let mut splits = Vec::new();
-        while splits.len() < fr.max_splits_per_step {
-            let Some((s1, t, n)) = candidates.next() else { break };
-            if touched[t] {
+        for (s1, v, n) in candidates {
+            if splits.len() >= fr.max_splits_per_step {
+                break;
+            }
+            if touched[v] {
                 continue;
             }
-            let tet = tets[t];
-            let mut order: Vec<usize> = tet
+            // The tet around the vertex that pulls hardest across the crack plane.
+            let tet = body
+                .inc
+                .of(v)
                 .iter()
-                .copied()
-                .filter(|v| self.state.crack_tips.binary_search(v).is_ok())
-                .collect();
-            if order.is_empty() {
-                // Seeded and reproducible: the step count and tet pick the starting corner.
-                let mut h = fr.seed
-                    ^ self.state.steps.wrapping_mul(0x9e37_79b9_7f4a_7c15)
-                    ^ (t as u64).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-                h ^= h >> 31;
-                let start = (h % 4) as usize;
-                order = (0..4).map(|k| tet[(start + k) % 4]).collect();
-            } else {
-                let rest: Vec<usize> = tet.iter().copied().filter(|v| !order.contains(v)).collect();
-                order.extend(rest);
+                .map(|&(t, _)| t as usize)
+                .max_by(|&a, &b| {
+                    let (sa, sb) = ((n.transpose() * world[a] * n)[0], (n.transpose() * world[b] * n)[0]);
+                    sa.total_cmp(&sb).then(b.cmp(&a))
+                })
+                .unwrap_or(0);
+            // Each side of the plane must keep a fair share of the vertex's tets: a plane that
+            // would cut a sliver off (a vertex on a crack face, pulled along it) is not a crack
+            // through the vertex, and its splits would chip single tets off.
+            let (mut plus, mut all) = (0.0, 0.0);
+            for (q, tq) in tets.iter().enumerate() {
+                if tq.contains(&v) {
+                    let w = body.rest[q].volume;
+                    let c = tq.iter().map(|&i| x[i]).sum::<Vector3<f64>>() / 4.0;
+                    all += w;
+                    if (c - x[v]).dot(&n) > 0.0 {
+                        plus += w;
+                    }
+                }
             }
-            for v in order {
-                if self.body.fixed[origin[v]] {
-                    continue;
-                }
-                let Some((new, separated)) = split_and_separate(&mut tets, &mut x, v, &n) else {
-                    continue;
-                };
-                rest_x.push(rest_x[v]);
-                origin.push(origin[v]);
-                for &(o, _) in &separated {
-                    rest_x.push(rest_x[o]);
-                    origin.push(origin[o]);
-                }
-                for (q, tq) in tets.iter().enumerate() {
-                    if tq.contains(&v) || tq.contains(&new) {
+            if plus.min(all - plus) < MIN_SIDE_SHARE * all {
+                continue;
+            }
+            // Tried on copies: a split that would leave a piece of fewer than MIN_PIECE_TETS tets
+            // (a chip, cut off where the crack meets the surface) is not made.
+            let (mut tried, mut tried_x) = (tets.clone(), x.clone());
+            let Some((new, separated)) = split_and_separate(&mut tried, &mut tried_x, v, &n) else {
+                continue;
+            };
+            let changed: Vec<usize> = (0..tets.len())
+                .filter(|&q| tried[q] != tets[q] || tried[q].contains(&v))
+                .collect();
+            if leaves_small_piece(&tried, tried_x.len(), &changed, MIN_PIECE_TETS) {
+                continue;
+            }
+            (tets, x) = (tried, tried_x);
+            rest_x.push(rest_x[v]);
+            origin.push(origin[v]);
+            for &(o, _) in &separated {
+                rest_x.push(rest_x[o]);
+                origin.push(origin[o]);
+            }
+            touched.resize(x.len(), false);
+            for tq in &tets {
+                if tq.contains(&v) || tq.contains(&new) {
+                    for &q in tq {
                         touched[q] = true;
                     }
                 }
-                splits.push(Split {
-                    tet: t,
-                    vertex: v,
-                    new_vertex: new,
-                    plane_point: x[v],
-                    normal: n,
-                    principal_stress: s1,
-                    separated,
-                });
-                break;
             }
+            splits.push(Split {
+                tet,
+                vertex: v,
+                new_vertex: new,
+                plane_point: x[v],
+                normal: n,
+                principal_stress: s1,
+                separated,
+            });
         }
         if !splits.is_empty() {
             self.rebuild_topology(rest_x, tets, &origin)?;
-            for s in &splits {
-                self.state.crack_tips.push(s.vertex);
-                self.state.crack_tips.push(s.new_vertex);
-            }
-            self.state.crack_tips.sort_unstable();
-            self.state.crack_tips.dedup();
         }
         Ok(splits)
     }

@@ -23,6 +23,7 @@ pub(crate) mod step;
 pub use explicit::ENERGY_GROWTH_LIMIT;
 pub use fracture::Split;
 pub use implicit::{POSITION_ROUND_OFF, SINGLE_PRECISION_MIN_TOLERANCE, SINGLE_PRECISION_TOLERANCE_FACTOR};
+pub use queries::Pieces;
 pub use statics::{StaticReport, StaticSolver};
 
 use crate::contact::{CarriedPoints, Collider, ColliderError, ColliderLoad, Contacts, Shape};
@@ -127,8 +128,6 @@ struct State {
     /// Plastic strain per tet (Voigt, unrotated frame) and whether any may be nonzero.
     plastic: Vec<[f64; 6]>,
     plastic_nonzero: bool,
-    /// Vertices made by or split by fracture (preferred for the next splits), ascending.
-    crack_tips: Vec<usize>,
     /// Simulation time since the last reset and before it [s]; the time is their sum.
     time: f64,
     time_offset: f64,
@@ -146,7 +145,6 @@ impl State {
             rotations_valid: false,
             plastic: Vec::new(),
             plastic_nonzero: false,
-            crack_tips: Vec::new(),
             time: 0.0,
             time_offset: 0.0,
             steps: 0,
@@ -477,7 +475,6 @@ impl Simulation {
         s.steps = 0;
         s.plastic.fill([0.0; 6]);
         s.plastic_nonzero = false;
-        s.crack_tips.clear();
         s.monitor = ExplicitMonitor::default();
         self.ws.q_prev_valid = false;
         self.ws.clear_increments();
@@ -521,7 +518,7 @@ impl Simulation {
     }
 
     /// Replaces the mesh after fracture: vertex `i ≥ old count` copies vertex `origin[i]`.
-    /// Positions, velocities, rotations, plastic strains, crack tips and time carry over; the
+    /// Positions, velocities, rotations, plastic strains and time carry over; the
     /// solver's warm start follows each new row's original vertex.
     fn rebuild_topology(
         &mut self,

@@ -8,7 +8,56 @@ use crate::stress::{TetStress, vertex_average, von_mises};
 use nalgebra::{Matrix3, Vector3};
 use std::borrow::Cow;
 
+/// The connected pieces of the mesh (through shared faces; fracture separates pieces that touch
+/// only at a vertex or an edge, so these are also the vertex-connected ones).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pieces {
+    /// Piece of each vertex.
+    pub of_vertex: Vec<u32>,
+    /// Rest volume of each piece [m³] and the object it belongs to.
+    pub volume: Vec<f64>,
+    pub object: Vec<u32>,
+    /// Rest volume of each object [m³] (index = object label).
+    pub object_volume: Vec<f64>,
+}
+
+impl Pieces {
+    /// Whether every one of `vertices` is on a piece smaller than `fraction` of its object's
+    /// volume (false for none).
+    pub fn all_on_small_pieces(&self, vertices: &[usize], fraction: f64) -> bool {
+        !vertices.is_empty()
+            && vertices.iter().all(|&v| {
+                let p = self.of_vertex[v] as usize;
+                self.volume[p] < fraction * self.object_volume[self.object[p] as usize]
+            })
+    }
+}
+
 impl Simulation {
+    /// The connected pieces of the current mesh, with their volumes (see [`Pieces`]).
+    pub fn pieces(&self) -> Pieces {
+        let tets = self.body.mesh.tets();
+        let (piece_of_tet, count) = crate::topology::pieces_by_faces(tets);
+        let objects = self.tet_object.iter().max().map_or(1, |&m| m as usize + 1);
+        let mut out = Pieces {
+            of_vertex: vec![0; self.body.mesh.num_vertices()],
+            volume: vec![0.0; count],
+            object: vec![0; count],
+            object_volume: vec![0.0; objects],
+        };
+        for (t, tet) in tets.iter().enumerate() {
+            let (p, o) = (piece_of_tet[t], self.tet_object.get(t).copied().unwrap_or(0));
+            let v = self.body.rest[t].volume;
+            out.volume[p] += v;
+            out.object[p] = o;
+            out.object_volume[o as usize] += v;
+            for &i in tet {
+                out.of_vertex[i] = p as u32;
+            }
+        }
+        out
+    }
+
     /// Per-tet strain and stress of the current state (see [`TetStress`]).
     pub fn tet_stresses(&self) -> Vec<TetStress> {
         let rot = self.current_rotations();

@@ -30,7 +30,7 @@ impl Incidence {
     }
 
     #[inline(always)]
-    fn of(&self, v: usize) -> &[(u32, u8)] {
+    pub(super) fn of(&self, v: usize) -> &[(u32, u8)] {
         &self.list[self.ptr[v]..self.ptr[v + 1]]
     }
 

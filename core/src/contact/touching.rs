@@ -30,8 +30,12 @@ use nalgebra::{Matrix3, Vector3};
 pub const DEPTH_WINDOW: f64 = 0.5;
 /// Depths below this are not contacts [m].
 const MIN_DEPTH: f64 = 1e-12;
-/// Barycentric round-off allowed at a triangle's edges.
+/// Round-off allowed at a tet's faces.
 const EDGE_TOLERANCE: f64 = 1e-9;
+/// How far outside a triangle (in barycentric weight) a point's projection may fall and still
+/// be pushed out through it (at its nearest point of the triangle): a point that has gone in
+/// near a convex edge projects just outside both triangles of the edge.
+const EDGE_REACH: f64 = 0.2;
 
 /// What two objects (or an object and itself, `a == b`) pressed on each other with over the
 /// last step.
@@ -69,6 +73,9 @@ pub(crate) struct SelfContact {
     /// Per vertex: the vertices sharing a tet with it, ascending (compressed rows).
     ring_ptr: Vec<usize>,
     ring: Vec<u32>,
+    /// Per vertex: the tets around it (compressed rows, see [`crate::mesh::vertex_incidence`]).
+    tets_ptr: Vec<usize>,
+    tets_of: Vec<(u32, u8)>,
     /// Scratch: per-vertex normals, per-triangle unit normals and windows, query hits.
     vertex_normals: Vec<Vector3<f64>>,
     tri_normals: Vec<Vector3<f64>>,
@@ -133,9 +140,21 @@ impl SelfContact {
             self.ring_ptr[i + 1] += self.ring_ptr[i];
         }
         self.ring = pairs.into_iter().map(|(_, b)| b).collect();
+        (self.tets_ptr, self.tets_of) = crate::mesh::vertex_incidence(body.tets, nv);
         self.surface = body.surface.to_vec();
         self.num_vertices = nv;
         self.bvh = Some(TriangleBvh::new(body.surface.iter().map(|t| t.map(|i| body.x[i]))));
+    }
+
+    /// Whether `xp` is strictly inside the tet whose face triangle `tri` is: the point has
+    /// gone into the body through that triangle, not merely behind its plane beyond a fold or a
+    /// jagged edge, nor onto another face of the tet (where two pieces' faces coincide).
+    fn under(&self, xp: &Vector3<f64>, tri: &[usize; 3], body: &BodyView) -> bool {
+        self.tets_of[self.tets_ptr[tri[0]]..self.tets_ptr[tri[0] + 1]]
+            .iter()
+            .map(|&(t, _)| &body.tets[t as usize])
+            .find(|tet| tri.iter().all(|v| tet.contains(v)))
+            .is_some_and(|tet| inside(xp, &tet.map(|i| body.x[i])))
     }
 
     fn near(&self, p: usize, q: usize) -> bool {
@@ -203,9 +222,10 @@ impl SelfContact {
                 let Some(w) = barycentric(&(xp + n * depth), &tri.map(|i| x[i])) else {
                     continue;
                 };
-                if best.is_none_or(|(d, _, _)| depth < d) {
-                    best = Some((depth, k, w));
+                if best.is_some_and(|(d, _, _)| depth >= d) || !self.under(&xp, &tri, body) {
+                    continue;
                 }
+                best = Some((depth, k, w));
             }
             let Some((depth, k, w)) = best else { continue };
             let tri = body.surface[k];
@@ -286,8 +306,27 @@ impl SelfContact {
     }
 }
 
-/// Barycentric weights of `q` (in the triangle's plane) in triangle `t`, if inside (within
-/// round-off).
+/// Whether `p` is strictly inside the tet with corners `c` (each barycentric weight above
+/// [`EDGE_TOLERANCE`]).
+fn inside(p: &Vector3<f64>, c: &[Vector3<f64>; 4]) -> bool {
+    let vol = |a: &Vector3<f64>, b: &Vector3<f64>, cc: &Vector3<f64>, d: &Vector3<f64>| {
+        (b - a).cross(&(cc - a)).dot(&(d - a))
+    };
+    let whole = vol(&c[0], &c[1], &c[2], &c[3]);
+    if whole == 0.0 {
+        return false;
+    }
+    let parts = [
+        vol(p, &c[1], &c[2], &c[3]),
+        vol(&c[0], p, &c[2], &c[3]),
+        vol(&c[0], &c[1], p, &c[3]),
+        vol(&c[0], &c[1], &c[2], p),
+    ];
+    parts.iter().all(|&v| v / whole > EDGE_TOLERANCE)
+}
+
+/// Barycentric weights of `q` (in the triangle's plane) in triangle `t`, clamped into the
+/// triangle, if it lies inside or within [`EDGE_REACH`] of it.
 fn barycentric(q: &Vector3<f64>, t: &[Vector3<f64>; 3]) -> Option<[f64; 3]> {
     let (e0, e1, d) = (t[1] - t[0], t[2] - t[0], q - t[0]);
     let (d00, d01, d11) = (e0.dot(&e0), e0.dot(&e1), e1.dot(&e1));
@@ -300,7 +339,7 @@ fn barycentric(q: &Vector3<f64>, t: &[Vector3<f64>; 3]) -> Option<[f64; 3]> {
     let w2 = (d00 * d21 - d01 * d20) / den;
     let w0 = 1.0 - w1 - w2;
     let w = [w0, w1, w2];
-    if !w.iter().all(|&c| c >= -EDGE_TOLERANCE) {
+    if !w.iter().all(|&c| c >= -EDGE_REACH) {
         return None;
     }
     let w = w.map(|c| c.max(0.0));
@@ -320,6 +359,9 @@ mod tests {
         let back: Vector3<f64> = (0..3).map(|i| t[i] * w[i]).sum();
         assert!((back - q).norm() < 1e-15);
         assert!(barycentric(&Vector3::new(0.6, 0.6, 0.0), &t).is_none());
-        assert!(barycentric(&Vector3::new(-0.01, 0.5, 0.0), &t).is_none());
+        assert!(barycentric(&Vector3::new(-0.3, 0.5, 0.0), &t).is_none());
+        // Just outside an edge: the nearest point of the triangle, weights summing to 1.
+        let w = barycentric(&Vector3::new(-0.01, 0.5, 0.0), &t).unwrap();
+        assert!(w[1] == 0.0 && (w.iter().sum::<f64>() - 1.0).abs() < 1e-15);
     }
 }
