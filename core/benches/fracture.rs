@@ -30,6 +30,7 @@ fn beam(toughness: f64) -> (Simulation, Vec<Vector3<f64>>) {
             enabled: true,
             toughness,
             max_splits_per_step: 1,
+            ..Fracture::default()
         },
         damping: ductile_core::Rayleigh::NONE,
         ..Default::default()

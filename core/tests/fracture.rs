@@ -27,6 +27,7 @@ fn pulled(t: f64, max_splits: usize) -> (Simulation, Vec<Vector3<f64>>) {
             enabled: true,
             toughness: 1e4,
             max_splits_per_step: max_splits,
+            ..Fracture::default()
         },
         damping: ductile_core::Rayleigh::NONE,
         ..Default::default()

@@ -52,8 +52,17 @@ fn loads_every_bundled_gmsh_mesh() {
     // Volumes of curved shapes are those of the inscribed polyhedra: below the analytic value
     // by about the chordal error of Gmsh's element size (2–6% here).
     let r = 0.02;
-    let cases: [(&str, usize, usize, i64, f64, f64); 5] = [
+    let cases: [(&str, usize, usize, i64, f64, f64); 6] = [
         ("clamped_bar.msh", 374, 980, 2, 0.2 * 0.02 * 0.02, 1e-12),
+        // The bar less its 5 × 20 × 10 mm notch.
+        (
+            "notched_bar.msh",
+            1470,
+            5856,
+            2,
+            0.205 * 0.02 * 0.03 - 0.005 * 0.02 * 0.01,
+            1e-12,
+        ),
         ("bar_msh22.msh", 739, 2395, 2, 0.2 * 0.02 * 0.02, 1e-12),
         ("cylinder.msh", 409, 1423, 2, std::f64::consts::PI * r * r * 0.1, 0.03),
         (

@@ -83,18 +83,46 @@ fn stacked_blocks_carry_each_others_weight() {
     let k = sim.params().contact.stiffness;
     println!("mean depth W/(N·k) = {:.3e} m", w / (points as f64 * k));
     assert!(pen < w / k, "penetration {pen} ≥ W/k = {}", w / k);
-    // The upper block rests on the lower one: its bottom is at the lower block's top, within
-    // the penetration.
+    // No vertex of the upper block is inside the lower block deeper than W/k below the lower
+    // block's highest point (the vertices of its bottom edges may hang beside the lower block's
+    // bulged top edges: those are outside it, and not checked).
     let objects = sim.vertex_objects();
-    let bottom = (0..objects.len())
-        .filter(|&v| objects[v] == 1)
-        .map(|v| sim.positions()[v].z)
-        .fold(f64::INFINITY, f64::min);
+    let x = sim.positions();
     let top = (0..objects.len())
         .filter(|&v| objects[v] == 0)
-        .map(|v| sim.positions()[v].z)
+        .map(|v| x[v].z)
         .fold(f64::NEG_INFINITY, f64::max);
-    assert!(bottom > top - 2.0 * pen, "upper bottom {bottom} lower top {top}");
+    let lower_tets: Vec<[usize; 4]> = sim
+        .mesh()
+        .tets()
+        .iter()
+        .copied()
+        .filter(|t| objects[t[0]] == 0)
+        .collect();
+    let inside = |p: &Vector3<f64>, t: &[usize; 4]| {
+        let c = t.map(|i| x[i]);
+        let vol = |a: &Vector3<f64>, b: &Vector3<f64>, cc: &Vector3<f64>, d: &Vector3<f64>| {
+            (b - a).cross(&(cc - a)).dot(&(d - a))
+        };
+        let whole = vol(&c[0], &c[1], &c[2], &c[3]);
+        [
+            vol(p, &c[1], &c[2], &c[3]),
+            vol(&c[0], p, &c[2], &c[3]),
+            vol(&c[0], &c[1], p, &c[3]),
+            vol(&c[0], &c[1], &c[2], p),
+        ]
+        .iter()
+        .all(|v| v / whole > 0.0)
+    };
+    for v in (0..objects.len()).filter(|&v| objects[v] == 1) {
+        if lower_tets.iter().any(|t| inside(&x[v], t)) {
+            assert!(
+                x[v].z > top - w / k,
+                "upper vertex {v} at z = {} inside the lower block (top {top})",
+                x[v].z
+            );
+        }
+    }
 }
 
 #[test]

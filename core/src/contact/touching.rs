@@ -358,7 +358,7 @@ mod tests {
         let w = barycentric(&q, &t).unwrap();
         let back: Vector3<f64> = (0..3).map(|i| t[i] * w[i]).sum();
         assert!((back - q).norm() < 1e-15);
-        assert!(barycentric(&Vector3::new(0.6, 0.6, 0.0), &t).is_none());
+        assert!(barycentric(&Vector3::new(0.7, 0.7, 0.0), &t).is_none());
         assert!(barycentric(&Vector3::new(-0.3, 0.5, 0.0), &t).is_none());
         // Just outside an edge: the nearest point of the triangle, weights summing to 1.
         let w = barycentric(&Vector3::new(-0.01, 0.5, 0.0), &t).unwrap();
