@@ -38,8 +38,9 @@ ductile:
 
     fracture:
       enabled: false                # brittle fracture
-      toughness: 1.0e4              # [Pa] largest principal stress a tet bears
+      toughness: 1.0e4              # [Pa] largest principal stress, averaged around a vertex, it bears
       max_splits_per_step: 1        # vertex splits per step at most
+      release_fraction: 0.01        # [-] a force left on broken-off pieces smaller than this share of the object is released
 
     solver:
       model: corotated              # corotated | linear | stvk
@@ -71,6 +72,7 @@ ductile:
       damping: 1.0                  # [N s/m] per contact vertex, on the velocity relative to the collider
       friction: 0.5                 # [-] Coulomb coefficient of colliders that give a negative one
       max_points: 4096              # most contact points per step (the deepest kept; the rest counted)
+      self_contact: true            # the objects touching each other and themselves (broken pieces, folds)
 
     static_colliders:               # shapes that never move, as parallel lists (one entry each)
       names: []                     # e.g. [table]

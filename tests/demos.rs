@@ -163,3 +163,32 @@ fn the_plastic_demo_scene_stays_bent() {
     // Measured: 0.109 m under load, 0.085 m two seconds after (beam test above): at least half.
     assert!(loaded > 0.03 && set > 0.5 * loaded, "loaded {loaded} m, set {set} m");
 }
+
+/// A force whose vertices all end up on a piece broken off below `fracture.release_fraction`
+/// of the object is released, once, and said so; before the break it holds.
+#[test]
+fn a_force_on_a_broken_off_piece_is_released() {
+    use ductile::config::Scene;
+    // The pulled beam; with the fraction at 1, any piece broken off the bar counts as small.
+    let p = common::brittle_beam(&["fracture.release_fraction:=1.0"]);
+    let mut s = ductile::session::Session::from_scene(&Scene::from_params(&p).unwrap(), None, 1000.0).unwrap();
+    s.apply_force(&common::tip_push([50.0, 0.0, 0.0], 0.04, 0.0)).unwrap();
+    let mut released = Vec::new();
+    let mut steps = 0;
+    while released.is_empty() && steps < 3000 {
+        let stepped = s.tick([], (0.0, 1.0)).stepped.unwrap();
+        let pieces = s.sim().pieces().volume.len();
+        if pieces == 1 {
+            assert!(stepped.released.is_empty(), "released while the bar is whole");
+            assert!(s.slots().contains_key(&1));
+        }
+        released = stepped.released;
+        steps += 1;
+    }
+    println!("released after {steps} steps: {released:?}");
+    assert_eq!(released.len(), 1, "the pull was never released");
+    assert_eq!(released[0].id, 1);
+    assert!(released[0].fraction > 0.0 && released[0].fraction < 1.0);
+    assert!(s.slots().is_empty(), "the slot is gone");
+    assert!(s.sim().pieces().volume.len() >= 2);
+}

@@ -571,16 +571,7 @@ fn fast_scene(file: &str) -> ductile::config::Params {
 #[test]
 fn fracture_events_are_published_and_the_mesh_follows() {
     // The default beam, brittle at 10 kPa, without gravity, pulled along its length.
-    let mut scene = ductile::config::Params::defaults();
-    for o in [
-        "real_time_factor:=0.0",
-        "gravity:=[0.0, 0.0, 0.0]",
-        "damping.mass:=30.0",
-        "fracture.enabled:=true",
-        "fracture.max_splits_per_step:=2",
-    ] {
-        scene.apply_override(o).unwrap();
-    }
+    let scene = common::brittle_beam(&["real_time_factor:=0.0"]);
     let node = TestNode::start_with("t_fracture", scene);
     let mut c = TestClient::new("t_fracture");
     let meshes = mesh_sub(&mut c, &node.fqn);

@@ -6,6 +6,8 @@
 #[allow(dead_code)]
 mod ros;
 
+mod common;
+
 use ductile::config::Params;
 use ductile::msgs::*;
 use ductile::replay::{Pace, ReplayError, read_inputs, replay};
@@ -297,15 +299,7 @@ fn bad_bags_get_a_clear_error() {
 fn replays_with_fracture_are_identical() {
     let dir = tmp("fracture");
     // The default beam, brittle at 10 kPa, without gravity, pulled along its length.
-    let mut p = Params::defaults();
-    for o in [
-        "gravity:=[0.0, 0.0, 0.0]",
-        "damping.mass:=30.0",
-        "fracture.enabled:=true",
-        "fracture.max_splits_per_step:=2",
-    ] {
-        p.apply_override(o).unwrap();
-    }
+    let p = common::brittle_beam(&[]);
     let mut pull = push(1, 0.0, 200_000_000);
     pull.force = Vector3 {
         x: 50.0,

@@ -13,6 +13,22 @@ pub fn scene_session(file: &str) -> ductile::session::Session {
     ductile::session::Session::from_scene(&Scene::from_params(&p).unwrap(), None, 1000.0).unwrap()
 }
 
+/// The built-in scene's beam made brittle (10 kPa, two splits a step), without gravity and damped
+/// (α = 30 /s), with `more` overrides (`name:=value`): the pulled-beam fracture scene.
+pub fn brittle_beam(more: &[&str]) -> ductile::config::Params {
+    let mut p = ductile::config::Params::defaults();
+    let base = [
+        "gravity:=[0.0, 0.0, 0.0]",
+        "damping.mass:=30.0",
+        "fracture.enabled:=true",
+        "fracture.max_splits_per_step:=2",
+    ];
+    for o in base.iter().chain(more) {
+        p.apply_override(o).unwrap();
+    }
+    p
+}
+
 /// A force `f` [N] on the default beam's free end (the surface vertices within `radius` of the
 /// tip face's centre), for `duration` [s] (0 = until replaced).
 pub fn tip_push(f: [f64; 3], radius: f64, duration: f64) -> ductile::msgs::AppliedForce {

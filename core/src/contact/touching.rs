@@ -332,7 +332,7 @@ fn barycentric(q: &Vector3<f64>, t: &[Vector3<f64>; 3]) -> Option<[f64; 3]> {
     let (d00, d01, d11) = (e0.dot(&e0), e0.dot(&e1), e1.dot(&e1));
     let (d20, d21) = (d.dot(&e0), d.dot(&e1));
     let den = d00 * d11 - d01 * d01;
-    if !(den > 0.0) {
+    if den.is_nan() || den <= 0.0 {
         return None;
     }
     let w1 = (d11 * d20 - d01 * d21) / den;
