@@ -48,6 +48,9 @@ impl Simulation {
         }
         if beta > 0.0 {
             self.refill(Tangent::Warped, false);
+            // Stiffness damping acts through the elastic K alone (the springs damp themselves
+            // below): no spring blocks from an earlier implicit step.
+            self.ws.extra.clear();
             self.gather_velocity_and_kv();
             notify(observe, Stage::Refill);
         }

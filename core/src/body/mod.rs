@@ -565,6 +565,7 @@ impl Simulation {
         // Per-tet arrays keep their meaning (same tets, same order); the others are resized
         // where they are used; the coarse space belongs to the old pattern.
         ws.cg.coarse = None;
+        ws.extra.clear();
         self.contacts.retain_vertices(&self.body.surface_vertices);
         Ok(())
     }
