@@ -31,11 +31,7 @@ echo "-- with another CA's identity and permissions"
 timeout 60 "$peer" "$domain" "/$ns/ductile" --security "$dir/other_ca/enclaves/fastdds_peer" \
     --expect-silence 4 || status=$?
 echo "-- with an enclave of the node's keystore"
-# A secured match between RustDDS and Fast DDS sometimes never completes (about one run in three
-# on a 2-core VM, the node logging nothing wrong): a failed run is tried once more, and the second
-# must pass every check.
-secured() { timeout 120 "$peer" "$domain" "/$ns/ductile" --security "$dir/keystore/enclaves/fastdds_peer"; }
-secured || { echo "-- once more (the first secured run failed)"; secured; } || status=$?
+timeout 120 "$peer" "$domain" "/$ns/ductile" --security "$dir/keystore/enclaves/fastdds_peer" || status=$?
 kill -INT "$pid"
 if ! wait "$pid"; then
     echo "FAIL: the secured node did not exit cleanly after SIGINT" >&2
