@@ -166,6 +166,42 @@ impl SimParams {
     }
 }
 
+/// What may differ between the objects of one scene: the material, its plasticity, and
+/// whether and at what stress it breaks (see [`crate::Simulation::set_object_params`]). The
+/// rest (model, integrator, damping, solver, contact, `fracture.max_splits_per_step` and
+/// `fracture.release_fraction`) is the scene's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObjectParams {
+    pub material: Material,
+    pub plasticity: Plasticity,
+    /// `fracture.enabled` for this object.
+    pub fracture: bool,
+    /// `fracture.toughness` for this object [Pa].
+    pub toughness: f64,
+}
+
+impl ObjectParams {
+    /// The object's part of the scene's parameters.
+    pub fn of(p: &SimParams) -> Self {
+        ObjectParams {
+            material: p.material,
+            plasticity: p.plasticity,
+            fracture: p.fracture.enabled,
+            toughness: p.fracture.toughness,
+        }
+    }
+
+    /// `scene` with this object's values in place of its own.
+    pub fn applied_to(&self, scene: &SimParams) -> SimParams {
+        let mut p = *scene;
+        p.material = self.material;
+        p.plasticity = self.plasticity;
+        p.fracture.enabled = self.fracture;
+        p.fracture.toughness = self.toughness;
+        p
+    }
+}
+
 /// Brittle fracture: a vertex whose largest principal stress (of the elastic strain, averaged
 /// over the tets around it by volume) exceeds `toughness` is split along the plane normal to
 /// that direction.

@@ -110,15 +110,18 @@ impl Simulation {
     /// largest element quotient, and `λ_max(K_e) ≤ tr(K_e) = V(λ + 4μ)Σ_a|b_a|²` with
     /// `M_e = ρV/4` per vertex, so `ω_max² ≤ max_e 4(λ + 4μ)Σ_a|b_a|²/ρ`.
     pub fn estimate_stable_time_step(&self) -> f64 {
-        let (lambda, mu) = self.params.material.lame();
-        let rho = self.params.material.density;
-        let s_max = self
+        let by_object = self.by_object();
+        let wmax2 = self
             .body
             .rest
             .iter()
-            .map(|re| re.grads.iter().map(|b| b.norm_squared()).sum::<f64>())
+            .enumerate()
+            .map(|(t, re)| {
+                let m = by_object.tet(t).material;
+                let (lambda, mu) = m.lame();
+                4.0 * (lambda + 4.0 * mu) * re.grads.iter().map(|b| b.norm_squared()).sum::<f64>() / m.density
+            })
             .fold(0.0, f64::max);
-        let wmax2 = 4.0 * (lambda + 4.0 * mu) * s_max / rho;
         2.0 / wmax2.sqrt()
     }
 }

@@ -73,13 +73,13 @@ impl Simulation {
     /// the solver's warm start. Returns the splits made.
     pub(super) fn fracture(&mut self) -> Result<Vec<Split>, SimError> {
         let fr = self.params.fracture;
-        if !fr.enabled || fr.max_splits_per_step == 0 {
+        if !self.by_object().any(|o| o.fracture) || fr.max_splits_per_step == 0 {
             return Ok(Vec::new());
         }
         self.update_rotations();
         let nt = self.body.mesh.num_tets();
         let nv = self.body.mesh.num_vertices();
-        let toughness = fr.toughness;
+        let by_object = self.by_object();
         let rot = &self.ws.rot;
         // World-frame stress of each tet.
         let world: Vec<Matrix3<f64>> = (0..nt)
@@ -104,9 +104,11 @@ impl Simulation {
         // sqrt(2/3)·‖deviator‖_F (equality when the other two are equal, as in tension); only
         // the vertices past it are solved exactly.
         let candidate = |v: usize| -> Option<(f64, usize, Vector3<f64>)> {
-            if fixed[v] {
+            let object = by_object.vertex(v);
+            if fixed[v] || !object.fracture {
                 return None;
             }
+            let toughness = object.toughness;
             let sigma = averaged(v);
             let mean = sigma.trace() / 3.0;
             if mean + (2.0f64 / 3.0).sqrt() * (sigma - Matrix3::identity() * mean).norm() <= toughness {

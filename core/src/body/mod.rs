@@ -29,7 +29,7 @@ pub use statics::{StaticReport, StaticSolver};
 use crate::contact::{CarriedPoints, Collider, ColliderError, ColliderLoad, Contacts, Shape};
 use crate::element::RestElement;
 use crate::mesh::TetMesh;
-use crate::params::{SimError, SimParams};
+use crate::params::{ObjectParams, SimError, SimParams};
 use crate::solver::CgWorkspace;
 use crate::sparse::{BlockCsr, DofMap};
 use explicit::ExplicitMonitor;
@@ -67,7 +67,7 @@ impl Body {
         mesh: TetMesh,
         fixed: Vec<bool>,
         rest: Vec<RestElement>,
-        density: f64,
+        by_object: ByObject<'_>,
         tet_object: &[u32],
     ) -> (Self, BlockCsr) {
         let nv = mesh.num_vertices();
@@ -100,13 +100,15 @@ impl Body {
             surface_vertices,
             object,
         };
-        body.update_mass(density);
+        body.update_mass(by_object);
         (body, k)
     }
 
-    fn update_mass(&mut self, rho: f64) {
+    /// Lumped masses: a quarter of each tet's mass (its object's density) at each vertex.
+    fn update_mass(&mut self, by_object: ByObject<'_>) {
         self.mass = vec![0.0; self.mesh.num_vertices()];
-        for (tet, r) in self.mesh.tets().iter().zip(&self.rest) {
+        for (t, (tet, r)) in self.mesh.tets().iter().zip(&self.rest).enumerate() {
+            let rho = by_object.tet(t).material.density;
             for &i in tet {
                 self.mass[i] += 0.25 * rho * r.volume;
             }
@@ -214,6 +216,48 @@ fn barycentric(w: &[f64; 4]) -> bool {
     w.iter().all(|x| x.is_finite() && x.abs() <= MAX_CARRIED_WEIGHT) && (w.iter().sum::<f64>() - 1.0).abs() <= 1e-9
 }
 
+/// The parameters of each tet's and each vertex's object.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ByObject<'a> {
+    scene: ObjectParams,
+    own: &'a [ObjectParams],
+    tet_object: &'a [u32],
+    vertex_object: &'a [u32],
+}
+
+impl<'a> ByObject<'a> {
+    fn new(scene: &SimParams, own: &'a [ObjectParams], tet_object: &'a [u32], vertex_object: &'a [u32]) -> Self {
+        ByObject {
+            scene: ObjectParams::of(scene),
+            own,
+            tet_object,
+            vertex_object,
+        }
+    }
+
+    fn of(&self, label: Option<&u32>) -> &ObjectParams {
+        match self.own.get(label.copied().unwrap_or(0) as usize) {
+            Some(o) => o,
+            None => &self.scene,
+        }
+    }
+
+    /// The parameters of tet `t`'s object.
+    pub(crate) fn tet(&self, t: usize) -> &ObjectParams {
+        if self.own.is_empty() { &self.scene } else { self.of(self.tet_object.get(t)) }
+    }
+
+    /// The parameters of vertex `v`'s object.
+    pub(crate) fn vertex(&self, v: usize) -> &ObjectParams {
+        if self.own.is_empty() { &self.scene } else { self.of(self.vertex_object.get(v)) }
+    }
+
+    /// Whether any object has `f`.
+    pub(crate) fn any(&self, f: impl Fn(&ObjectParams) -> bool) -> bool {
+        if self.own.is_empty() { f(&self.scene) } else { self.own.iter().any(f) }
+    }
+}
+
 /// A deformable tet-mesh body with its colliders and its simulation state.
 #[derive(Debug, Clone)]
 pub struct Simulation {
@@ -228,6 +272,8 @@ pub struct Simulation {
     unbroken: Option<(TetMesh, Vec<bool>)>,
     /// Object of each tet (empty: one object, 0); tets keep their indices through fracture.
     tet_object: Vec<u32>,
+    /// Parameters of each object, by label (empty: the scene's, for every object).
+    objects: Vec<ObjectParams>,
     k: BlockCsr,
     ws: Workspace,
 }
@@ -253,7 +299,7 @@ impl Simulation {
             .map(|t| RestElement::new(t.map(|i| mesh.vertices()[i])))
             .collect();
         let state = State::at_rest(&mesh);
-        let (body, k) = Body::new(mesh, fixed_mask, rest, params.material.density, &[]);
+        let (body, k) = Body::new(mesh, fixed_mask, rest, ByObject::new(&params, &[], &[], &[]), &[]);
         Ok(Simulation {
             params,
             body,
@@ -262,6 +308,7 @@ impl Simulation {
             carried: None,
             unbroken: None,
             tet_object: Vec::new(),
+            objects: Vec::new(),
             k,
             ws: Workspace::default(),
         })
@@ -277,8 +324,8 @@ impl Simulation {
         params.validate()?;
         let density_changed = params.material.density != self.params.material.density;
         self.params = params;
-        if density_changed {
-            self.body.update_mass(params.material.density);
+        if density_changed && self.objects.is_empty() {
+            self.refresh_mass();
         }
         self.state.monitor = ExplicitMonitor::default();
         Ok(())
@@ -338,10 +385,56 @@ impl Simulation {
                 object[v] = o;
             }
         }
+        let labels = tet_object.iter().copied().max().map_or(0, |m| m as usize + 1);
+        if !self.objects.is_empty() && self.objects.len() < labels {
+            return Err(SimError::Objects(format!(
+                "{labels} objects, but parameters for {} (see set_object_params)",
+                self.objects.len()
+            )));
+        }
         object.iter_mut().filter(|o| **o == u32::MAX).for_each(|o| *o = 0);
         self.tet_object = tet_object.to_vec();
         self.body.object = object;
+        if !self.objects.is_empty() {
+            self.refresh_mass();
+        }
         Ok(())
+    }
+
+    /// Gives each object its own material, plasticity and fracture (`objects[label]`; see
+    /// [`Simulation::set_objects`]); an empty list gives every object the scene's (from
+    /// [`Simulation::set_params`]). Refused, changing nothing, if an object has no entry or an
+    /// entry is invalid with the scene's other parameters. A later [`Simulation::set_params`]
+    /// leaves these in place.
+    pub fn set_object_params(&mut self, objects: &[ObjectParams]) -> Result<(), SimError> {
+        let labels = self.tet_object.iter().copied().max().map_or(1, |m| m as usize + 1);
+        if !objects.is_empty() && objects.len() < labels {
+            return Err(SimError::Objects(format!(
+                "parameters for {} objects, but the tets are labelled with {labels}",
+                objects.len()
+            )));
+        }
+        for o in objects {
+            o.applied_to(&self.params).validate()?;
+        }
+        self.objects = objects.to_vec();
+        self.refresh_mass();
+        self.state.monitor = ExplicitMonitor::default();
+        Ok(())
+    }
+
+    /// The parameters of each object, by label (empty: the scene's for every object).
+    pub fn object_params(&self) -> &[ObjectParams] {
+        &self.objects
+    }
+
+    pub(crate) fn by_object(&self) -> ByObject<'_> {
+        ByObject::new(&self.params, &self.objects, &self.tet_object, &self.body.object)
+    }
+
+    fn refresh_mass(&mut self) {
+        let by_object = ByObject::new(&self.params, &self.objects, &self.tet_object, &[]);
+        self.body.update_mass(by_object);
     }
 
     /// Object of each vertex (see [`Simulation::set_objects`]).
@@ -448,6 +541,8 @@ impl Simulation {
                         fresh.tet_object = std::mem::take(&mut self.tet_object);
                         fresh.body.object.clone_from(&self.body.object);
                         fresh.body.object.truncate(fresh.body.mesh.num_vertices());
+                        fresh.objects = std::mem::take(&mut self.objects);
+                        fresh.refresh_mass();
                         *self = fresh;
                         true
                     }
@@ -531,7 +626,8 @@ impl Simulation {
         let fixed: Vec<bool> = origin.iter().map(|&o| self.body.fixed[o]).collect();
         // Every tet keeps its rest shape (new vertices sit where their originals are).
         let rest = std::mem::take(&mut self.body.rest);
-        let (body, k) = Body::new(mesh, fixed, rest, self.params.material.density, &self.tet_object);
+        let by_object = ByObject::new(&self.params, &self.objects, &self.tet_object, &[]);
+        let (body, k) = Body::new(mesh, fixed, rest, by_object, &self.tet_object);
         let old = std::mem::replace(&mut self.body, body);
         self.k = k;
         if self.unbroken.is_none() {

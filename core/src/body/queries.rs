@@ -130,7 +130,7 @@ impl Simulation {
         t: usize,
         rot: &[Matrix3<f64>],
     ) -> (Matrix3<f64>, Matrix3<f64>, TetState) {
-        let (lambda, mu) = self.params.material.lame();
+        let (lambda, mu) = self.by_object().tet(t).material.lame();
         let s = TetState {
             f: self.body.rest[t].deformation_gradient(&self.tet_positions(t)),
             r: rot[t],

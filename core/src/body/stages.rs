@@ -1,7 +1,7 @@
 //! The element stages shared by both integrators, statics and the stress queries: rotations,
 //! elastic forces and energies, and the stiffness refill.
 
-use super::Simulation;
+use super::{ByObject, Simulation};
 use super::step::{Energy, Stage, notify};
 use crate::model::{ModelKind, Tangent, TetState, extract_rotation, piola, strain, tangent_blocks};
 use crate::par;
@@ -125,12 +125,15 @@ impl Simulation {
         self.ws.tet_energy.resize(nt, 0.0);
         self.ws.forces.resize(nv, Vector3::zeros());
         self.state.plastic.resize(nt, [0.0; 6]);
-        let (lambda, mu) = self.params.material.lame();
         let model = self.params.model;
-        let plasticity = self.params.plasticity;
-        let plastic_on = plasticity.enabled() || self.state.plastic_nonzero;
+        let by_object = ByObject::new(&self.params, &self.objects, &self.tet_object, &self.body.object);
+        let plastic_any = by_object.any(|o| o.plasticity.enabled());
+        let plastic_on = plastic_any || self.state.plastic_nonzero;
         let (tets, x, rest, rot) = (self.body.mesh.tets(), &self.state.x, &self.body.rest, &self.ws.rot);
         let per_tet = |t: usize, fa: &mut [Vector3<f64>; 4], e: &mut f64, pl: &mut [f64; 6]| {
+            let object = by_object.tet(t);
+            let (lambda, mu) = object.material.lame();
+            let plasticity = object.plasticity;
             let p = tets[t].map(|i| x[i]);
             let re = &rest[t];
             let s = TetState {
@@ -157,7 +160,7 @@ impl Simulation {
             .enumerate()
             .with_min_len(par::min_len(nt, 256))
             .for_each(|(t, ((p, e), l))| per_tet(t, p, e, l));
-        if plasticity.enabled() {
+        if plastic_any {
             self.state.plastic_nonzero = true;
         }
         let (inc, pv) = (&self.body.inc, &self.ws.pv);
@@ -182,7 +185,8 @@ impl Simulation {
     /// `K_ab = V·[λ c_a c_bᵀ + μ c_b c_aᵀ + μ (b_a·b_b) I]`; exact tangents are formed per tet
     /// first. With `single`, the operator is also stored in single precision.
     pub(super) fn refill(&mut self, tangent: Tangent, single: bool) {
-        let (lambda, mu) = self.params.material.lame();
+        let by_object = ByObject::new(&self.params, &self.objects, &self.tet_object, &self.body.object);
+        let lame = |t: usize| by_object.tet(t).material.lame();
         let model = self.params.model;
         let exact = model == ModelKind::Stvk || (tangent == Tangent::Exact && model == ModelKind::Corotated);
         let nt = self.body.mesh.num_tets();
@@ -200,6 +204,7 @@ impl Simulation {
                         f: re.deformation_gradient(&tets[t].map(|i| x[i])),
                         r: rot[t],
                     };
+                    let (lambda, mu) = lame(t);
                     *kb = tangent_blocks(model, Tangent::Exact, lambda, mu, re, &s);
                 });
         }
@@ -212,6 +217,7 @@ impl Simulation {
                 let row = if exact {
                     blocks[t][a]
                 } else {
+                    let (lambda, mu) = lame(t);
                     rest[t].rotated_row(&c[t], a, lambda, mu)
                 };
                 for b in 0..4 {

@@ -152,7 +152,7 @@ impl Simulation {
         springs: &[VertexSpring],
         observe: Option<&dyn Fn(Stage)>,
     ) -> Result<StepReport, SimError> {
-        let plastic = self.params.plasticity.enabled();
+        let plastic = self.by_object().any(|o| o.plasticity.enabled());
         if plastic {
             self.ws.backup_plastic.clone_from(&self.state.plastic);
         }
