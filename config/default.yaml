@@ -5,6 +5,7 @@
 ductile:
   ros__parameters:
     world_frame: world              # frame of every input and output
+    objects: []                     # names of the objects; [] = one object from mesh.*, material.*, ...
 
     mesh:
       file: ""                      # .msh (Gmsh) or .node (TetGen) volume, .stl/.obj/.ply surface; "" = generate a box

@@ -130,28 +130,30 @@ fn build(scene: &SceneArgs) -> Result<(Simulation, Option<ductile::config::Embed
     let params = load_params(scene.params_file.as_deref(), &scene.param, "ductile")?;
     let sc = Scene::from_params(&params)?;
     let dir = scene.params_file.as_deref().and_then(Path::parent);
-    let ductile::config::BuiltMesh { mesh, fixed, surface } = sc.build_mesh(dir)?;
-    if let Some(s) = &surface {
-        eprintln!("{}", s.summary());
+    let (sim, surfaces) = sc.simulation(dir)?;
+    for (o, s) in sc.objects.iter().zip(&surfaces) {
+        if let Some(s) = s {
+            let of = if o.name.is_empty() { String::new() } else { format!("object '{}': ", o.name) };
+            eprintln!("{of}{}", s.summary());
+        }
     }
+    let fixed = sim.fixed().iter().filter(|&&f| f).count();
     eprintln!(
-        "mesh: {} vertices, {} tets, {} fixed; model {}, integrator {}, h = {} s",
-        mesh.num_vertices(),
-        mesh.num_tets(),
-        fixed.len(),
+        "mesh: {} vertices, {} tets, {fixed} fixed{}; model {}, integrator {}, h = {} s",
+        sim.positions().len(),
+        sim.mesh().num_tets(),
+        if sc.named() { format!(", {} objects", sc.objects.len()) } else { String::new() },
         sc.sim.model.name(),
         sc.sim.integrator.name(),
         sc.sim.time_step
     );
-    if fixed.is_empty() {
+    if fixed == 0 {
         eprintln!("note: no vertex is fixed; the body is free (it falls under gravity)");
     }
-    let mut sim = Simulation::new(mesh, &fixed, sc.sim)?;
-    sim.set_static_colliders(&sc.static_colliders)
-        .map_err(|e| anyhow::anyhow!("static_colliders ({}): {}", e.field, e.reason))?;
-    if let Some(s) = &surface {
-        sim.carry_points(s.carried_points())?;
+    if surfaces.iter().flatten().count() > 1 {
+        eprintln!("note: the files hold the first object's user's surface (every object's tets are in the volume files)");
     }
+    let surface = surfaces.into_iter().flatten().next();
     Ok((sim, surface))
 }
 

@@ -164,8 +164,39 @@ ros_msg!(
         radius: f64,
         force: Vector3,
         duration: Duration,
+        object: String,
     }
 );
+
+ros_msg!(
+    /// `ductile_msgs/AppliedForce` as bags of earlier versions hold it, before `object`: it
+    /// replays as an `AppliedForce` on the first object.
+    AppliedForceV1 = "ductile_msgs/AppliedForce" {
+        header: Header,
+        id: u32,
+        vertex: i32,
+        point: Point,
+        radius: f64,
+        force: Vector3,
+        duration: Duration,
+    }
+);
+
+impl From<AppliedForceV1> for AppliedForce {
+    fn from(f: AppliedForceV1) -> Self {
+        AppliedForce {
+            header: f.header,
+            id: f.id,
+            vertex: f.vertex,
+            point: f.point,
+            radius: f.radius,
+            force: f.force,
+            duration: f.duration,
+            object: String::new(),
+        }
+    }
+}
+
 impl AppliedForce {
     /// A force `force` [N] in slot `id` on `vertex` (or, with `vertex` −1, on the surface vertices
     /// within `radius` of `point`), for `duration` [s] (0 = until replaced), in the world frame.
@@ -186,7 +217,14 @@ impl AppliedForce {
                 z: force[2],
             },
             duration: Duration::from_seconds(duration),
+            object: String::new(),
         }
+    }
+
+    /// The same force on object `name` (its vertex ids and surface vertices).
+    pub fn on(mut self, name: &str) -> Self {
+        self.object = name.to_string();
+        self
     }
 }
 

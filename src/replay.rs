@@ -12,10 +12,10 @@
 use crate::config::{ConfigError, Params, Scene};
 use crate::input::Input;
 use crate::msgdef::{full_definition, parse_msg};
-use crate::msgs::{DeformedMesh, MarkerArray};
+use crate::msgs::{AppliedForceV1, DeformedMesh, MarkerArray};
 use crate::record::{RecordError, Recorder, TIMELINE_RECORD, TopicSpec};
 use crate::session::{Outputs, Session};
-use crate::topics::NodeTopic;
+use crate::topics::{NodeTopic, Topic, scene_topics, topic_index};
 use serde::de::DeserializeOwned;
 use std::path::{Path, PathBuf};
 
@@ -249,6 +249,42 @@ fn check_schema(type_name: &str, encoding: &str, data: &[u8]) -> Result<(), Stri
     Ok(())
 }
 
+/// The field the bags of earlier versions lack in `AppliedForce` (its last).
+const FORCE_OBJECT_FIELD: &str = "object";
+
+/// Checks the bag's `AppliedForce` schema: this build's layout (`Ok(false)`), or the layout
+/// before `object` was added (`Ok(true)`: the messages decode as [`AppliedForceV1`] and act on
+/// the first object).
+fn check_force_schema(encoding: &str, data: &[u8]) -> Result<bool, String> {
+    let current = match check_schema(FORCE_TYPE, encoding, data) {
+        Ok(()) => return Ok(false),
+        Err(e) => e,
+    };
+    let legacy = || -> Result<(), String> {
+        let text = std::str::from_utf8(data).map_err(|_| String::new())?;
+        let theirs = layouts(text, FORCE_TYPE)?;
+        let ours = layouts(&full_definition(FORCE_TYPE)?, FORCE_TYPE)?;
+        let root = FORCE_TYPE.replacen("/msg/", "/", 1);
+        for (name, mut fields) in ours {
+            if name == root {
+                if fields.last().map(|(n, _)| n.as_str()) != Some(FORCE_OBJECT_FIELD) {
+                    return Err(String::new());
+                }
+                fields.pop();
+            }
+            match theirs.iter().find(|(n, _)| *n == name) {
+                Some((_, got)) if *got == fields => {}
+                _ => return Err(String::new()),
+            }
+        }
+        Ok(())
+    };
+    match legacy() {
+        Ok(()) => Ok(true),
+        Err(_) => Err(current),
+    }
+}
+
 /// Decodes a CDR message with its 4-byte encapsulation header (either byte order).
 pub fn decode<T: DeserializeOwned>(data: &[u8]) -> Result<T, String> {
     if data.len() < 4 {
@@ -379,7 +415,8 @@ pub fn read_inputs(dir: &Path) -> Result<InputBag, ReplayError> {
     let mut raw: Vec<(u64, Input)> = Vec::new();
     let (mut first, mut last) = (u64::MAX, 0u64);
     let mut read = 0usize;
-    let mut checked: Vec<u16> = Vec::new();
+    // Channels whose schema was checked, and whether each holds the earlier AppliedForce.
+    let mut checked: Vec<(u16, bool)> = Vec::new();
     let (mut force_topic, mut gripper_topic) = (None, None);
     let mut others = std::collections::BTreeSet::new();
     let mut channels = Default::default();
@@ -404,16 +441,25 @@ pub fn read_inputs(dir: &Path) -> Result<InputBag, ReplayError> {
             topic: m.channel.topic.clone(),
             message,
         };
-        if !checked.contains(&m.channel_id) {
-            if m.channel.message_encoding != "cdr" {
-                return Err(schema_err(format!(
-                    "message encoding '{}', expected 'cdr'",
-                    m.channel.message_encoding
-                )));
+        let legacy = match checked.iter().find(|(c, _)| *c == m.channel_id) {
+            Some(&(_, legacy)) => legacy,
+            None => {
+                if m.channel.message_encoding != "cdr" {
+                    return Err(schema_err(format!(
+                        "message encoding '{}', expected 'cdr'",
+                        m.channel.message_encoding
+                    )));
+                }
+                let legacy = if is_force {
+                    check_force_schema(schema_encoding, schema_data).map_err(schema_err)?
+                } else {
+                    check_schema(canonical, schema_encoding, schema_data).map_err(schema_err)?;
+                    false
+                };
+                checked.push((m.channel_id, legacy));
+                legacy
             }
-            check_schema(canonical, schema_encoding, schema_data).map_err(schema_err)?;
-            checked.push(m.channel_id);
-        }
+        };
         let decode_err = |message: String| ReplayError::Decode {
             path: path.clone(),
             topic: m.channel.topic.clone(),
@@ -423,7 +469,11 @@ pub fn read_inputs(dir: &Path) -> Result<InputBag, ReplayError> {
         };
         let input = if is_force {
             force_topic.get_or_insert_with(|| m.channel.topic.clone());
-            Input::Force(decode(m.data).map_err(decode_err)?)
+            if legacy {
+                Input::Force(decode::<AppliedForceV1>(m.data).map_err(decode_err)?.into())
+            } else {
+                Input::Force(decode(m.data).map_err(decode_err)?)
+            }
         } else {
             gripper_topic.get_or_insert_with(|| m.channel.topic.clone());
             Input::Gripper(decode(m.data).map_err(decode_err)?)
@@ -489,7 +539,12 @@ pub fn read_inputs(dir: &Path) -> Result<InputBag, ReplayError> {
             } else {
                 continue;
             };
-            check_schema(name, encoding, data).map_err(|message| ReplayError::Schema {
+            let checked = if name == FORCE_TYPE {
+                check_force_schema(encoding, data).map(|_| ())
+            } else {
+                check_schema(name, encoding, data)
+            };
+            checked.map_err(|message| ReplayError::Schema {
                 path: path.clone(),
                 topic: ch.topic.clone(),
                 message,
@@ -568,20 +623,29 @@ pub fn replay(
     // Inputs (as applied) and the outputs replay makes, under the node's names and QoS: the
     // node's topics up to ~/contacts, and ~/surface when the object is a user's surface; the
     // channel of each its index in this list.
-    let mut recorded = NodeTopic::ALL[..=NodeTopic::Contacts as usize].to_vec();
-    if session.surface().is_some() {
-        recorded.push(NodeTopic::Surface);
-    }
+    let objects: Vec<(&str, bool)> = session
+        .object_names()
+        .enumerate()
+        .map(|(k, n)| (n, session.surface_of(k).is_some()))
+        .collect();
+    let recorded: Vec<Topic> = scene_topics(&objects)
+        .into_iter()
+        .filter(|t| match t.kind {
+            NodeTopic::Diagnostics | NodeTopic::Clock => false,
+            NodeTopic::Surface => objects[t.object].1,
+            _ => true,
+        })
+        .collect();
     let channel_of = recorded.clone();
-    let ch = move |t: NodeTopic| channel_of.iter().position(|&r| r == t).expect("a recorded topic");
+    let ch = move |t: NodeTopic, object: usize| topic_index(&channel_of, t, object).expect("a recorded topic");
     let recorder = Recorder::start(
         out,
         recorded
             .iter()
             .map(|t| TopicSpec {
-                name: format!("{base}/{}", t.name().trim_start_matches("~/")),
-                type_name: t.type_name().into(),
-                qos: t.qos(),
+                name: format!("{base}/{}", t.name.trim_start_matches("~/")),
+                type_name: t.kind.type_name().into(),
+                qos: t.kind.qos(),
             })
             .collect(),
         crate::record::QUEUE_CAPACITY,
@@ -601,18 +665,20 @@ pub fn replay(
     };
     let ns = |t: f64| (t * 1e9).round() as u64;
     let record_outputs = |t: u64, out: &Outputs, summary: &mut ReplaySummary| -> Result<(), ReplayError> {
-        recorder.record(ch(NodeTopic::Mesh), t, &out.mesh)?;
-        summary.outputs += 1;
-        if let Some(s) = &out.surface {
-            recorder.record(ch(NodeTopic::Surface), t, s)?;
+        for (k, o) in out.objects.iter().enumerate() {
+            recorder.record(ch(NodeTopic::Mesh, k), t, &o.mesh)?;
             summary.outputs += 1;
+            if let Some(s) = &o.surface {
+                recorder.record(ch(NodeTopic::Surface, k), t, s)?;
+                summary.outputs += 1;
+            }
         }
         if let Some(m) = &out.markers {
-            recorder.record(ch(NodeTopic::Markers), t, m)?;
+            recorder.record(ch(NodeTopic::Markers, 0), t, m)?;
             summary.outputs += 1;
         }
         if let Some(c) = &out.contacts {
-            recorder.record(ch(NodeTopic::Contacts), t, c)?;
+            recorder.record(ch(NodeTopic::Contacts, 0), t, c)?;
             summary.outputs += 1;
         }
         Ok(())
@@ -633,11 +699,11 @@ pub fn replay(
         while next < bag.inputs.len() && bag.inputs[next].0 <= now {
             match &bag.inputs[next].1 {
                 Input::Force(f) => {
-                    recorder.record(ch(NodeTopic::Force), now, f)?;
+                    recorder.record(ch(NodeTopic::Force, 0), now, f)?;
                     summary.forces += 1;
                 }
                 Input::Gripper(g) => {
-                    recorder.record(ch(NodeTopic::Gripper), now, g)?;
+                    recorder.record(ch(NodeTopic::Gripper, 0), now, g)?;
                     summary.grippers += 1;
                 }
             }
@@ -655,8 +721,8 @@ pub fn replay(
         })?;
         summary.steps += 1;
         let t = ns(session.time());
-        for e in &stepped.fracture {
-            recorder.record(ch(NodeTopic::Fracture), t, e)?;
+        for f in &stepped.fracture {
+            recorder.record(ch(NodeTopic::Fracture, f.object), t, &f.event)?;
             summary.outputs += 1;
         }
         let due = stepped.outputs.map_err(|e| ReplayError::Step {

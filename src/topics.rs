@@ -116,3 +116,53 @@ const _: () = {
         i += 1;
     }
 };
+
+impl NodeTopic {
+    /// Whether a scene of named objects has this topic once per object (`~/NAME/mesh`).
+    pub const fn per_object(self) -> bool {
+        matches!(self, NodeTopic::Mesh | NodeTopic::Surface | NodeTopic::Fracture)
+    }
+}
+
+/// One topic of a scene: its kind, the object it is about (0 for the others), and its name
+/// relative to the node (`~/mesh`, or `~/NAME/mesh` for object NAME of a scene of named objects).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Topic {
+    pub kind: NodeTopic,
+    pub object: usize,
+    pub name: String,
+}
+
+/// The topics of a scene whose objects are `objects` (name, has a user's surface), in
+/// recording order: [`NodeTopic::ALL`], a per-object kind once per object when the objects are
+/// named (`~/NAME/surface` only for an object with a user's surface). A scene of one unnamed
+/// object has exactly the topics of [`NodeTopic::ALL`].
+pub fn scene_topics(objects: &[(&str, bool)]) -> Vec<Topic> {
+    let named = objects.iter().any(|(n, _)| !n.is_empty());
+    let mut out = Vec::new();
+    for kind in NodeTopic::ALL {
+        if named && kind.per_object() {
+            for (k, &(name, surface)) in objects.iter().enumerate() {
+                if kind != NodeTopic::Surface || surface {
+                    out.push(Topic {
+                        kind,
+                        object: k,
+                        name: format!("~/{name}/{}", kind.name().trim_start_matches("~/")),
+                    });
+                }
+            }
+        } else {
+            out.push(Topic {
+                kind,
+                object: 0,
+                name: kind.name().to_string(),
+            });
+        }
+    }
+    out
+}
+
+/// The index in `topics` of `kind` for `object`.
+pub fn topic_index(topics: &[Topic], kind: NodeTopic, object: usize) -> Option<usize> {
+    topics.iter().position(|t| t.kind == kind && t.object == object)
+}

@@ -14,7 +14,7 @@ fn the_declared_defaults_build_the_scene() {
     assert_eq!(scene.world_frame, "world");
     assert_eq!(scene.sim.model, ModelKind::Corotated);
     assert_eq!(scene.sim.integrator, Integrator::ImplicitEuler);
-    let built = scene.build_mesh(None).unwrap();
+    let built = scene.objects[0].mesh.build(None).unwrap();
     let (mesh, fixed) = (built.mesh, built.fixed);
     assert_eq!(mesh.num_tets(), 6 * 18 * 3 * 3);
     // The clamp box holds exactly the x = 0 face: 4 × 4 vertices.
@@ -38,7 +38,7 @@ fn parameter_file_sections_and_overrides() {
     assert_eq!(s.sim.gravity.z, -1.62);
     assert_eq!(s.sim.model, ModelKind::Linear);
     assert_eq!(s.sim.integrator, Integrator::ExplicitEuler);
-    assert_eq!(s.mesh.fixed_box, None);
+    assert_eq!(s.objects[0].mesh.fixed_box, None);
     // A renamed node reads its own section.
     let q = Params::parse_file_text(
         "arm_sim:\n  ros__parameters:\n    solver: {time_step: 0.002}\n",
@@ -119,7 +119,7 @@ fn scene_errors_name_the_key() {
     p.apply_override("mesh.fixed_group:=clamp").unwrap();
     let e = Scene::from_params(&p)
         .unwrap()
-        .build_mesh(None)
+        .objects[0].mesh.build(None)
         .unwrap_err()
         .to_string();
     assert!(
@@ -130,7 +130,7 @@ fn scene_errors_name_the_key() {
     p.apply_override("mesh.file:=missing.msh").unwrap();
     let e = Scene::from_params(&p)
         .unwrap()
-        .build_mesh(None)
+        .objects[0].mesh.build(None)
         .unwrap_err()
         .to_string();
     assert!(e.starts_with("mesh.file:") && e.contains("missing.msh"), "{e}");
@@ -148,7 +148,7 @@ fn scene_errors_name_the_key() {
     assert!(
         Scene::from_params(&p)
             .unwrap()
-            .build_mesh(None)
+            .objects[0].mesh.build(None)
             .unwrap_err()
             .to_string()
             .contains("every vertex is fixed")

@@ -62,7 +62,7 @@ fn the_notched_bar_cracks_across_into_two_pieces_that_come_to_rest() {
                 s.apply_force(&push).unwrap();
             }
             s.step().unwrap();
-            events.extend(s.take_fracture_events());
+            events.extend(s.take_fracture_events().into_iter().map(|f| f.event));
         }
         (s, events)
     };

@@ -46,6 +46,7 @@ fn force_msg(id: u32, force: [f64; 3], duration_s: f64) -> AppliedForce {
             z: force[2],
         },
         duration: secs(duration_s),
+        object: String::new(),
     }
 }
 

@@ -75,7 +75,7 @@ fn closest_on_triangle(p: Vector3<f64>, a: Vector3<f64>, b: Vector3<f64>, c: Vec
 
 /// The user's surface as the session carries it now (`~/surface`): vertices and triangles.
 fn carried(s: &mut Session) -> (Vec<Vector3<f64>>, Vec<u32>) {
-    let out = s.outputs(None).unwrap().surface.unwrap();
+    let out = s.outputs(None).unwrap().surface().cloned().unwrap();
     let v = out
         .positions
         .chunks_exact(3)
@@ -116,9 +116,9 @@ fn the_surface_is_published_where_the_user_placed_it() {
     let input = load_surface(Path::new("data/surfaces/bunny.obj")).unwrap();
     let out = s.outputs(Some((0.0, 0.0))).unwrap();
     // ~/stress_markers draws the user's surface: one point per triangle corner.
-    let markers = out.markers.expect("markers");
+    let markers = out.markers.clone().expect("markers");
     assert_eq!(markers.markers[0].points.len(), 3 * 902);
-    let surface = out.surface.expect("~/surface");
+    let surface = out.surface().cloned().expect("~/surface");
     assert!(surface.tets.is_empty());
     assert_eq!(surface.surface_triangles.len(), 3 * 902);
     assert_eq!(surface.positions.len(), 3 * 453);
@@ -202,7 +202,7 @@ fn bad_surface_files_are_refused_with_the_file_named() {
         p.apply_override("mesh.fixed_box_max:=[]").unwrap();
         let e = Scene::from_params(&p)
             .unwrap()
-            .build_mesh(None)
+            .objects[0].mesh.build(None)
             .unwrap_err()
             .to_string();
         assert!(e.contains(expect) && e.contains(name), "{name}: {e}");
@@ -291,6 +291,6 @@ fn every_object_of_data_surfaces_loads_and_simulates() {
         }
         let n = load_surface(Path::new(&path)).unwrap().vertices().len();
         let out = s.outputs(Some((0.0, 0.0))).expect("finite");
-        assert_eq!(out.surface.unwrap().positions.len(), 3 * n, "{file}");
+        assert_eq!(out.surface().unwrap().positions.len(), 3 * n, "{file}");
     }
 }

@@ -21,3 +21,7 @@ geometry_msgs/Vector3 force
 
 # How long the force acts, in simulation time; 0 = until replaced.
 builtin_interfaces/Duration duration
+
+# The object the force acts on (a name of the node's `objects`); empty = the first object.
+# vertex and the surface vertices near point are that object's (the indices of its ~/NAME/mesh).
+string object

@@ -5,8 +5,11 @@
 mod scene;
 mod table;
 
-pub use scene::{AUTO_CELLS_ACROSS, BuiltMesh, EmbeddedSurface, MeshSpec, Scene, sim_params, static_colliders};
-pub use table::{Init, Kind, PARAMS, ParamSpec, Target, default_text, markdown_table, number_text};
+pub use scene::{
+    AUTO_CELLS_ACROSS, BuiltMesh, BuiltScene, EmbeddedSurface, MeshSpec, ObjectSpec, Scene, object_params, sim_params,
+    static_colliders,
+};
+pub use table::{Init, Kind, MAX_OBJECTS, PARAMS, ParamSpec, Target, default_text, markdown_table, number_text, per_object};
 
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
@@ -58,6 +61,8 @@ pub enum ConfigError {
     Io { path: PathBuf, source: std::io::Error },
     #[error("mesh.file: {0}")]
     Mesh(#[from] ductile_core::MeshFileError),
+    #[error("object '{name}': {source}")]
+    Object { name: String, source: Box<ConfigError> },
 }
 
 /// Parameters of earlier versions, and why they went.
@@ -66,10 +71,40 @@ const REMOVED: &[(&str, &str)] = &[(
     "the crack criterion (stress averaged around each vertex) makes no random choice",
 )];
 
-/// The declared parameter `key`, or an error naming the closest declared name.
+/// Whether `name` is the first part of a declared parameter's name (a section such as `mesh`,
+/// or a top-level parameter): it cannot name an object.
+pub fn is_section(name: &str) -> bool {
+    PARAMS
+        .iter()
+        .any(|s| s.name == name || s.name.strip_prefix(name).is_some_and(|r| r.starts_with('.')))
+}
+
+/// `NAME.rest` of an object's key, when `NAME` is not a section and `rest` is a parameter an
+/// object may set (see [`per_object`]).
+pub fn object_key(key: &str) -> Option<(&str, &str)> {
+    let (name, rest) = key.split_once('.')?;
+    (!is_section(name) && per_object(rest)).then_some((name, rest))
+}
+
+/// The declared parameter `key` (an object's `NAME.<parameter>` has the parameter's
+/// declaration), or an error naming the closest declared name.
 pub fn spec_of(key: &str) -> Result<&'static ParamSpec, ConfigError> {
     if let Some(&(_, why)) = REMOVED.iter().find(|(k, _)| *k == key) {
         return Err(ConfigError::Removed { key: key.into(), why });
+    }
+    if let Some((_, rest)) = object_key(key) {
+        return spec_of(rest);
+    }
+    if let Some((name, rest)) = key.split_once('.')
+        && !is_section(name)
+        && PARAMS.iter().any(|s| s.name == rest)
+    {
+        return Err(ConfigError::Invalid {
+            key: key.into(),
+            message: format!(
+                "'{rest}' is one for the whole scene, not per object (objects set only mesh.*, material.*, plasticity.*, fracture.enabled and fracture.toughness); set '{rest}'"
+            ),
+        });
     }
     let specs = PARAMS;
     specs.iter().find(|s| s.name == key).ok_or_else(|| {
@@ -166,11 +201,15 @@ pub fn check(key: &str, spec: &ParamSpec, value: &Value) -> Result<(), ConfigErr
         Ok(())
     };
     let len = |n: usize| -> Result<(), ConfigError> {
-        match spec.len {
-            Some(e) if e != n => Err(ConfigError::Length {
+        match (spec.len, spec.max_len) {
+            (Some(e), _) if e != n => Err(ConfigError::Length {
                 key: key.into(),
                 expected: e,
                 got: n,
+            }),
+            (_, Some(most)) if n > most => Err(ConfigError::Invalid {
+                key: key.into(),
+                message: format!("{n} elements, more than {most}"),
             }),
             _ => Ok(()),
         }
@@ -303,6 +342,20 @@ impl Params {
 
     pub fn get(&self, key: &str) -> Option<&Value> {
         self.values.get(key)
+    }
+
+    /// The parameters as object `name` reads them: its own `name.<key>` values in place of the
+    /// top-level ones.
+    pub fn for_object(&self, name: &str) -> Params {
+        let mut out = self.clone();
+        for (key, v) in &self.values {
+            if let Some((n, rest)) = object_key(key)
+                && n == name
+            {
+                out.values.insert(rest.to_string(), v.clone());
+            }
+        }
+        out
     }
 
     /// Every value, by name.

@@ -4,8 +4,9 @@
 use super::{ConfigError, Params};
 use crate::msgs::{self, Point, Pose, Quaternion, SolidPrimitive};
 use ductile_core::{
-    CgParams, Collider, ContactParams, Fracture, Integrator, LoadedMesh, Material, ModelKind, NewtonParams, Plasticity,
-    Rayleigh, ShapeKind, SimParams, TetMesh, is_surface_file, load_mesh, load_surface,
+    CarriedPoints, CgParams, Collider, ContactParams, Fracture, Integrator, LoadedMesh, Material, ModelKind, NewtonParams,
+    ObjectParams, Plasticity, Rayleigh, ShapeKind, SimParams, Simulation, TetMesh, is_surface_file, load_mesh,
+    load_surface,
     surface::{Embedding, Surface, voxelize},
 };
 use nalgebra::{Quaternion as NaQuaternion, UnitQuaternion, Vector3};
@@ -80,6 +81,13 @@ impl EmbeddedSurface {
         (self.embedding.positions(mesh, x), values)
     }
 
+    /// Moves the embedding onto a mesh in which this object's tets come after `by` others.
+    pub fn offset_tets(&mut self, by: u32) {
+        for t in self.embedding.tet.iter_mut().chain(self.contact_embedding.tet.iter_mut()) {
+            *t += by;
+        }
+    }
+
     /// What became of the surface: its size, the grid, and what a user should know of it
     /// (open edges, dropped pieces).
     pub fn summary(&self) -> String {
@@ -125,14 +133,102 @@ pub const MAX_CONTACT_SAMPLES: usize = 2_000_000;
 /// Cells across the longest extent of a surface when `mesh.resolution` is 0.
 pub const AUTO_CELLS_ACROSS: f64 = 20.0;
 
-/// A complete scene: world frame, mesh and simulation parameters.
+/// A complete scene: world frame, objects and simulation parameters.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scene {
     pub world_frame: String,
-    pub mesh: MeshSpec,
+    /// The objects in `objects` order; without `objects`, one object named "" from the
+    /// top-level keys.
+    pub objects: Vec<ObjectSpec>,
+    /// The scene's parameters (the top-level material, plasticity and fracture are those of
+    /// the objects that do not set their own).
     pub sim: SimParams,
     /// Validated colliders that never move.
     pub static_colliders: Vec<Collider>,
+}
+
+/// One object of a scene: its name ("" for the one object of a scene without `objects`),
+/// where its mesh comes from, and its material, plasticity and fracture.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObjectSpec {
+    pub name: String,
+    pub mesh: MeshSpec,
+    pub params: ObjectParams,
+}
+
+/// The built scene: the objects' meshes joined into one body (object `k`'s tets labelled `k`),
+/// its fixed vertices, and each object's user's surface (its embedding on the joined body).
+#[derive(Debug, Clone)]
+pub struct BuiltScene {
+    pub mesh: TetMesh,
+    pub fixed: Vec<usize>,
+    pub tet_object: Vec<u32>,
+    pub surfaces: Vec<Option<EmbeddedSurface>>,
+}
+
+/// The error `e` of object `name` (none for the unnamed object).
+fn within(name: &str) -> impl Fn(ConfigError) -> ConfigError + '_ {
+    move |e| {
+        if name.is_empty() {
+            e
+        } else {
+            ConfigError::Object {
+                name: name.to_string(),
+                source: Box::new(e),
+            }
+        }
+    }
+}
+
+/// Checks `objects` (names of ROS name tokens, distinct, none a parameter section) and that
+/// every object key names one of them.
+fn check_objects(p: &Params) -> Result<&[String], ConfigError> {
+    let names = p.string_array("objects")?;
+    let invalid = |message: String| ConfigError::Invalid {
+        key: "objects".into(),
+        message,
+    };
+    for (i, n) in names.iter().enumerate() {
+        let token = n.len() <= 64
+            && n.starts_with(|c: char| c.is_ascii_alphabetic())
+            && n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+        if !token {
+            return Err(invalid(format!(
+                "[{i}] '{n}' is not a name: a letter, then letters, digits or '_' (at most 64), as a topic ~/NAME/mesh needs"
+            )));
+        }
+        if super::is_section(n) {
+            return Err(invalid(format!(
+                "[{i}] '{n}' is the name of a parameter or section; choose another name"
+            )));
+        }
+        if names[..i].contains(n) {
+            return Err(invalid(format!("[{i}] '{n}' is named twice")));
+        }
+    }
+    for (key, _) in p.iter() {
+        if let Some((name, _)) = super::object_key(key)
+            && !names.iter().any(|n| n == name)
+        {
+            return Err(ConfigError::Invalid {
+                key: key.into(),
+                message: format!("'{name}' is not one of objects {names:?}"),
+            });
+        }
+    }
+    Ok(names)
+}
+
+/// Each object's material, plasticity and fracture (its own keys, else the top-level ones),
+/// in `objects` order; empty for a scene without `objects`.
+pub fn object_params(p: &Params) -> Result<Vec<ObjectParams>, ConfigError> {
+    check_objects(p)?
+        .iter()
+        .map(|n| {
+            let q = p.for_object(n);
+            sim_params(&q).map(|s| ObjectParams::of(&s)).map_err(within(n))
+        })
+        .collect()
 }
 
 /// Reads `static_colliders.*` (parallel lists) into checked colliders.
@@ -281,6 +377,160 @@ pub fn sim_params(p: &Params) -> Result<SimParams, ConfigError> {
 
 impl Scene {
     pub fn from_params(p: &Params) -> Result<Self, ConfigError> {
+        let sim = sim_params(p)?;
+        let names = check_objects(p)?;
+        let objects = if names.is_empty() {
+            vec![ObjectSpec {
+                name: String::new(),
+                mesh: MeshSpec::from_params(p)?,
+                params: ObjectParams::of(&sim),
+            }]
+        } else {
+            let params = object_params(p)?;
+            names
+                .iter()
+                .zip(params)
+                .map(|(n, params)| {
+                    Ok(ObjectSpec {
+                        name: n.clone(),
+                        mesh: MeshSpec::from_params(&p.for_object(n)).map_err(within(n))?,
+                        params,
+                    })
+                })
+                .collect::<Result<_, ConfigError>>()?
+        };
+        Ok(Scene {
+            world_frame: p.string("world_frame")?.to_string(),
+            objects,
+            sim,
+            static_colliders: static_colliders(p)?,
+        })
+    }
+
+    /// Whether the objects are named (`objects` set): per-object topics and `a|b` contacts.
+    pub fn named(&self) -> bool {
+        self.objects.iter().any(|o| !o.name.is_empty())
+    }
+
+    /// Builds every object's mesh (see [`MeshSpec::build`]) and joins them into one body.
+    pub fn build(&self, params_dir: Option<&Path>) -> Result<BuiltScene, ConfigError> {
+        let mut parts = Vec::with_capacity(self.objects.len());
+        let (mut fixed, mut surfaces) = (Vec::new(), Vec::new());
+        let (mut vertices, mut tets) = (0usize, 0usize);
+        let max_tets = self.objects.iter().map(|o| o.mesh.max_tets).max().unwrap_or(0);
+        for o in &self.objects {
+            let built = o.mesh.build(params_dir).map_err(within(&o.name))?;
+            fixed.extend(built.fixed.iter().map(|v| v + vertices));
+            surfaces.push(built.surface.map(|mut s| {
+                s.offset_tets(tets as u32);
+                s
+            }));
+            vertices += built.mesh.num_vertices();
+            tets += built.mesh.num_tets();
+            if tets > max_tets {
+                return Err(ConfigError::Invalid {
+                    key: "mesh.max_tets".into(),
+                    message: format!("the objects up to '{}' have {tets} tets, more than {max_tets}", o.name),
+                });
+            }
+            parts.push(built.mesh);
+        }
+        let (mesh, tet_object) = TetMesh::join(&parts).map_err(|e| ConfigError::Invalid {
+            key: "objects".into(),
+            message: e.to_string(),
+        })?;
+        if fixed.len() == mesh.num_vertices() {
+            return Err(ConfigError::Invalid {
+                key: "mesh.fixed_box_min".into(),
+                message: "every vertex is fixed; nothing would move".into(),
+            });
+        }
+        Ok(BuiltScene {
+            mesh,
+            fixed,
+            tet_object,
+            surfaces,
+        })
+    }
+
+    /// The scene's simulation (objects labelled, each with its parameters; contact on the
+    /// users' surfaces where an object has one; the static colliders) and each object's
+    /// user's surface.
+    pub fn simulation(&self, params_dir: Option<&Path>) -> Result<(Simulation, Vec<Option<EmbeddedSurface>>), ConfigError> {
+        let built = self.build(params_dir)?;
+        let invalid = |key: &str, message: String| ConfigError::Invalid {
+            key: key.into(),
+            message,
+        };
+        let mut sim = Simulation::new(built.mesh, &built.fixed, self.sim).map_err(|e| invalid("mesh", e.to_string()))?;
+        if self.named() {
+            sim.set_objects(&built.tet_object)
+                .map_err(|e| invalid("objects", e.to_string()))?;
+            let params: Vec<ObjectParams> = self.objects.iter().map(|o| o.params).collect();
+            sim.set_object_params(&params)
+                .map_err(|e| invalid(e.parameter().unwrap_or("objects"), e.to_string()))?;
+        }
+        if built.surfaces.iter().any(Option::is_some) {
+            // Contact acts on the users' surfaces (sampled at the cell size), carried by the
+            // tets, not on the grid's boundary; an object without one is touched on its
+            // boundary vertices, each carried by one of its tets.
+            sim.carry_points(carried_points(&sim, &built.tet_object, &built.surfaces))
+                .map_err(|e| invalid("mesh.file", e.to_string()))?;
+        }
+        sim.set_static_colliders(&self.static_colliders)
+            .map_err(|e| invalid(&format!("static_colliders ({})", e.field), e.reason))?;
+        Ok((sim, built.surfaces))
+    }
+}
+
+/// The points contact acts on: each object's user's surface samples, or its boundary vertices.
+fn carried_points(sim: &Simulation, tet_object: &[u32], surfaces: &[Option<EmbeddedSurface>]) -> CarriedPoints {
+    let mut out = CarriedPoints {
+        tet: Vec::new(),
+        weights: Vec::new(),
+        triangles: Vec::new(),
+    };
+    let push = |tet: u32, w: [f64; 4], out: &mut CarriedPoints| {
+        let k = out.tet.len();
+        out.tet.push(tet);
+        out.weights.push(w);
+        out.triangles.push([k; 3]);
+    };
+    let tets = sim.mesh().tets();
+    let mut tet_of_vertex = vec![u32::MAX; sim.positions().len()];
+    for (t, tet) in tets.iter().enumerate() {
+        for &v in tet {
+            if tet_of_vertex[v] == u32::MAX {
+                tet_of_vertex[v] = t as u32;
+            }
+        }
+    }
+    for (k, surface) in surfaces.iter().enumerate() {
+        match surface {
+            Some(s) => {
+                for (&t, &w) in s.contact_embedding.tet.iter().zip(&s.contact_embedding.weights) {
+                    push(t, w, &mut out);
+                }
+            }
+            None => {
+                for &v in sim.surface_vertices() {
+                    let t = tet_of_vertex[v];
+                    if t != u32::MAX && tet_object.get(t as usize).copied().unwrap_or(0) == k as u32 {
+                        let a = tets[t as usize].iter().position(|&x| x == v).expect("a vertex of its tet");
+                        let mut w = [0.0; 4];
+                        w[a] = 1.0;
+                        push(t, w, &mut out);
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+impl MeshSpec {
+    /// The `mesh.*` keys.
+    pub fn from_params(p: &Params) -> Result<Self, ConfigError> {
         let cells = p.i64s("mesh.box_cells")?;
         let (min, max) = (p.f64s("mesh.fixed_box_min")?, p.f64s("mesh.fixed_box_max")?);
         let fixed_box = match (min.len(), max.len()) {
@@ -321,9 +571,7 @@ impl Scene {
                 ),
             });
         }
-        Ok(Scene {
-            world_frame: p.string("world_frame")?.to_string(),
-            mesh: MeshSpec {
+        Ok(MeshSpec {
                 file: p.string("mesh.file")?.to_string(),
                 box_size: p.vec3("mesh.box_size")?,
                 box_cells: [cells[0] as usize, cells[1] as usize, cells[2] as usize],
@@ -335,16 +583,13 @@ impl Scene {
                 resolution: p.f64("mesh.resolution")?,
                 position: p.vec3("mesh.position")?,
                 orientation: UnitQuaternion::from_quaternion(quaternion),
-            },
-            sim: sim_params(p)?,
-            static_colliders: static_colliders(p)?,
         })
     }
 
     /// Loads or generates the mesh and collects the fixed vertices (group ∪ box, ascending).
     /// A relative `mesh.file` is looked up in the working directory, then beside `params_dir`.
-    pub fn build_mesh(&self, params_dir: Option<&Path>) -> Result<BuiltMesh, ConfigError> {
-        let m = &self.mesh;
+    pub fn build(&self, params_dir: Option<&Path>) -> Result<BuiltMesh, ConfigError> {
+        let m = self;
         let place = |x: &Vector3<f64>| m.orientation * (x * m.scale) + m.position;
         let mut surface = None;
         let loaded = if m.file.is_empty() {
@@ -438,7 +683,7 @@ impl Scene {
 
     /// Loads the surface at `path`, places it, meshes the grid cells inside it and embeds it.
     fn mesh_surface(&self, path: &Path) -> Result<(TetMesh, EmbeddedSurface), ConfigError> {
-        let m = &self.mesh;
+        let m = self;
         let invalid = |key: &str, message: String| ConfigError::Invalid {
             key: key.into(),
             message,

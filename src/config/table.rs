@@ -110,6 +110,8 @@ pub struct ParamSpec {
     pub range: Option<(f64, f64)>,
     /// Required array length (None = any).
     pub len: Option<usize>,
+    /// Largest array length (None = any).
+    pub max_len: Option<usize>,
     /// Allowed strings (empty = any).
     pub choices: &'static [&'static str],
     /// The running node accepts a new value between steps; the others need a restart.
@@ -140,6 +142,7 @@ const fn p(name: &'static str, default: Init, target: Target, description: &'sta
         unit: "",
         range: None,
         len: None,
+        max_len: None,
         choices: &[],
         runtime: false,
         target,
@@ -160,6 +163,10 @@ impl ParamSpec {
         self.len = Some(n);
         self
     }
+    const fn len_at_most(mut self, n: usize) -> Self {
+        self.max_len = Some(n);
+        self
+    }
     const fn choices(mut self, choices: &'static [&'static str]) -> Self {
         self.choices = choices;
         self
@@ -174,9 +181,26 @@ impl ParamSpec {
 use Init::*;
 use Target::*;
 
+/// Most objects a scene may have.
+pub const MAX_OBJECTS: usize = 64;
+
+/// Whether an object of a named scene may set its own value of `name` (`NAME.<name>`).
+pub fn per_object(name: &str) -> bool {
+    ["mesh.", "material.", "plasticity."].iter().any(|p| name.starts_with(p))
+        || name == "fracture.enabled"
+        || name == "fracture.toughness"
+}
+
 /// Every parameter the scene understands, in the order of `config/default.yaml`.
 pub static PARAMS: &[ParamSpec] = &[
     p("world_frame", Str("world"), Node, "frame of every input and output"),
+    p(
+        "objects",
+        Strs(&[]),
+        Body,
+        "names of the scene's objects ([] = one object, from the top-level mesh.*, material.*, plasticity.* and fracture.enabled/toughness, on today's topics ~/mesh, ~/surface, ~/fracture); each object NAME takes NAME.mesh.*, NAME.material.*, NAME.plasticity.*, NAME.fracture.enabled and NAME.fracture.toughness, a key it does not set falling back to the top-level one, and publishes ~/NAME/mesh, ~/NAME/surface and ~/NAME/fracture",
+    )
+    .len_at_most(MAX_OBJECTS),
     p(
         "mesh.file",
         Str(""),

@@ -170,7 +170,7 @@ impl Runner {
                 values,
             }],
         };
-        self.record(Io::Diagnostics, &msg);
+        self.record(Io::Diagnostics, 0, &msg);
         if self.outputs.diagnostics.publish(msg).is_err() {
             self.stats.publish_failures += 1;
         }

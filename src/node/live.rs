@@ -5,7 +5,6 @@
 //! has a bounded queue (`BACKLOG` messages) that drops its oldest message when full, so a slow or
 //! vanished client never holds up the simulation.
 
-use super::Io;
 use crate::msgdef::full_definition;
 use std::sync::Arc;
 
@@ -16,29 +15,30 @@ pub(super) struct LiveView {
     /// The channels' context, alive as long as they are.
     _context: Arc<foxglove::Context>,
     handle: Option<foxglove::WebSocketServerHandle>,
-    /// The channel of each topic of `Io::ALL`, by index.
+    /// The channel of each of the node's topics served, by index.
     channels: Vec<Option<Arc<foxglove::RawChannel>>>,
 }
 
 impl LiveView {
-    /// Serves the topics `(topic, fully qualified name)` on `address:port`; returns the view and
-    /// the port it listens on.
-    pub(super) fn start(address: &str, port: u16, node: &str, topics: &[(Io, String)]) -> anyhow::Result<Self> {
+    /// Serves the node's topics, each `(type, fully qualified name)` or `None` (not served), on
+    /// `address:port`.
+    pub(super) fn start(
+        address: &str,
+        port: u16,
+        node: &str,
+        topics: &[Option<(&str, String)>],
+    ) -> anyhow::Result<Self> {
         let ctx = foxglove::Context::new();
-        let mut channels = vec![None; Io::ALL.len()];
-        for (io, name) in topics {
-            let definition = full_definition(io.type_name()).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let mut channels = vec![None; topics.len()];
+        for (index, (type_name, name)) in topics.iter().enumerate().filter_map(|(i, t)| Some((i, t.as_ref()?))) {
+            let definition = full_definition(type_name).map_err(|e| anyhow::anyhow!("{e}"))?;
             let channel = foxglove::ChannelBuilder::new(name.as_str())
-                .schema(foxglove::Schema::new(
-                    io.type_name(),
-                    "ros2msg",
-                    definition.into_bytes(),
-                ))
+                .schema(foxglove::Schema::new(*type_name, "ros2msg", definition.into_bytes()))
                 .message_encoding("cdr")
                 .context(&ctx)
                 .build_raw()
                 .map_err(|e| anyhow::anyhow!("live view channel {name}: {e}"))?;
-            channels[*io as usize] = Some(channel);
+            channels[index] = Some(channel);
         }
         let handle = foxglove::WebSocketServer::new()
             .name(node)
@@ -59,14 +59,15 @@ impl LiveView {
         self.handle.as_ref().map_or(0, |h| h.port())
     }
 
-    /// Whether a client subscribed to `io`'s channel.
-    pub(super) fn wants(&self, io: Io) -> bool {
-        matches!(self.channels.get(io as usize), Some(Some(c)) if c.has_sinks())
+    /// Whether a client subscribed to the channel of topic `index`.
+    pub(super) fn wants(&self, index: usize) -> bool {
+        matches!(self.channels.get(index), Some(Some(c)) if c.has_sinks())
     }
 
-    /// Sends the CDR bytes of a message on `io`'s channel, stamped `time_ns` (simulation time).
-    pub(super) fn log(&self, io: Io, cdr: &[u8], time_ns: u64) {
-        if let Some(Some(channel)) = self.channels.get(io as usize) {
+    /// Sends the CDR bytes of a message on topic `index`'s channel, stamped `time_ns`
+    /// (simulation time).
+    pub(super) fn log(&self, index: usize, cdr: &[u8], time_ns: u64) {
+        if let Some(Some(channel)) = self.channels.get(index) {
             channel.log_with_meta(
                 cdr,
                 foxglove::PartialMetadata {

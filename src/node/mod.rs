@@ -22,7 +22,7 @@ use crate::msgs::{
 };
 use crate::record::{Recorder, TopicSpec};
 use crate::session::{self, Applied, NonFiniteOutput, Session};
-use crate::topics::NodeTopic as Io;
+use crate::topics::{NodeTopic as Io, Topic, scene_topics, topic_index};
 use diagnostics::Stats;
 use parameters::{ParameterServers, to_ros};
 use ros2_client::dds::rustdds::mio1;
@@ -50,19 +50,21 @@ const PAUSED_REPUBLISH: f64 = 1.0;
 /// Further behind real time than this, pacing restarts from now instead of catching up [s].
 const MAX_LAG: f64 = 0.25;
 
-/// The recording and the channel of each recorded topic.
+/// The recording and the channel of each recorded topic (by index in the node's topics).
 struct Recording {
     recorder: Recorder,
-    channels: [Option<usize>; Io::ALL.len()],
+    channels: Vec<Option<usize>>,
     /// The write failure has been logged.
     failure_logged: bool,
 }
 
+/// The publishers; the per-object ones by object (`surfaces[k]`: object `k` has a user's
+/// surface, or the scene has one unnamed object).
 struct Outputs {
-    mesh: Publisher<crate::msgs::DeformedMesh>,
-    surface: Publisher<crate::msgs::DeformedMesh>,
+    meshes: Vec<Publisher<crate::msgs::DeformedMesh>>,
+    surfaces: Vec<Option<Publisher<crate::msgs::DeformedMesh>>>,
     markers: Publisher<crate::msgs::MarkerArray>,
-    fracture: Publisher<crate::msgs::FractureEvent>,
+    fractures: Vec<Publisher<crate::msgs::FractureEvent>>,
     contacts: Publisher<crate::msgs::ContactState>,
     diagnostics: Publisher<DiagnosticArray>,
     clock: Option<Publisher<Clock>>,
@@ -94,6 +96,8 @@ impl Settings {
 struct Runner {
     node: Node,
     session: Session,
+    /// The node's topics ([`scene_topics`]).
+    topics: Vec<Topic>,
     params: Params,
     settings: Settings,
     outputs: Outputs,
@@ -227,13 +231,34 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
             let (pkg, ty) = io.package_and_type();
             $kind!(io.name(), pkg, ty, topic_qos(io))
         }};
+        ($kind:ident, $topic:expr, per object) => {{
+            let t: &Topic = $topic;
+            let (pkg, ty) = t.kind.package_and_type();
+            $kind!(&t.name, pkg, ty, topic_qos(t.kind))
+        }};
     }
+    let objects: Vec<(&str, bool)> = session
+        .object_names()
+        .enumerate()
+        .map(|(k, n)| (n, session.surface_of(k).is_some()))
+        .collect();
+    let topics = scene_topics(&objects);
+    let n_objects = objects.len();
     let publish_clock = setup.params.bool("publish_clock")?;
+    let per_object = |kind: Io| topics.iter().filter(move |t| t.kind == kind);
+    let mut surfaces: Vec<Option<Publisher<crate::msgs::DeformedMesh>>> = (0..n_objects).map(|_| None).collect();
+    for t in per_object(Io::Surface) {
+        surfaces[t.object] = Some(io!(publisher, t, per object));
+    }
     let outputs = Outputs {
-        mesh: io!(publisher, Io::Mesh),
-        surface: io!(publisher, Io::Surface),
+        meshes: per_object(Io::Mesh)
+            .map(|t| Ok(io!(publisher, t, per object)))
+            .collect::<anyhow::Result<_>>()?,
+        surfaces,
         markers: io!(publisher, Io::Markers),
-        fracture: io!(publisher, Io::Fracture),
+        fractures: per_object(Io::Fracture)
+            .map(|t| Ok(io!(publisher, t, per object)))
+            .collect::<anyhow::Result<_>>()?,
         contacts: io!(publisher, Io::Contacts),
         diagnostics: io!(publisher, Io::Diagnostics),
         clock: if publish_clock {
@@ -244,17 +269,19 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
     };
     let force_sub = io!(subscription, Io::Force);
     let gripper_sub = io!(subscription, Io::Gripper);
-    let recording = start_recording(&setup.params, publish_clock, &fqn, &resolve)?;
+    let recording = start_recording(&setup.params, &topics, publish_clock, &fqn, &resolve)?;
     let live = match setup.params.i64("foxglove_port")? {
         0 => None,
         port => {
-            let topics = Io::ALL
-                .into_iter()
-                .filter(|&io| io != Io::Clock || publish_clock)
-                .map(|io| Ok((io, resolve(io.name())?.to_string())))
+            let names = topics
+                .iter()
+                .map(|t| {
+                    let served = t.kind != Io::Clock || publish_clock;
+                    Ok(served.then(|| resolve(&t.name).map(|n| (t.kind.type_name(), n.to_string()))).transpose()?)
+                })
                 .collect::<anyhow::Result<Vec<_>>>()?;
             let address = setup.params.string("foxglove_address")?;
-            Some(live::LiveView::start(address, port as u16, &fqn, &topics)?)
+            Some(live::LiveView::start(address, port as u16, &fqn, &names)?)
         }
     };
     let reset_srv = server!("~/reset", "std_srvs", "Trigger");
@@ -290,6 +317,7 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
     let mut runner = Runner {
         node,
         session,
+        topics,
         params: setup.params.clone(),
         settings,
         outputs,
@@ -323,13 +351,31 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
         runner.settings.real_time_factor,
         runner.settings.publish_rate
     ));
-    if let Some(surface) = runner.session.surface() {
-        let text = format!("{}; published on ~/surface", surface.summary());
-        if surface.open_edges > 0 || surface.crumbs > 0 || surface.uncarried > 0 {
-            rosout!(runner.node, LogLevel::Warn, "{text}");
+    let surfaces: Vec<(String, String, bool)> = runner
+        .session
+        .object_names()
+        .enumerate()
+        .filter_map(|(k, name)| {
+            let s = runner.session.surface_of(k)?;
+            let topic = topic_index(&runner.topics, Io::Surface, k).map_or("~/surface", |i| &runner.topics[i].name);
+            let warn = s.open_edges > 0 || s.crumbs > 0 || s.uncarried > 0;
+            let of = if name.is_empty() { String::new() } else { format!("object '{name}': ") };
+            Some((of, format!("{}; published on {topic}", s.summary()), warn))
+        })
+        .collect();
+    for (of, text, warn) in surfaces {
+        if warn {
+            rosout!(runner.node, LogLevel::Warn, "{of}{text}");
         } else {
-            runner.info(&text);
+            runner.info(&format!("{of}{text}"));
         }
+    }
+    if runner.session.named() {
+        let names: Vec<String> = runner.session.object_names().map(str::to_string).collect();
+        runner.info(&format!(
+            "objects: {} (topics ~/NAME/mesh, ~/NAME/fracture; AppliedForce.object names one)",
+            names.join(", ")
+        ));
     }
     if let Some(live) = &runner.live {
         let address = runner
@@ -368,12 +414,16 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
 }
 
 impl Runner {
-    /// Records `msg` on `io` at the current simulation time, if that topic is recorded.
-    /// Records `msg` and sends it to the live view's subscribers, serialized once for both.
-    fn record<T: serde::Serialize>(&mut self, io: Io, msg: &T) {
+    /// Records `msg` on `io` (of `object`, for a per-object topic) at the current simulation
+    /// time, if that topic is recorded, and sends it to the live view's subscribers, serialized
+    /// once for both.
+    fn record<T: serde::Serialize>(&mut self, io: Io, object: usize, msg: &T) {
+        let Some(index) = topic_index(&self.topics, io, object) else {
+            return;
+        };
         let t = (self.session.time() * 1e9).round() as u64;
-        let live = self.live.as_ref().filter(|l| l.wants(io));
-        let channel = self.recording.as_ref().and_then(|r| r.channels[io as usize]);
+        let live = self.live.as_ref().filter(|l| l.wants(index));
+        let channel = self.recording.as_ref().and_then(|r| r.channels[index]);
         if live.is_none() && channel.is_none() {
             return;
         }
@@ -382,7 +432,7 @@ impl Runner {
             Err(e) => return tracing::warn!("serializing {}: {e}", io.name()),
         };
         if let Some(live) = live {
-            live.log(io, &data, t);
+            live.log(index, &data, t);
         }
         let (Some(rec), Some(ch)) = (&mut self.recording, channel) else {
             return;
@@ -473,13 +523,18 @@ impl Runner {
                 100.0 * r.fraction
             );
         }
-        for e in stepped.fracture {
+        for f in stepped.fracture {
+            let (k, e) = (f.object, f.event);
+            let of = match self.session.object_names().nth(k) {
+                Some(name) if !name.is_empty() => format!(" of '{name}'"),
+                _ => String::new(),
+            };
             self.info(&format!(
-                "fracture: tet {} split vertex {} (new {}) at {:.3e} Pa; {} pieces",
+                "fracture{of}: tet {} split vertex {} (new {}) at {:.3e} Pa; {} pieces",
                 e.tet, e.split_vertex, e.new_vertex, e.principal_stress, e.pieces
             ));
-            self.record(Io::Fracture, &e);
-            if self.outputs.fracture.publish(e).is_err() {
+            self.record(Io::Fracture, k, &e);
+            if self.outputs.fractures.get(k).is_some_and(|p| p.publish(e).is_err()) {
                 self.stats.publish_failures += 1;
             }
         }
@@ -500,7 +555,7 @@ impl Runner {
             let c = Clock {
                 clock: Time::from_seconds(self.session.time()),
             };
-            self.record(Io::Clock, &c);
+            self.record(Io::Clock, 0, &c);
             if let Some(clock) = &self.outputs.clock
                 && clock.publish(c).is_err()
             {
@@ -565,18 +620,23 @@ impl Runner {
     /// Records and publishes outputs; each message that cannot be published is counted.
     fn send_outputs(&mut self, out: session::Outputs) {
         self.last_paused_publish = Instant::now();
-        self.record(Io::Mesh, &out.mesh);
-        let mut failed = u64::from(self.outputs.mesh.publish(out.mesh).is_err());
-        if let Some(s) = out.surface {
-            self.record(Io::Surface, &s);
-            failed += u64::from(self.outputs.surface.publish(s).is_err());
+        let mut failed = 0;
+        for (k, o) in out.objects.into_iter().enumerate() {
+            self.record(Io::Mesh, k, &o.mesh);
+            failed += u64::from(self.outputs.meshes.get(k).is_some_and(|p| p.publish(o.mesh).is_err()));
+            if let Some(s) = o.surface {
+                self.record(Io::Surface, k, &s);
+                if let Some(Some(p)) = self.outputs.surfaces.get(k) {
+                    failed += u64::from(p.publish(s).is_err());
+                }
+            }
         }
         if let Some(m) = out.markers {
-            self.record(Io::Markers, &m);
+            self.record(Io::Markers, 0, &m);
             failed += u64::from(self.outputs.markers.publish(m).is_err());
         }
         if let Some(c) = out.contacts {
-            self.record(Io::Contacts, &c);
+            self.record(Io::Contacts, 0, &c);
             failed += u64::from(self.outputs.contacts.publish(c).is_err());
         }
         self.stats.publish_failures += failed;
@@ -591,7 +651,7 @@ impl Runner {
             match self.force_sub.take() {
                 Ok(Some((msg, info))) => {
                     if self.admit(0, &info) {
-                        self.record(Io::Force, &msg);
+                        self.record(Io::Force, 0, &msg);
                         self.apply(Input::Force(msg));
                     }
                 }
@@ -603,7 +663,7 @@ impl Runner {
             match self.gripper_sub.take() {
                 Ok(Some((msg, info))) => {
                     if self.admit(1, &info) {
-                        self.record(Io::Gripper, &msg);
+                        self.record(Io::Gripper, 0, &msg);
                         self.apply(Input::Gripper(msg));
                     }
                 }
@@ -660,6 +720,7 @@ impl Runner {
 /// `record_topics` (empty = all; names as `mesh`, `~/mesh` or fully qualified).
 fn start_recording(
     params: &Params,
+    topics: &[Topic],
     publish_clock: bool,
     fqn: &str,
     resolve: &dyn Fn(&str) -> anyhow::Result<Name>,
@@ -670,13 +731,14 @@ fn start_recording(
     }
     let wanted = params.string_array("record_topics")?;
     let mut specs = Vec::new();
-    let mut channels = [None; Io::ALL.len()];
+    let mut channels = vec![None; topics.len()];
     let mut matched = vec![false; wanted.len()];
-    for io in Io::ALL {
+    for (index, topic) in topics.iter().enumerate() {
+        let io = topic.kind;
         if io == Io::Clock && !publish_clock {
             continue;
         }
-        let rel = io.name();
+        let rel = topic.name.as_str();
         let full = resolve(rel)?.to_string();
         let local = rel.trim_start_matches("~/").trim_start_matches('/');
         let hit = wanted
@@ -688,7 +750,7 @@ fn start_recording(
         if let Some(i) = hit {
             matched[i] = true;
         }
-        channels[io as usize] = Some(specs.len());
+        channels[index] = Some(specs.len());
         specs.push(TopicSpec {
             name: full,
             type_name: io.type_name().into(),
@@ -699,7 +761,7 @@ fn start_recording(
         anyhow::bail!(
             "parameter 'record_topics': '{}' is not a topic of this node (topics: {})",
             wanted[i],
-            Io::ALL.map(|io| io.name()).join(", ")
+            topics.iter().map(|t| t.name.as_str()).collect::<Vec<_>>().join(", ")
         );
     }
     let recorder = Recorder::start(

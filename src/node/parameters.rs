@@ -118,7 +118,7 @@ impl Runner {
                 .send_response(id, rcl::SetParametersAtomicallyResponse { result });
         }
         while let Ok(Some((id, req))) = self.param_srv.list.receive_request() {
-            let result = list_parameters(&req.prefixes, req.depth);
+            let result = list_parameters(&self.params, &req.prefixes, req.depth);
             let _ = self
                 .param_srv
                 .list
@@ -167,8 +167,16 @@ impl Runner {
             }
         }
         let sim = config::sim_params(&p).map_err(|e| e.to_string())?;
+        let objects = config::object_params(&p).map_err(|e| e.to_string())?;
         let settings = Settings::from(&p).map_err(|e| e.to_string())?;
         self.session.sim_mut().set_params(sim).map_err(|e| e.to_string())?;
+        if !objects.is_empty() {
+            // Checked with the scene's new parameters by object_params: this cannot fail.
+            self.session
+                .sim_mut()
+                .set_object_params(&objects)
+                .map_err(|e| e.to_string())?;
+        }
         self.session.max_force = p.f64("input.max_force").map_err(|e| e.to_string())?;
         if settings.real_time_factor != self.settings.real_time_factor || settings.paused != self.settings.paused {
             self.anchor = (Instant::now(), self.session.time());
@@ -199,14 +207,16 @@ impl Runner {
     }
 }
 
-/// `list_parameters` with rclcpp's semantics (prefixes, depth; 0 = unlimited).
-fn list_parameters(prefixes: &[String], depth: u64) -> rcl::ListParametersResult {
+/// `list_parameters` with rclcpp's semantics (prefixes, depth; 0 = unlimited): every declared
+/// parameter, and the objects' own keys that `params` sets.
+fn list_parameters(params: &config::Params, prefixes: &[String], depth: u64) -> rcl::ListParametersResult {
     let within = |s: &str| depth == 0 || (s.matches('.').count() as u64) < depth;
     let mut result = rcl::ListParametersResult {
         names: vec![],
         prefixes: vec![],
     };
-    let names = std::iter::once(USE_SIM_TIME).chain(PARAMS.iter().map(|s| s.name));
+    let own = params.iter().map(|(k, _)| k).filter(|k| config::object_key(k).is_some());
+    let names = std::iter::once(USE_SIM_TIME).chain(PARAMS.iter().map(|s| s.name)).chain(own);
     for name in names {
         let all = prefixes.is_empty() && within(name);
         let matched = prefixes.iter().any(|prefix| {
@@ -288,10 +298,11 @@ mod tests {
 
     #[test]
     fn every_parameter_is_listed_and_described() {
-        let all = list_parameters(&[], 0);
+        let defaults = config::Params::defaults();
+        let all = list_parameters(&defaults, &[], 0);
         assert_eq!(all.names.len(), PARAMS.len() + 1);
         // rclcpp counts the separator after the prefix: depth 2 = the prefix's direct children.
-        let solver = list_parameters(&["solver".into()], 2);
+        let solver = list_parameters(&defaults, &["solver".into()], 2);
         assert!(
             solver.names.iter().all(|n| n.starts_with("solver.")),
             "{:?}",

@@ -1,9 +1,9 @@
 //! The output messages of a session's state: `~/mesh`, `~/stress_markers`, `~/contacts`.
 
-use super::{Outputs, Session};
+use super::{ObjectIndex, ObjectOutputs, Outputs, Session};
 use crate::colliders::contact_message;
 use crate::msgs::{
-    ColorRGBA, ContactState, DeformedMesh, Header, Marker, MarkerArray, Point, Pose, Quaternion, Time,
+    ColliderContact, ColorRGBA, ContactState, Wrench, DeformedMesh, Header, Marker, MarkerArray, Point, Pose, Quaternion, Time,
     Vector3 as MsgVector3,
 };
 use ductile_core::Shape;
@@ -13,13 +13,33 @@ use nalgebra::{Isometry3, Vector3};
 pub type Carried = (Vec<Vector3<f64>>, Vec<f64>);
 
 impl Session {
-    /// `~/contacts` for the last step, if there is any collider.
+    /// `~/contacts` for the last step, if there is any collider or the objects are named: one
+    /// entry per collider, then, with named objects, one per pair of objects in contact
+    /// (`a|b`, the force on `a` from `b`; `a|a` for an object touching itself, the force on the
+    /// touching points), ascending by pair.
     pub fn contact_message(&self) -> Option<ContactState> {
-        self.sim
-            .collider_names()
-            .next()
-            .is_some()
-            .then(|| contact_message(&self.sim, self.header()))
+        let named = self.named();
+        if self.sim.collider_names().next().is_none() && !named {
+            return None;
+        }
+        let mut m = contact_message(&self.sim, self.header());
+        if named {
+            let name = |o: u32| self.objects.get(o as usize).map_or("", |o| o.name.as_str());
+            m.colliders.extend(self.sim.pair_loads().iter().map(|l| ColliderContact {
+                name: format!("{}|{}", name(l.a), name(l.b)),
+                wrench: Wrench {
+                    force: MsgVector3 {
+                        x: l.force.x,
+                        y: l.force.y,
+                        z: l.force.z,
+                    },
+                    torque: MsgVector3::default(),
+                },
+                contact_count: l.count,
+                max_penetration: l.max_penetration,
+            }));
+        }
+        Some(m)
     }
 
     /// The output messages of the current state, as the node publishes them and replay writes
@@ -28,33 +48,46 @@ impl Session {
     /// not finite (the core never accepts a non-finite state: this guards the conversions).
     pub fn outputs(&mut self, markers: Option<(f64, f64)>) -> Option<Outputs> {
         let vm = self.vertex_von_mises();
-        let mesh = self.mesh_message(&vm);
+        let index = self.object_index();
         let contacts = self.contact_message();
         let wrenches = contacts.iter().flat_map(|c| &c.colliders).flat_map(|c| {
             let (f, t) = (&c.wrench.force, &c.wrench.torque);
             [f.x, f.y, f.z, t.x, t.y, t.z, c.max_penetration]
         });
-        // The user's surface as carried, once for ~/surface and ~/stress_markers.
-        let carried = self.carried_surface(&vm);
-        let surface = carried.as_ref().and_then(|c| self.surface_message(c));
-        let surface_values = surface.iter().flat_map(|s| s.positions.iter().chain(&s.von_mises));
-        let finite = mesh.positions.iter().chain(&mesh.von_mises).all(|x| x.is_finite())
-            && surface_values.into_iter().all(|x| x.is_finite())
-            && wrenches.into_iter().all(f64::is_finite);
+        // Each user's surface as carried, once for ~/surface and ~/stress_markers.
+        let carried: Vec<Option<Carried>> = (0..self.objects.len()).map(|k| self.carried_surface_of(k, &vm)).collect();
+        let objects: Vec<ObjectOutputs> = carried
+            .iter()
+            .enumerate()
+            .map(|(k, c)| ObjectOutputs {
+                mesh: self.object_mesh_message(&vm, &index, k),
+                surface: c.as_ref().and_then(|c| self.surface_message_of(k, c)),
+            })
+            .collect();
+        let values = objects.iter().flat_map(|o| {
+            let mesh = o.mesh.positions.iter().chain(&o.mesh.von_mises);
+            let surface = o.surface.iter().flat_map(|s| s.positions.iter().chain(&s.von_mises));
+            mesh.chain(surface)
+        });
+        let finite = values.into_iter().all(|x| x.is_finite()) && wrenches.into_iter().all(f64::is_finite);
         finite.then(|| Outputs {
-            markers: markers.map(|(lo, hi)| self.markers_message(&vm, carried.as_ref(), lo, hi)),
-            mesh,
-            surface,
+            markers: markers.map(|(lo, hi)| self.markers_of(&vm, &index, &carried, lo, hi)),
+            objects,
             contacts,
         })
     }
 
-    /// The user's surface as the body carries it, when it was meshed from one: `~/surface`
-    /// (positions and triangles of the user's file, placed; von Mises stress interpolated from
-    /// the embedding tet's vertices, never below 0; `tets` empty), from its
-    /// [`Session::carried_surface`].
-    pub fn surface_message(&self, (positions, stress): &Carried) -> Option<DeformedMesh> {
-        let s = self.surface.as_ref()?;
+    /// The first object's user's surface as carried (see [`Session::surface_message_of`]).
+    pub fn surface_message(&self, carried: &Carried) -> Option<DeformedMesh> {
+        self.surface_message_of(0, carried)
+    }
+
+    /// Object `k`'s user's surface as the body carries it, when it was meshed from one:
+    /// `~/surface` (positions and triangles of the user's file, placed; von Mises stress
+    /// interpolated from the embedding tet's vertices, never below 0; `tets` empty), from its
+    /// [`Session::carried_surface_of`].
+    pub fn surface_message_of(&self, k: usize, (positions, stress): &Carried) -> Option<DeformedMesh> {
+        let s = self.objects.get(k)?.surface.as_ref()?;
         Some(DeformedMesh {
             header: self.header(),
             topology_version: 0,
@@ -68,16 +101,27 @@ impl Session {
         })
     }
 
-    /// The user's surface as the body carries it now, with `von_mises` (per body vertex)
-    /// interpolated to its vertices; `None` without a user's surface.
+    /// The first object's user's surface as carried (see [`Session::carried_surface_of`]).
     pub fn carried_surface(&self, von_mises: &[f64]) -> Option<Carried> {
-        let s = self.surface.as_ref()?;
+        self.carried_surface_of(0, von_mises)
+    }
+
+    /// Object `k`'s user's surface as the body carries it now, with `von_mises` (per body
+    /// vertex) interpolated to its vertices; `None` without a user's surface.
+    pub fn carried_surface_of(&self, k: usize, von_mises: &[f64]) -> Option<Carried> {
+        let s = self.objects.get(k)?.surface.as_ref()?;
         Some(s.carried(self.sim.mesh(), self.sim.positions(), von_mises))
     }
 
-    /// The user's surface, placed in the world, and its embedding in the body (if any).
+    /// The first object's user's surface, placed in the world, and its embedding in the body
+    /// (if any).
     pub fn surface(&self) -> Option<&crate::config::EmbeddedSurface> {
-        self.surface.as_ref()
+        self.surface_of(0)
+    }
+
+    /// Object `k`'s user's surface (if any).
+    pub fn surface_of(&self, k: usize) -> Option<&crate::config::EmbeddedSurface> {
+        self.objects.get(k)?.surface.as_ref()
     }
 
     pub(super) fn header(&self) -> Header {
@@ -95,7 +139,33 @@ impl Session {
         self.sim.vertex_average(&vm)
     }
 
-    /// The `~/mesh` message for the current state and its per-vertex stress.
+    /// Object `k`'s `~/mesh` (`~/NAME/mesh`): its vertices, boundary triangles and tets, by
+    /// its own indices (see [`Session::object_index`]), and their stress.
+    pub fn object_mesh_message(&self, von_mises: &[f64], index: &ObjectIndex, k: usize) -> DeformedMesh {
+        if self.objects.len() == 1 {
+            return self.mesh_message(von_mises);
+        }
+        let (x, own) = (self.sim.positions(), &index.vertices[k]);
+        let local = |v: &usize| index.local[*v].1;
+        let tets = self.sim.mesh().tets();
+        DeformedMesh {
+            header: self.header(),
+            topology_version: self.topology_version,
+            positions: own.iter().flat_map(|&v| [x[v].x as f32, x[v].y as f32, x[v].z as f32]).collect(),
+            surface_triangles: self
+                .sim
+                .surface()
+                .iter()
+                .filter(|f| index.local[f[0]].0 as usize == k)
+                .flatten()
+                .map(local)
+                .collect(),
+            tets: index.tets[k].iter().flat_map(|&t| tets[t].iter().map(local)).collect(),
+            von_mises: own.iter().map(|&v| von_mises[v] as f32).collect(),
+        }
+    }
+
+    /// The `~/mesh` message of the whole body for the current state and its per-vertex stress.
     pub fn mesh_message(&self, von_mises: &[f64]) -> DeformedMesh {
         let flat = |idx: &mut dyn Iterator<Item = usize>| idx.map(|i| i as u32).collect::<Vec<u32>>();
         DeformedMesh {
@@ -121,9 +191,50 @@ impl Session {
     /// With a user's surface, `carried` is its [`Session::carried_surface`], drawn instead of
     /// the body's boundary.
     pub fn markers_message(&mut self, von_mises: &[f64], carried: Option<&Carried>, lo: f64, hi: f64) -> MarkerArray {
-        let mut m = self.stress_marker(von_mises, carried, lo, hi);
-        m.markers.extend(self.collider_markers());
-        m
+        let index = self.object_index();
+        let mut carried = vec![carried.cloned()];
+        carried.resize(self.objects.len(), None);
+        self.markers_of(von_mises, &index, &carried, lo, hi)
+    }
+
+    /// `~/stress_markers` with one stress marker per object (namespace: its name; `stress` for
+    /// the unnamed object), each drawn from `carried[k]` when it has a user's surface, then the
+    /// colliders. With `hi <= lo` the range is automatic over all objects.
+    fn markers_of(
+        &mut self,
+        von_mises: &[f64],
+        index: &ObjectIndex,
+        carried: &[Option<Carried>],
+        lo: f64,
+        hi: f64,
+    ) -> MarkerArray {
+        let drawn: Vec<(&[Vector3<f64>], &[f64], Vec<[usize; 3]>)> = (0..self.objects.len())
+            .map(|k| match (&carried[k], &self.objects[k].surface) {
+                (Some((x, stress)), Some(s)) => (x.as_slice(), stress.as_slice(), s.surface.triangles().to_vec()),
+                _ => (
+                    self.sim.positions(),
+                    von_mises,
+                    self.sim
+                        .surface()
+                        .iter()
+                        .filter(|f| index.local[f[0]].0 as usize == k)
+                        .copied()
+                        .collect(),
+                ),
+            })
+            .collect();
+        let all = drawn.iter().flat_map(|(_, stress, tri)| tri.iter().flatten().map(|&v| stress[v]));
+        let (lo, hi) = stress_range(all, lo, hi);
+        let mut markers: Vec<Marker> = drawn
+            .iter()
+            .zip(&self.objects)
+            .map(|((x, stress, triangles), o)| {
+                let ns = if o.name.is_empty() { "stress" } else { o.name.as_str() };
+                self.stress_marker(ns, x, stress, triangles, lo, hi)
+            })
+            .collect();
+        markers.extend(self.collider_markers());
+        MarkerArray { markers }
     }
 
     fn collider_markers(&mut self) -> Vec<Marker> {
@@ -201,14 +312,16 @@ impl Session {
         markers
     }
 
-    /// The deformed surface coloured by stress: the user's surface when the body was meshed
-    /// from one, else the body's boundary.
-    fn stress_marker(&self, von_mises: &[f64], carried: Option<&Carried>, lo: f64, hi: f64) -> MarkerArray {
-        let (x, stress, triangles): (&[Vector3<f64>], &[f64], &[[usize; 3]]) = match (carried, &self.surface) {
-            (Some((x, stress)), Some(s)) => (x, stress, s.surface.triangles()),
-            _ => (self.sim.positions(), von_mises, self.sim.surface()),
-        };
-        let (lo, hi) = stress_range(triangles.iter().flatten().map(|&v| stress[v]), lo, hi);
+    /// A deformed surface (`triangles` of the points `x`) coloured by `stress` over `[lo, hi]`.
+    fn stress_marker(
+        &self,
+        ns: &str,
+        x: &[Vector3<f64>],
+        stress: &[f64],
+        triangles: &[[usize; 3]],
+        lo: f64,
+        hi: f64,
+    ) -> Marker {
         let mut points = Vec::with_capacity(triangles.len() * 3);
         let mut colors = Vec::with_capacity(triangles.len() * 3);
         for &v in triangles.iter().flatten() {
@@ -219,10 +332,9 @@ impl Session {
             });
             colors.push(colormap((stress[v] - lo) / (hi - lo)));
         }
-        MarkerArray {
-            markers: vec![Marker {
+        Marker {
                 header: self.header(),
-                ns: "stress".into(),
+                ns: ns.into(),
                 id: 0,
                 r#type: Marker::TRIANGLE_LIST,
                 action: Marker::ADD,
@@ -243,7 +355,6 @@ impl Session {
                 points,
                 colors,
                 ..Default::default()
-            }],
         }
     }
 }

@@ -74,7 +74,7 @@ pub struct Stepped {
     /// Force slots whose duration ran out in the step.
     pub expired: Vec<u32>,
     /// One event per vertex split, in order.
-    pub fracture: Vec<FractureEvent>,
+    pub fracture: Vec<Fractured>,
     /// Forces released because fracture left all their vertices on small pieces.
     pub released: Vec<ReleasedForce>,
     /// The outputs due after the step ([`Session::publish_due`]), if any, or
@@ -93,11 +93,38 @@ pub struct NonFiniteOutput;
 /// The output messages of one publication ([`Session::outputs`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Outputs {
-    pub mesh: DeformedMesh,
-    /// `~/surface`, when the body was meshed from a user's surface.
-    pub surface: Option<DeformedMesh>,
+    /// Per object, in `objects` order: `~/mesh` and `~/surface` (`~/NAME/mesh`,
+    /// `~/NAME/surface` in a scene of named objects).
+    pub objects: Vec<ObjectOutputs>,
     pub markers: Option<MarkerArray>,
     pub contacts: Option<ContactState>,
+}
+
+/// The output messages of one object.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObjectOutputs {
+    pub mesh: DeformedMesh,
+    /// The object's user's surface as carried, when it was meshed from one.
+    pub surface: Option<DeformedMesh>,
+}
+
+impl Outputs {
+    /// The first object's `~/mesh` (the one object's in a scene without `objects`).
+    pub fn mesh(&self) -> &DeformedMesh {
+        &self.objects[0].mesh
+    }
+    /// The first object's `~/surface`, if it has one.
+    pub fn surface(&self) -> Option<&DeformedMesh> {
+        self.objects[0].surface.as_ref()
+    }
+}
+
+/// A fracture event and the object it split (its index in `objects`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fractured {
+    pub object: usize,
+    /// Vertex and tet indices are the object's own (those of its `~/mesh`).
+    pub event: FractureEvent,
 }
 
 /// A force released after fracture: all its vertices were on pieces smaller than
@@ -121,7 +148,25 @@ pub struct ForceSlot {
     pub steps_left: Option<u64>,
 }
 
-/// The object being simulated, with its inputs.
+/// One object of a session.
+#[derive(Clone)]
+struct Object {
+    /// "" for the one object of a scene without `objects`.
+    name: String,
+    /// The user's surface, when the object was meshed from one.
+    surface: Option<EmbeddedSurface>,
+}
+
+/// Which body vertices and tets are each object's, in ascending order (an object's own index
+/// of a vertex or tet is its rank here).
+pub struct ObjectIndex {
+    pub vertices: Vec<Vec<usize>>,
+    pub tets: Vec<Vec<usize>>,
+    /// The object of each body vertex and its index within it.
+    pub local: Vec<(u32, u32)>,
+}
+
+/// The objects being simulated, with their inputs.
 #[derive(Clone)]
 pub struct Session {
     sim: Simulation,
@@ -134,14 +179,13 @@ pub struct Session {
     publish_period: f64,
     next_publish: f64,
     input_changed: bool,
-    fracture_events: Vec<FractureEvent>,
+    fracture_events: Vec<Fractured>,
     released: Vec<ReleasedForce>,
     /// The marker id of each collider shown in `~/stress_markers` (ids are never reused), and
     /// the last id given.
     collider_markers: BTreeMap<String, i32>,
     last_marker_id: i32,
-    /// The user's surface, when the body was meshed from one.
-    surface: Option<EmbeddedSurface>,
+    objects: Vec<Object>,
 }
 
 /// Whether `frame` is acceptable for an input in `world`.
@@ -157,25 +201,46 @@ impl Session {
     /// Builds the scene's mesh and simulation (`params_dir`: where relative mesh paths are
     /// also looked up).
     pub fn from_scene(scene: &Scene, params_dir: Option<&Path>, max_force: f64) -> Result<Self, ConfigError> {
-        let built = scene.build_mesh(params_dir)?;
-        let invalid = |key: &str, message: String| ConfigError::Invalid {
-            key: key.into(),
-            message,
-        };
-        let mut s = Self::new(built.mesh, &built.fixed, scene.sim, &scene.world_frame, max_force)
-            .map_err(|e| invalid("mesh", e.to_string()))?;
-        if let Some(surface) = &built.surface {
-            // Contact acts on the user's surface (sampled at the cell size), carried by the tets,
-            // not on the grid's boundary.
-            s.sim
-                .carry_points(surface.carried_points())
-                .map_err(|e| invalid("mesh.file", e.to_string()))?;
-        }
-        s.surface = built.surface;
-        s.sim
-            .set_static_colliders(&scene.static_colliders)
-            .map_err(|e| invalid(&format!("static_colliders ({})", e.field), e.reason))?;
+        let (sim, surfaces) = scene.simulation(params_dir)?;
+        let mut s = Self::with_simulation(sim, &scene.world_frame, max_force);
+        s.objects = scene
+            .objects
+            .iter()
+            .zip(surfaces)
+            .map(|(o, surface)| Object {
+                name: o.name.clone(),
+                surface,
+            })
+            .collect();
         Ok(s)
+    }
+
+    /// The objects' names, in `objects` order (one "" in a scene without `objects`).
+    pub fn object_names(&self) -> impl Iterator<Item = &str> {
+        self.objects.iter().map(|o| o.name.as_str())
+    }
+
+    /// Whether the objects are named (a scene with `objects`): per-object topics.
+    pub fn named(&self) -> bool {
+        self.objects.iter().any(|o| !o.name.is_empty())
+    }
+
+    /// The vertices and tets of each object, and each vertex's object and index within it.
+    pub fn object_index(&self) -> ObjectIndex {
+        let n = self.objects.len().max(1);
+        let of_vertex = self.sim.vertex_objects();
+        let mut vertices = vec![Vec::new(); n];
+        let mut local = Vec::with_capacity(of_vertex.len());
+        for (v, &o) in of_vertex.iter().enumerate() {
+            let o = (o as usize).min(n - 1);
+            local.push((o as u32, vertices[o].len() as u32));
+            vertices[o].push(v);
+        }
+        let mut tets = vec![Vec::new(); n];
+        for (t, tet) in self.sim.mesh().tets().iter().enumerate() {
+            tets[local[tet[0]].0 as usize].push(t);
+        }
+        ObjectIndex { vertices, tets, local }
     }
 
     /// Replaces the static colliders (as given in messages: converted, then checked).
@@ -191,9 +256,12 @@ impl Session {
         world_frame: &str,
         max_force: f64,
     ) -> Result<Self, SimError> {
-        let sim = Simulation::new(mesh, fixed, params)?;
+        Ok(Self::with_simulation(Simulation::new(mesh, fixed, params)?, world_frame, max_force))
+    }
+
+    fn with_simulation(sim: Simulation, world_frame: &str, max_force: f64) -> Self {
         let n = sim.positions().len();
-        Ok(Session {
+        Session {
             sim,
             world_frame: world_frame.to_string(),
             slots: BTreeMap::new(),
@@ -207,8 +275,11 @@ impl Session {
             released: Vec::new(),
             collider_markers: BTreeMap::new(),
             last_marker_id: 0,
-            surface: None,
-        })
+            objects: vec![Object {
+                name: String::new(),
+                surface: None,
+            }],
+        }
     }
 
     pub fn sim(&self) -> &Simulation {
@@ -300,7 +371,10 @@ impl Session {
         if duration < 0.0 {
             return reject("duration", format!("{duration} s is negative (0 = until replaced)"));
         }
-        let n = self.sim.positions().len();
+        let object = self.object_named(&msg.object)?;
+        let index = self.object_index();
+        let own = &index.vertices[object];
+        let n = own.len();
         let vertices = match msg.vertex {
             v if v < -1 => return reject("vertex", format!("{v} is not a vertex id (use -1 to choose by point)")),
             v if v >= 0 => {
@@ -308,12 +382,12 @@ impl Session {
                 if v >= n {
                     return reject("vertex", format!("{v} is out of range (the mesh has {n} vertices)"));
                 }
-                if self.sim.fixed()[v] {
+                if self.sim.fixed()[own[v]] {
                     return reject("vertex", format!("{v} is fixed; a force on it would have no effect"));
                 }
-                vec![v]
+                vec![own[v]]
             }
-            _ => self.vertices_near(&msg.point, msg.radius)?,
+            _ => self.vertices_near(&msg.point, msg.radius, object, &index)?,
         };
         if !self.slots.contains_key(&msg.id) && self.slots.len() >= MAX_FORCE_SLOTS {
             return reject(
@@ -342,8 +416,36 @@ impl Session {
         })
     }
 
-    /// Free surface vertices within `radius` of `point` (the nearest one for radius 0).
-    fn vertices_near(&self, point: &Point, radius: f64) -> Result<Vec<usize>, InputError> {
+    /// The index of the object `name` names ("" = the first).
+    fn object_named(&self, name: &str) -> Result<usize, InputError> {
+        if name.is_empty() {
+            return Ok(0);
+        }
+        match self.objects.iter().position(|o| o.name == name) {
+            Some(k) => Ok(k),
+            None if !self.named() => reject(
+                "object",
+                format!("'{name}': this scene has one object, unnamed (leave object empty)"),
+            ),
+            None => reject(
+                "object",
+                format!(
+                    "'{name}' is not one of the objects [{}]",
+                    self.object_names().collect::<Vec<_>>().join(", ")
+                ),
+            ),
+        }
+    }
+
+    /// Free surface vertices of `object` within `radius` of `point` (the nearest one for
+    /// radius 0).
+    fn vertices_near(
+        &self,
+        point: &Point,
+        radius: f64,
+        object: usize,
+        index: &ObjectIndex,
+    ) -> Result<Vec<usize>, InputError> {
         if !(point.x.is_finite() && point.y.is_finite() && point.z.is_finite()) {
             return reject("point", format!("not finite: {:?}", [point.x, point.y, point.z]));
         }
@@ -353,13 +455,19 @@ impl Session {
         let p = Vector3::new(point.x, point.y, point.z);
         let x = self.sim.positions();
         let dist = |v: usize| (x[v] - p).norm();
-        let surface_vertices = self.sim.surface_vertices();
+        let surface_vertices: Vec<usize> = self
+            .sim
+            .surface_vertices()
+            .iter()
+            .copied()
+            .filter(|&v| index.local[v].0 as usize == object)
+            .collect();
         let Some(nearest) = surface_vertices
             .iter()
             .copied()
             .min_by(|&a, &b| dist(a).total_cmp(&dist(b)).then(a.cmp(&b)))
         else {
-            return reject("point", "the mesh has no free surface vertex");
+            return reject("point", "the object has no free surface vertex");
         };
         if radius == 0.0 {
             return Ok(vec![nearest]);
@@ -373,7 +481,8 @@ impl Session {
             return reject(
                 "radius",
                 format!(
-                    "no free surface vertex within {radius} m of the point (nearest: vertex {nearest} at {:.6} m)",
+                    "no free surface vertex within {radius} m of the point (nearest: vertex {} at {:.6} m)",
+                    index.local[nearest].1,
                     dist(nearest)
                 ),
             );
@@ -465,15 +574,24 @@ impl Session {
             self.input_changed = true;
         }
         if !report.splits.is_empty() {
-            let (_, pieces) = pieces_by_faces(self.sim.mesh().tets());
+            let (piece_of_tet, _) = pieces_by_faces(self.sim.mesh().tets());
+            let index = self.object_index();
+            let pieces: Vec<usize> = index
+                .tets
+                .iter()
+                .map(|tets| tets.iter().map(|&t| piece_of_tet[t]).collect::<std::collections::BTreeSet<_>>().len())
+                .collect();
             let p = |v: &nalgebra::Vector3<f64>| Point { x: v.x, y: v.y, z: v.z };
             for s in &report.splits {
                 self.topology_version += 1;
-                self.fracture_events.push(FractureEvent {
+                let (object, split_vertex) = index.local[s.vertex];
+                let object = object as usize;
+                let tet = index.tets[object].binary_search(&s.tet).unwrap_or(s.tet);
+                let event = FractureEvent {
                     header: self.header(),
-                    tet: s.tet as u32,
-                    split_vertex: s.vertex as u32,
-                    new_vertex: s.new_vertex as u32,
+                    tet: tet as u32,
+                    split_vertex,
+                    new_vertex: index.local[s.new_vertex].1,
                     plane_point: p(&s.plane_point),
                     plane_normal: MsgVector3 {
                         x: s.normal.x,
@@ -482,8 +600,9 @@ impl Session {
                     },
                     principal_stress: s.principal_stress,
                     topology_version: self.topology_version,
-                    pieces: pieces as u32,
-                });
+                    pieces: pieces[object] as u32,
+                };
+                self.fracture_events.push(Fractured { object, event });
             }
             self.release_forces_on_small_pieces();
             self.topology_changed();
@@ -525,7 +644,7 @@ impl Session {
     }
 
     /// The fracture events since the last call, in order.
-    pub fn take_fracture_events(&mut self) -> Vec<FractureEvent> {
+    pub fn take_fracture_events(&mut self) -> Vec<Fractured> {
         std::mem::take(&mut self.fracture_events)
     }
 
