@@ -5,6 +5,8 @@
 //! cargo run --release -- --ros-args --params-file config/grasp_demo.yaml   # terminal 1
 //! cargo run --release --example grasp                                      # terminal 2
 //! cargo run --release --example grasp -- --node /ductile --lift 0.05 --friction 0.0
+//! cargo run --release -- --ros-args --params-file config/two_objects_demo.yaml   # two objects:
+//! cargo run --release --example grasp -- --object soft                       # pick one
 //! ```
 //!
 //! The fingers are sized and placed from the object's current bounding box — of the user's
@@ -13,11 +15,10 @@
 //! node's simulation timeline (read from `~/mesh`), so the node moves the fingers smoothly.
 
 use clap::Parser;
-use ductile::colliders::ParallelGripper;
+use ductile::colliders::{ParallelGripper, mesh_bounds};
 use ductile::msgs::{ContactState, DeformedMesh, GripperState};
 use ductile::node::qos;
 use ductile::topics::NodeTopic;
-use nalgebra::Vector3;
 use ros2_client::{Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions};
 use std::time::{Duration, Instant};
 
@@ -38,6 +39,10 @@ struct Args {
     /// How long to report after the lift [s of simulation time].
     #[arg(long, default_value_t = 2.0)]
     hold: f64,
+    /// The object to pick, in a scene of named objects (its `~/NAME/mesh`); empty = the
+    /// scene's one object (`~/mesh`).
+    #[arg(long, default_value = "")]
+    object: String,
 }
 
 fn main() -> anyhow::Result<()> {
@@ -57,8 +62,13 @@ fn main() -> anyhow::Result<()> {
     let topic = |node: &ros2_client::Node, t: NodeTopic| -> anyhow::Result<_> {
         let (pkg, ty) = t.package_and_type();
         let q = t.qos();
+        let of = if t.per_object() && !args.object.is_empty() {
+            format!("{}/", args.object)
+        } else {
+            String::new()
+        };
         let name = format!(
-            "{}/{}",
+            "{}/{of}{}",
             args.node.trim_end_matches('/'),
             t.name().trim_start_matches("~/")
         );
@@ -89,8 +99,9 @@ fn main() -> anyhow::Result<()> {
         .create_publisher::<GripperState>(&t, Some(q))
         .map_err(|e| anyhow::anyhow!("{e:?}"))?;
 
+    let of = if args.object.is_empty() { String::new() } else { format!("{}/", args.object) };
     println!(
-        "waiting for {}/mesh and a subscriber of {}/gripper …",
+        "waiting for {}/{of}mesh and a subscriber of {}/gripper …",
         args.node, args.node
     );
     let deadline = Instant::now() + Duration::from_secs(30);
@@ -113,24 +124,14 @@ fn main() -> anyhow::Result<()> {
         }
         std::thread::sleep(Duration::from_millis(10));
     }
-    let (lo, hi) = bounds(shape.as_ref().unwrap_or(&first));
+    let (lo, hi) = mesh_bounds(shape.as_ref().unwrap_or(&first));
     let centre = (lo + hi) / 2.0;
     let size = hi - lo;
-    let g = ParallelGripper {
-        finger: Vector3::new(0.4 * size.x, 0.75 * size.y, 0.75 * size.z),
-        friction: args.friction,
-    };
     let t0 = first.header.stamp.seconds() + 0.1;
-    let closed = size.x * (1.0 - args.squeeze);
-    let plan = [
-        (0.0, centre, size.x + 0.02),
-        (t0 + 0.5, centre, size.x),
-        (t0 + 0.8, centre, closed),
-        (t0 + 1.8, centre + Vector3::z() * args.lift, closed),
-    ];
-    for (stamp, c, opening) in plan {
+    let (_, plan) = ParallelGripper::grasp(lo, hi, t0, args.lift, args.squeeze, args.friction);
+    for state in plan {
         gripper
-            .publish(g.state(stamp, c, opening))
+            .publish(state)
             .map_err(|e| anyhow::anyhow!("publish: {e:?}"))?;
     }
     println!(
@@ -151,7 +152,7 @@ fn main() -> anyhow::Result<()> {
     let deadline = Instant::now() + Duration::from_secs_f64(60.0 + end);
     loop {
         while let Ok(Some((m, _))) = mesh.take() {
-            let (l, h) = bounds(&m);
+            let (l, h) = mesh_bounds(&m);
             rise = (l.z + h.z) / 2.0 - centre.z;
         }
         if let Ok(Some((c, _))) = contacts.take() {
@@ -186,15 +187,4 @@ fn main() -> anyhow::Result<()> {
     node.stop_spinner();
     let _ = spin.join();
     Ok(())
-}
-
-/// Bounding box of the mesh positions.
-fn bounds(m: &DeformedMesh) -> (Vector3<f64>, Vector3<f64>) {
-    m.positions.chunks_exact(3).fold(
-        (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY)),
-        |(lo, hi), p| {
-            let p = Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64);
-            (lo.inf(&p), hi.sup(&p))
-        },
-    )
 }

@@ -201,4 +201,42 @@ impl ParallelGripper {
         };
         gripper_state(stamp, vec![finger("left_finger", -1.0), finger("right_finger", 1.0)])
     }
+
+    /// The grasp the example program drives, for an object whose bounding box is `[lo, hi]`:
+    /// fingers 0.4 × 0.75 × 0.75 of its size facing each other along x, `friction`; as
+    /// waypoints, open 1 cm clear of its sides now, touching them at `t0 + 0.5 s`, closed by
+    /// `squeeze` of its width at `t0 + 0.8 s`, and lifted by `lift` at `t0 + 1.8 s`.
+    pub fn grasp(
+        lo: Vector3<f64>,
+        hi: Vector3<f64>,
+        t0: f64,
+        lift: f64,
+        squeeze: f64,
+        friction: f64,
+    ) -> (Self, Vec<GripperState>) {
+        let (centre, size) = ((lo + hi) / 2.0, hi - lo);
+        let g = ParallelGripper {
+            finger: Vector3::new(0.4 * size.x, 0.75 * size.y, 0.75 * size.z),
+            friction,
+        };
+        let closed = size.x * (1.0 - squeeze);
+        let plan = vec![
+            g.state(0.0, centre, size.x + 0.02),
+            g.state(t0 + 0.5, centre, size.x),
+            g.state(t0 + 0.8, centre, closed),
+            g.state(t0 + 1.8, centre + Vector3::z() * lift, closed),
+        ];
+        (g, plan)
+    }
+}
+
+/// Bounding box `(min, max)` of a `DeformedMesh`'s positions.
+pub fn mesh_bounds(m: &msgs::DeformedMesh) -> (Vector3<f64>, Vector3<f64>) {
+    m.positions.chunks_exact(3).fold(
+        (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY)),
+        |(lo, hi), p| {
+            let p = Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+            (lo.inf(&p), hi.sup(&p))
+        },
+    )
 }
