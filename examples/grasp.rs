@@ -99,7 +99,11 @@ fn main() -> anyhow::Result<()> {
         .create_publisher::<GripperState>(&t, Some(q))
         .map_err(|e| anyhow::anyhow!("{e:?}"))?;
 
-    let of = if args.object.is_empty() { String::new() } else { format!("{}/", args.object) };
+    let of = if args.object.is_empty() {
+        String::new()
+    } else {
+        format!("{}/", args.object)
+    };
     println!(
         "waiting for {}/{of}mesh and a subscriber of {}/gripper …",
         args.node, args.node
@@ -130,9 +134,7 @@ fn main() -> anyhow::Result<()> {
     let t0 = first.header.stamp.seconds() + 0.1;
     let (_, plan) = ParallelGripper::grasp(lo, hi, t0, args.lift, args.squeeze, args.friction);
     for state in plan {
-        gripper
-            .publish(state)
-            .map_err(|e| anyhow::anyhow!("publish: {e:?}"))?;
+        gripper.publish(state).map_err(|e| anyhow::anyhow!("publish: {e:?}"))?;
     }
     println!(
         "object {:.3} x {:.3} x {:.3} m at ({:.3}, {:.3}, {:.3}); closing at t = {:.2} s, lifting {:.3} m by t = {:.2} s",

@@ -133,7 +133,11 @@ fn build(scene: &SceneArgs) -> Result<(Simulation, Option<ductile::config::Embed
     let (sim, surfaces) = sc.simulation(dir)?;
     for (o, s) in sc.objects.iter().zip(&surfaces) {
         if let Some(s) = s {
-            let of = if o.name.is_empty() { String::new() } else { format!("object '{}': ", o.name) };
+            let of = if o.name.is_empty() {
+                String::new()
+            } else {
+                format!("object '{}': ", o.name)
+            };
             eprintln!("{of}{}", s.summary());
         }
     }
@@ -142,7 +146,11 @@ fn build(scene: &SceneArgs) -> Result<(Simulation, Option<ductile::config::Embed
         "mesh: {} vertices, {} tets, {fixed} fixed{}; model {}, integrator {}, h = {} s",
         sim.positions().len(),
         sim.mesh().num_tets(),
-        if sc.named() { format!(", {} objects", sc.objects.len()) } else { String::new() },
+        if sc.named() {
+            format!(", {} objects", sc.objects.len())
+        } else {
+            String::new()
+        },
         sc.sim.model.name(),
         sc.sim.integrator.name(),
         sc.sim.time_step
@@ -151,7 +159,9 @@ fn build(scene: &SceneArgs) -> Result<(Simulation, Option<ductile::config::Embed
         eprintln!("note: no vertex is fixed; the body is free (it falls under gravity)");
     }
     if surfaces.iter().flatten().count() > 1 {
-        eprintln!("note: the files hold the first object's user's surface (every object's tets are in the volume files)");
+        eprintln!(
+            "note: the files hold the first object's user's surface (every object's tets are in the volume files)"
+        );
     }
     let surface = surfaces.into_iter().flatten().next();
     Ok((sim, surface))

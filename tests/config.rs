@@ -117,9 +117,9 @@ fn bad_files_and_values_are_errors_naming_the_key() {
 fn scene_errors_name_the_key() {
     let mut p = Params::defaults();
     p.apply_override("mesh.fixed_group:=clamp").unwrap();
-    let e = Scene::from_params(&p)
-        .unwrap()
-        .objects[0].mesh.build(None)
+    let e = Scene::from_params(&p).unwrap().objects[0]
+        .mesh
+        .build(None)
         .unwrap_err()
         .to_string();
     assert!(
@@ -128,9 +128,9 @@ fn scene_errors_name_the_key() {
     );
     let mut p = Params::defaults();
     p.apply_override("mesh.file:=missing.msh").unwrap();
-    let e = Scene::from_params(&p)
-        .unwrap()
-        .objects[0].mesh.build(None)
+    let e = Scene::from_params(&p).unwrap().objects[0]
+        .mesh
+        .build(None)
         .unwrap_err()
         .to_string();
     assert!(e.starts_with("mesh.file:") && e.contains("missing.msh"), "{e}");
@@ -146,9 +146,9 @@ fn scene_errors_name_the_key() {
     p.apply_override("mesh.fixed_box_min:=[-10, -10, -10]").unwrap();
     p.apply_override("mesh.fixed_box_max:=[10, 10, 10]").unwrap();
     assert!(
-        Scene::from_params(&p)
-            .unwrap()
-            .objects[0].mesh.build(None)
+        Scene::from_params(&p).unwrap().objects[0]
+            .mesh
+            .build(None)
             .unwrap_err()
             .to_string()
             .contains("every vertex is fixed")

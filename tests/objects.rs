@@ -60,7 +60,10 @@ fn each_object_takes_its_own_keys_and_falls_back_to_the_top_level_ones() {
     assert_eq!(soft.params.material.youngs_modulus, 2.0e5);
     assert_eq!(firm.params.material.youngs_modulus, 1.0e6);
     assert_eq!(firm.params.material.poisson_ratio, 0.3);
-    assert_eq!((soft.params.material.density, firm.params.material.density), (1000.0, 500.0));
+    assert_eq!(
+        (soft.params.material.density, firm.params.material.density),
+        (1000.0, 500.0)
+    );
     assert_eq!(firm.mesh.box_size, soft.mesh.box_size);
 
     // The body holds both blocks; each object's mass is its density times its volume
@@ -68,7 +71,10 @@ fn each_object_takes_its_own_keys_and_falls_back_to_the_top_level_ones() {
     let s = session(&[]);
     assert_eq!(s.sim().mesh().num_tets(), 2 * 480);
     let [m_soft, m_firm] = object_masses(&s);
-    assert!((m_soft - 0.08).abs() < 1e-12 && (m_firm - 0.04).abs() < 1e-12, "{m_soft} {m_firm}");
+    assert!(
+        (m_soft - 0.08).abs() < 1e-12 && (m_firm - 0.04).abs() < 1e-12,
+        "{m_soft} {m_firm}"
+    );
     // The firm block is five times stiffer: its stable explicit step is shorter by √(5·2)
     // (c² = E/ρ, ten times larger), and the estimate is the smaller of the two.
     let alone = |e: f64, rho: f64| {
@@ -108,7 +114,10 @@ fn bad_object_keys_are_refused_with_the_key_and_the_reason() {
         }
     };
     let e = err(&["stiff.material.youngs_modulus:=1.0e6"]);
-    assert!(e.contains("stiff.material.youngs_modulus") && e.contains("not one of objects"), "{e}");
+    assert!(
+        e.contains("stiff.material.youngs_modulus") && e.contains("not one of objects"),
+        "{e}"
+    );
     let e = err(&["soft.damping.mass:=1.0"]);
     assert!(e.contains("whole scene") && e.contains("damping.mass"), "{e}");
     let e = err(&["objects:=[soft, soft]"]);
@@ -119,7 +128,10 @@ fn bad_object_keys_are_refused_with_the_key_and_the_reason() {
     assert!(e.contains("'a-b'") && e.contains("not a name"), "{e}");
     // An object's own value is checked as the top-level one is, and the error names the object.
     let e = err(&["firm.material.poisson_ratio:=0.5"]);
-    assert!(e.contains("firm.material.poisson_ratio") || e.contains("object 'firm'"), "{e}");
+    assert!(
+        e.contains("firm.material.poisson_ratio") || e.contains("object 'firm'"),
+        "{e}"
+    );
     let mut p = params(&[]);
     p.apply_override("firm.mesh.file:=no_such_file.msh").unwrap();
     let Err(ConfigError::Object { name, .. }) = Scene::from_params(&p).and_then(|s| s.build(None)) else {
@@ -141,7 +153,10 @@ fn each_object_has_its_own_mesh_message_and_marker_and_forces_name_their_object(
         assert!(o.surface.is_none());
     }
     let (lo, _) = mesh_bounds(&out.objects[1].mesh);
-    assert!((lo.y - 0.02).abs() < 1e-6, "the firm block's mesh is the firm block: {lo:?}");
+    assert!(
+        (lo.y - 0.02).abs() < 1e-6,
+        "the firm block's mesh is the firm block: {lo:?}"
+    );
     let markers = out.markers.unwrap();
     let ns: Vec<&str> = markers.markers.iter().map(|m| m.ns.as_str()).collect();
     assert_eq!(ns, ["soft", "firm", "colliders"]);
@@ -165,7 +180,10 @@ fn each_object_has_its_own_mesh_message_and_marker_and_forces_name_their_object(
     let Ok(ductile::session::ForceChange::Set { vertices, .. }) = s.apply_force(&by_point) else {
         panic!("refused");
     };
-    assert!(vertices.iter().all(|&v| s.sim().vertex_objects()[v] == 1), "{vertices:?}");
+    assert!(
+        vertices.iter().all(|&v| s.sim().vertex_objects()[v] == 1),
+        "{vertices:?}"
+    );
 }
 
 #[test]
@@ -184,7 +202,11 @@ fn two_stacked_objects_report_their_contact_as_a_pair() {
         if step >= 1300 {
             let c = s.contact_message().unwrap();
             let table = c.colliders.iter().find(|c| c.name == "table").unwrap();
-            let pair = c.colliders.iter().find(|c| c.name == "soft|firm").expect("the blocks touch");
+            let pair = c
+                .colliders
+                .iter()
+                .find(|c| c.name == "soft|firm")
+                .expect("the blocks touch");
             table_z += table.wrench.force.z;
             pair_z += pair.wrench.force.z;
             pen = pen.max(pair.max_penetration);
@@ -205,10 +227,17 @@ fn two_stacked_objects_report_their_contact_as_a_pair() {
         "table {table_z} N, weights {}",
         w_soft + w_firm
     );
-    assert!((-pair_z - w_firm).abs() < 0.01 * w_firm, "soft|firm {pair_z} N, firm weight {w_firm}");
+    assert!(
+        (-pair_z - w_firm).abs() < 0.01 * w_firm,
+        "soft|firm {pair_z} N, firm weight {w_firm}"
+    );
     // No point deeper than W/k: all of the upper weight on a single point.
     let k = s.sim().params().contact.stiffness;
-    assert!(pen > 0.0 && pen < w_firm / k, "penetration {pen} vs W/k = {}", w_firm / k);
+    assert!(
+        pen > 0.0 && pen < w_firm / k,
+        "penetration {pen} vs W/k = {}",
+        w_firm / k
+    );
 }
 
 #[test]
@@ -242,7 +271,10 @@ fn the_grasp_example_picks_one_of_two_objects_and_the_other_stays() {
     // The fingers carry the soft block's weight (the table none of it), 1% as in the grasp test.
     let w_soft = object_masses(&s)[0] * G;
     let fingers: f64 = s.sim().collider_loads()[..2].iter().map(|l| l.force.z).sum();
-    assert!((-fingers - w_soft).abs() < 0.01 * w_soft, "fingers {fingers} N, weight {w_soft}");
+    assert!(
+        (-fingers - w_soft).abs() < 0.01 * w_soft,
+        "fingers {fingers} N, weight {w_soft}"
+    );
     // The firm block stayed where it was: no vertex moved by more than 0.1 mm.
     let out = s.outputs(None).unwrap();
     let moved = out.objects[1]
@@ -252,10 +284,17 @@ fn the_grasp_example_picks_one_of_two_objects_and_the_other_stays() {
         .zip(&firm_before)
         .map(|(a, b)| (a - b).abs())
         .fold(0.0f32, f32::max);
-    eprintln!("firm moved {moved:.3e} m; weights soft {:.5} N firm {:.5} N", w_soft, object_masses(&s)[1] * G);
+    eprintln!(
+        "firm moved {moved:.3e} m; weights soft {:.5} N firm {:.5} N",
+        w_soft,
+        object_masses(&s)[1] * G
+    );
     assert!(moved < 1e-4, "the firm block moved {moved} m");
     // And the table carries exactly it: its weight, 1%.
     let w_firm = object_masses(&s)[1] * G;
     let table = s.sim().collider_loads()[2].force.z;
-    assert!((-table - w_firm).abs() < 0.01 * w_firm, "table {table} N, firm weight {w_firm}");
+    assert!(
+        (-table - w_firm).abs() < 0.01 * w_firm,
+        "table {table} N, firm weight {w_firm}"
+    );
 }

@@ -200,9 +200,9 @@ fn bad_surface_files_are_refused_with_the_file_named() {
         p.apply_override(&format!("mesh.file:={}", path.display())).unwrap();
         p.apply_override("mesh.fixed_box_min:=[]").unwrap();
         p.apply_override("mesh.fixed_box_max:=[]").unwrap();
-        let e = Scene::from_params(&p)
-            .unwrap()
-            .objects[0].mesh.build(None)
+        let e = Scene::from_params(&p).unwrap().objects[0]
+            .mesh
+            .build(None)
             .unwrap_err()
             .to_string();
         assert!(e.contains(expect) && e.contains(name), "{name}: {e}");

@@ -9,7 +9,9 @@ pub use scene::{
     AUTO_CELLS_ACROSS, BuiltMesh, BuiltScene, EmbeddedSurface, MeshSpec, ObjectSpec, Scene, object_params, sim_params,
     static_colliders,
 };
-pub use table::{Init, Kind, MAX_OBJECTS, PARAMS, ParamSpec, Target, default_text, markdown_table, number_text, per_object};
+pub use table::{
+    Init, Kind, MAX_OBJECTS, PARAMS, ParamSpec, Target, default_text, markdown_table, number_text, per_object,
+};
 
 use nalgebra::Vector3;
 use std::collections::BTreeMap;

@@ -4,9 +4,9 @@
 use super::{ConfigError, Params};
 use crate::msgs::{self, Point, Pose, Quaternion, SolidPrimitive};
 use ductile_core::{
-    CarriedPoints, CgParams, Collider, ContactParams, Fracture, Integrator, LoadedMesh, Material, ModelKind, NewtonParams,
-    ObjectParams, Plasticity, Rayleigh, ShapeKind, SimParams, Simulation, TetMesh, is_surface_file, load_mesh,
-    load_surface,
+    CarriedPoints, CgParams, Collider, ContactParams, Fracture, Integrator, LoadedMesh, Material, ModelKind,
+    NewtonParams, ObjectParams, Plasticity, Rayleigh, ShapeKind, SimParams, Simulation, TetMesh, is_surface_file,
+    load_mesh, load_surface,
     surface::{Embedding, Surface, voxelize},
 };
 use nalgebra::{Quaternion as NaQuaternion, UnitQuaternion, Vector3};
@@ -83,7 +83,12 @@ impl EmbeddedSurface {
 
     /// Moves the embedding onto a mesh in which this object's tets come after `by` others.
     pub fn offset_tets(&mut self, by: u32) {
-        for t in self.embedding.tet.iter_mut().chain(self.contact_embedding.tet.iter_mut()) {
+        for t in self
+            .embedding
+            .tet
+            .iter_mut()
+            .chain(self.contact_embedding.tet.iter_mut())
+        {
             *t += by;
         }
     }
@@ -456,13 +461,17 @@ impl Scene {
     /// The scene's simulation (objects labelled, each with its parameters; contact on the
     /// users' surfaces where an object has one; the static colliders) and each object's
     /// user's surface.
-    pub fn simulation(&self, params_dir: Option<&Path>) -> Result<(Simulation, Vec<Option<EmbeddedSurface>>), ConfigError> {
+    pub fn simulation(
+        &self,
+        params_dir: Option<&Path>,
+    ) -> Result<(Simulation, Vec<Option<EmbeddedSurface>>), ConfigError> {
         let built = self.build(params_dir)?;
         let invalid = |key: &str, message: String| ConfigError::Invalid {
             key: key.into(),
             message,
         };
-        let mut sim = Simulation::new(built.mesh, &built.fixed, self.sim).map_err(|e| invalid("mesh", e.to_string()))?;
+        let mut sim =
+            Simulation::new(built.mesh, &built.fixed, self.sim).map_err(|e| invalid("mesh", e.to_string()))?;
         if self.named() {
             sim.set_objects(&built.tet_object)
                 .map_err(|e| invalid("objects", e.to_string()))?;
@@ -516,7 +525,10 @@ fn carried_points(sim: &Simulation, tet_object: &[u32], surfaces: &[Option<Embed
                 for &v in sim.surface_vertices() {
                     let t = tet_of_vertex[v];
                     if t != u32::MAX && tet_object.get(t as usize).copied().unwrap_or(0) == k as u32 {
-                        let a = tets[t as usize].iter().position(|&x| x == v).expect("a vertex of its tet");
+                        let a = tets[t as usize]
+                            .iter()
+                            .position(|&x| x == v)
+                            .expect("a vertex of its tet");
                         let mut w = [0.0; 4];
                         w[a] = 1.0;
                         push(t, w, &mut out);
@@ -572,17 +584,17 @@ impl MeshSpec {
             });
         }
         Ok(MeshSpec {
-                file: p.string("mesh.file")?.to_string(),
-                box_size: p.vec3("mesh.box_size")?,
-                box_cells: [cells[0] as usize, cells[1] as usize, cells[2] as usize],
-                box_origin: p.vec3("mesh.box_origin")?,
-                scale: p.f64("mesh.scale")?,
-                max_tets: p.i64("mesh.max_tets")? as usize,
-                fixed_group: p.string("mesh.fixed_group")?.to_string(),
-                fixed_box,
-                resolution: p.f64("mesh.resolution")?,
-                position: p.vec3("mesh.position")?,
-                orientation: UnitQuaternion::from_quaternion(quaternion),
+            file: p.string("mesh.file")?.to_string(),
+            box_size: p.vec3("mesh.box_size")?,
+            box_cells: [cells[0] as usize, cells[1] as usize, cells[2] as usize],
+            box_origin: p.vec3("mesh.box_origin")?,
+            scale: p.f64("mesh.scale")?,
+            max_tets: p.i64("mesh.max_tets")? as usize,
+            fixed_group: p.string("mesh.fixed_group")?.to_string(),
+            fixed_box,
+            resolution: p.f64("mesh.resolution")?,
+            position: p.vec3("mesh.position")?,
+            orientation: UnitQuaternion::from_quaternion(quaternion),
         })
     }
 

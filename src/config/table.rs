@@ -186,7 +186,9 @@ pub const MAX_OBJECTS: usize = 64;
 
 /// Whether an object of a named scene may set its own value of `name` (`NAME.<name>`).
 pub fn per_object(name: &str) -> bool {
-    ["mesh.", "material.", "plasticity."].iter().any(|p| name.starts_with(p))
+    ["mesh.", "material.", "plasticity."]
+        .iter()
+        .any(|p| name.starts_with(p))
         || name == "fracture.enabled"
         || name == "fracture.toughness"
 }

@@ -277,7 +277,9 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
                 .iter()
                 .map(|t| {
                     let served = t.kind != Io::Clock || publish_clock;
-                    Ok(served.then(|| resolve(&t.name).map(|n| (t.kind.type_name(), n.to_string()))).transpose()?)
+                    served
+                        .then(|| resolve(&t.name).map(|n| (t.kind.type_name(), n.to_string())))
+                        .transpose()
                 })
                 .collect::<anyhow::Result<Vec<_>>>()?;
             let address = setup.params.string("foxglove_address")?;
@@ -359,7 +361,11 @@ pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
             let s = runner.session.surface_of(k)?;
             let topic = topic_index(&runner.topics, Io::Surface, k).map_or("~/surface", |i| &runner.topics[i].name);
             let warn = s.open_edges > 0 || s.crumbs > 0 || s.uncarried > 0;
-            let of = if name.is_empty() { String::new() } else { format!("object '{name}': ") };
+            let of = if name.is_empty() {
+                String::new()
+            } else {
+                format!("object '{name}': ")
+            };
             Some((of, format!("{}; published on {topic}", s.summary()), warn))
         })
         .collect();

@@ -215,8 +215,13 @@ fn list_parameters(params: &config::Params, prefixes: &[String], depth: u64) -> 
         names: vec![],
         prefixes: vec![],
     };
-    let own = params.iter().map(|(k, _)| k).filter(|k| config::object_key(k).is_some());
-    let names = std::iter::once(USE_SIM_TIME).chain(PARAMS.iter().map(|s| s.name)).chain(own);
+    let own = params
+        .iter()
+        .map(|(k, _)| k)
+        .filter(|k| config::object_key(k).is_some());
+    let names = std::iter::once(USE_SIM_TIME)
+        .chain(PARAMS.iter().map(|s| s.name))
+        .chain(own);
     for name in names {
         let all = prefixes.is_empty() && within(name);
         let matched = prefixes.iter().any(|prefix| {

@@ -3,8 +3,8 @@
 use super::{ObjectIndex, ObjectOutputs, Outputs, Session};
 use crate::colliders::contact_message;
 use crate::msgs::{
-    ColliderContact, ColorRGBA, ContactState, Wrench, DeformedMesh, Header, Marker, MarkerArray, Point, Pose, Quaternion, Time,
-    Vector3 as MsgVector3,
+    ColliderContact, ColorRGBA, ContactState, DeformedMesh, Header, Marker, MarkerArray, Point, Pose, Quaternion, Time,
+    Vector3 as MsgVector3, Wrench,
 };
 use ductile_core::Shape;
 use nalgebra::{Isometry3, Vector3};
@@ -25,19 +25,20 @@ impl Session {
         let mut m = contact_message(&self.sim, self.header());
         if named {
             let name = |o: u32| self.objects.get(o as usize).map_or("", |o| o.name.as_str());
-            m.colliders.extend(self.sim.pair_loads().iter().map(|l| ColliderContact {
-                name: format!("{}|{}", name(l.a), name(l.b)),
-                wrench: Wrench {
-                    force: MsgVector3 {
-                        x: l.force.x,
-                        y: l.force.y,
-                        z: l.force.z,
+            m.colliders
+                .extend(self.sim.pair_loads().iter().map(|l| ColliderContact {
+                    name: format!("{}|{}", name(l.a), name(l.b)),
+                    wrench: Wrench {
+                        force: MsgVector3 {
+                            x: l.force.x,
+                            y: l.force.y,
+                            z: l.force.z,
+                        },
+                        torque: MsgVector3::default(),
                     },
-                    torque: MsgVector3::default(),
-                },
-                contact_count: l.count,
-                max_penetration: l.max_penetration,
-            }));
+                    contact_count: l.count,
+                    max_penetration: l.max_penetration,
+                }));
         }
         Some(m)
     }
@@ -55,7 +56,9 @@ impl Session {
             [f.x, f.y, f.z, t.x, t.y, t.z, c.max_penetration]
         });
         // Each user's surface as carried, once for ~/surface and ~/stress_markers.
-        let carried: Vec<Option<Carried>> = (0..self.objects.len()).map(|k| self.carried_surface_of(k, &vm)).collect();
+        let carried: Vec<Option<Carried>> = (0..self.objects.len())
+            .map(|k| self.carried_surface_of(k, &vm))
+            .collect();
         let objects: Vec<ObjectOutputs> = carried
             .iter()
             .enumerate()
@@ -151,7 +154,10 @@ impl Session {
         DeformedMesh {
             header: self.header(),
             topology_version: self.topology_version,
-            positions: own.iter().flat_map(|&v| [x[v].x as f32, x[v].y as f32, x[v].z as f32]).collect(),
+            positions: own
+                .iter()
+                .flat_map(|&v| [x[v].x as f32, x[v].y as f32, x[v].z as f32])
+                .collect(),
             surface_triangles: self
                 .sim
                 .surface()
@@ -208,7 +214,7 @@ impl Session {
         lo: f64,
         hi: f64,
     ) -> MarkerArray {
-        let drawn: Vec<(&[Vector3<f64>], &[f64], Vec<[usize; 3]>)> = (0..self.objects.len())
+        let drawn: Vec<Drawn> = (0..self.objects.len())
             .map(|k| match (&carried[k], &self.objects[k].surface) {
                 (Some((x, stress)), Some(s)) => (x.as_slice(), stress.as_slice(), s.surface.triangles().to_vec()),
                 _ => (
@@ -223,7 +229,9 @@ impl Session {
                 ),
             })
             .collect();
-        let all = drawn.iter().flat_map(|(_, stress, tri)| tri.iter().flatten().map(|&v| stress[v]));
+        let all = drawn
+            .iter()
+            .flat_map(|(_, stress, tri)| tri.iter().flatten().map(|&v| stress[v]));
         let (lo, hi) = stress_range(all, lo, hi);
         let mut markers: Vec<Marker> = drawn
             .iter()
@@ -333,28 +341,28 @@ impl Session {
             colors.push(colormap((stress[v] - lo) / (hi - lo)));
         }
         Marker {
-                header: self.header(),
-                ns: ns.into(),
-                id: 0,
-                r#type: Marker::TRIANGLE_LIST,
-                action: Marker::ADD,
-                pose: Pose {
-                    position: Point::default(),
-                    orientation: Quaternion {
-                        w: 1.0,
-                        ..Default::default()
-                    },
+            header: self.header(),
+            ns: ns.into(),
+            id: 0,
+            r#type: Marker::TRIANGLE_LIST,
+            action: Marker::ADD,
+            pose: Pose {
+                position: Point::default(),
+                orientation: Quaternion {
+                    w: 1.0,
+                    ..Default::default()
                 },
-                scale: MsgVector3 { x: 1.0, y: 1.0, z: 1.0 },
-                color: ColorRGBA {
-                    r: 1.0,
-                    g: 1.0,
-                    b: 1.0,
-                    a: 1.0,
-                },
-                points,
-                colors,
-                ..Default::default()
+            },
+            scale: MsgVector3 { x: 1.0, y: 1.0, z: 1.0 },
+            color: ColorRGBA {
+                r: 1.0,
+                g: 1.0,
+                b: 1.0,
+                a: 1.0,
+            },
+            points,
+            colors,
+            ..Default::default()
         }
     }
 }
@@ -379,3 +387,6 @@ pub fn colormap(t: f64) -> ColorRGBA {
         a: 1.0,
     }
 }
+
+/// What one object's stress marker is drawn from: positions, per-vertex stress, triangles.
+type Drawn<'a> = (&'a [Vector3<f64>], &'a [f64], Vec<[usize; 3]>);

@@ -256,7 +256,11 @@ impl Session {
         world_frame: &str,
         max_force: f64,
     ) -> Result<Self, SimError> {
-        Ok(Self::with_simulation(Simulation::new(mesh, fixed, params)?, world_frame, max_force))
+        Ok(Self::with_simulation(
+            Simulation::new(mesh, fixed, params)?,
+            world_frame,
+            max_force,
+        ))
     }
 
     fn with_simulation(sim: Simulation, world_frame: &str, max_force: f64) -> Self {
@@ -579,7 +583,12 @@ impl Session {
             let pieces: Vec<usize> = index
                 .tets
                 .iter()
-                .map(|tets| tets.iter().map(|&t| piece_of_tet[t]).collect::<std::collections::BTreeSet<_>>().len())
+                .map(|tets| {
+                    tets.iter()
+                        .map(|&t| piece_of_tet[t])
+                        .collect::<std::collections::BTreeSet<_>>()
+                        .len()
+                })
                 .collect();
             let p = |v: &nalgebra::Vector3<f64>| Point { x: v.x, y: v.y, z: v.z };
             for s in &report.splits {

@@ -244,17 +244,29 @@ impl<'a> ByObject<'a> {
 
     /// The parameters of tet `t`'s object.
     pub(crate) fn tet(&self, t: usize) -> &ObjectParams {
-        if self.own.is_empty() { &self.scene } else { self.of(self.tet_object.get(t)) }
+        if self.own.is_empty() {
+            &self.scene
+        } else {
+            self.of(self.tet_object.get(t))
+        }
     }
 
     /// The parameters of vertex `v`'s object.
     pub(crate) fn vertex(&self, v: usize) -> &ObjectParams {
-        if self.own.is_empty() { &self.scene } else { self.of(self.vertex_object.get(v)) }
+        if self.own.is_empty() {
+            &self.scene
+        } else {
+            self.of(self.vertex_object.get(v))
+        }
     }
 
     /// Whether any object has `f`.
     pub(crate) fn any(&self, f: impl Fn(&ObjectParams) -> bool) -> bool {
-        if self.own.is_empty() { f(&self.scene) } else { self.own.iter().any(f) }
+        if self.own.is_empty() {
+            f(&self.scene)
+        } else {
+            self.own.iter().any(f)
+        }
     }
 }
 

@@ -1,8 +1,8 @@
 //! The element stages shared by both integrators, statics and the stress queries: rotations,
 //! elastic forces and energies, and the stiffness refill.
 
-use super::{ByObject, Simulation};
 use super::step::{Energy, Stage, notify};
+use super::{ByObject, Simulation};
 use crate::model::{ModelKind, Tangent, TetState, extract_rotation, piola, strain, tangent_blocks};
 use crate::par;
 use crate::plasticity::{from_voigt, to_voigt};
