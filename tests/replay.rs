@@ -406,3 +406,186 @@ fn a_users_surface_is_replayed_on_its_topic() {
     assert_eq!(drawn.surface_triangles.len(), 3 * 902);
     std::fs::remove_dir_all(dir).ok();
 }
+
+/// Writes `forces` (at their times [ns]) as a bag of the `AppliedForce` layout before `object`
+/// existed: its schema is today's full definition without the last field, and its messages are
+/// serialized in that layout.
+fn v1_forces_bag(d: &Path, forces: &[(u64, AppliedForceV1)]) {
+    std::fs::create_dir_all(d).unwrap();
+    let name = d.file_name().unwrap().to_string_lossy().into_owned();
+    let file = std::fs::File::create(d.join(format!("{name}_0.mcap"))).unwrap();
+    let mut w = mcap::WriteOptions::new()
+        .profile("ros2")
+        .create(std::io::BufWriter::new(file))
+        .unwrap();
+    let text = ductile::msgdef::full_definition("ductile_msgs/AppliedForce").unwrap();
+    // The root definition comes first, up to the first separator of a dependency.
+    let (root, deps) = text.split_at(text.find("\n=====").unwrap());
+    let old: Vec<&str> = root
+        .lines()
+        .filter(|l| {
+            l.trim() != "string object"
+                && !l.contains("empty = the first object")
+                && !l.contains("indices of its ~/NAME/mesh")
+        })
+        .collect();
+    assert_eq!(
+        old.len() + 3,
+        root.lines().count(),
+        "the field and its two comment lines"
+    );
+    let text = format!("{}{deps}", old.join("\n"));
+    assert!(!text.contains("string object"));
+    let sid = w
+        .add_schema("ductile_msgs/msg/AppliedForce", "ros2msg", text.as_bytes())
+        .unwrap();
+    let ch = w
+        .add_channel(sid, "/ductile/applied_force", "cdr", &Default::default())
+        .unwrap();
+    for (seq, (t, f)) in forces.iter().enumerate() {
+        let data = ductile::record::serialize(f).unwrap();
+        let header = mcap::records::MessageHeader {
+            channel_id: ch,
+            sequence: seq as u32 + 1,
+            log_time: *t,
+            publish_time: *t,
+        };
+        w.write_to_known_channel(&header, &data).unwrap();
+    }
+    w.finish().unwrap();
+    std::fs::write(
+        d.join("metadata.yaml"),
+        format!(
+            "rosbag2_bagfile_information:\n  version: 8\n  storage_identifier: mcap\n  relative_file_paths:\n    - {name}_0.mcap\n"
+        ),
+    )
+    .unwrap();
+}
+
+/// A bag recorded before `AppliedForce` had its `object` field replays, its forces on the
+/// first object: the same output bytes as the same forces in today's layout.
+#[test]
+fn a_bag_from_before_applied_force_object_replays_on_the_first_object() {
+    let dir = tmp("v1");
+    let v1 = |f: AppliedForce| AppliedForceV1 {
+        header: f.header,
+        id: f.id,
+        vertex: f.vertex,
+        point: f.point,
+        radius: f.radius,
+        force: f.force,
+        duration: f.duration,
+    };
+    let forces = [(0, push(1, -1.0, 0)), (100_000_000, push(1, 0.0, 0))];
+    let old = dir.join("old");
+    v1_forces_bag(&old, &forces.clone().map(|(t, f)| (t, v1(f))));
+    // The old layout is 4 bytes shorter (an empty string is a 4-byte length and a NUL, padded).
+    let (a, b) = (
+        ductile::record::serialize(&v1(push(1, 1.0, 0))).unwrap().len(),
+        ductile::record::serialize(&push(1, 1.0, 0)).unwrap().len(),
+    );
+    assert!(a < b, "{a} vs {b} bytes");
+
+    let bag = read_inputs(&old).unwrap();
+    let read: Vec<(u64, AppliedForce)> = bag
+        .inputs
+        .iter()
+        .map(|(t, i)| match i {
+            ductile::input::Input::Force(f) => (*t, f.clone()),
+            other => panic!("{other:?}"),
+        })
+        .collect();
+    assert_eq!(
+        read,
+        forces.to_vec(),
+        "decoded as today's AppliedForce on the first object"
+    );
+
+    let p = params(&["publish_rate:=50.0"]);
+    let (from_old, from_new) = (dir.join("from_old"), dir.join("from_new"));
+    let s = replay(&bag, &p, None, &from_old, Pace::Fast, |_, _| {}).unwrap();
+    assert_eq!((s.forces, s.rejected), (2, 0));
+    let today = forces_bag(forces.to_vec(), bag.end_time);
+    replay(&today, &p, None, &from_new, Pace::Fast, |_, _| {}).unwrap();
+    let (ma, mb) = (messages(&from_old, &["/mesh"]), messages(&from_new, &["/mesh"]));
+    assert!(ma.len() >= 5, "{} meshes", ma.len());
+    assert!(ma == mb, "the old bag's replay differs from today's layout's");
+    // The forces were applied, not dropped: the meshes differ from a replay without them.
+    let none = dir.join("none");
+    replay(
+        &forces_bag(vec![], bag.end_time),
+        &p,
+        None,
+        &none,
+        Pace::Fast,
+        |_, _| {},
+    )
+    .unwrap();
+    assert!(
+        messages(&none, &["/mesh"]) != ma,
+        "the old bag's forces changed nothing"
+    );
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// A scene of named objects records and replays on each object's topics, the same bytes twice,
+/// with a force on the second object by name moving that object only.
+#[test]
+fn a_scene_of_named_objects_replays_on_its_topics() {
+    let dir = tmp("objects");
+    let p = Params::defaults()
+        .with_file(Path::new("config/two_objects_demo.yaml"), "ductile")
+        .unwrap();
+    // Vertex 10 of `firm` (its own index), pushed up for 0.1 s.
+    let mut f = push(1, 0.5, 100_000_000);
+    f.vertex = 10;
+    f.object = "firm".into();
+    let bag = forces_bag(vec![(0, f)], 300_000_000);
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    let s = replay(&bag, &p, None, &a, Pace::Fast, |_, _| {}).unwrap();
+    assert_eq!((s.forces, s.rejected), (1, 0));
+    replay(&bag, &p, None, &b, Pace::Fast, |_, _| {}).unwrap();
+    let topics = |d: &Path| {
+        let mut t: Vec<String> = messages(d, &[""]).into_iter().map(|m| m.0).collect();
+        t.sort();
+        t.dedup();
+        t
+    };
+    assert_eq!(
+        topics(&a),
+        [
+            "/ductile/applied_force",
+            "/ductile/contacts",
+            "/ductile/firm/mesh",
+            "/ductile/soft/mesh",
+            "/ductile/stress_markers",
+        ]
+    );
+    let outputs = ["/mesh", "/contacts", "/stress_markers"];
+    assert!(messages(&a, &outputs) == messages(&b, &outputs), "replays differ");
+    // Each object's mesh is its own (150 vertices each). Against the same scene unpushed, `firm`
+    // moved and `soft` did not: they are 4 cm apart, so `soft` differs only by the one linear
+    // solve's tolerance (relative residual 1e-6 of each step's increment, far below 1 µm).
+    let c = dir.join("unpushed");
+    replay(&forces_bag(vec![], 300_000_000), &p, None, &c, Pace::Fast, |_, _| {}).unwrap();
+    let moved = |topic: &str| {
+        let (x, y) = (messages(&a, &[topic]), messages(&c, &[topic]));
+        assert_eq!(x.len(), y.len());
+        let last = |m: &[(String, u64, Vec<u8>)]| -> Vec<f64> {
+            let d: DeformedMesh = ductile::replay::decode(&m.last().unwrap().2).unwrap();
+            assert_eq!(d.positions.len(), 3 * 150);
+            d.positions.iter().map(|&p| p as f64).collect()
+        };
+        last(&x)
+            .iter()
+            .zip(last(&y))
+            .map(|(p, q)| (p - q).abs())
+            .fold(0.0, f64::max)
+    };
+    let (soft, firm) = (moved("/soft/mesh"), moved("/firm/mesh"));
+    eprintln!("against the unpushed replay: firm moved {firm:.3e} m, soft {soft:.3e} m");
+    // 0.5 N up against firm's 0.39 N weight for 0.1 s: it lifts by millimetres.
+    assert!(firm > 1e-3, "firm moved {firm} m");
+    assert!(soft < 1e-6, "soft moved {soft} m");
+    std::fs::remove_dir_all(dir).ok();
+}

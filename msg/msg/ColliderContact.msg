@@ -1,10 +1,11 @@
-# Contact between the object and one collider.
+# Contact between the objects and one collider, or between two objects (see ContactState).
 
-# The collider's name (from GripperState).
+# The collider's name (from GripperState or static_colliders), or "a|b" for objects a and b.
 string name
 
-# [N], [N m] Net force and torque that the object exerts on the collider; the torque is
-# about the collider's origin; both in the world frame.
+# [N], [N m] Net force and torque that the objects exert on the collider; the torque is
+# about the collider's origin; both in the world frame. For "a|b": the force on a from b,
+# and a zero torque.
 geometry_msgs/Wrench wrench
 
 # Number of contact points: surface vertices inside the collider, and points of surface
