@@ -33,6 +33,7 @@
 mod body;
 mod coarse;
 mod contact;
+mod coupled;
 mod element;
 mod material;
 mod mesh;
@@ -71,6 +72,7 @@ pub use surfaceio::{MAX_SURFACE_BYTES, is_surface_file, load_surface, parse_surf
 pub mod linalg {
     pub use crate::body::{POSITION_ROUND_OFF, SINGLE_PRECISION_MIN_TOLERANCE, SINGLE_PRECISION_TOLERANCE_FACTOR};
     pub use crate::coarse::CoarseSpace;
+    pub use crate::coupled::CoupledRows;
     pub use crate::solver::{CgWorkspace, CholeskyFactor, ExtraBlock, ShiftedOperator, cholesky_solve, norm, pcg};
     pub use crate::sparse::{BlockCsr, DofMap};
 }

@@ -112,6 +112,13 @@ impl ShiftedOperator<'_> {
         d
     }
 
+    /// Sets up the preconditioner of [`pcg`] in `ws` for this operator: block-Jacobi, and the
+    /// joint solve of the rows that `extra` couples (see [`crate::linalg::CoupledRows`]).
+    pub fn prepare(&self, ws: &mut CgWorkspace) {
+        self.block_jacobi(&mut ws.precond);
+        ws.coupled.update(self);
+    }
+
     /// Inverses of the 3×3 diagonal blocks (block-Jacobi preconditioner).
     pub fn block_jacobi(&self, out: &mut Vec<Matrix3<f64>>) {
         let n = self.k.num_rows();
@@ -141,12 +148,14 @@ pub struct CgWorkspace {
     pub precond: Vec<Matrix3<f64>>,
     /// Optional two-level coarse correction added to the block-Jacobi preconditioner.
     pub coarse: Option<crate::coarse::CoarseSpace>,
+    /// The rows self-contact couples, solved together in place of their 3×3 blocks (when in use).
+    pub coupled: crate::coupled::CoupledRows,
 }
 
 /// Solves `A·x = b` by block-Jacobi preconditioned CG, starting from the given `x` (warm
-/// start). The preconditioner `ws.precond` must have been set (see
-/// [`ShiftedOperator::block_jacobi`]); with `params.two_level`, a factorised `ws.coarse` is
-/// added to it. On failure `x` holds the last iterate.
+/// start). The preconditioner must have been set for `op` (see [`ShiftedOperator::prepare`]:
+/// block-Jacobi, and on the rows `ws.coupled` holds, when in use, their joint solve);
+/// with `params.two_level`, a factorised `ws.coarse` is added to it. On failure `x` holds the last iterate.
 pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws: &mut CgWorkspace) -> CgOutcome {
     let n = b.len();
     for v in [&mut ws.r, &mut ws.z, &mut ws.p, &mut ws.ap] {
@@ -176,6 +185,7 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
         x32,
         precond,
         coarse,
+        coupled,
     } = ws;
     let single = op.k.is_single();
     // The coarse correction applies when the parameters ask for it and it has been set up.
@@ -184,6 +194,7 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
     op.apply(x, ap, x32);
     r.iter_mut().zip(b).zip(ap.iter()).for_each(|((r, b), a)| *r = b - a);
     let (mut rr, mut rz) = precondition(precond, r, z);
+    rz += coupled.apply(r, z);
     if let Some(c) = coarse.as_mut() {
         c.apply_add(r, z);
         rz = dot(r, z);
@@ -208,6 +219,9 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
         let alpha = rz / pap;
         // Fused: x += αp, r −= α·Ap, z = P⁻¹r, with r·r and r·z.
         let (rr_new, mut rz_new) = fused_update(alpha, precond, x, r, z, p, ap);
+        if rr_new.sqrt() > target {
+            rz_new += coupled.apply(r, z);
+        }
         if let Some(c) = coarse.as_mut()
             && rr_new.sqrt() > target
         {

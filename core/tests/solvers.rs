@@ -232,3 +232,93 @@ fn two_level_correction_cuts_iterations_and_gives_the_same_solution() {
     let nx = x1.iter().map(|p| p * p).sum::<f64>().sqrt();
     assert!(d <= 1e-8 * nx, "solutions differ by {:e}", d / nx);
 }
+
+/// Stiff springs between vertices that share no tet (as self-contact makes: blocks outside the
+/// pattern, `extra`): block-Jacobi alone needs many iterations, the joint solve of the coupled
+/// rows few, and both reach the dense solution of `M + h²(K + S)`.
+#[test]
+fn coupled_rows_cut_the_iterations_of_stiff_springs_outside_the_pattern() {
+    use ductile_core::linalg::ExtraBlock;
+    let (sim, b) = beam_system();
+    let m = sim.free_masses().to_vec();
+    let h2 = 1e-4;
+    let mut k = sim.stiffness().clone();
+    let n = m.len();
+    // Springs of 100× the largest diagonal stiffness from each of the first 40 rows to the row
+    // 90 further on (about four cells apart along the beam: no shared tet), with a direction
+    // that differs per spring.
+    let kmax = (0..n).map(|r| k.diag_block(r).norm()).fold(0.0, f64::max);
+    let mut extra = Vec::new();
+    for r in 0..40 {
+        let c = r + 90;
+        assert!(!k.has_block(r, c));
+        let d = Vector3::new(1.0, (r as f64 * 0.37).sin(), (r as f64 * 0.91).cos()).normalize();
+        let s = (d * d.transpose() + nalgebra::Matrix3::identity() * 0.1) * (100.0 * kmax);
+        k.add_to_block(r, r, &s);
+        k.add_to_block(c, c, &s);
+        extra.push(ExtraBlock {
+            row: r as u32,
+            col: c as u32,
+            m: -s,
+        });
+        extra.push(ExtraBlock {
+            row: c as u32,
+            col: r as u32,
+            m: -s,
+        });
+    }
+    let op = ShiftedOperator {
+        k: &k,
+        mass: &m,
+        a: 1.0,
+        b: h2,
+        extra: &extra,
+    };
+    // The dense reference: a·M + b·(K + E).
+    let mut dense = k.to_dense() * h2;
+    for (r, &mr) in m.iter().enumerate() {
+        for i in 0..3 {
+            dense[(3 * r + i, 3 * r + i)] += mr;
+        }
+    }
+    for e in &extra {
+        for i in 0..3 {
+            for j in 0..3 {
+                dense[(3 * e.row as usize + i, 3 * e.col as usize + j)] += h2 * e.m[(i, j)];
+            }
+        }
+    }
+    let reference = dense
+        .cholesky()
+        .expect("SPD")
+        .solve(&nalgebra::DVector::from_column_slice(&b));
+    let solve = |joint: bool| {
+        let mut ws = CgWorkspace::default();
+        if joint {
+            op.prepare(&mut ws);
+            assert_eq!(ws.coupled.len(), 80, "both ends of the 40 springs");
+        } else {
+            op.block_jacobi(&mut ws.precond);
+        }
+        let mut x = vec![0.0; b.len()];
+        let out = pcg(&op, &b, &mut x, &cg_params(1e-12, 10_000), &mut ws);
+        assert!(out.converged(), "{out:?}");
+        // A residual of 1e-12 relative bounds the error by 1e-12 × the condition number: 1e-8
+        // allows up to 1e4.
+        let err = x
+            .iter()
+            .zip(reference.iter())
+            .map(|(a, b)| (a - b).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!(
+            err <= 1e-8 * reference.norm(),
+            "joint {joint}: {:e}",
+            err / reference.norm()
+        );
+        out.iterations
+    };
+    let (plain, joint) = (solve(false), solve(true));
+    eprintln!("block-Jacobi {plain} iterations, with the coupled rows solved together {joint}");
+    assert!(2 * joint <= plain, "{joint} vs {plain} iterations");
+}

@@ -120,7 +120,8 @@ impl Simulation {
             b: b_k,
             extra: &extra,
         };
-        op.block_jacobi(&mut self.ws.cg.precond);
+        // Block-Jacobi, with both sides of every self-contact coupling solved together.
+        op.prepare(&mut self.ws.cg);
         let mut cg = self.params.cg;
         if single {
             cg.tolerance *= SINGLE_PRECISION_TOLERANCE_FACTOR;
@@ -137,6 +138,7 @@ impl Simulation {
             c.steps_since_rebuild += 1;
         }
         ws.last_cg_iterations = outcome.iterations;
+        ws.cg.coupled.solved(outcome.iterations);
         ws.extra = extra;
         notify(observe, Stage::Solve);
         if matches!(outcome.stop, CgStop::NonFinite | CgStop::NegativeCurvature) {

@@ -671,8 +671,10 @@ impl Simulation {
             ws.dv.clear();
         }
         // Per-tet arrays keep their meaning (same tets, same order); the others are resized
-        // where they are used; the coarse space belongs to the old pattern.
+        // where they are used; the coarse space and the coupled rows' factor belong to the old
+        // pattern.
         ws.cg.coarse = None;
+        ws.cg.coupled = Default::default();
         ws.extra.clear();
         self.contacts.retain_vertices(&self.body.surface_vertices);
         Ok(())

@@ -155,7 +155,7 @@ impl Simulation {
             b: 1.0,
             extra: &[],
         };
-        op.block_jacobi(&mut self.ws.cg.precond);
+        op.prepare(&mut self.ws.cg);
         let mut dx = vec![0.0; res.len()];
         // Block-Jacobi alone: a coarse space, if any, was built for the implicit step's operator.
         let cg = CgParams {
