@@ -167,7 +167,7 @@ impl CoupledRows {
     }
 
     /// Number of coupled rows (vertices) in use (0 when none).
-    pub fn len(&self) -> usize {
+    pub fn rows_in_use(&self) -> usize {
         if self.factor.is_some() { self.rows.len() } else { 0 }
     }
 

@@ -296,7 +296,7 @@ fn coupled_rows_cut_the_iterations_of_stiff_springs_outside_the_pattern() {
         let mut ws = CgWorkspace::default();
         if joint {
             op.prepare(&mut ws);
-            assert_eq!(ws.coupled.len(), 80, "both ends of the 40 springs");
+            assert_eq!(ws.coupled.rows_in_use(), 80, "both ends of the 40 springs");
         } else {
             op.block_jacobi(&mut ws.precond);
         }
