@@ -65,6 +65,17 @@ fn each_object_takes_its_own_keys_and_falls_back_to_the_top_level_ones() {
         (1000.0, 500.0)
     );
     assert_eq!(firm.mesh.box_size, soft.mesh.box_size);
+    // Damping too: the top-level 5/s for both, unless an object sets its own.
+    assert_eq!((soft.params.damping.mass, firm.params.damping.mass), (5.0, 5.0));
+    let own = Scene::from_params(&params(&["firm.damping.mass:=20.0", "firm.damping.stiffness:=0.001"])).unwrap();
+    assert_eq!(own.objects[0].params.damping, soft.params.damping);
+    assert_eq!(
+        (
+            own.objects[1].params.damping.mass,
+            own.objects[1].params.damping.stiffness
+        ),
+        (20.0, 0.001)
+    );
 
     // The body holds both blocks; each object's mass is its density times its volume
     // (5 × 4 × 4 cm = 8e-5 m³) to rounding: the lumped masses sum by tet to ρV exactly.
@@ -118,8 +129,8 @@ fn bad_object_keys_are_refused_with_the_key_and_the_reason() {
         e.contains("stiff.material.youngs_modulus") && e.contains("not one of objects"),
         "{e}"
     );
-    let e = err(&["soft.damping.mass:=1.0"]);
-    assert!(e.contains("whole scene") && e.contains("damping.mass"), "{e}");
+    let e = err(&["soft.contact.stiffness:=1.0"]);
+    assert!(e.contains("whole scene") && e.contains("contact.stiffness"), "{e}");
     let e = err(&["objects:=[soft, soft]"]);
     assert!(e.contains("named twice"), "{e}");
     let e = err(&["objects:=[mesh, firm]"]);

@@ -166,13 +166,14 @@ impl SimParams {
     }
 }
 
-/// What may differ between the objects of one scene: the material, its plasticity, and
-/// whether and at what stress it breaks (see [`crate::Simulation::set_object_params`]). The
-/// rest (model, integrator, damping, solver, contact, `fracture.max_splits_per_step` and
+/// What may differ between the objects of one scene: the material, its damping and plasticity,
+/// and whether and at what stress it breaks (see [`crate::Simulation::set_object_params`]). The
+/// rest (model, integrator, solver, contact, `fracture.max_splits_per_step` and
 /// `fracture.release_fraction`) is the scene's.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ObjectParams {
     pub material: Material,
+    pub damping: Rayleigh,
     pub plasticity: Plasticity,
     /// `fracture.enabled` for this object.
     pub fracture: bool,
@@ -185,6 +186,7 @@ impl ObjectParams {
     pub fn of(p: &SimParams) -> Self {
         ObjectParams {
             material: p.material,
+            damping: p.damping,
             plasticity: p.plasticity,
             fracture: p.fracture.enabled,
             toughness: p.fracture.toughness,
@@ -195,6 +197,7 @@ impl ObjectParams {
     pub fn applied_to(&self, scene: &SimParams) -> SimParams {
         let mut p = *scene;
         p.material = self.material;
+        p.damping = self.damping;
         p.plasticity = self.plasticity;
         p.fracture.enabled = self.fracture;
         p.fracture.toughness = self.toughness;

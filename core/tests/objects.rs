@@ -1,10 +1,14 @@
-//! Several objects in one body, each with its own material: every object answers as it would
-//! alone. Two free bars in uniaxial tension side by side carry their own analytic strains
-//! (ε_x = σ/E_k, ε_y = ε_z = −ν_k σ/E_k), and each object's mass is its own ρ_k V_k.
+//! Several objects in one body, each with its own material and damping: every object answers as
+//! it would alone. Two free bars in uniaxial tension side by side carry their own analytic
+//! strains (ε_x = σ/E_k, ε_y = ε_z = −ν_k σ/E_k), each object's mass is its own ρ_k V_k, each
+//! slows down by its own mass damping exactly, and each vibrates as it does alone in a scene of
+//! its own damping.
 
 mod common;
 use common::{distorted_box, quiet_params, traction_loads};
-use ductile_core::{Material, ModelKind, ObjectParams, Simulation, StaticSolver, TetMesh};
+use ductile_core::{
+    Integrator, Material, ModelKind, ObjectParams, Rayleigh, Simulation, StaticSolver, StepInput, TetMesh,
+};
 use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
 
 const SIZE: Vector3<f64> = Vector3::new(0.2, 0.05, 0.04);
@@ -159,4 +163,140 @@ fn object_parameters_that_do_not_fit_are_refused_and_change_nothing() {
     assert!(sim.set_object_params(&bad).is_err());
     assert_eq!(sim.masses(), &before[..]);
     assert_eq!(sim.object_params()[1].material.youngs_modulus, 1.5e6);
+}
+
+/// Damping of the two bars: the first mass damping alone, the second both kinds. Explicit
+/// integration takes stiffness damping only while h·β·ω_max² stays below ~2: β is 100 times
+/// smaller there.
+fn damping(integrator: Integrator) -> [Rayleigh; 2] {
+    let beta = match integrator {
+        Integrator::ImplicitEuler => 2e-3,
+        Integrator::ExplicitEuler => 2e-5,
+    };
+    [
+        Rayleigh {
+            mass: 5.0,
+            stiffness: 0.0,
+        },
+        Rayleigh {
+            mass: 40.0,
+            stiffness: beta,
+        },
+    ]
+}
+
+fn damped(integrator: Integrator, h: f64) -> (Simulation, usize) {
+    let (mut sim, n) = simulation();
+    let mut p = *sim.params();
+    p.integrator = integrator;
+    p.time_step = h;
+    p.cg.tolerance = 1e-12;
+    sim.set_params(p).unwrap();
+    let objects: Vec<ObjectParams> = sim
+        .object_params()
+        .iter()
+        .zip(damping(integrator))
+        .map(|(o, damping)| ObjectParams { damping, ..*o })
+        .collect();
+    sim.set_object_params(&objects).unwrap();
+    (sim, n)
+}
+
+/// A rigid translation feels no elastic force and no stiffness damping (K annihilates it), so
+/// each object's velocity decays by its own mass damping alone: by 1/(1 + h·α) a step with
+/// backward Euler, by (1 − h·α) with symplectic Euler.
+#[test]
+fn each_object_slows_down_by_its_own_mass_damping() {
+    for (integrator, h, steps) in [
+        (Integrator::ImplicitEuler, 1e-3, 20),
+        (Integrator::ExplicitEuler, 1e-5, 200),
+    ] {
+        let (mut sim, n) = damped(integrator, h);
+        let v0 = Vector3::new(0.3, -0.2, 0.1);
+        let x0 = sim.positions().to_vec();
+        sim.set_state(&x0, &vec![v0; x0.len()]).unwrap();
+        for _ in 0..steps {
+            sim.step(&StepInput::default()).unwrap();
+        }
+        for (k, d) in damping(integrator).iter().enumerate() {
+            let factor = match integrator {
+                Integrator::ImplicitEuler => (1.0 / (1.0 + h * d.mass)).powi(steps),
+                Integrator::ExplicitEuler => (1.0 - h * d.mass).powi(steps),
+            };
+            let range = if k == 0 { 0..n } else { n..x0.len() };
+            let worst = sim.velocities()[range]
+                .iter()
+                .map(|v| (v - v0 * factor).norm())
+                .fold(0.0, f64::max);
+            // CG to 1e-12 relative each step (implicit), round-off alone (explicit).
+            assert!(
+                worst < 1e-9 * v0.norm(),
+                "{integrator:?}, object {k}: off the decay {factor} by {worst:e} m/s"
+            );
+        }
+    }
+}
+
+/// Each bar, stretched by 1% and let go, vibrates in the two-object body as it does alone in a
+/// scene whose material and damping are its own (the scene-wide damping of a single object).
+#[test]
+fn each_object_vibrates_as_it_does_alone_with_its_own_damping() {
+    let stretch =
+        |x: &[Vector3<f64>]| -> Vec<Vector3<f64>> { x.iter().map(|p| Vector3::new(p.x * 1.01, p.y, p.z)).collect() };
+    for (integrator, h, steps) in [
+        (Integrator::ImplicitEuler, 1e-3, 30),
+        (Integrator::ExplicitEuler, 1e-5, 300),
+    ] {
+        let (mut both, n) = damped(integrator, h);
+        let x0 = both.positions().to_vec();
+        let nv = x0.len();
+        both.set_state(&stretch(&x0), &vec![Vector3::zeros(); nv]).unwrap();
+        for _ in 0..steps {
+            both.step(&StepInput::default()).unwrap();
+        }
+        let (mesh, labels, _) = two_bars();
+        for k in 0..2 {
+            let range = if k == 0 { 0..n } else { n..nv };
+            // The bar alone: its own tets, renumbered from 0.
+            let tets: Vec<[usize; 4]> = mesh
+                .tets()
+                .iter()
+                .zip(&labels)
+                .filter(|(_, l)| **l as usize == k)
+                .map(|(t, _)| t.map(|i| i - range.start))
+                .collect();
+            let alone_mesh = TetMesh::new(mesh.vertices()[range.clone()].to_vec(), tets).unwrap();
+            let mut p = *both.params();
+            p.material = materials()[k];
+            p.damping = damping(integrator)[k];
+            let mut alone = Simulation::new(alone_mesh, &[], p).unwrap();
+            alone
+                .set_state(&stretch(&x0[range.clone()]), &vec![Vector3::zeros(); range.len()])
+                .unwrap();
+            for _ in 0..steps {
+                alone.step(&StepInput::default()).unwrap();
+            }
+            let moved = alone
+                .positions()
+                .iter()
+                .zip(&x0[range.clone()])
+                .map(|(a, b)| (a - b).norm())
+                .fold(0.0, f64::max);
+            let off = alone
+                .positions()
+                .iter()
+                .zip(&both.positions()[range.clone()])
+                .map(|(a, b)| (a - b).norm())
+                .fold(0.0, f64::max);
+            // The 1% stretch moves the ends by 1 mm; each solve (to 1e-12 relative, of the whole
+            // body's right-hand side in one, of the bar's in the other) leaves differences far
+            // below 1e-9 of that.
+            assert!(moved > 1e-4, "{integrator:?}, object {k}: moved only {moved} m");
+            eprintln!("{integrator:?}, object {k}: moved {moved:.3e} m, {off:.3e} m from the bar alone");
+            assert!(
+                off < 1e-9 * moved,
+                "{integrator:?}, object {k}: {off:e} m from the bar alone"
+            );
+        }
+    }
 }

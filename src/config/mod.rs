@@ -104,7 +104,7 @@ pub fn spec_of(key: &str) -> Result<&'static ParamSpec, ConfigError> {
         return Err(ConfigError::Invalid {
             key: key.into(),
             message: format!(
-                "'{rest}' is one for the whole scene, not per object (objects set only mesh.*, material.*, plasticity.*, fracture.enabled and fracture.toughness); set '{rest}'"
+                "'{rest}' is one for the whole scene, not per object (objects set only mesh.*, material.*, damping.*, plasticity.*, fracture.enabled and fracture.toughness); set '{rest}'"
             ),
         });
     }

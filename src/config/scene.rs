@@ -145,7 +145,7 @@ pub struct Scene {
     /// The objects in `objects` order; without `objects`, one object named "" from the
     /// top-level keys.
     pub objects: Vec<ObjectSpec>,
-    /// The scene's parameters (the top-level material, plasticity and fracture are those of
+    /// The scene's parameters (the top-level material, damping, plasticity and fracture are those of
     /// the objects that do not set their own).
     pub sim: SimParams,
     /// Validated colliders that never move.
@@ -153,7 +153,7 @@ pub struct Scene {
 }
 
 /// One object of a scene: its name ("" for the one object of a scene without `objects`),
-/// where its mesh comes from, and its material, plasticity and fracture.
+/// where its mesh comes from, and its material, damping, plasticity and fracture.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ObjectSpec {
     pub name: String,
@@ -224,7 +224,7 @@ fn check_objects(p: &Params) -> Result<&[String], ConfigError> {
     Ok(names)
 }
 
-/// Each object's material, plasticity and fracture (its own keys, else the top-level ones),
+/// Each object's material, damping, plasticity and fracture (its own keys, else the top-level ones),
 /// in `objects` order; empty for a scene without `objects`.
 pub fn object_params(p: &Params) -> Result<Vec<ObjectParams>, ConfigError> {
     check_objects(p)?

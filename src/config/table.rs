@@ -186,7 +186,7 @@ pub const MAX_OBJECTS: usize = 64;
 
 /// Whether an object of a named scene may set its own value of `name` (`NAME.<name>`).
 pub fn per_object(name: &str) -> bool {
-    ["mesh.", "material.", "plasticity."]
+    ["mesh.", "material.", "damping.", "plasticity."]
         .iter()
         .any(|p| name.starts_with(p))
         || name == "fracture.enabled"
@@ -200,7 +200,7 @@ pub static PARAMS: &[ParamSpec] = &[
         "objects",
         Strs(&[]),
         Body,
-        "names of the scene's objects ([] = one object, from the top-level mesh.*, material.*, plasticity.* and fracture.enabled/toughness, on today's topics ~/mesh, ~/surface, ~/fracture); each object NAME takes NAME.mesh.*, NAME.material.*, NAME.plasticity.*, NAME.fracture.enabled and NAME.fracture.toughness, a key it does not set falling back to the top-level one, and publishes ~/NAME/mesh, ~/NAME/surface and ~/NAME/fracture",
+        "names of the scene's objects ([] = one object, from the top-level mesh.*, material.*, damping.*, plasticity.* and fracture.enabled/toughness, on the topics ~/mesh, ~/surface, ~/fracture); each object NAME takes NAME.mesh.*, NAME.material.*, NAME.damping.*, NAME.plasticity.*, NAME.fracture.enabled and NAME.fracture.toughness, a key it does not set falling back to the top-level one, and publishes ~/NAME/mesh, ~/NAME/surface and ~/NAME/fracture",
     )
     .len_at_most(MAX_OBJECTS),
     p(

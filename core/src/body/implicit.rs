@@ -42,8 +42,27 @@ impl Simulation {
         let g = self.params.gravity;
         let energy = self.element_stages(true, observe);
         let single = self.params.cg.tolerance >= SINGLE_PRECISION_MIN_TOLERANCE;
-        self.refill(Tangent::Warped, single);
-        let (a_m, b_k) = (1.0 + h * alpha, h * beta + h * h);
+        let (mut a_m, b_k) = (1.0 + h * alpha, h * beta + h * h);
+        // Objects of their own damping: β per tet scales the tet's K by (h·β_t + h²)/b_k, so that
+        // b_k·K is Σ_t (h·β_t + h²)·K_t in the operator and in K·v, and α per vertex joins the
+        // mass term as (1 + h·α_i)·m_i (with a_m = 1).
+        let by_object = self.damping_by_object();
+        let scale: Vec<f64> = match &by_object {
+            Some((_, beta_t)) => beta_t.iter().map(|b| (h * b + h * h) / b_k).collect(),
+            None => Vec::new(),
+        };
+        self.refill(Tangent::Warped, single, &scale);
+        if let Some((alpha_v, _)) = &by_object {
+            let body = &self.body;
+            self.ws.damped_mass.clear();
+            self.ws.damped_mass.extend(
+                body.dofs
+                    .vertex_of
+                    .iter()
+                    .map(|&v| (1.0 + h * alpha_v[v as usize]) * body.mass[v as usize]),
+            );
+            a_m = 1.0;
+        }
         let (fixed, dofs) = (&self.body.fixed, &self.body.dofs);
         // Springs join the matrix as (h²·K_s + h·D_s)/b_k on their diagonal block, so that the
         // operator a_m·M + b_k·K carries h²·K_s + h·D_s and K·v the matching h·(h·K_s + D_s)·v/b_k
@@ -86,6 +105,7 @@ impl Simulation {
                 let i = vi as usize;
                 let m = body.mass[i];
                 let fe = external_force(ext, i);
+                let alpha = by_object.as_ref().map_or(alpha, |(a, _)| a[i]);
                 rhs[r] = (fe + g * m - ws.forces[i] - vel[r] * (alpha * m) - kv[r] * (beta + h)) * h;
             }
             for s in springs {
@@ -111,11 +131,22 @@ impl Simulation {
             *q = *p;
             *p = last;
         }
-        self.prepare_coarse(a_m, b_k);
+        let damped_mass = std::mem::take(&mut self.ws.damped_mass);
+        let min_mass = if by_object.is_some() {
+            damped_mass.iter().copied().fold(f64::INFINITY, f64::min)
+        } else {
+            a_m * self.body.min_free_mass
+        };
+        self.prepare_coarse(by_object.is_some().then_some(&damped_mass[..]), a_m, b_k);
+        let mass = if by_object.is_some() {
+            &damped_mass
+        } else {
+            &self.body.mass_free
+        };
         let extra = std::mem::take(&mut self.ws.extra);
         let op = ShiftedOperator {
             k: &self.k,
-            mass: &self.body.mass_free,
+            mass,
             a: a_m,
             b: b_k,
             extra: &extra,
@@ -126,9 +157,9 @@ impl Simulation {
         if single {
             cg.tolerance *= SINGLE_PRECISION_TOLERANCE_FACTOR;
         }
-        // A residual r moves the positions by h·‖A⁻¹r‖ ≤ h·‖r‖ / (a_m·m_min) (A ≥ a_m·M): below
+        // A residual r moves the positions by h·‖A⁻¹r‖ ≤ h·‖r‖ / min(a_m·m) (A ≥ a_m·M): below
         // POSITION_ROUND_OFF of the mesh size, solving further changes nothing that matters.
-        cg.absolute_floor = POSITION_ROUND_OFF * self.body.size * a_m * self.body.min_free_mass / h;
+        cg.absolute_floor = POSITION_ROUND_OFF * self.body.size * min_mass / h;
         let ws = &mut self.ws;
         let outcome = pcg(&op, &ws.rhs, &mut ws.dv, &cg, &mut ws.cg);
         if let Some(c) = ws.cg.coarse.as_mut() {
@@ -140,6 +171,7 @@ impl Simulation {
         ws.last_cg_iterations = outcome.iterations;
         ws.cg.coupled.solved(outcome.iterations);
         ws.extra = extra;
+        ws.damped_mass = damped_mass;
         notify(observe, Stage::Solve);
         if matches!(outcome.stop, CgStop::NonFinite | CgStop::NegativeCurvature) {
             ws.clear_increments();
@@ -169,7 +201,8 @@ impl Simulation {
     /// `cg.two_level_min_vertices` free vertices): rebuilt from the current operator when the operator
     /// scalings changed, every `COARSE_REBUILD_STEPS` steps, or when the iteration count has
     /// more than doubled (plus 4) since the last rebuild; otherwise only its aggregate rotations follow.
-    fn prepare_coarse(&mut self, a: f64, b: f64) {
+    /// `damped_mass`, when given, is the mass term in place of the free masses.
+    fn prepare_coarse(&mut self, damped_mass: Option<&[f64]>, a: f64, b: f64) {
         let cgp = &self.params.cg;
         if self.body.dofs.num_rows() < cgp.two_level_min_vertices.max(1) || !cgp.two_level {
             self.ws.cg.coarse = None;
@@ -185,7 +218,7 @@ impl Simulation {
             || cs.steps_since_rebuild >= COARSE_REBUILD_STEPS
             || (cs.baseline_iterations > 0 && ws.last_cg_iterations > 2 * cs.baseline_iterations + 4);
         if stale {
-            cs.rebuild(k, &self.body.mass_free, a, b, &ws.xf);
+            cs.rebuild(k, damped_mass.unwrap_or(&self.body.mass_free), a, b, &ws.xf);
         } else {
             cs.update_rotations(&ws.xf);
         }

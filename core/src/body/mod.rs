@@ -185,6 +185,9 @@ struct Workspace {
     x32: Vec<[f32; 4]>,
     /// Free-vertex positions (coarse-space set-up).
     xf: Vec<Vector3<f64>>,
+    /// The implicit step's mass term `(1 + h·α_i)·m_i` per free row, when the objects' damping
+    /// differs.
+    damped_mass: Vec<f64>,
     backup_x: Vec<Vector3<f64>>,
     backup_v: Vec<Vector3<f64>>,
     /// Plastic strains at the start of the step (restored when the step is refused).
@@ -413,7 +416,7 @@ impl Simulation {
         Ok(())
     }
 
-    /// Gives each object its own material, plasticity and fracture (`objects[label]`; see
+    /// Gives each object its own material, damping, plasticity and fracture (`objects[label]`; see
     /// [`Simulation::set_objects`]); an empty list gives every object the scene's (from
     /// [`Simulation::set_params`]). Refused, changing nothing, if an object has no entry or an
     /// entry is invalid with the scene's other parameters. A later [`Simulation::set_params`]
@@ -438,6 +441,21 @@ impl Simulation {
     /// The parameters of each object, by label (empty: the scene's for every object).
     pub fn object_params(&self) -> &[ObjectParams] {
         &self.objects
+    }
+
+    /// The damping of each object, when some object's differs from the scene's: `α` [1/s] per
+    /// vertex and `β` [s] per tet.
+    pub(super) fn damping_by_object(&self) -> Option<(Vec<f64>, Vec<f64>)> {
+        let scene = self.params.damping;
+        if self.objects.iter().all(|o| o.damping == scene) {
+            return None;
+        }
+        let by = self.by_object();
+        let alpha = (0..self.state.x.len()).map(|v| by.vertex(v).damping.mass).collect();
+        let beta = (0..self.body.mesh.num_tets())
+            .map(|t| by.tet(t).damping.stiffness)
+            .collect();
+        Some((alpha, beta))
     }
 
     pub(crate) fn by_object(&self) -> ByObject<'_> {

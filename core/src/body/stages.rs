@@ -183,10 +183,17 @@ impl Simulation {
     /// free vertex's row sums the blocks `K_ab` of its incident tets (a = its local index).
     /// Warped/linear blocks come straight from `c = R·b`:
     /// `K_ab = V·[λ c_a c_bᵀ + μ c_b c_aᵀ + μ (b_a·b_b) I]`; exact tangents are formed per tet
-    /// first. With `single`, the operator is also stored in single precision.
-    pub(super) fn refill(&mut self, tangent: Tangent, single: bool) {
+    /// first. With `single`, the operator is also stored in single precision. A non-empty `scale`
+    /// multiplies each tet's blocks by `scale[t]` (the blocks are linear in λ and μ).
+    pub(super) fn refill(&mut self, tangent: Tangent, single: bool, scale: &[f64]) {
         let by_object = ByObject::new(&self.params, &self.objects, &self.tet_object, &self.body.object);
-        let lame = |t: usize| by_object.tet(t).material.lame();
+        let lame = |t: usize| {
+            let (lambda, mu) = by_object.tet(t).material.lame();
+            match scale.get(t) {
+                Some(s) => (lambda * s, mu * s),
+                None => (lambda, mu),
+            }
+        };
         let model = self.params.model;
         let exact = model == ModelKind::Stvk || (tangent == Tangent::Exact && model == ModelKind::Corotated);
         let nt = self.body.mesh.num_tets();
@@ -232,7 +239,7 @@ impl Simulation {
     /// Assembles the stiffness at the current state (for tests, eigen-analysis and statics).
     pub fn assemble_stiffness(&mut self, tangent: Tangent) -> &BlockCsr {
         self.update_rotations();
-        self.refill(tangent, false);
+        self.refill(tangent, false, &[]);
         &self.k
     }
 
