@@ -255,40 +255,10 @@ fn bad_bags_get_a_clear_error() {
 
     // An AppliedForce schema with another layout (radius as float32).
     let d = dir.join("layout");
-    std::fs::create_dir_all(&d).unwrap();
-    {
-        let file = std::fs::File::create(mcap_of(&d)).unwrap();
-        let mut w = mcap::WriteOptions::new()
-            .profile("ros2")
-            .create(std::io::BufWriter::new(file))
-            .unwrap();
-        let text = ductile::msgdef::full_definition("ductile_msgs/AppliedForce")
-            .unwrap()
-            .replacen("float64 radius", "float32 radius", 1);
-        let sid = w
-            .add_schema("ductile_msgs/msg/AppliedForce", "ros2msg", text.as_bytes())
-            .unwrap();
-        let ch = w
-            .add_channel(sid, "/ductile/applied_force", "cdr", &Default::default())
-            .unwrap();
-        let data = ductile::record::serialize(&push(1, 1.0, 0)).unwrap();
-        w.write_to_known_channel(
-            &mcap::records::MessageHeader {
-                channel_id: ch,
-                sequence: 1,
-                log_time: 0,
-                publish_time: 0,
-            },
-            &data,
-        )
-        .unwrap();
-        w.finish().unwrap();
-    }
-    std::fs::write(
-        d.join("metadata.yaml"),
-        "rosbag2_bagfile_information:\n  version: 8\n  storage_identifier: mcap\n  relative_file_paths:\n    - layout_0.mcap\n",
-    )
-    .unwrap();
+    let text = ductile::msgdef::full_definition("ductile_msgs/AppliedForce")
+        .unwrap()
+        .replacen("float64 radius", "float32 radius", 1);
+    forces_bag_file(&d, &text, &[(0, ductile::record::serialize(&push(1, 1.0, 0)).unwrap())]);
     let e = err(&d);
     assert!(e.contains("float32 radius") && e.contains("float64 radius"), "{e}");
     std::fs::remove_dir_all(dir).ok();
@@ -407,10 +377,9 @@ fn a_users_surface_is_replayed_on_its_topic() {
     std::fs::remove_dir_all(dir).ok();
 }
 
-/// Writes `forces` (at their times [ns]) as a bag of the `AppliedForce` layout before `object`
-/// existed: its schema is today's full definition without the last field, and its messages are
-/// serialized in that layout.
-fn v1_forces_bag(d: &Path, forces: &[(u64, AppliedForceV1)]) {
+/// Writes a one-file rosbag2 directory `d` with `messages` (log time [ns], CDR bytes) on
+/// `/ductile/applied_force`, whose `ros2msg` schema is `schema`.
+fn forces_bag_file(d: &Path, schema: &str, messages: &[(u64, Vec<u8>)]) {
     std::fs::create_dir_all(d).unwrap();
     let name = d.file_name().unwrap().to_string_lossy().into_owned();
     let file = std::fs::File::create(d.join(format!("{name}_0.mcap"))).unwrap();
@@ -418,6 +387,35 @@ fn v1_forces_bag(d: &Path, forces: &[(u64, AppliedForceV1)]) {
         .profile("ros2")
         .create(std::io::BufWriter::new(file))
         .unwrap();
+    let sid = w
+        .add_schema("ductile_msgs/msg/AppliedForce", "ros2msg", schema.as_bytes())
+        .unwrap();
+    let ch = w
+        .add_channel(sid, "/ductile/applied_force", "cdr", &Default::default())
+        .unwrap();
+    for (seq, (t, data)) in messages.iter().enumerate() {
+        let header = mcap::records::MessageHeader {
+            channel_id: ch,
+            sequence: seq as u32 + 1,
+            log_time: *t,
+            publish_time: *t,
+        };
+        w.write_to_known_channel(&header, data).unwrap();
+    }
+    w.finish().unwrap();
+    std::fs::write(
+        d.join("metadata.yaml"),
+        format!(
+            "rosbag2_bagfile_information:\n  version: 8\n  storage_identifier: mcap\n  relative_file_paths:\n    - {name}_0.mcap\n"
+        ),
+    )
+    .unwrap();
+}
+
+/// Writes `forces` (at their times [ns]) as a bag of the `AppliedForce` layout before `object`
+/// existed: its schema is today's full definition without the last field, and its messages are
+/// serialized in that layout.
+fn v1_forces_bag(d: &Path, forces: &[(u64, AppliedForceV1)]) {
     let text = ductile::msgdef::full_definition("ductile_msgs/AppliedForce").unwrap();
     // The root definition comes first, up to the first separator of a dependency.
     let (root, deps) = text.split_at(text.find("\n=====").unwrap());
@@ -436,30 +434,11 @@ fn v1_forces_bag(d: &Path, forces: &[(u64, AppliedForceV1)]) {
     );
     let text = format!("{}{deps}", old.join("\n"));
     assert!(!text.contains("string object"));
-    let sid = w
-        .add_schema("ductile_msgs/msg/AppliedForce", "ros2msg", text.as_bytes())
-        .unwrap();
-    let ch = w
-        .add_channel(sid, "/ductile/applied_force", "cdr", &Default::default())
-        .unwrap();
-    for (seq, (t, f)) in forces.iter().enumerate() {
-        let data = ductile::record::serialize(f).unwrap();
-        let header = mcap::records::MessageHeader {
-            channel_id: ch,
-            sequence: seq as u32 + 1,
-            log_time: *t,
-            publish_time: *t,
-        };
-        w.write_to_known_channel(&header, &data).unwrap();
-    }
-    w.finish().unwrap();
-    std::fs::write(
-        d.join("metadata.yaml"),
-        format!(
-            "rosbag2_bagfile_information:\n  version: 8\n  storage_identifier: mcap\n  relative_file_paths:\n    - {name}_0.mcap\n"
-        ),
-    )
-    .unwrap();
+    let messages: Vec<(u64, Vec<u8>)> = forces
+        .iter()
+        .map(|(t, f)| (*t, ductile::record::serialize(f).unwrap()))
+        .collect();
+    forces_bag_file(d, &text, &messages);
 }
 
 /// A bag recorded before `AppliedForce` had its `object` field replays, its forces on the

@@ -5,40 +5,16 @@
 //! its own damping.
 
 mod common;
-use common::{distorted_box, quiet_params, traction_loads};
+use common::{distorted_box, fitted_strain, quiet_params, traction_loads};
 use ductile_core::{
     Integrator, Material, ModelKind, ObjectParams, Rayleigh, Simulation, StaticSolver, StepInput, TetMesh,
 };
-use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
+use nalgebra::Vector3;
 
 const SIZE: Vector3<f64> = Vector3::new(0.2, 0.05, 0.04);
 const SIGMA: f64 = 1.0e3; // [Pa]: strains near 1e-3 and below, small for the linear model
 /// The second bar lies beside the first, 5 cm apart in y.
 const GAP: f64 = 0.1;
-
-/// Least-squares affine fit `u ≈ G·X + c` of the displacement of `idx`; returns sym(G).
-fn fitted_strain(x0: &[Vector3<f64>], x: &[Vector3<f64>], idx: impl Iterator<Item = usize>) -> Matrix3<f64> {
-    let mut ata = Matrix4::zeros();
-    let mut atb = [Vector4::zeros(); 3];
-    for i in idx {
-        let (p, q) = (x0[i], x[i]);
-        let row = Vector4::new(p.x, p.y, p.z, 1.0);
-        ata += row * row.transpose();
-        let u = q - p;
-        for k in 0..3 {
-            atb[k] += row * u[k];
-        }
-    }
-    let inv = ata.try_inverse().unwrap();
-    let mut g = Matrix3::zeros();
-    for k in 0..3 {
-        let sol = inv * atb[k];
-        for j in 0..3 {
-            g[(k, j)] = sol[j];
-        }
-    }
-    (g + g.transpose()) * 0.5
-}
 
 /// Two distorted bars as one mesh: object 0 at the origin, object 1 shifted by `GAP` in y.
 fn two_bars() -> (TetMesh, Vec<u32>, usize) {
@@ -100,7 +76,7 @@ fn two_bars_of_different_materials_each_carry_their_own_uniaxial_strain() {
     let rel = |a: f64, b: f64| ((a - b) / b).abs();
     for (k, m) in materials().iter().enumerate() {
         let idx = if k == 0 { 0..n } else { n..mesh.num_vertices() };
-        let eps = fitted_strain(mesh.vertices(), sim.positions(), idx);
+        let eps = fitted_strain(&mesh.vertices()[idx.clone()], &sim.positions()[idx]);
         let (exx, lat) = (SIGMA / m.youngs_modulus, -m.poisson_ratio * SIGMA / m.youngs_modulus);
         assert!(rel(eps[(0, 0)], exx) < 1e-7, "object {k}: ε_x {} vs {exx}", eps[(0, 0)]);
         assert!(rel(eps[(1, 1)], lat) < 1e-7, "object {k}: ε_y {} vs {lat}", eps[(1, 1)]);

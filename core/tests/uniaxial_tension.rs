@@ -2,32 +2,9 @@
 //! homogeneous solution ε_x = σ/E, ε_y = ε_z = −νσ/E, which linear tets represent exactly.
 
 mod common;
-use common::{distorted_box, quiet_params, traction_loads};
+use common::{distorted_box, fitted_strain, quiet_params, traction_loads};
 use ductile_core::{ModelKind, Simulation, StaticSolver};
-use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
-
-/// Least-squares affine fit `u ≈ G·X + c` of the displacement; returns sym(G).
-fn fitted_strain(x0: &[Vector3<f64>], x: &[Vector3<f64>]) -> Matrix3<f64> {
-    let mut ata = Matrix4::zeros();
-    let mut atb = [Vector4::zeros(); 3];
-    for (p, q) in x0.iter().zip(x) {
-        let row = Vector4::new(p.x, p.y, p.z, 1.0);
-        ata += row * row.transpose();
-        let u = q - p;
-        for k in 0..3 {
-            atb[k] += row * u[k];
-        }
-    }
-    let inv = ata.try_inverse().unwrap();
-    let mut g = Matrix3::zeros();
-    for k in 0..3 {
-        let sol = inv * atb[k];
-        for j in 0..3 {
-            g[(k, j)] = sol[j];
-        }
-    }
-    (g + g.transpose()) * 0.5
-}
+use nalgebra::{Matrix3, Vector3};
 
 const SIGMA: f64 = 1.0e3; // Pa: strain 1e-3, small enough for the linear reference
 

@@ -2,7 +2,7 @@
 #![allow(dead_code)]
 
 use ductile_core::{CgParams, Integrator, ModelKind, Plasticity, SimParams, Simulation, StepInput, TetMesh};
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
 use std::path::PathBuf;
 
 /// Deterministic pseudo-random numbers in [-1, 1) (64-bit LCG), so tests are repeatable.
@@ -147,4 +147,27 @@ pub fn hand_case() -> (Vector3<f64>, Plasticity) {
         max: 1.0,
     };
     (Vector3::new(0.001, 0.0, 0.002) * L, pl)
+}
+
+/// Least-squares affine fit `u ≈ G·X + c` of the displacement; returns sym(G).
+pub fn fitted_strain(x0: &[Vector3<f64>], x: &[Vector3<f64>]) -> Matrix3<f64> {
+    let mut ata = Matrix4::zeros();
+    let mut atb = [Vector4::zeros(); 3];
+    for (p, q) in x0.iter().zip(x) {
+        let row = Vector4::new(p.x, p.y, p.z, 1.0);
+        ata += row * row.transpose();
+        let u = q - p;
+        for k in 0..3 {
+            atb[k] += row * u[k];
+        }
+    }
+    let inv = ata.try_inverse().unwrap();
+    let mut g = Matrix3::zeros();
+    for k in 0..3 {
+        let sol = inv * atb[k];
+        for j in 0..3 {
+            g[(k, j)] = sol[j];
+        }
+    }
+    (g + g.transpose()) * 0.5
 }
