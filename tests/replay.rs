@@ -504,6 +504,34 @@ fn a_bag_from_before_applied_force_object_replays_on_the_first_object() {
         messages(&none, &["/mesh"]) != ma,
         "the old bag's forces changed nothing"
     );
+    // In a scene of named objects, the old bag's force acts on the first object: the same as
+    // naming it.
+    let two = Params::defaults()
+        .with_file(Path::new("config/two_objects_demo.yaml"), "ductile")
+        .unwrap();
+    let mut f = push(1, 0.5, 100_000_000);
+    f.vertex = 10;
+    let old_named = dir.join("old_named");
+    v1_forces_bag(&old_named, &[(0, v1(f.clone()))]);
+    let bag = read_inputs(&old_named).unwrap();
+    let (a, b) = (dir.join("named_a"), dir.join("named_b"));
+    let s = replay(&bag, &two, None, &a, Pace::Fast, |_, _| {}).unwrap();
+    assert_eq!((s.forces, s.rejected), (1, 0));
+    f.object = "soft".into();
+    replay(
+        &forces_bag(vec![(0, f)], bag.end_time),
+        &two,
+        None,
+        &b,
+        Pace::Fast,
+        |_, _| {},
+    )
+    .unwrap();
+    let outputs = ["/mesh", "/contacts"];
+    assert!(
+        messages(&a, &outputs) == messages(&b, &outputs),
+        "not the same as a force on `soft`"
+    );
     std::fs::remove_dir_all(dir).ok();
 }
 
@@ -543,8 +571,10 @@ fn a_scene_of_named_objects_replays_on_its_topics() {
     let outputs = ["/mesh", "/contacts", "/stress_markers"];
     assert!(messages(&a, &outputs) == messages(&b, &outputs), "replays differ");
     // Each object's mesh is its own (150 vertices each). Against the same scene unpushed, `firm`
-    // moved and `soft` did not: they are 4 cm apart, so `soft` differs only by the one linear
-    // solve's tolerance (relative residual 1e-6 of each step's increment, far below 1 µm).
+    // moved and `soft` did not: they are 4 cm apart, so `soft` differs only by the solves'
+    // tolerance. Each solve is exact to 1e-6 of its whole right-hand side, so a step's error in
+    // soft's velocity is at most 1e-6 of the largest change, firm's; summed over the steps that
+    // is at most 1e-6 of firm's path (some 7 cm): under 0.1 µm, and 1 µm is the bound.
     let c = dir.join("unpushed");
     replay(&forces_bag(vec![], 300_000_000), &p, None, &c, Pace::Fast, |_, _| {}).unwrap();
     let moved = |topic: &str| {

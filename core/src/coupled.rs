@@ -10,8 +10,9 @@
 //! Here the rows touched by such couplings (`S`: both sides of every contact) take one block of
 //! their own: `z_S = A_SS⁻¹·r_S`, with `A_SS` the principal submatrix of the step's operator
 //! `a·M + b·(K + E)` on `S` (mass, element blocks between rows of `S`, and the coupling blocks
-//! `E`), factorised by sparse Cholesky each step (the ordering and symbolic factorisation are kept while
-//! the coupled rows and their blocks stay the same, as they do for objects at rest on each other). The other rows keep their 3×3 blocks. The
+//! `E`), factorised by sparse Cholesky (the ordering and symbolic factorisation are kept while the coupled
+//! rows and their blocks stay the same, and the factor itself while the rows do and CG does not
+//! slow down: see [`CoupledRows::update`]). The other rows keep their 3×3 blocks. The
 //! preconditioner stays symmetric positive definite (a principal submatrix of an SPD matrix is
 //! SPD). `S` is a layer of surface vertices, so its factor is cheap next to the step.
 
@@ -40,7 +41,7 @@ pub struct CoupledRows {
     last_iterations: usize,
 }
 
-/// Steps a factor is kept at most.
+/// Solves a factor is kept for at most.
 const MAX_AGE: usize = 20;
 
 impl CoupledRows {
@@ -48,18 +49,21 @@ impl CoupledRows {
     /// when nothing is coupled, or if the block did not factorise, which an SPD operator never
     /// does: block-Jacobi then stands alone).
     ///
-    /// The factor of an earlier step is kept while it is younger than [`MAX_AGE`] solves and
-    /// the last solve took at most 1.5× (+2) the iterations of the first solve with it: contact
-    /// at rest changes the block little from step to step, and any SPD block is a valid
-    /// preconditioner (the rows it holds may have changed: those it misses keep their 3×3
-    /// blocks), so only the iteration count can suffer, and that brings a new factor.
+    /// The factor of an earlier step is kept while the coupled rows are the same, it is younger
+    /// than [`MAX_AGE`] solves and the last solve took at most 1.5× (+2) the iterations of the
+    /// first solve with it: contact at rest changes the block little from step to step, and any
+    /// SPD block is a valid preconditioner, so only the iteration count can suffer, and that
+    /// brings a new factor.
     pub fn update(&mut self, op: &ShiftedOperator) -> bool {
         if op.extra.is_empty() {
             self.factor = None;
             return false;
         }
+        let mut rows: Vec<u32> = op.extra.iter().flat_map(|e| [e.row, e.col]).collect();
+        rows.sort_unstable();
+        rows.dedup();
         if self.factor.is_some()
-            && self.rows.last().is_some_and(|&r| (r as usize) < op.k.num_rows())
+            && rows == self.rows
             && self.age < MAX_AGE
             && self.baseline.is_none_or(|b| self.last_iterations <= b + b / 2 + 2)
         {
@@ -69,9 +73,6 @@ impl CoupledRows {
         self.age = 0;
         self.baseline = None;
         crate::par::sequential_faer();
-        let mut rows: Vec<u32> = op.extra.iter().flat_map(|e| [e.row, e.col]).collect();
-        rows.sort_unstable();
-        rows.dedup();
         let local = |g: u32| rows.binary_search(&g).ok().map(|l| l as u32);
         // Lower blocks (r, c), r ≥ c: the element blocks between coupled rows (K symmetric:
         // block (r, c) is the transpose of row c's block at column r), the mass, and the

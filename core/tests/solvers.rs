@@ -289,6 +289,7 @@ fn coupled_rows_cut_the_iterations_of_stiff_springs_outside_the_pattern() {
         }
     }
     let reference = dense
+        .clone()
         .cholesky()
         .expect("SPD")
         .solve(&nalgebra::DVector::from_column_slice(&b));
@@ -318,6 +319,27 @@ fn coupled_rows_cut_the_iterations_of_stiff_springs_outside_the_pattern() {
         );
         out.iterations
     };
+    // The joint solve itself: on the coupled rows, z = A_SS⁻¹·r_S exactly (the element blocks
+    // between neighbouring coupled rows are not symmetric one by one, so their orientation
+    // counts), and the other rows keep what block-Jacobi put there.
+    let mut ws = CgWorkspace::default();
+    op.prepare(&mut ws);
+    let rows: Vec<usize> = (0..40).chain(90..130).collect();
+    let r: Vec<f64> = (0..b.len()).map(|i| ((i as f64) * 1.3).sin()).collect();
+    let mut z = vec![7.0; b.len()];
+    ws.coupled.apply(&r, &mut z);
+    let ns = 3 * rows.len();
+    let dof = |k: usize| 3 * rows[k / 3] + k % 3;
+    let a_ss = nalgebra::DMatrix::from_fn(ns, ns, |i, j| dense[(dof(i), dof(j))]);
+    let r_s = nalgebra::DVector::from_fn(ns, |i, _| r[dof(i)]);
+    let want = a_ss.cholesky().expect("SPD").solve(&r_s);
+    let got = nalgebra::DVector::from_fn(ns, |i, _| z[dof(i)]);
+    assert!(
+        (&got - &want).norm() <= 1e-10 * want.norm(),
+        "{:e}",
+        (&got - &want).norm() / want.norm()
+    );
+    assert_eq!(z[3 * 50], 7.0, "a row outside the coupled ones is left alone");
     let (plain, joint) = (solve(false), solve(true));
     eprintln!("block-Jacobi {plain} iterations, with the coupled rows solved together {joint}");
     assert!(2 * joint <= plain, "{joint} vs {plain} iterations");

@@ -519,7 +519,10 @@ impl Simulation {
     pub fn step_count(&self) -> u64 {
         self.state.steps
     }
-    /// The stiffness assembled by the last step or [`Simulation::assemble_stiffness`].
+    /// The stiffness assembled by the last step or [`Simulation::assemble_stiffness`]. After a
+    /// step of a scene whose objects have their own damping, each tet's part is scaled by its
+    /// damping (see the implicit and explicit steps); [`Simulation::assemble_stiffness`] gives
+    /// the plain one.
     pub fn stiffness(&self) -> &BlockCsr {
         &self.k
     }
