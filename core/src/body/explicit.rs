@@ -49,13 +49,15 @@ impl Simulation {
         // Objects of their own damping: α per vertex, and β per tet folded into K (so that K·v
         // is Σ_t β_t·K_t·v and takes the factor 1).
         let by_object = self.damping_by_object();
-        let (beta, scale) = match &by_object {
-            Some((_, beta_t)) if beta_t.iter().any(|&b| b > 0.0) => (1.0, beta_t.clone()),
-            Some(_) => (0.0, Vec::new()),
-            None => (beta, Vec::new()),
+        let beta = match by_object {
+            true if self.ws.damp_beta.iter().any(|&b| b > 0.0) => 1.0,
+            true => 0.0,
+            false => beta,
         };
         if beta > 0.0 {
-            self.refill(Tangent::Warped, false, &scale);
+            let scale = std::mem::take(&mut self.ws.damp_beta);
+            self.refill(Tangent::Warped, false, if by_object { &scale } else { &[] });
+            self.ws.damp_beta = scale;
             // Stiffness damping acts through the elastic K alone (the springs damp themselves
             // below): no spring blocks from an earlier implicit step.
             self.ws.extra.clear();
@@ -91,7 +93,7 @@ impl Simulation {
             } else {
                 Vector3::zeros()
             };
-            let alpha = by_object.as_ref().map_or(alpha, |(a, _)| a[i]);
+            let alpha = if by_object { ws.damp_alpha[i] } else { alpha };
             let acc = (fload - ws.forces[i] - damp) / m - s.v[i] * alpha;
             s.v[i] += acc * h;
             s.x[i] += s.v[i] * h;

@@ -47,19 +47,20 @@ impl Simulation {
         // b_k·K is Σ_t (h·β_t + h²)·K_t in the operator and in K·v, and α per vertex joins the
         // mass term as (1 + h·α_i)·m_i (with a_m = 1).
         let by_object = self.damping_by_object();
-        let scale: Vec<f64> = match &by_object {
-            Some((_, beta_t)) => beta_t.iter().map(|b| (h * b + h * h) / b_k).collect(),
-            None => Vec::new(),
-        };
-        self.refill(Tangent::Warped, single, &scale);
-        if let Some((alpha_v, _)) = &by_object {
-            let body = &self.body;
-            self.ws.damped_mass.clear();
-            self.ws.damped_mass.extend(
+        let mut scale = std::mem::take(&mut self.ws.damp_beta);
+        if by_object {
+            scale.iter_mut().for_each(|b| *b = (h * *b + h * h) / b_k);
+        }
+        self.refill(Tangent::Warped, single, if by_object { &scale } else { &[] });
+        self.ws.damp_beta = scale;
+        if by_object {
+            let (body, ws) = (&self.body, &mut self.ws);
+            ws.damped_mass.clear();
+            ws.damped_mass.extend(
                 body.dofs
                     .vertex_of
                     .iter()
-                    .map(|&v| (1.0 + h * alpha_v[v as usize]) * body.mass[v as usize]),
+                    .map(|&v| (1.0 + h * ws.damp_alpha[v as usize]) * body.mass[v as usize]),
             );
             a_m = 1.0;
         }
@@ -105,7 +106,7 @@ impl Simulation {
                 let i = vi as usize;
                 let m = body.mass[i];
                 let fe = external_force(ext, i);
-                let alpha = by_object.as_ref().map_or(alpha, |(a, _)| a[i]);
+                let alpha = if by_object { ws.damp_alpha[i] } else { alpha };
                 rhs[r] = (fe + g * m - ws.forces[i] - vel[r] * (alpha * m) - kv[r] * (beta + h)) * h;
             }
             for s in springs {
@@ -132,17 +133,13 @@ impl Simulation {
             *p = last;
         }
         let damped_mass = std::mem::take(&mut self.ws.damped_mass);
-        let min_mass = if by_object.is_some() {
+        let min_mass = if by_object {
             damped_mass.iter().copied().fold(f64::INFINITY, f64::min)
         } else {
             a_m * self.body.min_free_mass
         };
-        self.prepare_coarse(by_object.is_some().then_some(&damped_mass[..]), a_m, b_k);
-        let mass = if by_object.is_some() {
-            &damped_mass
-        } else {
-            &self.body.mass_free
-        };
+        self.prepare_coarse(by_object.then_some(&damped_mass[..]), a_m, b_k);
+        let mass = if by_object { &damped_mass } else { &self.body.mass_free };
         let extra = std::mem::take(&mut self.ws.extra);
         let op = ShiftedOperator {
             k: &self.k,

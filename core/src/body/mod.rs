@@ -188,6 +188,10 @@ struct Workspace {
     /// The implicit step's mass term `(1 + h·α_i)·m_i` per free row, when the objects' damping
     /// differs.
     damped_mass: Vec<f64>,
+    /// Per-object damping of the step: `α` per vertex, `β` per tet (or the tet's stiffness
+    /// scale made from it).
+    damp_alpha: Vec<f64>,
+    damp_beta: Vec<f64>,
     backup_x: Vec<Vector3<f64>>,
     backup_v: Vec<Vector3<f64>>,
     /// Plastic strains at the start of the step (restored when the step is refused).
@@ -443,19 +447,21 @@ impl Simulation {
         &self.objects
     }
 
-    /// The damping of each object, when some object's differs from the scene's: `α` [1/s] per
-    /// vertex and `β` [s] per tet.
-    pub(super) fn damping_by_object(&self) -> Option<(Vec<f64>, Vec<f64>)> {
+    /// When some object's damping differs from the scene's, puts each vertex's `α` [1/s] in
+    /// `ws.damp_alpha` and each tet's `β` [s] in `ws.damp_beta` (buffers kept between steps) and
+    /// returns true.
+    pub(super) fn damping_by_object(&mut self) -> bool {
         let scene = self.params.damping;
         if self.objects.iter().all(|o| o.damping == scene) {
-            return None;
+            return false;
         }
-        let by = self.by_object();
-        let alpha = (0..self.state.x.len()).map(|v| by.vertex(v).damping.mass).collect();
-        let beta = (0..self.body.mesh.num_tets())
-            .map(|t| by.tet(t).damping.stiffness)
-            .collect();
-        Some((alpha, beta))
+        let by = ByObject::new(&self.params, &self.objects, &self.tet_object, &self.body.object);
+        let (nv, nt) = (self.state.x.len(), self.body.mesh.num_tets());
+        self.ws.damp_alpha.clear();
+        self.ws.damp_alpha.extend((0..nv).map(|v| by.vertex(v).damping.mass));
+        self.ws.damp_beta.clear();
+        self.ws.damp_beta.extend((0..nt).map(|t| by.tet(t).damping.stiffness));
+        true
     }
 
     pub(crate) fn by_object(&self) -> ByObject<'_> {
