@@ -1,11 +1,11 @@
 # ductile — fracture demo: a notched bar on two supports, pushed down in the middle until it
 # cracks from the notch across into two pieces, which fall onto the table and come to rest.
-# The bar (0.205 x 0.02 x 0.03 m, 123 g, data/meshes/notched_bar.msh) has a 5 x 10 mm notch
-# across the middle of its bottom face; it lies on two 1 cm wide supports 18 cm apart, 5 cm
-# above the table. Push its top in the middle (15 N for 0.1 s):
+# The bar (0.21 x 0.02 x 0.03 m, 126 g, data/meshes/notched_bar.msh) has a sharp notch, a slit
+# 10 mm deep, across the middle of its bottom face; it lies on two 1 cm wide supports 18 cm apart, 5 cm
+# above the table. Push its top in the middle (10 N for 0.1 s):
 #   cargo run --release -- --ros-args --params-file config/fracture_demo.yaml
 #   ros2 topic pub --once /ductile/applied_force ductile_msgs/msg/AppliedForce \
-#     "{id: 1, vertex: -1, point: {x: 0.1025, y: 0.0, z: 0.08}, radius: 0.012, force: {z: -15.0}, duration: {sec: 0, nanosec: 100000000}}"
+#     "{id: 1, vertex: -1, point: {x: 0.105, y: 0.0, z: 0.08}, radius: 0.012, force: {z: -10.0}, duration: {sec: 0, nanosec: 100000000}}"
 #   ros2 topic echo /ductile/fracture     # one FractureEvent per split (transient local)
 # ~/reset restores the unbroken bar on its supports.
 ductile:
@@ -34,9 +34,9 @@ ductile:
       names: [table, left_support, right_support]
       shapes: [box, box, box]
       dimensions: [0.4, 0.3, 0.02, 0.01, 0.06, 0.05, 0.01, 0.06, 0.05] # [m]
-      poses: [0.1025, 0.0, -0.01, 0.0, 0.0, 0.0, 1.0,
-              0.0125, 0.0, 0.025, 0.0, 0.0, 0.0, 1.0,
-              0.1925, 0.0, 0.025, 0.0, 0.0, 0.0, 1.0] # table top z = 0; supports' tops z = 0.05
+      poses: [0.105, 0.0, -0.01, 0.0, 0.0, 0.0, 1.0,
+              0.015, 0.0, 0.025, 0.0, 0.0, 0.0, 1.0,
+              0.195, 0.0, 0.025, 0.0, 0.0, 0.0, 1.0] # table top z = 0; supports' tops z = 0.05
       friction: [0.5, 0.5, 0.5]
     markers:
       stress_max: 2.0e5             # [Pa] fixed colour scale up to twice the toughness

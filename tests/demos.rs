@@ -1,8 +1,9 @@
 //! The demo scenes of config/ do what their comments and the README say.
 mod common;
 
-/// The crack surface of a body broken in two: the boundary triangles of piece `a` that
-/// coincide in the rest shape with boundary triangles of piece `b` (where the two were joined).
+/// The crack surface of a body broken in two: the boundary triangles of piece `a` above
+/// `above` (rest z) that coincide in the rest shape with boundary triangles of piece `b`
+/// (where the two were joined).
 /// Returns the normal of the plane fitted to it (least squares through the triangles'
 /// centroids, weighted by area, rest frame), its mean x and its area [m²].
 fn crack_surface(
@@ -10,6 +11,7 @@ fn crack_surface(
     pieces: &ductile_core::Pieces,
     a: u32,
     b: u32,
+    above: f64,
 ) -> (nalgebra::Vector3<f64>, f64, f64) {
     use nalgebra::{Matrix3, Vector3};
     let rest = sim.mesh().vertices();
@@ -23,7 +25,7 @@ fn crack_surface(
     let crack: Vec<(Vector3<f64>, f64)> = sim
         .surface()
         .iter()
-        .filter(|t| of(t) == a && on_b.contains(&key(t)))
+        .filter(|t| of(t) == a && centroid(t).z > above && on_b.contains(&key(t)))
         .map(|t| {
             (
                 centroid(t),
@@ -51,11 +53,11 @@ fn crack_surface(
 /// session gives the same cracks.
 #[test]
 fn the_notched_bar_cracks_across_into_two_pieces_that_come_to_rest() {
-    // Settle on the supports for 0.1 s, push the top in the middle (15 N for 0.1 s), and run
+    // Settle on the supports for 0.1 s, push the top in the middle (10 N for 0.1 s), and run
     // for `steps` steps in all.
     let run = |steps: usize| {
         let mut s = common::scene_session("config/fracture_demo.yaml");
-        let push = ductile::msgs::AppliedForce::new(1, -1, [0.1025, 0.0, 0.08], 0.012, [0.0, 0.0, -15.0], 0.1);
+        let push = ductile::msgs::AppliedForce::new(1, -1, [0.105, 0.0, 0.08], 0.012, [0.0, 0.0, -10.0], 0.1);
         let mut events = Vec::new();
         for i in 0..steps {
             if i == 100 {
@@ -90,20 +92,19 @@ fn the_notched_bar_cracks_across_into_two_pieces_that_come_to_rest() {
         "{:?}",
         pieces.volume
     );
-    // The crack runs from the notch across the bar: its surface is within 10° of the notch's
-    // plane (x = const), lies at the notch, and spans the 2 × 2 cm ligament above it.
-    let (normal, at, area) = crack_surface(sim, &pieces, 0, 1);
+    // The crack runs from the notch's tip across the bar: its surface above the slit (which
+    // the two sides face from the start, up to z = 0.06 m) is within 10° of the notch's plane
+    // (x = 0.105 m), lies at it, and spans the 2 × 2 cm ligament above it.
+    let (normal, at, area) = crack_surface(sim, &pieces, 0, 1, 0.06 + 1e-6);
     let angle = normal.x.abs().min(1.0).acos().to_degrees();
     println!("crack surface {area:.3e} m² at x = {at:.4} m, plane normal {angle:.1}° off x");
-    // A crack that follows the faces of 5 mm cells up a 3 cm bar, starting at one of the
-    // notch's corners, can lean by a cell over its height (atan(5/30) = 9.5°) and a cell more
-    // where it meets the pushed face: 20° (the fitted plane measured 14.8°).
+    // A crack along the cube faces of the notch's plane is at 0°; one that strays one 5 mm cell
+    // aside over the 2 cm ligament leans by atan(5/20) = 14°. 10° is the bound.
     assert!(
-        angle < 20.0,
+        angle < 10.0,
         "crack normal {normal:?} is {angle:.1}° off the notch plane"
     );
-    // The notch spans x = 0.100–0.105 m; the crack starts at its root and runs up the ligament.
-    assert!((at - 0.1025).abs() < 0.01, "crack at x = {at}");
+    assert!((at - 0.105).abs() < 0.0025, "crack at x = {at}");
     assert!(area > 0.9 * 0.02 * 0.02, "crack area {area}");
     // At rest 0.9 s after the push: every vertex slower than 1 cm/s.
     assert!(speed < 0.01, "still moving at {speed} m/s");

@@ -205,9 +205,9 @@ impl ObjectParams {
     }
 }
 
-/// Brittle fracture: a vertex whose largest principal stress (of the elastic strain, averaged
-/// over the tets around it by volume) exceeds `toughness` is split along the plane normal to
-/// that direction.
+/// Brittle fracture: a vertex whose largest principal stress (of the tensile part of the
+/// elastic strain's stress, averaged over the tets around it by volume) exceeds `toughness` is
+/// split along the plane normal to that direction.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Fracture {
     pub enabled: bool,

@@ -54,15 +54,8 @@ fn loads_every_bundled_gmsh_mesh() {
     let r = 0.02;
     let cases: [(&str, usize, usize, i64, f64, f64); 6] = [
         ("clamped_bar.msh", 374, 980, 2, 0.2 * 0.02 * 0.02, 1e-12),
-        // The bar less its 5 × 20 × 10 mm notch.
-        (
-            "notched_bar.msh",
-            1470,
-            5856,
-            2,
-            0.205 * 0.02 * 0.03 - 0.005 * 0.02 * 0.01,
-            1e-12,
-        ),
+        // The whole bar: its notch is a slit, its sides' vertices doubled below the tip.
+        ("notched_bar.msh", 1515, 6048, 2, 0.21 * 0.02 * 0.03, 1e-12),
         ("bar_msh22.msh", 739, 2395, 2, 0.2 * 0.02 * 0.02, 1e-12),
         ("cylinder.msh", 409, 1423, 2, std::f64::consts::PI * r * r * 0.1, 0.03),
         (

@@ -364,14 +364,14 @@ pub static PARAMS: &[ParamSpec] = &[
         "fracture.enabled",
         Bool(false),
         Simulation,
-        "brittle fracture: a vertex whose largest principal stress, averaged over its tets, exceeds the toughness is split",
+        "brittle fracture: a vertex whose largest principal tensile stress, averaged over its tets, exceeds the toughness is split",
     )
     .runtime(),
     p(
         "fracture.toughness",
         Double(1.0e4),
         Simulation,
-        "largest principal stress, averaged over the tets around a vertex, the body bears before it cracks there",
+        "largest principal tensile stress, averaged over the tets around a vertex, the body bears before it cracks there",
     )
     .unit("Pa")
     .range(1e-3, 1e13)

@@ -61,10 +61,12 @@ pub struct Split {
 
 impl Simulation {
     /// Brittle fracture after a step. The criterion reads the stress field, not single tets:
-    /// at each free vertex the stress of the elastic strain is averaged over the tets around
-    /// it, weighted by their rest volumes, and a vertex whose averaged largest principal stress
-    /// exceeds `fracture.toughness` is split along the plane through it normal to that principal
-    /// direction. Vertices go highest first (ties by index), up to `max_splits_per_step`, a
+    /// at each free vertex the tensile part of the stress of the elastic strain (its positive
+    /// eigenvalues with their directions) is averaged over the tets around it, weighted by their
+    /// rest volumes, and a vertex whose averaged largest principal stress exceeds
+    /// `fracture.toughness` is split along the plane through it normal to that principal
+    /// direction. Tension beside compression does not cancel in the mean: the vertex at the
+    /// neutral axis of a bent ligament still sees the tension below it. Vertices go highest first (ties by index), up to `max_splits_per_step`, a
     /// vertex next to one split this step waiting for the next; then pieces touching at a
     /// vertex or edge are separated. Averaging over a vertex's neighbourhood picks where the
     /// field is high over a region (a notch, a crack's tip) rather than a single tet under a
@@ -81,49 +83,86 @@ impl Simulation {
         let nv = self.body.mesh.num_vertices();
         let by_object = self.by_object();
         let rot = &self.ws.rot;
-        // World-frame stress of each tet.
-        let world: Vec<Matrix3<f64>> = (0..nt)
+        // World-frame stress of each tet, and a bound on the largest eigenvalue of its
+        // tensile part: the largest eigenvalue of a symmetric 3×3 is at most its mean plus
+        // sqrt(2/3)·‖deviator‖_F (equality when the other two are equal, as in tension).
+        let world: Vec<(Matrix3<f64>, f64)> = (0..nt)
             .into_par_iter()
             .with_min_len(crate::par::min_len(nt, 256))
             .map(|t| {
                 let (_, sigma, s) = self.tet_local_strain_stress(t, rot);
-                s.r * sigma * s.r.transpose()
+                let w = s.r * sigma * s.r.transpose();
+                let mean = w.trace() / 3.0;
+                let upper = mean + (2.0f64 / 3.0).sqrt() * (w - Matrix3::identity() * mean).norm();
+                (w, upper.max(0.0))
             })
             .collect();
         let (body, fixed) = (&self.body, &self.body.fixed);
-        let averaged = |v: usize| -> Matrix3<f64> {
+        // The volume-weighted mean over the tets around `v` of `of(tet)`.
+        let around = |v: usize, of: &dyn Fn(usize) -> f64| -> f64 {
+            let (mut sum, mut vol) = (0.0, 0.0);
+            for &(t, _) in body.inc.of(v) {
+                let w = body.rest[t as usize].volume;
+                sum += of(t as usize) * w;
+                vol += w;
+            }
+            if vol > 0.0 { sum / vol } else { 0.0 }
+        };
+        // The largest eigenvalue of the mean of the tets' tensile parts is at most the mean of
+        // their largest eigenvalues, hence of the tets' bounds: only the vertices past it are
+        // solved exactly, and the tensile parts of their tets only.
+        let may_crack = |v: usize| -> bool {
+            let object = by_object.vertex(v);
+            !fixed[v] && object.fracture && around(v, &|t| world[t].1) > object.toughness
+        };
+        let passed: Vec<usize> = (0..nv)
+            .into_par_iter()
+            .with_min_len(crate::par::min_len(nv, 256))
+            .filter(|&v| may_crack(v))
+            .collect();
+        if passed.is_empty() {
+            return Ok(Vec::new());
+        }
+        // The tensile part of a tet's stress, Σ max(λ_i, 0) v_i v_iᵀ: what pulls the material
+        // apart, without the compression beside it that would cancel it in a mean (at the
+        // neutral axis of a bent ligament, tension below and compression above), for the tets
+        // around the vertices that passed.
+        let mut near: Vec<u32> = passed
+            .iter()
+            .flat_map(|&v| body.inc.of(v).iter().map(|&(t, _)| t))
+            .collect();
+        near.sort_unstable();
+        near.dedup();
+        let tensile: std::collections::HashMap<u32, Matrix3<f64>> = near
+            .par_iter()
+            .map(|&t| {
+                let (w, upper) = world[t as usize];
+                let mut plus = Matrix3::zeros();
+                if upper > 0.0 {
+                    let eig = nalgebra::SymmetricEigen::new(w);
+                    for i in 0..3 {
+                        if eig.eigenvalues[i] > 0.0 {
+                            let e = eig.eigenvectors.column(i);
+                            plus += e * e.transpose() * eig.eigenvalues[i];
+                        }
+                    }
+                }
+                (t, plus)
+            })
+            .collect();
+        let candidate = |v: usize| -> Option<(f64, usize, Vector3<f64>)> {
             let (mut sum, mut vol) = (Matrix3::zeros(), 0.0);
             for &(t, _) in body.inc.of(v) {
                 let w = body.rest[t as usize].volume;
-                sum += world[t as usize] * w;
+                sum += tensile[&t] * w;
                 vol += w;
             }
-            if vol > 0.0 { sum / vol } else { Matrix3::zeros() }
-        };
-        // Bound: the largest eigenvalue of a symmetric 3×3 is at most its mean plus
-        // sqrt(2/3)·‖deviator‖_F (equality when the other two are equal, as in tension); only
-        // the vertices past it are solved exactly.
-        let candidate = |v: usize| -> Option<(f64, usize, Vector3<f64>)> {
-            let object = by_object.vertex(v);
-            if fixed[v] || !object.fracture {
-                return None;
-            }
-            let toughness = object.toughness;
-            let sigma = averaged(v);
-            let mean = sigma.trace() / 3.0;
-            if mean + (2.0f64 / 3.0).sqrt() * (sigma - Matrix3::identity() * mean).norm() <= toughness {
-                return None;
-            }
-            let eig = nalgebra::SymmetricEigen::new(sigma);
+            let eig = nalgebra::SymmetricEigen::new(sum / vol);
             let i = eig.eigenvalues.imax();
             let s1 = eig.eigenvalues[i];
-            (s1 > toughness).then(|| (s1, v, eig.eigenvectors.column(i).into_owned()))
+            (s1 > by_object.vertex(v).toughness).then(|| (s1, v, eig.eigenvectors.column(i).into_owned()))
         };
-        let mut candidates: Vec<(f64, usize, Vector3<f64>)> = (0..nv)
-            .into_par_iter()
-            .with_min_len(crate::par::min_len(nv, 256))
-            .filter_map(candidate)
-            .collect();
+        let mut candidates: Vec<(f64, usize, Vector3<f64>)> = passed.into_par_iter().filter_map(candidate).collect();
         if candidates.is_empty() {
             return Ok(Vec::new());
         }
@@ -148,7 +187,7 @@ impl Simulation {
                 .iter()
                 .map(|&(t, _)| t as usize)
                 .max_by(|&a, &b| {
-                    let (sa, sb) = ((n.transpose() * world[a] * n)[0], (n.transpose() * world[b] * n)[0]);
+                    let (sa, sb) = ((n.transpose() * world[a].0 * n)[0], (n.transpose() * world[b].0 * n)[0]);
                     sa.total_cmp(&sb).then(b.cmp(&a))
                 })
                 .unwrap_or(0);
