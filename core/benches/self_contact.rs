@@ -1,10 +1,10 @@
 //! The cost of contact between objects: two 4,800-tet blocks (0.1 × 0.1 × 0.08 m, 10×10×8
 //! cells) on a table, one resting on the other, against the same two side by side, apart
 //! (target: pressed together at most 1.3× apart). The steps are timed alternately, so the
-//! machine's drift falls on both alike. Two stacks:
-//! - the upper block's grid exactly above the lower one's, timed after 0.3 s of settling;
-//! - the upper block shifted by about a third of a cell in x and y (no vertex above a vertex),
-//!   timed at rest, after 3 s.
+//! machine's drift falls on both alike. Two stacks, each timed at rest, after 3 s:
+//! - the upper block's grid exactly above the lower one's (each vertex on a vertex: the points
+//!   that go in lie on the edges between the tets below them);
+//! - the upper block shifted by about a third of a cell in x and y (no vertex above a vertex).
 //!
 //! `cargo bench -p ductile-core --bench self_contact` (medians, with the spread p10–p90).
 
@@ -52,7 +52,7 @@ fn scene(stacked: bool, shift: [f64; 2], settle: usize) -> Simulation {
 fn main() {
     let mut first = true;
     for (what, shift, settle) in [
-        ("grids aligned, after 0.3 s", [0.0, 0.0], 300),
+        ("grids aligned, at rest after 3 s", [0.0, 0.0], 3000),
         (
             "upper block shifted by (3.1, 1.7) mm, at rest after 3 s",
             [0.0031, 0.0017],

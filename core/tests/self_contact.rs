@@ -83,9 +83,11 @@ fn stacked_blocks_carry_each_others_weight() {
     let k = sim.params().contact.stiffness;
     println!("mean depth W/(N·k) = {:.3e} m", w / (points as f64 * k));
     assert!(pen < w / k, "penetration {pen} ≥ W/k = {}", w / k);
-    // No vertex of the upper block is inside the lower block deeper than W/k below the lower
-    // block's highest point (the vertices of its bottom edges may hang beside the lower block's
-    // bulged top edges: those are outside it, and not checked).
+    // No vertex of the upper block is inside the lower block (or on its tets' faces, within
+    // round-off: the grids are aligned, so a vertex that went in straight down lies on the
+    // edges between the tets below it) deeper than W/k below the lower block's highest point
+    // (the vertices of its bottom edges may hang beside the lower block's bulged top edges:
+    // those are outside it, and not checked).
     let objects = sim.vertex_objects();
     let x = sim.positions();
     let top = (0..objects.len())
@@ -112,7 +114,7 @@ fn stacked_blocks_carry_each_others_weight() {
             vol(&c[0], &c[1], &c[2], p),
         ]
         .iter()
-        .all(|v| v / whole > 0.0)
+        .all(|v| v / whole >= -1e-9)
     };
     for v in (0..objects.len()).filter(|&v| objects[v] == 1) {
         if lower_tets.iter().any(|t| inside(&x[v], t)) {
@@ -123,6 +125,65 @@ fn stacked_blocks_carry_each_others_weight() {
             );
         }
     }
+}
+
+/// Two blocks of 8 × 8 × 4 cells (0.1 × 0.1 × 0.05 m) stacked with their grids aligned, the
+/// upper one dropped from 0.5 mm: each vertex of the upper block's bottom lands on a vertex of
+/// the lower block's top, and each one that goes in lies on the edges between the tets below it.
+#[test]
+fn a_stack_with_aligned_grids_pushes_out_every_point_that_went_in() {
+    let block =
+        |z: f64| TetMesh::generate_box(Vector3::new(-0.05, -0.05, z), Vector3::new(0.1, 0.1, 0.05), [8, 8, 4]).unwrap();
+    let (mesh, objects) = TetMesh::join(&[block(0.0), block(0.0505)]).unwrap();
+    let mut sim = Simulation::new(mesh, &[], settled_params()).unwrap();
+    sim.set_objects(&objects).unwrap();
+    sim.set_static_colliders(&[table()]).unwrap();
+    for _ in 0..1000 {
+        sim.step(&StepInput::default()).unwrap();
+    }
+    let pair = *sim
+        .pair_loads()
+        .iter()
+        .find(|l| (l.a, l.b) == (0, 1))
+        .expect("the blocks touch");
+    // How deep each upper vertex is in the lower block: the grids are aligned, so each vertex
+    // of the upper block's bottom was (at rest) on a vertex of the lower block's top; the depth
+    // is how far it is below that vertex now.
+    let objects = sim.vertex_objects();
+    let (x, rest) = (sim.positions(), sim.mesh().vertices());
+    let key = |v: usize| [rest[v].x, rest[v].y].map(|c| (c * 1e6).round() as i64);
+    let lower_top: std::collections::BTreeMap<[i64; 2], usize> = (0..objects.len())
+        .filter(|&v| objects[v] == 0 && (rest[v].z - 0.05).abs() < 1e-9)
+        .map(|v| (key(v), v))
+        .collect();
+    let (mut deepest, mut inside) = (0.0f64, 0);
+    for v in (0..objects.len()).filter(|&v| objects[v] == 1 && (rest[v].z - 0.0505).abs() < 1e-9) {
+        let depth = x[lower_top[&key(v)]].z - x[v].z;
+        if depth > 0.0 {
+            inside += 1;
+            deepest = deepest.max(depth);
+        }
+    }
+    let w = sim.masses().iter().sum::<f64>() / 2.0 * G;
+    println!(
+        "{inside} upper vertices below the lower ones they landed on, the deepest by {deepest:.3e} m; {} contact points, deepest {:.3e} m; they carry {:.5} N (upper weight {w:.5})",
+        pair.count, pair.max_penetration, -pair.force.z
+    );
+    // Every vertex that went in is caught and pushed out: none lies deeper than the deepest
+    // contact the step reported (its depth is measured to the triangle's plane, which the
+    // vertex below spans up to the tilt of the lower top: 10% covers it).
+    assert!(inside > 0, "no upper vertex went into the lower block");
+    assert!(
+        deepest <= 1.1 * pair.max_penetration,
+        "a vertex is {deepest} m in the lower block, the deepest contact {}",
+        pair.max_penetration
+    );
+    // At rest the contact carries the upper weight (1%, as for the stack above).
+    assert!(
+        (-pair.force.z - w).abs() < 0.01 * w,
+        "the lower block carries {}",
+        pair.force.z
+    );
 }
 
 #[test]

@@ -5,8 +5,9 @@
 //! (parry's BVH over the surface, refitted while the surface stays): `p` touches triangle `T`
 //! when it lies behind `T` (depth `δ = −n_T·(p − a) > 0`, `n_T` the outward unit normal), by less
 //! than [`DEPTH_WINDOW`] × `T`'s longest edge, its projection on `T`'s plane falls inside `T`,
-//! the surfaces face each other (`n_p·n_T < 0`, `n_p` the area-weighted vertex normal), and `T`
-//! holds neither `p` nor a vertex sharing a tet with `p` (its own neighbourhood). Of the
+//! the surfaces face each other (`n_p·n_T < 0`, `n_p` the area-weighted vertex normal), `p` is
+//! in the body there (in one of the tets around `T`'s vertices), and `T` holds neither `p` nor a
+//! vertex sharing a tet with `p` (its own neighbourhood). Of the
 //! triangles `p` touches, the nearest (smallest depth) acts: a penalty spring `k·δ` along `n_T`
 //! on the point `p − Σ wᵢ·tᵢ` (weights `[1, −w₀, −w₁, −w₂]`: the triangle's vertices take the
 //! reaction in proportion to the projection's barycentric weights, so momentum is conserved),
@@ -68,6 +69,8 @@ struct Touch {
 pub(crate) struct SelfContact {
     /// The surface and vertex count the tree and the neighbourhoods were built for.
     surface: Vec<[usize; 3]>,
+    /// The surface's triangles, each with its vertices ascending, sorted.
+    surface_sorted: Vec<[usize; 3]>,
     num_vertices: usize,
     bvh: Option<TriangleBvh>,
     /// Per vertex: the vertices sharing a tet with it, ascending (compressed rows).
@@ -142,19 +145,56 @@ impl SelfContact {
         self.ring = pairs.into_iter().map(|(_, b)| b).collect();
         (self.tets_ptr, self.tets_of) = crate::mesh::vertex_incidence(body.tets, nv);
         self.surface = body.surface.to_vec();
+        self.surface_sorted = body
+            .surface
+            .iter()
+            .map(|t| {
+                let mut t = *t;
+                t.sort_unstable();
+                t
+            })
+            .collect();
+        self.surface_sorted.sort_unstable();
         self.num_vertices = nv;
         self.bvh = Some(TriangleBvh::new(body.surface.iter().map(|t| t.map(|i| body.x[i]))));
     }
 
-    /// Whether `xp` is strictly inside the tet whose face triangle `tri` is: the point has
-    /// gone into the body through that triangle, not merely behind its plane beyond a fold or a
-    /// jagged edge, nor onto another face of the tet (where two pieces' faces coincide).
+    /// Whether `xp` is inside one of the tets around the vertices of triangle `tri`: the point
+    /// has gone into the body there, not merely behind the triangle's plane beyond a fold or a
+    /// jagged edge. Inside means strictly inside across a tet's faces on the surface (not onto
+    /// a face where two pieces' faces coincide) and inside or on its other faces, which it
+    /// shares with another tet: a point that went in straight under a vertex of a grid lies on
+    /// the edges between the tets there, and may be in a tet that holds no surface triangle.
     fn under(&self, xp: &Vector3<f64>, tri: &[usize; 3], body: &BodyView) -> bool {
-        self.tets_of[self.tets_ptr[tri[0]]..self.tets_ptr[tri[0] + 1]]
-            .iter()
-            .map(|&(t, _)| &body.tets[t as usize])
-            .find(|tet| tri.iter().all(|v| tet.contains(v)))
-            .is_some_and(|tet| inside(xp, &tet.map(|i| body.x[i])))
+        tri.iter().any(|&v| {
+            self.tets_of[self.tets_ptr[v]..self.tets_ptr[v + 1]]
+                .iter()
+                .any(|&(t, _)| {
+                    let tet = &body.tets[t as usize];
+                    let Some(w) = tet_weights(xp, &tet.map(|i| body.x[i])) else {
+                        return false;
+                    };
+                    (0..4).all(|i| {
+                        if w[i] > EDGE_TOLERANCE {
+                            return true;
+                        }
+                        if w[i] < -EDGE_TOLERANCE {
+                            return false;
+                        }
+                        // On the face opposite corner `i`: inside only if another tet is beyond it.
+                        let mut face = [0; 3];
+                        let mut k = 0;
+                        for (j, &u) in tet.iter().enumerate() {
+                            if j != i {
+                                face[k] = u;
+                                k += 1;
+                            }
+                        }
+                        face.sort_unstable();
+                        self.surface_sorted.binary_search(&face).is_err()
+                    })
+                })
+        })
     }
 
     fn near(&self, p: usize, q: usize) -> bool {
@@ -306,15 +346,14 @@ impl SelfContact {
     }
 }
 
-/// Whether `p` is strictly inside the tet with corners `c` (each barycentric weight above
-/// [`EDGE_TOLERANCE`]).
-fn inside(p: &Vector3<f64>, c: &[Vector3<f64>; 4]) -> bool {
+/// The barycentric weights of `p` in the tet with corners `c`, if it is not flat.
+fn tet_weights(p: &Vector3<f64>, c: &[Vector3<f64>; 4]) -> Option<[f64; 4]> {
     let vol = |a: &Vector3<f64>, b: &Vector3<f64>, cc: &Vector3<f64>, d: &Vector3<f64>| {
         (b - a).cross(&(cc - a)).dot(&(d - a))
     };
     let whole = vol(&c[0], &c[1], &c[2], &c[3]);
-    if whole == 0.0 {
-        return false;
+    if whole == 0.0 || !whole.is_finite() {
+        return None;
     }
     let parts = [
         vol(p, &c[1], &c[2], &c[3]),
@@ -322,7 +361,7 @@ fn inside(p: &Vector3<f64>, c: &[Vector3<f64>; 4]) -> bool {
         vol(&c[0], &c[1], p, &c[3]),
         vol(&c[0], &c[1], &c[2], p),
     ];
-    parts.iter().all(|&v| v / whole > EDGE_TOLERANCE)
+    Some(parts.map(|v| v / whole))
 }
 
 /// Barycentric weights of `q` (in the triangle's plane) in triangle `t`, clamped into the
