@@ -308,6 +308,20 @@ fn check_tet_volume(t: usize, p: [Vector3<f64>; 4]) -> Result<(), MeshError> {
 }
 
 /// Boundary triangles of a tet list (see [`TetMesh::boundary_faces`]).
+/// The face of `tet` opposite its corner `corner`, its vertices ascending.
+pub fn face_opposite(tet: &[usize; 4], corner: usize) -> [usize; 3] {
+    let mut f = [0; 3];
+    let mut k = 0;
+    for (i, &v) in tet.iter().enumerate() {
+        if i != corner {
+            f[k] = v;
+            k += 1;
+        }
+    }
+    f.sort_unstable();
+    f
+}
+
 /// The tets around each vertex, as a compressed table: the entries of vertex `v` are
 /// `list[start[v]..start[v + 1]]`, each `(tet, local index of v in it)`, tets ascending.
 pub fn vertex_incidence(tets: &[[usize; 4]], num_vertices: usize) -> (Vec<usize>, Vec<(u32, u8)>) {

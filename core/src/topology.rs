@@ -145,15 +145,7 @@ pub fn pieces_by_faces(tets: &[[usize; 4]]) -> (Vec<usize>, usize) {
     let mut parent: Vec<usize> = (0..tets.len()).collect();
     for (t, tet) in tets.iter().enumerate() {
         for skip in 0..4 {
-            let mut f = [0; 3];
-            let mut k = 0;
-            for (i, &v) in tet.iter().enumerate() {
-                if i != skip {
-                    f[k] = v;
-                    k += 1;
-                }
-            }
-            f.sort_unstable();
+            let f = crate::mesh::face_opposite(tet, skip);
             if let Some(&o) = faces.get(&f) {
                 union(&mut parent, o, t);
             } else {

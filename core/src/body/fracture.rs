@@ -26,7 +26,7 @@ fn leaves_small_piece(tets: &[[usize; 4]], nv: usize, seeds: &[usize], min: usiz
             let t = tets[seen[k]];
             k += 1;
             for skip in 0..4 {
-                let face: Vec<usize> = (0..4).filter(|&i| i != skip).map(|i| t[i]).collect();
+                let face = crate::mesh::face_opposite(&t, skip);
                 for q in around(face[0]) {
                     if !seen.contains(&q) && face.iter().all(|f| tets[q].contains(f)) {
                         seen.push(q);

@@ -182,16 +182,9 @@ impl SelfContact {
                             return false;
                         }
                         // On the face opposite corner `i`: inside only if another tet is beyond it.
-                        let mut face = [0; 3];
-                        let mut k = 0;
-                        for (j, &u) in tet.iter().enumerate() {
-                            if j != i {
-                                face[k] = u;
-                                k += 1;
-                            }
-                        }
-                        face.sort_unstable();
-                        self.surface_sorted.binary_search(&face).is_err()
+                        self.surface_sorted
+                            .binary_search(&crate::mesh::face_opposite(tet, i))
+                            .is_err()
                     })
                 })
         })
