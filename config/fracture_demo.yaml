@@ -1,8 +1,8 @@
 # ductile — fracture demo: a notched bar on two supports, pushed down in the middle until it
 # cracks from the notch across into two pieces, which fall onto the table and come to rest.
 # The bar (0.21 x 0.02 x 0.03 m, 126 g, data/meshes/notched_bar.msh) has a sharp notch, a slit
-# 10 mm deep, across the middle of its bottom face; it lies on two 1 cm wide supports 18 cm apart, 5 cm
-# above the table. Push its top in the middle (10 N for 0.1 s):
+# 10 mm deep, across the middle of its bottom face; it lies on two 1 cm wide supports 18 cm
+# apart, 5 cm above the table. Push its top in the middle (10 N for 0.1 s):
 #   cargo run --release -- --ros-args --params-file config/fracture_demo.yaml
 #   ros2 topic pub --once /ductile/applied_force ductile_msgs/msg/AppliedForce \
 #     "{id: 1, vertex: -1, point: {x: 0.105, y: 0.0, z: 0.08}, radius: 0.012, force: {z: -10.0}, duration: {sec: 0, nanosec: 100000000}}"

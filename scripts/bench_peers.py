@@ -29,12 +29,14 @@ ORIGIN = (0.0, -0.05, 0.5)
 
 
 def read_vtu(path):
-    """The points and tets of an ASCII .vtu frame, and its point displacements if written."""
+    """The points and tets of an ASCII .vtu frame written by `ductile simulate`."""
     text = open(path).read()
 
     def array(name):
         m = re.search(r'Name="%s"[^>]*>(.*?)</DataArray>' % name, text, re.S)
-        return np.array(m.group(1).split(), dtype=float) if m else None
+        if not m:
+            raise SystemExit(f"{path}: no DataArray {name}")
+        return np.array(m.group(1).split(), dtype=float)
 
     return array("Points").reshape(-1, 3), array("connectivity").astype(int).reshape(-1, 4)
 
@@ -59,6 +61,10 @@ def run_ductile(node, cells, steps, threads, cpu, out):
 
 
 def run_mujoco(points, tets, steps, cpu):
+    """MuJoCo's step times [ms], tip deflection [m] and element count. Runs in a
+    temporary directory, where MuJoCo writes its MUJOCO_LOG.TXT."""
+    affinity = os.sched_getaffinity(0)
+    cwd = os.getcwd()
     os.sched_setaffinity(0, {cpu})
     pins = [i for i, p in enumerate(points) if p[0] < 1e-3]
     a, b, c, d = (points[tets[:, k]] for k in range(4))
@@ -75,14 +81,19 @@ def run_mujoco(points, tets, steps, cpu):
   </flexcomp>
  </worldbody>
 </mujoco>"""
-    model = mujoco.MjModel.from_xml_string(xml)
-    data = mujoco.MjData(model)
-    times = np.empty(steps)
-    for i in range(steps):
-        t = time.perf_counter()
-        mujoco.mj_step(model, data)
-        times[i] = time.perf_counter() - t
-    os.sched_setaffinity(0, set(range(os.cpu_count())))
+    with tempfile.TemporaryDirectory() as log:
+        os.chdir(log)
+        try:
+            model = mujoco.MjModel.from_xml_string(xml)
+            data = mujoco.MjData(model)
+            times = np.empty(steps)
+            for i in range(steps):
+                t = time.perf_counter()
+                mujoco.mj_step(model, data)
+                times[i] = time.perf_counter() - t
+        finally:
+            os.chdir(cwd)
+            os.sched_setaffinity(0, affinity)
     tip = np.where(points[:, 0] > 1.0 - 1e-9)[0]
     deflection = points[tip, 2].mean() - data.flexvert_xpos[tip, 2].mean()
     return times * 1e3, deflection, model.nflexelem

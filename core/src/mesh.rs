@@ -307,7 +307,16 @@ fn check_tet_volume(t: usize, p: [Vector3<f64>; 4]) -> Result<(), MeshError> {
     Ok(())
 }
 
-/// Boundary triangles of a tet list (see [`TetMesh::boundary_faces`]).
+/// Barycentric coordinates of `p` in tet `[a, b, c, d]` (summing to one; not finite for a
+/// flat tet).
+pub(crate) fn tet_barycentric(p: &Vector3<f64>, t: [Vector3<f64>; 4]) -> [f64; 4] {
+    let v = signed_volume(&t[0], &t[1], &t[2], &t[3]);
+    let w1 = signed_volume(&t[0], p, &t[2], &t[3]) / v;
+    let w2 = signed_volume(&t[0], &t[1], p, &t[3]) / v;
+    let w3 = signed_volume(&t[0], &t[1], &t[2], p) / v;
+    [1.0 - w1 - w2 - w3, w1, w2, w3]
+}
+
 /// The face of `tet` opposite its corner `corner`, its vertices ascending.
 pub fn face_opposite(tet: &[usize; 4], corner: usize) -> [usize; 3] {
     let mut f = [0; 3];
@@ -345,6 +354,7 @@ pub fn vertex_incidence(tets: &[[usize; 4]], num_vertices: usize) -> (Vec<usize>
     (start, list)
 }
 
+/// Boundary triangles of a tet list (see [`TetMesh::boundary_faces`]).
 pub fn boundary_faces(tets: &[[usize; 4]]) -> Vec<[usize; 3]> {
     let mut keyed: Vec<([usize; 3], u32, u8)> = Vec::with_capacity(tets.len() * 4);
     for (t, tet) in tets.iter().enumerate() {

@@ -8,7 +8,7 @@
 //! value in between near a hole, so a threshold at ½ fills holes the way a person would. It is
 //! evaluated with a bounding-volume tree whose far nodes count as one dipole (Barill et al. 2018).
 
-use crate::mesh::{MeshError, TetMesh, signed_volume};
+use crate::mesh::{MeshError, TetMesh};
 use nalgebra::Vector3;
 use std::collections::HashMap;
 
@@ -481,15 +481,6 @@ pub struct Embedding {
     pub weights: Vec<[f64; 4]>,
 }
 
-/// Barycentric coordinates of `p` in tet `[a, b, c, d]` (summing to one).
-fn barycentric(p: &Vector3<f64>, t: [Vector3<f64>; 4]) -> [f64; 4] {
-    let v = signed_volume(&t[0], &t[1], &t[2], &t[3]);
-    let w1 = signed_volume(&t[0], p, &t[2], &t[3]) / v;
-    let w2 = signed_volume(&t[0], &t[1], p, &t[3]) / v;
-    let w3 = signed_volume(&t[0], &t[1], &t[2], p) / v;
-    [1.0 - w1 - w2 - w3, w1, w2, w3]
-}
-
 impl Embedding {
     /// Embeds `points` in `mesh`: each in the tet that contains it (the one whose smallest
     /// barycentric weight is largest among the tets near it), found through a grid of tet
@@ -536,7 +527,7 @@ impl Embedding {
                 for y in b[1].saturating_sub(ring)..=(b[1] + ring).min(dims[1] - 1) {
                     for x in b[0].saturating_sub(ring)..=(b[0] + ring).min(dims[0] - 1) {
                         for &t in &buckets[flat([x, y, z])] {
-                            let w = barycentric(p, tets[t as usize].map(|i| v[i]));
+                            let w = crate::mesh::tet_barycentric(p, tets[t as usize].map(|i| v[i]));
                             let worst = w.iter().copied().fold(f64::INFINITY, f64::min);
                             if best.is_none_or(|(_, _, m)| worst > m) {
                                 best = Some((t, w, worst));

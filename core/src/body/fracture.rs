@@ -41,6 +41,21 @@ fn leaves_small_piece(tets: &[[usize; 4]], nv: usize, seeds: &[usize], min: usiz
     false
 }
 
+/// The mean over the tets around vertex `v` of `of(tet)`, weighted by their rest volumes
+/// (zero when it has none).
+fn volume_mean<T>(body: &super::Body, v: usize, of: impl Fn(usize) -> T) -> T
+where
+    T: std::ops::Add<Output = T> + std::ops::Mul<f64, Output = T> + Default,
+{
+    let (mut sum, mut vol) = (T::default(), 0.0);
+    for &(t, _) in body.inc.of(v) {
+        let w = body.rest[t as usize].volume;
+        sum = sum + of(t as usize) * w;
+        vol += w;
+    }
+    if vol > 0.0 { sum * (1.0 / vol) } else { T::default() }
+}
+
 /// One vertex split by fracture.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Split {
@@ -66,8 +81,9 @@ impl Simulation {
     /// rest volumes, and a vertex whose averaged largest principal stress exceeds
     /// `fracture.toughness` is split along the plane through it normal to that principal
     /// direction. Tension beside compression does not cancel in the mean: the vertex at the
-    /// neutral axis of a bent ligament still sees the tension below it. Vertices go highest first (ties by index), up to `max_splits_per_step`, a
-    /// vertex next to one split this step waiting for the next; then pieces touching at a
+    /// neutral axis of a bent ligament still sees the tension below it. Vertices go highest
+    /// first (ties by index), up to `max_splits_per_step`, a vertex next to one split this step
+    /// waiting for the next; then pieces touching at a
     /// vertex or edge are separated. Averaging over a vertex's neighbourhood picks where the
     /// field is high over a region (a notch, a crack's tip) rather than a single tet under a
     /// point load, and gives the crack one plane through its tip. The body is rebuilt
@@ -98,22 +114,12 @@ impl Simulation {
             })
             .collect();
         let (body, fixed) = (&self.body, &self.body.fixed);
-        // The volume-weighted mean over the tets around `v` of `of(tet)`.
-        let around = |v: usize, of: &dyn Fn(usize) -> f64| -> f64 {
-            let (mut sum, mut vol) = (0.0, 0.0);
-            for &(t, _) in body.inc.of(v) {
-                let w = body.rest[t as usize].volume;
-                sum += of(t as usize) * w;
-                vol += w;
-            }
-            if vol > 0.0 { sum / vol } else { 0.0 }
-        };
         // The largest eigenvalue of the mean of the tets' tensile parts is at most the mean of
         // their largest eigenvalues, hence of the tets' bounds: only the vertices past it are
         // solved exactly, and the tensile parts of their tets only.
         let may_crack = |v: usize| -> bool {
             let object = by_object.vertex(v);
-            !fixed[v] && object.fracture && around(v, &|t| world[t].1) > object.toughness
+            !fixed[v] && object.fracture && volume_mean(body, v, |t| world[t].1) > object.toughness
         };
         let passed: Vec<usize> = (0..nv)
             .into_par_iter()
@@ -151,13 +157,7 @@ impl Simulation {
             })
             .collect();
         let candidate = |v: usize| -> Option<(f64, usize, Vector3<f64>)> {
-            let (mut sum, mut vol) = (Matrix3::zeros(), 0.0);
-            for &(t, _) in body.inc.of(v) {
-                let w = body.rest[t as usize].volume;
-                sum += tensile[&t] * w;
-                vol += w;
-            }
-            let eig = nalgebra::SymmetricEigen::new(sum / vol);
+            let eig = nalgebra::SymmetricEigen::new(volume_mean(body, v, |t| tensile[&(t as u32)]));
             let i = eig.eigenvalues.imax();
             let s1 = eig.eigenvalues[i];
             (s1 > by_object.vertex(v).toughness).then(|| (s1, v, eig.eigenvectors.column(i).into_owned()))

@@ -171,9 +171,10 @@ impl SelfContact {
                 .iter()
                 .any(|&(t, _)| {
                     let tet = &body.tets[t as usize];
-                    let Some(w) = tet_weights(xp, &tet.map(|i| body.x[i])) else {
+                    let w = crate::mesh::tet_barycentric(xp, tet.map(|i| body.x[i]));
+                    if !w.iter().all(|c| c.is_finite()) {
                         return false;
-                    };
+                    }
                     (0..4).all(|i| {
                         if w[i] > EDGE_TOLERANCE {
                             return true;
@@ -337,24 +338,6 @@ impl SelfContact {
         }
         self.touches.clear();
     }
-}
-
-/// The barycentric weights of `p` in the tet with corners `c`, if it is not flat.
-fn tet_weights(p: &Vector3<f64>, c: &[Vector3<f64>; 4]) -> Option<[f64; 4]> {
-    let vol = |a: &Vector3<f64>, b: &Vector3<f64>, cc: &Vector3<f64>, d: &Vector3<f64>| {
-        (b - a).cross(&(cc - a)).dot(&(d - a))
-    };
-    let whole = vol(&c[0], &c[1], &c[2], &c[3]);
-    if whole == 0.0 || !whole.is_finite() {
-        return None;
-    }
-    let parts = [
-        vol(p, &c[1], &c[2], &c[3]),
-        vol(&c[0], p, &c[2], &c[3]),
-        vol(&c[0], &c[1], p, &c[3]),
-        vol(&c[0], &c[1], &c[2], p),
-    ];
-    Some(parts.map(|v| v / whole))
 }
 
 /// Barycentric weights of `q` (in the triangle's plane) in triangle `t`, clamped into the
