@@ -27,7 +27,7 @@ struct Row {
     p10: f64,
     p90: f64,
     cg: f64,
-    stages: [f64; 4],
+    stages: [f64; 5],
 }
 
 fn run(cells: [usize; 3], threads: usize, warmup: usize, steps: usize) -> Row {
@@ -55,23 +55,24 @@ fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_
             sim.step(&StepInput::default()).unwrap();
         }
         let mut total = Vec::with_capacity(steps);
-        let mut st: [Vec<f64>; 4] = Default::default();
+        let mut st: [Vec<f64>; 5] = Default::default();
         let mut iters = 0;
         let ms = |d: Duration| d.as_secs_f64() * 1e3;
         for _ in 0..steps {
-            // Stage times from the step's observer: rotations (with the contact stage, empty here),
-            // forces, refill, solve (with the update and the fracture stage, off here).
-            let t = Cell::new([Duration::ZERO; 4]);
+            // Stage times from the step's observer: contact (self-contact search; no collider
+            // here), the element pass (rotations and forces), refill, solve, and the update with
+            // the fracture stage (off here).
+            let t = Cell::new([Duration::ZERO; 5]);
             let start = Instant::now();
             let last = Cell::new(start);
             let observer = |stage: Stage| {
                 let now = Instant::now();
                 let k = match stage {
-                    // Contact (no collider here) counts with the rotations.
-                    Stage::Contact | Stage::Rotations => 0,
-                    Stage::Forces => 1,
+                    Stage::Contact => 0,
+                    Stage::Rotations | Stage::Forces => 1,
                     Stage::Refill => 2,
-                    Stage::Solve | Stage::Update | Stage::Fracture => 3,
+                    Stage::Solve => 3,
+                    Stage::Update | Stage::Fracture => 4,
                 };
                 let mut times = t.get();
                 times[k] += now - last.replace(now);
@@ -89,7 +90,7 @@ fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_
             assert!(cg.converged(), "CG did not converge: {cg:?}");
             iters += cg.iterations;
             total.push(ms(elapsed));
-            for k in 0..4 {
+            for k in 0..5 {
                 st[k].push(ms(t[k]));
             }
         }
@@ -109,7 +110,7 @@ fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_
 /// reference simulator and to the 10× target.
 fn print_row(r: &Row, threads: usize, grid: usize) {
     println!(
-        "{:>7} {:>3} {:>9.3} {:>8.3}-{:<8.3} {:>6.1} | {:>8.3} {:>8.3} {:>8.3} {:>8.3} | {:>7.2}x {:>7.2}x",
+        "{:>7} {:>3} {:>9.3} {:>8.3}-{:<8.3} {:>6.1} | {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} | {:>7.2}x {:>7.2}x",
         r.tets,
         threads,
         r.median,
@@ -120,6 +121,7 @@ fn print_row(r: &Row, threads: usize, grid: usize) {
         r.stages[1],
         r.stages[2],
         r.stages[3],
+        r.stages[4],
         REFERENCE_MS[grid] / r.median,
         REFERENCE_MS[grid] / 10.0 / r.median
     );
@@ -146,8 +148,8 @@ fn main() {
             .unwrap_or(false);
         let r = run_with(grids[g.min(2)], threads, warmup, steps, two_level);
         println!(
-            "{} tets: {:.3} ms/step (p10-p90 {:.3}-{:.3}), {:.1} CG iterations; rot {:.3} force {:.3} refill {:.3} solve {:.3}",
-            r.tets, r.median, r.p10, r.p90, r.cg, r.stages[0], r.stages[1], r.stages[2], r.stages[3]
+            "{} tets: {:.3} ms/step (p10-p90 {:.3}-{:.3}), {:.1} CG iterations; contact {:.3} elements {:.3} refill {:.3} solve {:.3} update {:.3}",
+            r.tets, r.median, r.p10, r.p90, r.cg, r.stages[0], r.stages[1], r.stages[2], r.stages[3], r.stages[4]
         );
         return;
     }
@@ -155,8 +157,19 @@ fn main() {
         "implicit corotated step, beam 1.0x0.1x0.1 m, h = 1 ms, CG 1e-6; {warmup} warm-up + {steps} measured steps"
     );
     println!(
-        "{:>7} {:>3} {:>9} {:>17} {:>6} | {:>8} {:>8} {:>8} {:>8} | {:>8} {:>8}",
-        "tets", "thr", "ms/step", "p10-p90 ms", "CG it", "rot ms", "force ms", "refill", "solve", "vs ref", "target"
+        "{:>7} {:>3} {:>9} {:>17} {:>6} | {:>8} {:>8} {:>8} {:>8} {:>8} | {:>8} {:>8}",
+        "tets",
+        "thr",
+        "ms/step",
+        "p10-p90 ms",
+        "CG it",
+        "contact",
+        "elements",
+        "refill",
+        "solve",
+        "update",
+        "vs ref",
+        "target"
     );
     for threads in [1, 2] {
         let mut rows = Vec::new();

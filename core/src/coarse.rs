@@ -185,9 +185,8 @@ impl CoarseSpace {
         let mut max_diag: f64 = 0.0;
         for r in 0..k.num_rows() {
             let di = self.d[r].cross_matrix();
-            let first = k.row_range(r).start;
-            for (j, (&c, block)) in k.row_cols(r).iter().zip(k.row_blocks(r)).enumerate() {
-                let (kk, c) = (first + j, c as usize);
+            k.for_each_in_row(r, |kk, c, block| {
+                let c = c as usize;
                 let dj = self.d[c].cross_matrix();
                 let mut kb = block * b;
                 if c == r {
@@ -203,7 +202,7 @@ impl CoarseSpace {
                 m.fixed_view_mut::<3, 3>(3, 0).copy_from(&dik);
                 m.fixed_view_mut::<3, 3>(3, 3).copy_from(&(-(di * kdj)));
                 *blk += m;
-            }
+            });
         }
         for (p, blk) in self.pairs.iter().zip(&blocks) {
             if p.0 == p.1 {

@@ -81,7 +81,7 @@ impl CoupledRows {
         blocks.clear();
         for (c, &gc) in rows.iter().enumerate() {
             let gc = gc as usize;
-            for (&gr, blk) in op.k.row_cols(gc).iter().zip(op.k.row_blocks(gc)) {
+            op.k.for_each_in_row(gc, |_, gr, blk| {
                 if let Some(r) = local(gr)
                     && r as usize >= c
                 {
@@ -91,7 +91,7 @@ impl CoupledRows {
                     }
                     blocks.push((c as u32, r, m));
                 }
-            }
+            });
         }
         for e in op.extra {
             if let (Some(r), Some(c)) = (local(e.row), local(e.col))

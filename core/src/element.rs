@@ -92,19 +92,23 @@ impl RestElement {
     /// With `R = I` these are the blocks of [`RestElement::stiffness`].
     #[inline(always)]
     pub fn rotated_row(&self, c: &[Vector3<f64>; 4], a: usize, lambda: f64, mu: f64) -> [Matrix3<f64>; 4] {
+        [0, 1, 2, 3].map(|b| self.rotated_block(c, a, b, lambda, mu))
+    }
+
+    /// Block `(a, b)` of [`RestElement::rotated_row`].
+    #[inline(always)]
+    pub fn rotated_block(&self, c: &[Vector3<f64>; 4], a: usize, b: usize, lambda: f64, mu: f64) -> Matrix3<f64> {
         let u = c[a] * (lambda * self.volume);
         let w = c[a] * (mu * self.volume);
-        let mut row = [Matrix3::zeros(); 4];
-        for (b, k) in row.iter_mut().enumerate() {
-            let cb = c[b];
-            let d = mu * self.gram[pair_index(a, b)];
-            for j in 0..3 {
-                for i in 0..3 {
-                    k[(i, j)] = u[i] * cb[j] + cb[i] * w[j];
-                }
-                k[(j, j)] += d;
+        let cb = c[b];
+        let d = mu * self.gram[pair_index(a, b)];
+        let mut k = Matrix3::zeros();
+        for j in 0..3 {
+            for i in 0..3 {
+                k[(i, j)] = u[i] * cb[j] + cb[i] * w[j];
             }
+            k[(j, j)] += d;
         }
-        row
+        k
     }
 }

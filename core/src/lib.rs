@@ -35,6 +35,7 @@ mod coarse;
 mod contact;
 mod coupled;
 mod element;
+mod lanes;
 mod material;
 mod mesh;
 mod meshio;

@@ -58,7 +58,7 @@ pub enum Tangent {
 /// Convergence settings of the rotation extraction.
 pub const ROTATION_TOLERANCE: f64 = 1e-13;
 pub const ROTATION_MAX_ITERATIONS: usize = 40;
-const NEWTON_FINAL_STEP: f64 = 1e-5;
+pub(crate) const NEWTON_FINAL_STEP: f64 = 1e-5;
 
 /// Rotation of the polar decomposition of `F`, robust to inversion: the proper rotation `R`
 /// that maximises `tr(RᵀF)`, started from `guess` (the last step's rotation) and refined by
@@ -127,7 +127,7 @@ fn solve_spd3(h: &Matrix3<f64>, g: &Vector3<f64>) -> Option<Vector3<f64>> {
     ))
 }
 
-fn svd_rotation(f: &Matrix3<f64>) -> UnitQuaternion<f64> {
+pub(crate) fn svd_rotation(f: &Matrix3<f64>) -> UnitQuaternion<f64> {
     if !f.iter().all(|v| v.is_finite()) {
         return UnitQuaternion::identity();
     }

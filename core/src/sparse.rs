@@ -79,6 +79,8 @@ pub struct BlockCsr {
     lower: Vec<(u32, u32)>,
     /// Which of `vals` / `vals32` holds the current values.
     single: bool,
+    /// Whether `vals` holds the current values too (not after [`BlockCsr::refill_upper_single`]).
+    vals_current: bool,
 }
 
 impl BlockCsr {
@@ -142,6 +144,7 @@ impl BlockCsr {
             lower_ptr,
             lower,
             single: false,
+            vals_current: true,
             row_ptr,
             cols,
             diag,
@@ -179,19 +182,31 @@ impl BlockCsr {
         r.binary_search(&col).ok().map(|i| self.row_ptr[row] + i)
     }
 
-    /// The positions of row `r`'s blocks among all blocks.
-    pub(crate) fn row_range(&self, r: usize) -> std::ops::Range<usize> {
-        self.row_ptr[r]..self.row_ptr[r + 1]
-    }
-
     /// The columns of row `r`, ascending.
     pub fn row_cols(&self, r: usize) -> &[u32] {
         &self.cols[self.row_ptr[r]..self.row_ptr[r + 1]]
     }
 
-    /// The double-precision blocks of row `r`, in the order of [`BlockCsr::row_cols`].
-    pub fn row_blocks(&self, r: usize) -> &[Matrix3<f64>] {
-        &self.vals[self.row_ptr[r]..self.row_ptr[r + 1]]
+    /// Calls `f(position, column, block)` for row `r`'s blocks in column order, with the
+    /// current values (widened from single precision when those are the current ones).
+    pub fn for_each_in_row(&self, r: usize, mut f: impl FnMut(usize, u32, Matrix3<f64>)) {
+        let (lo, hi) = (self.row_ptr[r], self.row_ptr[r + 1]);
+        if self.vals_current {
+            for k in lo..hi {
+                f(k, self.cols[k], self.vals[k]);
+            }
+            return;
+        }
+        // Lower blocks: transposes of the upper blocks of the rows above, ascending column.
+        for (k, &(u, j)) in (lo..).zip(&self.lower[self.lower_ptr[r]..self.lower_ptr[r + 1]]) {
+            let u = 9 * u as usize;
+            f(k, j, widen(&self.vals32[u..u + 9]).transpose());
+        }
+        let ulo = self.up_ptr[r];
+        for (off, k) in (self.diag[r]..hi).enumerate() {
+            let u = 9 * (ulo + off);
+            f(k, self.cols[k], widen(&self.vals32[u..u + 9]));
+        }
     }
 
     /// Whether the current values are the single-precision copy (the implicit step's operator).
@@ -206,6 +221,7 @@ impl BlockCsr {
     /// row is in cache), which becomes the current one.
     pub(crate) fn refill_rows(&mut self, single: bool, row: impl Fn(usize, usize, &mut [Matrix3<f64>]) + Sync) {
         self.single = single;
+        self.vals_current = true;
         let n = self.num_rows();
         let n_upper = *self.up_ptr.last().unwrap_or(&0);
         if single && self.vals32.len() != 9 * n_upper + 3 {
@@ -220,6 +236,54 @@ impl BlockCsr {
         };
         let (vals32, _) = self.vals32.split_at_mut(if single { 9 * n_upper } else { 0 });
         rows.fill(0..n, &mut self.vals, vals32, &row);
+    }
+
+    /// Refills the single-precision operator only (which becomes the current one): as
+    /// [`BlockCsr::refill_rows`], but `row(r, lo, out)` adds only row `r`'s blocks on and right
+    /// of the diagonal (`out` holds the blocks at `lo..`, `lo` being the diagonal's position),
+    /// summed in double precision and then rounded. The double-precision values are left stale
+    /// (the implicit step reads only these).
+    pub(crate) fn refill_upper_single(&mut self, row: impl Fn(usize, usize, &mut [Matrix3<f64>]) + Sync) {
+        self.single = true;
+        self.vals_current = false;
+        let n = self.num_rows();
+        let n_upper = *self.up_ptr.last().unwrap_or(&0);
+        if self.vals32.len() != 9 * n_upper + 3 {
+            self.vals32 = vec![0.0; 9 * n_upper + 3];
+        }
+        let (up_ptr, diag) = (&self.up_ptr, &self.diag);
+        let widest = (0..n).map(|r| up_ptr[r + 1] - up_ptr[r]).max().unwrap_or(0);
+        let leaf = |rows: std::ops::Range<usize>, out32: &mut [f32]| {
+            let mut buf = vec![Matrix3::zeros(); widest];
+            let base = 9 * up_ptr[rows.start];
+            for r in rows {
+                let m = up_ptr[r + 1] - up_ptr[r];
+                let out = &mut buf[..m];
+                out.fill(Matrix3::zeros());
+                row(r, diag[r], out);
+                narrow_into(out, &mut out32[9 * up_ptr[r] - base..9 * up_ptr[r + 1] - base]);
+            }
+        };
+        let grain = par::min_len(n, REFILL_GRAIN);
+        fn split(
+            rows: std::ops::Range<usize>,
+            out32: &mut [f32],
+            up_ptr: &[usize],
+            grain: usize,
+            leaf: &(impl Fn(std::ops::Range<usize>, &mut [f32]) + Sync),
+        ) {
+            if rows.len() > grain {
+                let mid = rows.start + rows.len() / 2;
+                let (a, b) = out32.split_at_mut(9 * (up_ptr[mid] - up_ptr[rows.start]));
+                rayon::join(
+                    || split(rows.start..mid, a, up_ptr, grain, leaf),
+                    || split(mid..rows.end, b, up_ptr, grain, leaf),
+                );
+            } else {
+                leaf(rows, out32);
+            }
+        }
+        split(0..n, &mut self.vals32[..9 * n_upper], up_ptr, grain, &leaf);
     }
 
     /// The current diagonal block of row `r` in double precision.
@@ -242,10 +306,17 @@ impl BlockCsr {
     /// update must add to `(r, c)` and `(c, r)`, as the double-precision values do).
     pub fn add_to_block(&mut self, r: usize, c: usize, m: &Matrix3<f64>) {
         let k = self.slot(r, c as u32).expect("block in the sparsity pattern");
-        self.vals[k] += m;
+        if self.vals_current {
+            self.vals[k] += m;
+        }
         if self.single && c >= r {
             let at = 9 * (self.up_ptr[r] + (k - self.diag[r]));
-            narrow_into(std::slice::from_ref(&self.vals[k]), &mut self.vals32[at..at + 9]);
+            let v = if self.vals_current {
+                self.vals[k]
+            } else {
+                widen(&self.vals32[at..at + 9]) + m
+            };
+            narrow_into(std::slice::from_ref(&v), &mut self.vals32[at..at + 9]);
         }
     }
 
@@ -282,61 +353,21 @@ impl BlockCsr {
                 .for_each(conv);
         }
         let x32: &[[f32; 4]] = scratch;
-        let chunk = |c: usize, ys: &mut [f64]| -> f64 {
-            let mut d = 0.0;
-            for (i, out) in ys.chunks_exact_mut(3).enumerate() {
-                let r = c * rows_per + i;
-                let mut acc = Vector3::zeros();
-                let (lo, hi) = (self.row_ptr[r], self.row_ptr[r + 1]);
-                if self.single {
-                    // Each block product in f32, the row sum in f64: upper blocks of the row,
-                    // then its lower blocks as transposes of upper blocks of earlier rows.
-                    let (ulo, uhi) = (self.up_ptr[r], self.up_ptr[r + 1]);
-                    let mut acc64 = [0.0f64; 4];
-                    let blocks = self.vals32[9 * ulo..9 * uhi].chunks_exact(9);
-                    for (b, &col) in blocks.zip(&self.cols[self.diag[r]..hi]) {
-                        // The block's columns as 4 lanes (the 4th is not used).
-                        let c0 = [b[0], b[1], b[2], 0.0];
-                        let c1 = [b[3], b[4], b[5], 0.0];
-                        let c2 = [b[6], b[7], b[8], 0.0];
-                        let v = &x32[col as usize];
-                        for l in 0..4 {
-                            acc64[l] += (c0[l] * v[0] + c1[l] * v[1] + c2[l] * v[2]) as f64;
-                        }
-                    }
-                    for &(k, j) in &self.lower[self.lower_ptr[r]..self.lower_ptr[r + 1]] {
-                        let m = &self.vals32[9 * k as usize..9 * k as usize + 9];
-                        let v = &x32[j as usize];
-                        acc64[0] += (m[0] * v[0] + m[1] * v[1] + m[2] * v[2]) as f64;
-                        acc64[1] += (m[3] * v[0] + m[4] * v[1] + m[5] * v[2]) as f64;
-                        acc64[2] += (m[6] * v[0] + m[7] * v[1] + m[8] * v[2]) as f64;
-                    }
-                    acc = Vector3::new(acc64[0], acc64[1], acc64[2]);
-                } else {
-                    for k in lo..hi {
-                        acc += self.vals[k] * xv[self.cols[k] as usize];
-                    }
-                }
-                let res = acc * b + xv[r] * (a * mass[r]);
-                out[0] = res.x;
-                out[1] = res.y;
-                out[2] = res.z;
-                d += res.dot(&xv[r]);
-            }
-            d
-        };
         let parts: Vec<f64> = y
             .par_chunks_mut(CHUNK)
             .enumerate()
             .with_min_len(par::min_len_from(3 * rows, PARALLEL_MIN, 1))
-            .map(|(c, ys)| chunk(c, ys))
+            .map(|(c, ys)| shifted_rows(self, c * rows_per, x32, xv, a, mass, b, ys))
             .collect();
         parts.iter().sum()
     }
 
     /// Dense copy (for tests and small eigenvalue checks).
     pub fn to_dense(&self) -> nalgebra::DMatrix<f64> {
-        assert!(!self.single, "dense copies are made from double-precision values");
+        assert!(
+            !self.single && self.vals_current,
+            "dense copies are made from double-precision values"
+        );
         let n = 3 * self.num_rows();
         let mut d = nalgebra::DMatrix::zeros(n, n);
         for r in 0..self.num_rows() {
@@ -351,7 +382,10 @@ impl BlockCsr {
     /// `a·diag(m) + b·K` as a faer column-major sparse matrix (lower triangle only, for LLᵀ).
     pub fn to_faer_lower(&self, a: f64, mass: &[f64], b: f64) -> faer::sparse::SparseColMat<usize, f64> {
         use faer::sparse::Triplet;
-        assert!(!self.single, "factorisations are made from double-precision values");
+        assert!(
+            !self.single && self.vals_current,
+            "factorisations are made from double-precision values"
+        );
         let mut trip = Vec::with_capacity(self.vals.len() * 6);
         for r in 0..self.num_rows() {
             for k in self.row_ptr[r]..self.row_ptr[r + 1] {
@@ -380,6 +414,63 @@ impl BlockCsr {
     }
 }
 
+/// Rows `first..` of `y = a·diag(m)·x + b·(K·x)` into `ys` (whole rows), returning their part
+/// of `x·y`; compiled for AVX2 too (the same operations in the same order: the same results).
+#[allow(clippy::too_many_arguments)]
+#[multiversion::multiversion(targets("x86_64+avx+avx2+fma"))]
+fn shifted_rows(
+    m: &BlockCsr,
+    first: usize,
+    x32: &[[f32; 4]],
+    xv: &[Vector3<f64>],
+    a: f64,
+    mass: &[f64],
+    b: f64,
+    ys: &mut [f64],
+) -> f64 {
+    let mut d = 0.0;
+    for (i, out) in ys.chunks_exact_mut(3).enumerate() {
+        let r = first + i;
+        let mut acc = Vector3::zeros();
+        let (lo, hi) = (m.row_ptr[r], m.row_ptr[r + 1]);
+        if m.single {
+            // Each block product in f32, the row sum in f64: upper blocks of the row,
+            // then its lower blocks as transposes of upper blocks of earlier rows.
+            let (ulo, uhi) = (m.up_ptr[r], m.up_ptr[r + 1]);
+            let mut acc64 = [0.0f64; 4];
+            let blocks = m.vals32[9 * ulo..9 * uhi].chunks_exact(9);
+            for (b, &col) in blocks.zip(&m.cols[m.diag[r]..hi]) {
+                // The block's columns as 4 lanes (the 4th is not used).
+                let c0 = [b[0], b[1], b[2], 0.0];
+                let c1 = [b[3], b[4], b[5], 0.0];
+                let c2 = [b[6], b[7], b[8], 0.0];
+                let v = &x32[col as usize];
+                for l in 0..4 {
+                    acc64[l] += (c0[l] * v[0] + c1[l] * v[1] + c2[l] * v[2]) as f64;
+                }
+            }
+            for &(k, j) in &m.lower[m.lower_ptr[r]..m.lower_ptr[r + 1]] {
+                let m = &m.vals32[9 * k as usize..9 * k as usize + 9];
+                let v = &x32[j as usize];
+                acc64[0] += (m[0] * v[0] + m[1] * v[1] + m[2] * v[2]) as f64;
+                acc64[1] += (m[3] * v[0] + m[4] * v[1] + m[5] * v[2]) as f64;
+                acc64[2] += (m[6] * v[0] + m[7] * v[1] + m[8] * v[2]) as f64;
+            }
+            acc = Vector3::new(acc64[0], acc64[1], acc64[2]);
+        } else {
+            for k in lo..hi {
+                acc += m.vals[k] * xv[m.cols[k] as usize];
+            }
+        }
+        let res = acc * b + xv[r] * (a * mass[r]);
+        out[0] = res.x;
+        out[1] = res.y;
+        out[2] = res.z;
+        d += res.dot(&xv[r]);
+    }
+    d
+}
+
 /// A single-precision block (9 floats, column-major) as a double-precision matrix.
 #[inline(always)]
 pub fn widen(m: &[f32]) -> Matrix3<f64> {
@@ -398,6 +489,7 @@ pub fn narrow_into(vals: &[Matrix3<f64>], out: &mut [f32]) {
 impl BlockCsr {
     /// Switches to single-precision values rounded from the current double-precision ones.
     pub fn make_single(&mut self) {
+        assert!(self.vals_current, "rounded from current double-precision values");
         let n = self.num_rows();
         self.vals32.resize(9 * self.up_ptr[n] + 3, 0.0);
         for r in 0..n {

@@ -14,6 +14,7 @@
 
 mod explicit;
 mod fracture;
+mod fused;
 mod implicit;
 mod queries;
 mod stages;
@@ -42,6 +43,8 @@ use step::VertexSpring;
 struct Body {
     mesh: TetMesh,
     rest: Vec<RestElement>,
+    /// The same, four tets at a time (the corotated element pass).
+    lanes: fused::RestLanes,
     fixed: Vec<bool>,
     /// Lumped mass per vertex [kg].
     mass: Vec<f64>,
@@ -89,6 +92,7 @@ impl Body {
         let mut body = Body {
             size: (hi - lo).norm(),
             mesh,
+            lanes: fused::RestLanes::new(&rest),
             rest,
             fixed,
             mass: Vec::new(),
@@ -160,13 +164,13 @@ impl State {
 #[derive(Debug, Default, Clone)]
 struct Workspace {
     forces: Vec<Vector3<f64>>,
-    /// Per tet: nodal forces `V·P·b_a` (force stage).
-    pv: Vec<[Vector3<f64>; 4]>,
+    /// Per tet: nodal forces `V·P·b_a` (force stage), four tets per entry.
+    pv: Vec<fused::CornerLanes>,
     /// Per tet: the rotation of the previous time step (rotation prediction).
     q_prev: Vec<UnitQuaternion<f64>>,
     q_prev_valid: bool,
-    /// Per tet: rotated gradients `c_a = R·b_a` (warped refill).
-    c: Vec<[Vector3<f64>; 4]>,
+    /// Per tet: rotated gradients `c_a = R·b_a` (warped refill), four tets per entry.
+    c: Vec<fused::CornerLanes>,
     /// Per tet: full tangent blocks (exact-tangent refill only).
     blocks: Vec<[[Matrix3<f64>; 4]; 4]>,
     tet_energy: Vec<f64>,
@@ -268,6 +272,11 @@ impl<'a> ByObject<'a> {
     }
 
     /// Whether any object has `f`.
+    /// The parameters of every tet and vertex, when all share the scene's.
+    pub(crate) fn uniform(&self) -> Option<&ObjectParams> {
+        self.own.is_empty().then_some(&self.scene)
+    }
+
     pub(crate) fn any(&self, f: impl Fn(&ObjectParams) -> bool) -> bool {
         if self.own.is_empty() {
             f(&self.scene)

@@ -1,14 +1,19 @@
 //! The element stages shared by both integrators, statics and the stress queries: rotations,
 //! elastic forces and energies, and the stiffness refill.
 
+use super::fused::{self, Inputs, Outputs, Rotations, Start};
 use super::step::{Energy, Stage, notify};
 use super::{ByObject, Simulation};
-use crate::model::{ModelKind, Tangent, TetState, extract_rotation, piola, strain, tangent_blocks};
+use crate::lanes::LANES;
+use crate::model::{ModelKind, Tangent, TetState, piola, strain, tangent_blocks};
 use crate::par;
 use crate::plasticity::{from_voigt, to_voigt};
 use crate::sparse::{BlockCsr, NO_SLOT, as_vec3, as_vec3_mut, chunked_sum};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rayon::prelude::*;
+
+/// Tets per task of the corotated element pass (a multiple of its four lanes).
+const PASS_TASK: usize = 256;
 
 /// Vertex → incident (tet, local index) lists, with the stiffness slots of each incidence.
 #[derive(Debug, Clone)]
@@ -63,53 +68,105 @@ impl Simulation {
     /// repeats each tet's last rotation increment, `q_n·q_{n−1}⁻¹·q_n`, which leaves Newton
     /// only the change of angular velocity to correct (typically one iteration instead of two).
     pub(super) fn update_rotations_with(&mut self, predict: bool) {
-        let nt = self.body.mesh.num_tets();
-        self.ws.rot.resize(nt, Matrix3::identity());
-        self.ws.c.resize(nt, [Vector3::zeros(); 4]);
-        self.ws.q_prev.resize(nt, UnitQuaternion::identity());
-        let corotated = self.params.model == ModelKind::Corotated;
-        let valid = self.state.rotations_valid;
-        let use_prev = predict && valid && self.ws.q_prev_valid;
-        let (tets, x, rest) = (self.body.mesh.tets(), &self.state.x, &self.body.rest);
-        let work = |t: usize,
-                    q: &mut UnitQuaternion<f64>,
-                    qp: &mut UnitQuaternion<f64>,
-                    r: &mut Matrix3<f64>,
-                    c: &mut [Vector3<f64>; 4]| {
-            if corotated {
-                let p = tets[t].map(|i| x[i]);
-                let f = rest[t].deformation_gradient(&p);
-                let guess = if use_prev {
-                    Some(*q * qp.inverse() * *q)
-                } else {
-                    valid.then_some(*q)
-                };
-                let (nq, _) = extract_rotation(&f, guess);
-                if predict {
-                    *qp = *q;
-                }
-                *q = nq;
-                *r = nq.to_rotation_matrix().into_inner();
-            } else {
-                *r = Matrix3::identity();
-            }
-            *c = rest[t].grads.map(|g| *r * g);
-        };
-        self.state
-            .rotations
-            .par_iter_mut()
-            .zip(self.ws.q_prev.par_iter_mut())
-            .zip(self.ws.rot.par_iter_mut())
-            .zip(self.ws.c.par_iter_mut())
-            .enumerate()
-            .with_min_len(par::min_len(nt, 256))
-            .for_each(|(t, (((q, qp), r), c))| work(t, q, qp, r, c));
-        if predict {
-            self.ws.q_prev_valid = valid && corotated;
+        if self.params.model == ModelKind::Corotated {
+            self.corotated_pass(true, predict, None);
+            return;
         }
-        self.state.rotations_valid = corotated;
+        let nt = self.body.mesh.num_tets();
+        self.ws.rot.clear();
+        self.ws.rot.resize(nt, Matrix3::identity());
+        self.ws.c.clone_from(&self.body.lanes.grads);
+        self.ws.q_prev_valid = false;
+        self.state.rotations_valid = false;
         self.ws.rot_at.clone_from(&self.state.x);
         self.ws.rot_model = Some(self.params.model);
+    }
+
+    /// The corotated element pass (see [`super::fused`]) over all tets: with `solve`, the
+    /// rotations at the current positions (with `predict`, once per time step, started from the
+    /// repeated last increment); with `forces = Some(plastic_step)` also the per-tet nodal forces
+    /// and energies (into `ws.pv`, `ws.tet_energy`), from the given rotations when not `solve`.
+    fn corotated_pass(&mut self, solve: bool, predict: bool, forces: Option<Option<f64>>) {
+        let nt = self.body.mesh.num_tets();
+        let groups = nt.div_ceil(LANES);
+        let ws = &mut self.ws;
+        ws.rot.resize(nt, Matrix3::identity());
+        ws.c.resize(groups, Default::default());
+        ws.q_prev.resize(nt, UnitQuaternion::identity());
+        ws.pv.resize(groups, Default::default());
+        ws.tet_energy.resize(nt, 0.0);
+        self.state.plastic.resize(nt, [0.0; 6]);
+        let valid = self.state.rotations_valid;
+        let rotations = if solve {
+            let start = if predict && valid && ws.q_prev_valid {
+                Start::Extrapolated
+            } else if valid {
+                Start::Last
+            } else {
+                Start::Svd
+            };
+            Rotations::Solve {
+                start,
+                shift_previous: predict,
+            }
+        } else {
+            Rotations::Given
+        };
+        let by_object = ByObject::new(&self.params, &self.objects, &self.tet_object, &self.body.object);
+        let plastic_any = by_object.any(|o| o.plasticity.enabled());
+        let inputs = Inputs {
+            tets: self.body.mesh.tets(),
+            x: &self.state.x,
+            rest: &self.body.lanes,
+            by_object: &by_object,
+            lame: by_object.uniform().map(|o| o.material.lame()),
+            rotations,
+            forces,
+            plastic_on: plastic_any || self.state.plastic_nonzero,
+        };
+        let (task, task_groups) = (PASS_TASK, PASS_TASK / LANES);
+        self.state
+            .rotations
+            .par_chunks_mut(task)
+            .zip(ws.q_prev.par_chunks_mut(task))
+            .zip(ws.rot.par_chunks_mut(task))
+            .zip(ws.c.par_chunks_mut(task_groups))
+            .zip(ws.pv.par_chunks_mut(task_groups))
+            .zip(ws.tet_energy.par_chunks_mut(task))
+            .zip(self.state.plastic.par_chunks_mut(task))
+            .enumerate()
+            .with_min_len(par::min_len_from(nt, par::PAR_MIN, 1))
+            .for_each(|(k, ((((((q, q_prev), rot), c), pv), energy), plastic))| {
+                fused::run(
+                    &inputs,
+                    Outputs {
+                        first: k * task_groups,
+                        q,
+                        q_prev,
+                        rot,
+                        c,
+                        pv,
+                        energy,
+                        plastic,
+                    },
+                )
+            });
+        if std::env::var("DUCTILE_T").is_ok() {
+            let i = fused::ITERS.swap(0, std::sync::atomic::Ordering::Relaxed);
+            let c = fused::CALLS.swap(0, std::sync::atomic::Ordering::Relaxed);
+            eprintln!("iters/group {:.2}", i as f64 / c.max(1) as f64);
+        }
+        if forces.is_some() && plastic_any {
+            self.state.plastic_nonzero = true;
+        }
+        if solve {
+            if predict {
+                self.ws.q_prev_valid = valid;
+            }
+            self.state.rotations_valid = true;
+            self.ws.rot_at.clone_from(&self.state.x);
+            self.ws.rot_model = Some(self.params.model);
+        }
     }
 
     /// Elastic forces `f_el,i = Σ_e V_e·P_e·b_{e,a(i)}` per vertex (into `ws.forces`) and the
@@ -119,18 +176,27 @@ impl Simulation {
     /// Some(h)` (once per time step) the plastic strains are first updated by the rule of
     /// [`crate::Plasticity`].
     pub(super) fn compute_forces(&mut self, plastic_step: Option<f64>) -> f64 {
+        if self.params.model == ModelKind::Corotated {
+            self.corotated_pass(false, false, Some(plastic_step));
+        } else {
+            self.tet_forces(plastic_step);
+        }
+        self.gather_forces()
+    }
+
+    /// The per-tet nodal forces and energies of the linear and StVK models (the corotated
+    /// model's come from its element pass).
+    fn tet_forces(&mut self, plastic_step: Option<f64>) {
         let nt = self.body.mesh.num_tets();
-        let nv = self.state.x.len();
-        self.ws.pv.resize(nt, [Vector3::zeros(); 4]);
+        self.ws.pv.resize(nt.div_ceil(LANES), Default::default());
         self.ws.tet_energy.resize(nt, 0.0);
-        self.ws.forces.resize(nv, Vector3::zeros());
         self.state.plastic.resize(nt, [0.0; 6]);
         let model = self.params.model;
         let by_object = ByObject::new(&self.params, &self.objects, &self.tet_object, &self.body.object);
         let plastic_any = by_object.any(|o| o.plasticity.enabled());
         let plastic_on = plastic_any || self.state.plastic_nonzero;
         let (tets, x, rest, rot) = (self.body.mesh.tets(), &self.state.x, &self.body.rest, &self.ws.rot);
-        let per_tet = |t: usize, fa: &mut [Vector3<f64>; 4], e: &mut f64, pl: &mut [f64; 6]| {
+        let per_tet = |t: usize, e: &mut f64, pl: &mut [f64; 6]| {
             let object = by_object.tet(t);
             let (lambda, mu) = object.material.lame();
             let plasticity = object.plasticity;
@@ -149,20 +215,35 @@ impl Simulation {
             }
             let (pk, psi) = piola(model, lambda, mu, &s, &eps);
             let pv = pk * re.volume;
-            *fa = re.grads.map(|g| pv * g);
             *e = psi * re.volume;
+            re.grads.map(|g| pv * g)
         };
+        // Tets in groups of four, one group per entry of `pv`.
         self.ws
             .pv
             .par_iter_mut()
-            .zip(self.ws.tet_energy.par_iter_mut())
-            .zip(self.state.plastic.par_iter_mut())
+            .zip(self.ws.tet_energy.par_chunks_mut(LANES))
+            .zip(self.state.plastic.par_chunks_mut(LANES))
             .enumerate()
-            .with_min_len(par::min_len(nt, 256))
-            .for_each(|(t, ((p, e), l))| per_tet(t, p, e, l));
+            .with_min_len(par::min_len(nt / LANES, 64))
+            .for_each(|(g, ((p, e), l))| {
+                for (k, (e, l)) in e.iter_mut().zip(l).enumerate() {
+                    let t = LANES * g + k;
+                    for (a, fa) in per_tet(t, e, l).iter().enumerate() {
+                        fused::set_corner(std::slice::from_mut(p), k, a, fa);
+                    }
+                }
+            });
         if plastic_any {
             self.state.plastic_nonzero = true;
         }
+    }
+
+    /// Sums the per-tet nodal forces into `ws.forces` (a gather per vertex: no write conflicts,
+    /// a fixed summation order) and returns the elastic energy.
+    fn gather_forces(&mut self) -> f64 {
+        let (nt, nv) = (self.body.mesh.num_tets(), self.state.x.len());
+        self.ws.forces.resize(nv, Vector3::zeros());
         let (inc, pv) = (&self.body.inc, &self.ws.pv);
         self.ws
             .forces
@@ -172,7 +253,7 @@ impl Simulation {
             .for_each(|(i, f)| {
                 let mut acc = Vector3::zeros();
                 for &(t, a) in inc.of(i) {
-                    acc += pv[t as usize][a as usize];
+                    acc += fused::corner(pv, t as usize, a as usize);
                 }
                 *f = acc;
             });
@@ -187,8 +268,9 @@ impl Simulation {
     /// multiplies each tet's blocks by `scale[t]` (the blocks are linear in λ and μ).
     pub(super) fn refill(&mut self, tangent: Tangent, single: bool, scale: &[f64]) {
         let by_object = ByObject::new(&self.params, &self.objects, &self.tet_object, &self.body.object);
+        let uniform = by_object.uniform().map(|o| o.material.lame());
         let lame = |t: usize| {
-            let (lambda, mu) = by_object.tet(t).material.lame();
+            let (lambda, mu) = uniform.unwrap_or_else(|| by_object.tet(t).material.lame());
             match scale.get(t) {
                 Some(s) => (lambda * s, mu * s),
                 None => (lambda, mu),
@@ -217,6 +299,24 @@ impl Simulation {
         }
         let (inc, rest, c, blocks) = (&self.body.inc, &self.body.rest, &self.ws.c, &self.ws.blocks);
         let vertex_of = &self.body.dofs.vertex_of;
+        if single && !exact {
+            // The implicit step's operator: only the blocks on and right of the diagonal, each
+            // tet's (a, b) and (b, a) computed once between them.
+            self.k.refill_upper_single(|r, lo, out| {
+                let i = vertex_of[r] as usize;
+                for (&(t, a), sl) in inc.of(i).iter().zip(inc.slots_of(i)) {
+                    let (t, a) = (t as usize, a as usize);
+                    let (lambda, mu) = lame(t);
+                    let ct = [0, 1, 2, 3].map(|b| fused::corner(c, t, b));
+                    for b in 0..4 {
+                        if sl[b] != NO_SLOT && sl[b] as usize >= lo {
+                            out[sl[b] as usize - lo] += rest[t].rotated_block(&ct, a, b, lambda, mu);
+                        }
+                    }
+                }
+            });
+            return;
+        }
         self.k.refill_rows(single, |r, lo, out| {
             let i = vertex_of[r] as usize;
             for (&(t, a), sl) in inc.of(i).iter().zip(inc.slots_of(i)) {
@@ -225,7 +325,8 @@ impl Simulation {
                     blocks[t][a]
                 } else {
                     let (lambda, mu) = lame(t);
-                    rest[t].rotated_row(&c[t], a, lambda, mu)
+                    let ct = [0, 1, 2, 3].map(|b| fused::corner(c, t, b));
+                    rest[t].rotated_row(&ct, a, lambda, mu)
                 };
                 for b in 0..4 {
                     if sl[b] != NO_SLOT {
@@ -270,10 +371,17 @@ impl Simulation {
     /// (with `predict`, once per time step, the warm start repeats the last increment), then
     /// elastic forces; returns the energies of the current state.
     pub(super) fn element_stages(&mut self, predict: bool, observe: Option<&dyn Fn(Stage)>) -> Energy {
-        self.update_rotations_with(predict);
-        notify(observe, Stage::Rotations);
         let plastic_step = predict.then_some(self.params.time_step);
-        let elastic = self.compute_forces(plastic_step);
+        if self.params.model == ModelKind::Corotated {
+            // One pass: each tet's rotation, then its forces while its data are at hand.
+            self.corotated_pass(true, predict, Some(plastic_step));
+            notify(observe, Stage::Rotations);
+        } else {
+            self.update_rotations_with(predict);
+            notify(observe, Stage::Rotations);
+            self.tet_forces(plastic_step);
+        }
+        let elastic = self.gather_forces();
         let energy = Energy {
             kinetic: self.kinetic_energy(),
             elastic,
