@@ -7,7 +7,7 @@
 //! and to the 10× target, and the growth exponent of step cost with tet count.
 //!
 //! `cargo bench -p ductile-core --bench implicit_step` (env `DUCTILE_BENCH_STEPS`, default 200 measured steps
-//! after 20 warm-up steps; `DUCTILE_BENCH_ONLY=0|1|2` runs one grid, on `DUCTILE_BENCH_THREADS` threads (default 1), with `DUCTILE_BENCH_TWO_LEVEL=1`
+//! after 20 warm-up steps; `DUCTILE_BENCH_ONLY=0|1|2` runs one grid (time step `DUCTILE_BENCH_H` s, default 1e-3), on `DUCTILE_BENCH_THREADS` threads (default 1), with `DUCTILE_BENCH_TWO_LEVEL=1`
 //! the two-level correction).
 
 mod common;
@@ -45,10 +45,16 @@ fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_
             damping: ductile_core::Rayleigh::NONE,
             ..SimParams::default()
         };
-        p.time_step = 1e-3;
+        p.time_step = std::env::var("DUCTILE_BENCH_H")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(1e-3);
         p.cg.tolerance = 1e-6;
         p.cg.max_iterations = 1000;
         p.cg.two_level = two_level;
+        if two_level {
+            p.cg.two_level_min_vertices = 0;
+        }
         let tets = mesh.num_tets();
         let mut sim = Simulation::new(mesh, &clamp, p).unwrap();
         for _ in 0..warmup {

@@ -112,3 +112,31 @@ impl RestElement {
         k
     }
 }
+
+/// Adds block `(a, b)` of [`RestElement::rotated_row`] of a tet of volume `volume` to `out`
+/// (three columns of four lanes, the fourth unused), from the rotated gradients alone: `b_a·b_b
+/// = c_a·c_b`. Each column is `u·c_b[j] + c_b·w[j] + d·e_j`, one vector expression.
+#[inline(always)]
+pub(crate) fn add_rotated_block(
+    c: &[Vector3<f64>; 4],
+    volume: f64,
+    a: usize,
+    b: usize,
+    lambda: f64,
+    mu: f64,
+    out: &mut [[f64; 4]; 3],
+) {
+    let (lv, mv) = (lambda * volume, mu * volume);
+    let (ca, cb) = (c[a], c[b]);
+    let u = [ca.x * lv, ca.y * lv, ca.z * lv, 0.0];
+    let w = [ca.x * mv, ca.y * mv, ca.z * mv];
+    let cb = [cb.x, cb.y, cb.z, 0.0];
+    let d = mv * (ca.x * cb[0] + ca.y * cb[1] + ca.z * cb[2]);
+    for j in 0..3 {
+        let mut e = [0.0; 4];
+        e[j] = d;
+        for l in 0..4 {
+            out[j][l] += u[l] * cb[j] + cb[l] * w[j] + e[l];
+        }
+    }
+}

@@ -240,10 +240,10 @@ impl BlockCsr {
 
     /// Refills the single-precision operator only (which becomes the current one): as
     /// [`BlockCsr::refill_rows`], but `row(r, lo, out)` adds only row `r`'s blocks on and right
-    /// of the diagonal (`out` holds the blocks at `lo..`, `lo` being the diagonal's position),
-    /// summed in double precision and then rounded. The double-precision values are left stale
-    /// (the implicit step reads only these).
-    pub(crate) fn refill_upper_single(&mut self, row: impl Fn(usize, usize, &mut [Matrix3<f64>]) + Sync) {
+    /// of the diagonal (`out` holds the blocks at `lo..`, `lo` being the diagonal's position, as
+    /// [`Block4`]s), summed in double precision and then rounded. The double-precision values
+    /// are left stale (the implicit step reads only these).
+    pub(crate) fn refill_upper_single(&mut self, row: impl Fn(usize, usize, &mut [Block4]) + Sync) {
         self.single = true;
         self.vals_current = false;
         let n = self.num_rows();
@@ -253,37 +253,33 @@ impl BlockCsr {
         }
         let (up_ptr, diag) = (&self.up_ptr, &self.diag);
         let widest = (0..n).map(|r| up_ptr[r + 1] - up_ptr[r]).max().unwrap_or(0);
-        let leaf = |rows: std::ops::Range<usize>, out32: &mut [f32]| {
-            let mut buf = vec![Matrix3::zeros(); widest];
-            let base = 9 * up_ptr[rows.start];
-            for r in rows {
-                let m = up_ptr[r + 1] - up_ptr[r];
-                let out = &mut buf[..m];
-                out.fill(Matrix3::zeros());
-                row(r, diag[r], out);
-                narrow_into(out, &mut out32[9 * up_ptr[r] - base..9 * up_ptr[r + 1] - base]);
-            }
-        };
         let grain = par::min_len(n, REFILL_GRAIN);
-        fn split(
+        fn split<F: Fn(usize, usize, &mut [Block4]) + Sync>(
             rows: std::ops::Range<usize>,
             out32: &mut [f32],
-            up_ptr: &[usize],
+            layout: (&[usize], &[usize], usize),
             grain: usize,
-            leaf: &(impl Fn(std::ops::Range<usize>, &mut [f32]) + Sync),
+            row: &F,
         ) {
+            let up_ptr = layout.0;
             if rows.len() > grain {
                 let mid = rows.start + rows.len() / 2;
                 let (a, b) = out32.split_at_mut(9 * (up_ptr[mid] - up_ptr[rows.start]));
                 rayon::join(
-                    || split(rows.start..mid, a, up_ptr, grain, leaf),
-                    || split(mid..rows.end, b, up_ptr, grain, leaf),
+                    || split(rows.start..mid, a, layout, grain, row),
+                    || split(mid..rows.end, b, layout, grain, row),
                 );
             } else {
-                leaf(rows, out32);
+                fill_upper_rows(rows, out32, layout, row);
             }
         }
-        split(0..n, &mut self.vals32[..9 * n_upper], up_ptr, grain, &leaf);
+        split(
+            0..n,
+            &mut self.vals32[..9 * n_upper],
+            (up_ptr, diag, widest),
+            grain,
+            &row,
+        );
     }
 
     /// The current diagonal block of row `r` in double precision.
@@ -411,6 +407,38 @@ impl BlockCsr {
         }
         let n = 3 * self.num_rows();
         faer::sparse::SparseColMat::try_new_from_triplets(n, n, &trip).expect("valid triplets")
+    }
+}
+
+/// A 3×3 block as three columns of four lanes (the fourth unused), for vector arithmetic.
+pub(crate) type Block4 = [[f64; 4]; 3];
+
+/// The leaf of [`BlockCsr::refill_upper_single`]: rows `rows`, whose upper blocks start at
+/// `out32` (`layout` = upper row pointers, diagonal positions, widest row); compiled for AVX2
+/// too, with `row` inlined (the same operations in the same order: the same results).
+#[multiversion::multiversion(targets("x86_64+avx+avx2+fma"))]
+fn fill_upper_rows<F: Fn(usize, usize, &mut [Block4]) + Sync>(
+    rows: std::ops::Range<usize>,
+    out32: &mut [f32],
+    layout: (&[usize], &[usize], usize),
+    row: &F,
+) {
+    let (up_ptr, diag, widest) = layout;
+    let mut buf = vec![[[0.0; 4]; 3]; widest];
+    let base = 9 * up_ptr[rows.start];
+    for r in rows {
+        let m = up_ptr[r + 1] - up_ptr[r];
+        let out = &mut buf[..m];
+        out.fill([[0.0; 4]; 3]);
+        row(r, diag[r], out);
+        let o32 = &mut out32[9 * up_ptr[r] - base..9 * up_ptr[r + 1] - base];
+        for (o, blk) in o32.chunks_exact_mut(9).zip(out.iter()) {
+            for j in 0..3 {
+                for i in 0..3 {
+                    o[3 * j + i] = blk[j][i] as f32;
+                }
+            }
+        }
     }
 }
 

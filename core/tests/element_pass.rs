@@ -25,11 +25,7 @@ fn the_four_lane_pass_gives_the_forces_and_energy_of_the_scalar_formulas() {
     let n = mesh.num_vertices();
     let mut rng = Lcg(7);
     let rot = Rotation3::from_scaled_axis(Vector3::new(0.7, -1.9, 0.4));
-    let mut x: Vec<Vector3<f64>> = mesh
-        .vertices()
-        .iter()
-        .map(|p| rot * (p + rng.vec3() * 0.005))
-        .collect();
+    let mut x: Vec<Vector3<f64>> = mesh.vertices().iter().map(|p| rot * (p + rng.vec3() * 0.005)).collect();
     // Push two vertices through their tets' opposite faces.
     for v in [3, n / 2] {
         x[v] = rot * (mesh.vertices()[v] + Vector3::new(0.0, -0.15, 0.12));

@@ -4,6 +4,7 @@
 use super::fused::{self, Inputs, Outputs, Rotations, Start};
 use super::step::{Energy, Stage, notify};
 use super::{ByObject, Simulation};
+use crate::element::add_rotated_block;
 use crate::lanes::LANES;
 use crate::model::{ModelKind, Tangent, TetState, piola, strain, tangent_blocks};
 use crate::par;
@@ -302,19 +303,24 @@ impl Simulation {
         if single && !exact {
             // The implicit step's operator: only the blocks on and right of the diagonal, each
             // tet's (a, b) and (b, a) computed once between them.
-            self.k.refill_upper_single(|r, lo, out| {
-                let i = vertex_of[r] as usize;
-                for (&(t, a), sl) in inc.of(i).iter().zip(inc.slots_of(i)) {
-                    let (t, a) = (t as usize, a as usize);
-                    let (lambda, mu) = lame(t);
-                    let ct = [0, 1, 2, 3].map(|b| fused::corner(c, t, b));
-                    for b in 0..4 {
-                        if sl[b] != NO_SLOT && sl[b] as usize >= lo {
-                            out[sl[b] as usize - lo] += rest[t].rotated_block(&ct, a, b, lambda, mu);
+            let volume = &self.body.lanes.volume;
+            self.k.refill_upper_single(
+                #[inline(always)]
+                |r, lo, out| {
+                    let i = vertex_of[r] as usize;
+                    for (&(t, a), sl) in inc.of(i).iter().zip(inc.slots_of(i)) {
+                        let (t, a) = (t as usize, a as usize);
+                        let (lambda, mu) = lame(t);
+                        let ct = [0, 1, 2, 3].map(|b| fused::corner(c, t, b));
+                        let v = volume[t / LANES].0[t % LANES];
+                        for b in 0..4 {
+                            if sl[b] != NO_SLOT && sl[b] as usize >= lo {
+                                add_rotated_block(&ct, v, a, b, lambda, mu, &mut out[sl[b] as usize - lo]);
+                            }
                         }
                     }
-                }
-            });
+                },
+            );
             return;
         }
         self.k.refill_rows(single, |r, lo, out| {
