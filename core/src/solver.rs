@@ -23,11 +23,23 @@ pub struct CgParams {
     /// residual whose effect on the positions is below round-off, so that a body at rest, whose
     /// right-hand side is round-off noise, costs no iterations.
     pub absolute_floor: f64,
-    /// Smallest number of free vertices for the coarse correction (default 6,000: below that,
-    /// measured on the benchmark beams, block-Jacobi alone converges in few enough iterations
-    /// that the correction costs more than it saves).
+    /// Smallest number of free vertices for the coarse correction of `two_level` (default
+    /// 6,000: below that, measured on the benchmark beams at a 1 ms step, block-Jacobi alone
+    /// converges in few enough iterations that the correction costs more than it saves).
     pub two_level_min_vertices: usize,
+    /// Switch the coarse correction on by itself (`solver.two_level_above`, 0 = never) once the
+    /// block-Jacobi solves of five implicit steps in a row need more than this many iterations, on meshes
+    /// of at least [`AUTO_TWO_LEVEL_MIN_VERTICES`] free vertices; it stays on until the step's
+    /// operator scalings (time step, damping) or the mesh change. Default 40: measured on the
+    /// benchmark beams, a step that needs 20–30 block-Jacobi iterations costs the same or less
+    /// without the correction; at 110 iterations (12,960 tets, 5 ms step) the correction cuts
+    /// them to 30 and halves the solve.
+    pub two_level_above: usize,
 }
+
+/// Fewest free vertices on which the coarse correction switches itself on (see
+/// [`CgParams::two_level_above`]): a few aggregates of [`crate::coarse::AGGREGATE_SIZE`].
+pub const AUTO_TWO_LEVEL_MIN_VERTICES: usize = 500;
 
 impl Default for CgParams {
     fn default() -> Self {
@@ -37,6 +49,7 @@ impl Default for CgParams {
             two_level: false,
             absolute_floor: 0.0,
             two_level_min_vertices: 6000,
+            two_level_above: 40,
         }
     }
 }

@@ -344,3 +344,43 @@ fn coupled_rows_cut_the_iterations_of_stiff_springs_outside_the_pattern() {
     eprintln!("block-Jacobi {plain} iterations, with the coupled rows solved together {joint}");
     assert!(2 * joint <= plain, "{joint} vs {plain} iterations");
 }
+
+/// With a long time step the implicit step's block-Jacobi CG needs many iterations (the wave
+/// crosses many cells per step); after five such steps past the warm-up the coarse correction
+/// switches itself on, the iterations drop, and the motion is that of the run without it:
+/// every step is solved to the same relative residual (1e-8 here), so the two trajectories
+/// differ by the solve errors, ~1e-8 × the condition number (~1e3 at this step) per step,
+/// far below the 1e-4 of the tip deflection asserted. Setting the threshold to 0 keeps it off.
+#[test]
+fn slow_block_jacobi_solves_switch_the_coarse_correction_on() {
+    let run = |above: usize| {
+        let mut sim = common::clamped_beam(Vector3::new(1.0, 0.1, 0.1), [40, 4, 4]);
+        let mut p = sim.params().clone();
+        p.time_step = 0.01;
+        p.cg.tolerance = 1e-8;
+        p.cg.max_iterations = 10_000;
+        p.cg.two_level_above = above;
+        sim.set_params(p).unwrap();
+        let its: Vec<usize> = (0..30)
+            .map(|_| sim.step(&StepInput::default()).unwrap().cg.unwrap().iterations)
+            .collect();
+        let tip = sim
+            .positions()
+            .iter()
+            .zip(sim.mesh().vertices())
+            .filter(|(_, x0)| (x0.x - 1.0).abs() < 1e-9)
+            .map(|(x, x0)| x.z - x0.z)
+            .sum::<f64>();
+        (its, tip)
+    };
+    let (off, tip_off) = run(0);
+    let (auto, tip_auto) = run(40);
+    println!("block-Jacobi {off:?}\nswitched {auto:?}");
+    // The same solves until the switch (5 warm-up steps, then 5 slow ones), fewer after.
+    assert_eq!(off[..10], auto[..10]);
+    assert!(off[10..].iter().all(|&i| i > 40), "the step must be slow without it: {off:?}");
+    let (a, b): (usize, usize) = (auto[15..].iter().sum(), off[15..].iter().sum());
+    assert!(a * 2 < b, "switched on: {a} iterations against {b}");
+    assert!(tip_off < -1e-3, "the beam sags: {tip_off}");
+    assert!((tip_auto - tip_off).abs() <= 1e-4 * tip_off.abs(), "{tip_auto} vs {tip_off}");
+}

@@ -361,6 +361,7 @@ pub fn sim_params(p: &Params) -> Result<SimParams, ConfigError> {
             tolerance: p.f64("solver.cg_tolerance")?,
             max_iterations: p.i64("solver.cg_max_iterations")? as usize,
             two_level: p.bool("solver.two_level")?,
+            two_level_above: p.i64("solver.two_level_above")? as usize,
             ..CgParams::default()
         },
         newton: NewtonParams {

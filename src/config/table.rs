@@ -432,6 +432,14 @@ pub static PARAMS: &[ParamSpec] = &[
         "on meshes of 6,000 free vertices or more, add a coarse correction (rigid motions of vertex aggregates) to CG's block-Jacobi preconditioner",
     ),
     p(
+        "solver.two_level_above",
+        Int(40),
+        Simulation,
+        "switch the coarse correction on by itself once the block-Jacobi CG of five steps in a row needs more than this many iterations (meshes of 500 free vertices or more; off again when the time step or damping changes; 0 = never)",
+    )
+    .range(0.0, 1e5)
+    .runtime(),
+    p(
         "solver.newton_tolerance",
         Double(1.0e-8),
         Simulation,

@@ -5,7 +5,7 @@ use super::{Simulation, external_force};
 use crate::coarse::CoarseSpace;
 use crate::model::Tangent;
 use crate::params::SimError;
-use crate::solver::{CgStop, ExtraBlock, ShiftedOperator, pcg};
+use crate::solver::{AUTO_TWO_LEVEL_MIN_VERTICES, CgStop, ExtraBlock, ShiftedOperator, pcg};
 use crate::sparse::{as_vec3, as_vec3_mut};
 
 /// The implicit step stores its operator in single precision when CG is asked for a relative
@@ -23,6 +23,16 @@ pub const SINGLE_PRECISION_TOLERANCE_FACTOR: f64 = 0.7;
 /// refining (1e-12: ~4,000 ulps of a coordinate, far below any physical effect, far above the
 /// round-off of a body at rest).
 pub const POSITION_ROUND_OFF: f64 = 1e-12;
+
+/// Steps after the increments were cleared whose solves do not count towards switching the
+/// coarse correction on: the warm start (extrapolated from the last three increments) is being
+/// built, and a body let go from rest rings most in its first steps (the 43,740-tet benchmark
+/// beam needs 56, 60, 59, 47, 45 block-Jacobi iterations in its first five, then 43 to 30).
+const WARM_START_STEPS: usize = 5;
+
+/// Consecutive slow block-Jacobi solves that switch the coarse correction on (see
+/// [`crate::CgParams::two_level_above`]).
+const AUTO_TWO_LEVEL_SLOW_STEPS: usize = 5;
 
 /// Steps between rebuilds of the coarse operator at most.
 const COARSE_REBUILD_STEPS: usize = 50;
@@ -124,6 +134,7 @@ impl Simulation {
             ws.dv = vec![0.0; 3 * n];
             ws.dv_prev = vec![0.0; 3 * n];
             ws.dv_prev2 = vec![0.0; 3 * n];
+            ws.warm_steps = 0;
         }
         // Warm start: extrapolate the last three steps' Δv quadratically (Δv varies smoothly).
         for ((d, p), q) in ws.dv.iter_mut().zip(ws.dv_prev.iter_mut()).zip(ws.dv_prev2.iter_mut()) {
@@ -151,6 +162,8 @@ impl Simulation {
         // Block-Jacobi, with both sides of every self-contact coupling solved together.
         op.prepare(&mut self.ws.cg);
         let mut cg = self.params.cg;
+        // Forced or switched on by itself: the coarse correction is in use when prepared.
+        cg.two_level = self.ws.cg.coarse.is_some();
         if single {
             cg.tolerance *= SINGLE_PRECISION_TOLERANCE_FACTOR;
         }
@@ -166,6 +179,21 @@ impl Simulation {
             c.steps_since_rebuild += 1;
         }
         ws.last_cg_iterations = outcome.iterations;
+        // Slow block-Jacobi solves, several steps in a row (not those of the first steps after the
+        // increments were cleared, whose warm start is still being built), switch the coarse
+        // correction on.
+        let above = self.params.cg.two_level_above;
+        ws.warm_steps += 1;
+        if ws.warm_steps <= WARM_START_STEPS {
+            ws.slow_solves = 0;
+        } else if ws.cg.coarse.is_none() && above > 0 && outcome.iterations > above {
+            ws.slow_solves += 1;
+            if ws.slow_solves >= AUTO_TWO_LEVEL_SLOW_STEPS {
+                ws.two_level_auto = Some((a_m, b_k));
+            }
+        } else {
+            ws.slow_solves = 0;
+        }
         ws.cg.coupled.solved(outcome.iterations);
         ws.extra = extra;
         ws.damped_mass = damped_mass;
@@ -201,7 +229,14 @@ impl Simulation {
     /// `damped_mass`, when given, is the mass term in place of the free masses.
     fn prepare_coarse(&mut self, damped_mass: Option<&[f64]>, a: f64, b: f64) {
         let cgp = &self.params.cg;
-        if self.body.dofs.num_rows() < cgp.two_level_min_vertices.max(1) || !cgp.two_level {
+        let rows = self.body.dofs.num_rows();
+        // Switched on by a slow block-Jacobi solve at these scalings (see `CgParams::two_level_above`).
+        if self.ws.two_level_auto.is_some_and(|s| s != (a, b)) || cgp.two_level_above == 0 {
+            self.ws.two_level_auto = None;
+        }
+        let auto = self.ws.two_level_auto.is_some() && rows >= AUTO_TWO_LEVEL_MIN_VERTICES;
+        let forced = cgp.two_level && rows >= cgp.two_level_min_vertices.max(1);
+        if !(auto || forced) {
             self.ws.cg.coarse = None;
             return;
         }

@@ -186,6 +186,13 @@ struct Workspace {
     dv_prev2: Vec<f64>,
     cg: CgWorkspace,
     last_cg_iterations: usize,
+    /// The operator scalings `(a, b)` at which a slow block-Jacobi solve switched the coarse
+    /// correction on (see [`crate::CgParams::two_level_above`]).
+    two_level_auto: Option<(f64, f64)>,
+    /// Consecutive slow block-Jacobi solves so far.
+    slow_solves: usize,
+    /// Implicit steps since the velocity-increment history was last cleared.
+    warm_steps: usize,
     x32: Vec<[f32; 4]>,
     /// Free-vertex positions (coarse-space set-up).
     xf: Vec<Vector3<f64>>,
@@ -212,6 +219,7 @@ impl Workspace {
         self.dv.fill(0.0);
         self.dv_prev.fill(0.0);
         self.dv_prev2.fill(0.0);
+        self.warm_steps = 0;
     }
 }
 
@@ -710,6 +718,7 @@ impl Simulation {
         // where they are used; the coarse space and the coupled rows' factor belong to the old
         // pattern.
         ws.cg.coarse = None;
+        ws.two_level_auto = None;
         ws.cg.coupled = Default::default();
         ws.extra.clear();
         self.contacts.retain_vertices(&self.body.surface_vertices);
