@@ -114,20 +114,13 @@ impl RestElement {
 }
 
 /// Adds block `(a, b)` of [`RestElement::rotated_row`] of a tet of volume `volume` to `out`
-/// (three columns of four lanes, the fourth unused), from the rotated gradients alone: `b_a·b_b
-/// = c_a·c_b`. Each column is `u·c_b[j] + c_b·w[j] + d·e_j`, one vector expression.
+/// (three columns of four lanes, the fourth unused), from the rotated gradients `c = [c_a, c_b]`
+/// alone (`b_a·b_b = c_a·c_b`). Each column is `u·c_b[j] + c_b·w[j] + d·e_j`, one vector
+/// expression.
 #[inline(always)]
-pub(crate) fn add_rotated_block(
-    c: &[Vector3<f64>; 4],
-    volume: f64,
-    a: usize,
-    b: usize,
-    lambda: f64,
-    mu: f64,
-    out: &mut [[f64; 4]; 3],
-) {
+pub(crate) fn add_rotated_block(c: &[Vector3<f64>; 2], volume: f64, lambda: f64, mu: f64, out: &mut [[f64; 4]; 3]) {
     let (lv, mv) = (lambda * volume, mu * volume);
-    let (ca, cb) = (c[a], c[b]);
+    let (ca, cb) = (c[0], c[1]);
     let u = [ca.x * lv, ca.y * lv, ca.z * lv, 0.0];
     let w = [ca.x * mv, ca.y * mv, ca.z * mv];
     let cb = [cb.x, cb.y, cb.z, 0.0];

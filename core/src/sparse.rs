@@ -182,6 +182,11 @@ impl BlockCsr {
         r.binary_search(&col).ok().map(|i| self.row_ptr[row] + i)
     }
 
+    /// The position of row `r`'s diagonal block among all blocks.
+    pub(crate) fn diag_position(&self, r: usize) -> usize {
+        self.diag[r]
+    }
+
     /// The columns of row `r`, ascending.
     pub fn row_cols(&self, r: usize) -> &[u32] {
         &self.cols[self.row_ptr[r]..self.row_ptr[r + 1]]

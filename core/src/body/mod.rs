@@ -56,6 +56,8 @@ struct Body {
     size: f64,
     dofs: DofMap,
     inc: Incidence,
+    /// The single-precision refill's terms per row.
+    upper: stages::UpperProgram,
     /// Boundary triangles (outward) and the free vertices on them (ascending).
     surface: Vec<[usize; 3]>,
     surface_vertices: Vec<usize>,
@@ -83,6 +85,7 @@ impl Body {
         let dofs = DofMap::new(&fixed);
         let (k, slots) = BlockCsr::from_tets(mesh.tets(), &dofs);
         let inc = Incidence::new(mesh.tets(), nv, &slots);
+        let upper = stages::UpperProgram::new(&inc, &dofs.vertex_of, &k);
         let (lo, hi) = mesh.vertices().iter().fold(
             (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY)),
             |(lo, hi), p| (lo.inf(p), hi.sup(p)),
@@ -100,6 +103,7 @@ impl Body {
             min_free_mass: 0.0,
             dofs,
             inc,
+            upper,
             surface,
             surface_vertices,
             object,

@@ -46,6 +46,56 @@ impl Incidence {
     }
 }
 
+/// One term of an upper-triangle refill: row `r`'s block at `out` (counted from its diagonal)
+/// gets block `(a, b)` of tet `t`.
+#[derive(Debug, Clone, Copy)]
+#[repr(C)]
+pub(super) struct UpperTerm {
+    pub t: u32,
+    pub out: u16,
+    pub a: u8,
+    pub b: u8,
+}
+
+/// Per free row, the terms of its blocks on and right of the diagonal, in the order the full
+/// refill adds them (incidences by ascending tet, then `b`): a branch-free list for the
+/// single-precision refill, each tet's ten blocks `(a ≤ b)` computed once between its rows.
+#[derive(Debug, Clone, Default)]
+pub(super) struct UpperProgram {
+    ptr: Vec<usize>,
+    terms: Vec<UpperTerm>,
+}
+
+impl UpperProgram {
+    pub(super) fn new(inc: &Incidence, vertex_of: &[u32], k: &BlockCsr) -> Self {
+        let mut ptr = Vec::with_capacity(vertex_of.len() + 1);
+        let mut terms = Vec::new();
+        ptr.push(0);
+        for (r, &v) in vertex_of.iter().enumerate() {
+            let lo = k.diag_position(r);
+            for (&(t, a), sl) in inc.of(v as usize).iter().zip(inc.slots_of(v as usize)) {
+                for (b, &slot) in sl.iter().enumerate() {
+                    if slot != NO_SLOT && slot as usize >= lo {
+                        terms.push(UpperTerm {
+                            t,
+                            out: u16::try_from(slot as usize - lo).expect("fewer than 65,536 blocks in a row"),
+                            a,
+                            b: b as u8,
+                        });
+                    }
+                }
+            }
+            ptr.push(terms.len());
+        }
+        Self { ptr, terms }
+    }
+
+    #[inline(always)]
+    fn of(&self, r: usize) -> &[UpperTerm] {
+        &self.terms[self.ptr[r]..self.ptr[r + 1]]
+    }
+}
+
 impl Simulation {
     /// Brings the per-tet rotations of the polar decomposition up to the current positions
     /// (warm-started; corotated only), with the rotated shape gradients `c_a = R·b_a` of the
@@ -303,21 +353,17 @@ impl Simulation {
         if single && !exact {
             // The implicit step's operator: only the blocks on and right of the diagonal, each
             // tet's (a, b) and (b, a) computed once between them.
-            let volume = &self.body.lanes.volume;
+            let (volume, program) = (&self.body.lanes.volume, &self.body.upper);
             self.k.refill_upper_single(
                 #[inline(always)]
-                |r, lo, out| {
-                    let i = vertex_of[r] as usize;
-                    for (&(t, a), sl) in inc.of(i).iter().zip(inc.slots_of(i)) {
-                        let (t, a) = (t as usize, a as usize);
+                |r, _, out| {
+                    for e in program.of(r) {
+                        let t = e.t as usize;
                         let (lambda, mu) = lame(t);
-                        let ct = [0, 1, 2, 3].map(|b| fused::corner(c, t, b));
+                        let (a, b) = (e.a as usize, e.b as usize);
+                        let ct = [fused::corner(c, t, a), fused::corner(c, t, b)];
                         let v = volume[t / LANES].0[t % LANES];
-                        for b in 0..4 {
-                            if sl[b] != NO_SLOT && sl[b] as usize >= lo {
-                                add_rotated_block(&ct, v, a, b, lambda, mu, &mut out[sl[b] as usize - lo]);
-                            }
-                        }
+                        add_rotated_block(&ct, v, lambda, mu, &mut out[e.out as usize]);
                     }
                 },
             );
