@@ -355,7 +355,7 @@ fn coupled_rows_cut_the_iterations_of_stiff_springs_outside_the_pattern() {
 fn slow_block_jacobi_solves_switch_the_coarse_correction_on() {
     let run = |above: usize| {
         let mut sim = common::clamped_beam(Vector3::new(1.0, 0.1, 0.1), [40, 4, 4]);
-        let mut p = sim.params().clone();
+        let mut p = *sim.params();
         p.time_step = 0.01;
         p.cg.tolerance = 1e-8;
         p.cg.max_iterations = 10_000;
