@@ -84,6 +84,20 @@ pub(crate) struct SelfContact {
     tri_normals: Vec<Vector3<f64>>,
     windows: Vec<f64>,
     hits: Vec<usize>,
+    /// Per surface vertex (in `surface_vertices` order), the triangles not around it whose box
+    /// was within `cache_reach` of it at the positions `cache_x` (compressed rows); valid while
+    /// no vertex of the surface has moved more than half of `cache_reach − cache_widest` and
+    /// the query reach is at most `cache_widest` (see [`SelfContact::springs`]).
+    cand_ptr: Vec<usize>,
+    cand: Vec<u32>,
+    cache_x: Vec<Vector3<f64>>,
+    cache_widest: f64,
+    cache_reach: f64,
+    cache_valid: bool,
+    /// The vertices of the surface's triangles, fixed ones too (ascending).
+    surface_all: Vec<usize>,
+    /// The surface vertices the candidate lists are for.
+    cache_vertices: Vec<usize>,
     found: Vec<(VertexSpring, Touch)>,
     touches: Vec<Touch>,
     loads: Vec<PairLoad>,
@@ -145,6 +159,10 @@ impl SelfContact {
         self.ring = pairs.into_iter().map(|(_, b)| b).collect();
         (self.tets_ptr, self.tets_of) = crate::mesh::vertex_incidence(body.tets, nv);
         self.surface = body.surface.to_vec();
+        self.surface_all = body.surface.iter().flatten().copied().collect();
+        self.surface_all.sort_unstable();
+        self.surface_all.dedup();
+        self.cache_valid = false;
         self.surface_sorted = body
             .surface
             .iter()
@@ -198,6 +216,62 @@ impl SelfContact {
                 .is_ok()
     }
 
+    /// Brings the candidate triangles of each surface vertex up to date: kept while every
+    /// vertex of the surface is within half the margin (`cache_reach − cache_widest`) of where
+    /// it was when they were listed and the query reach `widest` has not grown past the
+    /// room left for it; else listed anew from the tree with a longer reach. A triangle whose box is within `widest` of a
+    /// vertex now (all that the exact test below can accept: a point under a triangle by less
+    /// than its window is within `widest` of it) was then within `widest` + margin of it, so
+    /// the lists hold every triangle a query at the current positions would find, and the
+    /// springs are the same; the triangles around the vertex never count and are left out.
+    fn refresh_candidates(&mut self, body: &BodyView, widest: f64, rebuilt: bool) {
+        let x = body.x;
+        let half_margin = 0.5 * (self.cache_reach - self.cache_widest);
+        let still = self.cache_valid
+            && !rebuilt
+            && self.cache_vertices.as_slice() == body.surface_vertices
+            && widest <= self.cache_widest
+            && self.cache_x.len() == self.surface_all.len()
+            && self
+                .surface_all
+                .iter()
+                .zip(&self.cache_x)
+                .all(|(&v, c)| (x[v] - c).amax() <= half_margin);
+        if still {
+            return;
+        }
+        let Some(bvh) = self.bvh.as_mut() else { return };
+        if !rebuilt {
+            bvh.update(body.surface.iter().map(|t| t.map(|i| x[i])));
+        }
+        let bvh = self.bvh.take().expect("present");
+        // Room for the reach to grow by a quarter (stretched edges) and for the vertices to
+        // move by half of `widest` before the lists are made again.
+        let cache_widest = 1.25 * widest;
+        let reach = cache_widest + widest;
+        self.cand_ptr.clear();
+        self.cand.clear();
+        self.cand_ptr.push(0);
+        for &p in body.surface_vertices {
+            let r = Vector3::repeat(reach);
+            bvh.overlapping(&(x[p] - r), &(x[p] + r), &mut self.hits);
+            for &k in &self.hits {
+                if !body.surface[k].iter().any(|&q| self.near(p, q)) {
+                    self.cand.push(k as u32);
+                }
+            }
+            self.cand_ptr.push(self.cand.len());
+        }
+        self.bvh = Some(bvh);
+        self.cache_x.clear();
+        self.cache_x.extend(self.surface_all.iter().map(|&v| x[v]));
+        self.cache_vertices.clear();
+        self.cache_vertices.extend_from_slice(body.surface_vertices);
+        self.cache_widest = cache_widest;
+        self.cache_reach = reach;
+        self.cache_valid = true;
+    }
+
     /// Appends to `out` the self-contact springs of the step (at most `budget`:
     /// beyond it the deepest are kept, in vertex order).
     pub fn springs(&mut self, params: &ContactParams, body: &BodyView, budget: usize, out: &mut Vec<VertexSpring>) {
@@ -207,10 +281,9 @@ impl SelfContact {
             return;
         }
         let x = body.x;
-        if self.num_vertices != x.len() || self.surface.as_slice() != body.surface || self.bvh.is_none() {
+        let rebuilt = self.num_vertices != x.len() || self.surface.as_slice() != body.surface || self.bvh.is_none();
+        if rebuilt {
             self.rebuild(body);
-        } else if let Some(bvh) = self.bvh.as_mut() {
-            bvh.update(body.surface.iter().map(|t| t.map(|i| x[i])));
         }
         self.vertex_normals.clear();
         self.vertex_normals.resize(x.len(), Vector3::zeros());
@@ -234,19 +307,15 @@ impl SelfContact {
         if !widest.is_finite() {
             return;
         }
-        let bvh = self.bvh.take().expect("built above");
+        self.refresh_candidates(body, widest, rebuilt);
         self.found.clear();
-        for &p in body.surface_vertices {
+        for (j, &p) in body.surface_vertices.iter().enumerate() {
             let xp = x[p];
-            let reach = Vector3::repeat(widest);
-            bvh.overlapping(&(xp - reach), &(xp + reach), &mut self.hits);
             let np = self.vertex_normals[p];
             let mut best: Option<(f64, usize, [f64; 3])> = None;
-            for &k in &self.hits {
+            for &k in &self.cand[self.cand_ptr[j]..self.cand_ptr[j + 1]] {
+                let k = k as usize;
                 let tri = body.surface[k];
-                if tri.iter().any(|&q| self.near(p, q)) {
-                    continue;
-                }
                 let n = self.tri_normals[k];
                 let a = x[tri[0]];
                 let depth = -n.dot(&(xp - a));
@@ -286,7 +355,6 @@ impl SelfContact {
             };
             self.found.push((spring, touch));
         }
-        self.bvh = Some(bvh);
         if self.found.len() > budget {
             self.dropped = self.found.len() - budget;
             // The deepest `budget`, kept in vertex order.
@@ -365,6 +433,55 @@ fn barycentric(q: &Vector3<f64>, t: &[Vector3<f64>; 3]) -> Option<[f64; 3]> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The springs found from the kept candidate lists are those of a search from scratch at
+    /// every step, as a block slides 1 mm a step over another it has sunk 2 mm into (60 mm in
+    /// all, five times the distance that makes the lists again), bobbing up and down.
+    #[test]
+    fn kept_candidates_find_the_springs_of_a_fresh_search() {
+        use crate::TetMesh;
+        let a = TetMesh::generate_box(Vector3::zeros(), Vector3::repeat(0.1), [3, 3, 3]).unwrap();
+        let b = TetMesh::generate_box(Vector3::new(0.013, 0.021, 0.098), Vector3::repeat(0.1), [3, 3, 3]).unwrap();
+        let na = a.num_vertices();
+        let mut x0 = a.vertices().to_vec();
+        x0.extend_from_slice(b.vertices());
+        let mut tets = a.tets().to_vec();
+        tets.extend(b.tets().iter().map(|t| t.map(|i| i + na)));
+        let mesh = TetMesh::new(x0.clone(), tets).unwrap();
+        let surface = mesh.boundary_faces();
+        let surface_vertices = mesh.boundary_vertices();
+        let object: Vec<u32> = (0..mesh.num_vertices()).map(|i| u32::from(i >= na)).collect();
+        let v = vec![Vector3::zeros(); mesh.num_vertices()];
+        let params = ContactParams::default();
+        let mut kept = SelfContact::default();
+        let mut total = 0;
+        for step in 0..60 {
+            let slide = 1e-3 * step as f64;
+            let bob = 5e-4 * ((step as f64) * 0.7).sin();
+            let x: Vec<Vector3<f64>> = x0
+                .iter()
+                .enumerate()
+                .map(|(i, p)| if i >= na { p + Vector3::new(slide, 0.3 * slide, bob) } else { *p })
+                .collect();
+            let body = BodyView {
+                x: &x,
+                v: &v,
+                tets: mesh.tets(),
+                surface: &surface,
+                surface_vertices: &surface_vertices,
+                object: &object,
+            };
+            let (mut s1, mut s2) = (Vec::new(), Vec::new());
+            kept.springs(&params, &body, usize::MAX, &mut s1);
+            SelfContact::default().springs(&params, &body, usize::MAX, &mut s2);
+            assert_eq!(s1.len(), s2.len(), "step {step}");
+            for (p, q) in s1.iter().zip(&s2) {
+                assert_eq!((p.vertices, p.weights, p.force), (q.vertices, q.weights, q.force), "step {step}");
+            }
+            total += s1.len();
+        }
+        assert!(total > 100, "the blocks must touch: {total} springs");
+    }
 
     #[test]
     fn barycentric_weights_reproduce_the_point_and_refuse_outside() {
