@@ -44,8 +44,19 @@ fn the_default_solve_follows_the_tip_of_a_tight_double_precision_solve() {
     assert!(peak > 0.05, "the beam must swing: {peak} m");
     for two_level in [false, true] {
         let run = tip_trajectory(1e-6, two_level);
-        let worst = run.iter().zip(&reference).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-        println!("two_level {two_level}: largest difference {:.2e} of the peak deflection {peak:.4} m", worst / peak);
-        assert!(worst <= 1e-4 * peak, "two_level {two_level}: {:.2e} of the peak", worst / peak);
+        let worst = run
+            .iter()
+            .zip(&reference)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        println!(
+            "two_level {two_level}: largest difference {:.2e} of the peak deflection {peak:.4} m",
+            worst / peak
+        );
+        assert!(
+            worst <= 1e-4 * peak,
+            "two_level {two_level}: {:.2e} of the peak",
+            worst / peak
+        );
     }
 }

@@ -378,9 +378,15 @@ fn slow_block_jacobi_solves_switch_the_coarse_correction_on() {
     println!("block-Jacobi {off:?}\nswitched {auto:?}");
     // The same solves until the switch (5 warm-up steps, then 5 slow ones), fewer after.
     assert_eq!(off[..10], auto[..10]);
-    assert!(off[10..].iter().all(|&i| i > 40), "the step must be slow without it: {off:?}");
+    assert!(
+        off[10..].iter().all(|&i| i > 40),
+        "the step must be slow without it: {off:?}"
+    );
     let (a, b): (usize, usize) = (auto[15..].iter().sum(), off[15..].iter().sum());
     assert!(a * 2 < b, "switched on: {a} iterations against {b}");
     assert!(tip_off < -1e-3, "the beam sags: {tip_off}");
-    assert!((tip_auto - tip_off).abs() <= 1e-4 * tip_off.abs(), "{tip_auto} vs {tip_off}");
+    assert!(
+        (tip_auto - tip_off).abs() <= 1e-4 * tip_off.abs(),
+        "{tip_auto} vs {tip_off}"
+    );
 }

@@ -461,7 +461,13 @@ mod tests {
             let x: Vec<Vector3<f64>> = x0
                 .iter()
                 .enumerate()
-                .map(|(i, p)| if i >= na { p + Vector3::new(slide, 0.3 * slide, bob) } else { *p })
+                .map(|(i, p)| {
+                    if i >= na {
+                        p + Vector3::new(slide, 0.3 * slide, bob)
+                    } else {
+                        *p
+                    }
+                })
                 .collect();
             let body = BodyView {
                 x: &x,
@@ -476,7 +482,11 @@ mod tests {
             SelfContact::default().springs(&params, &body, usize::MAX, &mut s2);
             assert_eq!(s1.len(), s2.len(), "step {step}");
             for (p, q) in s1.iter().zip(&s2) {
-                assert_eq!((p.vertices, p.weights, p.force), (q.vertices, q.weights, q.force), "step {step}");
+                assert_eq!(
+                    (p.vertices, p.weights, p.force),
+                    (q.vertices, q.weights, q.force),
+                    "step {step}"
+                );
             }
             total += s1.len();
         }
