@@ -3,7 +3,7 @@
 //! and a sparse Cholesky (faer) for statics.
 
 use crate::par;
-use crate::sparse::{BlockCsr, CHUNK, as_vec3, as_vec3_mut, chunked_sum, dot};
+use crate::sparse::{BlockCsr, CHUNK, VECTOR_PARALLEL_MIN, as_vec3, as_vec3_mut, chunked_sum, dot};
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
 
@@ -301,7 +301,7 @@ fn fused_update(
         .zip(r.par_chunks_mut(CHUNK))
         .zip(z.par_chunks_mut(CHUNK))
         .enumerate()
-        .with_min_len(par::min_len_from(n, 3 * CHUNK, 1))
+        .with_min_len(par::min_len_from(n, VECTOR_PARALLEL_MIN, 1))
         .map(|(c, ((x, r), z))| kernel(c, x, r, z))
         .collect();
     parts.iter().fold((0.0, 0.0), |(a, b), (c, d)| (a + c, b + d))
@@ -318,7 +318,7 @@ fn axpby_into(p: &mut [f64], z: &[f64], beta: f64, p32: Option<&mut [[f32; 4]]>)
             }
         }
     };
-    let grain = par::min_len_from(p.len(), 3 * CHUNK, 1);
+    let grain = par::min_len_from(p.len(), VECTOR_PARALLEL_MIN, 1);
     match p32 {
         Some(p32) => p
             .par_chunks_mut(CHUNK)

@@ -9,10 +9,15 @@ use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
 
 /// Entries per chunk of the deterministic reductions and of the parallel kernels (a multiple
-/// of 3, so a chunk holds whole vertices).
-pub const CHUNK: usize = 3072;
-/// Below this many entries the kernels run on the calling thread.
-const PARALLEL_MIN: usize = 3 * CHUNK;
+/// of 3, so a chunk holds whole vertices): small enough that a 13k-tet body (~9,000 entries)
+/// splits evenly over two threads.
+pub const CHUNK: usize = 768;
+/// Below this many entries the sparse product runs on the calling thread (a product of this
+/// size costs several times a fork-join).
+const PARALLEL_MIN: usize = 2 * CHUNK;
+/// Below this many entries the vector kernels (sums, updates) run on the calling thread: they
+/// do a few flops per entry, so they pay for a fork-join only on longer vectors.
+pub(crate) const VECTOR_PARALLEL_MIN: usize = 8 * CHUNK;
 /// Tets from which the tet-to-slot map is built in parallel.
 const PATTERN_PARALLEL_MIN: usize = 1 << 14;
 
@@ -612,7 +617,7 @@ pub fn chunked_sum(n: usize, part: impl Fn(std::ops::Range<usize>) -> f64 + Sync
     let range = |c: usize| c * CHUNK..((c + 1) * CHUNK).min(n);
     let parts: Vec<f64> = (0..nchunks)
         .into_par_iter()
-        .with_min_len(par::min_len_from(n, PARALLEL_MIN, 1))
+        .with_min_len(par::min_len_from(n, VECTOR_PARALLEL_MIN, 1))
         .map(|c| part(range(c)))
         .collect();
     parts.iter().sum()
