@@ -22,9 +22,11 @@
 
 use super::SLIP_SPEED;
 use super::shape::TriangleBvh;
+use crate::par;
 use crate::params::ContactParams;
 use crate::spring::VertexSpring;
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Rotation3, Vector3};
+use rayon::prelude::*;
 
 /// How deep behind a triangle a point may be caught, as a fraction of the triangle's longest
 /// edge (see the module docs).
@@ -37,6 +39,9 @@ const EDGE_TOLERANCE: f64 = 1e-9;
 /// be pushed out through it (at its nearest point of the triangle): a point that has gone in
 /// near a convex edge projects just outside both triangles of the edge.
 const EDGE_REACH: f64 = 0.2;
+/// Surface vertices per piece of the candidate listing (each piece queries the tree on its
+/// own; pieces run in parallel from two pieces on).
+const LIST_CHUNK: usize = 128;
 
 /// What two objects (or an object and itself, `a == b`) pressed on each other with over the
 /// last step.
@@ -79,21 +84,28 @@ pub(crate) struct SelfContact {
     /// Per vertex: the tets around it (compressed rows, see [`crate::mesh::vertex_incidence`]).
     tets_ptr: Vec<usize>,
     tets_of: Vec<(u32, u8)>,
-    /// Scratch: per-vertex normals, per-triangle unit normals and windows, query hits.
+    /// Scratch: per-vertex normals, per-triangle unit normals and windows, the candidate
+    /// lists of each piece of `LIST_CHUNK` surface vertices.
     vertex_normals: Vec<Vector3<f64>>,
     tri_normals: Vec<Vector3<f64>>,
     windows: Vec<f64>,
-    hits: Vec<usize>,
+    pieces: Vec<ListPiece>,
     /// Per surface vertex (in `surface_vertices` order), the triangles not around it whose box
-    /// was within `cache_reach` of it at the positions `cache_x` (compressed rows); valid while
-    /// no vertex of the surface has moved more than half of `cache_reach − cache_widest` and
-    /// the query reach is at most `cache_widest` (see [`SelfContact::springs`]).
+    /// was within `cache_reach` of it at the positions `cache_x` (relative to their mean;
+    /// compressed rows); valid while the surface's positions, after taking out the rigid
+    /// motion that fits them best, are each within half of `cache_reach − cache_widest` of
+    /// those, and the query reach is at most `cache_widest` (see [`SelfContact::springs`]).
     cand_ptr: Vec<usize>,
     cand: Vec<u32>,
     cache_x: Vec<Vector3<f64>>,
+    /// The last fitted rotation from `cache_x` to the current positions (the next fit's start).
+    cache_rotation: Rotation3<f64>,
     cache_widest: f64,
     cache_reach: f64,
     cache_valid: bool,
+    /// How many times the lists were made.
+    #[cfg(test)]
+    listings: usize,
     /// The vertices of the surface's triangles, fixed ones too (ascending).
     surface_all: Vec<usize>,
     /// The surface vertices the candidate lists are for.
@@ -102,6 +114,21 @@ pub(crate) struct SelfContact {
     touches: Vec<Touch>,
     loads: Vec<PairLoad>,
     dropped: usize,
+}
+
+/// The mean of some points (zero for none).
+fn mean(points: impl ExactSizeIterator<Item = Vector3<f64>>) -> Vector3<f64> {
+    let n = points.len().max(1) as f64;
+    points.fold(Vector3::zeros(), |a, p| a + p) / n
+}
+
+/// The candidate lists of one piece of surface vertices, as they are made (scratch).
+#[derive(Debug, Clone, Default)]
+struct ListPiece {
+    hits: Vec<usize>,
+    cand: Vec<u32>,
+    /// Per vertex of the piece, the end of its list in `cand`.
+    ends: Vec<u32>,
 }
 
 /// The body as self-contact sees it for one step.
@@ -209,21 +236,22 @@ impl SelfContact {
         })
     }
 
-    fn near(&self, p: usize, q: usize) -> bool {
-        p == q
-            || self.ring[self.ring_ptr[p]..self.ring_ptr[p + 1]]
-                .binary_search(&(q as u32))
-                .is_ok()
+    fn near(ring_ptr: &[usize], ring: &[u32], p: usize, q: usize) -> bool {
+        p == q || ring[ring_ptr[p]..ring_ptr[p + 1]].binary_search(&(q as u32)).is_ok()
     }
 
     /// Brings the candidate triangles of each surface vertex up to date: kept while every
-    /// vertex of the surface is within half the margin (`cache_reach − cache_widest`) of where
-    /// it was when they were listed and the query reach `widest` has not grown past the
-    /// room left for it; else listed anew from the tree with a longer reach. A triangle whose box is within `widest` of a
-    /// vertex now (all that the exact test below can accept: a point under a triangle by less
-    /// than its window is within `widest` of it) was then within `widest` + margin of it, so
-    /// the lists hold every triangle a query at the current positions would find, and the
-    /// springs are the same; the triangles around the vertex never count and are left out.
+    /// vertex of the surface, once the rigid motion fitted to the whole surface since they were
+    /// listed is taken out, is within half the margin (`cache_reach − cache_widest`) of where
+    /// it was then and the query reach `widest` has not grown past the room left for it; else
+    /// listed anew from the tree with a longer reach. Taking out a rigid motion changes no
+    /// distance, and with it out the vertices have moved by at most half the margin per
+    /// coordinate, so a triangle whose box is within `widest` of a vertex now (all that the
+    /// exact test below can accept: a point under a triangle by less than its window is within
+    /// `widest` of it) was then within `widest` + margin of it, so the lists hold every
+    /// triangle a query at the current positions would find, and the springs are the same; the
+    /// triangles around the vertex never count and are left out. A body that falls, slides or
+    /// turns as a whole keeps its lists.
     fn refresh_candidates(&mut self, body: &BodyView, widest: f64, rebuilt: bool) {
         let x = body.x;
         let half_margin = 0.5 * (self.cache_reach - self.cache_widest);
@@ -232,11 +260,22 @@ impl SelfContact {
             && self.cache_vertices.as_slice() == body.surface_vertices
             && widest <= self.cache_widest
             && self.cache_x.len() == self.surface_all.len()
-            && self
-                .surface_all
-                .iter()
-                .zip(&self.cache_x)
-                .all(|(&v, c)| (x[v] - c).amax() <= half_margin);
+            && {
+                let centre = mean(self.surface_all.iter().map(|&v| x[v]));
+                let mut m = Matrix3::zeros();
+                for (&v, c) in self.surface_all.iter().zip(&self.cache_x) {
+                    m += (x[v] - centre) * c.transpose();
+                }
+                // The rotation nearest `m` (its polar factor) maps the listed shape onto the
+                // current one best; any rotation keeps the argument above sound.
+                let r = Rotation3::from_matrix_eps(&m, 1e-12, 20, self.cache_rotation);
+                self.cache_rotation = r;
+                let back = r.inverse();
+                self.surface_all
+                    .iter()
+                    .zip(&self.cache_x)
+                    .all(|(&v, c)| (back * (x[v] - centre) - c).amax() <= half_margin)
+            };
         if still {
             return;
         }
@@ -245,26 +284,53 @@ impl SelfContact {
             bvh.update(body.surface.iter().map(|t| t.map(|i| x[i])));
         }
         let bvh = self.bvh.take().expect("present");
+        #[cfg(test)]
+        {
+            self.listings += 1;
+        }
         // Room for the reach to grow by a quarter (stretched edges) and for the vertices to
         // move by half of `widest` before the lists are made again.
         let cache_widest = 1.25 * widest;
         let reach = cache_widest + widest;
+        // Each piece of surface vertices is listed on its own (in parallel on large surfaces)
+        // and the pieces are joined in order: the lists do not depend on the thread count.
+        let verts = body.surface_vertices;
+        let npieces = verts.len().div_ceil(LIST_CHUNK);
+        if self.pieces.len() < npieces {
+            self.pieces.resize_with(npieces, ListPiece::default);
+        }
+        let (ring_ptr, ring, surface) = (&self.ring_ptr, &self.ring, body.surface);
+        let r = Vector3::repeat(reach);
+        verts
+            .par_chunks(LIST_CHUNK)
+            .zip(self.pieces[..npieces].par_iter_mut())
+            .with_min_len(par::min_len_from(npieces, 2, 1))
+            .for_each(|(vs, piece)| {
+                piece.cand.clear();
+                piece.ends.clear();
+                for &p in vs {
+                    bvh.overlapping(&(x[p] - r), &(x[p] + r), &mut piece.hits);
+                    for &k in &piece.hits {
+                        if !surface[k].iter().any(|&q| Self::near(ring_ptr, ring, p, q)) {
+                            piece.cand.push(k as u32);
+                        }
+                    }
+                    piece.ends.push(piece.cand.len() as u32);
+                }
+            });
         self.cand_ptr.clear();
         self.cand.clear();
         self.cand_ptr.push(0);
-        for &p in body.surface_vertices {
-            let r = Vector3::repeat(reach);
-            bvh.overlapping(&(x[p] - r), &(x[p] + r), &mut self.hits);
-            for &k in &self.hits {
-                if !body.surface[k].iter().any(|&q| self.near(p, q)) {
-                    self.cand.push(k as u32);
-                }
-            }
-            self.cand_ptr.push(self.cand.len());
+        for piece in &self.pieces[..npieces] {
+            let base = self.cand.len();
+            self.cand.extend_from_slice(&piece.cand);
+            self.cand_ptr.extend(piece.ends.iter().map(|&e| base + e as usize));
         }
         self.bvh = Some(bvh);
+        let centre = mean(self.surface_all.iter().map(|&v| x[v]));
         self.cache_x.clear();
-        self.cache_x.extend(self.surface_all.iter().map(|&v| x[v]));
+        self.cache_x.extend(self.surface_all.iter().map(|&v| x[v] - centre));
+        self.cache_rotation = Rotation3::identity();
         self.cache_vertices.clear();
         self.cache_vertices.extend_from_slice(body.surface_vertices);
         self.cache_widest = cache_widest;
@@ -434,11 +500,11 @@ fn barycentric(q: &Vector3<f64>, t: &[Vector3<f64>; 3]) -> Option<[f64; 3]> {
 mod tests {
     use super::*;
 
-    /// The springs found from the kept candidate lists are those of a search from scratch at
-    /// every step, as a block slides 1 mm a step over another it has sunk 2 mm into (60 mm in
-    /// all, five times the distance that makes the lists again), bobbing up and down.
-    #[test]
-    fn kept_candidates_find_the_springs_of_a_fresh_search() {
+    /// Runs two 0.1 m blocks, the second sunk 2 mm into the top of the first, through 60 steps
+    /// of `motion(step, i, x)` (vertex `i` of the first block has `i < na`); asserts at each
+    /// step that the springs found from the kept candidate lists are those of a search from
+    /// scratch, and returns how many times the lists were made and the springs found.
+    fn kept_against_fresh(motion: impl Fn(usize, usize, usize, &Vector3<f64>) -> Vector3<f64>) -> (usize, usize) {
         use crate::TetMesh;
         let a = TetMesh::generate_box(Vector3::zeros(), Vector3::repeat(0.1), [3, 3, 3]).unwrap();
         let b = TetMesh::generate_box(Vector3::new(0.013, 0.021, 0.098), Vector3::repeat(0.1), [3, 3, 3]).unwrap();
@@ -456,19 +522,7 @@ mod tests {
         let mut kept = SelfContact::default();
         let mut total = 0;
         for step in 0..60 {
-            let slide = 1e-3 * step as f64;
-            let bob = 5e-4 * ((step as f64) * 0.7).sin();
-            let x: Vec<Vector3<f64>> = x0
-                .iter()
-                .enumerate()
-                .map(|(i, p)| {
-                    if i >= na {
-                        p + Vector3::new(slide, 0.3 * slide, bob)
-                    } else {
-                        *p
-                    }
-                })
-                .collect();
+            let x: Vec<Vector3<f64>> = x0.iter().enumerate().map(|(i, p)| motion(step, i, na, p)).collect();
             let body = BodyView {
                 x: &x,
                 v: &v,
@@ -490,7 +544,48 @@ mod tests {
             }
             total += s1.len();
         }
+        (kept.listings, total)
+    }
+
+    /// The second block slides 1 mm a step over the first (60 mm in all, five times the
+    /// distance that makes the lists again), bobbing up and down.
+    fn slide(step: usize, i: usize, na: usize, p: &Vector3<f64>) -> Vector3<f64> {
+        let slide = 1e-3 * step as f64;
+        let bob = 5e-4 * ((step as f64) * 0.7).sin();
+        if i >= na {
+            p + Vector3::new(slide, 0.3 * slide, bob)
+        } else {
+            *p
+        }
+    }
+
+    /// The whole body at step `step` of a fall (20 mm a step) while turning (0.05 rad a step
+    /// about a tilted axis): 1.2 m and 3 rad in all.
+    fn carried(step: usize, p: &Vector3<f64>) -> Vector3<f64> {
+        let turn = Rotation3::from_axis_angle(
+            &nalgebra::Unit::new_normalize(Vector3::new(0.3, -0.5, 0.8)),
+            0.05 * step as f64,
+        );
+        turn * p + Vector3::new(0.0, 0.0, -0.02 * step as f64)
+    }
+
+    #[test]
+    fn kept_candidates_find_the_springs_of_a_fresh_search() {
+        let (listings, total) = kept_against_fresh(slide);
         assert!(total > 100, "the blocks must touch: {total} springs");
+        assert!((2..=20).contains(&listings), "lists made {listings} times in 60 steps");
+    }
+
+    /// A body that moves as a whole keeps its lists: made once over 1.2 m of fall and 3 rad of
+    /// turn; with the slide on top they are made as often as for the slide alone.
+    #[test]
+    fn a_body_carried_as_a_whole_keeps_its_candidates() {
+        let (listings, total) = kept_against_fresh(|step, _, _, p| carried(step, p));
+        assert!(total > 100, "the blocks must touch: {total} springs");
+        assert_eq!(listings, 1);
+        let (alone, _) = kept_against_fresh(slide);
+        let (listings, _) = kept_against_fresh(|step, i, na, p| carried(step, &slide(step, i, na, p)));
+        assert_eq!(listings, alone);
     }
 
     #[test]
