@@ -14,7 +14,7 @@
 
 use crate::model::extract_rotation;
 use crate::par;
-use crate::sparse::{BlockCsr, as_vec3, as_vec3_mut};
+use crate::sparse::{BlockCsr, CHUNK, as_vec3, as_vec3_mut, dot};
 use nalgebra::{Matrix3, SMatrix, UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
@@ -259,10 +259,11 @@ impl CoarseSpace {
             .for_each(|(g, (q, r))| work(g, q, r));
     }
 
-    /// `z += R·P·A_c⁻¹·Pᵀ·Rᵀ·r` (no-op when not factorised).
-    pub fn apply_add(&mut self, r: &[f64], z: &mut [f64]) {
+    /// `z += R·P·A_c⁻¹·Pᵀ·Rᵀ·r` (`z` unchanged when not factorised); returns `r·z`, summed
+    /// as [`crate::sparse::dot`] sums it (the same chunks, in the same order: the same value).
+    pub fn apply_add(&mut self, r: &[f64], z: &mut [f64]) -> f64 {
         use faer::linalg::solvers::Solve;
-        let Some(factor) = &self.factor else { return };
+        let Some(factor) = &self.factor else { return dot(r, z) };
         let na = self.num_aggregates();
         let rv = as_vec3(r);
         let rc = &mut self.rc;
@@ -286,15 +287,24 @@ impl CoarseSpace {
         factor.solve_in_place(faer::MatMut::from_column_major_slice_mut(rc, nc, 1));
         let rc = &self.rc;
         let agg_of = &self.agg_of;
-        let zv = as_vec3_mut(z);
-        zv.par_iter_mut()
+        // Each chunk of z corrected, then its part of r·z while it is in cache.
+        let parts: Vec<f64> = z
+            .par_chunks_mut(CHUNK)
             .enumerate()
-            .with_min_len(par::grain(512))
-            .for_each(|(i, zi)| {
-                let g = agg_of[i] as usize;
-                let y = &rc[6 * g..6 * g + 6];
-                let (t, w) = (Vector3::new(y[0], y[1], y[2]), Vector3::new(y[3], y[4], y[5]));
-                *zi += rot[g] * (t + w.cross(&d[i]));
-            });
+            .with_min_len(par::grain(1))
+            .map(|(c, zc)| {
+                let first = c * CHUNK / 3;
+                for (j, zi) in as_vec3_mut(zc).iter_mut().enumerate() {
+                    let i = first + j;
+                    let g = agg_of[i] as usize;
+                    let y = &rc[6 * g..6 * g + 6];
+                    let (t, w) = (Vector3::new(y[0], y[1], y[2]), Vector3::new(y[3], y[4], y[5]));
+                    *zi += rot[g] * (t + w.cross(&d[i]));
+                }
+                let rs = &r[c * CHUNK..c * CHUNK + zc.len()];
+                rs.iter().zip(zc.iter()).map(|(x, y)| x * y).sum::<f64>()
+            })
+            .collect();
+        parts.iter().sum()
     }
 }

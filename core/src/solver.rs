@@ -209,8 +209,7 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
     let (mut rr, mut rz) = precondition(precond, r, z);
     rz += coupled.apply(r, z);
     if let Some(c) = coarse.as_mut() {
-        c.apply_add(r, z);
-        rz = dot(r, z);
+        rz = c.apply_add(r, z);
     }
     p.copy_from_slice(z);
     let target = (params.tolerance * bnorm).max(params.absolute_floor);
@@ -238,8 +237,7 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
         if let Some(c) = coarse.as_mut()
             && rr_new.sqrt() > target
         {
-            c.apply_add(r, z);
-            rz_new = dot(r, z);
+            rz_new = c.apply_add(r, z);
         }
         it += 1;
         rr = rr_new;
