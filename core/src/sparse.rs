@@ -73,10 +73,13 @@ pub struct BlockCsr {
     /// Block values in single precision for the upper triangle only (blocks `(r, c ≥ r)`, row by
     /// row: the values of `vals[diag[r]..row_ptr[r+1]]`), 9 per block column-major, then 3 floats
     /// of padding. This is the implicit step's operator when [`BlockCsr::single`] is set: a
-    /// quarter of the memory of the f64 values. A row's lower blocks are read transposed from
-    /// the rows above it, which are still in cache (narrow band). A block-vector product loads
-    /// each column as 4 lanes (the 4th overlaps the next column and is discarded).
+    /// quarter of the memory of the f64 values. A block-vector product loads each column as 4
+    /// lanes (the 4th is discarded).
     vals32: Vec<f32>,
+    /// The blocks below the diagonal in single precision, row by row in the order of `lower`
+    /// (each the transpose of its upper block, copied after every refill): the product reads
+    /// every row's blocks in one sweep, as columns, with no gather from the rows above.
+    low32: Vec<f32>,
     /// Start of each row's upper blocks in `vals32` (in blocks).
     up_ptr: Vec<usize>,
     /// Per row: its lower blocks `(r, j < r)` as (upper index of block `(j, r)`, j), ascending j.
@@ -145,6 +148,7 @@ impl BlockCsr {
         let m = Self {
             vals: vec![Matrix3::zeros(); cols.len()],
             vals32: Vec::new(),
+            low32: Vec::new(),
             up_ptr,
             lower_ptr,
             lower,
@@ -246,6 +250,25 @@ impl BlockCsr {
         };
         let (vals32, _) = self.vals32.split_at_mut(if single { 9 * n_upper } else { 0 });
         rows.fill(0..n, &mut self.vals, vals32, &row);
+        if single {
+            self.mirror_lower();
+        }
+    }
+
+    /// Copies every upper single-precision block, transposed, to its place below the diagonal
+    /// in `low32` (in parallel on large matrices: each copy is one write, the same on any
+    /// thread count).
+    fn mirror_lower(&mut self) {
+        let n_lower = self.lower.len();
+        if self.low32.len() != 9 * n_lower + 3 {
+            self.low32 = vec![0.0; 9 * n_lower + 3];
+        }
+        let up = &self.vals32;
+        self.low32
+            .par_chunks_mut(9)
+            .zip(self.lower.par_iter())
+            .with_min_len(par::min_len(n_lower, MIRROR_GRAIN))
+            .for_each(|(o, &(k, _))| transpose_into(&up[9 * k as usize..9 * k as usize + 9], o));
     }
 
     /// Refills the single-precision operator only (which becomes the current one): as
@@ -290,6 +313,7 @@ impl BlockCsr {
             grain,
             &row,
         );
+        self.mirror_lower();
     }
 
     /// The current diagonal block of row `r` in double precision.
@@ -323,6 +347,12 @@ impl BlockCsr {
                 widen(&self.vals32[at..at + 9]) + m
             };
             narrow_into(std::slice::from_ref(&v), &mut self.vals32[at..at + 9]);
+            if c > r {
+                // Its transposed copy below the diagonal, in row `c`.
+                let row = &self.lower[self.lower_ptr[c]..self.lower_ptr[c + 1]];
+                let e = self.lower_ptr[c] + row.partition_point(|&(_, j)| (j as usize) < r);
+                transpose_into(&self.vals32[at..at + 9], &mut self.low32[9 * e..9 * e + 9]);
+            }
         }
     }
 
@@ -472,27 +502,22 @@ fn shifted_rows(
         let mut acc = Vector3::zeros();
         let (lo, hi) = (m.row_ptr[r], m.row_ptr[r + 1]);
         if m.single {
-            // Each block product in f32, the row sum in f64: upper blocks of the row,
-            // then its lower blocks as transposes of upper blocks of earlier rows.
+            // Each block product in f32, the row sum in f64: upper blocks of the row, then
+            // its lower blocks (the transposed copies of upper blocks of earlier rows).
             let (ulo, uhi) = (m.up_ptr[r], m.up_ptr[r + 1]);
             let mut acc64 = [0.0f64; 4];
-            let blocks = m.vals32[9 * ulo..9 * uhi].chunks_exact(9);
-            for (b, &col) in blocks.zip(&m.cols[m.diag[r]..hi]) {
-                // The block's columns as 4 lanes (the 4th is not used).
-                let c0 = [b[0], b[1], b[2], 0.0];
-                let c1 = [b[3], b[4], b[5], 0.0];
-                let c2 = [b[6], b[7], b[8], 0.0];
-                let v = &x32[col as usize];
-                for l in 0..4 {
-                    acc64[l] += (c0[l] * v[0] + c1[l] * v[1] + c2[l] * v[2]) as f64;
-                }
+            let cols = m.cols[m.diag[r]..hi].iter().copied();
+            multiversion::target::match_target! {
+                // SAFETY: this clone of the function is compiled for (and only called on) AVX.
+                "x86_64+avx" => unsafe { row_blocks_avx(&m.vals32, ulo..uhi, cols, x32, &mut acc64) },
+                _ => row_blocks(&m.vals32, ulo..uhi, cols, x32, &mut acc64),
             }
-            for &(k, j) in &m.lower[m.lower_ptr[r]..m.lower_ptr[r + 1]] {
-                let m = &m.vals32[9 * k as usize..9 * k as usize + 9];
-                let v = &x32[j as usize];
-                acc64[0] += (m[0] * v[0] + m[1] * v[1] + m[2] * v[2]) as f64;
-                acc64[1] += (m[3] * v[0] + m[4] * v[1] + m[5] * v[2]) as f64;
-                acc64[2] += (m[6] * v[0] + m[7] * v[1] + m[8] * v[2]) as f64;
+            let (llo, lhi) = (m.lower_ptr[r], m.lower_ptr[r + 1]);
+            let lcols = m.lower[llo..lhi].iter().map(|&(_, j)| j);
+            multiversion::target::match_target! {
+                // SAFETY: as above.
+                "x86_64+avx" => unsafe { row_blocks_avx(&m.low32, llo..lhi, lcols, x32, &mut acc64) },
+                _ => row_blocks(&m.low32, llo..lhi, lcols, x32, &mut acc64),
             }
             acc = Vector3::new(acc64[0], acc64[1], acc64[2]);
         } else {
@@ -507,6 +532,66 @@ fn shifted_rows(
         d += res.dot(&xv[r]);
     }
     d
+}
+
+/// Adds the products of the single-precision blocks `blocks` of `vals` (column-major, 9 floats
+/// each, 3 floats of padding after the last) with `x32` at `cols` to `acc`: each product in f32
+/// (`(c₀·v₀ + c₁·v₁) + c₂·v₂` per lane), summed in f64. The 4th lane is not used.
+#[inline(always)]
+fn row_blocks(
+    vals: &[f32],
+    blocks: std::ops::Range<usize>,
+    cols: impl Iterator<Item = u32>,
+    x32: &[[f32; 4]],
+    acc: &mut [f64; 4],
+) {
+    for (k, col) in blocks.zip(cols) {
+        let b = &vals[9 * k..9 * k + 9];
+        let c0 = [b[0], b[1], b[2], 0.0];
+        let c1 = [b[3], b[4], b[5], 0.0];
+        let c2 = [b[6], b[7], b[8], 0.0];
+        let v = &x32[col as usize];
+        for l in 0..4 {
+            acc[l] += (c0[l] * v[0] + c1[l] * v[1] + c2[l] * v[2]) as f64;
+        }
+    }
+}
+
+/// [`row_blocks`] in AVX: each column loaded as 4 lanes (the 4th overlaps the next column or
+/// the padding, and its result is not used), the same operations per lane in the same order,
+/// so the first three lanes are the same to the bit.
+///
+/// # Safety
+/// The CPU must support AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn row_blocks_avx(
+    vals: &[f32],
+    blocks: std::ops::Range<usize>,
+    cols: impl Iterator<Item = u32>,
+    x32: &[[f32; 4]],
+    acc: &mut [f64; 4],
+) {
+    use std::arch::x86_64::*;
+    assert!(blocks.start <= blocks.end && 9 * blocks.end + 3 <= vals.len());
+    // SAFETY: the assertion keeps every 4-float load (at most 9·end + 3) inside `vals`;
+    // `acc` holds 4 doubles.
+    unsafe {
+        let mut a = _mm256_loadu_pd(acc.as_ptr());
+        for (k, col) in blocks.zip(cols) {
+            let b = vals.as_ptr().add(9 * k);
+            let v = &x32[col as usize];
+            let p = _mm_add_ps(
+                _mm_add_ps(
+                    _mm_mul_ps(_mm_loadu_ps(b), _mm_set1_ps(v[0])),
+                    _mm_mul_ps(_mm_loadu_ps(b.add(3)), _mm_set1_ps(v[1])),
+                ),
+                _mm_mul_ps(_mm_loadu_ps(b.add(6)), _mm_set1_ps(v[2])),
+            );
+            a = _mm256_add_pd(a, _mm256_cvtps_pd(p));
+        }
+        _mm256_storeu_pd(acc.as_mut_ptr(), a);
+    }
 }
 
 /// A single-precision block (9 floats, column-major) as a double-precision matrix.
@@ -536,6 +621,7 @@ impl BlockCsr {
                 &mut self.vals32[9 * self.up_ptr[r]..9 * self.up_ptr[r + 1]],
             );
         }
+        self.mirror_lower();
         self.single = true;
     }
 }
@@ -552,6 +638,18 @@ pub fn as_vec3_mut(x: &mut [f64]) -> &mut [Vector3<f64>] {
 
 /// Rows refilled per parallel task at least.
 const REFILL_GRAIN: usize = 128;
+/// Parallel grain of the copy of the upper blocks below the diagonal (blocks).
+const MIRROR_GRAIN: usize = 2048;
+
+/// Writes the transpose of the column-major 3×3 block `b` into `o`.
+#[inline]
+fn transpose_into(b: &[f32], o: &mut [f32]) {
+    for j in 0..3 {
+        for i in 0..3 {
+            o[3 * j + i] = b[3 * i + j];
+        }
+    }
+}
 
 /// The row layout of a [`BlockCsr`] for [`BlockCsr::refill_rows`]: a range of rows owns the
 /// value ranges `row_ptr[first]..row_ptr[end]` (and `9·up_ptr[first]..9·up_ptr[end]` of the
