@@ -390,3 +390,56 @@ fn slow_block_jacobi_solves_switch_the_coarse_correction_on() {
         "{tip_auto} vs {tip_off}"
     );
 }
+
+/// The single-precision operator (the blocks on and right of the diagonal, and their transposed
+/// copy below it) multiplies as the double-precision matrix does, within single-precision
+/// rounding, also after blocks off the diagonal are added to it as self-contact springs inside
+/// the pattern are (`(r, c)` and `(c, r)` each).
+#[test]
+fn single_precision_product_follows_blocks_added_off_the_diagonal() {
+    let (sim, _) = beam_system();
+    let m = sim.free_masses().to_vec();
+    let h2 = 1e-4;
+    let mut k64 = sim.stiffness().clone();
+    let mut k32 = k64.clone();
+    k32.make_single();
+    let n = m.len();
+    let kmax = (0..n).map(|r| k64.diag_block(r).norm()).fold(0.0, f64::max);
+    let mut rng = common::Lcg(7);
+    let mut added = 0;
+    for r in (0..n).step_by(5) {
+        let Some(&c) = k64.row_cols(r).iter().find(|&&c| c as usize > r) else {
+            continue;
+        };
+        let s = nalgebra::Matrix3::from_fn(|_, _| rng.next()) * (10.0 * kmax);
+        for k in [&mut k64, &mut k32] {
+            k.add_to_block(r, c as usize, &s);
+            k.add_to_block(c as usize, r, &s.transpose());
+        }
+        added += 1;
+    }
+    assert!(added > 10, "{added} blocks added");
+    let x: Vec<f64> = (0..3 * n).map(|_| rng.next()).collect();
+    let (mut y32, mut y64) = (vec![0.0; 3 * n], vec![0.0; 3 * n]);
+    k32.mul_shifted(&x, &mut y32, 1.0, &m, h2, &mut Vec::new());
+    k64.mul_shifted(&x, &mut y64, 1.0, &m, h2, &mut Vec::new());
+    // Per row, the scale Σ_j ‖B_rj‖·‖x_j‖ of the stiffness part: each block entry and each
+    // entry of x is rounded to single precision (relative 2⁻²⁴ ≈ 6e-8 each) and each block
+    // product adds two more roundings, so the error is below ~4·6e-8 = 2.4e-7 of it; 1e-6
+    // leaves a factor of 4.
+    for r in 0..n {
+        let mut scale = 0.0;
+        k64.for_each_in_row(r, |_, c, b| {
+            let c = c as usize;
+            scale += b.norm() * Vector3::new(x[3 * c], x[3 * c + 1], x[3 * c + 2]).norm();
+        });
+        let d = (0..3)
+            .map(|i| (y32[3 * r + i] - y64[3 * r + i]).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            d <= 1e-6 * h2 * scale,
+            "row {r}: {d:e} against the scale {:e}",
+            h2 * scale
+        );
+    }
+}
