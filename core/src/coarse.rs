@@ -12,7 +12,7 @@
 //! operator follows rigid rotation of the body (`R·A·Rᵀ` has the coarse operator `A_c`) without
 //! refactorisation. Deformation and stiffness changes are picked up at the next rebuild.
 
-use crate::model::extract_rotation;
+use crate::model::fit_rotation;
 use crate::par;
 use crate::sparse::{BlockCsr, CHUNK, as_vec3, as_vec3_mut, dot};
 use nalgebra::{Matrix3, SMatrix, UnitQuaternion, Vector3};
@@ -243,11 +243,7 @@ impl CoarseSpace {
         let work = |g: usize, q: &mut UnitQuaternion<f64>, r: &mut Matrix3<f64>| {
             let rs = &rows[ptr[g]..ptr[g + 1]];
             let c = rs.iter().map(|&i| x[i as usize]).sum::<Vector3<f64>>() / rs.len() as f64;
-            let mut h = Matrix3::zeros();
-            for &i in rs {
-                h += (x[i as usize] - c) * (xr[i as usize] - cr[g]).transpose();
-            }
-            let (nq, _) = extract_rotation(&h, Some(*q));
+            let nq = fit_rotation(rs.iter().map(|&i| (x[i as usize] - c, xr[i as usize] - cr[g])), *q);
             *q = nq;
             *r = nq.to_rotation_matrix().into_inner();
         };

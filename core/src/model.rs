@@ -107,6 +107,20 @@ pub fn extract_rotation(f: &Matrix3<f64>, guess: Option<UnitQuaternion<f64>>) ->
     (q, ROTATION_MAX_ITERATIONS)
 }
 
+/// The rotation that maps a set of reference offsets `Xᵢ − C` best onto the current ones
+/// `xᵢ − c` (given as pairs `(xᵢ − c, Xᵢ − C)`): the polar rotation of `Σ (xᵢ − c)(Xᵢ − C)ᵀ`
+/// (Kabsch), by [`extract_rotation`] from `guess`.
+pub(crate) fn fit_rotation(
+    offsets: impl Iterator<Item = (Vector3<f64>, Vector3<f64>)>,
+    guess: UnitQuaternion<f64>,
+) -> UnitQuaternion<f64> {
+    let mut h = Matrix3::zeros();
+    for (now, then) in offsets {
+        h += now * then.transpose();
+    }
+    extract_rotation(&h, Some(guess)).0
+}
+
 /// Solves `H·w = g` for a symmetric 3×3 `H` if it is positive definite (Sylvester's criterion).
 #[inline(always)]
 fn solve_spd3(h: &Matrix3<f64>, g: &Vector3<f64>) -> Option<Vector3<f64>> {

@@ -22,10 +22,11 @@
 
 use super::SLIP_SPEED;
 use super::shape::TriangleBvh;
+use crate::model::fit_rotation;
 use crate::par;
 use crate::params::ContactParams;
 use crate::spring::VertexSpring;
-use nalgebra::{Matrix3, Rotation3, Vector3};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
 /// How deep behind a triangle a point may be caught, as a fraction of the triangle's longest
@@ -99,7 +100,7 @@ pub(crate) struct SelfContact {
     cand: Vec<u32>,
     cache_x: Vec<Vector3<f64>>,
     /// The last fitted rotation from `cache_x` to the current positions (the next fit's start).
-    cache_rotation: Rotation3<f64>,
+    cache_rotation: UnitQuaternion<f64>,
     cache_widest: f64,
     cache_reach: f64,
     cache_valid: bool,
@@ -262,15 +263,15 @@ impl SelfContact {
             && self.cache_x.len() == self.surface_all.len()
             && {
                 let centre = mean(self.surface_all.iter().map(|&v| x[v]));
-                let mut m = Matrix3::zeros();
-                for (&v, c) in self.surface_all.iter().zip(&self.cache_x) {
-                    m += (x[v] - centre) * c.transpose();
-                }
-                // The rotation nearest `m` (its polar factor) maps the listed shape onto the
-                // current one best; any rotation keeps the argument above sound.
-                let r = Rotation3::from_matrix_eps(&m, 1e-12, 20, self.cache_rotation);
-                self.cache_rotation = r;
-                let back = r.inverse();
+                // The best fit maps the listed shape onto the current one; any rotation keeps
+                // the argument above sound.
+                let offsets = self
+                    .surface_all
+                    .iter()
+                    .zip(&self.cache_x)
+                    .map(|(&v, c)| (x[v] - centre, *c));
+                self.cache_rotation = fit_rotation(offsets, self.cache_rotation);
+                let back = self.cache_rotation.inverse();
                 self.surface_all
                     .iter()
                     .zip(&self.cache_x)
@@ -330,7 +331,7 @@ impl SelfContact {
         let centre = mean(self.surface_all.iter().map(|&v| x[v]));
         self.cache_x.clear();
         self.cache_x.extend(self.surface_all.iter().map(|&v| x[v] - centre));
-        self.cache_rotation = Rotation3::identity();
+        self.cache_rotation = UnitQuaternion::identity();
         self.cache_vertices.clear();
         self.cache_vertices.extend_from_slice(body.surface_vertices);
         self.cache_widest = cache_widest;
@@ -562,7 +563,7 @@ mod tests {
     /// The whole body at step `step` of a fall (20 mm a step) while turning (0.05 rad a step
     /// about a tilted axis): 1.2 m and 3 rad in all.
     fn carried(step: usize, p: &Vector3<f64>) -> Vector3<f64> {
-        let turn = Rotation3::from_axis_angle(
+        let turn = nalgebra::Rotation3::from_axis_angle(
             &nalgebra::Unit::new_normalize(Vector3::new(0.3, -0.5, 0.8)),
             0.05 * step as f64,
         );
