@@ -171,7 +171,6 @@ fn group(inp: &Inputs, out: &mut Outputs, k: usize) {
                     lanes([&q[0], &q[1], &q[2], &q[3]])
                 }
             };
-            CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
             let q = solve_rotation(&f, guess);
             let r = quat_matrix(&q);
             for l in 0..len {
@@ -258,8 +257,7 @@ fn solve_rotation(f: &M3, mut q: Q) -> Q {
     let norm2 = f.iter().flatten().fold(L::splat(0.0), |s, &v| s + v * v);
     let scale = L::from_fn(|l| norm2.0[l].sqrt().max(1e-300));
     let mut done: Mask = [false; LANES];
-    for _it in 0..ROTATION_MAX_ITERATIONS {
-        ITERS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    for _ in 0..ROTATION_MAX_ITERATIONS {
         let r = quat_matrix(&q);
         let b = mat_mul_t(f, &r);
         let g: V3 = [b[2][1] - b[1][2], b[0][2] - b[2][0], b[1][0] - b[0][1]];
@@ -309,5 +307,3 @@ fn solve_rotation(f: &M3, mut q: Q) -> Q {
     q
 }
 
-pub static ITERS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-pub static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);

@@ -202,11 +202,6 @@ impl Simulation {
                     },
                 )
             });
-        if std::env::var("DUCTILE_T").is_ok() {
-            let i = fused::ITERS.swap(0, std::sync::atomic::Ordering::Relaxed);
-            let c = fused::CALLS.swap(0, std::sync::atomic::Ordering::Relaxed);
-            eprintln!("iters/group {:.2}", i as f64 / c.max(1) as f64);
-        }
         if forces.is_some() && plastic_any {
             self.state.plastic_nonzero = true;
         }
