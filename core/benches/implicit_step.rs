@@ -28,6 +28,9 @@ struct Row {
     p90: f64,
     cg: f64,
     stages: [f64; 5],
+    /// The fastest tenth of the steps' element pass, refill and solve per CG iteration (ms):
+    /// what the code costs with the least interference from the rest of the machine.
+    quiet: [f64; 3],
 }
 
 fn run(cells: [usize; 3], threads: usize, warmup: usize, steps: usize) -> Row {
@@ -63,6 +66,7 @@ fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_
         let mut total = Vec::with_capacity(steps);
         let mut st: [Vec<f64>; 5] = Default::default();
         let mut iters = 0;
+        let mut per_iteration = Vec::with_capacity(steps);
         let ms = |d: Duration| d.as_secs_f64() * 1e3;
         for _ in 0..steps {
             // Stage times from the step's observer: contact (self-contact search; no collider
@@ -95,6 +99,7 @@ fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_
             let cg = r.cg.unwrap();
             assert!(cg.converged(), "CG did not converge: {cg:?}");
             iters += cg.iterations;
+            per_iteration.push(ms(t[3]) / cg.iterations.max(1) as f64);
             total.push(ms(elapsed));
             for k in 0..5 {
                 st[k].push(ms(t[k]));
@@ -107,6 +112,11 @@ fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_
             p10,
             p90,
             cg: iters as f64 / steps as f64,
+            quiet: [
+                Samples::new(st[1].clone()).percentile(0.1),
+                Samples::new(st[2].clone()).percentile(0.1),
+                Samples::new(per_iteration).percentile(0.1),
+            ],
             stages: st.map(|v| Samples::new(v).median()),
         }
     })
@@ -156,6 +166,10 @@ fn main() {
         println!(
             "{} tets: {:.3} ms/step (p10-p90 {:.3}-{:.3}), {:.1} CG iterations; contact {:.3} elements {:.3} refill {:.3} solve {:.3} update {:.3}",
             r.tets, r.median, r.p10, r.p90, r.cg, r.stages[0], r.stages[1], r.stages[2], r.stages[3], r.stages[4]
+        );
+        println!(
+            "  p10: elements {:.3} refill {:.3} solve per CG iteration {:.4}",
+            r.quiet[0], r.quiet[1], r.quiet[2]
         );
         return;
     }

@@ -11,6 +11,10 @@
 //! residual into the reference frame and the correction back, `P_R = R·P`, so the coarse
 //! operator follows rigid rotation of the body (`R·A·Rᵀ` has the coarse operator `A_c`) without
 //! refactorisation. Deformation and stiffness changes are picked up at the next rebuild.
+//! The restriction and prolongation work in the world frame with the rotated offsets
+//! `d′_i = R_I·d_i` (kept with the rotations): `R_Iᵀ·Σ r_i` and `R_Iᵀ·Σ d′_i × r_i` are the
+//! reference-frame sums (`Rᵀ(a × b) = Rᵀa × Rᵀb`), and the correction of a vertex is
+//! `R_I·t + (R_I·w) × d′_i`, one cross product per vertex.
 
 use crate::model::fit_rotation;
 use crate::par;
@@ -34,6 +38,8 @@ pub struct CoarseSpace {
     c_ref: Vec<Vector3<f64>>,
     /// Offsets `d_i = X_i − C_I` per free row.
     d: Vec<Vector3<f64>>,
+    /// The offsets rotated by their aggregate's rotation, `d′_i = R_I·d_i`.
+    d_rot: Vec<Vector3<f64>>,
     rot: Vec<Matrix3<f64>>,
     quat: Vec<UnitQuaternion<f64>>,
     /// Coarse block pattern: sorted (I, J) pairs and, per fine block, its coarse pair.
@@ -46,6 +52,19 @@ pub struct CoarseSpace {
     pub baseline_iterations: usize,
     pub steps_since_rebuild: usize,
     rc: Vec<f64>,
+    /// The restricted residual before the solve (for `r·z`).
+    rc_restricted: Vec<f64>,
+    /// The coarse correction per aggregate in the world frame, `(R_I·t, R_I·w)`.
+    world: Vec<[Vector3<f64>; 2]>,
+    /// The restriction summed in the CG update pass, in pieces: per chunk of
+    /// [`crate::sparse::CHUNK`] entries of `r`, one slot per aggregate the chunk's rows belong
+    /// to (slots `chunk_ptr[c]..chunk_ptr[c + 1]`, of aggregates `slot_agg`), and per row its
+    /// slot within its chunk.
+    chunk_ptr: Vec<usize>,
+    slot_agg: Vec<u32>,
+    local_slot: Vec<u16>,
+    /// `(Σ r_i, Σ d′_i × r_i)` of each slot's rows, written by [`CoarseSpace::restriction_parts`].
+    partial: Vec<[f64; 6]>,
 }
 
 impl CoarseSpace {
@@ -132,6 +151,22 @@ impl CoarseSpace {
         }
         pairs.sort_unstable();
         pairs.dedup();
+        // Per chunk of rows, the aggregates of its rows in order of first appearance.
+        let rows_per_chunk = CHUNK / 3;
+        let (mut chunk_ptr, mut slot_agg, mut local_slot) = (vec![0], Vec::new(), vec![0u16; n]);
+        for first in (0..n).step_by(rows_per_chunk) {
+            let start = slot_agg.len();
+            for (i, slot) in local_slot.iter_mut().enumerate().skip(first).take(rows_per_chunk) {
+                let g = agg_of[i];
+                let at = slot_agg[start..].iter().position(|&a| a == g).unwrap_or_else(|| {
+                    slot_agg.push(g);
+                    slot_agg.len() - start - 1
+                });
+                *slot = at as u16;
+            }
+            chunk_ptr.push(slot_agg.len());
+        }
+        let partial = vec![[0.0; 6]; slot_agg.len()];
         let mut fine_to_pair = Vec::with_capacity(k.num_blocks());
         for r in 0..n {
             for &c in k.row_cols(r) {
@@ -145,6 +180,7 @@ impl CoarseSpace {
             x_ref: vec![Vector3::zeros(); n],
             c_ref: vec![Vector3::zeros(); na],
             d: vec![Vector3::zeros(); n],
+            d_rot: vec![Vector3::zeros(); n],
             rot: vec![Matrix3::identity(); na],
             quat: vec![UnitQuaternion::identity(); na],
             pairs,
@@ -154,6 +190,12 @@ impl CoarseSpace {
             baseline_iterations: 0,
             steps_since_rebuild: 0,
             rc: vec![0.0; 6 * na],
+            rc_restricted: Vec::new(),
+            world: vec![[Vector3::zeros(); 2]; na],
+            chunk_ptr,
+            slot_agg,
+            local_slot,
+            partial,
         }
     }
 
@@ -181,6 +223,7 @@ impl CoarseSpace {
         }
         self.rot.fill(Matrix3::identity());
         self.quat.fill(UnitQuaternion::identity());
+        self.d_rot.copy_from_slice(&self.d);
         let mut blocks = vec![M6::zeros(); self.pairs.len()];
         let mut max_diag: f64 = 0.0;
         for r in 0..k.num_rows() {
@@ -237,7 +280,8 @@ impl CoarseSpace {
         self.baseline_iterations = 0;
     }
 
-    /// Per-aggregate rotations from the reference positions to `x` (warm-started).
+    /// Per-aggregate rotations from the reference positions to `x` (warm-started), and the
+    /// rotated offsets.
     pub fn update_rotations(&mut self, x: &[Vector3<f64>]) {
         let (ptr, rows, xr, cr) = (&self.agg_ptr, &self.agg_rows, &self.x_ref, &self.c_ref);
         let work = |g: usize, q: &mut UnitQuaternion<f64>, r: &mut Matrix3<f64>| {
@@ -253,54 +297,117 @@ impl CoarseSpace {
             .enumerate()
             .with_min_len(par::grain(16))
             .for_each(|(g, (q, r))| work(g, q, r));
+        let (agg_of, d, rot) = (&self.agg_of, &self.d, &self.rot);
+        self.d_rot
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(par::grain(CHUNK))
+            .for_each(|(i, o)| *o = rot[agg_of[i] as usize] * d[i]);
+    }
+
+    /// The pieces of the restriction for the CG update pass to fill: per chunk of `r` its
+    /// slots, with each row's slot in its chunk and the rotated offsets (see
+    /// [`add_restriction`]). [`CoarseSpace::solve_restricted`] then sums them.
+    pub(crate) fn restriction_parts(&mut self) -> (Vec<&mut [[f64; 6]]>, &[u16], &[Vector3<f64>]) {
+        let mut parts = Vec::with_capacity(self.chunk_ptr.len() - 1);
+        let mut rest = &mut self.partial[..];
+        for w in self.chunk_ptr.windows(2) {
+            let (head, tail) = rest.split_at_mut(w[1] - w[0]);
+            parts.push(head);
+            rest = tail;
+        }
+        (parts, &self.local_slot, &self.d_rot)
+    }
+
+    /// Sums the restriction from the pieces the update pass filled (chunk by chunk, in order:
+    /// the same on any number of threads), solves the coarse system and keeps the correction
+    /// for [`CoarseSpace::correction`]; returns `r·z` of the correction, `(Pᵀr)·A_c⁻¹(Pᵀr)`.
+    /// `None` when not factorised.
+    pub(crate) fn solve_restricted(&mut self) -> Option<f64> {
+        use faer::linalg::solvers::Solve;
+        let factor = self.factor.as_ref()?;
+        let na = self.num_aggregates();
+        // The world-frame sums go through `world`, which the solve's correction then replaces.
+        let sums = &mut self.world;
+        sums.fill([Vector3::zeros(); 2]);
+        for (p, &g) in self.partial.iter().zip(&self.slot_agg) {
+            let s = &mut sums[g as usize];
+            s[0] += Vector3::new(p[0], p[1], p[2]);
+            s[1] += Vector3::new(p[3], p[4], p[5]);
+        }
+        let rc = &mut self.rc;
+        rc.resize(6 * na, 0.0);
+        for ((out, [t, w]), rot) in rc.chunks_exact_mut(6).zip(sums.iter()).zip(&self.rot) {
+            let rt = rot.transpose();
+            let (t, w) = (rt * t, rt * w);
+            out.copy_from_slice(&[t.x, t.y, t.z, w.x, w.y, w.z]);
+        }
+        self.rc_restricted.clone_from(rc);
+        let nc = rc.len();
+        factor.solve_in_place(faer::MatMut::from_column_major_slice_mut(rc, nc, 1));
+        let rz = self.rc_restricted.iter().zip(rc.iter()).map(|(a, b)| a * b).sum();
+        for ((o, y), rot) in self.world.iter_mut().zip(rc.chunks_exact(6)).zip(&self.rot) {
+            *o = [
+                rot * Vector3::new(y[0], y[1], y[2]),
+                rot * Vector3::new(y[3], y[4], y[5]),
+            ];
+        }
+        Some(rz)
+    }
+
+    /// The coarse correction of free row `i` from the last [`CoarseSpace::solve_restricted`].
+    #[inline(always)]
+    pub(crate) fn correction(&self, i: usize) -> Vector3<f64> {
+        let [t, w] = &self.world[self.agg_of[i] as usize];
+        t + w.cross(&self.d_rot[i])
     }
 
     /// `z += R·P·A_c⁻¹·Pᵀ·Rᵀ·r` (`z` unchanged when not factorised); returns `r·z`, summed
-    /// as [`crate::sparse::dot`] sums it (the same chunks, in the same order: the same value).
+    /// as [`crate::sparse::dot`] sums it.
     pub fn apply_add(&mut self, r: &[f64], z: &mut [f64]) -> f64 {
-        use faer::linalg::solvers::Solve;
-        let Some(factor) = &self.factor else { return dot(r, z) };
-        let na = self.num_aggregates();
+        if !self.is_factored() {
+            return dot(r, z);
+        }
         let rv = as_vec3(r);
-        let rc = &mut self.rc;
-        rc.resize(6 * na, 0.0);
-        let (ptr, rows, d, rot) = (&self.agg_ptr, &self.agg_rows, &self.d, &self.rot);
-        rc.par_chunks_mut(6)
-            .enumerate()
-            .with_min_len(par::grain(8))
-            .for_each(|(g, out)| {
-                let mut t = Vector3::zeros();
-                let mut w = Vector3::zeros();
-                let rt = rot[g].transpose();
-                for &i in &rows[ptr[g]..ptr[g + 1]] {
-                    let s = rt * rv[i as usize];
-                    t += s;
-                    w += d[i as usize].cross(&s);
-                }
-                out.copy_from_slice(&[t.x, t.y, t.z, w.x, w.y, w.z]);
-            });
-        let nc = rc.len();
-        factor.solve_in_place(faer::MatMut::from_column_major_slice_mut(rc, nc, 1));
-        let rc = &self.rc;
-        let agg_of = &self.agg_of;
-        // Each chunk of z corrected, then its part of r·z while it is in cache.
-        let parts: Vec<f64> = z
-            .par_chunks_mut(CHUNK)
+        let (mut parts, local_slot, d_rot) = self.restriction_parts();
+        parts
+            .par_iter_mut()
             .enumerate()
             .with_min_len(par::grain(1))
-            .map(|(c, zc)| {
+            .for_each(|(c, part)| {
+                part.fill([0.0; 6]);
                 let first = c * CHUNK / 3;
-                for (j, zi) in as_vec3_mut(zc).iter_mut().enumerate() {
-                    let i = first + j;
-                    let g = agg_of[i] as usize;
-                    let y = &rc[6 * g..6 * g + 6];
-                    let (t, w) = (Vector3::new(y[0], y[1], y[2]), Vector3::new(y[3], y[4], y[5]));
-                    *zi += rot[g] * (t + w.cross(&d[i]));
+                for (i, s) in rv.iter().enumerate().skip(first).take(CHUNK / 3) {
+                    add_restriction(part, local_slot, d_rot, i, s);
                 }
-                let rs = &r[c * CHUNK..c * CHUNK + zc.len()];
-                rs.iter().zip(zc.iter()).map(|(x, y)| x * y).sum::<f64>()
-            })
-            .collect();
-        parts.iter().sum()
+            });
+        self.solve_restricted();
+        let this = &*self;
+        as_vec3_mut(z)
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(par::grain(CHUNK / 3))
+            .for_each(|(i, zi)| *zi += this.correction(i));
+        dot(r, z)
     }
+}
+
+/// Adds row `i`'s residual `s` to its slot of the restriction pieces (see
+/// [`CoarseSpace::restriction_parts`]).
+#[inline(always)]
+pub(crate) fn add_restriction(
+    part: &mut [[f64; 6]],
+    local_slot: &[u16],
+    d_rot: &[Vector3<f64>],
+    i: usize,
+    s: &Vector3<f64>,
+) {
+    let q = d_rot[i].cross(s);
+    let p = &mut part[local_slot[i] as usize];
+    p[0] += s.x;
+    p[1] += s.y;
+    p[2] += s.z;
+    p[3] += q.x;
+    p[4] += q.y;
+    p[5] += q.z;
 }

@@ -2,6 +2,7 @@
 //! gradients (warm-started, relative-residual stop, iteration cap, partial result with reason)
 //! and a sparse Cholesky (faer) for statics.
 
+use crate::coarse::CoarseSpace;
 use crate::par;
 use crate::sparse::{BlockCsr, CHUNK, VECTOR_PARALLEL_MIN, as_vec3, as_vec3_mut, chunked_sum, dot};
 use nalgebra::{Matrix3, Vector3};
@@ -229,15 +230,26 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
             break CgStop::NegativeCurvature;
         }
         let alpha = rz / pap;
-        // Fused: x += αp, r −= α·Ap, z = P⁻¹r, with r·r and r·z.
-        let (rr_new, mut rz_new) = fused_update(alpha, precond, x, r, z, p, ap);
-        if rr_new.sqrt() > target {
+        // Fused: x += αp, r −= α·Ap, z = P⁻¹r, with r·r and r·z, and the coarse restriction of r.
+        let (rr_new, mut rz_new) = fused_update(
+            alpha,
+            precond,
+            (x, r, z),
+            (p, ap),
+            coarse.as_deref_mut().map(|c| c.restriction_parts()),
+        );
+        let going_on = rr_new.sqrt() > target;
+        if going_on {
             rz_new += coupled.apply(r, z);
         }
-        if let Some(c) = coarse.as_mut()
-            && rr_new.sqrt() > target
+        // The coarse correction is added to z as p is formed.
+        let mut correct = None;
+        if let Some(c) = coarse.as_deref_mut()
+            && going_on
+            && let Some(rz_coarse) = c.solve_restricted()
         {
-            rz_new = c.apply_add(r, z);
+            rz_new += rz_coarse;
+            correct = Some(&*c);
         }
         it += 1;
         rr = rr_new;
@@ -246,7 +258,7 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
         if !beta.is_finite() {
             break CgStop::NonFinite;
         }
-        axpby_into(p, z, beta, if single { Some(&mut x32[..]) } else { None });
+        axpby_into(p, z, beta, if single { Some(&mut x32[..]) } else { None }, correct);
     };
     CgOutcome {
         iterations: it,
@@ -265,17 +277,24 @@ fn precondition(pre: &[Matrix3<f64>], r: &[f64], z: &mut [f64]) -> (f64, f64) {
     (dot(r, r), dot(r, z))
 }
 
+/// The coarse restriction's pieces to fill in [`fused_update`] (see
+/// [`crate::coarse::CoarseSpace::restriction_parts`]).
+type Restriction<'a> = (Vec<&'a mut [[f64; 6]]>, &'a [u16], &'a [Vector3<f64>]);
+
 fn fused_update(
     alpha: f64,
     pre: &[Matrix3<f64>],
-    x: &mut [f64],
-    r: &mut [f64],
-    z: &mut [f64],
-    p: &[f64],
-    ap: &[f64],
+    (x, r, z): (&mut [f64], &mut [f64], &mut [f64]),
+    (p, ap): (&[f64], &[f64]),
+    restriction: Option<Restriction>,
 ) -> (f64, f64) {
     let n = x.len();
-    let kernel = |c: usize, x: &mut [f64], r: &mut [f64], z: &mut [f64]| -> (f64, f64) {
+    let chunks = n.div_ceil(CHUNK);
+    let (parts, local_slot, d_rot) = match restriction {
+        Some((parts, l, d)) => (parts, l, d),
+        None => ((0..chunks).map(|_| &mut [][..]).collect(), &[][..], &[][..]),
+    };
+    let kernel = |c: usize, x: &mut [f64], r: &mut [f64], z: &mut [f64], part: &mut [[f64; 6]]| -> (f64, f64) {
         let off = c * CHUNK;
         let len = x.len();
         let (p, ap) = (&p[off..off + len], &ap[off..off + len]);
@@ -286,11 +305,16 @@ fn fused_update(
         let (mut rr, mut rz) = (0.0, 0.0);
         let rv = as_vec3(r);
         let zv = as_vec3_mut(z);
+        let restrict = !part.is_empty();
+        part.fill([0.0; 6]);
         for j in 0..rv.len() {
             let zi: Vector3<f64> = pre[off / 3 + j] * rv[j];
             zv[j] = zi;
             rr += rv[j].norm_squared();
             rz += rv[j].dot(&zi);
+            if restrict {
+                crate::coarse::add_restriction(part, local_slot, d_rot, off / 3 + j, &rv[j]);
+            }
         }
         (rr, rz)
     };
@@ -298,18 +322,28 @@ fn fused_update(
         .par_chunks_mut(CHUNK)
         .zip(r.par_chunks_mut(CHUNK))
         .zip(z.par_chunks_mut(CHUNK))
+        .zip(parts.into_par_iter())
         .enumerate()
         .with_min_len(par::min_len_from(n, VECTOR_PARALLEL_MIN, 1))
-        .map(|(c, ((x, r), z))| kernel(c, x, r, z))
+        .map(|(c, (((x, r), z), part))| kernel(c, x, r, z, part))
         .collect();
     parts.iter().fold((0.0, 0.0), |(a, b), (c, d)| (a + c, b + d))
 }
 
-/// `p = z + β·p`, and `p` rounded to single precision into `p32` (one vertex per entry) when
-/// given, so that the next product need not convert it.
-fn axpby_into(p: &mut [f64], z: &[f64], beta: f64, p32: Option<&mut [[f32; 4]]>) {
-    let kernel = |p: &mut [f64], z: &[f64], p32: Option<&mut [[f32; 4]]>| {
-        p.iter_mut().zip(z).for_each(|(p, z)| *p = z + beta * *p);
+/// `p = z + β·p`, with `correct` first the coarse correction added to `z` (`p = (z + e) +
+/// β·p`), and `p` rounded to single precision into `p32` (one vertex per entry) when given, so
+/// that the next product need not convert it.
+fn axpby_into(p: &mut [f64], z: &[f64], beta: f64, p32: Option<&mut [[f32; 4]]>, correct: Option<&CoarseSpace>) {
+    let kernel = |c: usize, p: &mut [f64], z: &[f64], p32: Option<&mut [[f32; 4]]>| {
+        match correct {
+            Some(cs) => {
+                let first = c * CHUNK / 3;
+                for (j, (p, z)) in as_vec3_mut(p).iter_mut().zip(as_vec3(z)).enumerate() {
+                    *p = (z + cs.correction(first + j)) + *p * beta;
+                }
+            }
+            None => p.iter_mut().zip(z).for_each(|(p, z)| *p = z + beta * *p),
+        }
         if let Some(p32) = p32 {
             for (o, v) in p32.iter_mut().zip(p.chunks_exact(3)) {
                 *o = [v[0] as f32, v[1] as f32, v[2] as f32, 0.0];
@@ -322,13 +356,15 @@ fn axpby_into(p: &mut [f64], z: &[f64], beta: f64, p32: Option<&mut [[f32; 4]]>)
             .par_chunks_mut(CHUNK)
             .zip(z.par_chunks(CHUNK))
             .zip(p32.par_chunks_mut(CHUNK / 3))
+            .enumerate()
             .with_min_len(grain)
-            .for_each(|((p, z), q)| kernel(p, z, Some(q))),
+            .for_each(|(c, ((p, z), q))| kernel(c, p, z, Some(q))),
         None => p
             .par_chunks_mut(CHUNK)
             .zip(z.par_chunks(CHUNK))
+            .enumerate()
             .with_min_len(grain)
-            .for_each(|(p, z)| kernel(p, z, None)),
+            .for_each(|(c, (p, z))| kernel(c, p, z, None)),
     }
 }
 

@@ -306,4 +306,3 @@ fn solve_rotation(f: &M3, mut q: Q) -> Q {
     }
     q
 }
-
