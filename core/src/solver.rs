@@ -231,14 +231,20 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
             break CgStop::NegativeCurvature;
         }
         let alpha = rz / pap;
-        // Fused: x += αp, r −= α·Ap, z = P⁻¹r, with r·r and r·z, and the coarse restriction of r.
-        let (rr_new, mut rz_new) = fused_update(
-            alpha,
-            precond,
-            (x, r, z),
-            (p, ap),
-            coarse.as_deref_mut().map(|c| c.restriction_parts()),
-        );
+        let restriction = coarse.as_deref_mut().map(|c| c.restriction_parts());
+        let (rr_new, mut rz_new, mut coarse_rz) = if restriction.is_some() && rayon::current_num_threads() > 1 {
+            // r −= α·Ap with r·r and the coarse restriction first; then the coarse solve on
+            // one thread while the others do x += αp and z = P⁻¹r (the same sums as below).
+            let rr_new = residual_pass(alpha, r, ap, restriction);
+            let c = coarse.as_deref_mut().expect("restriction implies the coarse space");
+            let solve = || (rr_new.sqrt() > target).then(|| c.solve_restricted()).flatten();
+            let (coarse_rz, rz_new) = rayon::join(solve, || xz_pass(alpha, precond, x, r, z, p));
+            (rr_new, rz_new, Some(coarse_rz))
+        } else {
+            // Fused: x += αp, r −= α·Ap, z = P⁻¹r, with r·r and r·z, and the coarse restriction of r.
+            let (rr_new, rz_new) = fused_update(alpha, precond, (x, r, z), (p, ap), restriction);
+            (rr_new, rz_new, None)
+        };
         let going_on = rr_new.sqrt() > target;
         if going_on {
             rz_new += coupled.apply(r, z);
@@ -247,7 +253,7 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
         let mut correct = None;
         if let Some(c) = coarse.as_deref_mut()
             && going_on
-            && let Some(rz_coarse) = c.solve_restricted()
+            && let Some(rz_coarse) = coarse_rz.take().unwrap_or_else(|| c.solve_restricted())
         {
             rz_new += rz_coarse;
             correct = Some(&*c);
@@ -290,35 +296,7 @@ fn fused_update(
     restriction: Option<Restriction>,
 ) -> (f64, f64) {
     let n = x.len();
-    let chunks = n.div_ceil(CHUNK);
-    let (parts, local_slot, d_rot) = match restriction {
-        Some((parts, l, d)) => (parts, l, d),
-        None => ((0..chunks).map(|_| &mut [][..]).collect(), &[][..], &[][..]),
-    };
-    let kernel = |c: usize, x: &mut [f64], r: &mut [f64], z: &mut [f64], part: &mut [[f64; 6]]| -> (f64, f64) {
-        let off = c * CHUNK;
-        let len = x.len();
-        let (p, ap) = (&p[off..off + len], &ap[off..off + len]);
-        for i in 0..len {
-            x[i] += alpha * p[i];
-            r[i] -= alpha * ap[i];
-        }
-        let (mut rr, mut rz) = (0.0, 0.0);
-        let rv = as_vec3(r);
-        let zv = as_vec3_mut(z);
-        let restrict = !part.is_empty();
-        part.fill([0.0; 6]);
-        for j in 0..rv.len() {
-            let zi: Vector3<f64> = pre[off / 3 + j] * rv[j];
-            zv[j] = zi;
-            rr += rv[j].norm_squared();
-            rz += rv[j].dot(&zi);
-            if restrict {
-                crate::coarse::add_restriction(part, local_slot, d_rot, off / 3 + j, &rv[j]);
-            }
-        }
-        (rr, rz)
-    };
+    let (parts, local_slot, d_rot) = restriction_or_none(restriction, n);
     let parts: Vec<(f64, f64)> = x
         .par_chunks_mut(CHUNK)
         .zip(r.par_chunks_mut(CHUNK))
@@ -326,9 +304,86 @@ fn fused_update(
         .zip(parts.into_par_iter())
         .enumerate()
         .with_min_len(par::min_len_from(n, VECTOR_PARALLEL_MIN, 1))
-        .map(|(c, (((x, r), z), part))| kernel(c, x, r, z, part))
+        .map(|(c, (((x, r), z), part))| {
+            let rr = residual_chunk(alpha, c, r, ap, part, local_slot, d_rot);
+            (rr, xz_chunk(alpha, pre, c, x, r, z, p))
+        })
         .collect();
     parts.iter().fold((0.0, 0.0), |(a, b), (c, d)| (a + c, b + d))
+}
+
+/// The first half of [`fused_update`] alone: `r −= α·Ap`, returning `r·r`, with the coarse
+/// restriction of `r`.
+fn residual_pass(alpha: f64, r: &mut [f64], ap: &[f64], restriction: Option<Restriction>) -> f64 {
+    let n = r.len();
+    let (parts, local_slot, d_rot) = restriction_or_none(restriction, n);
+    let parts: Vec<f64> = r
+        .par_chunks_mut(CHUNK)
+        .zip(parts.into_par_iter())
+        .enumerate()
+        .with_min_len(par::min_len_from(n, VECTOR_PARALLEL_MIN, 1))
+        .map(|(c, (r, part))| residual_chunk(alpha, c, r, ap, part, local_slot, d_rot))
+        .collect();
+    parts.iter().sum()
+}
+
+/// The second half of [`fused_update`] alone: `x += α·p` and `z = P⁻¹r`, returning `r·z`.
+fn xz_pass(alpha: f64, pre: &[Matrix3<f64>], x: &mut [f64], r: &[f64], z: &mut [f64], p: &[f64]) -> f64 {
+    let n = x.len();
+    let parts: Vec<f64> = x
+        .par_chunks_mut(CHUNK)
+        .zip(z.par_chunks_mut(CHUNK))
+        .enumerate()
+        .with_min_len(par::min_len_from(n, VECTOR_PARALLEL_MIN, 1))
+        .map(|(c, (x, z))| xz_chunk(alpha, pre, c, x, &r[c * CHUNK..c * CHUNK + z.len()], z, p))
+        .collect();
+    parts.iter().sum()
+}
+
+/// The restriction's pieces, or one empty piece per chunk of `n` entries.
+fn restriction_or_none(restriction: Option<Restriction>, n: usize) -> Restriction {
+    restriction.unwrap_or_else(|| ((0..n.div_ceil(CHUNK)).map(|_| &mut [][..]).collect(), &[][..], &[][..]))
+}
+
+/// Chunk `c` (of [`CHUNK`] entries) of `r −= α·Ap`; returns its part of `r·r`, and adds its rows
+/// to the coarse restriction's piece `part` (when not empty).
+fn residual_chunk(
+    alpha: f64,
+    c: usize,
+    r: &mut [f64],
+    ap: &[f64],
+    part: &mut [[f64; 6]],
+    local_slot: &[u16],
+    d_rot: &[Vector3<f64>],
+) -> f64 {
+    let (off, len) = (c * CHUNK, r.len());
+    for (r, ap) in r.iter_mut().zip(&ap[off..off + len]) {
+        *r -= alpha * ap;
+    }
+    let restrict = !part.is_empty();
+    part.fill([0.0; 6]);
+    let mut rr = 0.0;
+    for (j, rj) in as_vec3(r).iter().enumerate() {
+        rr += rj.norm_squared();
+        if restrict {
+            crate::coarse::add_restriction(part, local_slot, d_rot, off / 3 + j, rj);
+        }
+    }
+    rr
+}
+
+/// Chunk `c` of `x += α·p` and `z = P⁻¹r` (`r` that chunk's entries); returns its part of `r·z`.
+fn xz_chunk(alpha: f64, pre: &[Matrix3<f64>], c: usize, x: &mut [f64], r: &[f64], z: &mut [f64], p: &[f64]) -> f64 {
+    let (off, len) = (c * CHUNK, x.len());
+    for (x, p) in x.iter_mut().zip(&p[off..off + len]) {
+        *x += alpha * p;
+    }
+    let mut rz = 0.0;
+    for (j, (zj, rj)) in as_vec3_mut(z).iter_mut().zip(as_vec3(r)).enumerate() {
+        *zj = pre[off / 3 + j] * rj;
+        rz += rj.dot(zj);
+    }
+    rz
 }
 
 /// `p = z + β·p`, with `correct` first the coarse correction added to `z` (`p = (z + e) +
