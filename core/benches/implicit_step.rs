@@ -31,6 +31,8 @@ struct Row {
     /// The fastest tenth of the steps' element pass, refill and solve per CG iteration (ms):
     /// what the code costs with the least interference from the rest of the machine.
     quiet: [f64; 3],
+    /// Mean step and self-contact times (ms): the candidate lists are made on some steps only.
+    mean: [f64; 2],
 }
 
 fn run(cells: [usize; 3], threads: usize, warmup: usize, steps: usize) -> Row {
@@ -105,7 +107,7 @@ fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_
                 st[k].push(ms(t[k]));
             }
         }
-        let (median, p10, p90) = Samples::new(total).spread();
+        let (median, p10, p90) = Samples::new(total.clone()).spread();
         Row {
             tets,
             median,
@@ -116,6 +118,10 @@ fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_
                 Samples::new(st[1].clone()).percentile(0.1),
                 Samples::new(st[2].clone()).percentile(0.1),
                 Samples::new(per_iteration).percentile(0.1),
+            ],
+            mean: [
+                total.iter().sum::<f64>() / steps as f64,
+                st[0].iter().sum::<f64>() / steps as f64,
             ],
             stages: st.map(|v| Samples::new(v).median()),
         }
@@ -168,8 +174,8 @@ fn main() {
             r.tets, r.median, r.p10, r.p90, r.cg, r.stages[0], r.stages[1], r.stages[2], r.stages[3], r.stages[4]
         );
         println!(
-            "  p10: elements {:.3} refill {:.3} solve per CG iteration {:.4}",
-            r.quiet[0], r.quiet[1], r.quiet[2]
+            "  p10: elements {:.3} refill {:.3} solve per CG iteration {:.4}; mean: step {:.3} contact {:.3}",
+            r.quiet[0], r.quiet[1], r.quiet[2], r.mean[0], r.mean[1]
         );
         return;
     }
