@@ -50,7 +50,7 @@ ductile:
       cg_tolerance: 1.0e-6          # relative residual of the implicit step's CG
       cg_max_iterations: 200        # CG iteration cap per step
       two_level: false              # coarse correction for CG on meshes of >= 6000 free vertices
-      two_level_above: 25           # turn it on by itself after 5 steps over this many CG iterations (0 = never)
+      two_level_above: 40           # turn it on by itself after 5 steps over this many CG iterations (0 = never)
       newton_tolerance: 1.0e-8      # relative residual of nonlinear statics
       newton_max_iterations: 50     # Newton iteration cap (statics)
 

@@ -31,11 +31,11 @@ pub struct CgParams {
     /// Switch the coarse correction on by itself (`solver.two_level_above`, 0 = never) once the
     /// block-Jacobi solves of five implicit steps in a row need more than this many iterations, on meshes
     /// of at least [`AUTO_TWO_LEVEL_MIN_VERTICES`] free vertices; it stays on until the step's
-    /// operator scalings (time step, damping) or the mesh change. Default 25: measured on the
-    /// benchmark beams at a 1 ms step, the 43,740-tet beam's 30.6 block-Jacobi iterations cost
-    /// 5–7% more solve time than the correction's 19.9, while the 12,960-tet beam's 19.5 cost the
-    /// same as its 15.5; at 110 iterations (12,960 tets, 5 ms step) the correction cuts them to
-    /// 30 and halves the solve.
+    /// operator scalings (time step, damping) or the mesh change. Default 40: measured on the
+    /// benchmark beams, a step that needs 20–30 block-Jacobi iterations costs the same or less
+    /// without the correction (the 43,740-tet beam at a 1 ms step: 30.6 iterations, or 19.9 with
+    /// it at the same solve time on one thread and 5–20% more on two); at 110 iterations
+    /// (12,960 tets, 5 ms step) the correction cuts them to 30 and halves the solve.
     pub two_level_above: usize,
 }
 
@@ -51,7 +51,7 @@ impl Default for CgParams {
             two_level: false,
             absolute_floor: 0.0,
             two_level_min_vertices: 6000,
-            two_level_above: 25,
+            two_level_above: 40,
         }
     }
 }

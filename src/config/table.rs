@@ -433,7 +433,7 @@ pub static PARAMS: &[ParamSpec] = &[
     ),
     p(
         "solver.two_level_above",
-        Int(25),
+        Int(40),
         Simulation,
         "switch the coarse correction on by itself once the block-Jacobi CG of five steps in a row needs more than this many iterations (meshes of 500 free vertices or more; off again when the time step or damping changes; 0 = never)",
     )
