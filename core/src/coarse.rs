@@ -308,7 +308,7 @@ impl CoarseSpace {
     /// The pieces of the restriction for the CG update pass to fill: per chunk of `r` its
     /// slots, with each row's slot in its chunk and the rotated offsets (see
     /// [`add_restriction`]). [`CoarseSpace::solve_restricted`] then sums them.
-    pub(crate) fn restriction_parts(&mut self) -> (Vec<&mut [[f64; 6]]>, &[u16], &[Vector3<f64>]) {
+    pub(crate) fn restriction_parts(&mut self) -> Restriction<'_> {
         let mut parts = Vec::with_capacity(self.chunk_ptr.len() - 1);
         let mut rest = &mut self.partial[..];
         for w in self.chunk_ptr.windows(2) {
@@ -391,6 +391,11 @@ impl CoarseSpace {
         dot(r, z)
     }
 }
+
+/// The restriction's pieces for the CG update pass to fill, one per chunk of `r`, with each
+/// row's slot in its chunk's piece and the rotated offsets (see
+/// [`CoarseSpace::restriction_parts`]).
+pub(crate) type Restriction<'a> = (Vec<&'a mut [[f64; 6]]>, &'a [u16], &'a [Vector3<f64>]);
 
 /// Adds row `i`'s residual `s` to its slot of the restriction pieces (see
 /// [`CoarseSpace::restriction_parts`]).

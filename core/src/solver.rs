@@ -2,7 +2,7 @@
 //! gradients (warm-started, relative-residual stop, iteration cap, partial result with reason)
 //! and a sparse Cholesky (faer) for statics.
 
-use crate::coarse::CoarseSpace;
+use crate::coarse::{CoarseSpace, Restriction};
 use crate::par;
 use crate::sparse::{BlockCsr, CHUNK, VECTOR_PARALLEL_MIN, as_vec3, as_vec3_mut, chunked_sum, dot};
 use nalgebra::{Matrix3, Vector3};
@@ -283,10 +283,6 @@ fn precondition(pre: &[Matrix3<f64>], r: &[f64], z: &mut [f64]) -> (f64, f64) {
     }
     (dot(r, r), dot(r, z))
 }
-
-/// The coarse restriction's pieces to fill in [`fused_update`] (see
-/// [`crate::coarse::CoarseSpace::restriction_parts`]).
-type Restriction<'a> = (Vec<&'a mut [[f64; 6]]>, &'a [u16], &'a [Vector3<f64>]);
 
 fn fused_update(
     alpha: f64,
