@@ -231,19 +231,23 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
             break CgStop::NegativeCurvature;
         }
         let alpha = rz / pap;
-        let restriction = coarse.as_deref_mut().map(|c| c.restriction_parts());
-        let (rr_new, mut rz_new, mut coarse_rz) = if restriction.is_some() && rayon::current_num_threads() > 1 {
-            // r −= α·Ap with r·r and the coarse restriction first; then the coarse solve on
-            // one thread while the others do x += αp and z = P⁻¹r (the same sums as below).
-            let rr_new = residual_pass(alpha, r, ap, restriction);
-            let c = coarse.as_deref_mut().expect("restriction implies the coarse space");
-            let solve = || (rr_new.sqrt() > target).then(|| c.solve_restricted()).flatten();
-            let (coarse_rz, rz_new) = rayon::join(solve, || xz_pass(alpha, precond, x, r, z, p));
-            (rr_new, rz_new, Some(coarse_rz))
-        } else {
-            // Fused: x += αp, r −= α·Ap, z = P⁻¹r, with r·r and r·z, and the coarse restriction of r.
-            let (rr_new, rz_new) = fused_update(alpha, precond, (x, r, z), (p, ap), restriction);
-            (rr_new, rz_new, None)
+        let split = coarse.is_some() && rayon::current_num_threads() > 1;
+        let (rr_new, mut rz_new, mut coarse_rz) = match coarse.as_deref_mut() {
+            Some(c) if split => {
+                // r −= α·Ap with r·r and the coarse restriction first; then the coarse solve on
+                // one thread while the others do x += αp and z = P⁻¹r (the same sums as below).
+                let rr_new = residual_pass(alpha, r, ap, c.restriction_parts());
+                let solve = || (rr_new.sqrt() > target).then(|| c.solve_restricted()).flatten();
+                let (coarse_rz, rz_new) = rayon::join(solve, || xz_pass(alpha, precond, x, r, z, p));
+                (rr_new, rz_new, Some(coarse_rz))
+            }
+            c => {
+                // Fused: x += αp, r −= α·Ap, z = P⁻¹r, with r·r and r·z, and the coarse
+                // restriction of r.
+                let restriction = c.map(|c| c.restriction_parts());
+                let (rr_new, rz_new) = fused_update(alpha, precond, (x, r, z), (p, ap), restriction);
+                (rr_new, rz_new, None)
+            }
         };
         let going_on = rr_new.sqrt() > target;
         if going_on {
@@ -292,27 +296,37 @@ fn fused_update(
     restriction: Option<Restriction>,
 ) -> (f64, f64) {
     let n = x.len();
-    let (parts, local_slot, d_rot) = restriction_or_none(restriction, n);
-    let parts: Vec<(f64, f64)> = x
+    let grain = par::min_len_from(n, VECTOR_PARALLEL_MIN, 1);
+    let chunks = x
         .par_chunks_mut(CHUNK)
         .zip(r.par_chunks_mut(CHUNK))
-        .zip(z.par_chunks_mut(CHUNK))
-        .zip(parts.into_par_iter())
-        .enumerate()
-        .with_min_len(par::min_len_from(n, VECTOR_PARALLEL_MIN, 1))
-        .map(|(c, (((x, r), z), part))| {
-            let rr = residual_chunk(alpha, c, r, ap, part, local_slot, d_rot);
-            (rr, xz_chunk(alpha, pre, c, x, r, z, p))
-        })
-        .collect();
+        .zip(z.par_chunks_mut(CHUNK));
+    let kernel = |c: usize, x: &mut [f64], r: &mut [f64], z: &mut [f64], part: &mut [[f64; 6]], slots| {
+        let (local_slot, d_rot) = slots;
+        let rr = residual_chunk(alpha, c, r, ap, part, local_slot, d_rot);
+        (rr, xz_chunk(alpha, pre, c, x, r, z, p))
+    };
+    let parts: Vec<(f64, f64)> = match restriction {
+        Some((parts, local_slot, d_rot)) => chunks
+            .zip(parts.into_par_iter())
+            .enumerate()
+            .with_min_len(grain)
+            .map(|(c, (((x, r), z), part))| kernel(c, x, r, z, part, (local_slot, d_rot)))
+            .collect(),
+        None => chunks
+            .enumerate()
+            .with_min_len(grain)
+            .map(|(c, ((x, r), z))| kernel(c, x, r, z, &mut [], (&[], &[])))
+            .collect(),
+    };
     parts.iter().fold((0.0, 0.0), |(a, b), (c, d)| (a + c, b + d))
 }
 
 /// The first half of [`fused_update`] alone: `r −= α·Ap`, returning `r·r`, with the coarse
 /// restriction of `r`.
-fn residual_pass(alpha: f64, r: &mut [f64], ap: &[f64], restriction: Option<Restriction>) -> f64 {
+fn residual_pass(alpha: f64, r: &mut [f64], ap: &[f64], restriction: Restriction) -> f64 {
     let n = r.len();
-    let (parts, local_slot, d_rot) = restriction_or_none(restriction, n);
+    let (parts, local_slot, d_rot) = restriction;
     let parts: Vec<f64> = r
         .par_chunks_mut(CHUNK)
         .zip(parts.into_par_iter())
@@ -334,11 +348,6 @@ fn xz_pass(alpha: f64, pre: &[Matrix3<f64>], x: &mut [f64], r: &[f64], z: &mut [
         .map(|(c, (x, z))| xz_chunk(alpha, pre, c, x, &r[c * CHUNK..c * CHUNK + z.len()], z, p))
         .collect();
     parts.iter().sum()
-}
-
-/// The restriction's pieces, or one empty piece per chunk of `n` entries.
-fn restriction_or_none(restriction: Option<Restriction>, n: usize) -> Restriction {
-    restriction.unwrap_or_else(|| ((0..n.div_ceil(CHUNK)).map(|_| &mut [][..]).collect(), &[][..], &[][..]))
 }
 
 /// Chunk `c` (of [`CHUNK`] entries) of `r −= α·Ap`; returns its part of `r·r`, and adds its rows
