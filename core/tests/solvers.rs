@@ -233,6 +233,70 @@ fn two_level_correction_cuts_iterations_and_gives_the_same_solution() {
     assert!(d <= 1e-8 * nx, "solutions differ by {:e}", d / nx);
 }
 
+/// The coarse correction `C = R·P·A_c⁻¹·Pᵀ·Rᵀ` of a body whose aggregates have turned (a
+/// swung beam, then the whole of it turned by 1.2 rad): symmetric and positive, as CG needs
+/// of its preconditioner, and turning the body and the residual together turns the correction
+/// (`C_Q·(Q·r) = Q·(C·r)`), which holds only if the restriction and the prolongation use the
+/// same frames. Tolerances: the two sides go through the same coarse solve with rounded
+/// right-hand sides, so they differ by about cond(A_c)·1e-16 relative (A_c's condition number
+/// is below 1e7 here: mass against h²K of 64-vertex aggregates); 1e-8 leaves room and is far
+/// below the O(1) error of a wrong frame.
+#[test]
+fn coarse_correction_is_symmetric_positive_and_turns_with_the_body() {
+    use ductile_core::linalg::CoarseSpace;
+    use nalgebra::{Rotation3, Unit};
+    let mut sim = common::clamped_beam(Vector3::new(1.0, 0.1, 0.1), [40, 4, 4]);
+    for _ in 0..120 {
+        sim.step(&StepInput::default()).unwrap();
+    }
+    let k = sim.assemble_stiffness(Tangent::Warped).clone();
+    let m = sim.free_masses().to_vec();
+    let rows = sim.dof_map().vertex_of().to_vec();
+    let rest: Vec<Vector3<f64>> = rows.iter().map(|&v| sim.mesh().vertices()[v as usize]).collect();
+    let swung: Vec<Vector3<f64>> = rows.iter().map(|&v| sim.positions()[v as usize]).collect();
+    let q = Rotation3::from_axis_angle(&Unit::new_normalize(Vector3::new(1.0, 2.0, 3.0)), 1.2);
+    let turned: Vec<Vector3<f64>> = swung.iter().map(|x| q * x).collect();
+    let space = |x: &[Vector3<f64>]| {
+        let mut cs = CoarseSpace::new(&k);
+        cs.rebuild(&k, &m, 1.0, 1e-6, &rest);
+        cs.update_rotations(x);
+        assert!(cs.is_factored() && cs.num_aggregates() > 5);
+        cs
+    };
+    let (mut cs, mut cs_turned) = (space(&swung), space(&turned));
+    let n = 3 * m.len();
+    let u: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
+    let v: Vec<f64> = (0..n).map(|i| (i as f64 * 1.13 + 0.5).cos()).collect();
+    let apply = |cs: &mut CoarseSpace, r: &[f64]| {
+        let mut z = vec![0.0; r.len()];
+        let rz = cs.apply_add(r, &mut z);
+        (z, rz)
+    };
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    let norm = |a: &[f64]| dot(a, a).sqrt();
+    let (cu, ucu) = apply(&mut cs, &u);
+    let (cv, _) = apply(&mut cs, &v);
+    let asym = (dot(&u, &cv) - dot(&v, &cu)).abs() / (norm(&u) * norm(&cv));
+    println!(
+        "u·Cv = {:e}, v·Cu = {:e}, relative difference {asym:e}",
+        dot(&u, &cv),
+        dot(&v, &cu)
+    );
+    assert!(asym <= 1e-8, "not symmetric: {asym:e}");
+    assert!(ucu > 0.0 && (ucu - dot(&u, &cu)).abs() <= 1e-12 * ucu, "u·Cu = {ucu:e}");
+    let turn = |r: &[f64]| -> Vec<f64> {
+        r.chunks(3)
+            .flat_map(|c| (q * Vector3::new(c[0], c[1], c[2])).data.0[0])
+            .collect()
+    };
+    let (c_turned, _) = apply(&mut cs_turned, &turn(&u));
+    let expected = turn(&cu);
+    let diff: Vec<f64> = c_turned.iter().zip(&expected).map(|(a, b)| a - b).collect();
+    let rel = norm(&diff) / norm(&expected);
+    println!("turned body: correction differs from the turned correction by {rel:e}");
+    assert!(rel <= 1e-8, "the correction does not turn with the body: {rel:e}");
+}
+
 /// Stiff springs between vertices that share no tet (as self-contact makes: blocks outside the
 /// pattern, `extra`): block-Jacobi alone needs many iterations, the joint solve of the coupled
 /// rows few, and both reach the dense solution of `M + h²(K + S)`.
