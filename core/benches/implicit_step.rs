@@ -107,7 +107,8 @@ fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_
                 st[k].push(ms(t[k]));
             }
         }
-        let (median, p10, p90) = Samples::new(total.clone()).spread();
+        let mean_step = total.iter().sum::<f64>() / steps as f64;
+        let (median, p10, p90) = Samples::new(total).spread();
         Row {
             tets,
             median,
@@ -119,10 +120,7 @@ fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_
                 Samples::new(st[2].clone()).percentile(0.1),
                 Samples::new(per_iteration).percentile(0.1),
             ],
-            mean: [
-                total.iter().sum::<f64>() / steps as f64,
-                st[0].iter().sum::<f64>() / steps as f64,
-            ],
+            mean: [mean_step, st[0].iter().sum::<f64>() / steps as f64],
             stages: st.map(|v| Samples::new(v).median()),
         }
     })

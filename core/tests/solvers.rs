@@ -24,6 +24,15 @@ fn beam_system() -> (Simulation, Vec<f64>) {
     (sim, b)
 }
 
+/// The entries of the free rows (in row order) of a per-vertex array of `sim`.
+fn free_rows(sim: &Simulation, per_vertex: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
+    sim.dof_map()
+        .vertex_of()
+        .iter()
+        .map(|&v| per_vertex[v as usize])
+        .collect()
+}
+
 /// CG to 1e-12 agrees with the sparse Cholesky solution of `(M + h²K)·x = b` to 1e-9 relative
 /// (the residual bound times the condition number, ~1e3 here).
 #[test]
@@ -186,24 +195,8 @@ fn two_level_correction_cuts_iterations_and_gives_the_same_solution() {
     op.block_jacobi(&mut two.precond);
     let mut cs = CoarseSpace::new(&k);
     // Reference state at rest, then rotations to the current (swung) positions.
-    cs.rebuild(
-        &k,
-        &m,
-        a,
-        h2,
-        &sim.dof_map()
-            .vertex_of()
-            .iter()
-            .map(|&v| sim.mesh().vertices()[v as usize])
-            .collect::<Vec<_>>(),
-    );
-    cs.update_rotations(
-        &sim.dof_map()
-            .vertex_of()
-            .iter()
-            .map(|&v| sim.positions()[v as usize])
-            .collect::<Vec<_>>(),
-    );
+    cs.rebuild(&k, &m, a, h2, &free_rows(&sim, sim.mesh().vertices()));
+    cs.update_rotations(&free_rows(&sim, sim.positions()));
     assert!(cs.is_factored() && cs.num_aggregates() > 10);
     two.coarse = Some(cs);
     let mut x2 = vec![0.0; b.len()];
@@ -251,9 +244,7 @@ fn coarse_correction_is_symmetric_positive_and_turns_with_the_body() {
     }
     let k = sim.assemble_stiffness(Tangent::Warped).clone();
     let m = sim.free_masses().to_vec();
-    let rows = sim.dof_map().vertex_of().to_vec();
-    let rest: Vec<Vector3<f64>> = rows.iter().map(|&v| sim.mesh().vertices()[v as usize]).collect();
-    let swung: Vec<Vector3<f64>> = rows.iter().map(|&v| sim.positions()[v as usize]).collect();
+    let (rest, swung) = (free_rows(&sim, sim.mesh().vertices()), free_rows(&sim, sim.positions()));
     let q = Rotation3::from_axis_angle(&Unit::new_normalize(Vector3::new(1.0, 2.0, 3.0)), 1.2);
     let turned: Vec<Vector3<f64>> = swung.iter().map(|x| q * x).collect();
     let space = |x: &[Vector3<f64>]| {
