@@ -1,11 +1,13 @@
 //! Same inputs → bit-identical results, whatever the thread count: every parallel sum runs in
 //! a fixed order. The mesh is large enough (12,960 tets, 9,261 free dofs) for every stage and
-//! vector kernel to take its parallel path, with and without the two-level coarse correction.
+//! vector kernel to take its parallel path, with and without the two-level coarse correction;
+//! and two blocks pressed into each other, whose self-contact check (436 surface vertices, four
+//! pieces) runs in parallel.
 
 mod common;
 use ductile_core::StepInput;
-use ductile_core::{SimParams, Simulation, TetMesh};
-use nalgebra::Vector3;
+use ductile_core::{Collider, Shape, SimParams, Simulation, TetMesh};
+use nalgebra::{Isometry3, Vector3};
 
 fn run(threads: usize, two_level: bool) -> (Vec<Vector3<f64>>, Vec<usize>) {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
@@ -48,4 +50,57 @@ fn results_are_bit_identical_on_one_and_two_threads() {
         let (c, _) = run(2, two_level);
         assert_eq!(b, c, "two_level {two_level}: two runs on two threads differ");
     }
+}
+
+/// Two 0.1 m blocks of 6³ cells, the upper one sunk 2 mm into the lower, on a table: the
+/// positions after 20 steps and the self-contact load of the pair after each.
+fn pressed(threads: usize) -> (Vec<Vector3<f64>>, Vec<(u32, [u64; 3])>) {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    pool.install(|| {
+        let cube = |z: f64| TetMesh::generate_box(Vector3::new(-0.05, -0.05, z), Vector3::repeat(0.1), [6; 3]).unwrap();
+        let (mesh, objects) = TetMesh::join(&[cube(0.0), cube(0.098)]).unwrap();
+        let mut p = SimParams::default();
+        p.material.youngs_modulus = 1e5;
+        p.contact.self_contact = true;
+        let mut sim = Simulation::new(mesh, &[], p).unwrap();
+        sim.set_objects(&objects).unwrap();
+        let table = Collider {
+            name: "table".into(),
+            shape: Shape::Box {
+                size: Vector3::new(1.0, 1.0, 0.1),
+            },
+            pose: Isometry3::translation(0.0, 0.0, -0.05),
+            friction: -1.0,
+        };
+        sim.set_static_colliders(&[table]).unwrap();
+        let loads = (0..20)
+            .map(|_| {
+                sim.step(&StepInput::default()).unwrap();
+                let l = sim
+                    .pair_loads()
+                    .iter()
+                    .find(|l| (l.a, l.b) == (0, 1))
+                    .copied()
+                    .unwrap_or_default();
+                (l.count, [l.force.x.to_bits(), l.force.y.to_bits(), l.force.z.to_bits()])
+            })
+            .collect();
+        (sim.positions().to_vec(), loads)
+    })
+}
+
+#[test]
+fn self_contact_is_bit_identical_on_one_and_two_threads() {
+    let (a, la) = pressed(1);
+    let (b, lb) = pressed(2);
+    assert!(
+        la.iter().all(|(count, _)| *count > 0),
+        "the blocks press on each other: {la:?}"
+    );
+    assert_eq!(la, lb, "self-contact loads differ between 1 and 2 threads");
+    let same = a
+        .iter()
+        .zip(&b)
+        .all(|(p, q)| p.iter().zip(q.iter()).all(|(x, y)| x.to_bits() == y.to_bits()));
+    assert!(same, "positions differ between 1 and 2 threads");
 }

@@ -40,8 +40,8 @@ const EDGE_TOLERANCE: f64 = 1e-9;
 /// be pushed out through it (at its nearest point of the triangle): a point that has gone in
 /// near a convex edge projects just outside both triangles of the edge.
 const EDGE_REACH: f64 = 0.2;
-/// Surface vertices per piece of the candidate listing (each piece queries the tree on its
-/// own; pieces run in parallel from two pieces on).
+/// Surface vertices per piece of the candidate listing and of the contact check (each piece
+/// is done on its own; pieces run in parallel from two pieces on).
 const LIST_CHUNK: usize = 128;
 
 /// What two objects (or an object and itself, `a == b`) pressed on each other with over the
@@ -128,6 +128,8 @@ fn mean(points: impl ExactSizeIterator<Item = Vector3<f64>>) -> Vector3<f64> {
 struct ListPiece {
     hits: Vec<usize>,
     cand: Vec<u32>,
+    /// The springs found for the piece's vertices, in their order.
+    found: Vec<(VertexSpring, Touch)>,
     /// Per vertex of the piece, the end of its list in `cand`.
     ends: Vec<u32>,
 }
@@ -339,6 +341,56 @@ impl SelfContact {
         self.cache_valid = true;
     }
 
+    /// The self-contact spring of surface vertex `p` (the `j`-th of `surface_vertices`), if it
+    /// touches one of its candidate triangles: the nearest it is under.
+    fn touch_of(&self, j: usize, p: usize, params: &ContactParams, body: &BodyView) -> Option<(VertexSpring, Touch)> {
+        let x = body.x;
+        let xp = x[p];
+        let np = self.vertex_normals[p];
+        let mut best: Option<(f64, usize, [f64; 3])> = None;
+        for &k in &self.cand[self.cand_ptr[j]..self.cand_ptr[j + 1]] {
+            let k = k as usize;
+            let tri = body.surface[k];
+            let n = self.tri_normals[k];
+            let a = x[tri[0]];
+            let depth = -n.dot(&(xp - a));
+            if !(depth > MIN_DEPTH && depth < self.windows[k]) || np.dot(&n) >= 0.0 {
+                continue;
+            }
+            let Some(w) = barycentric(&(xp + n * depth), &tri.map(|i| x[i])) else {
+                continue;
+            };
+            if best.is_some_and(|(d, _, _)| depth >= d) || !self.under(&xp, &tri, body) {
+                continue;
+            }
+            best = Some((depth, k, w));
+        }
+        let (depth, k, w) = best?;
+        let tri = body.surface[k];
+        let n = self.tri_normals[k];
+        let vertices = [p, tri[0], tri[1], tri[2]];
+        let weights = [1.0, -w[0], -w[1], -w[2]];
+        let vp: Vector3<f64> = (0..4).map(|j| body.v[vertices[j]] * weights[j]).sum();
+        let nn = n * n.transpose();
+        let tangent = Matrix3::identity() - nn;
+        let fn0 = params.stiffness * depth;
+        let speed = (tangent * vp).norm().max(SLIP_SPEED);
+        let spring = VertexSpring {
+            vertices,
+            weights,
+            force: n * fn0,
+            stiffness: nn * params.stiffness,
+            damping: nn * params.damping + tangent * (params.friction * fn0 / speed),
+            velocity: Vector3::zeros(),
+        };
+        let touch = Touch {
+            objects: (body.object[p], body.object[tri[0]]),
+            normal: n,
+            depth,
+        };
+        Some((spring, touch))
+    }
+
     /// Appends to `out` the self-contact springs of the step (at most `budget`:
     /// beyond it the deepest are kept, in vertex order).
     pub fn springs(&mut self, params: &ContactParams, body: &BodyView, budget: usize, out: &mut Vec<VertexSpring>) {
@@ -375,53 +427,35 @@ impl SelfContact {
             return;
         }
         self.refresh_candidates(body, widest, rebuilt);
-        self.found.clear();
-        for (j, &p) in body.surface_vertices.iter().enumerate() {
-            let xp = x[p];
-            let np = self.vertex_normals[p];
-            let mut best: Option<(f64, usize, [f64; 3])> = None;
-            for &k in &self.cand[self.cand_ptr[j]..self.cand_ptr[j + 1]] {
-                let k = k as usize;
-                let tri = body.surface[k];
-                let n = self.tri_normals[k];
-                let a = x[tri[0]];
-                let depth = -n.dot(&(xp - a));
-                if !(depth > MIN_DEPTH && depth < self.windows[k]) || np.dot(&n) >= 0.0 {
-                    continue;
-                }
-                let Some(w) = barycentric(&(xp + n * depth), &tri.map(|i| x[i])) else {
-                    continue;
-                };
-                if best.is_some_and(|(d, _, _)| depth >= d) || !self.under(&xp, &tri, body) {
-                    continue;
-                }
-                best = Some((depth, k, w));
-            }
-            let Some((depth, k, w)) = best else { continue };
-            let tri = body.surface[k];
-            let n = self.tri_normals[k];
-            let vertices = [p, tri[0], tri[1], tri[2]];
-            let weights = [1.0, -w[0], -w[1], -w[2]];
-            let vp: Vector3<f64> = (0..4).map(|j| body.v[vertices[j]] * weights[j]).sum();
-            let nn = n * n.transpose();
-            let tangent = Matrix3::identity() - nn;
-            let fn0 = params.stiffness * depth;
-            let speed = (tangent * vp).norm().max(SLIP_SPEED);
-            let spring = VertexSpring {
-                vertices,
-                weights,
-                force: n * fn0,
-                stiffness: nn * params.stiffness,
-                damping: nn * params.damping + tangent * (params.friction * fn0 / speed),
-                velocity: Vector3::zeros(),
-            };
-            let touch = Touch {
-                objects: (body.object[p], body.object[tri[0]]),
-                normal: n,
-                depth,
-            };
-            self.found.push((spring, touch));
+        // Each piece of surface vertices is checked on its own (in parallel on large surfaces)
+        // and the pieces are joined in order: the springs do not depend on the thread count.
+        let verts = body.surface_vertices;
+        let npieces = verts.len().div_ceil(LIST_CHUNK);
+        let mut pieces = std::mem::take(&mut self.pieces);
+        if pieces.len() < npieces {
+            pieces.resize_with(npieces, ListPiece::default);
         }
+        {
+            let this = &*self;
+            verts
+                .par_chunks(LIST_CHUNK)
+                .zip(pieces[..npieces].par_iter_mut())
+                .enumerate()
+                .with_min_len(par::min_len_from(npieces, 2, 1))
+                .for_each(|(c, (vs, piece))| {
+                    piece.found.clear();
+                    for (i, &p) in vs.iter().enumerate() {
+                        if let Some(f) = this.touch_of(LIST_CHUNK * c + i, p, params, body) {
+                            piece.found.push(f);
+                        }
+                    }
+                });
+        }
+        self.found.clear();
+        for piece in &pieces[..npieces] {
+            self.found.extend_from_slice(&piece.found);
+        }
+        self.pieces = pieces;
         if self.found.len() > budget {
             self.dropped = self.found.len() - budget;
             // The deepest `budget`, kept in vertex order.
