@@ -52,9 +52,12 @@ fn results_are_bit_identical_on_one_and_two_threads() {
     }
 }
 
+/// Per step: the number of touching points between the two blocks and their force's bits.
+type PairTrace = Vec<(u32, [u64; 3])>;
+
 /// Two 0.1 m blocks of 6³ cells, the upper one sunk 2 mm into the lower, on a table: the
 /// positions after 20 steps and the self-contact load of the pair after each.
-fn pressed(threads: usize) -> (Vec<Vector3<f64>>, Vec<(u32, [u64; 3])>) {
+fn pressed(threads: usize) -> (Vec<Vector3<f64>>, PairTrace) {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| {
         let cube = |z: f64| TetMesh::generate_box(Vector3::new(-0.05, -0.05, z), Vector3::repeat(0.1), [6; 3]).unwrap();
