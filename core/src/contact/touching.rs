@@ -130,6 +130,9 @@ struct ListPiece {
     cand: Vec<u32>,
     /// The springs found for the piece's vertices, in their order.
     found: Vec<(VertexSpring, Touch)>,
+    /// Per vertex of the body, the last surface vertex of the piece whose neighbourhood
+    /// (itself and the vertices sharing a tet with it) holds it; cleared with the rings.
+    mark: Vec<u32>,
     /// Per vertex of the piece, the end of its list in `cand`.
     ends: Vec<u32>,
 }
@@ -187,6 +190,9 @@ impl SelfContact {
             self.ring_ptr[i + 1] += self.ring_ptr[i];
         }
         self.ring = pairs.into_iter().map(|(_, b)| b).collect();
+        for piece in &mut self.pieces {
+            piece.mark.clear();
+        }
         (self.tets_ptr, self.tets_of) = crate::mesh::vertex_incidence(body.tets, nv);
         self.surface = body.surface.to_vec();
         self.surface_all = body.surface.iter().flatten().copied().collect();
@@ -237,10 +243,6 @@ impl SelfContact {
                     })
                 })
         })
-    }
-
-    fn near(ring_ptr: &[usize], ring: &[u32], p: usize, q: usize) -> bool {
-        p == q || ring[ring_ptr[p]..ring_ptr[p + 1]].binary_search(&(q as u32)).is_ok()
     }
 
     /// Brings the candidate triangles of each surface vertex up to date: kept while every
@@ -311,10 +313,17 @@ impl SelfContact {
             .for_each(|(vs, piece)| {
                 piece.cand.clear();
                 piece.ends.clear();
+                // `p` and the vertices sharing a tet with it are marked with `p` (no other vertex
+                // marks with `p`, so earlier marks need no clearing while the rings stay).
+                piece.mark.resize(x.len(), u32::MAX);
                 for &p in vs {
+                    piece.mark[p] = p as u32;
+                    for &q in &ring[ring_ptr[p]..ring_ptr[p + 1]] {
+                        piece.mark[q as usize] = p as u32;
+                    }
                     bvh.overlapping(&(x[p] - r), &(x[p] + r), &mut piece.hits);
                     for &k in &piece.hits {
-                        if !surface[k].iter().any(|&q| Self::near(ring_ptr, ring, p, q)) {
+                        if !surface[k].iter().any(|&q| piece.mark[q] == p as u32) {
                             piece.cand.push(k as u32);
                         }
                     }
