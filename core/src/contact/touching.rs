@@ -123,13 +123,17 @@ fn mean(points: impl ExactSizeIterator<Item = Vector3<f64>>) -> Vector3<f64> {
     points.fold(Vector3::zeros(), |a, p| a + p) / n
 }
 
+/// A point's nearest touch: the depth, the triangle and the barycentric weights of the point's
+/// projection on it.
+type Nearest = (f64, usize, [f64; 3]);
+
 /// The candidate lists of one piece of surface vertices, as they are made (scratch).
 #[derive(Debug, Clone, Default)]
 struct ListPiece {
     hits: Vec<usize>,
     cand: Vec<u32>,
-    /// The springs found for the piece's vertices, in their order.
-    found: Vec<(VertexSpring, Touch)>,
+    /// The piece's vertices under a triangle, in their order, with their nearest touch.
+    found: Vec<(u32, Nearest)>,
     /// Per vertex of the body, the last surface vertex of the piece whose neighbourhood
     /// (itself and the vertices sharing a tet with it) holds it; cleared with the rings.
     mark: Vec<u32>,
@@ -350,13 +354,13 @@ impl SelfContact {
         self.cache_valid = true;
     }
 
-    /// The self-contact spring of surface vertex `p` (the `j`-th of `surface_vertices`), if it
-    /// touches one of its candidate triangles: the nearest it is under.
-    fn touch_of(&self, j: usize, p: usize, params: &ContactParams, body: &BodyView) -> Option<(VertexSpring, Touch)> {
+    /// The candidate triangle surface vertex `p` (the `j`-th of `surface_vertices`) is under,
+    /// if any: the nearest, with the depth and the barycentric weights of the projection.
+    fn nearest_touch(&self, j: usize, p: usize, body: &BodyView) -> Option<Nearest> {
         let x = body.x;
         let xp = x[p];
         let np = self.vertex_normals[p];
-        let mut best: Option<(f64, usize, [f64; 3])> = None;
+        let mut best: Option<Nearest> = None;
         for &k in &self.cand[self.cand_ptr[j]..self.cand_ptr[j + 1]] {
             let k = k as usize;
             let tri = body.surface[k];
@@ -374,7 +378,18 @@ impl SelfContact {
             }
             best = Some((depth, k, w));
         }
-        let (depth, k, w) = best?;
+        best
+    }
+
+    /// The spring of surface vertex `p` under triangle `k` at `depth`, its projection's
+    /// barycentric weights `w`.
+    fn touch(
+        &self,
+        p: usize,
+        (depth, k, w): Nearest,
+        params: &ContactParams,
+        body: &BodyView,
+    ) -> (VertexSpring, Touch) {
         let tri = body.surface[k];
         let n = self.tri_normals[k];
         let vertices = [p, tri[0], tri[1], tri[2]];
@@ -397,7 +412,7 @@ impl SelfContact {
             normal: n,
             depth,
         };
-        Some((spring, touch))
+        (spring, touch)
     }
 
     /// Appends to `out` the self-contact springs of the step (at most `budget`:
@@ -454,15 +469,18 @@ impl SelfContact {
                 .for_each(|(c, (vs, piece))| {
                     piece.found.clear();
                     for (i, &p) in vs.iter().enumerate() {
-                        if let Some(f) = this.touch_of(LIST_CHUNK * c + i, p, params, body) {
-                            piece.found.push(f);
+                        if let Some(f) = this.nearest_touch(LIST_CHUNK * c + i, p, body) {
+                            piece.found.push((p as u32, f));
                         }
                     }
                 });
         }
         self.found.clear();
         for piece in &pieces[..npieces] {
-            self.found.extend_from_slice(&piece.found);
+            for &(p, f) in &piece.found {
+                let found = self.touch(p as usize, f, params, body);
+                self.found.push(found);
+            }
         }
         self.pieces = pieces;
         if self.found.len() > budget {
