@@ -6,8 +6,8 @@
 
 mod common;
 use ductile_core::StepInput;
-use ductile_core::{Collider, Shape, SimParams, Simulation, TetMesh};
-use nalgebra::{Isometry3, Vector3};
+use ductile_core::{SimParams, Simulation, TetMesh};
+use nalgebra::Vector3;
 
 fn run(threads: usize, two_level: bool) -> (Vec<Vector3<f64>>, Vec<usize>) {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
@@ -36,17 +36,24 @@ fn run(threads: usize, two_level: bool) -> (Vec<Vector3<f64>>, Vec<usize>) {
     })
 }
 
+/// Whether two sets of positions are the same to the bit.
+fn bit_identical(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> bool {
+    a.len() == b.len()
+        && a.iter()
+            .zip(b)
+            .all(|(p, q)| p.iter().zip(q.iter()).all(|(x, y)| x.to_bits() == y.to_bits()))
+}
+
 #[test]
 fn results_are_bit_identical_on_one_and_two_threads() {
     for two_level in [false, true] {
         let (a, ia) = run(1, two_level);
         let (b, ib) = run(2, two_level);
         assert_eq!(ia, ib, "two_level {two_level}: CG iteration counts differ");
-        let same = a
-            .iter()
-            .zip(&b)
-            .all(|(p, q)| p.iter().zip(q.iter()).all(|(x, y)| x.to_bits() == y.to_bits()));
-        assert!(same, "two_level {two_level}: positions differ between 1 and 2 threads");
+        assert!(
+            bit_identical(&a, &b),
+            "two_level {two_level}: positions differ between 1 and 2 threads"
+        );
         let (c, _) = run(2, two_level);
         assert_eq!(b, c, "two_level {two_level}: two runs on two threads differ");
     }
@@ -67,15 +74,7 @@ fn pressed(threads: usize) -> (Vec<Vector3<f64>>, PairTrace) {
         p.contact.self_contact = true;
         let mut sim = Simulation::new(mesh, &[], p).unwrap();
         sim.set_objects(&objects).unwrap();
-        let table = Collider {
-            name: "table".into(),
-            shape: Shape::Box {
-                size: Vector3::new(1.0, 1.0, 0.1),
-            },
-            pose: Isometry3::translation(0.0, 0.0, -0.05),
-            friction: -1.0,
-        };
-        sim.set_static_colliders(&[table]).unwrap();
+        sim.set_static_colliders(&[common::table()]).unwrap();
         let loads = (0..20)
             .map(|_| {
                 sim.step(&StepInput::default()).unwrap();
@@ -101,9 +100,5 @@ fn self_contact_is_bit_identical_on_one_and_two_threads() {
         "the blocks press on each other: {la:?}"
     );
     assert_eq!(la, lb, "self-contact loads differ between 1 and 2 threads");
-    let same = a
-        .iter()
-        .zip(&b)
-        .all(|(p, q)| p.iter().zip(q.iter()).all(|(x, y)| x.to_bits() == y.to_bits()));
-    assert!(same, "positions differ between 1 and 2 threads");
+    assert!(bit_identical(&a, &b), "positions differ between 1 and 2 threads");
 }

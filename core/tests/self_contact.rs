@@ -1,22 +1,12 @@
 //! Contact of a body with itself: objects on each other, a fold held apart, a dropped ball.
 
 mod common;
+use common::table;
 
 use ductile_core::{Collider, ContactParams, Rayleigh, Shape, SimParams, Simulation, StepInput, TetMesh};
 use nalgebra::{Isometry3, Vector3};
 
 const G: f64 = 9.81;
-
-fn table() -> Collider {
-    Collider {
-        name: "table".into(),
-        shape: Shape::Box {
-            size: Vector3::new(1.0, 1.0, 0.1),
-        },
-        pose: Isometry3::translation(0.0, 0.0, -0.05),
-        friction: -1.0,
-    }
-}
 
 fn cube(origin: Vector3<f64>, edge: f64, cells: usize) -> TetMesh {
     TetMesh::generate_box(origin, Vector3::repeat(edge), [cells; 3]).unwrap()

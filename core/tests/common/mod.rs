@@ -1,8 +1,10 @@
 //! Helpers shared by the validation tests.
 #![allow(dead_code)]
 
-use ductile_core::{CgParams, Integrator, ModelKind, Plasticity, SimParams, Simulation, StepInput, TetMesh};
-use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
+use ductile_core::{
+    CgParams, Collider, Integrator, ModelKind, Plasticity, Shape, SimParams, Simulation, StepInput, TetMesh,
+};
+use nalgebra::{Isometry3, Matrix3, Matrix4, Vector3, Vector4};
 use std::path::PathBuf;
 
 /// Deterministic pseudo-random numbers in [-1, 1) (64-bit LCG), so tests are repeatable.
@@ -170,4 +172,16 @@ pub fn fitted_strain(x0: &[Vector3<f64>], x: &[Vector3<f64>]) -> Matrix3<f64> {
         }
     }
     (g + g.transpose()) * 0.5
+}
+
+/// A 1 × 1 m table whose top is the plane z = 0 (0.1 m thick), with the body's friction.
+pub fn table() -> Collider {
+    Collider {
+        name: "table".into(),
+        shape: Shape::Box {
+            size: Vector3::new(1.0, 1.0, 0.1),
+        },
+        pose: Isometry3::translation(0.0, 0.0, -0.05),
+        friction: -1.0,
+    }
 }
