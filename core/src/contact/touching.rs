@@ -123,20 +123,29 @@ fn mean(points: impl ExactSizeIterator<Item = Vector3<f64>>) -> Vector3<f64> {
     points.fold(Vector3::zeros(), |a, p| a + p) / n
 }
 
+thread_local! {
+    /// Per vertex of the body being listed on this thread, the stamp of the last listed vertex
+    /// whose neighbourhood (itself and the vertices sharing a tet with it) holds it: a triangle
+    /// with a vertex stamped by `p` is around `p` (see [`SelfContact::refresh_candidates`]).
+    static NEIGHBOURHOOD_MARKS: std::cell::RefCell<Vec<u64>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// The next unused stamp of [`NEIGHBOURHOOD_MARKS`] (one per vertex listed in the process; from 1,
+/// as the marks start at 0).
+static STAMPS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+
 /// A point's nearest touch: the depth, the triangle and the barycentric weights of the point's
 /// projection on it.
 type Nearest = (f64, usize, [f64; 3]);
 
-/// The candidate lists of one piece of surface vertices, as they are made (scratch).
+/// The candidate lists and the touches of one piece of surface vertices, as they are found
+/// (scratch).
 #[derive(Debug, Clone, Default)]
 struct ListPiece {
     hits: Vec<usize>,
     cand: Vec<u32>,
     /// The piece's vertices under a triangle, in their order, with their nearest touch.
     found: Vec<(u32, Nearest)>,
-    /// Per vertex of the body, the last surface vertex of the piece whose neighbourhood
-    /// (itself and the vertices sharing a tet with it) holds it; cleared with the rings.
-    mark: Vec<u32>,
     /// Per vertex of the piece, the end of its list in `cand`.
     ends: Vec<u32>,
 }
@@ -194,9 +203,6 @@ impl SelfContact {
             self.ring_ptr[i + 1] += self.ring_ptr[i];
         }
         self.ring = pairs.into_iter().map(|(_, b)| b).collect();
-        for piece in &mut self.pieces {
-            piece.mark.clear();
-        }
         (self.tets_ptr, self.tets_of) = crate::mesh::vertex_incidence(body.tets, nv);
         self.surface = body.surface.to_vec();
         self.surface_all = body.surface.iter().flatten().copied().collect();
@@ -317,22 +323,27 @@ impl SelfContact {
             .for_each(|(vs, piece)| {
                 piece.cand.clear();
                 piece.ends.clear();
-                // `p` and the vertices sharing a tet with it are marked with `p` (no other vertex
-                // marks with `p`, so earlier marks need no clearing while the rings stay).
-                piece.mark.resize(x.len(), u32::MAX);
-                for &p in vs {
-                    piece.mark[p] = p as u32;
-                    for &q in &ring[ring_ptr[p]..ring_ptr[p + 1]] {
-                        piece.mark[q as usize] = p as u32;
+                NEIGHBOURHOOD_MARKS.with_borrow_mut(|mark| {
+                    if mark.len() < x.len() {
+                        mark.resize(x.len(), 0);
                     }
-                    bvh.overlapping(&(x[p] - r), &(x[p] + r), &mut piece.hits);
-                    for &k in &piece.hits {
-                        if !surface[k].iter().any(|&q| piece.mark[q] == p as u32) {
-                            piece.cand.push(k as u32);
+                    // Stamps no listing of any body used before: the marks need no clearing.
+                    let first = STAMPS.fetch_add(vs.len() as u64, std::sync::atomic::Ordering::Relaxed);
+                    for (stamp, &p) in (first..).zip(vs) {
+                        // `p` and the vertices sharing a tet with it get `p`'s stamp.
+                        mark[p] = stamp;
+                        for &q in &ring[ring_ptr[p]..ring_ptr[p + 1]] {
+                            mark[q as usize] = stamp;
                         }
+                        bvh.overlapping(&(x[p] - r), &(x[p] + r), &mut piece.hits);
+                        for &k in &piece.hits {
+                            if !surface[k].iter().any(|&q| mark[q] == stamp) {
+                                piece.cand.push(k as u32);
+                            }
+                        }
+                        piece.ends.push(piece.cand.len() as u32);
                     }
-                    piece.ends.push(piece.cand.len() as u32);
-                }
+                });
             });
         self.cand_ptr.clear();
         self.cand.clear();
