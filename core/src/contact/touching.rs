@@ -323,6 +323,8 @@ impl SelfContact {
             .for_each(|(vs, piece)| {
                 piece.cand.clear();
                 piece.ends.clear();
+                // Nothing in here hands work to the pool, so no other piece can start on this
+                // thread while the marks are borrowed.
                 NEIGHBOURHOOD_MARKS.with_borrow_mut(|mark| {
                     if mark.len() < x.len() {
                         mark.resize(x.len(), 0);
