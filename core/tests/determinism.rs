@@ -67,8 +67,8 @@ type PairTrace = Vec<(u32, [u64; 3])>;
 fn pressed(threads: usize) -> (Vec<Vector3<f64>>, PairTrace) {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| {
-        let cube = |z: f64| TetMesh::generate_box(Vector3::new(-0.05, -0.05, z), Vector3::repeat(0.1), [6; 3]).unwrap();
-        let (mesh, objects) = TetMesh::join(&[cube(0.0), cube(0.098)]).unwrap();
+        let block = |z: f64| common::cube(Vector3::new(-0.05, -0.05, z), 0.1, 6);
+        let (mesh, objects) = TetMesh::join(&[block(0.0), block(0.098)]).unwrap();
         let mut p = SimParams::default();
         p.material.youngs_modulus = 1e5;
         p.contact.self_contact = true;

@@ -1,16 +1,12 @@
 //! Contact of a body with itself: objects on each other, a fold held apart, a dropped ball.
 
 mod common;
-use common::table;
+use common::{cube, table};
 
 use ductile_core::{Collider, ContactParams, Rayleigh, Shape, SimParams, Simulation, StepInput, TetMesh};
 use nalgebra::{Isometry3, Vector3};
 
 const G: f64 = 9.81;
-
-fn cube(origin: Vector3<f64>, edge: f64, cells: usize) -> TetMesh {
-    TetMesh::generate_box(origin, Vector3::repeat(edge), [cells; 3]).unwrap()
-}
 
 fn settled_params() -> SimParams {
     let mut p = SimParams::default();

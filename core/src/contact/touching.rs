@@ -150,6 +150,16 @@ struct ListPiece {
     ends: Vec<u32>,
 }
 
+impl ListPiece {
+    /// The first `n` pieces of `pieces`, made as needed.
+    fn first(pieces: &mut Vec<ListPiece>, n: usize) -> &mut [ListPiece] {
+        if pieces.len() < n {
+            pieces.resize_with(n, ListPiece::default);
+        }
+        &mut pieces[..n]
+    }
+}
+
 /// The body as self-contact sees it for one step.
 pub(crate) struct BodyView<'a> {
     pub x: &'a [Vector3<f64>],
@@ -311,14 +321,11 @@ impl SelfContact {
         // and the pieces are joined in order: the lists do not depend on the thread count.
         let verts = body.surface_vertices;
         let npieces = verts.len().div_ceil(LIST_CHUNK);
-        if self.pieces.len() < npieces {
-            self.pieces.resize_with(npieces, ListPiece::default);
-        }
         let (ring_ptr, ring, surface) = (&self.ring_ptr, &self.ring, body.surface);
         let r = Vector3::repeat(reach);
         verts
             .par_chunks(LIST_CHUNK)
-            .zip(self.pieces[..npieces].par_iter_mut())
+            .zip(ListPiece::first(&mut self.pieces, npieces).par_iter_mut())
             .with_min_len(par::min_len_from(npieces, 2, 1))
             .for_each(|(vs, piece)| {
                 piece.cand.clear();
@@ -469,14 +476,11 @@ impl SelfContact {
         let verts = body.surface_vertices;
         let npieces = verts.len().div_ceil(LIST_CHUNK);
         let mut pieces = std::mem::take(&mut self.pieces);
-        if pieces.len() < npieces {
-            pieces.resize_with(npieces, ListPiece::default);
-        }
         {
             let this = &*self;
             verts
                 .par_chunks(LIST_CHUNK)
-                .zip(pieces[..npieces].par_iter_mut())
+                .zip(ListPiece::first(&mut pieces, npieces).par_iter_mut())
                 .enumerate()
                 .with_min_len(par::min_len_from(npieces, 2, 1))
                 .for_each(|(c, (vs, piece))| {

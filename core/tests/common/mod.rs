@@ -185,3 +185,8 @@ pub fn table() -> Collider {
         friction: -1.0,
     }
 }
+
+/// A cube of `edge` with its lowest corner at `origin`, `cells` cells a side (6 tets each).
+pub fn cube(origin: Vector3<f64>, edge: f64, cells: usize) -> TetMesh {
+    TetMesh::generate_box(origin, Vector3::repeat(edge), [cells; 3]).unwrap()
+}
