@@ -85,11 +85,10 @@ pub(crate) struct SelfContact {
     /// Per vertex: the tets around it (compressed rows, see [`crate::mesh::vertex_incidence`]).
     tets_ptr: Vec<usize>,
     tets_of: Vec<(u32, u8)>,
-    /// Scratch: per-vertex normals, per-triangle unit normals and windows, the candidate
-    /// lists of each piece of `LIST_CHUNK` surface vertices.
+    /// Scratch: per-vertex normals, per-triangle planes, the candidate lists of each piece of
+    /// `LIST_CHUNK` surface vertices.
     vertex_normals: Vec<Vector3<f64>>,
-    tri_normals: Vec<Vector3<f64>>,
-    windows: Vec<f64>,
+    planes: Vec<Plane>,
     pieces: Vec<ListPiece>,
     /// Per surface vertex (in `surface_vertices` order), the triangles not around it whose box
     /// was within `cache_reach` of it at the positions `cache_x` (relative to their mean;
@@ -138,6 +137,18 @@ static STAMPS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(
 /// projection on it.
 type Nearest = (f64, usize, [f64; 3]);
 
+/// A surface triangle's plane for the step: what the first tests of a candidate read, in one
+/// place (a candidate list visits triangles in no memory order).
+#[derive(Debug, Clone, Copy)]
+struct Plane {
+    /// Unit outward normal (zero for a degenerate triangle).
+    normal: Vector3<f64>,
+    /// The triangle's first vertex.
+    corner: Vector3<f64>,
+    /// How far behind the plane a point may be and be under it: `DEPTH_WINDOW` × longest edge.
+    window: f64,
+}
+
 /// The candidate lists and the touches of one piece of surface vertices, as they are found
 /// (scratch).
 #[derive(Debug, Clone, Default)]
@@ -146,6 +157,8 @@ struct ListPiece {
     cand: Vec<u32>,
     /// The piece's vertices under a triangle, in their order, with their nearest touch.
     found: Vec<(u32, Nearest)>,
+    /// The triangles a vertex may be under, before the inside test (scratch).
+    behind: Vec<Nearest>,
     /// Per vertex of the piece, the end of its list in `cand`.
     ends: Vec<u32>,
 }
@@ -240,11 +253,15 @@ impl SelfContact {
     /// shares with another tet: a point that went in straight under a vertex of a grid lies on
     /// the edges between the tets there, and may be in a tet that holds no surface triangle.
     fn under(&self, xp: &Vector3<f64>, tri: &[usize; 3], body: &BodyView) -> bool {
-        tri.iter().any(|&v| {
+        tri.iter().enumerate().any(|(m, &v)| {
             self.tets_of[self.tets_ptr[v]..self.tets_ptr[v + 1]]
                 .iter()
                 .any(|&(t, _)| {
                     let tet = &body.tets[t as usize];
+                    // A tet around an earlier vertex of the triangle was tested there.
+                    if tri[..m].iter().any(|u| tet.contains(u)) {
+                        return false;
+                    }
                     let w = crate::mesh::tet_barycentric(xp, tet.map(|i| body.x[i]));
                     if !w.iter().all(|c| c.is_finite()) {
                         return false;
@@ -376,29 +393,33 @@ impl SelfContact {
 
     /// The candidate triangle surface vertex `p` (the `j`-th of `surface_vertices`) is under,
     /// if any: the nearest, with the depth and the barycentric weights of the projection.
-    fn nearest_touch(&self, j: usize, p: usize, body: &BodyView) -> Option<Nearest> {
+    /// The triangles it is behind and projects onto are taken nearest first (the earlier in the
+    /// list on equal depths), so the costly inside test runs until one passes; `behind` is
+    /// scratch.
+    fn nearest_touch(&self, j: usize, p: usize, body: &BodyView, behind: &mut Vec<Nearest>) -> Option<Nearest> {
         let x = body.x;
         let xp = x[p];
         let np = self.vertex_normals[p];
-        let mut best: Option<Nearest> = None;
+        behind.clear();
         for &k in &self.cand[self.cand_ptr[j]..self.cand_ptr[j + 1]] {
             let k = k as usize;
+            let plane = &self.planes[k];
+            let n = plane.normal;
+            let depth = -n.dot(&(xp - plane.corner));
+            if !(depth > MIN_DEPTH && depth < plane.window) || np.dot(&n) >= 0.0 {
+                continue;
+            }
             let tri = body.surface[k];
-            let n = self.tri_normals[k];
-            let a = x[tri[0]];
-            let depth = -n.dot(&(xp - a));
-            if !(depth > MIN_DEPTH && depth < self.windows[k]) || np.dot(&n) >= 0.0 {
-                continue;
+            if let Some(w) = barycentric(&(xp + n * depth), &tri.map(|i| x[i])) {
+                behind.push((depth, k, w));
             }
-            let Some(w) = barycentric(&(xp + n * depth), &tri.map(|i| x[i])) else {
-                continue;
-            };
-            if best.is_some_and(|(d, _, _)| depth >= d) || !self.under(&xp, &tri, body) {
-                continue;
-            }
-            best = Some((depth, k, w));
         }
-        best
+        // Stable: equal depths keep the list's order.
+        behind.sort_by(|a, b| a.0.total_cmp(&b.0));
+        behind
+            .iter()
+            .copied()
+            .find(|&(_, k, _)| self.under(&xp, &body.surface[k], body))
     }
 
     /// The spring of surface vertex `p` under triangle `k` at `depth`, its projection's
@@ -411,7 +432,7 @@ impl SelfContact {
         body: &BodyView,
     ) -> (VertexSpring, Touch) {
         let tri = body.surface[k];
-        let n = self.tri_normals[k];
+        let n = self.planes[k].normal;
         let vertices = [p, tri[0], tri[1], tri[2]];
         let weights = [1.0, -w[0], -w[1], -w[2]];
         let vp: Vector3<f64> = (0..4).map(|j| body.v[vertices[j]] * weights[j]).sum();
@@ -450,8 +471,7 @@ impl SelfContact {
         }
         self.vertex_normals.clear();
         self.vertex_normals.resize(x.len(), Vector3::zeros());
-        self.tri_normals.clear();
-        self.windows.clear();
+        self.planes.clear();
         let mut widest: f64 = 0.0;
         for tri in body.surface {
             let [a, b, c] = tri.map(|i| x[i]);
@@ -460,12 +480,14 @@ impl SelfContact {
                 self.vertex_normals[i] += n;
             }
             let len = n.norm();
-            self.tri_normals
-                .push(if len > 0.0 { n / len } else { Vector3::zeros() });
             let edge = (b - a).norm().max((c - b).norm()).max((a - c).norm());
-            let w = DEPTH_WINDOW * edge;
-            self.windows.push(w);
-            widest = widest.max(w);
+            let window = DEPTH_WINDOW * edge;
+            self.planes.push(Plane {
+                normal: if len > 0.0 { n / len } else { Vector3::zeros() },
+                corner: a,
+                window,
+            });
+            widest = widest.max(window);
         }
         if !widest.is_finite() {
             return;
@@ -486,7 +508,7 @@ impl SelfContact {
                 .for_each(|(c, (vs, piece))| {
                     piece.found.clear();
                     for (i, &p) in vs.iter().enumerate() {
-                        if let Some(f) = this.nearest_touch(LIST_CHUNK * c + i, p, body) {
+                        if let Some(f) = this.nearest_touch(LIST_CHUNK * c + i, p, body, &mut piece.behind) {
                             piece.found.push((p as u32, f));
                         }
                     }
