@@ -41,8 +41,13 @@ const EDGE_TOLERANCE: f64 = 1e-9;
 /// near a convex edge projects just outside both triangles of the edge.
 const EDGE_REACH: f64 = 0.2;
 /// Surface vertices per piece of the candidate listing and of the contact check (each piece
-/// is done on its own; pieces run in parallel from two pieces on).
+/// is done on its own, and the pieces are joined in order).
 const LIST_CHUNK: usize = 128;
+/// Pieces from which the listing and the check run in parallel. A piece's check takes ~10 µs,
+/// and handing pieces to a worker that has gone to sleep costs its wake-up, which on a busy VM
+/// is tens of µs: with three pieces (the 1,620-tet benchmark beam's 380 surface vertices) two
+/// threads made the contact stage 4–5 times slower than one (0.17–0.21 against 0.04 ms).
+const PARALLEL_PIECES: usize = 8;
 
 /// What two objects (or an object and itself, `a == b`) pressed on each other with over the
 /// last step.
@@ -343,7 +348,7 @@ impl SelfContact {
         verts
             .par_chunks(LIST_CHUNK)
             .zip(ListPiece::first(&mut self.pieces, npieces).par_iter_mut())
-            .with_min_len(par::min_len_from(npieces, 2, 1))
+            .with_min_len(par::min_len_from(npieces, PARALLEL_PIECES, 1))
             .for_each(|(vs, piece)| {
                 piece.cand.clear();
                 piece.ends.clear();
@@ -504,7 +509,7 @@ impl SelfContact {
                 .par_chunks(LIST_CHUNK)
                 .zip(ListPiece::first(&mut pieces, npieces).par_iter_mut())
                 .enumerate()
-                .with_min_len(par::min_len_from(npieces, 2, 1))
+                .with_min_len(par::min_len_from(npieces, PARALLEL_PIECES, 1))
                 .for_each(|(c, (vs, piece))| {
                     piece.found.clear();
                     for (i, &p) in vs.iter().enumerate() {
