@@ -108,17 +108,6 @@ enum Command {
     },
 }
 
-/// `--threads N`: the size of the worker pool (default: all cores).
-fn set_threads(threads: Option<u16>) -> Result<()> {
-    if let Some(n) = threads {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(usize::from(n))
-            .build_global()
-            .context("setting the thread count")?;
-    }
-    Ok(())
-}
-
 /// `result.vtu` → `result_surface.vtu`, beside it.
 fn surface_path(out: &Path) -> PathBuf {
     let stem = out.file_stem().and_then(|s| s.to_str()).unwrap_or("result");
@@ -126,7 +115,6 @@ fn surface_path(out: &Path) -> PathBuf {
 }
 
 fn build(scene: &SceneArgs) -> Result<(Simulation, Option<ductile::config::EmbeddedSurface>)> {
-    set_threads(scene.threads)?;
     let params = load_params(scene.params_file.as_deref(), &scene.param, "ductile")?;
     let sc = Scene::from_params(&params)?;
     let dir = scene.params_file.as_deref().and_then(Path::parent);
@@ -374,6 +362,19 @@ fn run() -> Result<()> {
     if has_ros {
         bail!("--ros-args apply to the node only; headless commands take --params-file and -p directly");
     }
+    // The commands that simulate take `--threads`; the node, all cores.
+    let threads = match &command {
+        Command::Static { scene, .. } | Command::Simulate { scene, .. } => scene.threads,
+        #[cfg(feature = "record")]
+        Command::Replay { scene, .. } => scene.threads,
+        _ => None,
+    };
+    ductile_core::on_workers(threads.map(usize::from), move || dispatch(command))
+        .context("starting the worker threads")?
+}
+
+/// Runs a headless command (on a worker thread of the simulation's pool).
+fn dispatch(command: Command) -> Result<()> {
     match command {
         Command::Parameters { markdown } => parameters(markdown),
         #[cfg(feature = "record")]
@@ -526,7 +527,6 @@ fn replay(in_bag: &Path, scene: &SceneArgs, out: &Path, rate: f64, fast: bool) -
     if !(rate.is_finite() && rate > 0.0) {
         bail!("--rate must be a finite number > 0, got {rate}");
     }
-    set_threads(scene.threads)?;
     let params = load_params(scene.params_file.as_deref(), &scene.param, "ductile")?;
     let bag = read_inputs(in_bag)?;
     if let Some(t) = &bag.truncated {

@@ -62,6 +62,7 @@ pub use material::{Material, MaterialError, hooke};
 pub use mesh::{LoadedMesh, MeshError, TET_FACES, TetMesh, boundary_faces, signed_volume};
 pub use meshio::{MeshFileError, load_mesh, parse_gmsh, parse_tetgen};
 pub use model::{ModelKind, Tangent, extract_rotation};
+pub use par::on_workers;
 pub use params::{ContactParams, Fracture, Integrator, NewtonParams, ObjectParams, Rayleigh, SimError, SimParams};
 pub use plasticity::{Plasticity, from_voigt, to_voigt};
 pub use solver::{CgOutcome, CgParams, CgStop, DirectError};

@@ -151,8 +151,14 @@ fn context_options(setup: &NodeSetup) -> anyhow::Result<ContextOptions> {
     )
 }
 
-/// Runs the node until `stop` is set (SIGINT/SIGTERM in the binary).
+/// Runs the node until `stop` is set (SIGINT/SIGTERM in the binary), on a worker thread of a
+/// pool of all cores (see [`ductile_core::on_workers`]).
 pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
+    use anyhow::Context as _;
+    ductile_core::on_workers(None, move || serve(setup, stop)).context("starting the worker threads")?
+}
+
+fn serve(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
     let scene = config::Scene::from_params(&setup.params)?;
     let max_force = setup.params.f64("input.max_force")?;
     let mut session = Session::from_scene(&scene, setup.params_dir.as_deref(), max_force)?;
