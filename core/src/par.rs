@@ -61,3 +61,23 @@ pub fn on_workers<R: Send>(
         .build()?;
     Ok(pool.install(f))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn on_workers_runs_on_a_worker_of_a_pool_of_the_given_size() {
+        for n in [1, 3] {
+            let (threads, index) = on_workers(Some(n), || {
+                (rayon::current_num_threads(), rayon::current_thread_index())
+            })
+            .unwrap();
+            assert_eq!(threads, n);
+            assert!(index.is_some_and(|i| i < n), "ran on {index:?}");
+        }
+        // With one thread, loops are not split; with more, large ones are.
+        assert_eq!(on_workers(Some(1), || min_len(1 << 20, 64)).unwrap(), usize::MAX);
+        assert_eq!(on_workers(Some(2), || min_len(1 << 20, 64)).unwrap(), 64);
+    }
+}
