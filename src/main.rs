@@ -362,7 +362,7 @@ fn run() -> Result<()> {
     if has_ros {
         bail!("--ros-args apply to the node only; headless commands take --params-file and -p directly");
     }
-    // The commands that simulate take `--threads`; the node, all cores.
+    // The commands that simulate take `--threads`; the others run on all cores.
     let threads = match &command {
         Command::Static { scene, .. } | Command::Simulate { scene, .. } => scene.threads,
         #[cfg(feature = "record")]

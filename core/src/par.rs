@@ -42,15 +42,17 @@ pub(crate) fn sequential_faer() {
     }
 }
 
-/// Runs `f` on a pool of `threads` worker threads (all cores when `None`), on one of the
-/// workers itself, and returns what it returns.
+/// Runs `f` on a pool of `threads` worker threads (when `None`, rayon's default:
+/// `RAYON_NUM_THREADS` if set, else all cores), on one of the workers itself, and returns what it
+/// returns.
 ///
 /// A step taken on a worker hands the pieces of its parallel stages to the other workers
 /// directly and takes part in them. A step taken on any other thread sends each parallel stage
 /// into the pool and sleeps until it is done: two wake-ups per stage, and a step has dozens of
-/// stages (several per CG iteration). On a 2-core VM that made `--threads 2` slower than one
-/// thread on a 1,620-tet body. With one thread, the stages run whole on the worker, in order.
-/// A thread outside the pool that calls into the core meanwhile uses rayon's global pool.
+/// stages (several per CG iteration). On a busy 2-core VM, two threads stepped the 12,960-tet
+/// benchmark beam in 7.9–8.9 ms that way and in 5.7–5.9 ms on a worker. With one thread, the
+/// stages run whole on the worker, in order. A thread outside the pool that calls into the core
+/// meanwhile uses rayon's global pool.
 pub fn on_workers<R: Send>(
     threads: Option<usize>,
     f: impl FnOnce() -> R + Send,
