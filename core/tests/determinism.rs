@@ -1,8 +1,8 @@
 //! Same inputs → bit-identical results, whatever the thread count: every parallel sum runs in
 //! a fixed order. The mesh is large enough (12,960 tets, 9,261 free dofs) for every stage and
 //! vector kernel to take its parallel path, with and without the two-level coarse correction;
-//! and two blocks pressed into each other, whose self-contact check (436 surface vertices, four
-//! pieces) runs in parallel.
+//! and two blocks pressed into each other, whose self-contact check (1,204 surface vertices, ten
+//! pieces of 128: past the eight from which it runs in parallel) does too.
 
 mod common;
 use ductile_core::StepInput;
@@ -62,19 +62,26 @@ fn results_are_bit_identical_on_one_and_two_threads() {
 /// Per step: the number of touching points between the two blocks and their force's bits.
 type PairTrace = Vec<(u32, [u64; 3])>;
 
-/// Two 0.1 m blocks of 6³ cells, the upper one sunk 2 mm into the lower, on a table: the
-/// positions after 20 steps and the self-contact load of the pair after each.
+/// Two 0.1 m blocks of 10³ cells, the upper one sunk 0.5 mm into the lower (sunk 2 mm, it
+/// bounces off and the pair stops touching for four steps), on a table: the positions after 20
+/// steps and the self-contact load of the pair after each.
 fn pressed(threads: usize) -> (Vec<Vector3<f64>>, PairTrace) {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| {
-        let block = |z: f64| common::cube(Vector3::new(-0.05, -0.05, z), 0.1, 6);
-        let (mesh, objects) = TetMesh::join(&[block(0.0), block(0.098)]).unwrap();
+        let block = |z: f64| common::cube(Vector3::new(-0.05, -0.05, z), 0.1, 10);
+        let (mesh, objects) = TetMesh::join(&[block(0.0), block(0.0995)]).unwrap();
         let mut p = SimParams::default();
         p.material.youngs_modulus = 1e5;
         p.contact.self_contact = true;
         let mut sim = Simulation::new(mesh, &[], p).unwrap();
         sim.set_objects(&objects).unwrap();
         sim.set_static_colliders(&[common::table()]).unwrap();
+        // More than eight pieces of 128 surface vertices, so the check runs in parallel.
+        assert!(
+            sim.surface_vertices().len() > 8 * 128,
+            "{} surface vertices",
+            sim.surface_vertices().len()
+        );
         let loads = (0..20)
             .map(|_| {
                 sim.step(&StepInput::default()).unwrap();
