@@ -5,8 +5,10 @@
 use std::path::Path;
 
 fn collect(pkg: &str, dir: &Path, out: &mut Vec<(String, String)>) {
-    println!("cargo:rerun-if-changed={}", dir.display());
+    // A folder that does not exist (a package with only `srv/`) must not be named: cargo treats
+    // a missing rerun-if-changed path as always stale and reruns the build script every time.
     let Ok(entries) = std::fs::read_dir(dir) else { return };
+    println!("cargo:rerun-if-changed={}", dir.display());
     for e in entries.flatten() {
         let p = e.path();
         if p.extension().is_some_and(|x| x == "msg") {

@@ -57,6 +57,19 @@ ductile:
     publish_rate: 30.0              # [Hz] ~/mesh and ~/stress_markers, in simulation time
     real_time_factor: 1.0           # 1 = real time, 0 = as fast as possible
     publish_clock: false            # publish /clock (simulation time)
+    use_sim_time: false             # follow an external /clock (Gazebo, Isaac Sim)
+    clock: sim                      # stamps: sim = own clock from 0; wall = wall-clock ROS time
+    start_type_description_service: true # taken for ROS compatibility; not served
+    tf:
+      buffer_duration: 10.0         # [s] /tf samples kept per frame
+      wait: 0.1                     # [s] an input in a frame without its transform yet is held this long
+      max_lag: 0.1                  # [s] a URDF collider may use a transform this old
+    robot:
+      description_topic: /robot_description # the robot's URDF (from robot_state_publisher); "" = off
+      urdf_file: ""                 # or the URDF from a file
+      links: ["*"]                  # links whose <collision> elements become colliders; ["*"] = all
+      package_paths: []             # where package://NAME/... is found besides AMENT_PREFIX_PATH
+      friction: -1.0                # URDF colliders' friction (negative = contact.friction)
     foxglove_port: 0                # live view for the Foxglove app (ws://foxglove_address:port); 0 = off
     foxglove_address: 127.0.0.1     # 127.0.0.1 = this machine only; 0.0.0.0 = every interface
     paused: false                   # start paused (~/pause toggles it)

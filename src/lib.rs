@@ -25,9 +25,11 @@ pub mod record;
 pub mod render;
 #[cfg(feature = "record")]
 pub mod replay;
+pub mod robot;
 pub mod rosargs;
 pub mod session;
 pub mod sros2;
+pub mod tf;
 pub mod topics;
 pub mod vtk;
 pub mod yaml;

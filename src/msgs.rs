@@ -358,6 +358,29 @@ ros_msg!(
     Clock = "rosgraph_msgs/Clock" { clock: Time }
 );
 
+// ---- std_msgs/String, tf2_msgs: what robot_state_publisher sends ----------------------------------
+
+ros_msg!(
+    /// `std_msgs/String` (`/robot_description`: the robot's URDF).
+    StringMsg = "std_msgs/String" { data: String }
+);
+ros_msg!(
+    /// `geometry_msgs/Transform` [m]: the child frame's pose in the parent's.
+    Transform = "geometry_msgs/Transform" { translation: Vector3, rotation: Quaternion }
+);
+ros_msg!(
+    /// `geometry_msgs/TransformStamped`: `header.frame_id` is the parent frame.
+    TransformStamped = "geometry_msgs/TransformStamped" {
+        header: Header,
+        child_frame_id: String,
+        transform: Transform,
+    }
+);
+ros_msg!(
+    /// `tf2_msgs/TFMessage` (`/tf`, `/tf_static`).
+    TFMessage = "tf2_msgs/TFMessage" { transforms: Vec<TransformStamped> }
+);
+
 impl DiagnosticStatus {
     pub const OK: u8 = 0;
     pub const WARN: u8 = 1;
@@ -417,6 +440,10 @@ pub fn all_types() -> Vec<(&'static str, Vec<(&'static str, String)>)> {
         DiagnosticStatus,
         DiagnosticArray,
         Clock,
+        StringMsg,
+        Transform,
+        TransformStamped,
+        TFMessage,
         TriggerRequest,
         TriggerResponse,
         SetBoolRequest,

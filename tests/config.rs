@@ -50,6 +50,44 @@ fn parameter_file_sections_and_overrides() {
     assert_eq!(q.get("solver.time_step"), Some(&Value::Double(0.002)));
 }
 
+/// Parameter files as `ros 2 launch` and users write them: sections keyed by the node's full
+/// name, `/**`, `/**/NAME` and `/NS/*` all apply to node `/lab/soft`; sections for other nodes
+/// are ignored as rcl ignores them; the most specific section wins; `use_sim_time` is taken.
+#[test]
+fn launch_parameter_files_match_the_node_as_rcl_does() {
+    let text = "/**:\n  ros__parameters:\n    use_sim_time: true\n    material: {density: 500.0, poisson_ratio: 0.25}\n\
+/**/soft:\n  ros__parameters:\n    material: {density: 600.0}\n\
+/lab/*:\n  ros__parameters:\n    publish_rate: 10.0\n\
+/lab/soft:\n  ros__parameters:\n    material: {youngs_modulus: 3.0e6}\n\
+/other/soft_arm:\n  ros__parameters:\n    material: {youngs_modulus: 1.0}\n\
+camera_driver:\n  ros__parameters:\n    exposure: 3\n";
+    let p = Params::parse_file_text(text, "launch.yaml", "/lab/soft", Some(&Params::defaults())).unwrap();
+    assert_eq!(p.get("use_sim_time"), Some(&Value::Bool(true)));
+    assert_eq!(p.get("material.density"), Some(&Value::Double(600.0)), "/**/soft beats /**");
+    assert_eq!(p.get("material.poisson_ratio"), Some(&Value::Double(0.25)));
+    assert_eq!(p.get("publish_rate"), Some(&Value::Double(10.0)));
+    assert_eq!(p.get("material.youngs_modulus"), Some(&Value::Double(3.0e6)));
+    // The same file for a node of another name in another namespace: only `/**` applies.
+    let q = Params::parse_file_text(text, "launch.yaml", "/arm/ductile", Some(&Params::defaults())).unwrap();
+    assert_eq!(q.get("material.density"), Some(&Value::Double(500.0)));
+    assert_eq!(q.get("publish_rate"), Some(&Value::Double(30.0)));
+    // A file only for other nodes sets nothing, and is no error.
+    let r = Params::parse_file_text(
+        "other_node:\n  ros__parameters:\n    gravity: [0, 0, 0]\n",
+        "t.yaml",
+        "/ductile",
+        Some(&Params::defaults()),
+    )
+    .unwrap();
+    assert_eq!(r, Params::defaults());
+    // A bare node name in the file is the node at the root namespace; `*` is one token only.
+    use ductile::config::node_pattern_matches as m;
+    assert!(m("/ductile", "/ductile").unwrap() && !m("/ductile", "/lab/ductile").unwrap());
+    assert!(m("/**", "/a/b/c").unwrap() && m("/**/c", "/c").unwrap() && m("/**/c", "/a/b/c").unwrap());
+    assert!(m("/a/*", "/a/b").unwrap() && !m("/a/*", "/a/b/c").unwrap() && !m("/*", "/a/b").unwrap());
+    assert!(m("/a/**/d", "/a/b/c/d").unwrap() && !m("/a/**/d", "/a/b/c").unwrap());
+}
+
 fn err(text: &str) -> ConfigError {
     Params::parse_file_text(text, "bad.yaml", "ductile", Some(&Params::defaults())).unwrap_err()
 }
@@ -90,8 +128,8 @@ fn bad_files_and_values_are_errors_naming_the_key() {
             "'solver.cg_max_iterations' must be of type integer",
         ),
         (
-            "other_node:\n  ros__parameters:\n    gravity: [0, 0, 0]\n",
-            "no section for node 'ductile'",
+            "/lab/so*:\n  ros__parameters:\n    gravity: [0, 0, 0]\n",
+            "a wildcard is a whole name token",
         ),
         ("ductile:\n  parameters: {}\n", "no 'ros__parameters'"),
     ];

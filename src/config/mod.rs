@@ -263,8 +263,13 @@ impl Params {
         }
     }
 
-    /// Parses a ROS 2 parameter file for node `node` (sections `node`, `/node` and `/**` apply,
-    /// in that order of precedence) on top of `base` (or of nothing).
+    /// Parses a ROS 2 parameter file for the node whose fully qualified name is `node`
+    /// (`/lab/soft`; a bare `soft` is `/soft`) on top of `base` (or of nothing). Every section
+    /// whose key matches the name applies, as rcl matches them: the name itself (with or
+    /// without its leading `/`), `*` for one name token, `**` for any number (`/**`,
+    /// `/**/soft`, `/lab/*`). Where several set the same parameter, the most specific section
+    /// wins (see [`section_rank`]). A file with no section for the node sets nothing, as rcl
+    /// reads it (a launch file's parameter file may be for other nodes): it is logged.
     pub fn parse_file_text(text: &str, path: &str, node: &str, base: Option<&Params>) -> Result<Self, ConfigError> {
         let doc = yaml::parse(text).map_err(|message| ConfigError::Yaml {
             path: path.into(),
@@ -280,28 +285,34 @@ impl Params {
         let mut out = base.cloned().unwrap_or(Params {
             values: BTreeMap::new(),
         });
-        let node_trim = node.trim_start_matches('/');
-        let mut matched = false;
-        for section in ["/**".to_string(), format!("/{node_trim}"), node_trim.to_string()] {
-            let Some(body) = top.get(&section) else {
+        let fqn = format!("/{}", node.trim_start_matches('/'));
+        let mut sections = Vec::new();
+        for (key, body) in top {
+            let pattern = format!("/{}", key.trim_start_matches('/'));
+            if !node_pattern_matches(&pattern, &fqn).map_err(|m| layout(&format!("section '{key}': {m}")))? {
                 continue;
-            };
-            matched = true;
+            }
             let params = body
                 .as_object()
                 .and_then(|m| m.get("ros__parameters"))
-                .ok_or_else(|| layout(&format!("section '{section}' has no 'ros__parameters' mapping")))?;
+                .ok_or_else(|| layout(&format!("section '{key}' has no 'ros__parameters' mapping")))?;
+            sections.push((section_rank(&pattern), key, params));
+        }
+        if sections.is_empty() {
+            let names: Vec<&String> = top.keys().collect();
+            tracing::warn!(
+                "{path}: no section for node '{fqn}' (found {names:?}; a section applies when named '{fqn}', '{}', '/**' or a pattern such as '/**/{}'); nothing set from it",
+                fqn.rsplit('/').next().unwrap_or_default(),
+                fqn.rsplit('/').next().unwrap_or_default()
+            );
+        }
+        sections.sort_by_key(|(rank, _, _)| *rank);
+        for (_, _, params) in sections {
             let mut flat = Vec::new();
             flatten("", params, &mut flat);
             for (k, v) in flat {
                 out.set_yaml(&k, &v)?;
             }
-        }
-        if !matched {
-            let names: Vec<&String> = top.keys().collect();
-            return Err(layout(&format!(
-                "no section for node '{node_trim}' (found {names:?}; expected '{node_trim}' or '/**')"
-            )));
         }
         Ok(out)
     }
@@ -455,6 +466,50 @@ impl Params {
             });
         }
         Ok(Vector3::new(a[0], a[1], a[2]))
+    }
+}
+
+/// Whether the node-name pattern `pattern` of a parameter file (`/`-separated tokens, `*` =
+/// one token, `**` = any number of tokens) matches the fully qualified node name `fqn`, as
+/// rcl's parameter parser matches them. A token with `*` beside other characters is refused.
+pub fn node_pattern_matches(pattern: &str, fqn: &str) -> Result<bool, String> {
+    let pat: Vec<&str> = pattern.split('/').filter(|t| !t.is_empty()).collect();
+    let name: Vec<&str> = fqn.split('/').filter(|t| !t.is_empty()).collect();
+    if let Some(t) = pat.iter().find(|t| t.contains('*') && **t != "*" && **t != "**") {
+        return Err(format!(
+            "'{t}': a wildcard is a whole name token, '*' (one token) or '**' (any number)"
+        ));
+    }
+    if pat.len() > 64 {
+        return Err(format!("{} name tokens; at most 64", pat.len()));
+    }
+    // matches[i][j]: pat[i..] matches name[j..] (tables of at most 65 × 65).
+    let (np, nn) = (pat.len(), name.len());
+    let mut m = vec![vec![false; nn + 1]; np + 1];
+    m[np][nn] = true;
+    for i in (0..np).rev() {
+        for j in (0..=nn).rev() {
+            m[i][j] = match pat[i] {
+                "**" => m[i + 1][j] || (j < nn && m[i][j + 1]),
+                "*" => j < nn && m[i + 1][j + 1],
+                lit => j < nn && lit == name[j] && m[i + 1][j + 1],
+            };
+        }
+    }
+    Ok(m[0][0])
+}
+
+/// The order in which the matching sections of one file apply (later ones win): `/**` first,
+/// then other patterns with wildcards by their number of literal tokens, then the node's own
+/// name. (rcl applies them in file order; the two agree for a file that lists the general
+/// sections first, as launch files and the examples here do.)
+pub fn section_rank(pattern: &str) -> (u8, usize) {
+    let tokens: Vec<&str> = pattern.split('/').filter(|t| !t.is_empty()).collect();
+    let literal = tokens.iter().filter(|t| !t.contains('*')).count();
+    match () {
+        _ if tokens == ["**"] => (0, 0),
+        _ if literal < tokens.len() => (1, literal),
+        _ => (2, literal),
     }
 }
 

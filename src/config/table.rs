@@ -479,6 +479,84 @@ pub static PARAMS: &[ParamSpec] = &[
         "publish simulation time on /clock every step (for use_sim_time nodes)",
     ),
     p(
+        "use_sim_time",
+        Bool(false),
+        Node,
+        "follow an external /clock (Gazebo, Isaac Sim): step up to its time, never ahead; outputs carry it",
+    ),
+    p(
+        "clock",
+        Str("sim"),
+        Node,
+        "time of the stamps: sim = the node's own clock from 0; wall = wall-clock ROS time (a real robot's TF and inputs line up)",
+    )
+    .choices(&["sim", "wall"]),
+    p(
+        "start_type_description_service",
+        Bool(true),
+        Node,
+        "taken for ROS compatibility (every Jazzy node declares it); this node serves no type descriptions",
+    ),
+    p(
+        "tf.buffer_duration",
+        Double(10.0),
+        Node,
+        "how long /tf samples are kept per frame (/tf_static ones are timeless)",
+    )
+    .unit("s")
+    .range(0.01, 3600.0),
+    p(
+        "tf.wait",
+        Double(0.1),
+        Node,
+        "an input in a frame whose transform is not there yet is held this long (simulation time), then refused",
+    )
+    .unit("s")
+    .range(0.0, 10.0)
+    .runtime(),
+    p(
+        "tf.max_lag",
+        Double(0.1),
+        Node,
+        "a URDF collider whose link's TF lags the step uses the latest transform if it is at most this old; older is reported in /diagnostics",
+    )
+    .unit("s")
+    .range(0.0, 10.0)
+    .runtime(),
+    p(
+        "robot.description_topic",
+        Str("/robot_description"),
+        Colliders,
+        "topic of the robot's URDF (std_msgs/String, transient local, as robot_state_publisher sends it); \"\" = off",
+    ),
+    p(
+        "robot.urdf_file",
+        Str(""),
+        Colliders,
+        "the robot's URDF read from a file instead (relative to the parameter file); \"\" = none",
+    ),
+    p(
+        "robot.links",
+        Strs(&["*"]),
+        Colliders,
+        "links whose <collision> elements become colliders that follow the links' TF frames; [\"*\"] = every link with one, [] = none",
+    )
+    .len_at_most(1024),
+    p(
+        "robot.package_paths",
+        Strs(&[]),
+        Colliders,
+        "directories holding packages for package://NAME/... mesh paths, after the share/NAME of each AMENT_PREFIX_PATH entry",
+    )
+    .len_at_most(64),
+    p(
+        "robot.friction",
+        Double(-1.0),
+        Colliders,
+        "Coulomb friction coefficient of the URDF colliders (negative = contact.friction)",
+    )
+    .range(-1.0, 100.0),
+    p(
         "foxglove_port",
         Int(0),
         Node,

@@ -45,9 +45,11 @@ impl NodeSetup {
     /// `--enclave`.
     pub fn from_ros_args(ros: &RosArgs) -> anyhow::Result<Self> {
         let name = ros.node_name.clone().unwrap_or_else(|| "ductile".into());
+        let namespace = ros.namespace.clone().unwrap_or_else(|| "/".into());
+        let fqn = format!("{}/{name}", namespace.trim_end_matches('/'));
         let mut params = Params::defaults();
         for f in &ros.params_files {
-            params = params.with_file(f, &name)?;
+            params = params.with_file(f, &fqn)?;
         }
         for o in &ros.overrides {
             params.apply_override(o)?;
@@ -59,7 +61,7 @@ impl NodeSetup {
                 .last()
                 .and_then(|f| f.parent().map(|p| p.to_path_buf())),
             name,
-            namespace: ros.namespace.clone().unwrap_or_else(|| "/".into()),
+            namespace,
             domain_id: domain_id_from_env()?,
             remaps: ros.remaps.clone(),
             security: match sros2::decide(&sros2::ProcessEnv, ros.enclave.as_deref())? {

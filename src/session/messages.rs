@@ -6,7 +6,7 @@ use crate::msgs::{
     ColliderContact, ColorRGBA, ContactState, DeformedMesh, Header, Marker, MarkerArray, Point, Pose, Quaternion, Time,
     Vector3 as MsgVector3, Wrench,
 };
-use ductile_core::Shape;
+use ductile_core::{ColliderGroup, Shape};
 use nalgebra::{Isometry3, Vector3};
 
 /// A user's surface as carried: its vertex positions and interpolated vertex values.
@@ -250,7 +250,7 @@ impl Session {
         let placed: Vec<(String, Shape, Isometry3<f64>, bool)> = self
             .sim
             .colliders_now()
-            .map(|(n, s, p, st)| (n.to_string(), s, p, st))
+            .map(|(n, s, p, g)| (n.to_string(), s.clone(), p, g == ColliderGroup::Static))
             .collect();
         let mut markers = Vec::with_capacity(placed.len());
         let gone: Vec<String> = self
@@ -278,12 +278,26 @@ impl Session {
                     self.last_marker_id
                 }
             };
-            let (r#type, scale) = match shape {
-                Shape::Box { size } => (Marker::CUBE, size),
+            let mut points = Vec::new();
+            let (r#type, scale) = match &shape {
+                Shape::Box { size } => (Marker::CUBE, *size),
                 Shape::Sphere { radius } => (Marker::SPHERE, Vector3::repeat(2.0 * radius)),
                 // RViz's cylinder runs along its z, as the collider's does.
                 Shape::Cylinder { height, radius } => {
-                    (Marker::CYLINDER, Vector3::new(2.0 * radius, 2.0 * radius, height))
+                    (Marker::CYLINDER, Vector3::new(2.0 * radius, 2.0 * radius, *height))
+                }
+                // A capsule or a mesh's hull: its triangles in the collider's frame.
+                Shape::Capsule { .. } | Shape::Convex(_) => {
+                    let (corners, triangles) = shape.triangles().unwrap_or_default();
+                    points = triangles
+                        .iter()
+                        .flatten()
+                        .map(|&k| {
+                            let c = corners[k as usize];
+                            Point { x: c.x, y: c.y, z: c.z }
+                        })
+                        .collect();
+                    (Marker::TRIANGLE_LIST, Vector3::repeat(1.0))
                 }
             };
             let (t, q) = (pose.translation.vector, pose.rotation.quaternion());
@@ -314,6 +328,7 @@ impl Session {
                     b: if is_static { 0.6 } else { 0.9 },
                     a: 0.4,
                 },
+                points,
                 ..Default::default()
             });
         }

@@ -651,7 +651,26 @@ impl Simulation {
         self.contacts.apply(colliders, stamp, now)
     }
 
-    /// Names of the colliders: the gripper's in the order given, then the static ones.
+    /// Replaces the robot's colliders (a URDF's collision elements), placed now; see
+    /// [`Simulation::move_robot`]. Invalid colliders, or a name of a gripper or static
+    /// collider, change nothing.
+    pub fn set_robot_colliders(&mut self, colliders: &[Collider]) -> Result<(), ColliderError> {
+        Collider::validate(colliders)?;
+        let now = self.time();
+        self.contacts.set_robot(colliders, now)
+    }
+
+    /// Moves the robot's colliders (in [`Simulation::set_robot_colliders`] order) to `poses`,
+    /// reached at time `at` [s] (no earlier than now): the poses its frames have then. A pose
+    /// that is not finite or is beyond [`crate::MAX_COLLIDER_DISTANCE`] leaves its collider
+    /// where it is; returns how many did.
+    pub fn move_robot(&mut self, poses: &[Isometry3<f64>], at: f64) -> usize {
+        let now = self.time();
+        self.contacts.move_robot(poses, at, now)
+    }
+
+    /// Names of the colliders: the gripper's in the order given, then the robot's, then the
+    /// static ones.
     pub fn collider_names(&self) -> impl Iterator<Item = &str> {
         self.contacts.names()
     }
@@ -661,9 +680,9 @@ impl Simulation {
         self.contacts.loads()
     }
 
-    /// Each collider now: name, shape, pose and whether it is static, in
+    /// Each collider now: name, shape, pose and where it comes from, in
     /// [`Simulation::collider_names`] order.
-    pub fn colliders_now(&self) -> impl Iterator<Item = (&str, Shape, Isometry3<f64>, bool)> {
+    pub fn colliders_now(&self) -> impl Iterator<Item = (&str, &Shape, Isometry3<f64>, crate::ColliderGroup)> {
         self.contacts.placed_at(self.time())
     }
 

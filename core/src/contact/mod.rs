@@ -24,7 +24,7 @@ use crate::params::ContactParams;
 use crate::spring::VertexSpring;
 use nalgebra::{Isometry3, Matrix3, Vector3};
 use shape::{Penetration, RigidShape, TriangleBvh};
-pub use shape::{Shape, ShapeKind};
+pub use shape::{ConvexHull, Shape, ShapeKind};
 pub(crate) use touching::BodyView;
 use touching::SelfContact;
 pub use touching::{DEPTH_WINDOW, PairLoad};
@@ -137,6 +137,16 @@ impl Collider {
     }
 }
 
+/// Where a collider comes from, which decides what replaces it: a gripper message replaces
+/// the gripper's, the scene's parameters the static ones, the robot's description the robot's
+/// (whose poses follow its frames, [`Contacts::move_robot`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ColliderGroup {
+    Gripper,
+    Robot,
+    Static,
+}
+
 /// One collider: its shape, friction, pose timeline and friction anchors.
 #[derive(Debug, Clone)]
 struct Rigid {
@@ -153,21 +163,21 @@ struct Rigid {
     /// Contact point (a vertex `[i; 3]`, or a triangle's sorted vertices) and its friction
     /// anchor in the collider's frame, sorted by point (rebuilt each step in place).
     anchors: Vec<([usize; 4], Vector3<f64>)>,
-    is_static: bool,
+    group: ColliderGroup,
 }
 
 impl Rigid {
     /// A collider at its pose from time `time` on; `given`: the time its pose is for.
-    fn new(c: &Collider, time: f64, given: f64, is_static: bool) -> Self {
+    fn new(c: &Collider, time: f64, given: f64, group: ColliderGroup) -> Self {
         Rigid {
             name: c.name.clone(),
-            given: c.shape,
+            given: c.shape.clone(),
             shape: RigidShape::new(&c.shape),
             friction: c.friction,
             timeline: vec![(time, c.pose)],
             last_given: given,
             anchors: Vec::new(),
-            is_static,
+            group,
         }
     }
 
@@ -195,6 +205,14 @@ impl Rigid {
         } else {
             self.timeline[0].1 = pose;
         }
+    }
+}
+
+fn group_name(g: ColliderGroup) -> &'static str {
+    match g {
+        ColliderGroup::Gripper => "gripper",
+        ColliderGroup::Robot => "robot (URDF)",
+        ColliderGroup::Static => "static",
     }
 }
 
@@ -258,7 +276,7 @@ pub(crate) type Carried<'a> = (&'a CarriedPoints, &'a [[usize; 4]], &'a [bool]);
 /// The colliders and their contact with the object.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Contacts {
-    /// Gripper colliders in message order, then the static ones.
+    /// Gripper colliders in message order, then the robot's, then the static ones.
     bodies: Vec<Rigid>,
     springs: Vec<VertexSpring>,
     active: Vec<Active>,
@@ -294,22 +312,91 @@ struct Scratch {
 impl Contacts {
     /// Replaces the static colliders (validated; poses fixed).
     pub fn set_static(&mut self, colliders: &[Collider]) {
-        self.bodies.retain(|b| !b.is_static);
+        self.bodies.retain(|b| b.group != ColliderGroup::Static);
         self.bodies
-            .extend(colliders.iter().map(|c| Rigid::new(c, 0.0, 0.0, true)));
+            .extend(colliders.iter().map(|c| Rigid::new(c, 0.0, 0.0, ColliderGroup::Static)));
         self.loads = vec![ColliderLoad::default(); self.bodies.len()];
     }
 
-    /// Names of the colliders in gripper-then-static order.
+    /// Replaces the robot's colliders (validated) at time `now`: one of the same name as before
+    /// keeps its motion and friction anchors; a name used by a gripper or static collider is
+    /// refused, and nothing changes.
+    pub fn set_robot(&mut self, colliders: &[Collider], now: f64) -> Result<(), ColliderError> {
+        for (i, c) in colliders.iter().enumerate() {
+            if let Some(b) = self
+                .bodies
+                .iter()
+                .find(|b| b.group != ColliderGroup::Robot && b.name == c.name)
+            {
+                return refuse(
+                    format!("colliders[{i}].name"),
+                    format!("'{}' is already a {} collider", b.name, group_name(b.group)),
+                );
+            }
+        }
+        let mut bodies = Vec::with_capacity(self.bodies.len() + colliders.len());
+        let (mut old, mut statics) = (Vec::new(), Vec::new());
+        for b in std::mem::take(&mut self.bodies) {
+            match b.group {
+                ColliderGroup::Gripper => bodies.push(b),
+                ColliderGroup::Robot => old.push(b),
+                ColliderGroup::Static => statics.push(b),
+            }
+        }
+        for c in colliders {
+            let body = match old.iter().position(|b| b.name == c.name) {
+                Some(k) => {
+                    let mut b = old.swap_remove(k);
+                    if b.given != c.shape {
+                        b.given = c.shape.clone();
+                        b.shape = RigidShape::new(&c.shape);
+                    }
+                    b.friction = c.friction;
+                    b.add_waypoint(now, now, c.pose);
+                    b
+                }
+                None => Rigid::new(c, now, now, ColliderGroup::Robot),
+            };
+            bodies.push(body);
+        }
+        bodies.extend(statics);
+        self.bodies = bodies;
+        self.loads = vec![ColliderLoad::default(); self.bodies.len()];
+        Ok(())
+    }
+
+    /// Moves the robot's colliders, in [`Contacts::set_robot`] order, to `poses` (checked
+    /// finite and within [`MAX_COLLIDER_DISTANCE`] of the origin; a pose that is not keeps its
+    /// collider where it is, and is counted in the result) reached at time `at` (`now` or later).
+    pub fn move_robot(&mut self, poses: &[Isometry3<f64>], at: f64, now: f64) -> usize {
+        let mut refused = 0;
+        let robot = self.bodies.iter_mut().filter(|b| b.group == ColliderGroup::Robot);
+        for (b, pose) in robot.zip(poses) {
+            let p = pose.translation.vector;
+            let ok = p.iter().chain(pose.rotation.coords.iter()).all(|x| x.is_finite())
+                && p.norm() <= MAX_COLLIDER_DISTANCE;
+            if !ok {
+                refused += 1;
+                continue;
+            }
+            if b.timeline.iter().filter(|(t, _)| *t > now).count() >= MAX_WAYPOINTS {
+                b.timeline.retain(|(t, _)| *t <= now);
+            }
+            b.add_waypoint(now, at.max(now), *pose);
+        }
+        refused
+    }
+
+    /// Names of the colliders in gripper, robot, static order.
     pub fn names(&self) -> impl Iterator<Item = &str> {
         self.bodies.iter().map(|b| b.name.as_str())
     }
 
     /// Each collider at time `t`: name, shape, pose, and whether it is static.
-    pub fn placed_at(&self, t: f64) -> impl Iterator<Item = (&str, Shape, Isometry3<f64>, bool)> {
+    pub fn placed_at(&self, t: f64) -> impl Iterator<Item = (&str, &Shape, Isometry3<f64>, ColliderGroup)> {
         self.bodies
             .iter()
-            .map(move |b| (b.name.as_str(), b.given, b.pose_at(t), b.is_static))
+            .map(move |b| (b.name.as_str(), &b.given, b.pose_at(t), b.group))
     }
 
     /// Loads of the last step, in gripper-then-static order.
@@ -339,13 +426,20 @@ impl Contacts {
         // The time the poses are for: the stamp, or the arrival for an unstamped message.
         let given = if stamp > 0.0 { stamp } else { now };
         for (i, c) in colliders.iter().enumerate() {
-            if let Some(b) = self.bodies.iter().find(|b| b.is_static && b.name == c.name) {
+            if let Some(b) = self
+                .bodies
+                .iter()
+                .find(|b| b.group != ColliderGroup::Gripper && b.name == c.name)
+            {
                 return refuse(
                     format!("colliders[{i}].name"),
-                    format!("'{}' is a static collider from the parameters", b.name),
+                    format!("'{}' is already a {} collider", b.name, group_name(b.group)),
                 );
             }
-            if let Some(b) = self.bodies.iter().find(|b| !b.is_static && b.name == c.name)
+            if let Some(b) = self
+                .bodies
+                .iter()
+                .find(|b| b.group == ColliderGroup::Gripper && b.name == c.name)
                 && given > now
                 && b.timeline.iter().filter(|(t, _)| *t > now && *t < given).count() >= MAX_WAYPOINTS
             {
@@ -355,8 +449,9 @@ impl Contacts {
                 );
             }
         }
-        let (statics, mut old): (Vec<Rigid>, Vec<Rigid>) =
-            std::mem::take(&mut self.bodies).into_iter().partition(|b| b.is_static);
+        let (statics, mut old): (Vec<Rigid>, Vec<Rigid>) = std::mem::take(&mut self.bodies)
+            .into_iter()
+            .partition(|b| b.group != ColliderGroup::Gripper);
         let mut bodies = Vec::with_capacity(colliders.len() + statics.len());
         for c in colliders {
             let body = match old.iter().position(|b| b.name == c.name) {
@@ -377,7 +472,7 @@ impl Contacts {
                     b.last_given = given;
                     b
                 }
-                None => Rigid::new(c, now, given, false),
+                None => Rigid::new(c, now, given, ColliderGroup::Gripper),
             };
             bodies.push(body);
         }
@@ -387,9 +482,10 @@ impl Contacts {
         Ok(())
     }
 
-    /// Removes the gripper's colliders (keeps the static ones) and every friction anchor.
+    /// Removes the gripper's colliders (keeps the robot's and the static ones) and every
+    /// friction anchor.
     pub fn reset(&mut self) {
-        self.bodies.retain(|b| b.is_static);
+        self.bodies.retain(|b| b.group != ColliderGroup::Gripper);
         for b in &mut self.bodies {
             b.anchors.clear();
         }

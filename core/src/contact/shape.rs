@@ -4,7 +4,8 @@ use nalgebra::{Isometry3, Unit, Vector3};
 use parry3d_f64::bounding_volume::Aabb;
 use parry3d_f64::math::{Pose, Rotation, Vector};
 use parry3d_f64::query::contact;
-use parry3d_f64::shape::{Ball, Cuboid, Cylinder, Shape as ParryShape, Triangle};
+use parry3d_f64::shape::{Ball, Capsule, ConvexPolyhedron, Cuboid, Cylinder, Shape as ParryShape, Triangle};
+use std::sync::Arc;
 
 /// The kinds of collider shape, with the number of dimensions each takes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -43,12 +44,75 @@ impl ShapeKind {
 
 /// A collider's shape in its own frame, with the `shape_msgs/SolidPrimitive` conventions: a box
 /// of full sizes centred on the origin, a sphere about the origin, a cylinder along its z axis
-/// centred on the origin [m].
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// centred on the origin [m]; and, for URDF collision elements, a capsule (a cylinder of
+/// `length` along z with hemispherical caps, centred on the origin) and a convex hull.
+#[derive(Debug, Clone, PartialEq)]
 pub enum Shape {
     Box { size: Vector3<f64> },
     Sphere { radius: f64 },
     Cylinder { height: f64, radius: f64 },
+    Capsule { length: f64, radius: f64 },
+    Convex(Arc<ConvexHull>),
+}
+
+/// A convex hull: its corners and outward (counter-clockwise) triangles [m].
+#[derive(Debug, Clone)]
+pub struct ConvexHull {
+    pub points: Vec<Vector3<f64>>,
+    pub triangles: Vec<[u32; 3]>,
+    polyhedron: ConvexPolyhedron,
+}
+
+impl PartialEq for ConvexHull {
+    fn eq(&self, other: &Self) -> bool {
+        self.points == other.points && self.triangles == other.triangles
+    }
+}
+
+/// Least thickness (relative to its size) of a hull that is a solid.
+const MIN_HULL_THICKNESS: f64 = 1e-3;
+
+impl ConvexHull {
+    /// The convex hull of `points` [m], or why there is none: a non-finite point, fewer than
+    /// four points, or points that are flat or on a line (thinner than 1/1000 of their size).
+    pub fn of(points: &[Vector3<f64>]) -> Result<Self, String> {
+        if let Some(p) = points.iter().find(|p| !p.iter().all(|x| x.is_finite())) {
+            return Err(format!("a point is not finite: {:?}", [p.x, p.y, p.z]));
+        }
+        if points.len() < 4 {
+            return Err(format!("{} points; a solid hull needs at least 4", points.len()));
+        }
+        let (lo, hi) = points.iter().fold(
+            (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY)),
+            |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+        );
+        let size = (hi - lo).norm();
+        // The thinnest extent: the smallest singular value of the centred points.
+        let centre = points.iter().sum::<Vector3<f64>>() / points.len() as f64;
+        let cov = points
+            .iter()
+            .fold(nalgebra::Matrix3::zeros(), |m, p| m + (p - centre) * (p - centre).transpose())
+            / points.len() as f64;
+        let thin = cov.symmetric_eigenvalues().min().max(0.0).sqrt();
+        if !(size > 0.0) || thin < MIN_HULL_THICKNESS * size {
+            return Err(format!(
+                "the points are flat or on a line (thickness {thin:.3e} m across a size of {size:.3e} m)"
+            ));
+        }
+        let pts: Vec<Vector> = points.iter().map(to_parry).collect();
+        // parry may assert on degenerate input it does not foresee: caught, never unwound
+        // further.
+        let hull = std::panic::catch_unwind(|| parry3d_f64::transformation::try_convex_hull(&pts))
+            .map_err(|_| "the hull could not be built from these points".to_string())?
+            .map_err(|e| format!("the hull could not be built: {e:?}"))?;
+        let polyhedron = ConvexPolyhedron::from_convex_mesh(hull.0.clone(), &hull.1)
+            .ok_or_else(|| "the hull is not a closed convex solid".to_string())?;
+        Ok(ConvexHull {
+            points: hull.0.into_iter().map(from_parry).collect(),
+            triangles: hull.1,
+            polyhedron,
+        })
+    }
 }
 
 impl Shape {
@@ -76,12 +140,46 @@ impl Shape {
         })
     }
 
-    /// The dimensions in the order of [`ShapeKind::dimensions`].
+    /// The dimensions in the order of [`ShapeKind::dimensions`] (a capsule's: length and
+    /// radius; a hull's: its size along x, y and z).
     pub fn dimensions(&self) -> Vec<f64> {
-        match *self {
+        match self {
             Shape::Box { size } => vec![size.x, size.y, size.z],
-            Shape::Sphere { radius } => vec![radius],
-            Shape::Cylinder { height, radius } => vec![height, radius],
+            Shape::Sphere { radius } => vec![*radius],
+            Shape::Cylinder { height, radius } => vec![*height, *radius],
+            Shape::Capsule { length, radius } => vec![*length, *radius],
+            Shape::Convex(h) => {
+                let (lo, hi) = h.points.iter().fold(
+                    (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY)),
+                    |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+                );
+                (hi - lo).iter().copied().collect()
+            }
+        }
+    }
+
+    /// The surface as triangles in the shape's frame, for drawing a capsule or hull
+    /// (`visualization_msgs` has no marker of either): corners and outward triangles. `None`
+    /// for the shapes a marker draws itself.
+    pub fn triangles(&self) -> Option<(Vec<Vector3<f64>>, Vec<[u32; 3]>)> {
+        match self {
+            Shape::Capsule { length, radius } => {
+                let (v, t) = Capsule::new_z(0.5 * length, *radius).to_trimesh(16, 8);
+                Some((v.into_iter().map(from_parry).collect(), t))
+            }
+            Shape::Convex(h) => Some((h.points.clone(), h.triangles.clone())),
+            _ => None,
+        }
+    }
+
+    /// The farthest a point of the shape is from its origin [m].
+    pub fn reach(&self) -> f64 {
+        match self {
+            Shape::Box { size } => 0.5 * size.norm(),
+            Shape::Sphere { radius } => *radius,
+            Shape::Cylinder { height, radius } => (0.25 * height * height + radius * radius).sqrt(),
+            Shape::Capsule { length, radius } => 0.5 * length + radius,
+            Shape::Convex(h) => h.points.iter().map(|p| p.norm()).fold(0.0, f64::max),
         }
     }
 }
@@ -112,6 +210,8 @@ enum Kind {
     Box(Cuboid),
     Sphere(Ball),
     Cylinder(Cylinder),
+    Capsule(Capsule),
+    Convex(ConvexPolyhedron),
 }
 
 /// Where a point lies inside a shape: the nearest surface point and the outward unit normal
@@ -125,16 +225,20 @@ pub(crate) struct Penetration {
 
 impl RigidShape {
     pub(crate) fn new(s: &Shape) -> Self {
-        let (kind, local) = match *s {
+        let (kind, local) = match s {
             Shape::Box { size } => (
                 Kind::Box(Cuboid::new(Vector::new(0.5 * size.x, 0.5 * size.y, 0.5 * size.z))),
                 Isometry3::identity(),
             ),
-            Shape::Sphere { radius } => (Kind::Sphere(Ball::new(radius)), Isometry3::identity()),
+            Shape::Sphere { radius } => (Kind::Sphere(Ball::new(*radius)), Isometry3::identity()),
             Shape::Cylinder { height, radius } => (
-                Kind::Cylinder(Cylinder::new(0.5 * height, radius)),
+                Kind::Cylinder(Cylinder::new(0.5 * height, *radius)),
                 Isometry3::rotation(Vector3::x() * std::f64::consts::FRAC_PI_2),
             ),
+            Shape::Capsule { length, radius } => {
+                (Kind::Capsule(Capsule::new_z(0.5 * length, *radius)), Isometry3::identity())
+            }
+            Shape::Convex(h) => (Kind::Convex(h.polyhedron.clone()), Isometry3::identity()),
         };
         RigidShape { kind, local }
     }
@@ -144,6 +248,8 @@ impl RigidShape {
             Kind::Box(s) => s,
             Kind::Sphere(s) => s,
             Kind::Cylinder(s) => s,
+            Kind::Capsule(s) => s,
+            Kind::Convex(s) => s,
         }
     }
 
