@@ -1,12 +1,35 @@
 //! An input message of the node, and why one was rejected.
 
-use crate::msgs::{AppliedForce, GripperState};
+use crate::msgs::{AppliedForce, Clock, GripperState, StringMsg, TFMessage};
 
 /// An input message.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Input {
     Force(AppliedForce),
     Gripper(GripperState),
+    /// `/tf`.
+    Tf(TFMessage),
+    /// `/tf_static`.
+    TfStatic(TFMessage),
+    /// The robot's URDF (`/robot_description` or `robot.urdf_file`).
+    RobotDescription(StringMsg),
+    /// The stack's ROS time now (`/clock` under `use_sim_time`, the wall clock under
+    /// `clock: wall`): anchors simulation time to it.
+    Clock(Clock),
+}
+
+impl Input {
+    /// The input's source as `/diagnostics` counts it.
+    pub fn source(&self) -> &'static str {
+        match self {
+            Input::Force(_) => "applied_force",
+            Input::Gripper(_) => "gripper",
+            Input::Tf(_) => "tf",
+            Input::TfStatic(_) => "tf_static",
+            Input::RobotDescription(_) => "robot_description",
+            Input::Clock(_) => "clock",
+        }
+    }
 }
 
 /// Why an input was rejected: the offending field and the reason.

@@ -21,6 +21,14 @@ use std::path::{Path, PathBuf};
 
 pub const FORCE_TYPE: &str = NodeTopic::Force.type_name();
 pub const GRIPPER_TYPE: &str = NodeTopic::Gripper.type_name();
+/// The other input types: transforms (`/tf_static` when the topic's name ends so), the
+/// robot's description, and the clock (an input under `clock: wall` or `use_sim_time`; a
+/// recording of `clock: sim` has its own outputs there, which replay leaves).
+const FRAMES_TYPES: [(&str, NodeTopic); 3] = [
+    (NodeTopic::Tf.type_name(), NodeTopic::Tf),
+    (NodeTopic::RobotDescription.type_name(), NodeTopic::RobotDescription),
+    (NodeTopic::Clock.type_name(), NodeTopic::Clock),
+];
 
 #[derive(Debug, thiserror::Error)]
 pub enum ReplayError {
@@ -431,11 +439,16 @@ pub fn read_inputs(dir: &Path) -> Result<InputBag, ReplayError> {
         let ty = ty.as_str();
         let is_force = ty == FORCE_TYPE || ty == "ductile_msgs/AppliedForce";
         let is_gripper = ty == GRIPPER_TYPE || ty == "ductile_msgs/GripperState";
-        if !is_force && !is_gripper {
+        let frames = FRAMES_TYPES.iter().find(|(t, _)| *t == ty || t.replace("/msg/", "/") == ty);
+        if !is_force && !is_gripper && frames.is_none() {
             others.insert(format!("{} ({ty})", m.channel.topic));
             return Ok(());
         }
-        let canonical = if is_force { FORCE_TYPE } else { GRIPPER_TYPE };
+        let canonical = match frames {
+            Some((t, _)) => t,
+            None if is_force => FORCE_TYPE,
+            None => GRIPPER_TYPE,
+        };
         let schema_err = |message: String| ReplayError::Schema {
             path: path.clone(),
             topic: m.channel.topic.clone(),
@@ -467,7 +480,16 @@ pub fn read_inputs(dir: &Path) -> Result<InputBag, ReplayError> {
             log_time: m.log_time,
             message,
         };
-        let input = if is_force {
+        let input = if let Some((_, kind)) = frames {
+            match kind {
+                NodeTopic::Tf if m.channel.topic.ends_with("tf_static") => {
+                    Input::TfStatic(decode(m.data).map_err(decode_err)?)
+                }
+                NodeTopic::Tf => Input::Tf(decode(m.data).map_err(decode_err)?),
+                NodeTopic::RobotDescription => Input::RobotDescription(decode(m.data).map_err(decode_err)?),
+                _ => Input::Clock(decode(m.data).map_err(decode_err)?),
+            }
+        } else if is_force {
             force_topic.get_or_insert_with(|| m.channel.topic.clone());
             if legacy {
                 Input::Force(decode::<AppliedForceV1>(m.data).map_err(decode_err)?.into())
@@ -613,6 +635,8 @@ pub fn replay(
     let scene = Scene::from_params(params)?;
     let mut session = Session::from_scene(&scene, params_dir, params.f64("input.max_force")?)?;
     session.set_publish_rate(params.f64("publish_rate")?);
+    session.configure_frames(params, params_dir)?;
+    let own_clock = session.frames().mode == crate::session::ClockMode::Sim;
     let base = bag
         .force_topic
         .as_deref()
@@ -631,7 +655,8 @@ pub fn replay(
     let recorded: Vec<Topic> = scene_topics(&objects)
         .into_iter()
         .filter(|t| match t.kind {
-            NodeTopic::Diagnostics | NodeTopic::Clock => false,
+            NodeTopic::Diagnostics => false,
+            NodeTopic::Clock => !own_clock,
             NodeTopic::Surface => objects[t.object].1,
             _ => true,
         })
@@ -643,7 +668,11 @@ pub fn replay(
         recorded
             .iter()
             .map(|t| TopicSpec {
-                name: format!("{base}/{}", t.name.trim_start_matches("~/")),
+                name: if t.name.starts_with('/') {
+                    t.name.clone()
+                } else {
+                    format!("{base}/{}", t.name.trim_start_matches("~/"))
+                },
                 type_name: t.kind.type_name().into(),
                 qos: t.kind.qos(),
             })
@@ -706,11 +735,29 @@ pub fn replay(
                     recorder.record(ch(NodeTopic::Gripper, 0), now, g)?;
                     summary.grippers += 1;
                 }
+                Input::Tf(m) => {
+                    recorder.record(ch(NodeTopic::Tf, 0), now, m)?;
+                }
+                Input::TfStatic(m) => {
+                    recorder.record(ch(NodeTopic::TfStatic, 0), now, m)?;
+                }
+                Input::RobotDescription(m) => {
+                    recorder.record(ch(NodeTopic::RobotDescription, 0), now, m)?;
+                }
+                Input::Clock(c) if !own_clock => {
+                    recorder.record(ch(NodeTopic::Clock, 0), now, c)?;
+                }
+                Input::Clock(_) => {}
             }
             next += 1;
         }
-        let tick = session.tick(bag.inputs[first_due..next].iter().map(|(_, i)| i), (lo, hi));
-        for e in tick.applied.iter().filter_map(|a| a.as_ref().err()) {
+        let due = bag.inputs[first_due..next]
+            .iter()
+            .map(|(_, i)| i)
+            .filter(|i| !(own_clock && matches!(i, Input::Clock(_))));
+        let tick = session.tick(due, (lo, hi));
+        let held = tick.held.iter().map(|(_, r)| r);
+        for e in tick.applied.iter().chain(held).filter_map(|a| a.as_ref().err()) {
             summary.rejected += 1;
             summary.first_rejection.get_or_insert_with(|| e.to_string());
         }

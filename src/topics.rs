@@ -37,13 +37,18 @@ pub enum NodeTopic {
     Contacts,
     Diagnostics,
     Clock,
-    /// The user's surface, when the body was meshed from one (last: older bags number the
-    /// others as before).
+    /// The user's surface, when the body was meshed from one (after the others: older bags
+    /// number them as before).
     Surface,
+    /// The robot's transforms, as robot_state_publisher and every TF broadcaster send them.
+    Tf,
+    TfStatic,
+    /// The robot's URDF (the name is `robot.description_topic`'s default).
+    RobotDescription,
 }
 
 impl NodeTopic {
-    pub const ALL: [NodeTopic; 9] = [
+    pub const ALL: [NodeTopic; 12] = [
         NodeTopic::Force,
         NodeTopic::Gripper,
         NodeTopic::Mesh,
@@ -53,6 +58,9 @@ impl NodeTopic {
         NodeTopic::Diagnostics,
         NodeTopic::Clock,
         NodeTopic::Surface,
+        NodeTopic::Tf,
+        NodeTopic::TfStatic,
+        NodeTopic::RobotDescription,
     ];
 
     /// `~/name` (relative to the node) or `/name`.
@@ -67,6 +75,9 @@ impl NodeTopic {
             NodeTopic::Diagnostics => "/diagnostics",
             NodeTopic::Clock => "/clock",
             NodeTopic::Surface => "~/surface",
+            NodeTopic::Tf => "/tf",
+            NodeTopic::TfStatic => "/tf_static",
+            NodeTopic::RobotDescription => "/robot_description",
         }
     }
 
@@ -81,6 +92,8 @@ impl NodeTopic {
             NodeTopic::Contacts => "ductile_msgs/msg/ContactState",
             NodeTopic::Diagnostics => "diagnostic_msgs/msg/DiagnosticArray",
             NodeTopic::Clock => "rosgraph_msgs/msg/Clock",
+            NodeTopic::Tf | NodeTopic::TfStatic => "tf2_msgs/msg/TFMessage",
+            NodeTopic::RobotDescription => "std_msgs/msg/String",
         }
     }
 
@@ -98,6 +111,10 @@ impl NodeTopic {
             NodeTopic::Fracture => (true, true, 100),
             NodeTopic::Contacts | NodeTopic::Diagnostics => (true, false, 10),
             NodeTopic::Clock => (false, false, 1),
+            // tf2_ros's listener QoS, and robot_state_publisher's for the description.
+            NodeTopic::Tf => (true, false, 100),
+            NodeTopic::TfStatic => (true, true, 100),
+            NodeTopic::RobotDescription => (true, true, 1),
         };
         Qos {
             reliable,

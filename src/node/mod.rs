@@ -500,11 +500,7 @@ impl Runner {
     fn apply(&mut self, input: Input) {
         let result: Result<Applied, InputError> = self.session.apply(&input);
         if let Err(e) = result {
-            let source = match input {
-                Input::Force(_) => "applied_force",
-                Input::Gripper(_) => "gripper",
-            };
-            self.reject(source, e.to_string());
+            self.reject(input.source(), e.to_string());
         }
     }
 

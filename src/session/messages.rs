@@ -128,8 +128,12 @@ impl Session {
     }
 
     pub(super) fn header(&self) -> Header {
+        let t = self.ros_time_ns(self.time()).max(0);
         Header {
-            stamp: Time::from_seconds(self.time()),
+            stamp: Time {
+                sec: (t / 1_000_000_000).min(i32::MAX as i64) as i32,
+                nanosec: (t % 1_000_000_000) as u32,
+            },
             frame_id: self.world_frame.clone(),
         }
     }

@@ -7,8 +7,10 @@
 //! Inputs change state only between steps; a rejected input changes nothing and says which
 //! field was wrong and why.
 
+mod frames;
 mod messages;
 
+pub use frames::{CLOCK_JUMP, ClockMode, FrameStats, Frames, HELD, MAX_HELD};
 pub use messages::{colormap, stress_range};
 
 use crate::colliders::gripper_from_msg;
@@ -56,11 +58,19 @@ pub enum Publish {
 pub enum Applied {
     Force(ForceChange),
     Gripper,
+    /// A transform, robot description or clock input was taken.
+    Frames,
+    /// A force or gripper state in a frame whose transform is not there yet: held for up to
+    /// `tf.wait`; its outcome comes in a later tick's [`Tick::held`].
+    Held,
 }
 
 /// One tick: the inputs applied, then one step ([`Session::tick`]).
 #[derive(Debug)]
 pub struct Tick {
+    /// The outcome of inputs held for their transforms that were applied or refused now
+    /// (before this tick's inputs).
+    pub held: Vec<(Input, Result<Applied, InputError>)>,
     /// Each input's outcome, in order.
     pub applied: Vec<Result<Applied, InputError>>,
     /// The step, or why it failed (see [`Simulation::step`]).
@@ -186,6 +196,8 @@ pub struct Session {
     collider_markers: BTreeMap<String, i32>,
     last_marker_id: i32,
     objects: Vec<Object>,
+    /// The transform tree, the robot's colliders, the clock.
+    frames: Frames,
 }
 
 /// Whether `frame` is acceptable for an input in `world`.
@@ -283,6 +295,7 @@ impl Session {
                 name: String::new(),
                 surface: None,
             }],
+            frames: Frames::default(),
         }
     }
 
@@ -502,8 +515,21 @@ impl Session {
         Ok(())
     }
 
-    /// Applies an input between steps. A force that removes an empty slot is refused too.
+    /// Applies an input between steps: a transform, robot description or clock at once; a
+    /// force or gripper state put into the world frame first (held while its frame's
+    /// transform is not there, [`Applied::Held`]). A force that removes an empty slot is
+    /// refused too.
     pub fn apply(&mut self, input: &Input) -> Result<Applied, InputError> {
+        match self.apply_framed(input) {
+            Ok(None) => Ok(Applied::Frames),
+            Ok(Some(world)) => self.apply_world(&world),
+            Err(e) if e.is_held() => Ok(Applied::Held),
+            Err(e) => Err(e),
+        }
+    }
+
+    /// Applies a force or gripper input given in the world frame.
+    fn apply_world(&mut self, input: &Input) -> Result<Applied, InputError> {
         match input {
             Input::Force(f) => match self.apply_force(f)? {
                 ForceChange::Removed { id, existed: false } => {
@@ -512,6 +538,7 @@ impl Session {
                 change => Ok(Applied::Force(change)),
             },
             Input::Gripper(g) => self.apply_gripper(g).map(|()| Applied::Gripper),
+            _ => unreachable!("frames inputs are applied by apply_framed"),
         }
     }
 
@@ -519,9 +546,10 @@ impl Session {
     /// makes the outputs that are due after it (`markers`: the colormap range of
     /// `~/stress_markers`, see [`Session::markers_message`]).
     pub fn tick<'a>(&mut self, inputs: impl IntoIterator<Item = &'a Input>, markers: (f64, f64)) -> Tick {
+        let held = self.retry_held();
         let applied = inputs.into_iter().map(|i| self.apply(i)).collect();
         let stepped = self.step_and_outputs(markers);
-        Tick { applied, stepped }
+        Tick { held, applied, stepped }
     }
 
     fn step_and_outputs(&mut self, markers: (f64, f64)) -> Result<Stepped, SimError> {
@@ -550,6 +578,7 @@ impl Session {
     /// One time step with the held forces. On success, timed forces count down and expire;
     /// returns the step report and the ids of the slots that expired.
     pub fn step(&mut self) -> Result<(StepReport, Vec<u32>), SimError> {
+        self.follow_frames();
         let ext: &[Vector3<f64>] = if self.slots.is_empty() {
             &[]
         } else {
