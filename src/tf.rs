@@ -111,6 +111,31 @@ pub fn isometry(t: &crate::msgs::Transform) -> Result<Isometry3<f64>, String> {
     ))
 }
 
+/// A `TransformStamped`: `child`'s `pose` in `parent` at `stamp` [ns].
+pub fn stamped(parent: &str, child: &str, stamp: Stamp, pose: &Isometry3<f64>) -> TransformStamped {
+    use crate::msgs::{Header, Quaternion as Q, Time, Transform, Vector3 as V};
+    let (t, q) = (pose.translation.vector, pose.rotation);
+    TransformStamped {
+        header: Header {
+            stamp: Time {
+                sec: (stamp.div_euclid(1_000_000_000)).clamp(i32::MIN as i64, i32::MAX as i64) as i32,
+                nanosec: stamp.rem_euclid(1_000_000_000) as u32,
+            },
+            frame_id: parent.into(),
+        },
+        child_frame_id: child.into(),
+        transform: Transform {
+            translation: V { x: t.x, y: t.y, z: t.z },
+            rotation: Q {
+                x: q.i,
+                y: q.j,
+                z: q.k,
+                w: q.w,
+            },
+        },
+    }
+}
+
 /// A frame name as tf2 takes it: without a leading `/`.
 pub fn frame_name(s: &str) -> &str {
     s.strip_prefix('/').unwrap_or(s)

@@ -369,12 +369,17 @@ impl Session {
         let mut at = now + h;
         for &(k, pose, stamp, exact) in &placed {
             let last = self.frames.followed[k].flatten();
+            if !exact && stamp.is_some() && stamp == last {
+                // No newer transform: it goes on to the pose it was given.
+                poses.push(None);
+                continue;
+            }
             if !exact && let (Some(s), Some(l)) = (stamp, last) {
                 let interval = ((s - l) as f64 * 1e-9).clamp(h, ductile_core::STREAM_SMOOTHING);
                 at = at.max(now + interval);
             }
             self.frames.followed[k] = Some(stamp);
-            poses.push(self.robot_collider(&self.frames.robot.colliders[k], pose).pose);
+            poses.push(Some(self.robot_collider(&self.frames.robot.colliders[k], pose).pose));
         }
         self.sim.move_robot(&poses, at);
     }

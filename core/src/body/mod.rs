@@ -661,10 +661,10 @@ impl Simulation {
     }
 
     /// Moves the robot's colliders (in [`Simulation::set_robot_colliders`] order) to `poses`,
-    /// reached at time `at` [s] (no earlier than now): the poses its frames have then. A pose
-    /// that is not finite or is beyond [`crate::MAX_COLLIDER_DISTANCE`] leaves its collider
-    /// where it is; returns how many did.
-    pub fn move_robot(&mut self, poses: &[Isometry3<f64>], at: f64) -> usize {
+    /// reached at time `at` [s] (no earlier than now): the poses its frames have then (`None`:
+    /// the collider goes on as it moves). A pose that is not finite or is beyond
+    /// [`crate::MAX_COLLIDER_DISTANCE`] leaves its collider where it is; returns how many did.
+    pub fn move_robot(&mut self, poses: &[Option<Isometry3<f64>>], at: f64) -> usize {
         let now = self.time();
         self.contacts.move_robot(poses, at, now)
     }

@@ -367,11 +367,13 @@ impl Contacts {
 
     /// Moves the robot's colliders, in [`Contacts::set_robot`] order, to `poses` (checked
     /// finite and within [`MAX_COLLIDER_DISTANCE`] of the origin; a pose that is not keeps its
-    /// collider where it is, and is counted in the result) reached at time `at` (`now` or later).
-    pub fn move_robot(&mut self, poses: &[Isometry3<f64>], at: f64, now: f64) -> usize {
+    /// collider where it is, and is counted in the result) reached at time `at` (`now` or
+    /// later); `None` lets a collider go on as it moves.
+    pub fn move_robot(&mut self, poses: &[Option<Isometry3<f64>>], at: f64, now: f64) -> usize {
         let mut refused = 0;
         let robot = self.bodies.iter_mut().filter(|b| b.group == ColliderGroup::Robot);
         for (b, pose) in robot.zip(poses) {
+            let Some(pose) = pose else { continue };
             let p = pose.translation.vector;
             let ok = p.iter().chain(pose.rotation.coords.iter()).all(|x| x.is_finite())
                 && p.norm() <= MAX_COLLIDER_DISTANCE;
