@@ -256,12 +256,13 @@ fn the_wall_clock_anchors_the_stamps() {
     assert_eq!(stamp.sec as Stamp * 1_000_000_000 + stamp.nanosec as Stamp, ORIGIN + 10_000_000);
     let ahead = ORIGIN + 10_000_000 + 500_000_000;
     let g = common::grasp_gripper(0.8);
+    s.apply(&Input::Gripper(g.state(0.0, GRASP_CENTRE + Vector3::z() * 0.2, 0.05))).unwrap();
     let mut state = g.state(0.0, GRASP_CENTRE + Vector3::z() * 0.1, 0.05);
     state.header.stamp = Time { sec: (ahead / 1_000_000_000) as i32, nanosec: (ahead % 1_000_000_000) as u32 };
     assert!(matches!(s.apply(&Input::Gripper(state)), Ok(Applied::Gripper)));
     let z = |t: f64| s.sim().collider_pose("left_finger", t).unwrap().translation.vector.z;
     assert!((z(s.time() + 0.5) - (GRASP_CENTRE.z + 0.1)).abs() < 1e-9, "{}", z(s.time() + 0.5));
-    assert!(z(s.time() + 0.25) < GRASP_CENTRE.z + 0.1 - 1e-3, "still on its way halfway");
+    assert!((z(s.time() + 0.25) - (GRASP_CENTRE.z + 0.15)).abs() < 1e-9, "halfway: {}", z(s.time() + 0.25));
     // A clock 2 s ahead (the node was paused) re-anchors; one 0.1 s off does not.
     let mut later = clock;
     later.clock.sec += 2;
