@@ -415,7 +415,7 @@ fn parameters_are_served_set_between_steps_and_bad_values_refused() {
         (
             "use_sim_time",
             raw::ParameterValue::from(ros2_client::ParameterValue::Boolean(true)),
-            "read-only",
+            "cannot change while the node runs",
         ),
     ];
     for (name, v, why) in refused {

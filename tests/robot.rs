@@ -52,7 +52,7 @@ fn plan_at(t: f64, t0: f64) -> (Vector3<f64>, f64) {
 
 fn ok(s: &mut Session, input: Input) {
     let r = s.apply(&input);
-    assert!(matches!(r, Ok(Applied::Frames)), "{r:?}");
+    assert!(matches!(r, Ok(Applied::Frames | Applied::Clock { .. })), "{r:?}");
 }
 
 struct Lift {

@@ -1,6 +1,6 @@
 //! `/diagnostics`: what the node reports once a second.
 
-use super::{Io, Runner};
+use super::{INPUT_SOURCES, Io, Runner};
 use crate::msgs::{DiagnosticArray, DiagnosticStatus, Header, KeyValue, Time};
 use std::collections::BTreeMap;
 use std::time::Instant;
@@ -19,9 +19,9 @@ pub(super) struct Stats {
     /// Per input topic (applied_force, gripper), since the start: samples that never reached
     /// the node (sequence gaps), samples over `input.max_rate`, samples taken (then applied
     /// or rejected).
-    pub(super) inputs_lost: [u64; 2],
-    pub(super) inputs_taken: [u64; 2],
-    pub(super) inputs_dropped: [u64; 2],
+    pub(super) inputs_lost: [u64; INPUT_SOURCES.len()],
+    pub(super) inputs_taken: [u64; INPUT_SOURCES.len()],
+    pub(super) inputs_dropped: [u64; INPUT_SOURCES.len()],
     /// Contact points beyond `contact.max_points` in this window.
     pub(super) contacts_dropped: u64,
     /// The input totals at the last report (to tell what is new).
@@ -134,13 +134,13 @@ impl Runner {
             kv("stepping", (!self.settings.paused && self.halted.is_none()).to_string()),
             kv("rejected_inputs", rejected_total.to_string()),
         ];
-        for source in ["applied_force", "gripper", "parameters"] {
+        for source in INPUT_SOURCES.iter().chain(&["clock", "parameters"]) {
             values.push(kv(
                 &format!("rejected_{source}"),
                 self.stats.rejected.get(source).copied().unwrap_or(0).to_string(),
             ));
         }
-        for (k, source) in ["applied_force", "gripper"].iter().enumerate() {
+        for (k, source) in INPUT_SOURCES.iter().enumerate() {
             values.push(kv(
                 &format!("received_{source}"),
                 self.stats.inputs_taken[k].to_string(),
@@ -152,6 +152,21 @@ impl Runner {
             ));
         }
         values.push(kv("contact_points_dropped", self.stats.contacts_dropped.to_string()));
+        let f = self.session.frames();
+        values.push(kv("tf_frames", f.tf.frames().to_string()));
+        values.push(kv("robot_colliders", f.robot.colliders.len().to_string()));
+        values.push(kv("robot_colliders_without_transform", f.stats.missing.to_string()));
+        values.push(kv("tf_lagging_steps", f.stats.lagging_steps.to_string()));
+        values.push(kv("tf_worst_lag_s", format!("{:.4}", f.stats.worst_lag)));
+        values.push(kv("tf_last_problem", f.stats.last_problem.clone()));
+        values.push(kv("inputs_waiting_for_tf", self.session.held().to_string()));
+        let clock = match f.mode {
+            crate::session::ClockMode::Sim => "sim",
+            crate::session::ClockMode::Wall => "wall",
+            crate::session::ClockMode::External if f.origin.is_none() => "use_sim_time (waiting for /clock)",
+            crate::session::ClockMode::External => "use_sim_time",
+        };
+        values.push(kv("clock", clock.into()));
         values.push(kv("last_rejection", self.stats.last_rejection.clone()));
         values.push(kv("publish_failures", self.stats.publish_failures.to_string()));
         if let Some(rec) = &self.recording {
@@ -159,7 +174,13 @@ impl Runner {
         }
         let msg = DiagnosticArray {
             header: Header {
-                stamp: Time::from_seconds(self.session.time()),
+                stamp: {
+                    let t = self.session.ros_time_ns(self.session.time()).max(0);
+                    Time {
+                        sec: (t / 1_000_000_000).min(i32::MAX as i64) as i32,
+                        nanosec: (t % 1_000_000_000) as u32,
+                    }
+                },
                 frame_id: String::new(),
             },
             status: vec![DiagnosticStatus {

@@ -17,9 +17,10 @@ pub use setup::{NodeSetup, domain_id_from_env, qos};
 use crate::config::{self, ConfigError, Params};
 use crate::input::{Input, InputError, RateLimit, SequenceGaps};
 use crate::msgs::{
-    AppliedForce, Clock, DiagnosticArray, GripperState, SetBoolRequest, SetBoolResponse, Time, TriggerRequest,
-    TriggerResponse,
+    AppliedForce, Clock, DiagnosticArray, GripperState, SetBoolRequest, SetBoolResponse, StringMsg, TFMessage, Time,
+    TriggerRequest, TriggerResponse,
 };
+use crate::session::ClockMode;
 use crate::record::{Recorder, TopicSpec};
 use crate::session::{self, Applied, NonFiniteOutput, Session};
 use crate::topics::{NodeTopic as Io, Topic, scene_topics, topic_index};
@@ -40,6 +41,25 @@ impl ros2_client::Message for TriggerRequest {}
 impl ros2_client::Message for TriggerResponse {}
 impl ros2_client::Message for SetBoolRequest {}
 impl ros2_client::Message for SetBoolResponse {}
+
+/// The input topics counted in `/diagnostics`, in the order of the node's counters.
+pub(crate) const INPUT_SOURCES: [&str; 5] = ["applied_force", "gripper", "tf", "tf_static", "robot_description"];
+
+/// ROS time now on the wall clock [ns since the Unix epoch].
+fn wall_ros_time() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos().min(i64::MAX as u128) as i64)
+}
+
+fn clock_msg(ns: i64) -> Clock {
+    Clock {
+        clock: Time {
+            sec: (ns.div_euclid(1_000_000_000)).clamp(0, i32::MAX as i64) as i32,
+            nanosec: ns.rem_euclid(1_000_000_000) as u32,
+        },
+    }
+}
 
 /// Most messages taken from one input queue between two steps.
 const MAX_DRAIN: usize = 1000;
@@ -68,6 +88,16 @@ struct Outputs {
     contacts: Publisher<crate::msgs::ContactState>,
     diagnostics: Publisher<DiagnosticArray>,
     clock: Option<Publisher<Clock>>,
+}
+
+/// Under `clock: wall`, simulation time is the wall clock: it runs at real time.
+pub(super) fn wall_clock_pace(mode: ClockMode, real_time_factor: f64) -> Result<(), String> {
+    if mode == ClockMode::Wall && real_time_factor != 1.0 {
+        return Err(format!(
+            "parameter 'real_time_factor' = {real_time_factor}: with clock: wall simulation time is the wall clock, so it must be 1"
+        ));
+    }
+    Ok(())
 }
 
 /// Node-level parameters read from the parameter table.
@@ -103,10 +133,17 @@ struct Runner {
     outputs: Outputs,
     force_sub: Subscription<AppliedForce>,
     gripper_sub: Subscription<GripperState>,
-    /// Per input topic (force, gripper): what came in over `input.max_rate`, and the samples
-    /// that never reached the node, by publisher.
-    input_limits: [RateLimit; 2],
-    input_gaps: [SequenceGaps<ros2_client::Gid>; 2],
+    /// The robot's transforms and description, and the stack's `/clock` under `use_sim_time`.
+    tf_sub: Subscription<TFMessage>,
+    tf_static_sub: Subscription<TFMessage>,
+    description_sub: Option<Subscription<StringMsg>>,
+    clock_sub: Option<Subscription<Clock>>,
+    /// The latest `/clock` [ns of ROS time] under `use_sim_time`.
+    latest_clock: Option<i64>,
+    /// Per input topic ([`INPUT_SOURCES`]): what came in over `input.max_rate`, and the
+    /// samples that never reached the node, by publisher.
+    input_limits: [RateLimit; INPUT_SOURCES.len()],
+    input_gaps: [SequenceGaps<ros2_client::Gid>; INPUT_SOURCES.len()],
     reset_srv: service::Service<TriggerRequest, TriggerResponse>,
     pause_srv: service::Service<SetBoolRequest, SetBoolResponse>,
     param_srv: ParameterServers,
@@ -162,7 +199,9 @@ fn serve(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
     let scene = config::Scene::from_params(&setup.params)?;
     let max_force = setup.params.f64("input.max_force")?;
     let mut session = Session::from_scene(&scene, setup.params_dir.as_deref(), max_force)?;
+    session.configure_frames(&setup.params, setup.params_dir.as_deref())?;
     let settings = Settings::from(&setup.params)?;
+    wall_clock_pace(session.frames().mode, settings.real_time_factor).map_err(|m| anyhow::anyhow!("{m}"))?;
     let max_input_rate = settings.max_input_rate;
     session.set_publish_rate(settings.publish_rate);
 
@@ -275,6 +314,19 @@ fn serve(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
     };
     let force_sub = io!(subscription, Io::Force);
     let gripper_sub = io!(subscription, Io::Gripper);
+    let tf_sub = io!(subscription, Io::Tf);
+    let tf_static_sub = io!(subscription, Io::TfStatic);
+    let description = setup.params.string("robot.description_topic")?.to_string();
+    let description_sub = if description.is_empty() {
+        None
+    } else {
+        Some(subscription!(&description, "std_msgs", "String", topic_qos(Io::RobotDescription)))
+    };
+    let clock_sub = if session.frames().mode == ClockMode::External {
+        Some(subscription!("/clock", "rosgraph_msgs", "Clock", topic_qos(Io::Clock)))
+    } else {
+        None
+    };
     let recording = start_recording(&setup.params, &topics, publish_clock, &fqn, &resolve)?;
     let live = match setup.params.i64("foxglove_port")? {
         0 => None,
@@ -317,10 +369,14 @@ fn serve(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
     let poll = mio1::Poll::new()?;
     let mut force_sub = force_sub;
     let mut gripper_sub = gripper_sub;
+    let mut clock_sub = clock_sub;
     poll.registry()
         .register(&mut force_sub, mio1::Token(0), mio1::Interest::READABLE)?;
     poll.registry()
         .register(&mut gripper_sub, mio1::Token(1), mio1::Interest::READABLE)?;
+    if let Some(c) = &mut clock_sub {
+        poll.registry().register(c, mio1::Token(2), mio1::Interest::READABLE)?;
+    }
     let now = Instant::now();
     let mut runner = Runner {
         node,
@@ -331,7 +387,12 @@ fn serve(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
         outputs,
         force_sub,
         gripper_sub,
-        input_limits: [0, 1].map(|_| RateLimit::new(max_input_rate)),
+        tf_sub,
+        tf_static_sub,
+        description_sub,
+        clock_sub,
+        latest_clock: None,
+        input_limits: INPUT_SOURCES.map(|_| RateLimit::new(max_input_rate)),
         input_gaps: Default::default(),
         reset_srv,
         pause_srv,
@@ -490,10 +551,47 @@ impl Runner {
                 self.anchor = (Instant::now(), self.session.time());
                 continue;
             }
+            if !self.clock_allows_step() {
+                continue;
+            }
             self.tick();
             self.pace();
         }
         Ok(())
+    }
+
+    /// The clock's part before a step: under `clock: wall`, the wall clock anchors simulation
+    /// time (first, and after a pause or a lag); under `use_sim_time`, the step waits until
+    /// `/clock` has reached its end (never ahead of it), polling for 2 ms at a time so that
+    /// inputs and services are still served. Anchoring clock inputs are recorded.
+    fn clock_allows_step(&mut self) -> bool {
+        let clock = match self.session.frames().mode {
+            ClockMode::Sim => return true,
+            ClockMode::Wall => Some(wall_ros_time()),
+            ClockMode::External => self.latest_clock,
+        };
+        if let Some(now) = clock {
+            let c = clock_msg(now);
+            match self.session.apply(&Input::Clock(c.clone())) {
+                Ok(crate::session::Applied::Clock { anchored: true }) => {
+                    self.record(Io::Clock, 0, &c);
+                    self.anchor = (Instant::now(), self.session.time());
+                }
+                Ok(_) => {}
+                Err(e) => self.reject("clock", e.to_string()),
+            }
+        }
+        if self.session.frames().mode != ClockMode::External {
+            return true;
+        }
+        let h = self.session.sim().params().time_step;
+        let end = self.session.ros_time_ns(self.session.time() + h);
+        if clock.is_some_and(|c| c >= end) {
+            return true;
+        }
+        self.events.clear();
+        let _ = self.poll.poll(&mut self.events, Some(Duration::from_millis(2)));
+        false
     }
 
     /// Applies an input; a rejected one is counted and logged.
@@ -508,7 +606,13 @@ impl Runner {
     /// produced sent out.
     fn tick(&mut self) {
         let range = (self.settings.stress_min, self.settings.stress_max);
-        let stepped = match self.session.tick([], range).stepped {
+        let tick = self.session.tick([], range);
+        for (input, r) in tick.held {
+            if let Err(e) = r {
+                self.reject(input.source(), e.to_string());
+            }
+        }
+        let stepped = match tick.stepped {
             Ok(s) => s,
             Err(e) => {
                 let msg = format!("simulation halted at t = {:.6} s: {e}", self.session.time());
@@ -587,7 +691,7 @@ impl Runner {
     /// and the average rate stays the requested one.
     fn pace(&mut self) {
         let rtf = self.settings.real_time_factor;
-        if rtf <= 0.0 {
+        if rtf <= 0.0 || self.session.frames().mode == ClockMode::External {
             return;
         }
         let period = self.session.sim().params().time_step / rtf;
@@ -655,6 +759,7 @@ impl Runner {
     /// same way.
     fn drain_inputs(&mut self) {
         self.input_ready = false;
+        self.drain_frames();
         for _ in 0..MAX_DRAIN {
             match self.force_sub.take() {
                 Ok(Some((msg, info))) => {
@@ -681,7 +786,78 @@ impl Runner {
         }
     }
 
-    /// Counts the samples of input `k` (0 force, 1 gripper) lost before this one, and whether
+    /// Takes the robot's transforms, its description and (under `use_sim_time`) the clock.
+    fn drain_frames(&mut self) {
+        for (k, is_static) in [(2, false), (3, true)] {
+            for _ in 0..MAX_DRAIN {
+                let sub = if is_static { &self.tf_static_sub } else { &self.tf_sub };
+                match sub.take() {
+                    Ok(Some((msg, info))) => {
+                        if self.admit(k, &info) {
+                            let io = if is_static { Io::TfStatic } else { Io::Tf };
+                            self.record(io, 0, &msg);
+                            self.apply(if is_static { Input::TfStatic(msg) } else { Input::Tf(msg) });
+                        }
+                    }
+                    Ok(None) => break,
+                    Err(e) => self.reject(INPUT_SOURCES[k], format!("undecodable message: {e:?}")),
+                }
+            }
+        }
+        loop {
+            let Some(sub) = &self.description_sub else { break };
+            match sub.take() {
+                Ok(Some((msg, info))) => {
+                    if self.admit(4, &info) {
+                        self.record(Io::RobotDescription, 0, &msg);
+                        let links = self.session.frames().robot.colliders.len();
+                        match self.session.apply(&Input::RobotDescription(msg)) {
+                            Ok(_) => {
+                                let m = &self.session.frames().robot;
+                                let text = format!(
+                                    "robot '{}': {} colliders from its URDF (was {links}): {}",
+                                    m.name,
+                                    m.colliders.len(),
+                                    m.colliders.iter().map(|c| c.name.as_str()).collect::<Vec<_>>().join(", ")
+                                );
+                                self.info(&text);
+                            }
+                            Err(e) => self.reject(
+                                "robot_description",
+                                format!("{e}; the robot's colliders stay as they were"),
+                            ),
+                        }
+                    }
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    self.reject("robot_description", format!("undecodable message: {e:?}"));
+                    break;
+                }
+            }
+        }
+        for _ in 0..MAX_DRAIN {
+            let Some(sub) = &self.clock_sub else { break };
+            {
+                match sub.take() {
+                    Ok(Some((c, _))) if c.clock.nanosec < 1_000_000_000 => {
+                        self.latest_clock = Some(c.clock.sec as i64 * 1_000_000_000 + c.clock.nanosec as i64);
+                    }
+                    Ok(Some((c, _))) => {
+                        let reason = format!("clock.nanosec {} is not below 1e9", c.clock.nanosec);
+                        self.reject("clock", reason)
+                    }
+                    Ok(None) => break,
+                    Err(e) => {
+                        self.reject("clock", format!("undecodable message: {e:?}"));
+                        break;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Counts the samples of input `k` ([`INPUT_SOURCES`]) lost before this one, and whether
     /// this one is within `input.max_rate` (else it is counted as dropped).
     fn admit(&mut self, k: usize, info: &ros2_client::MessageInfo) -> bool {
         let lost = self.input_gaps[k].observe(info.publisher_gid(), info.sequence_number());

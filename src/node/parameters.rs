@@ -60,9 +60,6 @@ fn ros_type_code(kind: Kind) -> u8 {
     }
 }
 
-/// Every node has `use_sim_time`; this one is the clock, so it stays false.
-pub(super) const USE_SIM_TIME: &str = "use_sim_time";
-
 impl Runner {
     /// Answers the parameter requests waiting.
     pub(super) fn serve_parameters(&mut self) {
@@ -134,9 +131,6 @@ impl Runner {
     }
 
     fn value_of(&self, name: &str) -> ParameterValue {
-        if name == USE_SIM_TIME {
-            return ParameterValue::Boolean(false);
-        }
         self.params.get(name).map(to_ros).unwrap_or(ParameterValue::NotSet)
     }
 
@@ -152,11 +146,6 @@ impl Runner {
     fn try_set_parameters(&mut self, changes: &[(String, ParameterValue)]) -> Result<(), String> {
         let mut p = self.params.clone();
         for (name, value) in changes {
-            if name == USE_SIM_TIME {
-                return Err(format!(
-                    "'{USE_SIM_TIME}' is read-only: this node is the clock (see publish_clock)"
-                ));
-            }
             let spec = spec_of(name).map_err(|e| e.to_string())?;
             let v = from_ros(name, value)?;
             p.set_value(name, v).map_err(|e| e.to_string())?;
@@ -169,6 +158,7 @@ impl Runner {
         let sim = config::sim_params(&p).map_err(|e| e.to_string())?;
         let objects = config::object_params(&p).map_err(|e| e.to_string())?;
         let settings = Settings::from(&p).map_err(|e| e.to_string())?;
+        super::wall_clock_pace(self.session.frames().mode, settings.real_time_factor)?;
         self.session.sim_mut().set_params(sim).map_err(|e| e.to_string())?;
         if !objects.is_empty() {
             // Checked with the scene's new parameters by object_params: this cannot fail.
@@ -178,6 +168,8 @@ impl Runner {
                 .map_err(|e| e.to_string())?;
         }
         self.session.max_force = p.f64("input.max_force").map_err(|e| e.to_string())?;
+        let (wait, lag) = (p.f64("tf.wait"), p.f64("tf.max_lag"));
+        self.session.set_tf_timing(wait.map_err(|e| e.to_string())?, lag.map_err(|e| e.to_string())?);
         if settings.real_time_factor != self.settings.real_time_factor || settings.paused != self.settings.paused {
             self.anchor = (Instant::now(), self.session.time());
         }
@@ -219,9 +211,7 @@ fn list_parameters(params: &config::Params, prefixes: &[String], depth: u64) -> 
         .iter()
         .map(|(k, _)| k)
         .filter(|k| config::object_key(k).is_some());
-    let names = std::iter::once(USE_SIM_TIME)
-        .chain(PARAMS.iter().map(|s| s.name))
-        .chain(own);
+    let names = PARAMS.iter().map(|s| s.name).chain(own);
     for name in names {
         let all = prefixes.is_empty() && within(name);
         let matched = prefixes.iter().any(|prefix| {
@@ -255,14 +245,6 @@ fn describe(name: &str) -> raw::ParameterDescriptor {
         floating_point_range: vec![],
         integer_range: vec![],
     };
-    if name == USE_SIM_TIME {
-        return empty(
-            name,
-            raw::ParameterType::BOOL,
-            "this node is the clock: it publishes simulation time itself (publish_clock)",
-            true,
-        );
-    }
     let Ok(spec) = spec_of(name) else {
         return empty(name, raw::ParameterType::NOT_SET, "unknown parameter", true);
     };

@@ -214,7 +214,7 @@ impl Session {
     /// clock jumped by more than [`CLOCK_JUMP`] from where simulation time puts it (a paused
     /// node, a restarted simulator); after a jump back the transforms are forgotten, as tf2
     /// does. Returns whether it re-anchored.
-    fn apply_clock(&mut self, c: &Clock) -> Result<bool, InputError> {
+    pub(super) fn apply_clock(&mut self, c: &Clock) -> Result<bool, InputError> {
         if self.frames.mode == ClockMode::Sim {
             return reject("clock", "clock is 'sim': the node keeps its own time");
         }

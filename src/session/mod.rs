@@ -58,8 +58,11 @@ pub enum Publish {
 pub enum Applied {
     Force(ForceChange),
     Gripper,
-    /// A transform, robot description or clock input was taken.
+    /// A transform or robot description input was taken.
     Frames,
+    /// A clock input; `anchored`: it set where simulation time is in ROS time (the first one,
+    /// or after a jump), and a recording keeps it.
+    Clock { anchored: bool },
     /// A force or gripper state in a frame whose transform is not there yet: held for up to
     /// `tf.wait`; its outcome comes in a later tick's [`Tick::held`].
     Held,
@@ -520,6 +523,9 @@ impl Session {
     /// transform is not there, [`Applied::Held`]). A force that removes an empty slot is
     /// refused too.
     pub fn apply(&mut self, input: &Input) -> Result<Applied, InputError> {
+        if let Input::Clock(c) = input {
+            return self.apply_clock(c).map(|anchored| Applied::Clock { anchored });
+        }
         match self.apply_framed(input) {
             Ok(None) => Ok(Applied::Frames),
             Ok(Some(world)) => self.apply_world(&world),
