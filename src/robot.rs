@@ -331,6 +331,50 @@ pub fn mesh_hull(path: &Path, scale: [f64; 3]) -> Result<ConvexHull, String> {
     ConvexHull::of(&points).map_err(|e| format!("{}: {e}", path.display()))
 }
 
+/// The robot demo's gripper (`data/robots/two_finger_gripper.urdf`) on its way: the poses
+/// robot_state_publisher would send for its joints at time `t` [s] since the start, for the
+/// block of `config/robot_demo.yaml` (5 × 4 × 4 cm, centre at 2 cm). The hand reaches down
+/// over 1 s with the fingers 1 cm clear of the block's sides, closes in 0.5 s to 0.6 mm past
+/// touching, lifts 5 cm in 1 s, carries the block 5 cm along y in 1 s, and holds.
+pub mod demo {
+    use nalgebra::{Isometry3, Vector3};
+
+    /// The URDF of the demo's gripper.
+    pub const URDF: &str = include_str!("../data/robots/two_finger_gripper.urdf");
+    /// Half thicknesses of the fingers along x [m]: the box, and the hull of the scaled mesh.
+    pub const LEFT_HALF: f64 = 0.01;
+    pub const RIGHT_HALF: f64 = 0.008325;
+    /// The palm's fixed joint (`/tf_static`): 3 cm above the hand frame.
+    pub fn palm() -> Isometry3<f64> {
+        Isometry3::translation(0.0, 0.0, 0.03)
+    }
+
+    fn ramp(t: f64, t0: f64, t1: f64) -> f64 {
+        ((t - t0) / (t1 - t0)).clamp(0.0, 1.0)
+    }
+
+    /// The hand's pose in the world and the gap between the fingers' inner faces [m] at `t`.
+    pub fn hand_at(t: f64) -> (Isometry3<f64>, f64) {
+        let (width, squeeze) = (0.05, 0.0006);
+        let z = 0.12 - 0.10 * ramp(t, 0.0, 1.0) + 0.05 * ramp(t, 1.5, 2.5);
+        let y = 0.05 * ramp(t, 2.5, 3.5);
+        let gap = width + 0.02 - (0.02 + squeeze) * ramp(t, 1.0, 1.5);
+        (Isometry3::translation(0.0, y, z), gap)
+    }
+
+    /// `(parent, child, pose)` of the moving joints at `t`: the hand in the world, and each
+    /// finger in the hand.
+    pub fn joints_at(t: f64) -> [(&'static str, &'static str, Isometry3<f64>); 3] {
+        let (hand, gap) = hand_at(t);
+        let finger = |x: f64| Isometry3::from_parts(Vector3::new(x, 0.0, 0.0).into(), Default::default());
+        [
+            ("world", "hand", hand),
+            ("hand", "left_finger", finger(-(0.5 * gap + LEFT_HALF))),
+            ("hand", "right_finger", finger(0.5 * gap + RIGHT_HALF)),
+        ]
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -269,3 +269,56 @@ fn the_wall_clock_anchors_the_stamps() {
     ok(&mut s, Input::Clock(later));
     assert_eq!(s.frames().origin, Some(ORIGIN + 2_000_000_000 - 10_000_000));
 }
+
+/// The robot demo, headless: `config/robot_demo.yaml`, the URDF of `data/robots/` (a box
+/// finger and a mesh finger's hull) and its joints on TF at 100 Hz in wall-clock time, as
+/// `cargo run --example robot` sends them. The block rises and travels with the hand, and
+/// the two finger links carry its weight.
+#[test]
+fn the_robot_demo_grasps_lifts_and_carries_the_block() {
+    use ductile::config::{Params, Scene};
+    use ductile::robot::demo;
+    let p = Params::defaults()
+        .with_file(std::path::Path::new("config/robot_demo.yaml"), "/ductile")
+        .unwrap();
+    let mut s = Session::from_scene(&Scene::from_params(&p).unwrap(), None, 1000.0).unwrap();
+    s.configure_frames(&p, Some(std::path::Path::new("config"))).unwrap();
+    assert_eq!(s.frames().mode, ClockMode::Wall);
+    let clock = |ns: Stamp| Clock {
+        clock: Time {
+            sec: (ns / 1_000_000_000) as i32,
+            nanosec: (ns % 1_000_000_000) as u32,
+        },
+    };
+    ok(&mut s, Input::Clock(clock(ORIGIN)));
+    ok(&mut s, Input::RobotDescription(StringMsg { data: demo::URDF.into() }));
+    ok(&mut s, Input::TfStatic(TFMessage { transforms: vec![stamped("hand", "palm", 0, &demo::palm())] }));
+    let c0 = centroid(&s);
+    let mut next_tf = 0.0;
+    for _ in 0..5000 {
+        while next_tf <= s.time() + 0.01 + 1e-9 {
+            let stamp = ORIGIN + (next_tf * 1e9).round() as Stamp;
+            let transforms = demo::joints_at(next_tf).iter().map(|(a, b, p)| stamped(a, b, stamp, p)).collect();
+            ok(&mut s, Input::Tf(TFMessage { transforms }));
+            next_tf += 0.01;
+        }
+        s.step().unwrap();
+    }
+    let names: Vec<&str> = s.sim().collider_names().collect();
+    assert_eq!(names, ["palm", "left_finger", "right_finger", "table"]);
+    let moved = centroid(&s) - c0;
+    // The hand rose 5 cm and went 5 cm along y: the block follows but for its slip and the
+    // sag of a hanging soft block (the gripper test's bar: 2 mm).
+    assert!((moved.z - 0.05).abs() < 2e-3, "rise {}", moved.z);
+    assert!((moved.y - 0.05).abs() < 2e-3, "carry {}", moved.y);
+    // Held still at the end: the fingers carry the weight (1%, as the gripper test), the
+    // table nothing, and each finger reports its own wrench.
+    let loads = s.sim().collider_loads();
+    let w = common::weight(&s);
+    assert!((-(loads[1].force.z + loads[2].force.z) - w).abs() < 0.01 * w, "{:?} vs {w}", loads);
+    assert!(loads[1].count > 0 && loads[2].count > 0);
+    assert_eq!(loads[3].count, 0);
+    let contacts = s.contact_message().unwrap();
+    assert_eq!(contacts.colliders[2].name, "right_finger");
+    assert!(contacts.colliders[2].wrench.force.x > 0.0, "the mesh finger is pushed outward");
+}

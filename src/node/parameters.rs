@@ -287,7 +287,7 @@ mod tests {
     fn every_parameter_is_listed_and_described() {
         let defaults = config::Params::defaults();
         let all = list_parameters(&defaults, &[], 0);
-        assert_eq!(all.names.len(), PARAMS.len() + 1);
+        assert_eq!(all.names.len(), PARAMS.len(), "every declared parameter once (use_sim_time among them)");
         // rclcpp counts the separator after the prefix: depth 2 = the prefix's direct children.
         let solver = list_parameters(&defaults, &["solver".into()], 2);
         assert!(
