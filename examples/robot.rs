@@ -12,7 +12,6 @@
 //! ```
 
 use clap::Parser;
-use ductile::colliders::mesh_bounds;
 use ductile::msgs::{ContactState, DeformedMesh, StringMsg, TFMessage};
 use ductile::node::qos;
 use ductile::robot::demo;
@@ -110,8 +109,11 @@ fn main() -> anyhow::Result<()> {
             && t >= next_print
         {
             next_print = t + 0.25;
-            let (lo, hi) = mesh_bounds(&m);
-            let b0 = *bottom0.get_or_insert(lo.z);
+            // The mean of the vertices: the block's middle, whatever way it tilts in the grasp.
+            let n = (m.positions.len() / 3).max(1) as f64;
+            let mean = |k: usize| m.positions.iter().skip(k).step_by(3).map(|&x| x as f64).sum::<f64>() / n;
+            let (z, y) = (mean(2), mean(1));
+            let z0 = *bottom0.get_or_insert(z);
             let fingers: Vec<String> = c
                 .colliders
                 .iter()
@@ -121,12 +123,7 @@ fn main() -> anyhow::Result<()> {
                     format!("{} F=({:+.2}, {:+.2}, {:+.2}) N n={}", c.name, f.x, f.y, f.z, c.contact_count)
                 })
                 .collect();
-            println!(
-                "t={t:5.2} s  block rise {:+.4} m, y {:+.4} m | {}",
-                lo.z - b0,
-                0.5 * (lo.y + hi.y),
-                fingers.join(" | ")
-            );
+            println!("t={t:5.2} s  block rise {:+.4} m, y {y:+.4} m | {}", z - z0, fingers.join(" | "));
         }
         next += Duration::from_millis(10);
         std::thread::sleep(next.saturating_duration_since(Instant::now()));
