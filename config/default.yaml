@@ -2,7 +2,7 @@
 # ROS 2 parameter-file form: load with `--ros-args --params-file config/default.yaml`
 # (node) or `--params-file config/default.yaml` (headless commands); override any value with
 # `-p name:=value`, e.g. `-p material.youngs_modulus:=2.0e6`. Units are SI.
-ductile:
+/**:                                 # every node this file is given to, whatever its name and namespace
   ros__parameters:
     world_frame: world              # frame of every input and output
     objects: []                     # names of the objects; [] = one object from mesh.*, material.*, ...

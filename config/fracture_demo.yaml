@@ -8,7 +8,7 @@
 #     "{id: 1, vertex: -1, point: {x: 0.105, y: 0.0, z: 0.08}, radius: 0.012, force: {z: -10.0}, duration: {sec: 0, nanosec: 100000000}}"
 #   ros2 topic echo /ductile/fracture     # one FractureEvent per split (transient local)
 # ~/reset restores the unbroken bar on its supports.
-ductile:
+/**:                                 # every node this file is given to, whatever its name and namespace
   ros__parameters:
     mesh:
       file: data/meshes/notched_bar.msh

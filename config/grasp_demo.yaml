@@ -4,7 +4,7 @@
 #   cargo run --release -- --ros-args --params-file config/grasp_demo.yaml
 #   cargo run --release --example grasp
 # ~/contacts reports the wrench on each finger and on the table.
-ductile:
+/**:                                 # every node this file is given to, whatever its name and namespace
   ros__parameters:
     mesh:
       file: ""

@@ -4,7 +4,7 @@
 #   cargo run --release --example grasp -- --squeeze 0.03
 # The body is meshed from the surface on 5 mm cells; contact acts on the mug's own surface
 # (published on ~/surface), and ~/contacts reports the wrench on each finger and on the table.
-ductile:
+/**:                                 # every node this file is given to, whatever its name and namespace
   ros__parameters:
     mesh:
       file: data/surfaces/mug.obj   # 446 vertices, 864 triangles; 8.2 cm across, 10 cm tall

@@ -5,7 +5,7 @@
 #   ros2 topic pub --once /ductile/applied_force ductile_msgs/msg/AppliedForce \
 #     "{id: 1, vertex: -1, point: {x: 0.3, y: 0.0, z: 0.525}, radius: 0.03, force: {z: -2.0}, duration: {sec: 1}}"
 # ~/reset brings it back straight (and clears the plastic strain).
-ductile:
+/**:                                 # every node this file is given to, whatever its name and namespace
   ros__parameters:
     gravity: [0.0, 0.0, 0.0]        # [m/s^2] off: only the push bends the beam
     damping:

@@ -4,7 +4,7 @@
 # program that plays robot_state_publisher for the two-finger gripper of data/robots/:
 #   cargo run --release -- --ros-args --params-file config/robot_demo.yaml   # terminal 1
 #   cargo run --release --example robot                                      # terminal 2
-ductile:
+/**:                                 # every node this file is given to, whatever its name and namespace
   ros__parameters:
     world_frame: world
     clock: wall                     # stamps are wall-clock ROS time, as a real robot's TF

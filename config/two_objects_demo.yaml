@@ -5,7 +5,7 @@
 # (see README, "Several objects"):
 #   cargo run --release -- --ros-args --params-file config/two_objects_demo.yaml
 #   cargo run --release --example grasp -- --object soft
-ductile:
+/**:                                 # every node this file is given to, whatever its name and namespace
   ros__parameters:
     objects: [soft, firm]
     # What both objects share (each object's own keys below take precedence).

@@ -712,6 +712,19 @@ pub fn replay(
         }
         Ok(())
     };
+    // The clock inputs at time 0 anchor the stamps before the first outputs, as in the node.
+    let mut next = 0;
+    while !own_clock
+        && let Some((0, Input::Clock(c))) = bag.inputs.get(next)
+    {
+        session.apply(&Input::Clock(c.clone())).map_err(|e| ReplayError::Step {
+            step: 0,
+            time: 0.0,
+            message: e.to_string(),
+        })?;
+        recorder.record(ch(NodeTopic::Clock, 0), 0, c)?;
+        next += 1;
+    }
     let first = session.outputs(Some((lo, hi))).ok_or_else(|| ReplayError::Step {
         step: 0,
         time: session.time(),
@@ -720,7 +733,6 @@ pub fn replay(
     record_outputs(ns(session.time()), &first, &mut summary)?;
     let end = bag.end_time as f64 * 1e-9;
     let start = std::time::Instant::now();
-    let mut next = 0;
     while next < bag.inputs.len() || ns(session.time()) < bag.end_time {
         // The inputs due now, recorded as applied (at the step they take effect).
         let now = ns(session.time());

@@ -141,15 +141,16 @@ fn urdf_fingers_following_tf_lift_the_block_as_the_gripper_does() {
     assert!((own.block_rise - reference.block_rise).abs() < 1e-3, "{}", own.block_rise);
 }
 
-/// Under the node's own clock a link's newest transform is reached over the interval since
-/// the one before (here 10 steps), as a stream of gripper poses is: the finger climbs 1 mm a
-/// step, not 10 mm at once.
+/// Under the node's own clock the robot's stamps are on another timeline: the colliders
+/// follow its path as the transforms give it, interpolated at a time that trails by how late
+/// they come (here every 10 steps, 1 cm apart). After the first interval, in which the finger
+/// waits at the first transform, it climbs at the path's speed, 1 mm a step, never jumping.
 #[test]
 fn a_tf_stream_moves_a_collider_smoothly() {
     let mut s = grasp_session();
     ok(&mut s, Input::RobotDescription(StringMsg { data: GRIPPER.into() }));
     let mut z = Vec::new();
-    for k in 0..30 {
+    for k in 0..60 {
         if k % 10 == 0 {
             let t = 5_000_000_000 + k as Stamp * 1_000_000;
             let centre = GRASP_CENTRE + Vector3::z() * (0.01 * (k / 10) as f64 + 0.1);
@@ -158,12 +159,13 @@ fn a_tf_stream_moves_a_collider_smoothly() {
         s.step().unwrap();
         z.push(s.sim().collider_pose("left_finger", s.time()).unwrap().translation.vector.z);
     }
-    // The first transform places the finger at once; each later one is reached in 10 equal
-    // steps (to round-off of the interpolation, 1e-12 m).
-    for (k, z) in z.iter().enumerate() {
-        let expected = 0.12 + if k < 10 { 0.0 } else { 0.001 * (k - 9).min(20) as f64 };
-        assert!((z - expected).abs() < 1e-12, "step {k}: {z} vs {expected}");
-    }
+    assert!(z[..10].iter().all(|&x| (x - 0.12).abs() < 1e-12), "waits at the first transform");
+    // From then on 1 mm a step, within the delay's give: it shrinks by 1% of a step per step
+    // (the finger runs 1% fast) until it lands on the newest transform again (one step 9%
+    // short, every 10).
+    let dz: Vec<f64> = z.windows(2).map(|w| w[1] - w[0]).collect();
+    assert!(dz[9..].iter().all(|&d| (0.9e-3..=1.02e-3).contains(&d)), "{dz:?}");
+    assert!((z[59] - 0.17).abs() < 1e-12, "it ends on the last transform: {}", z[59]);
 }
 
 fn force_in(frame: &str, stamp: Stamp) -> AppliedForce {

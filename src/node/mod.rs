@@ -327,7 +327,10 @@ fn serve(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
     } else {
         None
     };
-    let recording = start_recording(&setup.params, &topics, publish_clock, &fqn, &resolve)?;
+    // /clock is recorded when the node publishes it, or, under clock: wall or use_sim_time, for
+    // the clock inputs that anchor simulation time (a replay needs them).
+    let clock_recorded = publish_clock || session.frames().mode != ClockMode::Sim;
+    let recording = start_recording(&setup.params, &topics, clock_recorded, &fqn, &resolve)?;
     let live = match setup.params.i64("foxglove_port")? {
         0 => None,
         port => {
@@ -535,6 +538,10 @@ impl Runner {
     }
 
     fn run(&mut self, stop: &AtomicBool) -> anyhow::Result<()> {
+        // Under clock: wall the first outputs carry wall-clock stamps already.
+        if self.session.frames().mode == ClockMode::Wall {
+            self.clock_allows_step();
+        }
         self.publish_outputs(true);
         while !stop.load(Ordering::Relaxed) {
             self.drain_inputs();
@@ -722,6 +729,10 @@ impl Runner {
     /// Publishes `~/mesh`, and `~/stress_markers` too when `markers`.
     fn publish_outputs(&mut self, markers: bool) {
         self.last_paused_publish = Instant::now();
+        if self.session.frames().origin.is_none() {
+            // use_sim_time before the first /clock: no stamp can be given yet.
+            return;
+        }
         let range = markers.then_some((self.settings.stress_min, self.settings.stress_max));
         match self.session.outputs(range) {
             Some(out) => self.send_outputs(out),

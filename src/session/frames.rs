@@ -36,8 +36,10 @@ pub enum ClockMode {
 /// How the robot's colliders followed their frames in the last steps.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct FrameStats {
-    /// Steps in which a collider's transform lagged the step by more than `tf.max_lag`.
+    /// Steps in which the robot's transforms lagged the step by more than `tf.max_lag`.
     pub lagging_steps: u64,
+    /// How far the colliders' lookup time trails the step now [s].
+    pub delay: f64,
     /// The largest lag seen [s].
     pub worst_lag: f64,
     /// Colliders whose link has no transform in `world_frame` yet (not in the scene).
@@ -55,8 +57,12 @@ pub struct Frames {
     /// first clock message otherwise).
     pub origin: Option<Stamp>,
     pub robot: RobotModel,
-    /// Per robot collider: the stamp its pose was last for (`None`: not in the scene yet).
-    followed: Vec<Option<Option<Stamp>>>,
+    /// Per robot collider: whether it is in the scene (its link has a transform).
+    in_scene: Vec<bool>,
+    /// How far the colliders' lookup time trails the step [ns] (see `follow_frames`).
+    delay: Stamp,
+    /// Under the node's own clock: the robot's stamps minus ROS time [ns], once known.
+    tf_offset: Option<Stamp>,
     held: VecDeque<(Input, f64)>,
     pub wait: f64,
     pub max_lag: f64,
@@ -73,7 +79,9 @@ impl Default for Frames {
             mode: ClockMode::Sim,
             origin: Some(0),
             robot: RobotModel::default(),
-            followed: Vec::new(),
+            in_scene: Vec::new(),
+            delay: 0,
+            tf_offset: None,
             held: VecDeque::new(),
             wait: 0.1,
             max_lag: 0.1,
@@ -280,7 +288,7 @@ impl Session {
         }
         Collider::validate(&probe)?;
         self.sim.set_robot_colliders(&[])?;
-        self.frames.followed = vec![None; model.colliders.len()];
+        self.frames.in_scene = vec![false; model.colliders.len()];
         self.frames.robot = model;
         self.input_changed = true;
         Ok(())
@@ -295,93 +303,111 @@ impl Session {
         }
     }
 
-    /// Moves the robot's colliders to where their links are at the end of the coming step:
-    /// the transform at that time when the buffer has it; else the latest one, reached over
-    /// the interval between the transforms (as a stream of gripper poses is), and a lag beyond
-    /// `tf.max_lag` counted. A collider whose link has no transform yet is left out of the
-    /// scene until it has one.
+    /// Moves the robot's colliders to where their links are at the end of the coming step.
+    ///
+    /// TF always comes a little after the robot moved, and unevenly. So the colliders follow
+    /// the robot's path as its transforms give it, interpolated at a lookup time that trails
+    /// the step by an adaptive delay, as a jitter buffer does: when the transform for the
+    /// lookup time is not there yet, the delay grows (by a quarter step per step, so the
+    /// colliders slow down rather than jump) and the colliders hold at the newest transform;
+    /// when it is there, the delay shrinks slowly back. The delay is at most `tf.max_lag`;
+    /// beyond it the newest transform is used and the lag counted in `/diagnostics`. Under
+    /// `clock: wall` and `use_sim_time` the lookup time is ROS time; under the node's own
+    /// clock the robot's stamps are on another timeline, and the offset between the two is
+    /// taken from the first transform (and again after the robot's clock jumped). A collider
+    /// whose link has no transform yet is left out of the scene until it has one.
     pub(super) fn follow_frames(&mut self) {
         if self.frames.robot.colliders.is_empty() {
             return;
         }
         let now = self.time();
         let h = self.sim.params().time_step;
-        let want = (self.frames.mode != ClockMode::Sim && self.frames.origin.is_some())
-            .then(|| self.ros_time_ns(now + h));
-        let mut placed = Vec::with_capacity(self.frames.robot.colliders.len());
-        let mut missing = 0;
-        let mut lag_worst: f64 = 0.0;
+        let step_end = self.ros_time_ns(now + h);
+        if self.frames.mode == ClockMode::Sim && self.frames.tf_offset.is_none() {
+            // The robot's clock against ours: its newest transform is for now.
+            let newest = self.frames.robot.colliders.iter().find_map(|c| {
+                self.frames.tf.lookup(&self.world_frame, &c.link, None).ok().and_then(|(_, t)| t)
+            });
+            self.frames.tf_offset = newest.map(|t| t - step_end);
+        }
+        // The delay grows to how late the newest transforms are (the lookup lands on them, so
+        // the colliders hold there rather than jump when the next one comes), up to
+        // tf.max_lag, and shrinks back by 1% of a step per step while they come in time.
+        let base = step_end + self.frames.tf_offset.unwrap_or(0);
+        let links: Vec<&str> = self.frames.robot.colliders.iter().map(|c| c.link.as_str()).collect();
+        let late = links
+            .iter()
+            .filter_map(|l| match self.frames.tf.lookup(&self.world_frame, l, Some(base - self.frames.delay)) {
+                Err(TfError::Future { by, .. }) => Some(ns(by)),
+                _ => None,
+            })
+            .max();
+        let max_delay = ns(self.frames.max_lag);
+        let f = &mut self.frames;
         let mut problem = None;
-        for (k, c) in self.frames.robot.colliders.iter().enumerate() {
-            let exact = want.map(|t| self.frames.tf.lookup(&self.world_frame, &c.link, Some(t)));
-            let found = match exact {
-                Some(Ok(p)) => Ok((p, true)),
-                Some(Err(TfError::Future { by, .. })) => {
-                    if by > self.frames.max_lag {
-                        lag_worst = lag_worst.max(by);
-                        problem = Some(format!("'{}': transform lags the step by {by:.3} s (more than tf.max_lag)", c.link));
-                    }
-                    self.frames.tf.lookup(&self.world_frame, &c.link, None).map(|p| (p, false))
+        match late {
+            Some(by) => {
+                f.delay = (f.delay + by).min(max_delay);
+                if f.delay >= max_delay {
+                    f.stats.lagging_steps += 1;
+                    f.stats.worst_lag = f.stats.worst_lag.max((f.delay + by) as f64 * 1e-9);
+                    problem = Some(format!(
+                        "the robot's transforms lag the step by more than tf.max_lag = {} s: the newest are used",
+                        f.max_lag
+                    ));
                 }
-                Some(Err(e)) => Err(e),
-                None => self.frames.tf.lookup(&self.world_frame, &c.link, None).map(|p| (p, false)),
+            }
+            None => f.delay = (f.delay - ns(0.01 * h)).max(0),
+        }
+        let lookup_at = base - f.delay;
+        let mut placed = Vec::with_capacity(f.robot.colliders.len());
+        let (mut missing, mut jumped) = (0, false);
+        for (k, c) in self.frames.robot.colliders.iter().enumerate() {
+            let latest = || self.frames.tf.lookup(&self.world_frame, &c.link, None).map(|(p, _)| p);
+            let found = match self.frames.tf.lookup(&self.world_frame, &c.link, Some(lookup_at)) {
+                Ok((pose, _)) => Ok(pose),
+                Err(TfError::Future { .. }) => latest(),
+                Err(TfError::Past { .. }) if self.frames.mode == ClockMode::Sim => {
+                    jumped = true;
+                    latest()
+                }
+                Err(e) => Err(e),
             };
             match found {
-                Ok(((pose, stamp), exact)) => placed.push((k, pose, stamp, exact)),
+                Ok(pose) => placed.push((k, pose)),
                 Err(e) => {
                     missing += 1;
                     problem = Some(format!("'{}': {e}", c.link));
                 }
             }
         }
-        let s = &mut self.frames.stats;
-        s.missing = missing;
-        if lag_worst > 0.0 {
-            s.lagging_steps += 1;
-            s.worst_lag = s.worst_lag.max(lag_worst);
+        let f = &mut self.frames;
+        if jumped {
+            f.tf_offset = None;
+            f.delay = 0;
         }
+        f.stats.missing = missing;
+        f.stats.delay = f.delay as f64 * 1e-9;
         if let Some(p) = problem {
-            s.last_problem = p;
+            f.stats.last_problem = p;
         }
         // The set in the scene changed: rebuild it (colliders already there keep their motion).
-        let in_scene: Vec<bool> = (0..self.frames.robot.colliders.len())
+        let in_scene: Vec<bool> = (0..f.robot.colliders.len())
             .map(|k| placed.iter().any(|p| p.0 == k))
             .collect();
-        let before: Vec<bool> = self.frames.followed.iter().map(Option::is_some).collect();
-        if in_scene != before {
-            let set: Vec<Collider> = placed
-                .iter()
-                .map(|&(k, pose, ..)| self.robot_collider(&self.frames.robot.colliders[k], pose))
-                .collect();
-            if self.sim.set_robot_colliders(&set).is_err() {
-                return;
+        let set: Vec<Collider> = placed
+            .iter()
+            .map(|&(k, pose)| self.robot_collider(&self.frames.robot.colliders[k], pose))
+            .collect();
+        if in_scene != self.frames.in_scene {
+            if self.sim.set_robot_colliders(&set).is_ok() {
+                self.frames.in_scene = in_scene;
+                self.input_changed = true;
             }
-            for (k, f) in self.frames.followed.iter_mut().enumerate() {
-                *f = placed.iter().find(|p| p.0 == k).map(|p| p.2);
-            }
-            self.input_changed = true;
             return;
         }
-        // Each collider reaches its new pose: at the end of the step when the pose is for then;
-        // else over the interval since the transform it had (at least one step, at most
-        // STREAM_SMOOTHING), so a TF stream at a steady rate moves it smoothly.
-        let mut poses = Vec::with_capacity(placed.len());
-        let mut at = now + h;
-        for &(k, pose, stamp, exact) in &placed {
-            let last = self.frames.followed[k].flatten();
-            if !exact && stamp.is_some() && stamp == last {
-                // No newer transform: it goes on to the pose it was given.
-                poses.push(None);
-                continue;
-            }
-            if !exact && let (Some(s), Some(l)) = (stamp, last) {
-                let interval = ((s - l) as f64 * 1e-9).clamp(h, ductile_core::STREAM_SMOOTHING);
-                at = at.max(now + interval);
-            }
-            self.frames.followed[k] = Some(stamp);
-            poses.push(Some(self.robot_collider(&self.frames.robot.colliders[k], pose).pose));
-        }
-        self.sim.move_robot(&poses, at);
+        let poses: Vec<Option<Isometry3<f64>>> = set.iter().map(|c| Some(c.pose)).collect();
+        self.sim.move_robot(&poses, now + h);
     }
 
     /// An input named in another frame, put into the world frame; `Ok(None)` when its

@@ -72,7 +72,8 @@ pub enum Applied {
 #[derive(Debug)]
 pub struct Tick {
     /// The outcome of inputs held for their transforms that were applied or refused now
-    /// (before this tick's inputs).
+    /// (after this tick's inputs, which may have brought their transforms; the node applies
+    /// inputs as they arrive, then ticks, in the same order).
     pub held: Vec<(Input, Result<Applied, InputError>)>,
     /// Each input's outcome, in order.
     pub applied: Vec<Result<Applied, InputError>>,
@@ -548,12 +549,13 @@ impl Session {
         }
     }
 
-    /// One tick, as the node and replay run it: applies `inputs` in order, takes one step, and
+    /// One tick, as the node and replay run it: applies `inputs` in order, retries the inputs
+    /// held for their transforms, takes one step, and
     /// makes the outputs that are due after it (`markers`: the colormap range of
     /// `~/stress_markers`, see [`Session::markers_message`]).
     pub fn tick<'a>(&mut self, inputs: impl IntoIterator<Item = &'a Input>, markers: (f64, f64)) -> Tick {
-        let held = self.retry_held();
         let applied = inputs.into_iter().map(|i| self.apply(i)).collect();
+        let held = self.retry_held();
         let stepped = self.step_and_outputs(markers);
         Tick { held, applied, stepped }
     }

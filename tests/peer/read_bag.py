@@ -56,9 +56,13 @@ def read(bag):
             t = summary.setdefault(channel.topic, {"count": 0, "type": schema.name})
             t["count"] += 1
             if channel.topic.endswith("/mesh"):
-                stamp = decoded.header.stamp.sec + decoded.header.stamp.nanosec * 1e-9
-                if abs(stamp * 1e9 - message.log_time) > 1:
-                    fail(f"mesh log time {message.log_time} vs stamp {stamp}")
+                # Log time is simulation time; the stamp is the ROS time of it: the same under
+                # the node's own clock, a constant origin later under clock: wall.
+                stamp_ns = decoded.header.stamp.sec * 1_000_000_000 + decoded.header.stamp.nanosec
+                stamp = stamp_ns * 1e-9
+                origin = stamp_ns - message.log_time
+                if abs(origin - t.setdefault("origin", origin)) > 1:
+                    fail(f"mesh log time {message.log_time} vs stamp {stamp}: the origin moved")
                 t.setdefault("first_stamp", stamp)
                 t["last_stamp"] = stamp
                 t.setdefault("first_positions", list(decoded.positions[:6]))
