@@ -115,6 +115,7 @@ fn main() {
         let r = c
             .step(&StepInput {
                 forces: &[],
+                springs: &[],
                 observer: Some(&observer),
             })
             .unwrap();

@@ -6,7 +6,12 @@
 //! - CDR of every input type (`AppliedForce`, `GripperState`): random bytes and damaged
 //!   valid encodings;
 //! - mesh files: damaged Gmsh (the clamped bar) and TetGen (a generated box) texts;
-//! - parameter files: damaged `config/default.yaml`;
+//! - parameter files: damaged `config/default.yaml`, and a launch-style file (sections `/**`,
+//!   `/**/soft`, `/lab/*`, the full name) read for node `/lab/soft`;
+//! - URDFs (`robot::parse`): the robot demo's gripper damaged (a tenth of the cases keep its
+//!   mesh finger: the hull is the costly part), and one of primitives only;
+//! - TF: CDR of `tf2_msgs/TFMessage` (random and damaged), each decoded one put into a
+//!   transform buffer and looked up;
 //! - `.vtu` files of `ductile render`: a damaged grid of a box, drawn when accepted;
 //! - surface files: the bunny as OBJ, binary STL, binary PLY, and ASCII STL and PLY written
 //!   here, damaged (a tenth of the cases each: meshing is the costly part); an accepted one is
@@ -19,7 +24,7 @@
 
 use ductile::colliders::ParallelGripper;
 use ductile::config::Params;
-use ductile::msgs::{AppliedForce, GripperState};
+use ductile::msgs::{AppliedForce, GripperState, TFMessage};
 use ductile::record::serialize;
 use ductile::replay::{decode, read_inputs};
 use ductile_core::{TetMesh, parse_gmsh, parse_tetgen};
@@ -293,6 +298,76 @@ fn main() {
         t.run(|| Ok(Params::parse_file_text(&text, "damaged.yaml", "ductile", Some(&Params::defaults())).is_ok()));
     }
     all.push(("parameter file", t, start.elapsed().as_secs_f64()));
+
+    // Launch-style parameter files.
+    let launch = b"/**:\n  ros__parameters:\n    use_sim_time: true\n    material: {density: 500.0}\n/**/soft:\n  ros__parameters:\n    material: {youngs_modulus: 2.0e6}\n/lab/*:\n  ros__parameters:\n    publish_rate: 10.0\n/lab/soft:\n  ros__parameters:\n    tf: {wait: 0.2}\ncamera:\n  ros__parameters:\n    exposure: 3\n";
+    let (mut t, start) = (Tally::default(), Instant::now());
+    for _ in 0..cases {
+        let text = String::from_utf8_lossy(&damage(launch, &mut rng)).into_owned();
+        t.run(|| Ok(Params::parse_file_text(&text, "launch.yaml", "/lab/soft", Some(&Params::defaults())).is_ok()));
+    }
+    all.push(("launch param file", t, start.elapsed().as_secs_f64()));
+
+    // URDFs.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let paths = ductile::robot::MeshPaths {
+        base: Some(root.join("config")),
+        ..Default::default()
+    };
+    let links = ["*".to_string()];
+    let primitives = ductile::robot::demo::URDF.replace(
+        r#"<mesh filename="../data/surfaces/l_finger.stl" scale="0.3 0.3 0.3"/>"#,
+        r#"<capsule radius="0.008" length="0.02"/>"#,
+    );
+    let (mut t, start) = (Tally::default(), Instant::now());
+    for k in 0..cases {
+        let base = if k % 10 == 0 { ductile::robot::demo::URDF } else { primitives.as_str() };
+        let text = String::from_utf8_lossy(&damage(base.as_bytes(), &mut rng)).into_owned();
+        t.run(|| match ductile::robot::parse(&text, &links, &paths) {
+            Ok(m) if m.colliders.len() > ductile_core::MAX_COLLIDERS => Err(format!("{} colliders", m.colliders.len())),
+            Ok(_) => Ok(true),
+            Err(_) => Ok(false),
+        });
+    }
+    all.push(("URDF", t, start.elapsed().as_secs_f64()));
+
+    // TF messages, decoded, buffered and looked up.
+    let joints = ductile::robot::demo::joints_at(1.2);
+    let tf_valid = serialize(&TFMessage {
+        transforms: joints
+            .iter()
+            .map(|(a, b, p)| ductile::tf::stamped(a, b, 1_000_000_000, p))
+            .collect(),
+    })
+    .unwrap();
+    let (mut t, start) = (Tally::default(), Instant::now());
+    let mut buffer = ductile::tf::TfBuffer::new(10.0);
+    for k in 0..cases {
+        let b = if k % 4 == 0 {
+            (0..rng.below(512)).map(|_| rng.next() as u8).collect()
+        } else {
+            damage(&tf_valid, &mut rng)
+        };
+        if k % 1000 == 0 {
+            buffer.clear();
+        }
+        t.run(|| {
+            let Ok(m) = decode::<TFMessage>(&b) else { return Ok(false) };
+            let mut taken = false;
+            for tr in &m.transforms {
+                taken |= buffer.insert(tr, k % 2 == 0).is_ok();
+            }
+            for tr in &m.transforms {
+                if let Ok((p, _)) = buffer.lookup("world", &tr.child_frame_id, None)
+                    && !p.translation.vector.iter().chain(p.rotation.coords.iter()).all(|x| x.is_finite())
+                {
+                    return Err(format!("case {k}: a non-finite pose was looked up"));
+                }
+            }
+            Ok(taken)
+        });
+    }
+    all.push(("CDR TFMessage + TF", t, start.elapsed().as_secs_f64()));
 
     println!(
         "{:<20} {:>9} {:>9} {:>9} {:>9} {:>8}",

@@ -10,12 +10,15 @@ find_package(std_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/AppliedForce.msg"
+  "msg/Attachment.msg"
   "msg/Collider.msg"
   "msg/ColliderContact.msg"
   "msg/ContactState.msg"
   "msg/DeformedMesh.msg"
   "msg/FractureEvent.msg"
   "msg/GripperState.msg"
+  "srv/Attach.srv"
+  "srv/Detach.srv"
   DEPENDENCIES builtin_interfaces geometry_msgs shape_msgs std_msgs
 )
 

@@ -1,6 +1,6 @@
 //! An input message of the node, and why one was rejected.
 
-use crate::msgs::{AppliedForce, Clock, GripperState, StringMsg, TFMessage};
+use crate::msgs::{AppliedForce, Attachment, Clock, GripperState, StringMsg, TFMessage};
 
 /// An input message.
 #[derive(Debug, Clone, PartialEq)]
@@ -16,6 +16,9 @@ pub enum Input {
     /// The stack's ROS time now (`/clock` under `use_sim_time`, the wall clock under
     /// `clock: wall`): anchors simulation time to it.
     Clock(Clock),
+    /// `~/attach` and `~/detach` (the attachment's name; "" = all).
+    Attach(Attachment),
+    Detach(StringMsg),
 }
 
 impl Input {
@@ -28,6 +31,8 @@ impl Input {
             Input::TfStatic(_) => "tf_static",
             Input::RobotDescription(_) => "robot_description",
             Input::Clock(_) => "clock",
+            Input::Attach(_) => "attach",
+            Input::Detach(_) => "detach",
         }
     }
 }

@@ -358,6 +358,44 @@ ros_msg!(
     Clock = "rosgraph_msgs/Clock" { clock: Time }
 );
 
+ros_msg!(
+    /// `ductile_msgs/Attachment`: vertices of an object held by a moving frame.
+    Attachment = "ductile_msgs/Attachment" {
+        name: String,
+        object: String,
+        frame: String,
+        region: u8,
+        pose: Pose,
+        dimensions: Vec<f64>,
+        vertices: Vec<i32>,
+        stiffness: f64,
+        damping: f64,
+    }
+);
+
+impl Attachment {
+    pub const BOX: u8 = 0;
+    pub const SPHERE: u8 = 1;
+    pub const VERTICES: u8 = 2;
+}
+
+ros_msg!(
+    /// `ductile_msgs/Attach` request.
+    AttachRequest = "ductile_msgs/Attach_Request" { attachment: Attachment }
+);
+ros_msg!(
+    /// `ductile_msgs/Attach` response.
+    AttachResponse = "ductile_msgs/Attach_Response" { success: bool, message: String, vertices: u32 }
+);
+ros_msg!(
+    /// `ductile_msgs/Detach` request.
+    DetachRequest = "ductile_msgs/Detach_Request" { name: String }
+);
+ros_msg!(
+    /// `ductile_msgs/Detach` response.
+    DetachResponse = "ductile_msgs/Detach_Response" { success: bool, message: String }
+);
+
 // ---- std_msgs/String, tf2_msgs: what robot_state_publisher sends ----------------------------------
 
 ros_msg!(
@@ -440,6 +478,11 @@ pub fn all_types() -> Vec<(&'static str, Vec<(&'static str, String)>)> {
         DiagnosticStatus,
         DiagnosticArray,
         Clock,
+        Attachment,
+        AttachRequest,
+        AttachResponse,
+        DetachRequest,
+        DetachResponse,
         StringMsg,
         Transform,
         TransformStamped,
@@ -466,6 +509,9 @@ pub fn used_constants() -> Vec<(&'static str, &'static str, i64)> {
         ),
         ("visualization_msgs/Marker", "ADD", Marker::ADD as i64),
         ("visualization_msgs/Marker", "DELETEALL", Marker::DELETEALL as i64),
+        ("ductile_msgs/Attachment", "BOX", Attachment::BOX as i64),
+        ("ductile_msgs/Attachment", "SPHERE", Attachment::SPHERE as i64),
+        ("ductile_msgs/Attachment", "VERTICES", Attachment::VERTICES as i64),
         ("diagnostic_msgs/DiagnosticStatus", "OK", DiagnosticStatus::OK as i64),
         (
             "diagnostic_msgs/DiagnosticStatus",

@@ -34,12 +34,16 @@ pub enum RenderError {
 }
 
 /// A collider as drawn: a shape at a pose, with `scale` as RViz's markers give it (a box's
-/// full sizes; a sphere's diameter; a cylinder's diameter, diameter and height along its z).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// full sizes; a sphere's diameter; a cylinder's diameter, diameter and height along its z;
+/// a triangle list's scale of its points).
+#[derive(Debug, Clone, PartialEq)]
 pub struct Solid {
     pub kind: SolidKind,
     pub pose: Isometry3<f64>,
     pub scale: Vector3<f64>,
+    /// The triangles of a [`SolidKind::Triangles`] collider (a URDF capsule or mesh hull), in
+    /// its frame; empty for the others.
+    pub triangles: Vec<[Vector3<f64>; 3]>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -47,7 +51,11 @@ pub enum SolidKind {
     Box,
     Sphere,
     Cylinder,
+    Triangles,
 }
+
+/// Most triangles drawn of one collider's triangle list.
+const MAX_SOLID_TRIANGLES: usize = 100_000;
 
 /// What a picture shows.
 #[derive(Debug, Clone, Default)]
@@ -303,8 +311,21 @@ fn solid_of(m: &Marker) -> Option<Solid> {
         ("colliders", Marker::ADD, Marker::CUBE) => SolidKind::Box,
         ("colliders", Marker::ADD, Marker::SPHERE) => SolidKind::Sphere,
         ("colliders", Marker::ADD, Marker::CYLINDER) => SolidKind::Cylinder,
+        ("colliders", Marker::ADD, Marker::TRIANGLE_LIST) => SolidKind::Triangles,
         _ => return None,
     };
+    let v = |p: &crate::msgs::Point| Vector3::new(p.x, p.y, p.z);
+    let triangles: Vec<[Vector3<f64>; 3]> = m
+        .points
+        .chunks_exact(3)
+        .take(MAX_SOLID_TRIANGLES)
+        .map(|t| [v(&t[0]), v(&t[1]), v(&t[2])])
+        .collect();
+    if kind == SolidKind::Triangles
+        && (triangles.is_empty() || !triangles.iter().flatten().all(|p| p.iter().all(|x| x.is_finite() && x.abs() <= 1e4)))
+    {
+        return None;
+    }
     let (p, q) = (&m.pose.position, &m.pose.orientation);
     let rotation = UnitQuaternion::try_new(Quaternion::new(q.w, q.x, q.y, q.z), 1e-9)?;
     let scale = Vector3::new(m.scale.x, m.scale.y, m.scale.z);
@@ -313,6 +334,7 @@ fn solid_of(m: &Marker) -> Option<Solid> {
         kind,
         pose: Isometry3::from_parts(Translation3::new(p.x, p.y, p.z), rotation),
         scale,
+        triangles,
     })
 }
 
@@ -340,6 +362,11 @@ fn tessellate(s: &Solid) -> Vec<[Vector3<f64>; 3]> {
             ] {
                 out.push([c(a), c(b), c(cc)]);
                 out.push([c(a), c(cc), c(d)]);
+            }
+        }
+        SolidKind::Triangles => {
+            for t in &s.triangles {
+                out.push(t.map(|p| world(p.component_mul(&s.scale))));
             }
         }
         SolidKind::Sphere | SolidKind::Cylinder => {

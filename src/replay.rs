@@ -22,12 +22,14 @@ use std::path::{Path, PathBuf};
 pub const FORCE_TYPE: &str = NodeTopic::Force.type_name();
 pub const GRIPPER_TYPE: &str = NodeTopic::Gripper.type_name();
 /// The other input types: transforms (`/tf_static` when the topic's name ends so), the
-/// robot's description, and the clock (an input under `clock: wall` or `use_sim_time`; a
-/// recording of `clock: sim` has its own outputs there, which replay leaves).
-const FRAMES_TYPES: [(&str, NodeTopic); 3] = [
+/// robot's description, the clock (an input under `clock: wall` or `use_sim_time`; a
+/// recording of `clock: sim` has its own outputs there, which replay leaves), and the
+/// attachment requests (`~/attach`; `~/detach` is a `std_msgs/String` on a topic named so).
+const FRAMES_TYPES: [(&str, NodeTopic); 4] = [
     (NodeTopic::Tf.type_name(), NodeTopic::Tf),
     (NodeTopic::RobotDescription.type_name(), NodeTopic::RobotDescription),
     (NodeTopic::Clock.type_name(), NodeTopic::Clock),
+    (NodeTopic::Attach.type_name(), NodeTopic::Attach),
 ];
 
 #[derive(Debug, thiserror::Error)]
@@ -486,7 +488,11 @@ pub fn read_inputs(dir: &Path) -> Result<InputBag, ReplayError> {
                     Input::TfStatic(decode(m.data).map_err(decode_err)?)
                 }
                 NodeTopic::Tf => Input::Tf(decode(m.data).map_err(decode_err)?),
+                NodeTopic::RobotDescription if m.channel.topic.ends_with("/detach") => {
+                    Input::Detach(decode(m.data).map_err(decode_err)?)
+                }
                 NodeTopic::RobotDescription => Input::RobotDescription(decode(m.data).map_err(decode_err)?),
+                NodeTopic::Attach => Input::Attach(decode(m.data).map_err(decode_err)?),
                 _ => Input::Clock(decode(m.data).map_err(decode_err)?),
             }
         } else if is_force {
@@ -760,6 +766,12 @@ pub fn replay(
                     recorder.record(ch(NodeTopic::Clock, 0), now, c)?;
                 }
                 Input::Clock(_) => {}
+                Input::Attach(a) => {
+                    recorder.record(ch(NodeTopic::Attach, 0), now, a)?;
+                }
+                Input::Detach(d) => {
+                    recorder.record(ch(NodeTopic::Detach, 0), now, d)?;
+                }
             }
             next += 1;
         }

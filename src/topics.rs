@@ -45,10 +45,13 @@ pub enum NodeTopic {
     TfStatic,
     /// The robot's URDF (the name is `robot.description_topic`'s default).
     RobotDescription,
+    /// The requests of the `~/attach` and `~/detach` services, recorded as inputs.
+    Attach,
+    Detach,
 }
 
 impl NodeTopic {
-    pub const ALL: [NodeTopic; 12] = [
+    pub const ALL: [NodeTopic; 14] = [
         NodeTopic::Force,
         NodeTopic::Gripper,
         NodeTopic::Mesh,
@@ -61,6 +64,8 @@ impl NodeTopic {
         NodeTopic::Tf,
         NodeTopic::TfStatic,
         NodeTopic::RobotDescription,
+        NodeTopic::Attach,
+        NodeTopic::Detach,
     ];
 
     /// `~/name` (relative to the node) or `/name`.
@@ -78,6 +83,8 @@ impl NodeTopic {
             NodeTopic::Tf => "/tf",
             NodeTopic::TfStatic => "/tf_static",
             NodeTopic::RobotDescription => "/robot_description",
+            NodeTopic::Attach => "~/attach",
+            NodeTopic::Detach => "~/detach",
         }
     }
 
@@ -93,7 +100,8 @@ impl NodeTopic {
             NodeTopic::Diagnostics => "diagnostic_msgs/msg/DiagnosticArray",
             NodeTopic::Clock => "rosgraph_msgs/msg/Clock",
             NodeTopic::Tf | NodeTopic::TfStatic => "tf2_msgs/msg/TFMessage",
-            NodeTopic::RobotDescription => "std_msgs/msg/String",
+            NodeTopic::RobotDescription | NodeTopic::Detach => "std_msgs/msg/String",
+            NodeTopic::Attach => "ductile_msgs/msg/Attachment",
         }
     }
 
@@ -115,6 +123,7 @@ impl NodeTopic {
             NodeTopic::Tf => (true, false, 100),
             NodeTopic::TfStatic => (true, true, 100),
             NodeTopic::RobotDescription => (true, true, 1),
+            NodeTopic::Attach | NodeTopic::Detach => (true, false, 10),
         };
         Qos {
             reliable,

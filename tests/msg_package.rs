@@ -103,11 +103,11 @@ fn definition_text(full: &str) -> String {
     if let Some((srv, half)) = name.rsplit_once('_')
         && (half == "Request" || half == "Response")
     {
-        let path = root()
-            .join("interfaces")
-            .join(pkg)
-            .join("srv")
-            .join(format!("{srv}.srv"));
+        let path = if pkg == "ductile_msgs" {
+            root().join("msg/srv").join(format!("{srv}.srv"))
+        } else {
+            root().join("interfaces").join(pkg).join("srv").join(format!("{srv}.srv"))
+        };
         let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let text = format!("\n{text}");
         let (req, resp) = text.split_once("\n---").expect("a .srv file has a --- separator");

@@ -114,6 +114,7 @@ fn colliders_are_drawn_translucent_over_the_object() {
         kind: SolidKind::Box,
         pose: Isometry3::translation(1.5, 0.5, 0.5),
         scale: Vector3::new(0.1, 0.5, 0.5),
+        triangles: vec![],
     });
     let with = render(&p, &view).unwrap();
     let (a, b) = (rgb(&bare, 200, 200), rgb(&with, 200, 200));

@@ -102,6 +102,7 @@ fn main() {
         let r = b
             .step(&StepInput {
                 forces: &load,
+                springs: &[],
                 observer: Some(&observer),
             })
             .unwrap();

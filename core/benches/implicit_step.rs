@@ -93,6 +93,7 @@ fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_
             let r = sim
                 .step(&StepInput {
                     forces: &[],
+                    springs: &[],
                     observer: Some(&observer),
                 })
                 .unwrap();

@@ -134,7 +134,7 @@ impl Runner {
             kv("stepping", (!self.settings.paused && self.halted.is_none()).to_string()),
             kv("rejected_inputs", rejected_total.to_string()),
         ];
-        for source in INPUT_SOURCES.iter().chain(&["clock", "parameters"]) {
+        for source in INPUT_SOURCES.iter().chain(&["clock", "attach", "detach", "parameters"]) {
             values.push(kv(
                 &format!("rejected_{source}"),
                 self.stats.rejected.get(source).copied().unwrap_or(0).to_string(),
@@ -156,10 +156,12 @@ impl Runner {
         values.push(kv("tf_frames", f.tf.frames().to_string()));
         values.push(kv("robot_colliders", f.robot.colliders.len().to_string()));
         values.push(kv("robot_colliders_without_transform", f.stats.missing.to_string()));
+        values.push(kv("tf_delay_s", format!("{:.4}", f.stats.delay)));
         values.push(kv("tf_lagging_steps", f.stats.lagging_steps.to_string()));
         values.push(kv("tf_worst_lag_s", format!("{:.4}", f.stats.worst_lag)));
         values.push(kv("tf_last_problem", f.stats.last_problem.clone()));
         values.push(kv("inputs_waiting_for_tf", self.session.held().to_string()));
+        values.push(kv("attachments", self.session.attachments().len().to_string()));
         let clock = match f.mode {
             crate::session::ClockMode::Sim => "sim",
             crate::session::ClockMode::Wall => "wall",

@@ -17,7 +17,7 @@ pub use setup::{NodeSetup, domain_id_from_env, qos};
 use crate::config::{self, ConfigError, Params};
 use crate::input::{Input, InputError, RateLimit, SequenceGaps};
 use crate::msgs::{
-    AppliedForce, Clock, DiagnosticArray, GripperState, SetBoolRequest, SetBoolResponse, StringMsg, TFMessage, Time,
+    AppliedForce, AttachRequest, AttachResponse, Clock, DetachRequest, DetachResponse, DiagnosticArray, GripperState, SetBoolRequest, SetBoolResponse, StringMsg, TFMessage, Time,
     TriggerRequest, TriggerResponse,
 };
 use crate::session::ClockMode;
@@ -41,6 +41,10 @@ impl ros2_client::Message for TriggerRequest {}
 impl ros2_client::Message for TriggerResponse {}
 impl ros2_client::Message for SetBoolRequest {}
 impl ros2_client::Message for SetBoolResponse {}
+impl ros2_client::Message for AttachRequest {}
+impl ros2_client::Message for AttachResponse {}
+impl ros2_client::Message for DetachRequest {}
+impl ros2_client::Message for DetachResponse {}
 
 /// The input topics counted in `/diagnostics`, in the order of the node's counters.
 pub(crate) const INPUT_SOURCES: [&str; 5] = ["applied_force", "gripper", "tf", "tf_static", "robot_description"];
@@ -146,6 +150,8 @@ struct Runner {
     input_gaps: [SequenceGaps<ros2_client::Gid>; INPUT_SOURCES.len()],
     reset_srv: service::Service<TriggerRequest, TriggerResponse>,
     pause_srv: service::Service<SetBoolRequest, SetBoolResponse>,
+    attach_srv: service::Service<AttachRequest, AttachResponse>,
+    detach_srv: service::Service<DetachRequest, DetachResponse>,
     param_srv: ParameterServers,
     stats: Stats,
     /// Why stepping stopped (a failed step), until reset or resumed.
@@ -349,6 +355,8 @@ fn serve(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
     };
     let reset_srv = server!("~/reset", "std_srvs", "Trigger");
     let pause_srv = server!("~/pause", "std_srvs", "SetBool");
+    let attach_srv = server!("~/attach", "ductile_msgs", "Attach");
+    let detach_srv = server!("~/detach", "ductile_msgs", "Detach");
     let param_srv = ParameterServers {
         get: server!("~/get_parameters", "rcl_interfaces", "GetParameters"),
         get_types: server!("~/get_parameter_types", "rcl_interfaces", "GetParameterTypes"),
@@ -399,6 +407,8 @@ fn serve(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
         input_gaps: Default::default(),
         reset_srv,
         pause_srv,
+        attach_srv,
+        detach_srv,
         param_srv,
         stats: Stats::default(),
         halted: None,
@@ -892,6 +902,54 @@ impl Runner {
             let _ = self
                 .reset_srv
                 .send_response(id, TriggerResponse { success: true, message });
+        }
+        // Attach and detach requests are inputs: recorded as received, applied between steps.
+        while let Ok(Some((id, req))) = self.attach_srv.receive_request() {
+            self.record(Io::Attach, 0, &req.attachment);
+            let resp = match self.session.apply(&Input::Attach(req.attachment.clone())) {
+                Ok(crate::session::Applied::Attached { vertices }) => {
+                    let message = format!(
+                        "'{}' holds {vertices} vertices to '{}'",
+                        req.attachment.name, req.attachment.frame
+                    );
+                    self.info(&format!("attach: {message}"));
+                    AttachResponse {
+                        success: true,
+                        message,
+                        vertices: vertices as u32,
+                    }
+                }
+                Ok(_) => unreachable!("an attach request attaches or is refused"),
+                Err(e) => {
+                    self.reject("attach", e.to_string());
+                    AttachResponse {
+                        success: false,
+                        message: e.to_string(),
+                        vertices: 0,
+                    }
+                }
+            };
+            let _ = self.attach_srv.send_response(id, resp);
+        }
+        while let Ok(Some((id, req))) = self.detach_srv.receive_request() {
+            let name = crate::msgs::StringMsg { data: req.name.clone() };
+            self.record(Io::Detach, 0, &name);
+            let resp = match self.session.apply(&Input::Detach(name)) {
+                Ok(crate::session::Applied::Detached { count }) => {
+                    let message = format!("{count} attachment(s) freed");
+                    self.info(&format!("detach: {message}"));
+                    DetachResponse { success: true, message }
+                }
+                Ok(_) => unreachable!("a detach request detaches or is refused"),
+                Err(e) => {
+                    self.reject("detach", e.to_string());
+                    DetachResponse {
+                        success: false,
+                        message: e.to_string(),
+                    }
+                }
+            };
+            let _ = self.detach_srv.send_response(id, resp);
         }
         while let Ok(Some((id, req))) = self.pause_srv.receive_request() {
             let r = self.set_parameters(&[("paused".to_string(), ParameterValue::Boolean(req.data))]);

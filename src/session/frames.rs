@@ -72,6 +72,14 @@ pub struct Frames {
     pub stats: FrameStats,
 }
 
+impl Frames {
+    /// The time the robot's frames are looked up for a step ending at ROS time `end` [ns]:
+    /// on the robot's timeline, trailing by the adaptive delay (see `follow_frames`).
+    pub fn lookup_time(&self, end: Stamp) -> Stamp {
+        end + self.tf_offset.unwrap_or(0) - self.delay
+    }
+}
+
 impl Default for Frames {
     fn default() -> Self {
         Frames {
@@ -333,7 +341,7 @@ impl Session {
         // The delay grows to how late the newest transforms are (the lookup lands on them, so
         // the colliders hold there rather than jump when the next one comes), up to
         // tf.max_lag, and shrinks back by 1% of a step per step while they come in time.
-        let base = step_end + self.frames.tf_offset.unwrap_or(0);
+        let base = self.frames.lookup_time(step_end) + self.frames.delay;
         let links: Vec<&str> = self.frames.robot.colliders.iter().map(|c| c.link.as_str()).collect();
         let late = links
             .iter()

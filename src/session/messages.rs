@@ -13,16 +13,28 @@ use nalgebra::{Isometry3, Vector3};
 pub type Carried = (Vec<Vector3<f64>>, Vec<f64>);
 
 impl Session {
-    /// `~/contacts` for the last step, if there is any collider or the objects are named: one
-    /// entry per collider, then, with named objects, one per pair of objects in contact
+    /// `~/contacts` for the last step, if there is any collider or attachment or the objects
+    /// are named: one entry per collider, then one per attachment (`attachment/NAME`: the
+    /// force and torque it exerts on its frame, its vertex count, and the farthest a vertex is
+    /// from its place as `max_penetration`), then, with named objects, one per pair of objects in contact
     /// (`a|b`, the force on `a` from `b`; `a|a` for an object touching itself, the force on the
     /// touching points), ascending by pair.
     pub fn contact_message(&self) -> Option<ContactState> {
         let named = self.named();
-        if self.sim.collider_names().next().is_none() && !named {
+        if self.sim.collider_names().next().is_none() && !named && self.attachments.is_empty() {
             return None;
         }
         let mut m = contact_message(&self.sim, self.header());
+        let v = |v: &Vector3<f64>| MsgVector3 { x: v.x, y: v.y, z: v.z };
+        m.colliders.extend(self.attachments.iter().map(|a| ColliderContact {
+            name: format!("attachment/{}", a.name),
+            wrench: Wrench {
+                force: v(&a.load.force),
+                torque: v(&a.load.torque),
+            },
+            contact_count: a.load.count,
+            max_penetration: a.load.max_penetration,
+        }));
         if named {
             let name = |o: u32| self.objects.get(o as usize).map_or("", |o| o.name.as_str());
             m.colliders

@@ -7,9 +7,11 @@
 //! Inputs change state only between steps; a rejected input changes nothing and says which
 //! field was wrong and why.
 
+mod attach;
 mod frames;
 mod messages;
 
+pub use attach::{Held, MAX_ATTACHMENTS, STIFF};
 pub use frames::{CLOCK_JUMP, ClockMode, FrameStats, Frames, HELD, MAX_HELD};
 pub use messages::{colormap, stress_range};
 
@@ -63,6 +65,10 @@ pub enum Applied {
     /// A clock input; `anchored`: it set where simulation time is in ROS time (the first one,
     /// or after a jump), and a recording keeps it.
     Clock { anchored: bool },
+    /// An attachment holding this many vertices was made.
+    Attached { vertices: usize },
+    /// This many attachments were freed.
+    Detached { count: usize },
     /// A force or gripper state in a frame whose transform is not there yet: held for up to
     /// `tf.wait`; its outcome comes in a later tick's [`Tick::held`].
     Held,
@@ -202,6 +208,8 @@ pub struct Session {
     objects: Vec<Object>,
     /// The transform tree, the robot's colliders, the clock.
     frames: Frames,
+    /// Vertices held by moving frames.
+    attachments: Vec<attach::Held>,
 }
 
 /// Whether `frame` is acceptable for an input in `world`.
@@ -300,6 +308,7 @@ impl Session {
                 surface: None,
             }],
             frames: Frames::default(),
+            attachments: Vec::new(),
         }
     }
 
@@ -545,6 +554,8 @@ impl Session {
                 change => Ok(Applied::Force(change)),
             },
             Input::Gripper(g) => self.apply_gripper(g).map(|()| Applied::Gripper),
+            Input::Attach(a) => self.attach(a).map(|vertices| Applied::Attached { vertices }),
+            Input::Detach(d) => self.detach(&d.data).map(|count| Applied::Detached { count }),
             _ => unreachable!("frames inputs are applied by apply_framed"),
         }
     }
@@ -587,6 +598,7 @@ impl Session {
     /// returns the step report and the ids of the slots that expired.
     pub fn step(&mut self) -> Result<(StepReport, Vec<u32>), SimError> {
         self.follow_frames();
+        let held = self.attachment_springs();
         let ext: &[Vector3<f64>] = if self.slots.is_empty() {
             &[]
         } else {
@@ -598,7 +610,10 @@ impl Session {
             }
             &self.ext
         };
-        let report = self.sim.step(&StepInput::forces(ext))?;
+        let report = self.sim.step(&StepInput::with_springs(ext, &held))?;
+        if !held.is_empty() {
+            self.attachment_loads(&held);
+        }
         let mut expired = Vec::new();
         for (id, s) in self.slots.iter_mut() {
             if let Some(left) = s.steps_left.as_mut() {
@@ -704,13 +719,14 @@ impl Session {
         self.input_changed = true;
     }
 
-    /// Back to the rest shape at rest, unbroken; forces and the gripper's colliders are
-    /// removed; time keeps running.
+    /// Back to the rest shape at rest, unbroken; forces, the gripper's colliders and the
+    /// attachments are removed; time keeps running.
     pub fn reset(&mut self) {
         if self.sim.reset() {
             self.topology_version += 1;
             self.topology_changed();
         }
         self.slots.clear();
+        self.attachments.clear();
     }
 }

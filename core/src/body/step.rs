@@ -12,6 +12,9 @@ use nalgebra::Vector3;
 pub struct StepInput<'a> {
     /// External force per vertex [N]: one per vertex, or none at all (empty).
     pub forces: &'a [Vector3<f64>],
+    /// Springs of the caller's, acting in the step with the contact springs (e.g. vertices
+    /// held by a moving frame), checked as those are.
+    pub springs: &'a [VertexSpring],
     /// Called as each [`Stage`] ends (e.g. to time the stages; the core reads no clock).
     pub observer: Option<&'a dyn Fn(Stage)>,
 }
@@ -20,6 +23,7 @@ impl std::fmt::Debug for StepInput<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("StepInput")
             .field("forces", &self.forces.len())
+            .field("springs", &self.springs.len())
             .field("observer", &self.observer.is_some())
             .finish()
     }
@@ -28,7 +32,20 @@ impl std::fmt::Debug for StepInput<'_> {
 impl<'a> StepInput<'a> {
     /// A step with these per-vertex forces (empty = none).
     pub fn forces(forces: &'a [Vector3<f64>]) -> Self {
-        StepInput { forces, observer: None }
+        StepInput {
+            forces,
+            springs: &[],
+            observer: None,
+        }
+    }
+
+    /// A step with these forces and springs of the caller's.
+    pub fn with_springs(forces: &'a [Vector3<f64>], springs: &'a [VertexSpring]) -> Self {
+        StepInput {
+            forces,
+            springs,
+            observer: None,
+        }
     }
 }
 
@@ -121,7 +138,14 @@ impl Simulation {
             surface_vertices: &self.body.surface_vertices,
             object: &self.body.object,
         };
-        let springs = contacts.self_springs(&self.params.contact, &view);
+        let contact_springs = contacts.self_springs(&self.params.contact, &view);
+        let joined: Vec<VertexSpring>;
+        let springs = if input.springs.is_empty() {
+            contact_springs
+        } else {
+            joined = contact_springs.iter().chain(input.springs).copied().collect();
+            &joined
+        };
         let integrated = self.check_springs(springs).and_then(|()| {
             notify(observe, Stage::Contact);
             self.integrate(input.forces, springs, observe)

@@ -1,0 +1,153 @@
+//! Attachments, without DDS: vertices held by a moving frame follow it, the frame carries
+//! what they weigh, and once freed they fall as anything does.
+
+mod common;
+
+use ductile::config::{Params, Scene};
+use ductile::input::Input;
+use ductile::msgs::{Attachment, Pose, Quaternion, StringMsg, TFMessage};
+use ductile::session::{Applied, Session};
+use ductile::tf::stamped;
+use nalgebra::{Isometry3, Vector3};
+
+/// A soft bar 0.3 × 0.02 × 0.02 m (rubber, 1 MPa; 15 × 2 × 2 cells), nothing fixed, damped
+/// by `damping` [1/s].
+fn bar(damping: f64) -> Session {
+    let mut p = Params::defaults();
+    for o in [
+        "mesh.box_size:=[0.3, 0.02, 0.02]",
+        "mesh.box_cells:=[15, 2, 2]",
+        "mesh.box_origin:=[0.0, -0.01, 0.5]",
+        "mesh.fixed_box_min:=[]",
+        "mesh.fixed_box_max:=[]",
+        &format!("damping.mass:={damping}"),
+    ] {
+        p.apply_override(o).unwrap();
+    }
+    Session::from_scene(&Scene::from_params(&p).unwrap(), None, 1000.0).unwrap()
+}
+
+/// The hand at `y`, at the bar's left end.
+fn hand_at(s: &mut Session, stamp: i64, y: f64) {
+    let tf = TFMessage {
+        transforms: vec![stamped("world", "hand", stamp, &Isometry3::translation(0.0, y, 0.51))],
+    };
+    assert_eq!(s.apply(&Input::Tf(tf)), Ok(Applied::Frames));
+}
+
+/// The bar's left end face (x ≤ 1 cm: its 9 vertices), held by the hand.
+fn hold_end(stiffness: f64) -> Attachment {
+    Attachment {
+        name: "end".into(),
+        frame: "hand".into(),
+        region: Attachment::BOX,
+        pose: Pose {
+            orientation: Quaternion { w: 1.0, ..Default::default() },
+            ..Default::default()
+        },
+        dimensions: vec![0.021, 0.1, 0.1],
+        stiffness,
+        damping: -1.0,
+        ..Default::default()
+    }
+}
+
+fn centroid(s: &Session) -> Vector3<f64> {
+    common::centroid(s)
+}
+
+/// Hung by one end from a still hand, the bar settles; then the hand carries what it weighs
+/// (the reaction of the attachment balances gravity on the whole bar: the only other force),
+/// and the held vertices are where the hand holds them.
+#[test]
+fn a_bar_hung_by_one_end_weighs_on_the_hand() {
+    let mut s = bar(5.0);
+    hand_at(&mut s, 1, 0.0);
+    let r = s.apply(&Input::Attach(hold_end(0.0)));
+    assert_eq!(r, Ok(Applied::Attached { vertices: 9 }));
+    let rest: Vec<Vector3<f64>> = s.attachments()[0].vertices.iter().map(|&v| s.sim().positions()[v]).collect();
+    for _ in 0..4000 {
+        s.step().unwrap();
+    }
+    let a = &s.attachments()[0];
+    let w = common::weight(&s);
+    // Settled (damped 5 /s for 4 s: the swing is down by e^-10): the hand carries the weight
+    // to 0.5 %, downward.
+    assert!((a.load.force.z + w).abs() < 5e-3 * w, "{:?} vs weight {w}", a.load.force);
+    assert!(a.load.force.x.abs() < 5e-3 * w && a.load.force.y.abs() < 5e-3 * w);
+    // Stiff (k = 100·m/h², about 1e5 N/m here): the held face carries the bar's weight and
+    // the bending moment at its root, a couple of a few newtons per vertex, and each vertex
+    // sits f/k from its place: held to 0.5 % of the 2 cm face, 0.1 mm.
+    assert!(a.load.max_penetration < 1e-4, "{}", a.load.max_penetration);
+    for (k, &v) in a.vertices.iter().enumerate() {
+        assert!((s.sim().positions()[v] - rest[k]).norm() < 1e-4);
+    }
+}
+
+/// The hand moves 5 cm sideways in 0.5 s (TF at 100 Hz): the held vertices keep to their
+/// places within a millimetre all the way; detached, the bar falls freely: its centroid drops
+/// ½·g·t² in the next 0.1 s (undamped: within 1 %, the implicit step's damping of the
+/// swing's motion and the 1 ms time step).
+#[test]
+fn held_vertices_follow_the_hand_and_fall_when_freed() {
+    let mut s = bar(0.0);
+    hand_at(&mut s, 1, 0.0);
+    s.apply(&Input::Attach(hold_end(0.0))).unwrap();
+    let mut worst: f64 = 0.0;
+    for k in 0..500 {
+        if k % 10 == 0 {
+            let y = 0.05 * (k as f64 / 500.0);
+            hand_at(&mut s, 1 + k as i64 * 1_000_000, y);
+        }
+        s.step().unwrap();
+        worst = worst.max(s.attachments()[0].load.max_penetration);
+    }
+    assert!(worst < 1e-3, "a held vertex strayed {worst} m from its place");
+    let held = s.attachments()[0].vertices.clone();
+    let mean_y = held.iter().map(|&v| s.sim().positions()[v].y).sum::<f64>() / held.len() as f64;
+    assert!((mean_y - 0.049).abs() < 2e-3, "the held end went to y = {mean_y}");
+    assert_eq!(s.apply(&Input::Detach(StringMsg { data: "end".into() })), Ok(Applied::Detached { count: 1 }));
+    let (c0, v0) = (centroid(&s), {
+        let m = s.sim().masses();
+        let total: f64 = m.iter().sum();
+        s.sim().velocities().iter().zip(m).map(|(v, m)| v * *m).sum::<Vector3<f64>>() / total
+    });
+    for _ in 0..100 {
+        s.step().unwrap();
+    }
+    let drop = c0.z + v0.z * 0.1 - centroid(&s).z;
+    let expected = 0.5 * 9.81 * 0.1 * 0.1;
+    assert!((drop - expected).abs() < 0.01 * expected, "fell {drop} m, free fall {expected} m");
+    assert!(s.contact_message().is_none_or(|c| c.colliders.is_empty()));
+}
+
+/// Bad attachments are refused with the reason and change nothing.
+#[test]
+fn bad_attachments_are_refused() {
+    let mut s = bar(5.0);
+    hand_at(&mut s, 1, 0.0);
+    let refused = |s: &mut Session, a: Attachment, expected: &str| {
+        let e = s.apply(&Input::Attach(a.clone())).unwrap_err().to_string();
+        assert!(e.contains(expected), "{:?}: {e}", a.name);
+        assert!(s.attachments().iter().all(|h| h.name != "x"));
+    };
+    let mut a = hold_end(0.0);
+    a.name = "x".into();
+    refused(&mut s, Attachment { frame: "nowhere".into(), ..a.clone() }, "'nowhere' is neither a collider nor a frame");
+    refused(&mut s, Attachment { dimensions: vec![0.001, 0.001, 0.001], pose: Pose { position: ductile::msgs::Point { x: 5.0, ..Default::default() }, ..a.pose.clone() }, ..a.clone() }, "holds no vertex");
+    refused(&mut s, Attachment { dimensions: vec![1.0], ..a.clone() }, "BOX takes 3 sizes");
+    refused(&mut s, Attachment { stiffness: f64::NAN, ..a.clone() }, "stiffness");
+    refused(&mut s, Attachment { object: "other".into(), ..a.clone() }, "one object");
+    refused(&mut s, Attachment { region: Attachment::VERTICES, vertices: vec![0, 1000], ..a.clone() }, "1000 is out of range");
+    refused(&mut s, Attachment { region: 7, ..a.clone() }, "is not BOX");
+    s.apply(&Input::Attach(hold_end(0.0))).unwrap();
+    refused(&mut s, Attachment { ..a.clone() }, "held by attachment 'end' already");
+    refused(&mut s, Attachment { name: "end".into(), ..a.clone() }, "attached already");
+    let e = s.apply(&Input::Detach(StringMsg { data: "nope".into() })).unwrap_err();
+    assert!(e.to_string().contains("'nope' is not attached"), "{e}");
+    // A region that catches a fixed vertex: the built-in beam's clamped end.
+    let mut beam = common::scene_session("config/default.yaml");
+    hand_at(&mut beam, 1, 0.0);
+    let e = beam.apply(&Input::Attach(hold_end(0.0))).unwrap_err();
+    assert!(e.to_string().contains("fixed"), "{e}");
+}
