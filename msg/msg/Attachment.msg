@@ -10,19 +10,21 @@ string object
 # The TF frame (a URDF link is one) or the collider whose motion the vertices follow.
 string frame
 
-uint8 BOX = 0
-uint8 SPHERE = 1
-uint8 VERTICES = 2
+uint8 BOX = 0       # region: the free vertices inside a box
+uint8 SPHERE = 1    # region: the free vertices inside a sphere
+uint8 VERTICES = 2  # region: the vertices listed
 
-# Which vertices: the free ones inside a box (dimensions: full sizes x y z [m]) or a sphere
-# (dimensions: radius [m]) at `pose` in `frame`, or the object's vertex ids in `vertices`.
+# BOX, SPHERE or VERTICES.
 uint8 region
+# The box's centre and orientation, or the sphere's centre, in `frame` [m].
 geometry_msgs/Pose pose
+# BOX: full sizes x y z; SPHERE: radius [m].
 float64[] dimensions
+# VERTICES: the object's vertex ids (those of its ~/mesh).
 int32[] vertices
 
-# Per vertex: [N/m] the spring that holds it to its place on the frame, 0 = stiff (the
-# vertex's mass over the time step squared, times 100: held to within a micrometre or so);
-# [N s/m] its damping, negative = critical.
+# [N/m] per vertex: the spring that holds it to its place on the frame; 0 = stiff (the
+# vertex's mass over the time step squared, times 100).
 float64 stiffness
+# [N s/m] per vertex: the spring's damping; negative = critical.
 float64 damping

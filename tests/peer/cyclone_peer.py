@@ -124,10 +124,10 @@ class ListParametersResult(IdlStruct, typename="rcl_interfaces::msg::dds_::ListP
     prefixes: t.sequence[str]
 
 
-def service_type(name, **fields):
-    """An IDL class `name` with the rmw_cyclonedds header before `fields`."""
+def service_type(typename, /, **fields):
+    """An IDL class `typename` with the rmw_cyclonedds header before `fields`."""
     ann = {"header_guid": t.uint64, "header_seq": t.int64, **fields}
-    cls = types.new_class(name.rsplit("::", 1)[1], (IdlStruct,), {"typename": name},
+    cls = types.new_class(typename.rsplit("::", 1)[1], (IdlStruct,), {"typename": typename},
                           lambda ns: ns.update({"__annotations__": ann}))
     return dataclasses.dataclass(annotations.final(cls))
 

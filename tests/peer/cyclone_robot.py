@@ -14,7 +14,10 @@ running with `clock: wall`), on topics remapped into its own namespace (`-r /tf:
   4. sends a gripper pose in a frame nobody publishes: held for tf.wait, then refused and
      counted; and a force stamped 60 s in the past: refused at once as an extrapolation;
   5. publishes a URDF whose mesh does not exist: refused, and the three colliders stay;
-  6. stops the node, replays its recording with `ductile replay` and finds the last mesh the
+  6. calls ~/attach as rmw_cyclonedds frames it: the block's middle held by the hand frame,
+     which then moves back 2 cm: the held vertices keep within 1 mm of their places, and the
+     attachment's wrench is in ~/contacts; then ~/detach frees them;
+  7. stops the node, replays its recording with `ductile replay` and finds the last mesh the
      node published among the replayed ones, bit for bit.
 
 usage: cyclone_robot.py --node target/release/ductile [--domain N]
@@ -31,7 +34,8 @@ import tempfile
 import time
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from cyclone_peer import default, fail, idl_type  # noqa: E402
+from cyclone_peer import default, fail, idl_type, service_type  # noqa: E402
+import cyclonedds.idl.types as idl_t  # noqa: E402
 
 from cyclonedds.core import Policy, Qos  # noqa: E402
 from cyclonedds.domain import DomainParticipant  # noqa: E402
@@ -151,7 +155,7 @@ def main():
          "-p", f"robot.description_topic:=/{ns}/robot_description", "-p", "publish_rate:=100.0",
          "-p", f"record:={bag}"],
         env=env)
-    seen = None
+    seen = seen_after = None
     try:
         diag_when("the first URDF (one collider)", lambda d: d.get("robot_colliders") == "1")
         print("cyclone robot: the URDF published before the node started was taken (1 collider)")
@@ -230,6 +234,65 @@ def main():
         if d["robot_colliders"] != "3" or "no_such_package" not in d["last_rejection"]:
             fail(f"after the bad URDF: {d['robot_colliders']} colliders; {d['last_rejection']}")
         print("cyclone robot: a URDF with an unknown mesh was refused; the three colliders stayed")
+        # 6. An attachment over the services, as rmw_cyclonedds_cpp calls them.
+        Attachment = idl_type("ductile_msgs", "Attachment")
+        svc = {"attach": (service_type("ductile_msgs::srv::dds_::Attach_Request_", attachment=Attachment),
+                          service_type("ductile_msgs::srv::dds_::Attach_Response_", success=bool, message=str,
+                                       vertices=idl_t.uint32)),
+               "detach": (service_type("ductile_msgs::srv::dds_::Detach_Request_", **{"name": str}),
+                          service_type("ductile_msgs::srv::dds_::Detach_Response_", success=bool, message=str))}
+        svc_qos = Qos(reliable, Policy.History.KeepLast(10), xcdr1)
+        ends = {n: (DataWriter(dp, Topic(dp, f"rq{fqn}/{n}Request", Req), qos=svc_qos),
+                    DataReader(dp, Topic(dp, f"rr{fqn}/{n}Reply", Resp), qos=svc_qos))
+                for n, (Req, Resp) in svc.items()}
+        for n, (w, r) in ends.items():
+            wait(f"the node's {n} service", lambda: True if w.get_matched_subscriptions() and r.get_matched_publications() else None)
+        time.sleep(0.5)
+        guid, seqs = 0x0FEDCBA987654321, [0]
+
+        def call(service, /, **fields):
+            seqs[0] += 1
+            w, r = ends[service]
+            w.write(svc[service][0](header_guid=guid, header_seq=seqs[0], **fields))
+            got = wait(f"the reply to {service}", lambda: (r.take(N=1) or [None])[0], timeout=10.0)
+            if (got.header_guid, got.header_seq) != (guid, seqs[0]):
+                fail(f"{service}: reply header {got.header_guid:#x}/{got.header_seq}")
+            return got
+
+        a = default(Attachment)
+        a.name, a.frame, a.region, a.dimensions = "middle", "hand", 1, [0.012]
+        a.pose.orientation.w, a.damping = 1.0, -1.0
+        got = call("attach", attachment=a)
+        if not got.success or got.vertices == 0:
+            fail(f"attach: {got.message}")
+        held = got.vertices
+        start, tick, worst = time.time(), time.time(), None
+        while time.time() - start < 1.5:
+            back = 0.02 * min((time.time() - start) / 1.0, 1.0)
+            joints = joints_at(10.0)
+            joints[0] = ("world", "hand", (0.0, 0.05 - back, joints[0][2][2]))
+            tf.write(TFMessage(transforms=[transform(p, c, xyz, now_ns()) for p, c, xyz in joints]))
+            for c in contacts.take(N=10):
+                for e in c.colliders:
+                    if e.name == "attachment/middle":
+                        worst = max(worst or 0.0, e.max_penetration)
+                        last_att = e
+            tick += 0.01
+            time.sleep(max(0.0, tick - time.time()))
+        if worst is None or worst > 1e-3 or last_att.contact_count != held:
+            fail(f"the attachment: held {held}, reported {None if worst is None else last_att.contact_count}, "
+                 f"farthest from its place {worst}")
+        got = call("detach", name="middle")
+        if not got.success:
+            fail(f"detach: {got.message}")
+        end = time.time() + 0.3
+        while time.time() < end:
+            for m in meshes.take(N=10):
+                after = m
+            time.sleep(0.01)
+        seen_after = list(after.positions)
+        print(f"cyclone robot: ~/attach held {held} vertices to the hand as it moved 2 cm, all within "
+              f"{worst * 1e3:.3f} mm of their places (wrench {last_att.wrench.force.y:+.3f} N along y); ~/detach freed them")
     finally:
         if node.poll() is None:
             node.send_signal(signal.SIGINT)
@@ -251,7 +314,10 @@ def main():
     found = [m for _, m in messages[f"{fqn}/mesh"] if list(m.positions) == positions]
     if not found:
         fail("the mesh the node published after the carry is not among the replayed meshes")
-    print(f"cyclone robot: the recording replays to the mesh the node published (stamp {stamp_})")
+    if not any(list(m.positions) == seen_after for _, m in messages[f"{fqn}/mesh"]):
+        fail("the mesh the node published after the attachment is not among the replayed meshes")
+    print(f"cyclone robot: the recording replays to the meshes the node published after the carry "
+          f"(stamp {stamp_}) and after the attachment, bit for bit")
     print("cyclone robot: all checks passed")
 
 
