@@ -95,6 +95,15 @@
       dimensions: []                # [m] box: x y z; sphere: r; cylinder: height radius (along z)
       poses: []                     # 7 per collider: x y z [m], qx qy qz qw
       friction: []                  # per collider (negative = contact.friction); [] = all default
+      frames: []                    # per collider: its frame, placed once known ([] = world_frame)
+    attachments:                    # vertices held by moving frames from the start (as ~/attach)
+      names: []
+      frames: []                    # per attachment: the TF frame or collider it follows
+      shapes: []                    # box or sphere: the region whose free vertices it holds
+      dimensions: []                # [m] box x y z, sphere radius, in order
+      poses: []                     # per attachment: x y z qx qy qz qw of the region, in its frame
+      stiffness: []                 # [N/m] per vertex, 0 = stiff; [] = all stiff
+      objects: []                   # per attachment: the object ([] = the first)
 
     record: ""                      # rosbag2 directory to record to ("" = off); must not exist
     record_topics: []               # topics to record ([] = every input and output)

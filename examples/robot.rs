@@ -9,6 +9,8 @@
 //! ```text
 //! cargo run --release -- --ros-args --params-file config/robot_demo.yaml   # terminal 1
 //! cargo run --release --example robot                                      # terminal 2
+//! cargo run --release -- --ros-args --params-file config/cable_demo.yaml   # or: the cable
+//! cargo run --release --example robot -- --swing 6                         # swung by the hand
 //! ```
 
 use clap::Parser;
@@ -27,6 +29,10 @@ struct Args {
     /// How long to hold the block after the carry [s].
     #[arg(long, default_value_t = 1.5)]
     hold: f64,
+    /// The cable demo instead (`config/cable_demo.yaml`): only the hand frame, swinging the
+    /// cable it holds, for this long [s]; no URDF.
+    #[arg(long)]
+    swing: Option<f64>,
 }
 
 fn ros_now() -> i64 {
@@ -69,9 +75,11 @@ fn main() -> anyhow::Result<()> {
     let t = topic(&mut node, &format!("{base}/mesh"), "ductile_msgs", "DeformedMesh", &q)?;
     let mesh = node.create_subscription::<DeformedMesh>(&t, Some(q)).map_err(e)?;
 
-    description
-        .publish(StringMsg { data: demo::URDF.into() })
-        .map_err(|x| anyhow::anyhow!("{x:?}"))?;
+    if args.swing.is_none() {
+        description
+            .publish(StringMsg { data: demo::URDF.into() })
+            .map_err(|x| anyhow::anyhow!("{x:?}"))?;
+    }
     tf_static
         .publish(TFMessage {
             transforms: vec![stamped("hand", "palm", ros_now(), &demo::palm())],
@@ -86,7 +94,7 @@ fn main() -> anyhow::Result<()> {
     // Past the first samples after matching, which a new reader may miss.
     std::thread::sleep(Duration::from_millis(300));
     let start = Instant::now();
-    let end = 3.5 + args.hold;
+    let end = args.swing.unwrap_or(3.5 + args.hold);
     let (mut bottom0, mut next_print) = (None, 0.0);
     let mut next = start;
     loop {
@@ -95,7 +103,10 @@ fn main() -> anyhow::Result<()> {
             break;
         }
         let now = ros_now();
-        let transforms = demo::joints_at(t).iter().map(|(a, b, p)| stamped(a, b, now, p)).collect();
+        let transforms = match args.swing {
+            Some(_) => vec![stamped("world", "hand", now, &demo::swing_at(t))],
+            None => demo::joints_at(t).iter().map(|(a, b, p)| stamped(a, b, now, p)).collect(),
+        };
         tf.publish(TFMessage { transforms }).map_err(|x| anyhow::anyhow!("{x:?}"))?;
         let mut last_mesh = None;
         while let Ok(Some((m, _))) = mesh.take() {
@@ -105,7 +116,27 @@ fn main() -> anyhow::Result<()> {
         while let Ok(Some((c, _))) = contacts.take() {
             last_contacts = Some(c);
         }
+        if let (Some(m), Some(c)) = (&last_mesh, &last_contacts)
+            && args.swing.is_some()
+            && t >= next_print
+        {
+            next_print = t + 0.25;
+            let n = m.positions.len() / 3;
+            let far = (0..n).max_by(|&a, &b| m.positions[3 * a].total_cmp(&m.positions[3 * b])).unwrap_or(0);
+            let held = c.colliders.iter().find(|c| c.name.starts_with("attachment/"));
+            println!(
+                "t={t:5.2} s  hand y {:+.4} m | far end y {:+.4} z {:+.4} m | {}",
+                demo::swing_at(t).translation.vector.y,
+                m.positions[3 * far + 1],
+                m.positions[3 * far + 2],
+                held.map_or("not attached yet".into(), |h| format!(
+                    "{} F=({:+.2}, {:+.2}, {:+.2}) N, {} vertices, farthest {:.3} mm from its place",
+                    h.name, h.wrench.force.x, h.wrench.force.y, h.wrench.force.z, h.contact_count, h.max_penetration * 1e3
+                ))
+            );
+        }
         if let (Some(m), Some(c)) = (last_mesh, last_contacts)
+            && args.swing.is_none()
             && t >= next_print
         {
             next_print = t + 0.25;

@@ -785,6 +785,10 @@ pub fn replay(
             summary.rejected += 1;
             summary.first_rejection.get_or_insert_with(|| e.to_string());
         }
+        for (what, e) in tick.placed.iter().filter_map(|(w, r)| r.as_ref().err().map(|e| (w, e))) {
+            summary.rejected += 1;
+            summary.first_rejection.get_or_insert_with(|| format!("{what}: {e}"));
+        }
         let stepped = tick.stepped.map_err(|e| ReplayError::Step {
             step: summary.steps + 1,
             time: session.time(),

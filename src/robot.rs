@@ -362,6 +362,15 @@ pub mod demo {
         (Isometry3::translation(0.0, y, z), gap)
     }
 
+    /// The cable demo's hand (`config/cable_demo.yaml`) at `t`: at the cable's end (centre of
+    /// its cross-section, x = 0), still for 0.5 s, then swinging 10 cm to each side along y at
+    /// 0.5 Hz, ramped up over the first second of the swing.
+    pub fn swing_at(t: f64) -> Isometry3<f64> {
+        let s = (t - 0.5).max(0.0);
+        let y = 0.1 * ramp(s, 0.0, 1.0) * (std::f64::consts::PI * s).sin();
+        Isometry3::translation(0.0, y, 0.5075)
+    }
+
     /// `(parent, child, pose)` of the moving joints at `t`: the hand in the world, and each
     /// finger in the hand.
     pub fn joints_at(t: f64) -> [(&'static str, &'static str, Isometry3<f64>); 3] {

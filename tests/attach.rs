@@ -86,8 +86,7 @@ fn a_bar_hung_by_one_end_weighs_on_the_hand() {
 
 /// The hand moves 5 cm sideways in 0.5 s (TF at 100 Hz): the held vertices keep to their
 /// places within a millimetre all the way; detached, the bar falls freely: its centroid drops
-/// ½·g·t² in the next 0.1 s (undamped: within 1 %, the implicit step's damping of the
-/// swing's motion and the 1 ms time step).
+/// as backward Euler's free fall in the next 0.1 s (undamped).
 #[test]
 fn held_vertices_follow_the_hand_and_fall_when_freed() {
     let mut s = bar(0.0);
@@ -116,8 +115,12 @@ fn held_vertices_follow_the_hand_and_fall_when_freed() {
         s.step().unwrap();
     }
     let drop = c0.z + v0.z * 0.1 - centroid(&s).z;
-    let expected = 0.5 * 9.81 * 0.1 * 0.1;
-    assert!((drop - expected).abs() < 0.01 * expected, "fell {drop} m, free fall {expected} m");
+    // Backward Euler's free fall: v_{k+1} = v_k + h·g, x_{k+1} = x_k + h·v_{k+1}, so after N
+    // steps the drop beyond v0·t is g·h²·N(N+1)/2 (½·g·t² times 1 + 1/N); the elastic forces
+    // sum to zero. 1e-4: the CG tolerance (1e-6 of a residual that gravity dominates).
+    let (h, n) = (1e-3, 100.0);
+    let expected = 0.5 * 9.81 * h * h * n * (n + 1.0);
+    assert!((drop - expected).abs() < 1e-4 * expected, "fell {drop} m, free fall {expected} m");
     assert!(s.contact_message().is_none_or(|c| c.colliders.is_empty()));
 }
 
@@ -150,4 +153,51 @@ fn bad_attachments_are_refused() {
     hand_at(&mut beam, 1, 0.0);
     let e = beam.apply(&Input::Attach(hold_end(0.0))).unwrap_err();
     assert!(e.to_string().contains("fixed"), "{e}");
+}
+
+/// The cable demo, headless: `config/cable_demo.yaml` attaches the cable's end to the frame
+/// `hand` from its parameters once the frame has a transform, and the hand swings it (TF at
+/// 100 Hz, as `cargo run --example robot -- --swing` sends). The held end keeps within 1 mm
+/// of the hand all the way; the free end swings behind it.
+#[test]
+fn the_cable_demo_swings_the_cable_by_its_end() {
+    use ductile::robot::demo;
+    use ductile::session::ClockMode;
+    let p = Params::defaults()
+        .with_file(std::path::Path::new("config/cable_demo.yaml"), "/ductile")
+        .unwrap();
+    let mut s = Session::from_scene(&Scene::from_params(&p).unwrap(), None, 1000.0).unwrap();
+    s.configure_frames(&p, Some(std::path::Path::new("config"))).unwrap();
+    s.set_clock_mode(ClockMode::Sim);
+    // Before the frame comes, the attachment waits.
+    let tick = s.tick([], (0.0, 0.0));
+    assert!(tick.placed.is_empty() && s.attachments().is_empty());
+    let (mut worst, mut far_y, mut made): (f64, Vec<f64>, Option<usize>) = (0.0, Vec::new(), None);
+    let far = (0..s.sim().positions().len())
+        .max_by(|&a, &b| s.sim().positions()[a].x.total_cmp(&s.sim().positions()[b].x))
+        .unwrap();
+    for k in 0..3500 {
+        let mut inputs = Vec::new();
+        if k % 10 == 0 {
+            let t = k as f64 * 1e-3;
+            let tf = TFMessage { transforms: vec![stamped("world", "hand", 2_000_000_000 + k * 1_000_000, &demo::swing_at(t))] };
+            inputs.push(Input::Tf(tf));
+        }
+        let tick = s.tick(&inputs, (0.0, 0.0));
+        for (what, r) in tick.placed {
+            assert_eq!(what, "attachment 'end'");
+            made = Some(r.unwrap());
+        }
+        tick.stepped.unwrap();
+        if let Some(a) = s.attachments().first() {
+            worst = worst.max(a.load.max_penetration);
+        }
+        far_y.push(s.sim().positions()[far].y);
+    }
+    // The end's two cross-sections: 2 × 9 vertices.
+    assert_eq!(made, Some(18));
+    assert!(worst < 1e-3, "a held vertex strayed {worst} m");
+    // The free end swings: 40 cm of soft rubber behind a hand going ±10 cm at 0.5 Hz.
+    let (lo, hi) = far_y.iter().fold((f64::MAX, f64::MIN), |(l, h), &y| (l.min(y), h.max(y)));
+    assert!(hi - lo > 0.05, "the far end moved {:.3} m across", hi - lo);
 }

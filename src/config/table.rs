@@ -688,6 +688,66 @@ pub static PARAMS: &[ParamSpec] = &[
     )
     .range(-1.0, 100.0),
     p(
+        "static_colliders.frames",
+        Strs(&[]),
+        Colliders,
+        "per static collider: the frame its pose is in, placed once its transform is known ([] = all in world_frame)",
+    ),
+    p(
+        "attachments.names",
+        Strs(&[]),
+        Colliders,
+        "names of attachments made at start: vertices held by a moving frame, as ~/attach makes them; one entry per attachment",
+    )
+    .len_at_most(64),
+    p(
+        "attachments.frames",
+        Strs(&[]),
+        Colliders,
+        "per attachment: the TF frame (a URDF link) or collider it follows; made once the frame has a transform",
+    )
+    .len_at_most(64),
+    p(
+        "attachments.shapes",
+        Strs(&[]),
+        Colliders,
+        "per attachment: box or sphere, the region whose free vertices it holds",
+    )
+    .len_at_most(64),
+    p(
+        "attachments.dimensions",
+        Doubles(&[]),
+        Colliders,
+        "per attachment, in order: box x y z (full sizes), sphere radius",
+    )
+    .unit("m")
+    .range(1e-9, 100.0)
+    .len_at_most(192),
+    p(
+        "attachments.poses",
+        Doubles(&[]),
+        Colliders,
+        "per attachment, 7 values: the region's centre x y z [m] and orientation qx qy qz qw, in its frame",
+    )
+    .range(-1e4, 1e4)
+    .len_at_most(448),
+    p(
+        "attachments.stiffness",
+        Doubles(&[]),
+        Colliders,
+        "per attachment: spring stiffness per vertex (0 = stiff); [] = all stiff",
+    )
+    .unit("N/m")
+    .range(0.0, 1e9)
+    .len_at_most(64),
+    p(
+        "attachments.objects",
+        Strs(&[]),
+        Colliders,
+        "per attachment: the object it holds; [] = all the first",
+    )
+    .len_at_most(64),
+    p(
         "record",
         Str(""),
         Recording,

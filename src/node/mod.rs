@@ -629,6 +629,12 @@ impl Runner {
                 self.reject(input.source(), e.to_string());
             }
         }
+        for (what, r) in tick.placed {
+            match r {
+                Ok(n) => self.info(&format!("{what}: made now that its frame has a transform ({n})")),
+                Err(e) => self.reject("attach", format!("{what}: {e}")),
+            }
+        }
         let stepped = match tick.stepped {
             Ok(s) => s,
             Err(e) => {

@@ -7,6 +7,7 @@
 //! exerts is reported in `~/contacts` as `attachment/NAME`.
 
 use super::Session;
+use crate::config::{ConfigError, Params};
 use crate::input::{InputError, reject};
 use crate::msgs::Attachment as AttachMsg;
 use crate::tf::TfError;
@@ -263,4 +264,110 @@ fn pose_of(p: &crate::msgs::Pose) -> Result<Isometry3<f64>, String> {
         Translation3::new(t[0], t[1], t[2]),
         UnitQuaternion::from_quaternion(Quaternion::new(o.w, o.x, o.y, o.z)),
     ))
+}
+
+/// The attachments of the parameters `attachments.*`, checked for their counts and shapes
+/// (the rest is checked when each is made, once its frame has a transform).
+pub fn attachments_from_params(p: &Params) -> Result<Vec<AttachMsg>, ConfigError> {
+    let names = p.string_array("attachments.names")?;
+    let frames = p.string_array("attachments.frames")?;
+    let shapes = p.string_array("attachments.shapes")?;
+    let dims = p.f64s("attachments.dimensions")?;
+    let poses = p.f64s("attachments.poses")?;
+    let stiffness = p.f64s("attachments.stiffness")?;
+    let objects = p.string_array("attachments.objects")?;
+    let invalid = |key: &str, message: String| ConfigError::Invalid {
+        key: key.into(),
+        message,
+    };
+    let n = names.len();
+    for (key, len, optional) in [
+        ("attachments.frames", frames.len(), false),
+        ("attachments.shapes", shapes.len(), false),
+        ("attachments.stiffness", stiffness.len(), true),
+        ("attachments.objects", objects.len(), true),
+    ] {
+        if len != n && !(optional && len == 0) {
+            return Err(invalid(key, format!("{len} values for {n} attachments; one each{}", if optional { ", or none" } else { "" })));
+        }
+    }
+    if poses.len() != 7 * n {
+        return Err(invalid(
+            "attachments.poses",
+            format!("{} values for {n} attachments; 7 each (x y z qx qy qz qw)", poses.len()),
+        ));
+    }
+    let mut out = Vec::with_capacity(n);
+    let mut at = 0;
+    for i in 0..n {
+        let (region, count) = match shapes[i].as_str() {
+            "box" => (AttachMsg::BOX, 3),
+            "sphere" => (AttachMsg::SPHERE, 1),
+            other => return Err(invalid("attachments.shapes", format!("[{i}] '{other}' is not box or sphere"))),
+        };
+        let Some(d) = dims.get(at..at + count) else {
+            return Err(invalid(
+                "attachments.dimensions",
+                format!("{} values are too few: attachment {i} ('{}') needs {count} from index {at}", dims.len(), names[i]),
+            ));
+        };
+        at += count;
+        let q = &poses[7 * i..7 * i + 7];
+        out.push(AttachMsg {
+            name: names[i].clone(),
+            object: objects.get(i).cloned().unwrap_or_default(),
+            frame: frames[i].clone(),
+            region,
+            pose: crate::msgs::Pose {
+                position: crate::msgs::Point { x: q[0], y: q[1], z: q[2] },
+                orientation: crate::msgs::Quaternion { x: q[3], y: q[4], z: q[5], w: q[6] },
+            },
+            dimensions: d.to_vec(),
+            vertices: vec![],
+            stiffness: stiffness.get(i).copied().unwrap_or(0.0),
+            damping: -1.0,
+        });
+    }
+    if at != dims.len() {
+        return Err(invalid(
+            "attachments.dimensions",
+            format!("{} values; the shapes take {at}", dims.len()),
+        ));
+    }
+    Ok(out)
+}
+
+impl Session {
+    /// Makes the attachments of the parameters whose frames have come, and places the static
+    /// colliders given in frames that have; each outcome with the attachment's or collider's
+    /// name. One whose frame has not come waits.
+    pub(super) fn place_pending(&mut self) -> Vec<(String, Result<usize, InputError>)> {
+        let mut out = Vec::new();
+        for m in std::mem::take(&mut self.pending_attachments) {
+            match self.attach(&m) {
+                Err(e) if e.field == "frame" => self.pending_attachments.push(m),
+                r => out.push((format!("attachment '{}'", m.name), r)),
+            }
+        }
+        if !self.pending_statics.is_empty() {
+            let mut placed = false;
+            for (frame, c) in std::mem::take(&mut self.pending_statics) {
+                match self.frames.tf.lookup(&self.world_frame, &frame, None) {
+                    Ok((pose, _)) => {
+                        let mut c = c;
+                        c.pose = pose * c.pose;
+                        self.placed_statics.push(c);
+                        placed = true;
+                    }
+                    Err(_) => self.pending_statics.push((frame, c)),
+                }
+            }
+            if placed {
+                let all = self.placed_statics.clone();
+                let r = self.sim.set_static_colliders(&all).map(|()| all.len()).map_err(InputError::from);
+                out.push(("static colliders".into(), r));
+            }
+        }
+        out
+    }
 }

@@ -157,6 +157,29 @@ impl Session {
                 .and_then(|u| u.parent().map(Path::to_path_buf))
                 .or_else(|| params_dir.map(Path::to_path_buf)),
         );
+        self.pending_attachments = super::attachments_from_params(p)?;
+        let frames = p.string_array("static_colliders.frames")?;
+        if !frames.is_empty() {
+            let colliders = crate::config::static_colliders(p)?;
+            if frames.len() != colliders.len() {
+                return Err(ConfigError::Invalid {
+                    key: "static_colliders.frames".into(),
+                    message: format!("{} frames for {} colliders; one each, or none", frames.len(), colliders.len()),
+                });
+            }
+            let world = frame_name(&self.world_frame).to_string();
+            let (here, later): (Vec<_>, Vec<_>) = frames
+                .iter()
+                .zip(colliders)
+                .partition(|(f, _)| f.is_empty() || frame_name(f) == world);
+            self.placed_statics = here.into_iter().map(|(_, c)| c).collect();
+            self.pending_statics = later.into_iter().map(|(f, c)| (frame_name(f).to_string(), c)).collect();
+            let placed = self.placed_statics.clone();
+            self.sim.set_static_colliders(&placed).map_err(|e| ConfigError::Invalid {
+                key: "static_colliders".into(),
+                message: e.to_string(),
+            })?;
+        }
         if let Some(path) = found {
             let invalid = |message: String| ConfigError::Invalid {
                 key: "robot.urdf_file".into(),
@@ -325,7 +348,15 @@ impl Session {
     /// taken from the first transform (and again after the robot's clock jumped). A collider
     /// whose link has no transform yet is left out of the scene until it has one.
     pub(super) fn follow_frames(&mut self) {
-        if self.frames.robot.colliders.is_empty() {
+        // The frames followed: the robot's links, and the TF frames attachments hold to.
+        let mut links: Vec<String> = self.frames.robot.colliders.iter().map(|c| c.link.clone()).collect();
+        links.extend(
+            self.attachments
+                .iter()
+                .filter(|a| self.sim.collider_pose(&a.frame, 0.0).is_none())
+                .map(|a| a.frame.clone()),
+        );
+        if links.is_empty() {
             return;
         }
         let now = self.time();
@@ -333,8 +364,8 @@ impl Session {
         let step_end = self.ros_time_ns(now + h);
         if self.frames.mode == ClockMode::Sim && self.frames.tf_offset.is_none() {
             // The robot's clock against ours: its newest transform is for now.
-            let newest = self.frames.robot.colliders.iter().find_map(|c| {
-                self.frames.tf.lookup(&self.world_frame, &c.link, None).ok().and_then(|(_, t)| t)
+            let newest = links.iter().find_map(|l| {
+                self.frames.tf.lookup(&self.world_frame, l, None).ok().and_then(|(_, t)| t)
             });
             self.frames.tf_offset = newest.map(|t| t - step_end);
         }
@@ -342,7 +373,6 @@ impl Session {
         // the colliders hold there rather than jump when the next one comes), up to
         // tf.max_lag, and shrinks back by 1% of a step per step while they come in time.
         let base = self.frames.lookup_time(step_end) + self.frames.delay;
-        let links: Vec<&str> = self.frames.robot.colliders.iter().map(|c| c.link.as_str()).collect();
         let late = links
             .iter()
             .filter_map(|l| match self.frames.tf.lookup(&self.world_frame, l, Some(base - self.frames.delay)) {

@@ -11,7 +11,7 @@ mod attach;
 mod frames;
 mod messages;
 
-pub use attach::{Held, MAX_ATTACHMENTS, STIFF};
+pub use attach::{Held, MAX_ATTACHMENTS, STIFF, attachments_from_params};
 pub use frames::{CLOCK_JUMP, ClockMode, FrameStats, Frames, HELD, MAX_HELD};
 pub use messages::{colormap, stress_range};
 
@@ -81,6 +81,9 @@ pub struct Tick {
     /// (after this tick's inputs, which may have brought their transforms; the node applies
     /// inputs as they arrive, then ticks, in the same order).
     pub held: Vec<(Input, Result<Applied, InputError>)>,
+    /// Attachments of the parameters made, and static colliders in frames placed, now
+    /// that their frames have transforms (or refused then), by name.
+    pub placed: Vec<(String, Result<usize, InputError>)>,
     /// Each input's outcome, in order.
     pub applied: Vec<Result<Applied, InputError>>,
     /// The step, or why it failed (see [`Simulation::step`]).
@@ -210,6 +213,11 @@ pub struct Session {
     frames: Frames,
     /// Vertices held by moving frames.
     attachments: Vec<attach::Held>,
+    /// Attachments of the parameters, and static colliders given in frames, waiting for
+    /// their frames' transforms; the static colliders placed.
+    pending_attachments: Vec<crate::msgs::Attachment>,
+    pending_statics: Vec<(String, ductile_core::Collider)>,
+    placed_statics: Vec<ductile_core::Collider>,
 }
 
 /// Whether `frame` is acceptable for an input in `world`.
@@ -309,6 +317,9 @@ impl Session {
             }],
             frames: Frames::default(),
             attachments: Vec::new(),
+            pending_attachments: Vec::new(),
+            pending_statics: Vec::new(),
+            placed_statics: Vec::new(),
         }
     }
 
@@ -567,8 +578,14 @@ impl Session {
     pub fn tick<'a>(&mut self, inputs: impl IntoIterator<Item = &'a Input>, markers: (f64, f64)) -> Tick {
         let applied = inputs.into_iter().map(|i| self.apply(i)).collect();
         let held = self.retry_held();
+        let placed = self.place_pending();
         let stepped = self.step_and_outputs(markers);
-        Tick { held, applied, stepped }
+        Tick {
+            held,
+            placed,
+            applied,
+            stepped,
+        }
     }
 
     fn step_and_outputs(&mut self, markers: (f64, f64)) -> Result<Stepped, SimError> {
