@@ -99,7 +99,7 @@ fn main() {
             tick.stepped.expect("a step");
             contacts = s.sim().collider_loads().iter().map(|l| l.count).sum();
         }
-        (spread(&times).0, contacts)
+        (spread(times).0, contacts)
     };
     let (mut a, mut b, mut f) = (Vec::new(), Vec::new(), Vec::new());
     let (mut ba, mut fb) = (Vec::new(), Vec::new());
@@ -116,7 +116,7 @@ fn main() {
         fb.push(tf / tb);
     }
     let show = |name: &str, v: &[f64], unit: &str| {
-        let (m, lo, hi) = spread(v);
+        let (m, lo, hi) = spread(v.to_vec());
         println!("{name:<44} {m:>8.4} {unit}  (p10–p90 {lo:.4}–{hi:.4})");
     };
     println!(
