@@ -10,6 +10,7 @@
 //!   `/**/soft`, `/lab/*`, the full name) read for node `/lab/soft`;
 //! - URDFs (`robot::parse`): the robot demo's gripper damaged (a tenth of the cases keep its
 //!   mesh finger: the hull is the costly part), and one of primitives only;
+//! - COLLADA (`collada::points`, then the hull): a cube in millimetres, Y_UP, moved by its node;
 //! - TF: CDR of `tf2_msgs/TFMessage` (random and damaged), each decoded one put into a
 //!   transform buffer and looked up;
 //! - `.vtu` files of `ductile render`: a damaged grid of a box, drawn when accepted;
@@ -330,6 +331,15 @@ fn main() {
         });
     }
     all.push(("URDF", t, start.elapsed().as_secs_f64()));
+
+    // COLLADA meshes (their points, for a hull).
+    let dae = ductile::collada::EXAMPLE_CUBE.as_bytes().to_vec();
+    let (mut t, start) = (Tally::default(), Instant::now());
+    for _ in 0..cases {
+        let text = String::from_utf8_lossy(&damage(&dae, &mut rng)).into_owned();
+        t.run(|| Ok(ductile::collada::points(&text).and_then(|p| ductile_core::ConvexHull::of(&p)).is_ok()));
+    }
+    all.push(("COLLADA .dae (hull)", t, start.elapsed().as_secs_f64()));
 
     // TF messages, decoded, buffered and looked up.
     let joints = ductile::robot::demo::joints_at(1.2);

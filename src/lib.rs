@@ -12,6 +12,7 @@
 // Index loops over small fixed ranges (vertices of a tet, components) read like the formulas.
 #![allow(clippy::needless_range_loop)]
 
+pub mod collada;
 pub mod colliders;
 pub mod config;
 pub mod input;

@@ -1,6 +1,7 @@
 //! The robot's colliders from its URDF: every `<collision>` element of the chosen links as a
-//! collider in its link's frame — box, cylinder, sphere and capsule as they are, a mesh (STL or
-//! OBJ, by `package://`, `file://` or a relative path, with its `scale`) as its convex hull.
+//! collider in its link's frame — box, cylinder, sphere and capsule as they are, a mesh (STL,
+//! OBJ or COLLADA, by `package://`, `file://` or a relative path, with its `scale`) as its
+//! convex hull.
 //!
 //! The URDF is parsed by `urdf-rs`; before that, the text's size and its elements are counted
 //! (by `roxmltree`, which bounds nesting) so that nothing is built from an input past the
@@ -306,9 +307,9 @@ pub fn mesh_hull(path: &Path, scale: [f64; 3]) -> Result<ConvexHull, String> {
         .extension()
         .and_then(|e| e.to_str())
         .map(|e| e.to_ascii_lowercase());
-    if !matches!(ext.as_deref(), Some("stl" | "obj")) {
+    if !matches!(ext.as_deref(), Some("stl" | "obj" | "dae")) {
         return Err(format!(
-            "{}: collision meshes are read from STL and OBJ files (COLLADA .dae is not read yet: export the collision mesh as STL)",
+            "{}: collision meshes are read from STL, OBJ and COLLADA (.dae) files",
             path.display()
         ));
     }
@@ -318,6 +319,13 @@ pub fn mesh_hull(path: &Path, scale: [f64; 3]) -> Result<ConvexHull, String> {
     if size > MAX_MESH_BYTES {
         return Err(format!("{}: {size} bytes; at most {MAX_MESH_BYTES}", path.display()));
     }
+    let s = Vector3::from(scale);
+    if ext.as_deref() == Some("dae") {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let points = crate::collada::points(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+        let points: Vec<Vector3<f64>> = points.iter().map(|p| p.component_mul(&s)).collect();
+        return ConvexHull::of(&points).map_err(|e| format!("{}: {e}", path.display()));
+    }
     let surface = ductile_core::load_surface(path).map_err(|e| e.to_string())?;
     if surface.triangles().len() > MAX_MESH_TRIANGLES {
         return Err(format!(
@@ -326,7 +334,6 @@ pub fn mesh_hull(path: &Path, scale: [f64; 3]) -> Result<ConvexHull, String> {
             surface.triangles().len()
         ));
     }
-    let s = Vector3::from(scale);
     let points: Vec<Vector3<f64>> = surface.vertices().iter().map(|v| v.component_mul(&s)).collect();
     ConvexHull::of(&points).map_err(|e| format!("{}: {e}", path.display()))
 }
@@ -412,6 +419,27 @@ mod tests {
         assert_eq!(m.colliders[1].shape, Shape::Capsule { length: 0.04, radius: 0.01 });
         let only = parse(&text, &["finger".into()], &MeshPaths::default()).unwrap();
         assert_eq!(only.colliders.len(), 2);
+    }
+
+    /// A COLLADA mesh (a 1 m cube in millimetres, Y_UP, moved 2 m by its node) scaled by 0.1:
+    /// its hull is the 0.1 m cube, turned z up.
+    #[test]
+    fn a_collada_mesh_becomes_its_hull() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("cube.dae"), crate::collada::EXAMPLE_CUBE).unwrap();
+        let text = urdf(
+            r#"<link name="a"><collision><geometry><mesh filename="cube.dae" scale="0.1 0.1 0.1"/></geometry></collision></link>"#,
+        );
+        let paths = MeshPaths {
+            base: Some(dir.path().to_path_buf()),
+            ..Default::default()
+        };
+        let m = parse(&text, &["*".into()], &paths).unwrap();
+        let Shape::Convex(h) = &m.colliders[0].shape else { panic!("{:?}", m.colliders[0].shape) };
+        assert_eq!(h.points.len(), 8);
+        let d = m.colliders[0].shape.dimensions();
+        assert!(d.iter().all(|x| (x - 0.1).abs() < 1e-12), "{d:?}");
+        assert!(h.points.iter().all(|p| p.x >= 0.2 - 1e-12 && p.z >= -1e-12), "{:?}", h.points);
     }
 
     #[test]

@@ -157,7 +157,8 @@ impl Session {
                 .and_then(|u| u.parent().map(Path::to_path_buf))
                 .or_else(|| params_dir.map(Path::to_path_buf)),
         );
-        self.pending_attachments = super::attachments_from_params(p)?;
+        self.param_attachments = super::attachments_from_params(p)?;
+        self.pending_attachments = self.param_attachments.clone();
         let frames = p.string_array("static_colliders.frames")?;
         if !frames.is_empty() {
             let colliders = crate::config::static_colliders(p)?;

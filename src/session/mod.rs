@@ -216,6 +216,8 @@ pub struct Session {
     /// Attachments of the parameters, and static colliders given in frames, waiting for
     /// their frames' transforms; the static colliders placed.
     pending_attachments: Vec<crate::msgs::Attachment>,
+    /// The attachments of the parameters, made again after a reset.
+    param_attachments: Vec<crate::msgs::Attachment>,
     pending_statics: Vec<(String, ductile_core::Collider)>,
     placed_statics: Vec<ductile_core::Collider>,
 }
@@ -318,6 +320,7 @@ impl Session {
             frames: Frames::default(),
             attachments: Vec::new(),
             pending_attachments: Vec::new(),
+            param_attachments: Vec::new(),
             pending_statics: Vec::new(),
             placed_statics: Vec::new(),
         }
@@ -745,5 +748,6 @@ impl Session {
         }
         self.slots.clear();
         self.attachments.clear();
+        self.pending_attachments = self.param_attachments.clone();
     }
 }

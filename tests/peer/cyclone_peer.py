@@ -31,20 +31,18 @@ import math
 import os
 import pathlib
 import re
-import signal
 import socket
 import subprocess
 import sys
 import time
 import types
 
-from cyclonedds.core import Policy, Qos
 from cyclonedds.domain import DomainParticipant
 from cyclonedds.idl import IdlStruct, annotations
 import cyclonedds.idl.types as t
-from cyclonedds.pub import DataWriter
-from cyclonedds.sub import DataReader
-from cyclonedds.topic import Topic
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from dds_peer import fail, reader as dds_reader, services, stop, wait, writer as dds_writer  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 SEARCH = [ROOT / "msg", ROOT / "interfaces"]
@@ -217,11 +215,6 @@ def default(cls):
     return cls(**vals)
 
 
-def fail(msg):
-    print(f"FAIL: {msg}", file=sys.stderr)
-    sys.exit(1)
-
-
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--node", required=True)
@@ -243,15 +236,7 @@ def main():
     try:
         seen = run(args.domain, fqn, live_port)
     finally:
-        if node.poll() is None:
-            node.send_signal(signal.SIGINT)
-        try:
-            code = node.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            node.kill()
-            fail("the node did not stop within 20 s of SIGINT")
-    if code != 0:
-        fail(f"the node exited with status {code} after SIGINT")
+        stop(node)
     check_recording(bag, fqn, seen)
     print("cyclone peer: all checks passed")
 
@@ -359,16 +344,12 @@ def run(domain, fqn, live_port):
     Vector3 = idl_type("geometry_msgs", "Vector3")
 
     dp = DomainParticipant(domain)
-    xcdr1 = Policy.DataRepresentation(use_cdrv0_representation=True)
-    reliable = Policy.Reliability.Reliable(max_blocking_time=1_000_000_000)
 
     def reader(name, ty, depth):
-        return DataReader(dp, Topic(dp, f"rt{name}", ty),
-                          qos=Qos(reliable, Policy.History.KeepLast(depth), xcdr1))
+        return dds_reader(dp, name, ty, depth)
 
     def writer(name, ty, depth):
-        return DataWriter(dp, Topic(dp, f"rt{name}", ty),
-                          qos=Qos(reliable, Policy.History.KeepLast(depth), xcdr1))
+        return dds_writer(dp, name, ty, depth)
 
     meshes = reader(f"{fqn}/mesh", Mesh, 1)
     markers = reader(f"{fqn}/stress_markers", MarkerArray, 1)
@@ -376,15 +357,6 @@ def run(domain, fqn, live_port):
     contacts = reader(f"{fqn}/contacts", ContactState, 10)
     forces = writer(f"{fqn}/applied_force", Force, 100)
     grippers = writer(f"{fqn}/gripper", Gripper, 10)
-
-    def wait(what, fn, timeout=30.0):
-        end = time.time() + timeout
-        while time.time() < end:
-            v = fn()
-            if v is not None:
-                return v
-            time.sleep(0.005)
-        fail(f"timed out waiting for {what}")
 
     def take_last(r):
         s = r.take(N=100)
@@ -488,28 +460,8 @@ def run(domain, fqn, live_port):
     # (~1,270 bytes on a 1,400-byte MTU) carries its related-sample identity as inline QoS in
     # every DATA_FRAG; it used to be written one byte off, so Cyclone dropped it ("parameter
     # length 6144 out of bounds") and later replies stalled.
-    svc_qos = Qos(reliable, Policy.History.KeepLast(10), xcdr1)
-    guid = 0x0123456789ABCDEF
-    endpoints = {}
-    for name, (ty, req_fields, resp_fields) in SERVICES.items():
-        Req = service_type(f"{ty}_Request_", **req_fields)
-        Resp = service_type(f"{ty}_Response_", **resp_fields)
-        endpoints[name] = (Req, DataWriter(dp, Topic(dp, f"rq{fqn}/{name}Request", Req), qos=svc_qos),
-                           DataReader(dp, Topic(dp, f"rr{fqn}/{name}Reply", Resp), qos=svc_qos))
-    for name, (_, w, r) in endpoints.items():
-        wait(f"the node's {name} request reader and reply writer",
-             lambda: True if w.get_matched_subscriptions() and r.get_matched_publications() else None)
-    time.sleep(0.5)  # the reply writers must also have matched our readers
-    seq = [0]
-
-    def call(name, **fields):
-        Req, w, r = endpoints[name]
-        seq[0] += 1
-        w.write(Req(header_guid=guid, header_seq=seq[0], **fields))
-        got = wait(f"the reply to {name}", lambda: (r.take(N=1) or [None])[0], timeout=10.0)
-        if (got.header_guid, got.header_seq) != (guid, seq[0]):
-            fail(f"{name}: reply header {got.header_guid:#x}/{got.header_seq}, sent {guid:#x}/{seq[0]}")
-        return got
+    call = services(dp, fqn, {name: (service_type(f"{ty}_Request_", **req), service_type(f"{ty}_Response_", **resp))
+                              for name, (ty, req, resp) in SERVICES.items()}, 0x0123456789ABCDEF)
 
     def set_parameters(names, value):
         got = call("set_parameters", parameters=[Parameter(nm, value) for nm in names])

@@ -24,24 +24,19 @@ usage: cyclone_robot.py --node target/release/ductile [--domain N]
 """
 
 import argparse
-import math
 import os
 import pathlib
-import signal
 import subprocess
 import sys
 import tempfile
 import time
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from cyclone_peer import default, fail, idl_type, service_type  # noqa: E402
+from cyclone_peer import default, idl_type, service_type  # noqa: E402
+from dds_peer import fail, reader as dds_reader, services, stop, wait, writer as dds_writer  # noqa: E402
 import cyclonedds.idl.types as idl_t  # noqa: E402
 
-from cyclonedds.core import Policy, Qos  # noqa: E402
 from cyclonedds.domain import DomainParticipant  # noqa: E402
-from cyclonedds.pub import DataWriter  # noqa: E402
-from cyclonedds.sub import DataReader  # noqa: E402
-from cyclonedds.topic import Topic  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 URDF = (ROOT / "data/robots/two_finger_gripper.urdf").read_text()
@@ -87,16 +82,12 @@ def main():
     Force = idl_type("ductile_msgs", "AppliedForce")
 
     dp = DomainParticipant(args.domain)
-    xcdr1 = Policy.DataRepresentation(use_cdrv0_representation=True)
-    reliable = Policy.Reliability.Reliable(max_blocking_time=1_000_000_000)
-    latched = Policy.Durability.TransientLocal
 
     def writer(name, ty, depth, durable=False):
-        q = [reliable, Policy.History.KeepLast(depth), xcdr1] + ([latched] if durable else [])
-        return DataWriter(dp, Topic(dp, f"rt{name}", ty), qos=Qos(*q))
+        return dds_writer(dp, name, ty, depth, durable)
 
     def reader(name, ty, depth):
-        return DataReader(dp, Topic(dp, f"rt{name}", ty), qos=Qos(reliable, Policy.History.KeepLast(depth), xcdr1))
+        return dds_reader(dp, name, ty, depth)
 
     description = writer(f"/{ns}/robot_description", String, 1, durable=True)
     tf_static = writer(f"/{ns}/tf_static", TFMessage, 1, durable=True)
@@ -120,15 +111,6 @@ def main():
         m.transform.translation.x, m.transform.translation.y, m.transform.translation.z = xyz
         m.transform.rotation.w = 1.0
         return m
-
-    def wait(what, fn, timeout=30.0):
-        end = time.time() + timeout
-        while time.time() < end:
-            v = fn()
-            if v is not None:
-                return v
-            time.sleep(0.005)
-        fail(f"timed out waiting for {what}")
 
     last_diag = {}
 
@@ -241,23 +223,7 @@ def main():
                                        vertices=idl_t.uint32)),
                "detach": (service_type("ductile_msgs::srv::dds_::Detach_Request_", **{"name": str}),
                           service_type("ductile_msgs::srv::dds_::Detach_Response_", success=bool, message=str))}
-        svc_qos = Qos(reliable, Policy.History.KeepLast(10), xcdr1)
-        ends = {n: (DataWriter(dp, Topic(dp, f"rq{fqn}/{n}Request", Req), qos=svc_qos),
-                    DataReader(dp, Topic(dp, f"rr{fqn}/{n}Reply", Resp), qos=svc_qos))
-                for n, (Req, Resp) in svc.items()}
-        for n, (w, r) in ends.items():
-            wait(f"the node's {n} service", lambda: True if w.get_matched_subscriptions() and r.get_matched_publications() else None)
-        time.sleep(0.5)
-        guid, seqs = 0x0FEDCBA987654321, [0]
-
-        def call(service, /, **fields):
-            seqs[0] += 1
-            w, r = ends[service]
-            w.write(svc[service][0](header_guid=guid, header_seq=seqs[0], **fields))
-            got = wait(f"the reply to {service}", lambda: (r.take(N=1) or [None])[0], timeout=10.0)
-            if (got.header_guid, got.header_seq) != (guid, seqs[0]):
-                fail(f"{service}: reply header {got.header_guid:#x}/{got.header_seq}")
-            return got
+        call = services(dp, fqn, svc, 0x0FEDCBA987654321)
 
         a = default(Attachment)
         a.name, a.frame, a.region, a.dimensions = "middle", "hand", 1, [0.012]
@@ -294,15 +260,7 @@ def main():
         print(f"cyclone robot: ~/attach held {held} vertices to the hand as it moved 2 cm, all within "
               f"{worst * 1e3:.3f} mm of their places (wrench {last_att.wrench.force.y:+.3f} N along y); ~/detach freed them")
     finally:
-        if node.poll() is None:
-            node.send_signal(signal.SIGINT)
-        try:
-            code = node.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            node.kill()
-            fail("the node did not stop within 20 s of SIGINT")
-    if code != 0:
-        fail(f"the node exited with status {code}")
+        stop(node)
     # 6. The recording replays to the same meshes.
     out = os.path.join(tmp, "replayed")
     subprocess.run([args.node, "replay", bag, "--params-file", str(ROOT / "config/robot_demo.yaml"),
