@@ -322,7 +322,11 @@ fn main() {
     );
     let (mut t, start) = (Tally::default(), Instant::now());
     for k in 0..cases {
-        let base = if k % 10 == 0 { ductile::robot::demo::URDF } else { primitives.as_str() };
+        let base = if k % 10 == 0 {
+            ductile::robot::demo::URDF
+        } else {
+            primitives.as_str()
+        };
         let text = String::from_utf8_lossy(&damage(base.as_bytes(), &mut rng)).into_owned();
         t.run(|| match ductile::robot::parse(&text, &links, &paths) {
             Ok(m) if m.colliders.len() > ductile_core::MAX_COLLIDERS => Err(format!("{} colliders", m.colliders.len())),
@@ -337,7 +341,11 @@ fn main() {
     let (mut t, start) = (Tally::default(), Instant::now());
     for _ in 0..cases {
         let text = String::from_utf8_lossy(&damage(&dae, &mut rng)).into_owned();
-        t.run(|| Ok(ductile::collada::points(&text).and_then(|p| ductile_core::ConvexHull::of(&p)).is_ok()));
+        t.run(|| {
+            Ok(ductile::collada::points(&text)
+                .and_then(|p| ductile_core::ConvexHull::of(&p))
+                .is_ok())
+        });
     }
     all.push(("COLLADA .dae (hull)", t, start.elapsed().as_secs_f64()));
 
@@ -362,14 +370,21 @@ fn main() {
             buffer.clear();
         }
         t.run(|| {
-            let Ok(m) = decode::<TFMessage>(&b) else { return Ok(false) };
+            let Ok(m) = decode::<TFMessage>(&b) else {
+                return Ok(false);
+            };
             let mut taken = false;
             for tr in &m.transforms {
                 taken |= buffer.insert(tr, k % 2 == 0).is_ok();
             }
             for tr in &m.transforms {
                 if let Ok((p, _)) = buffer.lookup("world", &tr.child_frame_id, None)
-                    && !p.translation.vector.iter().chain(p.rotation.coords.iter()).all(|x| x.is_finite())
+                    && !p
+                        .translation
+                        .vector
+                        .iter()
+                        .chain(p.rotation.coords.iter())
+                        .all(|x| x.is_finite())
                 {
                     return Err(format!("case {k}: a non-finite pose was looked up"));
                 }

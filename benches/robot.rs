@@ -53,7 +53,13 @@ fn tf_at(c: Vector3<f64>, k: usize) -> Input {
 }
 
 fn gripper_at(c: Vector3<f64>, k: usize) -> Input {
-    let size = |l: &str| if l == "palm" { [0.03, 0.09, 0.01] } else { [0.02, 0.02, 0.03] };
+    let size = |l: &str| {
+        if l == "palm" {
+            [0.03, 0.09, 0.01]
+        } else {
+            [0.02, 0.02, 0.03]
+        }
+    };
     Input::Gripper(gripper_state(
         0.0,
         links(c, k)
@@ -79,7 +85,8 @@ fn main() {
     let mut a0 = s.clone();
     a0.apply(&gripper_at(c, 0)).unwrap();
     let mut b0 = s.clone();
-    b0.apply(&Input::RobotDescription(StringMsg { data: URDF.into() })).unwrap();
+    b0.apply(&Input::RobotDescription(StringMsg { data: URDF.into() }))
+        .unwrap();
     b0.apply(&tf_at(c, 0)).unwrap();
     let run = |start: &Session, robot: bool, flood: usize| -> (f64, u32) {
         let mut s = start.clone();

@@ -56,20 +56,34 @@ fn main() -> anyhow::Result<()> {
     let spin = std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
     let e = |e| anyhow::anyhow!("{e:?}");
     let topic = |node: &mut ros2_client::Node, name: &str, pkg: &str, ty: &str, q: &ros2_client::QosProfile| {
-        node.create_topic(&Name::parse(name).map_err(|x| anyhow::anyhow!("{name}: {x:?}"))?, MessageTypeName::new(pkg, ty), q)
-            .map_err(|x| anyhow::anyhow!("{x:?}"))
+        node.create_topic(
+            &Name::parse(name).map_err(|x| anyhow::anyhow!("{name}: {x:?}"))?,
+            MessageTypeName::new(pkg, ty),
+            q,
+        )
+        .map_err(|x| anyhow::anyhow!("{x:?}"))
     };
     let latched = qos(true, true, 1);
     let t = topic(&mut node, "/robot_description", "std_msgs", "String", &latched)?;
-    let description = node.create_publisher::<StringMsg>(&t, Some(latched.clone())).map_err(e)?;
+    let description = node
+        .create_publisher::<StringMsg>(&t, Some(latched.clone()))
+        .map_err(e)?;
     let t = topic(&mut node, "/tf_static", "tf2_msgs", "TFMessage", &latched)?;
-    let tf_static = node.create_publisher::<TFMessage>(&t, Some(latched.clone())).map_err(e)?;
+    let tf_static = node
+        .create_publisher::<TFMessage>(&t, Some(latched.clone()))
+        .map_err(e)?;
     let dynamic = qos(true, false, 100);
     let t = topic(&mut node, "/tf", "tf2_msgs", "TFMessage", &dynamic)?;
     let tf = node.create_publisher::<TFMessage>(&t, Some(dynamic)).map_err(e)?;
     let base = args.node.trim_end_matches('/');
     let q = qos(true, false, 10);
-    let t = topic(&mut node, &format!("{base}/contacts"), "ductile_msgs", "ContactState", &q)?;
+    let t = topic(
+        &mut node,
+        &format!("{base}/contacts"),
+        "ductile_msgs",
+        "ContactState",
+        &q,
+    )?;
     let contacts = node.create_subscription::<ContactState>(&t, Some(q)).map_err(e)?;
     let q = qos(true, false, 1);
     let t = topic(&mut node, &format!("{base}/mesh"), "ductile_msgs", "DeformedMesh", &q)?;
@@ -77,7 +91,9 @@ fn main() -> anyhow::Result<()> {
 
     if args.swing.is_none() {
         description
-            .publish(StringMsg { data: demo::URDF.into() })
+            .publish(StringMsg {
+                data: demo::URDF.into(),
+            })
             .map_err(|x| anyhow::anyhow!("{x:?}"))?;
     }
     tf_static
@@ -105,9 +121,13 @@ fn main() -> anyhow::Result<()> {
         let now = ros_now();
         let transforms = match args.swing {
             Some(_) => vec![stamped("world", "hand", now, &demo::swing_at(t))],
-            None => demo::joints_at(t).iter().map(|(a, b, p)| stamped(a, b, now, p)).collect(),
+            None => demo::joints_at(t)
+                .iter()
+                .map(|(a, b, p)| stamped(a, b, now, p))
+                .collect(),
         };
-        tf.publish(TFMessage { transforms }).map_err(|x| anyhow::anyhow!("{x:?}"))?;
+        tf.publish(TFMessage { transforms })
+            .map_err(|x| anyhow::anyhow!("{x:?}"))?;
         let mut last_mesh = None;
         while let Ok(Some((m, _))) = mesh.take() {
             last_mesh = Some(m);
@@ -122,7 +142,9 @@ fn main() -> anyhow::Result<()> {
         {
             next_print = t + 0.25;
             let n = m.positions.len() / 3;
-            let far = (0..n).max_by(|&a, &b| m.positions[3 * a].total_cmp(&m.positions[3 * b])).unwrap_or(0);
+            let far = (0..n)
+                .max_by(|&a, &b| m.positions[3 * a].total_cmp(&m.positions[3 * b]))
+                .unwrap_or(0);
             let held = c.colliders.iter().find(|c| c.name.starts_with("attachment/"));
             println!(
                 "t={t:5.2} s  hand y {:+.4} m | far end y {:+.4} z {:+.4} m | {}",
@@ -131,7 +153,12 @@ fn main() -> anyhow::Result<()> {
                 m.positions[3 * far + 2],
                 held.map_or("not attached yet".into(), |h| format!(
                     "{} F=({:+.2}, {:+.2}, {:+.2}) N, {} vertices, farthest {:.3} mm from its place",
-                    h.name, h.wrench.force.x, h.wrench.force.y, h.wrench.force.z, h.contact_count, h.max_penetration * 1e3
+                    h.name,
+                    h.wrench.force.x,
+                    h.wrench.force.y,
+                    h.wrench.force.z,
+                    h.contact_count,
+                    h.max_penetration * 1e3
                 ))
             );
         }
@@ -151,10 +178,17 @@ fn main() -> anyhow::Result<()> {
                 .filter(|c| c.name.ends_with("finger"))
                 .map(|c| {
                     let f = &c.wrench.force;
-                    format!("{} F=({:+.2}, {:+.2}, {:+.2}) N n={}", c.name, f.x, f.y, f.z, c.contact_count)
+                    format!(
+                        "{} F=({:+.2}, {:+.2}, {:+.2}) N n={}",
+                        c.name, f.x, f.y, f.z, c.contact_count
+                    )
                 })
                 .collect();
-            println!("t={t:5.2} s  block rise {:+.4} m, y {y:+.4} m | {}", z - z0, fingers.join(" | "));
+            println!(
+                "t={t:5.2} s  block rise {:+.4} m, y {y:+.4} m | {}",
+                z - z0,
+                fingers.join(" | ")
+            );
         }
         next += Duration::from_millis(10);
         std::thread::sleep(next.saturating_duration_since(Instant::now()));

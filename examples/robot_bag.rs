@@ -27,7 +27,12 @@ fn main() {
         type_name: t.type_name().into(),
         qos: t.qos(),
     };
-    let kinds = [NodeTopic::Gripper, NodeTopic::RobotDescription, NodeTopic::TfStatic, NodeTopic::Tf];
+    let kinds = [
+        NodeTopic::Gripper,
+        NodeTopic::RobotDescription,
+        NodeTopic::TfStatic,
+        NodeTopic::Tf,
+    ];
     let rec = Recorder::start(
         std::path::Path::new(&out),
         kinds.iter().map(|&k| topic(k)).collect(),
@@ -36,7 +41,14 @@ fn main() {
     )
     .expect("a new bag directory")
     .blocking();
-    rec.record(1, 0, &StringMsg { data: demo::URDF.into() }).expect("recorded");
+    rec.record(
+        1,
+        0,
+        &StringMsg {
+            data: demo::URDF.into(),
+        },
+    )
+    .expect("recorded");
     let palm = TFMessage {
         transforms: vec![stamped("hand", "palm", 0, &demo::palm())],
     };
@@ -46,12 +58,16 @@ fn main() {
         let ns = k * 10_000_000;
         let t = ns as f64 * 1e-9;
         let m = TFMessage {
-            transforms: demo::joints_at(t).iter().map(|(a, b, p)| stamped(a, b, ns, p)).collect(),
+            transforms: demo::joints_at(t)
+                .iter()
+                .map(|(a, b, p)| stamped(a, b, ns, p))
+                .collect(),
         };
         rec.record(3, ns as u64, &m).expect("recorded");
     }
     // The bag's end (an empty gripper: no gripper colliders, as before).
-    rec.record(0, (steps * 10_000_000) as u64, &GripperState::default()).expect("recorded");
+    rec.record(0, (steps * 10_000_000) as u64, &GripperState::default())
+        .expect("recorded");
     let summary = rec.finish().expect("finished");
     println!("wrote {} messages to {out}", summary.messages);
 }

@@ -77,10 +77,14 @@ pub fn points(text: &str) -> Result<Vec<Vector3<f64>>, String> {
         nodes_limit: MAX_NODES,
         ..Default::default()
     };
-    let doc = roxmltree::Document::parse_with_options(text, options).map_err(|e| format!("not well-formed XML: {e}"))?;
+    let doc =
+        roxmltree::Document::parse_with_options(text, options).map_err(|e| format!("not well-formed XML: {e}"))?;
     let root = doc.root_element();
     if root.tag_name().name() != "COLLADA" {
-        return Err(format!("the root element is <{}>, not <COLLADA>", root.tag_name().name()));
+        return Err(format!(
+            "the root element is <{}>, not <COLLADA>",
+            root.tag_name().name()
+        ));
     }
     let asset = root.children().find(|n| n.has_tag_name("asset"));
     let unit = match asset.and_then(|a| a.children().find(|n| n.has_tag_name("unit"))) {
@@ -126,7 +130,9 @@ pub fn points(text: &str) -> Result<Vec<Vector3<f64>>, String> {
                 continue;
             };
             let source_id = input.attribute("source").unwrap_or("").trim_start_matches('#');
-            let source = by_id.get(source_id).ok_or_else(|| format!("geometry '{id}': no source '{source_id}'"))?;
+            let source = by_id
+                .get(source_id)
+                .ok_or_else(|| format!("geometry '{id}': no source '{source_id}'"))?;
             let array = source
                 .children()
                 .find(|n| n.has_tag_name("float_array"))
@@ -135,9 +141,15 @@ pub fn points(text: &str) -> Result<Vec<Vector3<f64>>, String> {
                 .descendants()
                 .find(|n| n.has_tag_name("accessor"))
                 .and_then(|a| a.attribute("stride"))
-                .map_or(Ok(3), |s| s.trim().parse::<usize>().map_err(|_| format!("geometry '{id}': stride '{s}'")))?;
+                .map_or(Ok(3), |s| {
+                    s.trim()
+                        .parse::<usize>()
+                        .map_err(|_| format!("geometry '{id}': stride '{s}'"))
+                })?;
             if !(3..=16).contains(&stride) {
-                return Err(format!("geometry '{id}': positions of stride {stride} (3 to 16 are read)"));
+                return Err(format!(
+                    "geometry '{id}': positions of stride {stride} (3 to 16 are read)"
+                ));
             }
             let room = 16 * MAX_POINTS.saturating_sub(total);
             let v = floats(array.text().unwrap_or(""), room, &format!("geometry '{id}'"))?;
@@ -160,8 +172,11 @@ pub fn points(text: &str) -> Result<Vec<Vector3<f64>>, String> {
     // Where each geometry is instanced in the visual scene: the node transforms down to it.
     let mut placed: HashMap<&str, Vec<Matrix4<f64>>> = HashMap::new();
     for scene in doc.descendants().filter(|n| n.has_tag_name("visual_scene")) {
-        let mut stack: Vec<(roxmltree::Node, Matrix4<f64>, usize)> =
-            scene.children().filter(|n| n.has_tag_name("node")).map(|n| (n, Matrix4::identity(), 1)).collect();
+        let mut stack: Vec<(roxmltree::Node, Matrix4<f64>, usize)> = scene
+            .children()
+            .filter(|n| n.has_tag_name("node"))
+            .map(|n| (n, Matrix4::identity(), 1))
+            .collect();
         while let Some((node, parent, depth)) = stack.pop() {
             if depth > MAX_DEPTH {
                 return Err(format!("nodes nested more than {MAX_DEPTH} deep"));
@@ -221,7 +236,6 @@ mod tests {
     use super::*;
     const CUBE: &str = EXAMPLE_CUBE;
 
-
     #[test]
     fn units_up_axis_and_node_transforms_are_applied() {
         let p = points(CUBE).unwrap();
@@ -243,8 +257,14 @@ mod tests {
             (&CUBE.replace("1000 1000 1000\n", "1000 nan 1000\n")[..], "not finite"),
             (&CUBE.replace("meter=\"0.001\"", "meter=\"-1\"")[..], "unit meter"),
             (&CUBE.replace("Y_UP", "X_UP")[..], "X_UP"),
-            (&CUBE.replace("#cube-pos\"/>", "#nothing\"/>")[..], "no source 'nothing'"),
-            (&CUBE.replace("<translate>2000 0 0</translate>", "<rotate>0 0 0 90</rotate>")[..], "zero axis"),
+            (
+                &CUBE.replace("#cube-pos\"/>", "#nothing\"/>")[..],
+                "no source 'nothing'",
+            ),
+            (
+                &CUBE.replace("<translate>2000 0 0</translate>", "<rotate>0 0 0 90</rotate>")[..],
+                "zero axis",
+            ),
         ] {
             let e = points(text).unwrap_err();
             assert!(e.contains(expected), "{expected}: {e}");

@@ -322,7 +322,11 @@ fn solid_of(m: &Marker) -> Option<Solid> {
         .map(|t| [v(&t[0]), v(&t[1]), v(&t[2])])
         .collect();
     if kind == SolidKind::Triangles
-        && (triangles.is_empty() || !triangles.iter().flatten().all(|p| p.iter().all(|x| x.is_finite() && x.abs() <= 1e4)))
+        && (triangles.is_empty()
+            || !triangles
+                .iter()
+                .flatten()
+                .all(|p| p.iter().all(|x| x.is_finite() && x.abs() <= 1e4)))
     {
         return None;
     }

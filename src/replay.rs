@@ -441,7 +441,9 @@ pub fn read_inputs(dir: &Path) -> Result<InputBag, ReplayError> {
         let ty = ty.as_str();
         let is_force = ty == FORCE_TYPE || ty == "ductile_msgs/AppliedForce";
         let is_gripper = ty == GRIPPER_TYPE || ty == "ductile_msgs/GripperState";
-        let frames = FRAMES_TYPES.iter().find(|(t, _)| *t == ty || t.replace("/msg/", "/") == ty);
+        let frames = FRAMES_TYPES
+            .iter()
+            .find(|(t, _)| *t == ty || t.replace("/msg/", "/") == ty);
         if !is_force && !is_gripper && frames.is_none() {
             others.insert(format!("{} ({ty})", m.channel.topic));
             return Ok(());
@@ -720,9 +722,7 @@ pub fn replay(
     };
     // The clock inputs at time 0 anchor the stamps before the first outputs, as in the node.
     let mut next = 0;
-    while !own_clock
-        && let Some((0, Input::Clock(c))) = bag.inputs.get(next)
-    {
+    while !own_clock && let Some((0, Input::Clock(c))) = bag.inputs.get(next) {
         session.apply(&Input::Clock(c.clone())).map_err(|e| ReplayError::Step {
             step: 0,
             time: 0.0,

@@ -148,14 +148,16 @@ fn check_bounds(text: &str) -> Result<(), UrdfError> {
         nodes_limit: MAX_URDF_ELEMENTS as u32 * 4,
         ..Default::default()
     };
-    let doc = roxmltree::Document::parse_with_options(text, options)
-        .map_err(|e| UrdfError {
-            at: String::new(),
-            reason: format!("not well-formed XML: {e}"),
-        })?;
+    let doc = roxmltree::Document::parse_with_options(text, options).map_err(|e| UrdfError {
+        at: String::new(),
+        reason: format!("not well-formed XML: {e}"),
+    })?;
     let root = doc.root_element();
     if root.tag_name().name() != "robot" {
-        return refuse("", format!("the root element is <{}>, not <robot>", root.tag_name().name()));
+        return refuse(
+            "",
+            format!("the root element is <{}>, not <robot>", root.tag_name().name()),
+        );
     }
     let elements = doc.descendants().filter(|n| n.is_element()).count();
     if elements > MAX_URDF_ELEMENTS {
@@ -166,14 +168,19 @@ fn check_bounds(text: &str) -> Result<(), UrdfError> {
     let nodes = doc.descendants().count();
     let mut depth = vec![0usize; nodes + 1];
     for n in doc.descendants() {
-        let d = n.parent().map_or(0, |p| depth.get(p.id().get_usize()).copied().unwrap_or(0) + 1);
+        let d = n
+            .parent()
+            .map_or(0, |p| depth.get(p.id().get_usize()).copied().unwrap_or(0) + 1);
         if let Some(slot) = depth.get_mut(n.id().get_usize()) {
             *slot = d;
         }
         if d > MAX_URDF_DEPTH {
             return refuse(
                 "",
-                format!("elements nested more than {MAX_URDF_DEPTH} deep (at <{}>)", n.tag_name().name()),
+                format!(
+                    "elements nested more than {MAX_URDF_DEPTH} deep (at <{}>)",
+                    n.tag_name().name()
+                ),
             );
         }
     }
@@ -189,7 +196,10 @@ fn check_bounds(text: &str) -> Result<(), UrdfError> {
     if collisions > 16 * MAX_COLLIDERS {
         return refuse(
             "",
-            format!("{collisions} collision elements; at most {} are read", 16 * MAX_COLLIDERS),
+            format!(
+                "{collisions} collision elements; at most {} are read",
+                16 * MAX_COLLIDERS
+            ),
         );
     }
     Ok(())
@@ -208,7 +218,10 @@ pub fn parse(text: &str, links: &[String], paths: &MeshPaths) -> Result<RobotMod
         if !robot.links.iter().any(|l| &l.name == wanted) {
             return refuse(
                 "",
-                format!("robot.links names '{wanted}', which is not a link of robot '{}'", robot.name),
+                format!(
+                    "robot.links names '{wanted}', which is not a link of robot '{}'",
+                    robot.name
+                ),
             );
         }
     }
@@ -223,7 +236,10 @@ pub fn parse(text: &str, links: &[String], paths: &MeshPaths) -> Result<RobotMod
                 link.name.clone()
             };
             if name.len() > MAX_COLLIDER_NAME {
-                return refuse(at, format!("the collider name '{name}' is longer than {MAX_COLLIDER_NAME} bytes"));
+                return refuse(
+                    at,
+                    format!("the collider name '{name}' is longer than {MAX_COLLIDER_NAME} bytes"),
+                );
             }
             let (xyz, rpy) = (c.origin.xyz.0, c.origin.rpy.0);
             if !finite3(&xyz, MAX_URDF_VALUE) || !finite3(&rpy, MAX_URDF_VALUE) {
@@ -412,11 +428,22 @@ mod tests {
         let names: Vec<&str> = m.colliders.iter().map(|c| c.name.as_str()).collect();
         assert_eq!(names, ["hand", "finger/0", "finger/1"]);
         let hand = &m.colliders[0];
-        assert_eq!(hand.shape, Shape::Box { size: Vector3::new(0.1, 0.2, 0.05) });
+        assert_eq!(
+            hand.shape,
+            Shape::Box {
+                size: Vector3::new(0.1, 0.2, 0.05)
+            }
+        );
         // The yaw of 90° turns the box's x axis onto y.
         let x = hand.origin * nalgebra::Point3::new(1.0, 0.0, 0.0);
         assert!((x.coords - Vector3::new(0.0, 1.0, 0.1)).norm() < 1e-12);
-        assert_eq!(m.colliders[1].shape, Shape::Capsule { length: 0.04, radius: 0.01 });
+        assert_eq!(
+            m.colliders[1].shape,
+            Shape::Capsule {
+                length: 0.04,
+                radius: 0.01
+            }
+        );
         let only = parse(&text, &["finger".into()], &MeshPaths::default()).unwrap();
         assert_eq!(only.colliders.len(), 2);
     }
@@ -435,11 +462,17 @@ mod tests {
             ..Default::default()
         };
         let m = parse(&text, &["*".into()], &paths).unwrap();
-        let Shape::Convex(h) = &m.colliders[0].shape else { panic!("{:?}", m.colliders[0].shape) };
+        let Shape::Convex(h) = &m.colliders[0].shape else {
+            panic!("{:?}", m.colliders[0].shape)
+        };
         assert_eq!(h.points.len(), 8);
         let d = m.colliders[0].shape.dimensions();
         assert!(d.iter().all(|x| (x - 0.1).abs() < 1e-12), "{d:?}");
-        assert!(h.points.iter().all(|p| p.x >= 0.2 - 1e-12 && p.z >= -1e-12), "{:?}", h.points);
+        assert!(
+            h.points.iter().all(|p| p.x >= 0.2 - 1e-12 && p.z >= -1e-12),
+            "{:?}",
+            h.points
+        );
     }
 
     #[test]
@@ -448,11 +481,32 @@ mod tests {
         let cases = [
             ("<robot", "not well-formed"),
             ("<urdf/>", "not <robot>"),
-            (&urdf(r#"<link name="a"><collision><geometry><box size="1 nan 1"/></geometry></collision></link>"#)[..], "link 'a' collision 0"),
-            (&urdf(r#"<link name="a"><collision><geometry><sphere radius="-1"/></geometry></collision></link>"#), "sphere radius -1"),
-            (&urdf(r#"<link name="a"><collision><origin xyz="0 0 1e9"/><geometry><sphere radius="1"/></geometry></collision></link>"#), "<origin"),
-            (&urdf(r#"<link name="a"><collision><geometry><mesh filename="package://nothing/here.stl"/></geometry></collision></link>"#), "package 'nothing'"),
-            (&urdf(r#"<link name="a"><collision><geometry><mesh filename="http://x/y.stl"/></geometry></collision></link>"#), "only package://"),
+            (
+                &urdf(r#"<link name="a"><collision><geometry><box size="1 nan 1"/></geometry></collision></link>"#)[..],
+                "link 'a' collision 0",
+            ),
+            (
+                &urdf(r#"<link name="a"><collision><geometry><sphere radius="-1"/></geometry></collision></link>"#),
+                "sphere radius -1",
+            ),
+            (
+                &urdf(
+                    r#"<link name="a"><collision><origin xyz="0 0 1e9"/><geometry><sphere radius="1"/></geometry></collision></link>"#,
+                ),
+                "<origin",
+            ),
+            (
+                &urdf(
+                    r#"<link name="a"><collision><geometry><mesh filename="package://nothing/here.stl"/></geometry></collision></link>"#,
+                ),
+                "package 'nothing'",
+            ),
+            (
+                &urdf(
+                    r#"<link name="a"><collision><geometry><mesh filename="http://x/y.stl"/></geometry></collision></link>"#,
+                ),
+                "only package://",
+            ),
         ];
         for (text, expected) in cases {
             let e = parse(text, &["*".into()], &paths).unwrap_err().to_string();
@@ -461,7 +515,9 @@ mod tests {
         let e = parse(&urdf(r#"<link name="a"/>"#), &["b".into()], &paths).unwrap_err();
         assert!(e.to_string().contains("'b'"), "{e}");
         let many: String = (0..=MAX_COLLIDERS)
-            .map(|k| format!(r#"<link name="l{k}"><collision><geometry><sphere radius="1"/></geometry></collision></link>"#))
+            .map(|k| {
+                format!(r#"<link name="l{k}"><collision><geometry><sphere radius="1"/></geometry></collision></link>"#)
+            })
             .collect();
         assert!(parse(&urdf(&many), &["*".into()], &paths).is_err());
         assert!(parse(&" ".repeat(MAX_URDF_BYTES + 1), &["*".into()], &paths).is_err());

@@ -198,7 +198,10 @@ impl TfBuffer {
             return Err(invalid("a frame cannot be its own parent".into()));
         }
         if t.header.stamp.nanosec >= 1_000_000_000 {
-            return Err(invalid(format!("stamp nanosec {} is not below 1e9", t.header.stamp.nanosec)));
+            return Err(invalid(format!(
+                "stamp nanosec {} is not below 1e9",
+                t.header.stamp.nanosec
+            )));
         }
         let pose = isometry(&t.transform).map_err(invalid)?;
         let new_frames = usize::from(!self.ids.contains_key(parent)) + usize::from(!self.ids.contains_key(child));
@@ -259,7 +262,9 @@ impl TfBuffer {
 
     /// The pose of frame `f` in its parent at `t` (interpolated).
     fn link_at(&self, f: usize, t: Stamp) -> Result<Isometry3<f64>, TfError> {
-        let l = self.links[f].as_ref().expect("a frame of a chain below its root has a link");
+        let l = self.links[f]
+            .as_ref()
+            .expect("a frame of a chain below its root has a link");
         let s = &l.samples;
         if l.is_static {
             return Ok(s[0].1);
@@ -388,9 +393,13 @@ mod tests {
         let mut b = TfBuffer::new(10.0);
         b.insert(&tf("world", "base", 0.0, [1.0, 0.0, 0.0], 0.0), true).unwrap();
         b.insert(&tf("base", "hand", 1.0, [0.0, 0.0, 1.0], 0.0), false).unwrap();
-        b.insert(&tf("base", "hand", 2.0, [0.0, 0.0, 2.0], std::f64::consts::FRAC_PI_2), false)
+        b.insert(
+            &tf("base", "hand", 2.0, [0.0, 0.0, 2.0], std::f64::consts::FRAC_PI_2),
+            false,
+        )
+        .unwrap();
+        b.insert(&tf("hand", "finger", 0.0, [0.1, 0.0, 0.0], 0.0), true)
             .unwrap();
-        b.insert(&tf("hand", "finger", 0.0, [0.1, 0.0, 0.0], 0.0), true).unwrap();
         // Halfway: hand at z = 1.5 (linear), yawed by 45° (slerp); the finger 0.1 m along the
         // hand's x axis.
         let (p, used) = b.lookup("world", "finger", Some(3 * S / 2)).unwrap();
@@ -401,7 +410,11 @@ mod tests {
         // The inverse lookup, and one between two branches.
         b.insert(&tf("world", "cam", 0.0, [0.0, 2.0, 0.0], 0.0), true).unwrap();
         let (q, _) = b.lookup("finger", "world", Some(3 * S / 2)).unwrap();
-        assert!((q * p).to_homogeneous().relative_eq(&nalgebra::Matrix4::identity(), 1e-12, 1e-12));
+        assert!(
+            (q * p)
+                .to_homogeneous()
+                .relative_eq(&nalgebra::Matrix4::identity(), 1e-12, 1e-12)
+        );
         let (r, _) = b.lookup("cam", "finger", Some(3 * S / 2)).unwrap();
         assert!((r * Point3::origin() - (expected - Vector3::new(0.0, 2.0, 0.0))).norm() < 1e-12);
         // Latest (stamp 0): the newest sample of the one dynamic link.
@@ -430,11 +443,17 @@ mod tests {
             b.lookup("world", "nowhere", None).unwrap_err(),
             TfError::UnknownFrame("nowhere".into())
         );
-        assert!(matches!(b.lookup("world", "robot", None), Err(TfError::NotConnected { .. })));
+        assert!(matches!(
+            b.lookup("world", "robot", None),
+            Err(TfError::NotConnected { .. })
+        ));
         // Older than the buffer behind the newest: refused; samples beyond it were dropped.
         assert!(b.insert(&tf("world", "hand", 4.5, [0.0; 3], 0.0), false).is_err());
         b.insert(&tf("world", "hand", 7.5, [0.0; 3], 0.0), false).unwrap();
-        assert!(matches!(b.lookup("world", "hand", Some(6 * S)), Err(TfError::Past { .. })));
+        assert!(matches!(
+            b.lookup("world", "hand", Some(6 * S)),
+            Err(TfError::Past { .. })
+        ));
         // Bad transforms change nothing.
         let mut bad = tf("world", "hand", 8.0, [f64::NAN, 0.0, 0.0], 0.0);
         assert!(b.insert(&bad, false).is_err());
@@ -466,10 +485,14 @@ mod tests {
         let l = b.links[b.ids["hand"]].as_ref().unwrap();
         assert_eq!(l.samples.len(), MAX_SAMPLES);
         for k in 0..MAX_FRAMES - 2 {
-            b.insert(&tf("world", &format!("f{k}"), 0.0, [0.0; 3], 0.0), true).unwrap();
+            b.insert(&tf("world", &format!("f{k}"), 0.0, [0.0; 3], 0.0), true)
+                .unwrap();
         }
         assert_eq!(b.frames(), MAX_FRAMES);
         assert!(b.insert(&tf("world", "one_more", 0.0, [0.0; 3], 0.0), true).is_err());
-        assert!(b.insert(&tf("world", &"x".repeat(MAX_FRAME_NAME + 1), 0.0, [0.0; 3], 0.0), true).is_err());
+        assert!(
+            b.insert(&tf("world", &"x".repeat(MAX_FRAME_NAME + 1), 0.0, [0.0; 3], 0.0), true)
+                .is_err()
+        );
     }
 }

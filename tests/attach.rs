@@ -42,7 +42,10 @@ fn hold_end(stiffness: f64) -> Attachment {
         frame: "hand".into(),
         region: Attachment::BOX,
         pose: Pose {
-            orientation: Quaternion { w: 1.0, ..Default::default() },
+            orientation: Quaternion {
+                w: 1.0,
+                ..Default::default()
+            },
             ..Default::default()
         },
         dimensions: vec![0.021, 0.1, 0.1],
@@ -65,7 +68,11 @@ fn a_bar_hung_by_one_end_weighs_on_the_hand() {
     hand_at(&mut s, 1, 0.0);
     let r = s.apply(&Input::Attach(hold_end(0.0)));
     assert_eq!(r, Ok(Applied::Attached { vertices: 9 }));
-    let rest: Vec<Vector3<f64>> = s.attachments()[0].vertices.iter().map(|&v| s.sim().positions()[v]).collect();
+    let rest: Vec<Vector3<f64>> = s.attachments()[0]
+        .vertices
+        .iter()
+        .map(|&v| s.sim().positions()[v])
+        .collect();
     for _ in 0..4000 {
         s.step().unwrap();
     }
@@ -73,7 +80,11 @@ fn a_bar_hung_by_one_end_weighs_on_the_hand() {
     let w = common::weight(&s);
     // Settled (damped 5 /s for 4 s: the swing is down by e^-10): the hand carries the weight
     // to 0.5 %, downward.
-    assert!((a.load.force.z + w).abs() < 5e-3 * w, "{:?} vs weight {w}", a.load.force);
+    assert!(
+        (a.load.force.z + w).abs() < 5e-3 * w,
+        "{:?} vs weight {w}",
+        a.load.force
+    );
     assert!(a.load.force.x.abs() < 5e-3 * w && a.load.force.y.abs() < 5e-3 * w);
     // Stiff (k = 100·m/h², about 1e5 N/m here): the held face carries the bar's weight and
     // the bending moment at its root, a couple of a few newtons per vertex, and each vertex
@@ -105,11 +116,20 @@ fn held_vertices_follow_the_hand_and_fall_when_freed() {
     let held = s.attachments()[0].vertices.clone();
     let mean_y = held.iter().map(|&v| s.sim().positions()[v].y).sum::<f64>() / held.len() as f64;
     assert!((mean_y - 0.049).abs() < 2e-3, "the held end went to y = {mean_y}");
-    assert_eq!(s.apply(&Input::Detach(StringMsg { data: "end".into() })), Ok(Applied::Detached { count: 1 }));
+    assert_eq!(
+        s.apply(&Input::Detach(StringMsg { data: "end".into() })),
+        Ok(Applied::Detached { count: 1 })
+    );
     let (c0, v0) = (centroid(&s), {
         let m = s.sim().masses();
         let total: f64 = m.iter().sum();
-        s.sim().velocities().iter().zip(m).map(|(v, m)| v * *m).sum::<Vector3<f64>>() / total
+        s.sim()
+            .velocities()
+            .iter()
+            .zip(m)
+            .map(|(v, m)| v * *m)
+            .sum::<Vector3<f64>>()
+            / total
     });
     for _ in 0..100 {
         s.step().unwrap();
@@ -120,7 +140,10 @@ fn held_vertices_follow_the_hand_and_fall_when_freed() {
     // sum to zero. 1e-4: the CG tolerance (1e-6 of a residual that gravity dominates).
     let (h, n) = (1e-3, 100.0);
     let expected = 0.5 * 9.81 * h * h * n * (n + 1.0);
-    assert!((drop - expected).abs() < 1e-4 * expected, "fell {drop} m, free fall {expected} m");
+    assert!(
+        (drop - expected).abs() < 1e-4 * expected,
+        "fell {drop} m, free fall {expected} m"
+    );
     assert!(s.contact_message().is_none_or(|c| c.colliders.is_empty()));
 }
 
@@ -136,16 +159,73 @@ fn bad_attachments_are_refused() {
     };
     let mut a = hold_end(0.0);
     a.name = "x".into();
-    refused(&mut s, Attachment { frame: "nowhere".into(), ..a.clone() }, "'nowhere' is neither a collider nor a frame");
-    refused(&mut s, Attachment { dimensions: vec![0.001, 0.001, 0.001], pose: Pose { position: ductile::msgs::Point { x: 5.0, ..Default::default() }, ..a.pose.clone() }, ..a.clone() }, "holds no vertex");
-    refused(&mut s, Attachment { dimensions: vec![1.0], ..a.clone() }, "BOX takes 3 sizes");
-    refused(&mut s, Attachment { stiffness: f64::NAN, ..a.clone() }, "stiffness");
-    refused(&mut s, Attachment { object: "other".into(), ..a.clone() }, "one object");
-    refused(&mut s, Attachment { region: Attachment::VERTICES, vertices: vec![0, 1000], ..a.clone() }, "1000 is out of range");
+    refused(
+        &mut s,
+        Attachment {
+            frame: "nowhere".into(),
+            ..a.clone()
+        },
+        "'nowhere' is neither a collider nor a frame",
+    );
+    refused(
+        &mut s,
+        Attachment {
+            dimensions: vec![0.001, 0.001, 0.001],
+            pose: Pose {
+                position: ductile::msgs::Point {
+                    x: 5.0,
+                    ..Default::default()
+                },
+                ..a.pose.clone()
+            },
+            ..a.clone()
+        },
+        "holds no vertex",
+    );
+    refused(
+        &mut s,
+        Attachment {
+            dimensions: vec![1.0],
+            ..a.clone()
+        },
+        "BOX takes 3 sizes",
+    );
+    refused(
+        &mut s,
+        Attachment {
+            stiffness: f64::NAN,
+            ..a.clone()
+        },
+        "stiffness",
+    );
+    refused(
+        &mut s,
+        Attachment {
+            object: "other".into(),
+            ..a.clone()
+        },
+        "one object",
+    );
+    refused(
+        &mut s,
+        Attachment {
+            region: Attachment::VERTICES,
+            vertices: vec![0, 1000],
+            ..a.clone()
+        },
+        "1000 is out of range",
+    );
     refused(&mut s, Attachment { region: 7, ..a.clone() }, "is not BOX");
     s.apply(&Input::Attach(hold_end(0.0))).unwrap();
     refused(&mut s, Attachment { ..a.clone() }, "held by attachment 'end' already");
-    refused(&mut s, Attachment { name: "end".into(), ..a.clone() }, "attached already");
+    refused(
+        &mut s,
+        Attachment {
+            name: "end".into(),
+            ..a.clone()
+        },
+        "attached already",
+    );
     let e = s.apply(&Input::Detach(StringMsg { data: "nope".into() })).unwrap_err();
     assert!(e.to_string().contains("'nope' is not attached"), "{e}");
     // A region that catches a fixed vertex: the built-in beam's clamped end.
@@ -180,7 +260,14 @@ fn the_cable_demo_swings_the_cable_by_its_end() {
         let mut inputs = Vec::new();
         if k % 10 == 0 {
             let t = k as f64 * 1e-3;
-            let tf = TFMessage { transforms: vec![stamped("world", "hand", 2_000_000_000 + k * 1_000_000, &demo::swing_at(t))] };
+            let tf = TFMessage {
+                transforms: vec![stamped(
+                    "world",
+                    "hand",
+                    2_000_000_000 + k * 1_000_000,
+                    &demo::swing_at(t),
+                )],
+            };
             inputs.push(Input::Tf(tf));
         }
         let tick = s.tick(&inputs, (0.0, 0.0));
@@ -198,6 +285,8 @@ fn the_cable_demo_swings_the_cable_by_its_end() {
     assert_eq!(made, Some(18));
     assert!(worst < 1e-3, "a held vertex strayed {worst} m");
     // The free end swings: 40 cm of soft rubber behind a hand going ±10 cm at 0.5 Hz.
-    let (lo, hi) = far_y.iter().fold((f64::MAX, f64::MIN), |(l, h), &y| (l.min(y), h.max(y)));
+    let (lo, hi) = far_y
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(l, h), &y| (l.min(y), h.max(y)));
     assert!(hi - lo > 0.05, "the far end moved {:.3} m across", hi - lo);
 }

@@ -63,7 +63,11 @@ fn launch_parameter_files_match_the_node_as_rcl_does() {
 camera_driver:\n  ros__parameters:\n    exposure: 3\n";
     let p = Params::parse_file_text(text, "launch.yaml", "/lab/soft", Some(&Params::defaults())).unwrap();
     assert_eq!(p.get("use_sim_time"), Some(&Value::Bool(true)));
-    assert_eq!(p.get("material.density"), Some(&Value::Double(600.0)), "/**/soft beats /**");
+    assert_eq!(
+        p.get("material.density"),
+        Some(&Value::Double(600.0)),
+        "/**/soft beats /**"
+    );
     assert_eq!(p.get("material.poisson_ratio"), Some(&Value::Double(0.25)));
     assert_eq!(p.get("publish_rate"), Some(&Value::Double(10.0)));
     assert_eq!(p.get("material.youngs_modulus"), Some(&Value::Double(3.0e6)));

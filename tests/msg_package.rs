@@ -106,7 +106,11 @@ fn definition_text(full: &str) -> String {
         let path = if pkg == "ductile_msgs" {
             root().join("msg/srv").join(format!("{srv}.srv"))
         } else {
-            root().join("interfaces").join(pkg).join("srv").join(format!("{srv}.srv"))
+            root()
+                .join("interfaces")
+                .join(pkg)
+                .join("srv")
+                .join(format!("{srv}.srv"))
         };
         let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let text = format!("\n{text}");

@@ -7,11 +7,11 @@ mod common;
 
 use common::{GRASP_CENTRE, centroid, grasp_plan, grasp_session};
 use ductile::input::Input;
+use ductile::msgs::{AppliedForce, Header};
 use ductile::msgs::{Clock, StringMsg, TFMessage, Time};
 use ductile::session::{Applied, ClockMode, Session};
 use ductile::tf::{Stamp, stamped};
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
-use ductile::msgs::{AppliedForce, Header};
 
 /// A hand with two 2 × 3 × 3 cm box fingers (the fingers of [`common::grasp_gripper`]).
 const GRIPPER: &str = r#"<?xml version="1.0"?>
@@ -32,7 +32,12 @@ fn hand_tf(stamp: Stamp, centre: Vector3<f64>, opening: f64) -> TFMessage {
     let side = 0.5 * (opening + 0.02);
     TFMessage {
         transforms: vec![
-            stamped("world", "hand", stamp, &Isometry3::translation(centre.x, centre.y, centre.z)),
+            stamped(
+                "world",
+                "hand",
+                stamp,
+                &Isometry3::translation(centre.x, centre.y, centre.z),
+            ),
             stamped("hand", "left_finger", stamp, &Isometry3::translation(-side, 0.0, 0.0)),
             stamped("hand", "right_finger", stamp, &Isometry3::translation(side, 0.0, 0.0)),
         ],
@@ -138,7 +143,11 @@ fn urdf_fingers_following_tf_lift_the_block_as_the_gripper_does() {
     // Under the node's own clock the latest transform is used, each reached over the 10 ms
     // to the next: the path lags by up to one TF interval, so the block ends within 1 mm.
     let own = lift(true, ClockMode::Sim);
-    assert!((own.block_rise - reference.block_rise).abs() < 1e-3, "{}", own.block_rise);
+    assert!(
+        (own.block_rise - reference.block_rise).abs() < 1e-3,
+        "{}",
+        own.block_rise
+    );
 }
 
 /// Under the node's own clock the robot's stamps are on another timeline: the colliders
@@ -157,9 +166,19 @@ fn a_tf_stream_moves_a_collider_smoothly() {
             ok(&mut s, Input::Tf(hand_tf(t, centre, 0.1)));
         }
         s.step().unwrap();
-        z.push(s.sim().collider_pose("left_finger", s.time()).unwrap().translation.vector.z);
+        z.push(
+            s.sim()
+                .collider_pose("left_finger", s.time())
+                .unwrap()
+                .translation
+                .vector
+                .z,
+        );
     }
-    assert!(z[..10].iter().all(|&x| (x - 0.12).abs() < 1e-12), "waits at the first transform");
+    assert!(
+        z[..10].iter().all(|&x| (x - 0.12).abs() < 1e-12),
+        "waits at the first transform"
+    );
     // From then on 1 mm a step, within the delay's give: it shrinks by 1% of a step per step
     // (the finger runs 1% fast) until it lands on the newest transform again (one step 9%
     // short, every 10).
@@ -196,7 +215,12 @@ fn forces_in_any_frame_are_transformed_held_or_refused() {
     let r = s.apply(&Input::Force(f.clone()));
     assert_eq!(r, Ok(Applied::Held));
     assert_eq!(s.held(), 1);
-    ok(&mut s, Input::TfStatic(TFMessage { transforms: vec![stamped("world", "tool0", 0, &tool)] }));
+    ok(
+        &mut s,
+        Input::TfStatic(TFMessage {
+            transforms: vec![stamped("world", "tool0", 0, &tool)],
+        }),
+    );
     let tick = s.tick([], (0.0, 0.0));
     assert_eq!(tick.held.len(), 1);
     assert!(matches!(tick.held[0].1, Ok(Applied::Force(_))), "{:?}", tick.held[0].1);
@@ -206,7 +230,11 @@ fn forces_in_any_frame_are_transformed_held_or_refused() {
     w.apply(&Input::Force(world)).unwrap();
     let expected = &w.slots()[&1];
     assert_eq!(slot.vertices, expected.vertices);
-    assert!((slot.per_vertex - expected.per_vertex).norm() < 1e-15, "{:?}", slot.per_vertex);
+    assert!(
+        (slot.per_vertex - expected.per_vertex).norm() < 1e-15,
+        "{:?}",
+        slot.per_vertex
+    );
     // A frame that never comes: refused once tf.wait (0.1 s) has passed, and not before.
     assert_eq!(s.apply(&Input::Force(force_in("nowhere", 0))), Ok(Applied::Held));
     let mut refused = None;
@@ -232,9 +260,15 @@ fn a_bad_urdf_is_refused_and_the_old_colliders_stay() {
     ok(&mut s, Input::Tf(hand_tf(1, GRASP_CENTRE + Vector3::z() * 0.2, 0.05)));
     s.step().unwrap();
     let before: Vec<String> = s.sim().collider_names().map(String::from).collect();
-    let bad = GRIPPER.replace(r#"<box size="0.02 0.03 0.03"/>"#, r#"<mesh filename="package://no_such_pkg/finger.stl"/>"#);
+    let bad = GRIPPER.replace(
+        r#"<box size="0.02 0.03 0.03"/>"#,
+        r#"<mesh filename="package://no_such_pkg/finger.stl"/>"#,
+    );
     let e = s.apply(&Input::RobotDescription(StringMsg { data: bad })).unwrap_err();
-    assert!(e.to_string().contains("link 'left_finger' collision 0") && e.to_string().contains("no_such_pkg"), "{e}");
+    assert!(
+        e.to_string().contains("link 'left_finger' collision 0") && e.to_string().contains("no_such_pkg"),
+        "{e}"
+    );
     s.step().unwrap();
     let after: Vec<String> = s.sim().collider_names().map(String::from).collect();
     assert_eq!(before, after);
@@ -248,23 +282,43 @@ fn a_bad_urdf_is_refused_and_the_old_colliders_stay() {
 fn the_wall_clock_anchors_the_stamps() {
     let mut s = grasp_session();
     s.set_clock_mode(ClockMode::Wall);
-    let clock = Clock { clock: Time { sec: (ORIGIN / 1_000_000_000) as i32, nanosec: (ORIGIN % 1_000_000_000) as u32 } };
+    let clock = Clock {
+        clock: Time {
+            sec: (ORIGIN / 1_000_000_000) as i32,
+            nanosec: (ORIGIN % 1_000_000_000) as u32,
+        },
+    };
     ok(&mut s, Input::Clock(clock.clone()));
     for _ in 0..10 {
         s.step().unwrap();
     }
     let out = s.outputs(None).unwrap();
     let stamp = out.mesh().header.stamp.clone();
-    assert_eq!(stamp.sec as Stamp * 1_000_000_000 + stamp.nanosec as Stamp, ORIGIN + 10_000_000);
+    assert_eq!(
+        stamp.sec as Stamp * 1_000_000_000 + stamp.nanosec as Stamp,
+        ORIGIN + 10_000_000
+    );
     let ahead = ORIGIN + 10_000_000 + 500_000_000;
     let g = common::grasp_gripper(0.8);
-    s.apply(&Input::Gripper(g.state(0.0, GRASP_CENTRE + Vector3::z() * 0.2, 0.05))).unwrap();
+    s.apply(&Input::Gripper(g.state(0.0, GRASP_CENTRE + Vector3::z() * 0.2, 0.05)))
+        .unwrap();
     let mut state = g.state(0.0, GRASP_CENTRE + Vector3::z() * 0.1, 0.05);
-    state.header.stamp = Time { sec: (ahead / 1_000_000_000) as i32, nanosec: (ahead % 1_000_000_000) as u32 };
+    state.header.stamp = Time {
+        sec: (ahead / 1_000_000_000) as i32,
+        nanosec: (ahead % 1_000_000_000) as u32,
+    };
     assert!(matches!(s.apply(&Input::Gripper(state)), Ok(Applied::Gripper)));
     let z = |t: f64| s.sim().collider_pose("left_finger", t).unwrap().translation.vector.z;
-    assert!((z(s.time() + 0.5) - (GRASP_CENTRE.z + 0.1)).abs() < 1e-9, "{}", z(s.time() + 0.5));
-    assert!((z(s.time() + 0.25) - (GRASP_CENTRE.z + 0.15)).abs() < 1e-9, "halfway: {}", z(s.time() + 0.25));
+    assert!(
+        (z(s.time() + 0.5) - (GRASP_CENTRE.z + 0.1)).abs() < 1e-9,
+        "{}",
+        z(s.time() + 0.5)
+    );
+    assert!(
+        (z(s.time() + 0.25) - (GRASP_CENTRE.z + 0.15)).abs() < 1e-9,
+        "halfway: {}",
+        z(s.time() + 0.25)
+    );
     // A clock 2 s ahead (the node was paused) re-anchors; one 0.1 s off does not.
     let mut later = clock;
     later.clock.sec += 2;
@@ -293,14 +347,27 @@ fn the_robot_demo_grasps_lifts_and_carries_the_block() {
         },
     };
     ok(&mut s, Input::Clock(clock(ORIGIN)));
-    ok(&mut s, Input::RobotDescription(StringMsg { data: demo::URDF.into() }));
-    ok(&mut s, Input::TfStatic(TFMessage { transforms: vec![stamped("hand", "palm", 0, &demo::palm())] }));
+    ok(
+        &mut s,
+        Input::RobotDescription(StringMsg {
+            data: demo::URDF.into(),
+        }),
+    );
+    ok(
+        &mut s,
+        Input::TfStatic(TFMessage {
+            transforms: vec![stamped("hand", "palm", 0, &demo::palm())],
+        }),
+    );
     let c0 = centroid(&s);
     let mut next_tf = 0.0;
     for _ in 0..5000 {
         while next_tf <= s.time() + 0.01 + 1e-9 {
             let stamp = ORIGIN + (next_tf * 1e9).round() as Stamp;
-            let transforms = demo::joints_at(next_tf).iter().map(|(a, b, p)| stamped(a, b, stamp, p)).collect();
+            let transforms = demo::joints_at(next_tf)
+                .iter()
+                .map(|(a, b, p)| stamped(a, b, stamp, p))
+                .collect();
             ok(&mut s, Input::Tf(TFMessage { transforms }));
             next_tf += 0.01;
         }
@@ -317,10 +384,17 @@ fn the_robot_demo_grasps_lifts_and_carries_the_block() {
     // table nothing, and each finger reports its own wrench.
     let loads = s.sim().collider_loads();
     let w = common::weight(&s);
-    assert!((-(loads[1].force.z + loads[2].force.z) - w).abs() < 0.01 * w, "{:?} vs {w}", loads);
+    assert!(
+        (-(loads[1].force.z + loads[2].force.z) - w).abs() < 0.01 * w,
+        "{:?} vs {w}",
+        loads
+    );
     assert!(loads[1].count > 0 && loads[2].count > 0);
     assert_eq!(loads[3].count, 0);
     let contacts = s.contact_message().unwrap();
     assert_eq!(contacts.colliders[2].name, "right_finger");
-    assert!(contacts.colliders[2].wrench.force.x > 0.0, "the mesh finger is pushed outward");
+    assert!(
+        contacts.colliders[2].wrench.force.x > 0.0,
+        "the mesh finger is pushed outward"
+    );
 }

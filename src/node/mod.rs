@@ -7,8 +7,10 @@
 //! the parameter table and a change is applied between steps or refused with a reason.
 
 mod diagnostics;
+mod inputs;
 mod live;
 mod parameters;
+mod requests;
 mod service;
 mod setup;
 
@@ -17,11 +19,11 @@ pub use setup::{NodeSetup, domain_id_from_env, qos};
 use crate::config::{self, ConfigError, Params};
 use crate::input::{Input, InputError, RateLimit, SequenceGaps};
 use crate::msgs::{
-    AppliedForce, AttachRequest, AttachResponse, Clock, DetachRequest, DetachResponse, DiagnosticArray, GripperState, SetBoolRequest, SetBoolResponse, StringMsg, TFMessage, Time,
-    TriggerRequest, TriggerResponse,
+    AppliedForce, AttachRequest, AttachResponse, Clock, DetachRequest, DetachResponse, DiagnosticArray, GripperState,
+    SetBoolRequest, SetBoolResponse, StringMsg, TFMessage, Time, TriggerRequest, TriggerResponse,
 };
-use crate::session::ClockMode;
 use crate::record::{Recorder, TopicSpec};
+use crate::session::ClockMode;
 use crate::session::{self, Applied, NonFiniteOutput, Session};
 use crate::topics::{NodeTopic as Io, Topic, scene_topics, topic_index};
 use diagnostics::Stats;
@@ -29,8 +31,8 @@ use parameters::{ParameterServers, to_ros};
 use ros2_client::dds::rustdds::mio1;
 use ros2_client::log::LogLevel;
 use ros2_client::{
-    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher,
-    ServiceTypeName, Subscription, rosout,
+    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, ServiceTypeName,
+    Subscription, rosout,
 };
 use setup::{service_qos, topic_qos};
 use std::sync::Arc;
@@ -326,7 +328,12 @@ fn serve(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
     let description_sub = if description.is_empty() {
         None
     } else {
-        Some(subscription!(&description, "std_msgs", "String", topic_qos(Io::RobotDescription)))
+        Some(subscription!(
+            &description,
+            "std_msgs",
+            "String",
+            topic_qos(Io::RobotDescription)
+        ))
     };
     let clock_sub = if session.frames().mode == ClockMode::External {
         Some(subscription!("/clock", "rosgraph_msgs", "Clock", topic_qos(Io::Clock)))
@@ -577,40 +584,6 @@ impl Runner {
         Ok(())
     }
 
-    /// The clock's part before a step: under `clock: wall`, the wall clock anchors simulation
-    /// time (first, and after a pause or a lag); under `use_sim_time`, the step waits until
-    /// `/clock` has reached its end (never ahead of it), polling for 2 ms at a time so that
-    /// inputs and services are still served. Anchoring clock inputs are recorded.
-    fn clock_allows_step(&mut self) -> bool {
-        let clock = match self.session.frames().mode {
-            ClockMode::Sim => return true,
-            ClockMode::Wall => Some(wall_ros_time()),
-            ClockMode::External => self.latest_clock,
-        };
-        if let Some(now) = clock {
-            let c = clock_msg(now);
-            match self.session.apply(&Input::Clock(c.clone())) {
-                Ok(crate::session::Applied::Clock { anchored: true }) => {
-                    self.record(Io::Clock, 0, &c);
-                    self.anchor = (Instant::now(), self.session.time());
-                }
-                Ok(_) => {}
-                Err(e) => self.reject("clock", e.to_string()),
-            }
-        }
-        if self.session.frames().mode != ClockMode::External {
-            return true;
-        }
-        let h = self.session.sim().params().time_step;
-        let end = self.session.ros_time_ns(self.session.time() + h);
-        if clock.is_some_and(|c| c >= end) {
-            return true;
-        }
-        self.events.clear();
-        let _ = self.poll.poll(&mut self.events, Some(Duration::from_millis(2)));
-        false
-    }
-
     /// Applies an input; a rejected one is counted and logged.
     fn apply(&mut self, input: Input) {
         let result: Result<Applied, InputError> = self.session.apply(&input);
@@ -779,199 +752,6 @@ impl Runner {
             failed += u64::from(self.outputs.contacts.publish(c).is_err());
         }
         self.stats.publish_failures += failed;
-    }
-
-    /// Takes the messages waiting on the input topics and applies them (before the services
-    /// of this round), each recorded as received, accepted or not: a replay rejects it the
-    /// same way.
-    fn drain_inputs(&mut self) {
-        self.input_ready = false;
-        self.drain_frames();
-        for _ in 0..MAX_DRAIN {
-            match self.force_sub.take() {
-                Ok(Some((msg, info))) => {
-                    if self.admit(0, &info) {
-                        self.record(Io::Force, 0, &msg);
-                        self.apply(Input::Force(msg));
-                    }
-                }
-                Ok(None) => break,
-                Err(e) => self.reject("applied_force", format!("undecodable message: {e:?}")),
-            }
-        }
-        for _ in 0..MAX_DRAIN {
-            match self.gripper_sub.take() {
-                Ok(Some((msg, info))) => {
-                    if self.admit(1, &info) {
-                        self.record(Io::Gripper, 0, &msg);
-                        self.apply(Input::Gripper(msg));
-                    }
-                }
-                Ok(None) => break,
-                Err(e) => self.reject("gripper", format!("undecodable message: {e:?}")),
-            }
-        }
-    }
-
-    /// Takes the robot's transforms, its description and (under `use_sim_time`) the clock.
-    fn drain_frames(&mut self) {
-        for (k, is_static) in [(2, false), (3, true)] {
-            for _ in 0..MAX_DRAIN {
-                let sub = if is_static { &self.tf_static_sub } else { &self.tf_sub };
-                match sub.take() {
-                    Ok(Some((msg, info))) => {
-                        if self.admit(k, &info) {
-                            let io = if is_static { Io::TfStatic } else { Io::Tf };
-                            self.record(io, 0, &msg);
-                            self.apply(if is_static { Input::TfStatic(msg) } else { Input::Tf(msg) });
-                        }
-                    }
-                    Ok(None) => break,
-                    Err(e) => self.reject(INPUT_SOURCES[k], format!("undecodable message: {e:?}")),
-                }
-            }
-        }
-        loop {
-            let Some(sub) = &self.description_sub else { break };
-            match sub.take() {
-                Ok(Some((msg, info))) => {
-                    if self.admit(4, &info) {
-                        self.record(Io::RobotDescription, 0, &msg);
-                        let links = self.session.frames().robot.colliders.len();
-                        match self.session.apply(&Input::RobotDescription(msg)) {
-                            Ok(_) => {
-                                let m = &self.session.frames().robot;
-                                let text = format!(
-                                    "robot '{}': {} colliders from its URDF (was {links}): {}",
-                                    m.name,
-                                    m.colliders.len(),
-                                    m.colliders.iter().map(|c| c.name.as_str()).collect::<Vec<_>>().join(", ")
-                                );
-                                self.info(&text);
-                            }
-                            Err(e) => self.reject(
-                                "robot_description",
-                                format!("{e}; the robot's colliders stay as they were"),
-                            ),
-                        }
-                    }
-                }
-                Ok(None) => break,
-                Err(e) => {
-                    self.reject("robot_description", format!("undecodable message: {e:?}"));
-                    break;
-                }
-            }
-        }
-        for _ in 0..MAX_DRAIN {
-            let Some(sub) = &self.clock_sub else { break };
-            {
-                match sub.take() {
-                    Ok(Some((c, _))) if c.clock.nanosec < 1_000_000_000 => {
-                        self.latest_clock = Some(c.clock.sec as i64 * 1_000_000_000 + c.clock.nanosec as i64);
-                    }
-                    Ok(Some((c, _))) => {
-                        let reason = format!("clock.nanosec {} is not below 1e9", c.clock.nanosec);
-                        self.reject("clock", reason)
-                    }
-                    Ok(None) => break,
-                    Err(e) => {
-                        self.reject("clock", format!("undecodable message: {e:?}"));
-                        break;
-                    }
-                }
-            }
-        }
-    }
-
-    /// Counts the samples of input `k` ([`INPUT_SOURCES`]) lost before this one, and whether
-    /// this one is within `input.max_rate` (else it is counted as dropped).
-    fn admit(&mut self, k: usize, info: &ros2_client::MessageInfo) -> bool {
-        let lost = self.input_gaps[k].observe(info.publisher_gid(), info.sequence_number());
-        self.stats.inputs_lost[k] = self.stats.inputs_lost[k].saturating_add(lost);
-        let admitted = self.input_limits[k].admit(Instant::now());
-        if admitted {
-            self.stats.inputs_taken[k] += 1;
-        } else {
-            self.stats.inputs_dropped[k] += 1;
-        }
-        admitted
-    }
-
-    fn serve(&mut self) {
-        while let Ok(Some((id, _))) = self.reset_srv.receive_request() {
-            self.session.reset();
-            self.halted = None;
-            self.publish_outputs(true);
-            let message = format!("back to the rest shape at t = {:.6} s", self.session.time());
-            self.info(&format!("reset: {message}"));
-            let _ = self
-                .reset_srv
-                .send_response(id, TriggerResponse { success: true, message });
-        }
-        // Attach and detach requests are inputs: recorded as received, applied between steps.
-        while let Ok(Some((id, req))) = self.attach_srv.receive_request() {
-            self.record(Io::Attach, 0, &req.attachment);
-            let resp = match self.session.apply(&Input::Attach(req.attachment.clone())) {
-                Ok(crate::session::Applied::Attached { vertices }) => {
-                    let message = format!(
-                        "'{}' holds {vertices} vertices to '{}'",
-                        req.attachment.name, req.attachment.frame
-                    );
-                    self.info(&format!("attach: {message}"));
-                    AttachResponse {
-                        success: true,
-                        message,
-                        vertices: vertices as u32,
-                    }
-                }
-                Ok(_) => unreachable!("an attach request attaches or is refused"),
-                Err(e) => {
-                    self.reject("attach", e.to_string());
-                    AttachResponse {
-                        success: false,
-                        message: e.to_string(),
-                        vertices: 0,
-                    }
-                }
-            };
-            let _ = self.attach_srv.send_response(id, resp);
-        }
-        while let Ok(Some((id, req))) = self.detach_srv.receive_request() {
-            let name = crate::msgs::StringMsg { data: req.name.clone() };
-            self.record(Io::Detach, 0, &name);
-            let resp = match self.session.apply(&Input::Detach(name)) {
-                Ok(crate::session::Applied::Detached { count }) => {
-                    let message = format!("{count} attachment(s) freed");
-                    self.info(&format!("detach: {message}"));
-                    DetachResponse { success: true, message }
-                }
-                Ok(_) => unreachable!("a detach request detaches or is refused"),
-                Err(e) => {
-                    self.reject("detach", e.to_string());
-                    DetachResponse {
-                        success: false,
-                        message: e.to_string(),
-                    }
-                }
-            };
-            let _ = self.detach_srv.send_response(id, resp);
-        }
-        while let Ok(Some((id, req))) = self.pause_srv.receive_request() {
-            let r = self.set_parameters(&[("paused".to_string(), ParameterValue::Boolean(req.data))]);
-            let resp = match r {
-                Ok(()) => SetBoolResponse {
-                    success: true,
-                    message: if req.data { "paused" } else { "running" }.into(),
-                },
-                Err(reason) => SetBoolResponse {
-                    success: false,
-                    message: reason,
-                },
-            };
-            let _ = self.pause_srv.send_response(id, resp);
-        }
-        self.serve_parameters();
     }
 }
 

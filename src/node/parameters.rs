@@ -169,7 +169,8 @@ impl Runner {
         }
         self.session.max_force = p.f64("input.max_force").map_err(|e| e.to_string())?;
         let (wait, lag) = (p.f64("tf.wait"), p.f64("tf.max_lag"));
-        self.session.set_tf_timing(wait.map_err(|e| e.to_string())?, lag.map_err(|e| e.to_string())?);
+        self.session
+            .set_tf_timing(wait.map_err(|e| e.to_string())?, lag.map_err(|e| e.to_string())?);
         if settings.real_time_factor != self.settings.real_time_factor || settings.paused != self.settings.paused {
             self.anchor = (Instant::now(), self.session.time());
         }
@@ -287,7 +288,11 @@ mod tests {
     fn every_parameter_is_listed_and_described() {
         let defaults = config::Params::defaults();
         let all = list_parameters(&defaults, &[], 0);
-        assert_eq!(all.names.len(), PARAMS.len(), "every declared parameter once (use_sim_time among them)");
+        assert_eq!(
+            all.names.len(),
+            PARAMS.len(),
+            "every declared parameter once (use_sim_time among them)"
+        );
         // rclcpp counts the separator after the prefix: depth 2 = the prefix's direct children.
         let solver = list_parameters(&defaults, &["solver".into()], 2);
         assert!(

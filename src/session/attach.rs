@@ -67,7 +67,10 @@ impl Session {
     /// nothing.
     pub fn attach(&mut self, m: &AttachMsg) -> Result<usize, InputError> {
         if m.name.is_empty() || m.name.len() > ductile_core::MAX_COLLIDER_NAME {
-            return reject("name", format!("must be 1 to {} bytes", ductile_core::MAX_COLLIDER_NAME));
+            return reject(
+                "name",
+                format!("must be 1 to {} bytes", ductile_core::MAX_COLLIDER_NAME),
+            );
         }
         if self.attachments.iter().any(|a| a.name == m.name) {
             return reject("name", format!("'{}' is attached already (detach it first)", m.name));
@@ -79,19 +82,27 @@ impl Session {
             if !x.is_finite() || x > MAX_STIFFNESS || (field == "stiffness" && x < 0.0) {
                 return reject(
                     field,
-                    format!("{x} must be finite and at most {MAX_STIFFNESS}{}", if field == "stiffness" { ", >= 0 (0 = stiff)" } else { " (negative = critical)" }),
+                    format!(
+                        "{x} must be finite and at most {MAX_STIFFNESS}{}",
+                        if field == "stiffness" {
+                            ", >= 0 (0 = stiff)"
+                        } else {
+                            " (negative = critical)"
+                        }
+                    ),
                 );
             }
         }
         let object = self.object_named(&m.object)?;
         let now = self.time();
         let frame = crate::tf::frame_name(&m.frame).to_string();
-        let pose = self
-            .holder_pose(&frame, now)
-            .map_err(|e| InputError {
-                field: "frame".into(),
-                reason: format!("'{frame}' is neither a collider nor a frame with a transform to '{}': {e}", self.world_frame),
-            })?;
+        let pose = self.holder_pose(&frame, now).map_err(|e| InputError {
+            field: "frame".into(),
+            reason: format!(
+                "'{frame}' is neither a collider nor a frame with a transform to '{}': {e}",
+                self.world_frame
+            ),
+        })?;
         let index = self.object_index();
         let own = &index.vertices[object];
         let x = self.sim.positions();
@@ -101,14 +112,25 @@ impl Session {
                 let kind = if m.region == AttachMsg::BOX { "BOX" } else { "SPHERE" };
                 let need = if m.region == AttachMsg::BOX { 3 } else { 1 };
                 if m.dimensions.len() != need
-                    || !m.dimensions.iter().all(|d| d.is_finite() && *d > 0.0 && *d <= ductile_core::MAX_COLLIDER_SIZE)
+                    || !m
+                        .dimensions
+                        .iter()
+                        .all(|d| d.is_finite() && *d > 0.0 && *d <= ductile_core::MAX_COLLIDER_SIZE)
                 {
                     return reject(
                         "dimensions",
-                        format!("{kind} takes {need} sizes in (0, {}] m, got {:?}", ductile_core::MAX_COLLIDER_SIZE, m.dimensions),
+                        format!(
+                            "{kind} takes {need} sizes in (0, {}] m, got {:?}",
+                            ductile_core::MAX_COLLIDER_SIZE,
+                            m.dimensions
+                        ),
                     );
                 }
-                let region = pose * pose_of(&m.pose).map_err(|r| InputError { field: "pose".into(), reason: r })?;
+                let region = pose
+                    * pose_of(&m.pose).map_err(|r| InputError {
+                        field: "pose".into(),
+                        reason: r,
+                    })?;
                 let inverse = region.inverse();
                 let inside = |p: &Vector3<f64>| {
                     let l = inverse * Point3::from(*p);
@@ -122,12 +144,18 @@ impl Session {
             }
             AttachMsg::VERTICES => {
                 if m.vertices.len() > own.len() {
-                    return reject("vertices", format!("{} ids; the object has {} vertices", m.vertices.len(), own.len()));
+                    return reject(
+                        "vertices",
+                        format!("{} ids; the object has {} vertices", m.vertices.len(), own.len()),
+                    );
                 }
                 let mut out = Vec::with_capacity(m.vertices.len());
                 for &v in &m.vertices {
                     if v < 0 || v as usize >= own.len() {
-                        return reject("vertices", format!("{v} is out of range (the object has {} vertices)", own.len()));
+                        return reject(
+                            "vertices",
+                            format!("{v} is out of range (the object has {} vertices)", own.len()),
+                        );
                     }
                     out.push(own[v as usize]);
                 }
@@ -141,28 +169,50 @@ impl Session {
             return reject("region", "holds no vertex of the object");
         }
         if let Some(&v) = vertices.iter().find(|&&v| fixed[v]) {
-            return reject("region", format!("catches vertex {} which is fixed (mesh.fixed_*)", index.local[v].1));
+            return reject(
+                "region",
+                format!("catches vertex {} which is fixed (mesh.fixed_*)", index.local[v].1),
+            );
         }
-        if let Some((a, &v)) = self
-            .attachments
-            .iter()
-            .find_map(|a| vertices.iter().find(|v| a.vertices.binary_search(v).is_ok()).map(|v| (a, v)))
-        {
-            return reject("region", format!("vertex {} is held by attachment '{}' already", index.local[v].1, a.name));
+        if let Some((a, &v)) = self.attachments.iter().find_map(|a| {
+            vertices
+                .iter()
+                .find(|v| a.vertices.binary_search(v).is_ok())
+                .map(|v| (a, v))
+        }) {
+            return reject(
+                "region",
+                format!("vertex {} is held by attachment '{}' already", index.local[v].1, a.name),
+            );
         }
         let h = self.sim.params().time_step;
         let masses = self.sim.masses();
         let stiffness: Vec<f64> = vertices
             .iter()
-            .map(|&v| if m.stiffness > 0.0 { m.stiffness } else { STIFF * masses[v] / (h * h) })
+            .map(|&v| {
+                if m.stiffness > 0.0 {
+                    m.stiffness
+                } else {
+                    STIFF * masses[v] / (h * h)
+                }
+            })
             .collect();
         let damping: Vec<f64> = vertices
             .iter()
             .zip(&stiffness)
-            .map(|(&v, k)| if m.damping >= 0.0 { m.damping } else { 2.0 * (k * masses[v]).sqrt() })
+            .map(|(&v, k)| {
+                if m.damping >= 0.0 {
+                    m.damping
+                } else {
+                    2.0 * (k * masses[v]).sqrt()
+                }
+            })
             .collect();
         let inverse = pose.inverse();
-        let local = vertices.iter().map(|&v| (inverse * Point3::from(x[v])).coords).collect();
+        let local = vertices
+            .iter()
+            .map(|&v| (inverse * Point3::from(x[v])).coords)
+            .collect();
         let n = vertices.len();
         self.attachments.push(Held {
             name: m.name.clone(),
@@ -187,7 +237,10 @@ impl Session {
             self.attachments.retain(|a| a.name != name);
             if self.attachments.len() == before {
                 let names: Vec<&str> = self.attachments.iter().map(|a| a.name.as_str()).collect();
-                return reject("name", format!("'{name}' is not attached (attached: [{}])", names.join(", ")));
+                return reject(
+                    "name",
+                    format!("'{name}' is not attached (attached: [{}])", names.join(", ")),
+                );
             }
         }
         self.input_changed = true;
@@ -254,8 +307,14 @@ fn pose_of(p: &crate::msgs::Pose) -> Result<Isometry3<f64>, String> {
     let o = &p.orientation;
     let norm = (o.x * o.x + o.y * o.y + o.z * o.z + o.w * o.w).sqrt();
     let t = [p.position.x, p.position.y, p.position.z];
-    if !t.iter().all(|x| x.is_finite() && x.abs() <= ductile_core::MAX_COLLIDER_DISTANCE) {
-        return Err(format!("position {t:?} must be finite, within {} m", ductile_core::MAX_COLLIDER_DISTANCE));
+    if !t
+        .iter()
+        .all(|x| x.is_finite() && x.abs() <= ductile_core::MAX_COLLIDER_DISTANCE)
+    {
+        return Err(format!(
+            "position {t:?} must be finite, within {} m",
+            ductile_core::MAX_COLLIDER_DISTANCE
+        ));
     }
     if !norm.is_finite() || (norm - 1.0).abs() > crate::colliders::QUATERNION_NORM_TOLERANCE {
         return Err(format!("not a unit quaternion (norm {norm})"));
@@ -288,7 +347,13 @@ pub fn attachments_from_params(p: &Params) -> Result<Vec<AttachMsg>, ConfigError
         ("attachments.objects", objects.len(), true),
     ] {
         if len != n && !(optional && len == 0) {
-            return Err(invalid(key, format!("{len} values for {n} attachments; one each{}", if optional { ", or none" } else { "" })));
+            return Err(invalid(
+                key,
+                format!(
+                    "{len} values for {n} attachments; one each{}",
+                    if optional { ", or none" } else { "" }
+                ),
+            ));
         }
     }
     if poses.len() != 7 * n {
@@ -303,12 +368,21 @@ pub fn attachments_from_params(p: &Params) -> Result<Vec<AttachMsg>, ConfigError
         let (region, count) = match shapes[i].as_str() {
             "box" => (AttachMsg::BOX, 3),
             "sphere" => (AttachMsg::SPHERE, 1),
-            other => return Err(invalid("attachments.shapes", format!("[{i}] '{other}' is not box or sphere"))),
+            other => {
+                return Err(invalid(
+                    "attachments.shapes",
+                    format!("[{i}] '{other}' is not box or sphere"),
+                ));
+            }
         };
         let Some(d) = dims.get(at..at + count) else {
             return Err(invalid(
                 "attachments.dimensions",
-                format!("{} values are too few: attachment {i} ('{}') needs {count} from index {at}", dims.len(), names[i]),
+                format!(
+                    "{} values are too few: attachment {i} ('{}') needs {count} from index {at}",
+                    dims.len(),
+                    names[i]
+                ),
             ));
         };
         at += count;
@@ -319,8 +393,17 @@ pub fn attachments_from_params(p: &Params) -> Result<Vec<AttachMsg>, ConfigError
             frame: frames[i].clone(),
             region,
             pose: crate::msgs::Pose {
-                position: crate::msgs::Point { x: q[0], y: q[1], z: q[2] },
-                orientation: crate::msgs::Quaternion { x: q[3], y: q[4], z: q[5], w: q[6] },
+                position: crate::msgs::Point {
+                    x: q[0],
+                    y: q[1],
+                    z: q[2],
+                },
+                orientation: crate::msgs::Quaternion {
+                    x: q[3],
+                    y: q[4],
+                    z: q[5],
+                    w: q[6],
+                },
             },
             dimensions: d.to_vec(),
             vertices: vec![],
@@ -364,7 +447,11 @@ impl Session {
             }
             if placed {
                 let all = self.placed_statics.clone();
-                let r = self.sim.set_static_colliders(&all).map(|()| all.len()).map_err(InputError::from);
+                let r = self
+                    .sim
+                    .set_static_colliders(&all)
+                    .map(|()| all.len())
+                    .map_err(InputError::from);
                 out.push(("static colliders".into(), r));
             }
         }

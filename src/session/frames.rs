@@ -7,13 +7,13 @@
 //! inputs does the same.
 
 use super::{Applied, Session};
+use crate::config::{ConfigError, Params};
 use crate::input::{Input, InputError, reject};
 use crate::msgs::{AppliedForce, Clock, GripperState, Pose, StringMsg, TFMessage};
 use crate::robot::{self, MeshPaths, RobotModel};
 use crate::tf::{Stamp, TfBuffer, TfError, frame_name};
 use ductile_core::Collider;
 use nalgebra::{Isometry3, Point3, Vector3};
-use crate::config::{ConfigError, Params};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 
@@ -58,11 +58,11 @@ pub struct Frames {
     pub origin: Option<Stamp>,
     pub robot: RobotModel,
     /// Per robot collider: whether it is in the scene (its link has a transform).
-    in_scene: Vec<bool>,
+    pub(super) in_scene: Vec<bool>,
     /// How far the colliders' lookup time trails the step [ns] (see `follow_frames`).
-    delay: Stamp,
+    pub(super) delay: Stamp,
     /// Under the node's own clock: the robot's stamps minus ROS time [ns], once known.
-    tf_offset: Option<Stamp>,
+    pub(super) tf_offset: Option<Stamp>,
     held: VecDeque<(Input, f64)>,
     pub wait: f64,
     pub max_lag: f64,
@@ -109,7 +109,7 @@ fn may_come(e: &TfError) -> bool {
     )
 }
 
-fn ns(t: f64) -> Stamp {
+pub(super) fn ns(t: f64) -> Stamp {
     (t * 1e9).round() as Stamp
 }
 
@@ -165,7 +165,11 @@ impl Session {
             if frames.len() != colliders.len() {
                 return Err(ConfigError::Invalid {
                     key: "static_colliders.frames".into(),
-                    message: format!("{} frames for {} colliders; one each, or none", frames.len(), colliders.len()),
+                    message: format!(
+                        "{} frames for {} colliders; one each, or none",
+                        frames.len(),
+                        colliders.len()
+                    ),
                 });
             }
             let world = frame_name(&self.world_frame).to_string();
@@ -176,10 +180,12 @@ impl Session {
             self.placed_statics = here.into_iter().map(|(_, c)| c).collect();
             self.pending_statics = later.into_iter().map(|(f, c)| (frame_name(f).to_string(), c)).collect();
             let placed = self.placed_statics.clone();
-            self.sim.set_static_colliders(&placed).map_err(|e| ConfigError::Invalid {
-                key: "static_colliders".into(),
-                message: e.to_string(),
-            })?;
+            self.sim
+                .set_static_colliders(&placed)
+                .map_err(|e| ConfigError::Invalid {
+                    key: "static_colliders".into(),
+                    message: e.to_string(),
+                })?;
         }
         if let Some(path) = found {
             let invalid = |message: String| ConfigError::Invalid {
@@ -188,7 +194,12 @@ impl Session {
             };
             let meta = std::fs::metadata(&path).map_err(|e| invalid(format!("{}: {e}", path.display())))?;
             if meta.len() > robot::MAX_URDF_BYTES as u64 {
-                return Err(invalid(format!("{}: {} bytes; at most {}", path.display(), meta.len(), robot::MAX_URDF_BYTES)));
+                return Err(invalid(format!(
+                    "{}: {} bytes; at most {}",
+                    path.display(),
+                    meta.len(),
+                    robot::MAX_URDF_BYTES
+                )));
             }
             let data = std::fs::read_to_string(&path).map_err(|e| invalid(format!("{}: {e}", path.display())))?;
             self.apply_robot_description(&StringMsg { data })
@@ -243,10 +254,7 @@ impl Session {
         if f.is_empty() || f == frame_name(&self.world_frame) {
             return Ok(None);
         }
-        let (pose, _) = self
-            .frames
-            .tf
-            .lookup(&self.world_frame, f, self.lookup_stamp(stamp))?;
+        let (pose, _) = self.frames.tf.lookup(&self.world_frame, f, self.lookup_stamp(stamp))?;
         Ok(Some(pose))
     }
 
@@ -289,7 +297,11 @@ impl Session {
                 format!(
                     "{e}{}",
                     if refused.len() > 1 {
-                        format!(" ({} of {} transforms refused; the others were taken)", refused.len(), msg.transforms.len())
+                        format!(
+                            " ({} of {} transforms refused; the others were taken)",
+                            refused.len(),
+                            msg.transforms.len()
+                        )
                     } else {
                         String::new()
                     }
@@ -308,7 +320,11 @@ impl Session {
         })?;
         // Names must not clash with the gripper's or the static colliders: checked by the core
         // on an empty robot set first, so that a refusal leaves the old set.
-        let probe: Vec<Collider> = model.colliders.iter().map(|c| self.robot_collider(c, Isometry3::identity())).collect();
+        let probe: Vec<Collider> = model
+            .colliders
+            .iter()
+            .map(|c| self.robot_collider(c, Isometry3::identity()))
+            .collect();
         let taken: Vec<String> = self
             .sim
             .colliders_now()
@@ -316,7 +332,10 @@ impl Session {
             .map(|(n, ..)| n.to_string())
             .collect();
         if let Some(c) = probe.iter().find(|c| taken.contains(&c.name)) {
-            return reject("data", format!("URDF collider '{}' has the name of another collider", c.name));
+            return reject(
+                "data",
+                format!("URDF collider '{}' has the name of another collider", c.name),
+            );
         }
         Collider::validate(&probe)?;
         self.sim.set_robot_colliders(&[])?;
@@ -326,127 +345,13 @@ impl Session {
         Ok(())
     }
 
-    fn robot_collider(&self, c: &robot::LinkCollider, link: Isometry3<f64>) -> Collider {
+    pub(super) fn robot_collider(&self, c: &robot::LinkCollider, link: Isometry3<f64>) -> Collider {
         Collider {
             name: c.name.clone(),
             shape: c.shape.clone(),
             pose: link * c.origin,
             friction: self.frames.friction,
         }
-    }
-
-    /// Moves the robot's colliders to where their links are at the end of the coming step.
-    ///
-    /// TF always comes a little after the robot moved, and unevenly. So the colliders follow
-    /// the robot's path as its transforms give it, interpolated at a lookup time that trails
-    /// the step by an adaptive delay, as a jitter buffer does: when the transform for the
-    /// lookup time is not there yet, the delay grows (by a quarter step per step, so the
-    /// colliders slow down rather than jump) and the colliders hold at the newest transform;
-    /// when it is there, the delay shrinks slowly back. The delay is at most `tf.max_lag`;
-    /// beyond it the newest transform is used and the lag counted in `/diagnostics`. Under
-    /// `clock: wall` and `use_sim_time` the lookup time is ROS time; under the node's own
-    /// clock the robot's stamps are on another timeline, and the offset between the two is
-    /// taken from the first transform (and again after the robot's clock jumped). A collider
-    /// whose link has no transform yet is left out of the scene until it has one.
-    pub(super) fn follow_frames(&mut self) {
-        // The frames followed: the robot's links, and the TF frames attachments hold to.
-        let mut links: Vec<String> = self.frames.robot.colliders.iter().map(|c| c.link.clone()).collect();
-        links.extend(
-            self.attachments
-                .iter()
-                .filter(|a| self.sim.collider_pose(&a.frame, 0.0).is_none())
-                .map(|a| a.frame.clone()),
-        );
-        if links.is_empty() {
-            return;
-        }
-        let now = self.time();
-        let h = self.sim.params().time_step;
-        let step_end = self.ros_time_ns(now + h);
-        if self.frames.mode == ClockMode::Sim && self.frames.tf_offset.is_none() {
-            // The robot's clock against ours: its newest transform is for now.
-            let newest = links.iter().find_map(|l| {
-                self.frames.tf.lookup(&self.world_frame, l, None).ok().and_then(|(_, t)| t)
-            });
-            self.frames.tf_offset = newest.map(|t| t - step_end);
-        }
-        // The delay grows to how late the newest transforms are (the lookup lands on them, so
-        // the colliders hold there rather than jump when the next one comes), up to
-        // tf.max_lag, and shrinks back by 1% of a step per step while they come in time.
-        let base = self.frames.lookup_time(step_end) + self.frames.delay;
-        let late = links
-            .iter()
-            .filter_map(|l| match self.frames.tf.lookup(&self.world_frame, l, Some(base - self.frames.delay)) {
-                Err(TfError::Future { by, .. }) => Some(ns(by)),
-                _ => None,
-            })
-            .max();
-        let max_delay = ns(self.frames.max_lag);
-        let f = &mut self.frames;
-        let mut problem = None;
-        match late {
-            Some(by) => {
-                f.delay = (f.delay + by).min(max_delay);
-                if f.delay >= max_delay {
-                    f.stats.lagging_steps += 1;
-                    f.stats.worst_lag = f.stats.worst_lag.max((f.delay + by) as f64 * 1e-9);
-                    problem = Some(format!(
-                        "the robot's transforms lag the step by more than tf.max_lag = {} s: the newest are used",
-                        f.max_lag
-                    ));
-                }
-            }
-            None => f.delay = (f.delay - ns(0.01 * h)).max(0),
-        }
-        let lookup_at = base - f.delay;
-        let mut placed = Vec::with_capacity(f.robot.colliders.len());
-        let (mut missing, mut jumped) = (0, false);
-        for (k, c) in self.frames.robot.colliders.iter().enumerate() {
-            let latest = || self.frames.tf.lookup(&self.world_frame, &c.link, None).map(|(p, _)| p);
-            let found = match self.frames.tf.lookup(&self.world_frame, &c.link, Some(lookup_at)) {
-                Ok((pose, _)) => Ok(pose),
-                Err(TfError::Future { .. }) => latest(),
-                Err(TfError::Past { .. }) if self.frames.mode == ClockMode::Sim => {
-                    jumped = true;
-                    latest()
-                }
-                Err(e) => Err(e),
-            };
-            match found {
-                Ok(pose) => placed.push((k, pose)),
-                Err(e) => {
-                    missing += 1;
-                    problem = Some(format!("'{}': {e}", c.link));
-                }
-            }
-        }
-        let f = &mut self.frames;
-        if jumped {
-            f.tf_offset = None;
-            f.delay = 0;
-        }
-        f.stats.missing = missing;
-        f.stats.delay = f.delay as f64 * 1e-9;
-        if let Some(p) = problem {
-            f.stats.last_problem = p;
-        }
-        // The set in the scene changed: rebuild it (colliders already there keep their motion).
-        let in_scene: Vec<bool> = (0..f.robot.colliders.len())
-            .map(|k| placed.iter().any(|p| p.0 == k))
-            .collect();
-        let set: Vec<Collider> = placed
-            .iter()
-            .map(|&(k, pose)| self.robot_collider(&self.frames.robot.colliders[k], pose))
-            .collect();
-        if in_scene != self.frames.in_scene {
-            if self.sim.set_robot_colliders(&set).is_ok() {
-                self.frames.in_scene = in_scene;
-                self.input_changed = true;
-            }
-            return;
-        }
-        let poses: Vec<Option<Isometry3<f64>>> = set.iter().map(|c| Some(c.pose)).collect();
-        self.sim.move_robot(&poses, now + h);
     }
 
     /// An input named in another frame, put into the world frame; `Ok(None)` when its
@@ -509,7 +414,9 @@ impl Session {
                             format!("{MAX_HELD} inputs are waiting for their transforms already"),
                         );
                     }
-                    self.frames.held.push_back((input.clone(), self.time() + self.frames.wait));
+                    self.frames
+                        .held
+                        .push_back((input.clone(), self.time() + self.frames.wait));
                     Err(InputError {
                         field: String::new(),
                         reason: HELD.into(),
@@ -532,7 +439,10 @@ impl Session {
         };
         InputError {
             field: "header.frame_id".into(),
-            reason: format!("no transform from '{frame}' to '{}' within tf.wait = {} s: {reason}", self.world_frame, self.frames.wait),
+            reason: format!(
+                "no transform from '{frame}' to '{}' within tf.wait = {} s: {reason}",
+                self.world_frame, self.frames.wait
+            ),
         }
     }
 

@@ -8,6 +8,7 @@
 //! field was wrong and why.
 
 mod attach;
+mod follow;
 mod frames;
 mod messages;
 
@@ -64,11 +65,17 @@ pub enum Applied {
     Frames,
     /// A clock input; `anchored`: it set where simulation time is in ROS time (the first one,
     /// or after a jump), and a recording keeps it.
-    Clock { anchored: bool },
+    Clock {
+        anchored: bool,
+    },
     /// An attachment holding this many vertices was made.
-    Attached { vertices: usize },
+    Attached {
+        vertices: usize,
+    },
     /// This many attachments were freed.
-    Detached { count: usize },
+    Detached {
+        count: usize,
+    },
     /// A force or gripper state in a frame whose transform is not there yet: held for up to
     /// `tf.wait`; its outcome comes in a later tick's [`Tick::held`].
     Held,

@@ -23,8 +23,8 @@ mod touching;
 use crate::params::ContactParams;
 use crate::spring::VertexSpring;
 use nalgebra::{Isometry3, Matrix3, Vector3};
-use shape::{Penetration, RigidShape, TriangleBvh};
 pub use shape::{ConvexHull, Shape, ShapeKind};
+use shape::{Penetration, RigidShape, TriangleBvh};
 pub(crate) use touching::BodyView;
 use touching::SelfContact;
 pub use touching::{DEPTH_WINDOW, PairLoad};
@@ -375,8 +375,8 @@ impl Contacts {
         for (b, pose) in robot.zip(poses) {
             let Some(pose) = pose else { continue };
             let p = pose.translation.vector;
-            let ok = p.iter().chain(pose.rotation.coords.iter()).all(|x| x.is_finite())
-                && p.norm() <= MAX_COLLIDER_DISTANCE;
+            let ok =
+                p.iter().chain(pose.rotation.coords.iter()).all(|x| x.is_finite()) && p.norm() <= MAX_COLLIDER_DISTANCE;
             if !ok {
                 refused += 1;
                 continue;

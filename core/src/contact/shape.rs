@@ -55,6 +55,9 @@ pub enum Shape {
     Convex(Arc<ConvexHull>),
 }
 
+/// Corners and the triangles joining them (indices into the corners).
+pub type Triangles = (Vec<Vector3<f64>>, Vec<[u32; 3]>);
+
 /// A convex hull: its corners and outward (counter-clockwise) triangles [m].
 #[derive(Debug, Clone)]
 pub struct ConvexHull {
@@ -89,12 +92,11 @@ impl ConvexHull {
         let size = (hi - lo).norm();
         // The thinnest extent: the smallest singular value of the centred points.
         let centre = points.iter().sum::<Vector3<f64>>() / points.len() as f64;
-        let cov = points
-            .iter()
-            .fold(nalgebra::Matrix3::zeros(), |m, p| m + (p - centre) * (p - centre).transpose())
-            / points.len() as f64;
+        let cov = points.iter().fold(nalgebra::Matrix3::zeros(), |m, p| {
+            m + (p - centre) * (p - centre).transpose()
+        }) / points.len() as f64;
         let thin = cov.symmetric_eigenvalues().min().max(0.0).sqrt();
-        if !(size > 0.0) || thin < MIN_HULL_THICKNESS * size {
+        if size.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) || thin < MIN_HULL_THICKNESS * size {
             return Err(format!(
                 "the points are flat or on a line (thickness {thin:.3e} m across a size of {size:.3e} m)"
             ));
@@ -161,7 +163,7 @@ impl Shape {
     /// The surface as triangles in the shape's frame, for drawing a capsule or hull
     /// (`visualization_msgs` has no marker of either): corners and outward triangles. `None`
     /// for the shapes a marker draws itself.
-    pub fn triangles(&self) -> Option<(Vec<Vector3<f64>>, Vec<[u32; 3]>)> {
+    pub fn triangles(&self) -> Option<Triangles> {
         match self {
             Shape::Capsule { length, radius } => {
                 let (v, t) = Capsule::new_z(0.5 * length, *radius).to_trimesh(16, 8);
@@ -235,9 +237,10 @@ impl RigidShape {
                 Kind::Cylinder(Cylinder::new(0.5 * height, *radius)),
                 Isometry3::rotation(Vector3::x() * std::f64::consts::FRAC_PI_2),
             ),
-            Shape::Capsule { length, radius } => {
-                (Kind::Capsule(Capsule::new_z(0.5 * length, *radius)), Isometry3::identity())
-            }
+            Shape::Capsule { length, radius } => (
+                Kind::Capsule(Capsule::new_z(0.5 * length, *radius)),
+                Isometry3::identity(),
+            ),
             Shape::Convex(h) => (Kind::Convex(h.polyhedron.clone()), Isometry3::identity()),
         };
         RigidShape { kind, local }
