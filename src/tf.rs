@@ -10,7 +10,8 @@
 //! lookup would extrapolate, or where the tree loops.
 //!
 //! Everything is bounded: [`MAX_FRAMES`] frames, [`MAX_SAMPLES`] samples per frame, frame names
-//! of at most [`MAX_FRAME_NAME`] bytes, and paths of at most [`MAX_FRAMES`] links.
+//! of at most [`MAX_FRAME_NAME`] bytes, translations within [`MAX_TRANSLATION`], and paths of
+//! at most [`MAX_FRAMES`] links.
 
 use crate::msgs::TransformStamped;
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
@@ -22,6 +23,9 @@ pub const MAX_FRAMES: usize = 4096;
 pub const MAX_SAMPLES: usize = 10_000;
 /// Longest frame name [bytes].
 pub const MAX_FRAME_NAME: usize = 256;
+/// Largest translation component of a transform [m]: room for a map or an Earth-centred
+/// frame (6.4e6 m), refusing what is a unit mistake.
+pub const MAX_TRANSLATION: f64 = 1e9;
 /// How far from 1 a quaternion's norm may be (tf2 refuses a denormalised quaternion too).
 pub const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
 
@@ -100,6 +104,12 @@ pub fn isometry(t: &crate::msgs::Transform) -> Result<Isometry3<f64>, String> {
     let (v, q) = (&t.translation, &t.rotation);
     if ![v.x, v.y, v.z].iter().all(|x| x.is_finite()) {
         return Err(format!("translation is not finite: {:?}", [v.x, v.y, v.z]));
+    }
+    if [v.x, v.y, v.z].iter().any(|x| x.abs() > MAX_TRANSLATION) {
+        return Err(format!(
+            "translation {:?} is beyond {MAX_TRANSLATION:e} m (a unit mistake?)",
+            [v.x, v.y, v.z]
+        ));
     }
     let norm = (q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w).sqrt();
     if !norm.is_finite() || (norm - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
@@ -457,6 +467,7 @@ mod tests {
         // Bad transforms change nothing.
         let mut bad = tf("world", "hand", 8.0, [f64::NAN, 0.0, 0.0], 0.0);
         assert!(b.insert(&bad, false).is_err());
+        assert!(b.insert(&tf("world", "hand", 8.0, [1e300, 0.0, 0.0], 0.0), false).is_err());
         bad = tf("world", "hand", 8.0, [0.0; 3], 0.0);
         bad.transform.rotation.w = 2.0;
         assert!(b.insert(&bad, false).is_err());

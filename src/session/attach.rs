@@ -256,7 +256,14 @@ impl Session {
         let ends: Vec<Isometry3<f64>> = self
             .attachments
             .iter()
-            .map(|a| self.holder_pose(&a.frame, now + h).unwrap_or(a.last))
+            .map(|a| {
+                // A pose that is not known, or far beyond any collider, leaves the place where it
+                // was: the springs never pull a vertex off to a unit mistake.
+                self.holder_pose(&a.frame, now + h)
+                    .ok()
+                    .filter(|p| p.translation.vector.norm() <= ductile_core::MAX_COLLIDER_DISTANCE)
+                    .unwrap_or(a.last)
+            })
             .collect();
         let x = self.sim.positions();
         for (a, end) in self.attachments.iter_mut().zip(ends) {
