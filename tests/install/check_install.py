@@ -13,7 +13,9 @@
      Python: imported against stand-ins of launch, launch_ros and ament_index_python that
      record its actions), and the node it describes is started from the installed tree with
      exactly its name, namespace and parameter file, as ros2 launch passes them;
-  5. `cargo install --path .` puts a binary that runs the built-in scene and reads a
+  5. a parameter file for another node is ignored (as rcl ignores it), a malformed one stops
+     the node naming the file and the line;
+  6. `cargo install --path .` puts a binary that runs the built-in scene and reads a
      parameter file named by path.
 
 What only a real ROS 2 install shows (ros2 run and ros2 launch themselves, ductile_msgs built
@@ -172,6 +174,19 @@ def main():
             ros_args, fqn = node_command(nodes[0], share)
             start(binary, ros_args, env, f"{fqn} on ROS domain {args.domain}")
             print(f"install: {f.name} starts {fqn} with {pathlib.Path(nodes[0]['params'][0]).name}: started from the installed tree")
+        # Parameter files as ros2 launch writes them: one for another node is ignored, as rcl
+        # ignores it; a malformed one stops the node, naming the file and the line.
+        other = tmp / "launch_params_other.yaml"
+        other.write_text("/camera_driver:\n  ros__parameters:\n    exposure: 3\n")
+        start(binary, ["--params-file", str(other)], env, f"/ductile on ROS domain {args.domain}")
+        bad = tmp / "launch_params_bad.yaml"
+        bad.write_text("/**:\n  ros__parameters:\n    use_sim_time: [true\n")
+        r = subprocess.run([str(binary), "--ros-args", "--params-file", str(bad)], env=env,
+                           capture_output=True, text=True, timeout=30)
+        if r.returncode == 0 or str(bad) not in r.stderr or "line 3" not in r.stderr:
+            fail(f"a malformed parameter file: exit {r.returncode}, {r.stderr[-500:]}")
+        print(f"install: a parameter file for another node is ignored; a malformed one stops the node: "
+              f"{r.stderr.strip().splitlines()[-1][:120]}")
         # cargo install, into a root of its own, reusing target/ and the feature set.
         root = tmp / "cargo-root"
         r = subprocess.run(["cargo", "install", "--path", str(repo), "--locked", "--features", args.features,
