@@ -270,8 +270,9 @@ impl TfBuffer {
         Ok(out)
     }
 
-    /// The pose of frame `f` in its parent at `t` (interpolated).
-    fn link_at(&self, f: usize, t: Stamp) -> Result<Isometry3<f64>, TfError> {
+    /// The pose of frame `f` in its parent at `t` (interpolated); `nearest`: a time outside the
+    /// samples held takes the nearest one instead of an extrapolation error.
+    fn link_at(&self, f: usize, t: Stamp, nearest: bool) -> Result<Isometry3<f64>, TfError> {
         let l = self.links[f]
             .as_ref()
             .expect("a frame of a chain below its root has a link");
@@ -280,6 +281,7 @@ impl TfBuffer {
             return Ok(s[0].1);
         }
         let (oldest, newest) = (s[0].0, s[s.len() - 1].0);
+        let t = if nearest { t.clamp(oldest, newest) } else { t };
         if t > newest {
             return Err(TfError::Future {
                 frame: self.names[f].clone(),
@@ -323,6 +325,23 @@ impl TfBuffer {
         source: &str,
         stamp: Option<Stamp>,
     ) -> Result<(Isometry3<f64>, Option<Stamp>), TfError> {
+        self.lookup_with(target, source, stamp, false)
+    }
+
+    /// As [`TfBuffer::lookup`], but each link of the path outside the samples it holds takes
+    /// its nearest sample (no extrapolation errors): for following a robot whose transforms
+    /// come a little late or unevenly.
+    pub fn lookup_nearest(&self, target: &str, source: &str, stamp: Stamp) -> Result<Isometry3<f64>, TfError> {
+        self.lookup_with(target, source, Some(stamp), true).map(|(p, _)| p)
+    }
+
+    fn lookup_with(
+        &self,
+        target: &str,
+        source: &str,
+        stamp: Option<Stamp>,
+        nearest: bool,
+    ) -> Result<(Isometry3<f64>, Option<Stamp>), TfError> {
         let (target, source) = (frame_name(target), frame_name(source));
         let id = |n: &str| {
             self.ids
@@ -351,8 +370,8 @@ impl TfBuffer {
         let path: Vec<usize> = up_s[..i].iter().chain(&up_g[..j]).copied().collect();
         let t = stamp.or_else(|| self.latest_common(&path));
         let at = |f: usize| match t {
-            Some(t) => self.link_at(f, t),
-            None => self.link_at(f, Stamp::MAX), // every link static
+            Some(t) => self.link_at(f, t, nearest),
+            None => self.link_at(f, Stamp::MAX, false), // every link static
         };
         let mut source_in_ancestor = Isometry3::identity();
         for &f in up_s[..i].iter().rev() {
@@ -449,6 +468,10 @@ mod tests {
             Err(TfError::Past { by, .. }) => assert!((by - 1.0).abs() < 1e-9),
             other => panic!("{other:?}"),
         }
+        // Following takes the nearest sample instead: the newest ahead, the oldest behind.
+        let z = |t: Stamp| b.lookup_nearest("world", "hand", t).map(|p| p.translation.vector.x);
+        assert_eq!((z(99 * S), z(S)), (Ok(0.0), Ok(0.0)));
+        assert!(b.lookup_nearest("world", "nowhere", 6 * S).is_err());
         assert_eq!(
             b.lookup("world", "nowhere", None).unwrap_err(),
             TfError::UnknownFrame("nowhere".into())
@@ -467,7 +490,10 @@ mod tests {
         // Bad transforms change nothing.
         let mut bad = tf("world", "hand", 8.0, [f64::NAN, 0.0, 0.0], 0.0);
         assert!(b.insert(&bad, false).is_err());
-        assert!(b.insert(&tf("world", "hand", 8.0, [1e300, 0.0, 0.0], 0.0), false).is_err());
+        assert!(
+            b.insert(&tf("world", "hand", 8.0, [1e300, 0.0, 0.0], 0.0), false)
+                .is_err()
+        );
         bad = tf("world", "hand", 8.0, [0.0; 3], 0.0);
         bad.transform.rotation.w = 2.0;
         assert!(b.insert(&bad, false).is_err());

@@ -55,9 +55,8 @@ impl Session {
         let stamp = self.frames.lookup_time(self.ros_time_ns(t));
         match self.frames.tf.lookup(&self.world_frame, frame, Some(stamp)) {
             Ok((p, _)) => Ok(p),
-            Err(TfError::Future { .. }) => self.frames.tf.lookup(&self.world_frame, frame, None).map(|(p, _)| p),
-            Err(TfError::Past { .. }) if self.frames.mode == super::ClockMode::Sim => {
-                self.frames.tf.lookup(&self.world_frame, frame, None).map(|(p, _)| p)
+            Err(TfError::Future { .. } | TfError::Past { .. }) => {
+                self.frames.tf.lookup_nearest(&self.world_frame, frame, stamp)
             }
             Err(e) => Err(e),
         }

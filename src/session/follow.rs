@@ -69,7 +69,8 @@ impl Session {
         let mut problem = None;
         match late {
             Some(by) => {
-                f.delay = (f.delay + by).min(max_delay);
+                // Up to tf.max_lag; a delay already longer (the clock jumped) is not cut.
+                f.delay = (f.delay + by).min(max_delay.max(f.delay));
                 if f.delay >= max_delay {
                     f.stats.lagging_steps += 1;
                     f.stats.worst_lag = f.stats.worst_lag.max((f.delay + by) as f64 * 1e-9);
@@ -79,19 +80,26 @@ impl Session {
                     ));
                 }
             }
+            // Beyond tf.max_lag (after a clock jump) it shrinks ten times as fast: the colliders
+            // run 10 % fast until they have caught up.
+            None if f.delay > max_delay => f.delay = (f.delay - ns(0.1 * h)).max(max_delay),
             None => f.delay = (f.delay - ns(0.01 * h)).max(0),
         }
         let lookup_at = base - f.delay;
         let mut placed = Vec::with_capacity(f.robot.colliders.len());
         let (mut missing, mut jumped) = (0, false);
         for (k, c) in self.frames.robot.colliders.iter().enumerate() {
-            let latest = || self.frames.tf.lookup(&self.world_frame, &c.link, None).map(|(p, _)| p);
+            // Outside the samples held (the delay is still adapting, or the transforms of one
+            // message carry stamps a little apart) the nearest sample is used.
+            let nearest = || self.frames.tf.lookup_nearest(&self.world_frame, &c.link, lookup_at);
             let found = match self.frames.tf.lookup(&self.world_frame, &c.link, Some(lookup_at)) {
                 Ok((pose, _)) => Ok(pose),
-                Err(TfError::Future { .. }) => latest(),
-                Err(TfError::Past { .. }) if self.frames.mode == ClockMode::Sim => {
-                    jumped = true;
-                    latest()
+                Err(TfError::Future { .. }) => nearest(),
+                Err(TfError::Past { by, .. }) => {
+                    // Far behind all that is held under the node's own clock: the robot's clock
+                    // jumped, and the offset is taken again.
+                    jumped |= self.frames.mode == ClockMode::Sim && by > self.frames.max_lag;
+                    nearest()
                 }
                 Err(e) => Err(e),
             };

@@ -19,6 +19,9 @@ use std::path::{Path, PathBuf};
 
 /// Most inputs held at once waiting for their transform.
 pub const MAX_HELD: usize = 1000;
+/// Longest the robot's frames may be looked up behind the step [ns]: after the clock jumped
+/// forward the delay takes the jump, up to this.
+pub const MAX_DELAY: Stamp = 10_000_000_000;
 /// A clock message further than this from the simulation's ROS time re-anchors the clock [s].
 pub const CLOCK_JUMP: f64 = 0.25;
 
@@ -274,8 +277,12 @@ impl Session {
         match expected {
             Some(e) if (now - e).abs() as f64 * 1e-9 <= CLOCK_JUMP => Ok(false),
             _ => {
-                if expected.is_some_and(|e| now < e) {
-                    self.frames.tf.clear();
+                match expected {
+                    Some(e) if now < e => self.frames.tf.clear(),
+                    // Forward (the node fell behind, or was paused): the robot's frames are
+                    // looked up as before, the delay taking the jump, and catch up smoothly.
+                    Some(e) => self.frames.delay = (self.frames.delay + (now - e)).min(MAX_DELAY),
+                    None => {}
                 }
                 self.frames.origin = Some(now - ns(self.time()));
                 Ok(true)

@@ -13,7 +13,7 @@ mod frames;
 mod messages;
 
 pub use attach::{Held, MAX_ATTACHMENTS, STIFF, attachments_from_params};
-pub use frames::{CLOCK_JUMP, ClockMode, FrameStats, Frames, HELD, MAX_HELD};
+pub use frames::{CLOCK_JUMP, ClockMode, FrameStats, Frames, HELD, MAX_DELAY, MAX_HELD};
 pub use messages::{colormap, stress_range};
 
 use crate::colliders::gripper_from_msg;

@@ -168,7 +168,11 @@ def main():
             time.sleep(max(0.0, tick - time.time()))
         rise, carry = mean(last_mesh, 2) - z0, mean(last_mesh, 1)
         if not (0.040 < rise < 0.052 and 0.040 < carry < 0.052):
-            fail(f"the block rose {rise:.4f} m and went {carry:.4f} m along y (the hand: 0.05, 0.05)")
+            d = diag() or {}
+            keys = ["real_time_factor", "tf_delay_s", "tf_lagging_steps", "tf_worst_lag_s", "tf_last_problem",
+                    "robot_colliders_without_transform", "received_tf", "lost_tf", "dropped_tf", "contact_vertices"]
+            fail(f"the block rose {rise:.4f} m and went {carry:.4f} m along y (the hand: 0.05, 0.05); "
+                 f"node: {dict((k, d.get(k)) for k in keys)}")
         if last_contacts is None:
             fail("no ~/contacts")
         by_name = {c.name: c for c in last_contacts.colliders}

@@ -60,9 +60,14 @@ def read(bag):
                 # the node's own clock, a constant origin later under clock: wall.
                 stamp_ns = decoded.header.stamp.sec * 1_000_000_000 + decoded.header.stamp.nanosec
                 stamp = stamp_ns * 1e-9
+                # It moves only forward, where a clock input re-anchored simulation time (a
+                # node that fell behind the wall clock), and only in a bag that records them.
                 origin = stamp_ns - message.log_time
-                if abs(origin - t.setdefault("origin", origin)) > 1:
-                    fail(f"mesh log time {message.log_time} vs stamp {stamp}: the origin moved")
+                last = t.setdefault("origin", origin)
+                if origin < last - 1 or (origin > last + 1 and "/clock" not in channel_hash):
+                    fail(f"mesh log time {message.log_time} vs stamp {stamp}: the origin moved "
+                         f"from {last} to {origin} ns")
+                t["origin"] = origin
                 t.setdefault("first_stamp", stamp)
                 t["last_stamp"] = stamp
                 t.setdefault("first_positions", list(decoded.positions[:6]))
