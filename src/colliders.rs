@@ -53,7 +53,7 @@ pub fn primitive_type(kind: ShapeKind) -> u8 {
 }
 
 /// A message pose as an isometry, if its quaternion is a unit one (then normalised).
-fn pose_from_msg(p: &msgs::Pose) -> Result<Isometry3<f64>, String> {
+pub fn pose_from_msg(p: &msgs::Pose) -> Result<Isometry3<f64>, String> {
     let o = &p.orientation;
     let norm = (o.x * o.x + o.y * o.y + o.z * o.z + o.w * o.w).sqrt();
     if !norm.is_finite() || (norm - 1.0).abs() > QUATERNION_NORM_TOLERANCE {

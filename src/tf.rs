@@ -26,8 +26,9 @@ pub const MAX_FRAME_NAME: usize = 256;
 /// Largest translation component of a transform [m]: room for a map or an Earth-centred
 /// frame (6.4e6 m), refusing what is a unit mistake.
 pub const MAX_TRANSLATION: f64 = 1e9;
-/// How far from 1 a quaternion's norm may be (tf2 refuses a denormalised quaternion too).
-pub const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
+/// How far from 1 a quaternion's norm may be: as for every pose the node takes (tf2 refuses a
+/// denormalised quaternion too).
+pub use crate::colliders::QUATERNION_NORM_TOLERANCE;
 
 /// A stamp [ns of ROS time].
 pub type Stamp = i64;
@@ -174,10 +175,6 @@ impl TfBuffer {
     /// Number of frames known.
     pub fn frames(&self) -> usize {
         self.names.len()
-    }
-
-    pub fn has_frame(&self, name: &str) -> bool {
-        self.ids.contains_key(frame_name(name))
     }
 
     fn id(&mut self, name: &str) -> usize {

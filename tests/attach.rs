@@ -55,10 +55,6 @@ fn hold_end(stiffness: f64) -> Attachment {
     }
 }
 
-fn centroid(s: &Session) -> Vector3<f64> {
-    common::centroid(s)
-}
-
 /// Hung by one end from a still hand, the bar settles; then the hand carries what it weighs
 /// (the reaction of the attachment balances gravity on the whole bar: the only other force),
 /// and the held vertices are where the hand holds them.
@@ -120,7 +116,7 @@ fn held_vertices_follow_the_hand_and_fall_when_freed() {
         s.apply(&Input::Detach(StringMsg { data: "end".into() })),
         Ok(Applied::Detached { count: 1 })
     );
-    let (c0, v0) = (centroid(&s), {
+    let (c0, v0) = (common::centroid(&s), {
         let m = s.sim().masses();
         let total: f64 = m.iter().sum();
         s.sim()
@@ -134,7 +130,7 @@ fn held_vertices_follow_the_hand_and_fall_when_freed() {
     for _ in 0..100 {
         s.step().unwrap();
     }
-    let drop = c0.z + v0.z * 0.1 - centroid(&s).z;
+    let drop = c0.z + v0.z * 0.1 - common::centroid(&s).z;
     // Backward Euler's free fall: v_{k+1} = v_k + h·g, x_{k+1} = x_k + h·v_{k+1}, so after N
     // steps the drop beyond v0·t is g·h²·N(N+1)/2 (½·g·t² times 1 + 1/N); the elastic forces
     // sum to zero. 1e-4: the CG tolerance (1e-6 of a residual that gravity dominates).

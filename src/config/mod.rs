@@ -2,16 +2,16 @@
 //! node and the headless commands, and `-p name:=value` overrides, checked against the one
 //! table of declared parameters ([`PARAMS`]); and the [`Scene`] they describe.
 
+mod params;
 mod scene;
 mod table;
 
+pub use params::PARAMS;
 pub use scene::{
     AUTO_CELLS_ACROSS, BuiltMesh, BuiltScene, EmbeddedSurface, MeshSpec, ObjectSpec, Scene, object_params, sim_params,
     static_colliders,
 };
-pub use table::{
-    Init, Kind, MAX_OBJECTS, PARAMS, ParamSpec, Target, default_text, markdown_table, number_text, per_object,
-};
+pub use table::{Init, Kind, MAX_OBJECTS, ParamSpec, Target, default_text, markdown_table, number_text, per_object};
 
 use nalgebra::Vector3;
 use std::collections::BTreeMap;

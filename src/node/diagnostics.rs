@@ -156,7 +156,7 @@ impl Runner {
         values.push(kv("tf_frames", f.tf.frames().to_string()));
         values.push(kv("robot_colliders", f.robot.colliders.len().to_string()));
         values.push(kv("robot_colliders_without_transform", f.stats.missing.to_string()));
-        values.push(kv("tf_delay_s", format!("{:.4}", f.stats.delay)));
+        values.push(kv("tf_delay_s", format!("{:.4}", f.delay())));
         values.push(kv("tf_lagging_steps", f.stats.lagging_steps.to_string()));
         values.push(kv("tf_worst_lag_s", format!("{:.4}", f.stats.worst_lag)));
         values.push(kv("tf_last_problem", f.stats.last_problem.clone()));

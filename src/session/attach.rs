@@ -12,7 +12,7 @@ use crate::input::{InputError, reject};
 use crate::msgs::Attachment as AttachMsg;
 use crate::tf::TfError;
 use ductile_core::{ColliderLoad, VertexSpring};
-use nalgebra::{Isometry3, Matrix3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
 
 /// A stiff attachment's spring per vertex, in units of its mass over the time step squared:
 /// a vertex carrying a load `f` sits `f·h²/(STIFF·m)` from its place.
@@ -310,8 +310,6 @@ impl Session {
 }
 
 fn pose_of(p: &crate::msgs::Pose) -> Result<Isometry3<f64>, String> {
-    let o = &p.orientation;
-    let norm = (o.x * o.x + o.y * o.y + o.z * o.z + o.w * o.w).sqrt();
     let t = [p.position.x, p.position.y, p.position.z];
     if !t
         .iter()
@@ -322,13 +320,7 @@ fn pose_of(p: &crate::msgs::Pose) -> Result<Isometry3<f64>, String> {
             ductile_core::MAX_COLLIDER_DISTANCE
         ));
     }
-    if !norm.is_finite() || (norm - 1.0).abs() > crate::colliders::QUATERNION_NORM_TOLERANCE {
-        return Err(format!("not a unit quaternion (norm {norm})"));
-    }
-    Ok(Isometry3::from_parts(
-        Translation3::new(t[0], t[1], t[2]),
-        UnitQuaternion::from_quaternion(Quaternion::new(o.w, o.x, o.y, o.z)),
-    ))
+    crate::colliders::pose_from_msg(p)
 }
 
 /// The attachments of the parameters `attachments.*`, checked for their counts and shapes

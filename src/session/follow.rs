@@ -5,63 +5,56 @@ use super::Session;
 use super::frames::{ClockMode, ns};
 use crate::tf::TfError;
 use ductile_core::Collider;
-use nalgebra::Isometry3;
 
 impl Session {
+    /// The TF frames followed: the robot's links, and the frames attachments hold to that are
+    /// not colliders.
+    fn followed(&self) -> impl Iterator<Item = &str> {
+        let links = self.frames.robot.colliders.iter().map(|c| c.link.as_str());
+        let held = self
+            .attachments
+            .iter()
+            .filter(|a| self.sim.collider_pose(&a.frame, 0.0).is_none())
+            .map(|a| a.frame.as_str());
+        links.chain(held)
+    }
+
     /// Moves the robot's colliders to where their links are at the end of the coming step.
     ///
     /// TF always comes a little after the robot moved, and unevenly. So the colliders follow
     /// the robot's path as its transforms give it, interpolated at a lookup time that trails
     /// the step by an adaptive delay, as a jitter buffer does: when the transform for the
-    /// lookup time is not there yet, the delay grows (by a quarter step per step, so the
-    /// colliders slow down rather than jump) and the colliders hold at the newest transform;
-    /// when it is there, the delay shrinks slowly back. The delay is at most `tf.max_lag`;
-    /// beyond it the newest transform is used and the lag counted in `/diagnostics`. Under
-    /// `clock: wall` and `use_sim_time` the lookup time is ROS time; under the node's own
-    /// clock the robot's stamps are on another timeline, and the offset between the two is
-    /// taken from the first transform (and again after the robot's clock jumped). A collider
-    /// whose link has no transform yet is left out of the scene until it has one.
+    /// lookup time has not come, the delay grows to land on the newest one (the colliders
+    /// hold there rather than jump when the next one comes); while they come in time it
+    /// shrinks by 1 % of a step per step. It grows to at most `tf.max_lag`, beyond which the
+    /// newest transforms are used and the lag counted in `/diagnostics`; a forward clock jump
+    /// it takes whole (see `apply_clock`) and then shrinks ten times as fast. Under `clock:
+    /// wall` and `use_sim_time` the lookup time is ROS time; under the node's own clock the
+    /// robot's stamps are on another timeline, and the offset between the two is taken from
+    /// the first transform (and again after the robot's clock jumped). A collider whose link
+    /// has no transform yet is left out of the scene until it has one.
     pub(super) fn follow_frames(&mut self) {
-        // The frames followed: the robot's links, and the TF frames attachments hold to.
-        let mut links: Vec<String> = self.frames.robot.colliders.iter().map(|c| c.link.clone()).collect();
-        links.extend(
-            self.attachments
-                .iter()
-                .filter(|a| self.sim.collider_pose(&a.frame, 0.0).is_none())
-                .map(|a| a.frame.clone()),
-        );
-        if links.is_empty() {
+        if self.followed().next().is_none() {
             return;
         }
         let now = self.time();
         let h = self.sim.params().time_step;
         let step_end = self.ros_time_ns(now + h);
+        let tf = &self.frames.tf;
+        let world = self.world_frame.as_str();
         if self.frames.mode == ClockMode::Sim && self.frames.tf_offset.is_none() {
             // The robot's clock against ours: its newest transform is for now.
-            let newest = links.iter().find_map(|l| {
-                self.frames
-                    .tf
-                    .lookup(&self.world_frame, l, None)
-                    .ok()
-                    .and_then(|(_, t)| t)
-            });
+            let newest = self
+                .followed()
+                .find_map(|l| tf.lookup(world, l, None).ok().and_then(|(_, t)| t));
             self.frames.tf_offset = newest.map(|t| t - step_end);
         }
-        // The delay grows to how late the newest transforms are (the lookup lands on them, so
-        // the colliders hold there rather than jump when the next one comes), up to
-        // tf.max_lag, and shrinks back by 1% of a step per step while they come in time.
-        let base = self.frames.lookup_time(step_end) + self.frames.delay;
-        let late = links
-            .iter()
-            .filter_map(|l| {
-                match self
-                    .frames
-                    .tf
-                    .lookup(&self.world_frame, l, Some(base - self.frames.delay))
-                {
-                    Err(TfError::Future { by, .. }) => Some(ns(by)),
-                    _ => None,
-                }
+        let at = self.frames.lookup_time(step_end);
+        let late = self
+            .followed()
+            .filter_map(|l| match tf.lookup(world, l, Some(at)) {
+                Err(TfError::Future { by, .. }) => Some(ns(by)),
+                _ => None,
             })
             .max();
         let max_delay = ns(self.frames.max_lag);
@@ -85,14 +78,16 @@ impl Session {
             None if f.delay > max_delay => f.delay = (f.delay - ns(0.1 * h)).max(max_delay),
             None => f.delay = (f.delay - ns(0.01 * h)).max(0),
         }
-        let lookup_at = base - f.delay;
-        let mut placed = Vec::with_capacity(f.robot.colliders.len());
+        let lookup_at = f.lookup_time(step_end);
+        // Each robot collider's pose (None: no transform yet), into a buffer kept between steps.
+        let mut poses = std::mem::take(&mut self.frames.poses);
+        poses.clear();
         let (mut missing, mut jumped) = (0, false);
-        for (k, c) in self.frames.robot.colliders.iter().enumerate() {
+        for c in &self.frames.robot.colliders {
             // Outside the samples held (the delay is still adapting, or the transforms of one
             // message carry stamps a little apart) the nearest sample is used.
-            let nearest = || self.frames.tf.lookup_nearest(&self.world_frame, &c.link, lookup_at);
-            let found = match self.frames.tf.lookup(&self.world_frame, &c.link, Some(lookup_at)) {
+            let nearest = || self.frames.tf.lookup_nearest(world, &c.link, lookup_at);
+            let found = match self.frames.tf.lookup(world, &c.link, Some(lookup_at)) {
                 Ok((pose, _)) => Ok(pose),
                 Err(TfError::Future { .. }) => nearest(),
                 Err(TfError::Past { by, .. }) => {
@@ -104,10 +99,11 @@ impl Session {
                 Err(e) => Err(e),
             };
             match found {
-                Ok(pose) => placed.push((k, pose)),
+                Ok(link) => poses.push(Some(link * c.origin)),
                 Err(e) => {
                     missing += 1;
                     problem = Some(format!("'{}': {e}", c.link));
+                    poses.push(None);
                 }
             }
         }
@@ -117,26 +113,37 @@ impl Session {
             f.delay = 0;
         }
         f.stats.missing = missing;
-        f.stats.delay = f.delay as f64 * 1e-9;
         if let Some(p) = problem {
             f.stats.last_problem = p;
         }
-        // The set in the scene changed: rebuild it (colliders already there keep their motion).
-        let in_scene: Vec<bool> = (0..f.robot.colliders.len())
-            .map(|k| placed.iter().any(|p| p.0 == k))
-            .collect();
-        let set: Vec<Collider> = placed
-            .iter()
-            .map(|&(k, pose)| self.robot_collider(&self.frames.robot.colliders[k], pose))
-            .collect();
-        if in_scene != self.frames.in_scene {
+        let changed = poses.iter().zip(&f.in_scene).any(|(p, &was)| p.is_some() != was);
+        if changed {
+            // The set in the scene changed: rebuild it (colliders already there keep their
+            // motion).
+            let friction = f.friction;
+            let set: Vec<Collider> = f
+                .robot
+                .colliders
+                .iter()
+                .zip(&poses)
+                .filter_map(|(c, p)| {
+                    p.map(|pose| Collider {
+                        name: c.name.clone(),
+                        shape: c.shape.clone(),
+                        pose,
+                        friction,
+                    })
+                })
+                .collect();
             if self.sim.set_robot_colliders(&set).is_ok() {
-                self.frames.in_scene = in_scene;
+                self.frames.in_scene = poses.iter().map(Option::is_some).collect();
                 self.input_changed = true;
             }
-            return;
+        } else {
+            // The colliders in the scene, in order: those with a pose.
+            poses.retain(Option::is_some);
+            self.sim.move_robot(&poses, now + h);
         }
-        let poses: Vec<Option<Isometry3<f64>>> = set.iter().map(|c| Some(c.pose)).collect();
-        self.sim.move_robot(&poses, now + h);
+        self.frames.poses = poses;
     }
 }

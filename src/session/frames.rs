@@ -41,8 +41,6 @@ pub enum ClockMode {
 pub struct FrameStats {
     /// Steps in which the robot's transforms lagged the step by more than `tf.max_lag`.
     pub lagging_steps: u64,
-    /// How far the colliders' lookup time trails the step now [s].
-    pub delay: f64,
     /// The largest lag seen [s].
     pub worst_lag: f64,
     /// Colliders whose link has no transform in `world_frame` yet (not in the scene).
@@ -66,6 +64,8 @@ pub struct Frames {
     pub(super) delay: Stamp,
     /// Under the node's own clock: the robot's stamps minus ROS time [ns], once known.
     pub(super) tf_offset: Option<Stamp>,
+    /// The robot colliders' poses of a step (kept: no allocation per step).
+    pub(super) poses: Vec<Option<Isometry3<f64>>>,
     held: VecDeque<(Input, f64)>,
     pub wait: f64,
     pub max_lag: f64,
@@ -81,6 +81,11 @@ impl Frames {
     pub fn lookup_time(&self, end: Stamp) -> Stamp {
         end + self.tf_offset.unwrap_or(0) - self.delay
     }
+
+    /// How far the robot's frames are looked up behind the step now [s].
+    pub fn delay(&self) -> f64 {
+        self.delay as f64 * 1e-9
+    }
 }
 
 impl Default for Frames {
@@ -93,6 +98,7 @@ impl Default for Frames {
             in_scene: Vec::new(),
             delay: 0,
             tf_offset: None,
+            poses: Vec::new(),
             held: VecDeque::new(),
             wait: 0.1,
             max_lag: 0.1,
@@ -401,33 +407,24 @@ impl Session {
         input
     }
 
-    /// Applies a TF, robot-description or clock input, or puts a force or gripper input into
-    /// the world frame (held while its transform is not there).
-    pub(super) fn apply_framed(&mut self, input: &Input) -> Result<Option<Input>, InputError> {
+    /// Applies a TF or robot-description input, or puts a force or gripper input into the
+    /// world frame (held while its transform is not there).
+    pub(super) fn apply_framed(&mut self, input: &Input) -> Result<Framed, InputError> {
         match input {
-            Input::Tf(m) => self.apply_tf(m, false).map(|()| None),
-            Input::TfStatic(m) => self.apply_tf(m, true).map(|()| None),
-            Input::RobotDescription(m) => self.apply_robot_description(m).map(|()| None),
-            Input::Clock(c) => self.apply_clock(c).map(|_| None),
+            Input::Tf(m) => self.apply_tf(m, false).map(|()| Framed::Taken),
+            Input::TfStatic(m) => self.apply_tf(m, true).map(|()| Framed::Taken),
+            Input::RobotDescription(m) => self.apply_robot_description(m).map(|()| Framed::Taken),
             _ => match self.in_world(input)? {
-                Some(i) => Ok(Some(i)),
+                Some(i) => Ok(Framed::World(i)),
+                None if self.frames.wait <= 0.0 => Err(self.why_not_yet(input)),
+                None if self.frames.held.len() >= MAX_HELD => reject(
+                    "header.frame_id",
+                    format!("{MAX_HELD} inputs are waiting for their transforms already"),
+                ),
                 None => {
-                    if self.frames.wait <= 0.0 {
-                        return Err(self.why_not_yet(input));
-                    }
-                    if self.frames.held.len() >= MAX_HELD {
-                        return reject(
-                            "header.frame_id",
-                            format!("{MAX_HELD} inputs are waiting for their transforms already"),
-                        );
-                    }
-                    self.frames
-                        .held
-                        .push_back((input.clone(), self.time() + self.frames.wait));
-                    Err(InputError {
-                        field: String::new(),
-                        reason: HELD.into(),
-                    })
+                    let deadline = self.time() + self.frames.wait;
+                    self.frames.held.push_back((input.clone(), deadline));
+                    Ok(Framed::Held)
                 }
             },
         }
@@ -482,14 +479,14 @@ impl Session {
     }
 }
 
-/// The reason of the "error" an input held for its transform returns (not a rejection).
-pub const HELD: &str = "held for its transform";
-
-impl InputError {
-    /// Whether this is not a refusal but an input held for its transform.
-    pub fn is_held(&self) -> bool {
-        self.field.is_empty() && self.reason == HELD
-    }
+/// What [`Session::apply_framed`] did with an input.
+pub(super) enum Framed {
+    /// A transform or robot description, taken.
+    Taken,
+    /// A force or gripper input, now in the world frame, to apply.
+    World(Input),
+    /// Held until its transform comes (or `tf.wait` passes).
+    Held,
 }
 
 fn force_in(f: &AppliedForce, pose: &Isometry3<f64>, world: String) -> AppliedForce {
@@ -506,17 +503,10 @@ fn gripper_in(g: &GripperState, pose: &Isometry3<f64>, world: String) -> Gripper
     let mut out = g.clone();
     out.header.frame_id = world;
     for c in &mut out.colliders {
-        let o = &c.pose.orientation;
-        let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(o.w, o.x, o.y, o.z));
-        let local = Isometry3::from_parts(
-            nalgebra::Translation3::new(c.pose.position.x, c.pose.position.y, c.pose.position.z),
-            q,
-        );
         // A quaternion far from unit is refused later by the gripper checks: keep it as given.
-        let norm = (o.w * o.w + o.x * o.x + o.y * o.y + o.z * o.z).sqrt();
-        if !norm.is_finite() || (norm - 1.0).abs() > crate::colliders::QUATERNION_NORM_TOLERANCE {
+        let Ok(local) = crate::colliders::pose_from_msg(&c.pose) else {
             continue;
-        }
+        };
         let w = pose * local;
         let (t, r) = (w.translation.vector, w.rotation);
         c.pose = Pose {

@@ -13,7 +13,7 @@ mod frames;
 mod messages;
 
 pub use attach::{Held, MAX_ATTACHMENTS, STIFF, attachments_from_params};
-pub use frames::{CLOCK_JUMP, ClockMode, FrameStats, Frames, HELD, MAX_DELAY, MAX_HELD};
+pub use frames::{CLOCK_JUMP, ClockMode, FrameStats, Frames, MAX_DELAY, MAX_HELD};
 pub use messages::{colormap, stress_range};
 
 use crate::colliders::gripper_from_msg;
@@ -557,11 +557,10 @@ impl Session {
         if let Input::Clock(c) = input {
             return self.apply_clock(c).map(|anchored| Applied::Clock { anchored });
         }
-        match self.apply_framed(input) {
-            Ok(None) => Ok(Applied::Frames),
-            Ok(Some(world)) => self.apply_world(&world),
-            Err(e) if e.is_held() => Ok(Applied::Held),
-            Err(e) => Err(e),
+        match self.apply_framed(input)? {
+            frames::Framed::Taken => Ok(Applied::Frames),
+            frames::Framed::World(world) => self.apply_world(&world),
+            frames::Framed::Held => Ok(Applied::Held),
         }
     }
 
