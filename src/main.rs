@@ -77,7 +77,7 @@ enum Command {
         /// Output bag directory (must not exist).
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
-        /// Simulated seconds per wall-clock second.
+        /// Simulated seconds per wall-clock second (0.001 to 1e6).
         #[arg(long, default_value_t = 1.0, conflicts_with = "fast")]
         rate: f64,
         /// As fast as possible.
@@ -299,7 +299,10 @@ fn parameters(markdown: bool) {
     for s in PARAMS {
         let range = s
             .range
-            .map(|(lo, hi)| format!(" in [{}, {}]", number_text(lo), number_text(hi)))
+            .map(|(lo, hi)| {
+                let zero = if s.or_zero { " or 0" } else { "" };
+                format!(" in [{}, {}]{zero}", number_text(lo), number_text(hi))
+            })
             .unwrap_or_default();
         let choices = if s.choices.is_empty() {
             String::new()
@@ -337,10 +340,20 @@ fn run_node(ros: &ductile::rosargs::RosArgs) -> Result<()> {
     init_logging(ros.log_level.as_deref())?;
     let setup = ductile::node::NodeSetup::from_ros_args(ros)?;
     let stop = Arc::new(AtomicBool::new(false));
+    // Until the node serves (a large surface can take seconds to import), a signal ends the
+    // process at once; after, the first one stops the serving loop within its longest wait
+    // (50 ms) and the node shuts down in order; a second one ends it at once.
+    let starting = Arc::new(AtomicBool::new(true));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, Arc::clone(&stop)).context("installing the signal handler")?;
+        let code = 128 + sig;
+        signal_hook::flag::register_conditional_shutdown(sig, code, Arc::clone(&starting))
+            .and_then(|_| signal_hook::flag::register_conditional_shutdown(sig, code, Arc::clone(&stop)))
+            .and_then(|_| signal_hook::flag::register(sig, Arc::clone(&stop)))
+            .context("installing the signal handler")?;
     }
-    ductile::node::run(setup, stop)
+    ductile::node::run(setup, stop, move || {
+        starting.store(false, std::sync::atomic::Ordering::SeqCst)
+    })
 }
 
 #[cfg(not(feature = "ros"))]
@@ -524,8 +537,9 @@ fn dispatch(command: Command) -> Result<()> {
 #[cfg(feature = "record")]
 fn replay(in_bag: &Path, scene: &SceneArgs, out: &Path, rate: f64, fast: bool) -> Result<()> {
     use ductile::replay::{Pace, read_inputs, replay};
-    if !(rate.is_finite() && rate > 0.0) {
-        bail!("--rate must be a finite number > 0, got {rate}");
+    // As the node's real_time_factor: a thousandth of real time at the slowest.
+    if !(rate.is_finite() && (1e-3..=1e6).contains(&rate)) {
+        bail!("--rate must be a number from 0.001 to 1e6 (or use --fast), got {rate}");
     }
     let params = load_params(scene.params_file.as_deref(), &scene.param, "ductile")?;
     let bag = read_inputs(in_bag)?;

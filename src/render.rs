@@ -434,7 +434,8 @@ pub fn render(p: &Picture, view: &View) -> Result<Pixmap, RenderError> {
     let ss = 2.0f32; // drawn at twice the size, then scaled down
     let (w, h) = (view.width as f32, view.height as f32);
     let plot_w = w - BAR_ROOM;
-    let (lo_x, hi_x, lo_y, hi_y) = p.positions.iter().fold(
+    // Framed on the object's triangles: a vertex no triangle uses (a stray point) is not drawn.
+    let (lo_x, hi_x, lo_y, hi_y) = p.triangles.iter().flatten().map(|&i| &p.positions[i]).fold(
         (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY),
         |(a, b, c, d), v| {
             let (x, y) = (v.dot(&right), v.dot(&up));

@@ -73,7 +73,12 @@ pub enum ReplayError {
          reproduces none of it (is the scene the recording's?); the outputs are in {out}"
     )]
     AllRejected { inputs: usize, first: String, out: PathBuf },
+    #[error("replay rate {0}: must be from {MIN_RATE} to 1e6 simulated seconds per wall-clock second")]
+    Rate(f64),
 }
+
+/// Slowest replay rate (as the node's `real_time_factor`).
+pub const MIN_RATE: f64 = 1e-3;
 
 /// The inputs of a bag, on the simulation timeline.
 #[derive(Debug, Clone)]
@@ -610,7 +615,7 @@ pub fn read_inputs(dir: &Path) -> Result<InputBag, ReplayError> {
 /// How fast to replay.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Pace {
-    /// Simulated seconds per wall-clock second.
+    /// Simulated seconds per wall-clock second, from [`MIN_RATE`] to 1e6.
     Rate(f64),
     /// As fast as possible.
     Fast,
@@ -640,6 +645,11 @@ pub fn replay(
     pace: Pace,
     mut progress: impl FnMut(f64, f64),
 ) -> Result<ReplaySummary, ReplayError> {
+    if let Pace::Rate(r) = pace
+        && !(MIN_RATE..=1e6).contains(&r)
+    {
+        return Err(ReplayError::Rate(r));
+    }
     let scene = Scene::from_params(params)?;
     let mut session = Session::from_scene(&scene, params_dir, params.f64("input.max_force")?)?;
     session.set_publish_rate(params.f64("publish_rate")?);
@@ -809,9 +819,10 @@ pub fn replay(
             record_outputs(t, out, &mut summary)?;
         }
         if let Pace::Rate(r) = pace {
-            let target = std::time::Duration::from_secs_f64(session.time() / r);
-            if let Some(wait) = target.checked_sub(start.elapsed()) {
-                std::thread::sleep(wait);
+            // r is bounded (checked above), so the wait is a finite duration.
+            let wait = session.time() / r - start.elapsed().as_secs_f64();
+            if wait > 0.0 {
+                std::thread::sleep(std::time::Duration::from_secs_f64(wait));
             }
         }
         if summary.steps.is_multiple_of(100) {

@@ -175,13 +175,18 @@ fn the_node_refuses_bad_arguments_with_a_reason() {
     }
 }
 
-/// SIGTERM stops the running node cleanly (exit status 0).
+/// The node (built-in scene, own namespace and `domain`, with `params`) sent `signal` 1.5 s
+/// after it started: its exit status, its log, and the seconds from the signal to the exit.
 #[cfg(feature = "ros")]
-#[test]
-fn the_node_stops_cleanly_on_sigterm() {
+fn signalled_node(signal: &str, domain: u16, params: &[&str]) -> (std::process::ExitStatus, String, f64) {
     let mut child = ductile()
-        .args(["--ros-args", "-r", &format!("__ns:=/t_sigterm_{}", std::process::id())])
-        .env("ROS_DOMAIN_ID", "75")
+        .args([
+            "--ros-args",
+            "-r",
+            &format!("__ns:=/t_signal_{domain}_{}", std::process::id()),
+        ])
+        .args(params.iter().flat_map(|p| ["-p", p]))
+        .env("ROS_DOMAIN_ID", domain.to_string())
         .env_remove("ROS_DISTRO")
         .env_remove("RUST_LOG_STYLE")
         .stderr(std::process::Stdio::piped())
@@ -190,20 +195,33 @@ fn the_node_stops_cleanly_on_sigterm() {
     std::thread::sleep(std::time::Duration::from_millis(1500));
     assert!(child.try_wait().unwrap().is_none(), "the node exited by itself");
     let k = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
+        .args([signal, &child.id().to_string()])
         .status()
         .unwrap();
     assert!(k.success());
-    let end = std::time::Instant::now() + std::time::Duration::from_secs(15);
+    let sent = std::time::Instant::now();
+    let end = sent + std::time::Duration::from_secs(15);
     let status = loop {
         if let Some(s) = child.try_wait().unwrap() {
             break s;
         }
-        assert!(std::time::Instant::now() < end, "no exit within 15 s of SIGTERM");
+        if std::time::Instant::now() > end {
+            let _ = child.kill();
+            panic!("no exit within 15 s of {signal}");
+        }
         std::thread::sleep(std::time::Duration::from_millis(20));
     };
+    let took = sent.elapsed().as_secs_f64();
     let mut err = String::new();
     std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+    (status, err, took)
+}
+
+/// SIGTERM stops the running node cleanly (exit status 0).
+#[cfg(feature = "ros")]
+#[test]
+fn the_node_stops_cleanly_on_sigterm() {
+    let (status, err, _) = signalled_node("-TERM", 75, &[]);
     assert!(status.success(), "exit {status:?}: {err}");
     assert!(err.contains("shutting down"), "{err}");
     assert!(!err.contains("ERROR"), "errors logged on a clean shutdown: {err}");
@@ -214,6 +232,19 @@ fn the_node_stops_cleanly_on_sigterm() {
     for line in err.lines() {
         assert_eq!(line.matches(": ").count().min(1), 1, "a line without a target: {line}");
     }
+}
+
+/// SIGINT at the slowest pace (a step every 10 s of wall time) ends the node within a second
+/// (once it slept the step's whole period, and at 1e-9 slept for years).
+#[cfg(feature = "ros")]
+#[test]
+fn the_node_stops_within_a_second_at_the_slowest_pace() {
+    let (status, err, took) = signalled_node("-INT", 78, &["real_time_factor:=0.001", "solver.time_step:=0.01"]);
+    assert!(status.success(), "exit {status:?}: {err}");
+    assert!(err.contains("shutting down"), "{err}");
+    // 1 s is the bound the node keeps (its loop wakes every 50 ms); the rest of the 2 s is
+    // shutdown on a busy machine (DDS participant, live view).
+    assert!(took < 2.0, "{took:.2} s from SIGINT to exit");
 }
 
 /// `ductile replay BAG --fast --out OUT`.

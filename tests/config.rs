@@ -150,6 +150,27 @@ fn bad_files_and_values_are_errors_naming_the_key() {
     assert!(p.apply_override("material.youngs_modulus=5").is_err());
     assert!(p.apply_override("material.youngs_modulus:=nan").is_err());
     assert!(p.apply_override("material.youngs_modulus:=.inf").is_err());
+    // Each refusal says what is wrong with the value itself (`.nan` was once answered "must
+    // have the form name:=value", which it has).
+    let refusals = [
+        (
+            "material.youngs_modulus:=.nan",
+            "parameter 'material.youngs_modulus' = '.nan': not a finite number",
+        ),
+        ("material.youngs_modulus:=-.inf", "'-.inf': not a finite number"),
+        ("gravity:=[0, 0", "'[0, 0': not a value in YAML syntax"),
+        ("real_time_factor:=1e-300", "out of range [0.001, 1e6] (or 0)"),
+        ("real_time_factor:=-1", "out of range [0.001, 1e6] (or 0)"),
+        ("material.youngs_modulus=5", "must have the form name:=value"),
+    ];
+    for (arg, expected) in refusals {
+        let e = p.apply_override(arg).unwrap_err().to_string();
+        assert!(e.contains(expected), "{arg}: '{e}' lacks '{expected}'");
+    }
+    // 0 (as fast as possible) and the slowest pace are taken.
+    let mut q = p.clone();
+    q.apply_override("real_time_factor:=0").unwrap();
+    q.apply_override("real_time_factor:=0.001").unwrap();
     assert_eq!(p, before, "a refused value changes nothing");
     let e = load_params(Some(Path::new("/nonexistent.yaml")), &[], "ductile").unwrap_err();
     assert!(e.to_string().contains("/nonexistent.yaml"));

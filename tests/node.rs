@@ -395,6 +395,10 @@ fn parameters_are_served_set_between_steps_and_bad_values_refused() {
         ("material.youngs_modulus", double(-1.0), "out of range"),
         ("material.poisson_ratio", double(0.5), "out of range"),
         ("damping.mass", double(f64::NAN), "finite"),
+        // A factor that would make a step period of 1e297 s (it killed the node once) or wait
+        // for hours: the slowest is a thousandth of real time.
+        ("real_time_factor", double(1e-300), "out of range [0.001, 1e6] (or 0)"),
+        ("real_time_factor", double(1e-4), "out of range"),
         ("solver.time_step", double(0.002), "cannot change while the node runs"),
         (
             "mesh.file",
@@ -453,6 +457,53 @@ fn parameters_are_served_set_between_steps_and_bad_values_refused() {
         vec!["material.youngs_modulus", "material.poisson_ratio", "material.density"]
     );
     node.stop().unwrap();
+}
+
+/// At the slowest pace (a step every 10 s of wall time: h = 10 ms at a thousandth of real
+/// time) the node still answers services within its longest wait, and stops when asked.
+#[test]
+fn the_slowest_pace_still_serves_and_stops_at_once() {
+    let node = TestNode::start(
+        "t_slowest",
+        &[
+            "real_time_factor:=0.001",
+            "solver.time_step:=0.01",
+            "gravity:=[0.0, 0.0, 0.0]",
+        ],
+    );
+    let mut c = TestClient::new("t_slowest");
+    let meshes = mesh_sub(&mut c, &node.fqn);
+    let get = c.service::<rcl::GetParametersRequest, rcl::GetParametersResponse>(
+        &format!("{}/get_parameters", node.fqn),
+        "rcl_interfaces/GetParameters",
+    );
+    next_mesh(&meshes, "a first mesh", |_| true);
+    // The first reply also waits for discovery; the next ones only for the loop.
+    let ask = || {
+        let t = std::time::Instant::now();
+        let r = call(
+            &get,
+            rcl::GetParametersRequest {
+                names: vec!["real_time_factor".into()],
+            },
+        );
+        assert_eq!(
+            ros2_client::ParameterValue::from(r.values[0].clone()),
+            ros2_client::ParameterValue::Double(0.001)
+        );
+        t.elapsed().as_secs_f64()
+    };
+    ask();
+    // Replies within 2 s while a step takes 10 s: the loop wakes every 50 ms (2 s leaves
+    // room for a busy machine; waiting out the step, as before, took up to 10 s).
+    for _ in 0..3 {
+        let took = ask();
+        assert!(took < 2.0, "a reply took {took:.2} s at the slowest pace");
+    }
+    let t = std::time::Instant::now();
+    node.stop().unwrap();
+    let took = t.elapsed().as_secs_f64();
+    assert!(took < 2.0, "stopping took {took:.2} s at the slowest pace");
 }
 
 #[test]

@@ -43,8 +43,14 @@ pub enum ConfigError {
         expected: &'static str,
         found: String,
     },
-    #[error("parameter '{key}' = {} is out of range [{}, {}]", number_text(*value), number_text(*lo), number_text(*hi))]
-    Range { key: String, value: f64, lo: f64, hi: f64 },
+    #[error("parameter '{key}' = {} is out of range [{}, {}]{}", number_text(*value), number_text(*lo), number_text(*hi), if *or_zero { " (or 0)" } else { "" })]
+    Range {
+        key: String,
+        value: f64,
+        lo: f64,
+        hi: f64,
+        or_zero: bool,
+    },
     #[error("parameter '{key}' must have {expected} elements, got {got}")]
     Length { key: String, expected: usize, got: usize },
     #[error("parameter '{key}' = '{value}' is not one of {choices:?}")]
@@ -59,6 +65,8 @@ pub enum ConfigError {
     Removed { key: String, why: &'static str },
     #[error("override '{arg}' must have the form name:=value")]
     Override { arg: String },
+    #[error("parameter '{key}' = '{value}': {why}")]
+    OverrideValue { key: String, value: String, why: String },
     #[error("cannot read parameter file {path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },
     #[error("mesh.file: {0}")]
@@ -192,12 +200,14 @@ pub fn check(key: &str, spec: &ParamSpec, value: &Value) -> Result<(), ConfigErr
         }
         if let Some((lo, hi)) = spec.range
             && (x < lo || x > hi)
+            && !(spec.or_zero && x == 0.0)
         {
             return Err(ConfigError::Range {
                 key: key.into(),
                 value: x,
                 lo,
                 hi,
+                or_zero: spec.or_zero,
             });
         }
         Ok(())
@@ -236,6 +246,16 @@ pub fn check(key: &str, spec: &ParamSpec, value: &Value) -> Result<(), ConfigErr
             })
         }
         _ => Ok(()),
+    }
+}
+
+/// What is wrong with the value text of an override, in words (YAML's message otherwise).
+fn value_error(text: &str, yaml_error: &str) -> String {
+    let t = text.trim().trim_start_matches(['+', '-']).to_ascii_lowercase();
+    if matches!(t.as_str(), ".nan" | ".inf" | "nan" | "inf" | "infinity") {
+        "not a finite number (parameters are finite)".into()
+    } else {
+        format!("not a value in YAML syntax (write 2.0e6, [1, 2, 3], true or text): {yaml_error}")
     }
 }
 
@@ -331,7 +351,11 @@ impl Params {
         let (k, v) = arg
             .split_once(":=")
             .ok_or_else(|| ConfigError::Override { arg: arg.into() })?;
-        let v = yaml::parse(v).map_err(|_| ConfigError::Override { arg: arg.into() })?;
+        let v = yaml::parse(v).map_err(|e| ConfigError::OverrideValue {
+            key: k.trim().into(),
+            value: v.into(),
+            why: value_error(v, &e),
+        })?;
         // An empty value (`name:=`) is YAML null: treat it as an empty string or list.
         let v = if v.is_null() { Yaml::String(String::new()) } else { v };
         self.set_yaml(k.trim(), &v)

@@ -280,9 +280,10 @@ pub static PARAMS: &[ParamSpec] = &[
         "real_time_factor",
         Double(1.0),
         Node,
-        "simulated seconds per wall-clock second (1 = real time, 0 = as fast as possible)",
+        "simulated seconds per wall-clock second (1 = real time, 0 = as fast as possible; slowest a thousandth)",
     )
-    .range(0.0, 1e6)
+    .range(1e-3, 1e6)
+    .or_zero()
     .runtime(),
     p(
         "publish_clock",

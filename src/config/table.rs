@@ -110,6 +110,8 @@ pub struct ParamSpec {
     pub unit: &'static str,
     /// Inclusive range of a number and of every element of a numeric array.
     pub range: Option<(f64, f64)>,
+    /// 0 is allowed too, below the range (a switch: `real_time_factor` 0 = as fast as possible).
+    pub or_zero: bool,
     /// Required array length (None = any).
     pub len: Option<usize>,
     /// Largest array length (None = any).
@@ -143,6 +145,7 @@ pub(super) const fn p(name: &'static str, default: Init, target: Target, descrip
         default,
         unit: "",
         range: None,
+        or_zero: false,
         len: None,
         max_len: None,
         choices: &[],
@@ -159,6 +162,11 @@ impl ParamSpec {
     }
     pub(super) const fn range(mut self, lo: f64, hi: f64) -> Self {
         self.range = Some((lo, hi));
+        self
+    }
+    /// Allows 0 besides the range.
+    pub(super) const fn or_zero(mut self) -> Self {
+        self.or_zero = true;
         self
     }
     pub(super) const fn len(mut self, n: usize) -> Self {
@@ -201,6 +209,7 @@ pub fn markdown_table() -> String {
     );
     for s in PARAMS {
         let range = match (s.range, s.choices) {
+            (Some((lo, hi)), _) if s.or_zero => format!("0, or {} … {}", number_text(lo), number_text(hi)),
             (Some((lo, hi)), _) => format!("{} … {}", number_text(lo), number_text(hi)),
             (_, c) if !c.is_empty() => c.join(", "),
             _ => String::new(),

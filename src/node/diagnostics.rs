@@ -2,6 +2,7 @@
 
 use super::{INPUT_SOURCES, Io, Runner};
 use crate::msgs::{DiagnosticArray, DiagnosticStatus, Header, KeyValue, Time};
+use ros2_client::rosout;
 use std::collections::BTreeMap;
 use std::time::Instant;
 
@@ -29,6 +30,21 @@ pub(super) struct Stats {
 }
 
 impl Runner {
+    /// What stopped of the DDS stack, if anything (logged once): without its event loop
+    /// nothing is sent or received; without discovery no new peer is matched.
+    fn dds_threads(&mut self) -> Option<String> {
+        let why = match self.participant.background_threads_alive() {
+            (true, true) => return None,
+            (false, _) => "DDS stopped: its event loop ended, so nothing is published or received; restart the node",
+            (true, false) => "DDS discovery stopped: peers that start now are not seen; restart the node",
+        };
+        if !self.dds_stopped_logged {
+            self.dds_stopped_logged = true;
+            rosout!(self.node, ros2_client::log::LogLevel::Error, "{why}");
+        }
+        Some(why.into())
+    }
+
     pub(super) fn publish_diagnostics(&mut self, now: Instant) {
         let wall = now.duration_since(self.window_start).as_secs_f64();
         let sim_dt = self.session.time() - self.stats.window_sim;
@@ -54,8 +70,11 @@ impl Runner {
             .fold(0u64, |a, &b| a.saturating_add(b));
         let inputs_new = inputs_total.saturating_sub(self.stats.inputs_reported);
         let record_failure = self.recording.as_ref().and_then(|r| r.recorder.failure());
+        let dds = self.dds_threads();
         let (level, message) = if let Some(h) = &self.halted {
             (DiagnosticStatus::ERROR, h.clone())
+        } else if let Some(why) = &dds {
+            (DiagnosticStatus::ERROR, why.clone())
         } else if let Some(why) = record_failure {
             (DiagnosticStatus::ERROR, format!("recording stopped: {why}"))
         } else if self.settings.paused {
@@ -173,6 +192,13 @@ impl Runner {
         values.push(kv("publish_failures", self.stats.publish_failures.to_string()));
         if let Some(rec) = &self.recording {
             values.push(kv("record_dropped", rec.recorder.dropped().to_string()));
+        }
+        values.push(kv("dds", dds.unwrap_or_else(|| "running".into())));
+        if let Some(live) = &self.live {
+            let l = live.figures();
+            values.push(kv("live_clients", l.clients.to_string()));
+            values.push(kv("live_clients_refused", l.refused.to_string()));
+            values.push(kv("live_messages_dropped", l.dropped.to_string()));
         }
         let msg = DiagnosticArray {
             header: Header {

@@ -12,7 +12,6 @@ impl Runner {
     /// of this round), each recorded as received, accepted or not: a replay rejects it the
     /// same way.
     pub(super) fn drain_inputs(&mut self) {
-        self.input_ready = false;
         self.drain_frames();
         for _ in 0..MAX_DRAIN {
             match self.force_sub.take() {

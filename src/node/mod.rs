@@ -75,6 +75,9 @@ const DIAGNOSTICS_PERIOD: f64 = 1.0;
 const PAUSED_REPUBLISH: f64 = 1.0;
 /// Further behind real time than this, pacing restarts from now instead of catching up [s].
 const MAX_LAG: f64 = 0.25;
+/// Longest wait of the serving loop [s]: services, diagnostics and signals are served at
+/// least this often, whatever the pace.
+const MAX_WAIT: f64 = 0.05;
 
 /// The recording and the channel of each recorded topic (by index in the node's topics).
 struct Recording {
@@ -170,6 +173,9 @@ struct Runner {
     poll: mio1::Poll,
     events: mio1::Events,
     input_ready: bool,
+    /// The DDS participant, asked whether its threads still run (`/diagnostics`).
+    participant: ros2_client::dds::rustdds::DomainParticipant,
+    dds_stopped_logged: bool,
 }
 
 /// The DDS context: the domain and, under SROS2, the enclave's security files.
@@ -197,13 +203,29 @@ fn context_options(setup: &NodeSetup) -> anyhow::Result<ContextOptions> {
 }
 
 /// Runs the node until `stop` is set (SIGINT/SIGTERM in the binary), on a worker thread of a
-/// pool of all cores (see [`ductile_core::on_workers`]).
-pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
+/// pool of all cores (see [`ductile_core::on_workers`]). `serving` is called once the start-up
+/// (scene import, DDS, recording) is done and the serving loop, which checks `stop` at least
+/// every [`MAX_WAIT`], begins.
+pub fn run(setup: NodeSetup, stop: Arc<AtomicBool>, serving: impl FnOnce() + Send + 'static) -> anyhow::Result<()> {
     use anyhow::Context as _;
-    ductile_core::on_workers(None, move || serve(setup, stop)).context("starting the worker threads")?
+    return_freed_memory();
+    ductile_core::on_workers(None, move || serve(setup, stop, serving)).context("starting the worker threads")?
 }
 
-fn serve(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
+/// Large buffers (meshes, the live view's queued messages) are mapped and unmapped on their
+/// own, so what the node frees when a live-view client leaves goes back to the system. (glibc
+/// otherwise raises its threshold to 32 MiB once such a buffer is freed, and then keeps them in
+/// a heap whose top it cannot trim: 50 stalled clients left 500 MB behind after they closed.)
+fn return_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only sets an allocator tunable; it is called before any other thread of
+    // the node allocates large buffers, and a refusal (0) leaves the default.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 256 << 10);
+    }
+}
+
+fn serve(setup: NodeSetup, stop: Arc<AtomicBool>, serving: impl FnOnce()) -> anyhow::Result<()> {
     let scene = config::Scene::from_params(&setup.params)?;
     let max_force = setup.params.f64("input.max_force")?;
     let mut session = Session::from_scene(&scene, setup.params_dir.as_deref(), max_force)?;
@@ -426,6 +448,8 @@ fn serve(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
         poll,
         events: mio1::Events::with_capacity(16),
         input_ready: false,
+        participant: context.domain_participant(),
+        dds_stopped_logged: false,
         recording,
         live,
     };
@@ -481,6 +505,7 @@ fn serve(setup: NodeSetup, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
             live.port()
         ));
     }
+    serving();
     let result = runner.run(&stop);
     runner.info("shutting down");
     drop(runner.live.take());
@@ -575,11 +600,11 @@ impl Runner {
                 self.anchor = (Instant::now(), self.session.time());
                 continue;
             }
-            if !self.clock_allows_step() {
+            if !self.clock_allows_step() || !self.step_due() {
                 continue;
             }
+            self.input_ready = false;
             self.tick();
-            self.pace();
         }
         Ok(())
     }
@@ -677,42 +702,55 @@ impl Runner {
         }
     }
 
+    /// Halts on outputs that cannot be published, and says so in the log as well as in
+    /// `/diagnostics` (a halt with neither a log line nor a mesh looks like a dead node).
     fn halt_on(&mut self, e: NonFiniteOutput) {
-        self.halted = Some(format!("{e}; nothing was published"));
+        let msg = format!(
+            "simulation halted at t = {:.6} s: {e}; nothing was published",
+            self.session.time()
+        );
+        rosout!(
+            self.node,
+            LogLevel::Error,
+            "{msg}; call ~/reset (or change parameters and unpause)"
+        );
+        self.halted = Some(msg);
     }
 
-    /// Waits until the wall clock catches up with simulation time. An input that arrives
-    /// while waiting is taken at once (the next step starts early) as long as that puts the
-    /// simulation at most one step ahead of the wall clock: a reaction is one step away,
-    /// and the average rate stays the requested one.
-    fn pace(&mut self) {
+    /// Whether the next step is due: the wall clock has caught up with simulation time, or an
+    /// input arrived while waiting and taking it puts the simulation at most one step ahead of
+    /// the wall clock (a reaction is one step away, and the average rate stays the requested
+    /// one). Otherwise it waits for an input or for the time, at most [`MAX_WAIT`], and says
+    /// no: the loop serves services, diagnostics and signals between waits, whatever the pace.
+    fn step_due(&mut self) -> bool {
         let rtf = self.settings.real_time_factor;
         if rtf <= 0.0 || self.session.frames().mode == ClockMode::External {
-            return;
+            return true;
         }
+        // In seconds, as f64: total for every real_time_factor in range and any run length
+        // (an Instant or a Duration computed from a tiny factor would overflow).
         let period = self.session.sim().params().time_step / rtf;
         let (wall0, sim0) = self.anchor;
-        let target = wall0 + Duration::from_secs_f64(((self.session.time() - sim0) / rtf).max(0.0));
-        loop {
-            let now = Instant::now();
-            if now >= target {
-                if (now - target).as_secs_f64() > MAX_LAG {
-                    self.anchor = (now, self.session.time());
-                }
-                return;
+        let lead = (self.session.time() - sim0) / rtf - wall0.elapsed().as_secs_f64();
+        if lead <= 0.0 {
+            if -lead > MAX_LAG {
+                self.anchor = (Instant::now(), self.session.time());
             }
-            let lead = (target - now).as_secs_f64();
-            if self.input_ready && lead <= period {
-                return;
-            }
-            // Sleep until the input may be taken (one period before the target) or the target.
-            let wait = if self.input_ready { lead - period } else { lead };
-            self.events.clear();
-            let _ = self.poll.poll(&mut self.events, Some(Duration::from_secs_f64(wait)));
-            if !self.events.is_empty() {
-                self.input_ready = true;
-            }
+            return true;
         }
+        if self.input_ready && lead <= period {
+            return true;
+        }
+        // Sleep until the input may be taken (one period before the target) or the target.
+        let wait = if self.input_ready { lead - period } else { lead };
+        self.events.clear();
+        let _ = self
+            .poll
+            .poll(&mut self.events, Some(Duration::from_secs_f64(wait.min(MAX_WAIT))));
+        if !self.events.is_empty() {
+            self.input_ready = true;
+        }
+        false
     }
 
     /// Publishes `~/mesh`, and `~/stress_markers` too when `markers`.

@@ -258,11 +258,15 @@ fn describe(name: &str) -> raw::ParameterDescriptor {
                 to_value: hi as i64,
                 step: 0,
             }),
+            // A descriptor holds one range: 0 … hi, and the gap below lo said in words.
             _ => d.floating_point_range.push(raw::FloatingPointRange {
-                from_value: lo,
+                from_value: if spec.or_zero { 0.0 } else { lo },
                 to_value: hi,
                 step: 0.0,
             }),
+        }
+        if spec.or_zero {
+            constraints.push(format!("0, or at least {}", crate::config::number_text(lo)));
         }
     }
     if let Some(n) = spec.len {

@@ -58,7 +58,7 @@ impl TestNode {
         };
         let stop = Arc::new(AtomicBool::new(false));
         let s = Arc::clone(&stop);
-        let thread = std::thread::spawn(move || run(setup, s));
+        let thread = std::thread::spawn(move || run(setup, s, || {}));
         TestNode {
             stop,
             thread: Some(thread),
