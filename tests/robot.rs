@@ -326,6 +326,35 @@ fn the_wall_clock_anchors_the_stamps() {
     assert_eq!(s.frames().origin, Some(ORIGIN + 2_000_000_000 - 10_000_000));
 }
 
+/// A step is no clock jump, however long: with h = 0.5 s (in range) a clock 0.4 s ahead of
+/// simulation time (use_sim_time: the stack's clock leads while the node waits to step) keeps
+/// the anchor. Against the fixed 0.25 s it re-anchored at every clock message, and a
+/// use_sim_time node never stepped.
+#[test]
+fn a_long_time_step_is_no_clock_jump() {
+    let mut p = ductile::config::Params::defaults();
+    p.apply_override("solver.time_step:=0.5").unwrap();
+    let mut s = Session::from_scene(&ductile::config::Scene::from_params(&p).unwrap(), None, 1000.0).unwrap();
+    s.set_clock_mode(ClockMode::External);
+    let clock = |ns: Stamp| Clock {
+        clock: Time {
+            sec: (ns / 1_000_000_000) as i32,
+            nanosec: (ns % 1_000_000_000) as u32,
+        },
+    };
+    assert!(matches!(
+        s.apply(&Input::Clock(clock(ORIGIN))),
+        Ok(Applied::Clock { anchored: true })
+    ));
+    s.step().unwrap();
+    let r = s.apply(&Input::Clock(clock(ORIGIN + 900_000_000)));
+    assert!(matches!(r, Ok(Applied::Clock { anchored: false })), "{r:?}");
+    assert_eq!(s.frames().origin, Some(ORIGIN));
+    // Beyond a step and 0.25 s it is a jump.
+    let r = s.apply(&Input::Clock(clock(ORIGIN + 1_300_000_000)));
+    assert!(matches!(r, Ok(Applied::Clock { anchored: true })), "{r:?}");
+}
+
 /// The robot demo, headless: `config/robot_demo.yaml`, the URDF of `data/robots/` (a box
 /// finger and a mesh finger's hull) and its joints on TF at 100 Hz in wall-clock time, as
 /// `cargo run --example robot` sends them. The block rises and travels with the hand, and

@@ -191,7 +191,7 @@ fn bad_surface_files_are_refused_with_the_file_named() {
             "flat.ply",
             "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n\
              element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n",
-            "no cell",
+            "encloses no volume",
         ),
     ] {
         let path = dir.join(name);
@@ -293,4 +293,146 @@ fn every_object_of_data_surfaces_loads_and_simulates() {
         let out = s.outputs(Some((0.0, 0.0))).expect("finite");
         assert_eq!(out.surface().unwrap().positions.len(), 3 * n, "{file}");
     }
+}
+
+/// An OBJ of boxes (min corner, size [m]), each as 12 outward triangles, then `extra` lines.
+fn boxes_obj(boxes: &[([f64; 3], [f64; 3])], turned: &[usize], extra: &str) -> String {
+    let mut text = String::new();
+    let mut face = 0;
+    for (k, (lo, size)) in boxes.iter().enumerate() {
+        for i in 0..8 {
+            let c: Vec<f64> = (0..3).map(|a| lo[a] + size[a] * ((i >> a) & 1) as f64).collect();
+            text += &format!("v {} {} {}\n", c[0], c[1], c[2]);
+        }
+        let quads = [
+            [0, 2, 3, 1],
+            [4, 5, 7, 6],
+            [0, 1, 5, 4],
+            [2, 6, 7, 3],
+            [0, 4, 6, 2],
+            [1, 3, 7, 5],
+        ];
+        for q in quads {
+            for t in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
+                let t = if turned.contains(&face) { [t[0], t[2], t[1]] } else { t };
+                let [a, b, c] = t.map(|i| 8 * k + i + 1);
+                text += &format!("f {a} {b} {c}\n");
+                face += 1;
+            }
+        }
+    }
+    text + extra
+}
+
+/// The OBJ `text` of [`boxes_obj`] as an ASCII PLY (its vertices in order, unused ones too).
+fn ply_of_obj(text: &str) -> String {
+    let v: Vec<&str> = text.lines().filter_map(|l| l.strip_prefix("v ")).collect();
+    let f: Vec<String> = text
+        .lines()
+        .filter_map(|l| l.strip_prefix("f "))
+        .map(|l| {
+            let i: Vec<usize> = l.split(' ').map(|x| x.parse::<usize>().unwrap() - 1).collect();
+            format!("3 {} {} {}", i[0], i[1], i[2])
+        })
+        .collect();
+    format!(
+        "ply\nformat ascii 1.0\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\n\
+         element face {}\nproperty list uchar int vertex_indices\nend_header\n{}\n{}\n",
+        v.len(),
+        f.len(),
+        v.join("\n"),
+        f.join("\n")
+    )
+}
+
+/// The surface of `text` (file `name`) built with `params`, or the error's text.
+fn import(name: &str, text: &str, params: &[&str]) -> Result<ductile::config::EmbeddedSurface, String> {
+    let dir = std::env::temp_dir().join(format!("ductile_import_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    let mut p = Params::defaults();
+    p.apply_override(&format!("mesh.file:={}", path.display())).unwrap();
+    for o in ["mesh.fixed_box_min:=[]", "mesh.fixed_box_max:=[]"]
+        .iter()
+        .chain(params)
+    {
+        p.apply_override(o).unwrap();
+    }
+    let built = Scene::from_params(&p).unwrap().objects[0].mesh.build(None);
+    std::fs::remove_file(&path).unwrap();
+    built.map(|b| b.surface.unwrap()).map_err(|e| e.to_string())
+}
+
+/// Surfaces as exporters and scanners write them wrong: each becomes the body it means, with a
+/// warning that says what was found, or is refused naming the real cause and a change that helps.
+#[test]
+fn surfaces_written_wrong_become_the_body_they_mean_or_are_refused_with_the_cause() {
+    let cube = ([0.0, 0.0, 0.0], [0.1, 0.1, 0.1]);
+    // At the automatic 20 cells across a 10 cm cube is 8,000 cells of 5 mm: 1e-3 m³ (exact to
+    // round-off, 1e-12 relative).
+    let volume_is_the_cubes = |s: &ductile::config::EmbeddedSurface| (s.mesh_volume - 1e-3).abs() < 1e-15;
+
+    // A scanner's sentinel vertex at FLT_MAX that no triangle uses: left out (it once halted the
+    // node after 33 steps, silently).
+    let s = import(
+        "sentinel.ply",
+        &ply_of_obj(&boxes_obj(&[cube], &[], "v 3.4028235e38 3.4028235e38 0\n")),
+        &[],
+    )
+    .unwrap();
+    assert_eq!((s.unused_vertices, s.surface.vertices().len()), (1, 8));
+    assert!(s.summary().contains("1 vertices no triangle uses left out") && s.warnings().is_empty());
+    assert!(volume_is_the_cubes(&s));
+
+    // Wound inward (inside-out), or 3 of its 12 triangles turned: the same cube, and said so.
+    let all: Vec<usize> = (0..12).collect();
+    let s = import("inward.obj", &boxes_obj(&[cube], &all, ""), &[]).unwrap();
+    assert!(s.orientation.inside_out && volume_is_the_cubes(&s), "{}", s.summary());
+    assert!(s.summary().contains("wound inside-out"), "{}", s.summary());
+    let s = import("turned.obj", &boxes_obj(&[cube], &[0, 5, 9], ""), &[]).unwrap();
+    assert_eq!(s.orientation.turned, 3);
+    assert!(
+        volume_is_the_cubes(&s) && s.summary().contains("3 triangles wound against"),
+        "{}",
+        s.summary()
+    );
+
+    // A 0.1 mm slab at 5 mm cells: one layer of whole cells, 50× its volume, warned with figures.
+    let slab = import("slab.obj", &boxes_obj(&[([0.0; 3], [0.1, 0.1, 1e-4])], &[], ""), &[]).unwrap();
+    let w = slab.warnings().join("; ");
+    assert!((slab.mesh_volume / slab.surface_volume - 50.0).abs() < 1e-6, "{w}");
+    assert!(
+        w.contains("5000% of the surface's") && w.contains("thinner than a cell are inflated"),
+        "{w}"
+    );
+
+    // Two cubes meeting along an edge: two pieces, not hinged, and said so.
+    let hinged = boxes_obj(&[cube, ([0.1, 0.1, 0.0], [0.1, 0.1, 0.1])], &[], "");
+    let s = import("hinged.obj", &hinged, &["mesh.resolution:=0.01"]).unwrap();
+    assert_eq!(s.pieces, 2);
+    assert!(
+        s.summary().contains("2 pieces that touch at most along an edge"),
+        "{}",
+        s.summary()
+    );
+
+    // Refused, naming the cause: a coordinate beyond any position (in millimetres, unscaled),
+    // a flat sheet, a cell larger than half the object.
+    let far = boxes_obj(&[([1e9, 0.0, 0.0], [100.0, 100.0, 100.0])], &[], "");
+    let e = import("far.obj", &far, &[]).unwrap_err();
+    assert!(e.contains("beyond ±1e4 m") && e.contains("mesh.scale: 0.001"), "{e}");
+    let sheet = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3\nf 1 3 4\n";
+    let e = import("sheet.obj", sheet, &[]).unwrap_err();
+    assert!(e.contains("encloses no volume") && e.contains("sheet.obj"), "{e}");
+    let e = import(
+        "huge_cell.obj",
+        &boxes_obj(&[cube], &[], ""),
+        &["mesh.resolution:=1000.0"],
+    )
+    .unwrap_err();
+    assert!(
+        e.contains("more than half the object's") && e.contains("mesh.resolution"),
+        "{e}"
+    );
 }

@@ -471,7 +471,7 @@ fn serve(setup: NodeSetup, stop: Arc<AtomicBool>, serving: impl FnOnce()) -> any
         .filter_map(|(k, name)| {
             let s = runner.session.surface_of(k)?;
             let topic = topic_index(&runner.topics, Io::Surface, k).map_or("~/surface", |i| &runner.topics[i].name);
-            let warn = s.open_edges > 0 || s.crumbs > 0 || s.uncarried > 0;
+            let warn = !s.warnings().is_empty();
             let of = if name.is_empty() {
                 String::new()
             } else {

@@ -75,8 +75,9 @@ impl Session {
             }
             // Beyond tf.max_lag (after a clock jump) it shrinks ten times as fast: the colliders
             // run 10 % fast until they have caught up.
-            None if f.delay > max_delay => f.delay = (f.delay - ns(0.1 * h)).max(max_delay),
-            None => f.delay = (f.delay - ns(0.01 * h)).max(0),
+            // (At least 1 ns a step: at time steps below 50 ns a share of the step rounds to 0.)
+            None if f.delay > max_delay => f.delay = (f.delay - ns(0.1 * h).max(1)).max(max_delay),
+            None => f.delay = (f.delay - ns(0.01 * h).max(1)).max(0),
         }
         let lookup_at = f.lookup_time(step_end);
         // Each robot collider's pose (None: no transform yet), into a buffer kept between steps.

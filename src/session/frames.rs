@@ -22,7 +22,8 @@ pub const MAX_HELD: usize = 1000;
 /// Longest the robot's frames may be looked up behind the step [ns]: after the clock jumped
 /// forward the delay takes the jump, up to this.
 pub const MAX_DELAY: Stamp = 10_000_000_000;
-/// A clock message further than this from the simulation's ROS time re-anchors the clock [s].
+/// A clock message further than this from the simulation's ROS time re-anchors the clock [s]
+/// (beyond the one step simulation time may lead or trail it by).
 pub const CLOCK_JUMP: f64 = 0.25;
 
 /// What simulation time is, in the stack's ROS time.
@@ -281,7 +282,10 @@ impl Session {
         let now = c.clock.sec as Stamp * 1_000_000_000 + c.clock.nanosec as Stamp;
         let expected = self.frames.origin.map(|_| self.ros_time_ns(self.time()));
         match expected {
-            Some(e) if (now - e).abs() as f64 * 1e-9 <= CLOCK_JUMP => Ok(false),
+            // One step is no jump: the clock is up to a step ahead of simulation time while it
+            // waits to step (use_sim_time), and behind it just after (clock: wall); a time step
+            // over 0.25 s once re-anchored at every clock message and never stepped.
+            Some(e) if (now - e).abs() as f64 * 1e-9 <= CLOCK_JUMP + self.sim.params().time_step => Ok(false),
             _ => {
                 match expected {
                     Some(e) if now < e => self.frames.tf.clear(),
