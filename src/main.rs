@@ -456,25 +456,45 @@ fn dispatch(command: Command) -> Result<()> {
             if every == 0 {
                 bail!("--every must be at least 1");
             }
+            // A frame is a whole .vtu: more than this many is a disk full, not a series.
+            const MAX_FRAMES: u64 = 100_000;
+            if steps / every + 2 > MAX_FRAMES {
+                bail!(
+                    "--steps {steps} --every {every} writes {} frames, more than {MAX_FRAMES}: choose --every {} or more",
+                    steps / every + 2,
+                    steps.div_ceil(MAX_FRAMES - 2)
+                );
+            }
             let (mut sim, surface) = build(&scene)?;
             std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
             let mut frames = Vec::new();
-            // With a user's surface, each frame also has surface_NNNNNN.vtu, listed in surface.pvd.
-            let frame = |sim: &mut Simulation, frames: &mut Vec<(f64, String)>| -> Result<()> {
-                let name = format!("frame_{:06}.vtu", sim.step_count());
-                ductile::vtk::write_vtu(sim, &out.join(&name)).with_context(|| format!("writing {name}"))?;
-                frames.push((sim.time(), name));
+            // The collections list every frame so far: rewritten with each of the first 1,000
+            // frames (ParaView can follow a run), then every 1,000th and at the end (rewriting
+            // them every frame grew as the square of the frames).
+            let write_pvds = |frames: &[(f64, String)]| -> Result<()> {
                 ductile::vtk::write_pvd(&out.join("ductile.pvd"), frames).context("writing ductile.pvd")?;
-                if let Some(s) = &surface {
+                if surface.is_some() {
                     let surface_frames: Vec<(f64, String)> = frames
                         .iter()
                         .map(|(t, n)| (*t, n.replacen("frame_", "surface_", 1)))
                         .collect();
-                    let name = &surface_frames.last().expect("just pushed").1;
-                    ductile::vtk::write_surface_vtu(sim, s, &out.join(name))
-                        .with_context(|| format!("writing {name}"))?;
                     ductile::vtk::write_pvd(&out.join("surface.pvd"), &surface_frames)
                         .context("writing surface.pvd")?;
+                }
+                Ok(())
+            };
+            // With a user's surface, each frame also has surface_NNNNNN.vtu, listed in surface.pvd.
+            let frame = |sim: &mut Simulation, frames: &mut Vec<(f64, String)>| -> Result<()> {
+                let name = format!("frame_{:06}.vtu", sim.step_count());
+                ductile::vtk::write_vtu(sim, &out.join(&name)).with_context(|| format!("writing {name}"))?;
+                if let Some(s) = &surface {
+                    let name = name.replacen("frame_", "surface_", 1);
+                    ductile::vtk::write_surface_vtu(sim, s, &out.join(&name))
+                        .with_context(|| format!("writing {name}"))?;
+                }
+                frames.push((sim.time(), name));
+                if frames.len() <= 1000 || frames.len().is_multiple_of(1000) {
+                    write_pvds(frames)?;
                 }
                 Ok(())
             };
@@ -483,15 +503,21 @@ fn dispatch(command: Command) -> Result<()> {
             bar.set_style(
                 ProgressStyle::with_template("{bar:40} {pos}/{len} steps  {elapsed_precise} eta {eta}  {msg}").unwrap(),
             );
+            // Step times of at most 2^20 steps, evenly spaced, for the median.
+            let stride = steps.div_ceil(1 << 20);
             let mut step_ms = Vec::with_capacity(steps.min(1 << 20) as usize);
             let mut cg_iters = 0usize;
             let mut capped = 0usize;
+            let mut done = 0usize;
             let mut failure = None;
             for n in 1..=steps {
                 let t = Instant::now();
                 match sim.step(&ductile_core::StepInput::default()) {
                     Ok(r) => {
-                        step_ms.push(t.elapsed().as_secs_f64() * 1e3);
+                        done += 1;
+                        if n % stride == 0 {
+                            step_ms.push(t.elapsed().as_secs_f64() * 1e3);
+                        }
                         if let Some(cg) = r.cg {
                             cg_iters += cg.iterations;
                             capped += usize::from(!cg.converged());
@@ -511,9 +537,9 @@ fn dispatch(command: Command) -> Result<()> {
                 bar.inc(1);
             }
             bar.finish_and_clear();
+            write_pvds(&frames)?;
             step_ms.sort_by(f64::total_cmp);
-            let done = step_ms.len();
-            let median = if done > 0 { step_ms[done / 2] } else { 0.0 };
+            let median = step_ms.get(step_ms.len() / 2).copied().unwrap_or(0.0);
             let vm = sim.tet_stresses().iter().map(|s| s.von_mises).fold(0.0, f64::max);
             println!("simulated {done} steps, t = {:.4} s", sim.time());
             println!("  median step time      {median:.3} ms");

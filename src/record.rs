@@ -20,7 +20,7 @@ use std::collections::BTreeMap;
 use std::io::BufWriter;
 use std::io::{Seek, Write};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync_channel};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
@@ -33,6 +33,10 @@ pub const TIMELINE_RECORD: &str = "ductile";
 
 /// Messages the queue holds before recording drops (about 2 s of the default outputs).
 pub const QUEUE_CAPACITY: usize = 4096;
+/// Bytes the queue holds before recording drops (or, blocking, waits): with a large mesh the
+/// message count alone allowed 70 GB behind a writer that fell behind. A message larger than
+/// this alone is queued alone.
+pub const QUEUE_BYTES: usize = 512 << 20;
 
 /// A chunk is closed and written out at least this often [wall-clock s], so that a killed
 /// recording loses at most about this much.
@@ -91,6 +95,8 @@ pub struct Recorder {
     tx: Option<SyncSender<Item>>,
     thread: Option<JoinHandle<Result<BagSummary, RecordError>>>,
     dropped: Arc<AtomicU64>,
+    /// Bytes queued and not yet written (the writer subtracts what it takes).
+    queued: Arc<AtomicUsize>,
     /// Why the writer stopped (a write error: full disk, I/O error), once it has.
     failure: Arc<Mutex<Option<String>>>,
     topics: Vec<TopicSpec>,
@@ -195,6 +201,8 @@ impl Recorder {
         )?;
         let (tx, rx) = sync_channel::<Item>(capacity);
         let dropped = Arc::new(AtomicU64::new(0));
+        let queued = Arc::new(AtomicUsize::new(0));
+        let q = Arc::clone(&queued);
         let failure = Arc::new(Mutex::new(None));
         let (d, f) = (Arc::clone(&dropped), Arc::clone(&failure));
         let t2 = topics.clone();
@@ -203,7 +211,7 @@ impl Recorder {
             .name("recorder".into())
             .spawn(move || {
                 let path = dir2.join(&file_name);
-                let r = write_loop(writer, rx, channels, t2, dir2, file_name, d);
+                let r = write_loop(writer, rx, channels, t2, dir2, file_name, d, q);
                 if let Err(e) = &r {
                     // The receiver is gone with this thread: senders see that and stop.
                     let mut why = format!("{}: {e}", path.display());
@@ -224,6 +232,7 @@ impl Recorder {
             tx: Some(tx),
             thread: Some(thread),
             dropped,
+            queued,
             failure,
             topics,
             blocking: false,
@@ -246,26 +255,51 @@ impl Recorder {
     }
 
     /// Queues already serialized `data` on `channel` at simulation time `log_time` [ns];
-    /// `false` (and counted) if the queue is full.
+    /// `false` (and counted) if the queue is full ([`QUEUE_CAPACITY`] messages or
+    /// [`QUEUE_BYTES`]).
     pub fn record_bytes(&self, channel: usize, log_time: u64, data: Vec<u8>) -> bool {
         let Some(tx) = &self.tx else { return false };
+        let len = data.len();
+        let full = |queued: usize| queued > 0 && queued + len > QUEUE_BYTES;
+        if self.blocking {
+            // Wait for the writer to take enough (it subtracts as it takes).
+            while full(self.queued.load(Ordering::Acquire)) {
+                if self.thread.as_ref().is_none_or(|t| t.is_finished()) {
+                    return false;
+                }
+                std::thread::sleep(std::time::Duration::from_millis(1));
+            }
+        } else if full(self.queued.load(Ordering::Acquire)) {
+            self.dropped.fetch_add(1, Ordering::Relaxed);
+            return false;
+        }
         let item = Item {
             channel,
             log_time,
             publish_time: wall_ns(),
             data,
         };
+        // Counted before it is queued: the writer may take it at once.
+        self.queued.fetch_add(len, Ordering::AcqRel);
         if self.blocking {
-            return tx.send(item).is_ok();
+            let sent = tx.send(item).is_ok();
+            if !sent {
+                self.queued.fetch_sub(len, Ordering::AcqRel);
+            }
+            return sent;
         }
         match tx.try_send(item) {
             Ok(()) => true,
             Err(TrySendError::Full(_)) => {
+                self.queued.fetch_sub(len, Ordering::AcqRel);
                 self.dropped.fetch_add(1, Ordering::Relaxed);
                 false
             }
             // The writer stopped on an error ([`Recorder::failure`]): not a drop.
-            Err(TrySendError::Disconnected(_)) => false,
+            Err(TrySendError::Disconnected(_)) => {
+                self.queued.fetch_sub(len, Ordering::AcqRel);
+                false
+            }
         }
     }
 
@@ -323,6 +357,7 @@ fn write_loop<W: Output>(
     dir: PathBuf,
     file_name: String,
     dropped: Arc<AtomicU64>,
+    queued: Arc<AtomicUsize>,
 ) -> Result<BagSummary, RecordError> {
     let mut counts = vec![0u64; topics.len()];
     let mut sequence = vec![0u32; topics.len()];
@@ -343,6 +378,7 @@ fn write_loop<W: Output>(
             }
             Err(RecvTimeoutError::Disconnected) => break,
         };
+        queued.fetch_sub(item.data.len(), Ordering::AcqRel);
         if !pending {
             chunk_started = std::time::Instant::now();
         }

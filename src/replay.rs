@@ -75,7 +75,15 @@ pub enum ReplayError {
     AllRejected { inputs: usize, first: String, out: PathBuf },
     #[error("replay rate {0}: must be from {MIN_RATE} to 1e6 simulated seconds per wall-clock second")]
     Rate(f64),
+    #[error(
+        "the recording's {duration:.3} s at a time step of {time_step:e} s is {steps:.3e} steps, more than \
+         {MAX_REPLAY_STEPS:e} (as ductile simulate allows): replay with a longer solver.time_step"
+    )]
+    TooManySteps { duration: f64, time_step: f64, steps: f64 },
 }
+
+/// Most steps one replay takes.
+pub const MAX_REPLAY_STEPS: f64 = 1e8;
 
 /// Slowest replay rate (as the node's `real_time_factor`).
 pub const MIN_RATE: f64 = 1e-3;
@@ -649,6 +657,14 @@ pub fn replay(
         && !(MIN_RATE..=1e6).contains(&r)
     {
         return Err(ReplayError::Rate(r));
+    }
+    let (duration, time_step) = (bag.end_time as f64 * 1e-9, params.f64("solver.time_step")?);
+    if duration / time_step > MAX_REPLAY_STEPS {
+        return Err(ReplayError::TooManySteps {
+            duration,
+            time_step,
+            steps: duration / time_step,
+        });
     }
     let scene = Scene::from_params(params)?;
     let mut session = Session::from_scene(&scene, params_dir, params.f64("input.max_force")?)?;

@@ -294,6 +294,28 @@ fn replay_writes_a_new_bag_and_refuses_a_non_bag() {
     assert!(o.status.success(), "{stdout}{}", String::from_utf8_lossy(&o.stderr));
     assert!(stdout.contains("replayed") && stdout.contains("steps/s"), "{stdout}");
     assert!(out.join("metadata.yaml").exists() && out.join("replayed_0.mcap").exists());
+    // A replay without a bound: 1.5 s at 1 ns steps (1.5e9 steps), a rate that makes a step's
+    // wait overflow. Refused before any output is made.
+    for (args, says) in [
+        (
+            vec!["-p", "solver.time_step:=1e-9", "--fast"],
+            "more than 1e8 (as ductile simulate allows)",
+        ),
+        (vec!["--rate", "1e-300"], "--rate must be a number from 0.001 to 1e6"),
+    ] {
+        let o = ductile()
+            .args(["replay"])
+            .arg(&bag)
+            .args(&args)
+            .args(["--out"])
+            .arg(d.join("refused"))
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {stderr}");
+        assert!(stderr.contains(says), "{args:?}: {stderr}");
+        assert!(!d.join("refused").exists(), "{args:?} made an output");
+    }
     let o = ductile()
         .args(["replay"])
         .arg(&d)
@@ -318,6 +340,15 @@ fn unbounded_command_line_values_are_refused() {
         (vec!["simulate", "--steps", "18446744073709551615"], "--steps"),
         (vec!["simulate", "--steps", "10", "--every", "0"], "--every"),
         (vec!["simulate", "--steps", "10", "--threads", "100000"], "--threads"),
+        // A frame per step for 10^8 steps: 10^8 .vtu files, and the .pvd rewritten each time.
+        (
+            vec!["simulate", "--steps", "100000000", "--every", "1"],
+            "more than 100000: choose --every 1001 or more",
+        ),
+        (
+            vec!["static", "-p", "solver.newton_tolerance:=1e-16"],
+            "out of range [1e-12, 1]",
+        ),
         (
             vec!["static", "-p", "mesh.box_cells:=[1000, 1000, 1000]"],
             "more than mesh.max_tets",

@@ -255,9 +255,9 @@ pub static PARAMS: &[ParamSpec] = &[
         "solver.newton_tolerance",
         Double(1.0e-8),
         Simulation,
-        "relative residual of nonlinear statics (Newton)",
+        "relative residual of nonlinear statics (Newton; below 1e-12 is round-off, never reached)",
     )
-    .range(1e-16, 1.0)
+    .range(1e-12, 1.0)
     .runtime(),
     p(
         "solver.newton_max_iterations",
