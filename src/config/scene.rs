@@ -868,7 +868,15 @@ impl MeshSpec {
                 ),
             )
         })?;
-        let all = Embedding::new(&v.mesh, &contact_points);
+        // The samples begin with the surface's vertices, in order (every vertex is used), whose
+        // embedding is the one above: only the points along edges and inside triangles are new.
+        let n = surface.vertices().len();
+        debug_assert_eq!(&contact_points[..n], surface.vertices());
+        let more = Embedding::new(&v.mesh, &contact_points[n..]);
+        let all = Embedding {
+            tet: embedding.tet.iter().chain(&more.tet).copied().collect(),
+            weights: embedding.weights.iter().chain(&more.weights).copied().collect(),
+        };
         // Points far outside every tet (on a dropped piece) would be levers, not carried: left
         // out of contact and counted.
         let keep: Vec<usize> = (0..contact_points.len())

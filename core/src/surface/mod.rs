@@ -9,7 +9,6 @@
 //! evaluated with a bounding-volume tree whose far nodes count as one dipole (Barill et al. 2018).
 
 use nalgebra::Vector3;
-use std::collections::HashMap;
 
 mod orient;
 mod voxel;
@@ -152,18 +151,10 @@ impl Surface {
     /// Edges used by exactly one triangle (a closed surface has none). Vertices at the same
     /// position count as one, so seams split only in the vertex list are not open.
     pub fn open_edges(&self) -> usize {
-        let key = |v: usize| {
-            let p = self.vertices[v];
-            [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]
-        };
-        let mut uses: HashMap<([u64; 3], [u64; 3]), u32> = HashMap::new();
-        for t in &self.triangles {
-            for k in 0..3 {
-                let (a, b) = (key(t[k]), key(t[(k + 1) % 3]));
-                *uses.entry(if a < b { (a, b) } else { (b, a) }).or_default() += 1;
-            }
-        }
-        uses.values().filter(|&&n| n == 1).count()
+        self.edges(&self.welded())
+            .chunk_by(|x, y| x.0 == y.0)
+            .filter(|g| g.len() == 1)
+            .count()
     }
 
     /// The volume enclosed, by the divergence theorem about the vertices' centroid: exact for a
@@ -188,8 +179,14 @@ impl Surface {
     pub fn sample_points(&self, spacing: f64, max_points: usize) -> Result<Vec<Vector3<f64>>, usize> {
         let v = &self.vertices;
         let divisions = |a: &Vector3<f64>, b: &Vector3<f64>| ((a - b).norm() / spacing).ceil().clamp(1.0, 1e6) as usize;
-        // Count first (bounded), then fill.
-        let mut edges: HashMap<(usize, usize), usize> = HashMap::new();
+        // Count first (bounded), then fill. The edges once each, in order.
+        let mut edges: Vec<(usize, usize)> = self
+            .triangles
+            .iter()
+            .flat_map(|t| (0..3).map(move |k| (t[k].min(t[(k + 1) % 3]), t[k].max(t[(k + 1) % 3]))))
+            .collect();
+        edges.sort_unstable();
+        edges.dedup();
         let mut used = vec![false; v.len()];
         for t in &self.triangles {
             for &i in t {
@@ -197,15 +194,13 @@ impl Surface {
             }
         }
         let mut count = used.iter().filter(|&&u| u).count();
+        for &(a, b) in &edges {
+            count = count.saturating_add(divisions(&v[a], &v[b]) - 1);
+        }
+        if count > max_points {
+            return Err(count);
+        }
         for t in &self.triangles {
-            for k in 0..3 {
-                let (a, b) = (t[k].min(t[(k + 1) % 3]), t[k].max(t[(k + 1) % 3]));
-                if let std::collections::hash_map::Entry::Vacant(e) = edges.entry((a, b)) {
-                    let n = divisions(&v[a], &v[b]);
-                    e.insert(n);
-                    count = count.saturating_add(n - 1);
-                }
-            }
             let n = (0..3)
                 .map(|k| divisions(&v[t[k]], &v[t[(k + 1) % 3]]))
                 .max()
@@ -218,9 +213,8 @@ impl Surface {
         }
         // The vertices of triangles (a vertex of none is not on the surface).
         let mut points: Vec<Vector3<f64>> = v.iter().zip(&used).filter(|(_, u)| **u).map(|(p, _)| *p).collect();
-        let mut keys: Vec<_> = edges.into_iter().collect();
-        keys.sort_unstable();
-        for ((a, b), n) in keys {
+        for (a, b) in edges {
+            let n = divisions(&v[a], &v[b]);
             points.extend((1..n).map(|i| v[a] + (v[b] - v[a]) * (i as f64 / n as f64)));
         }
         for t in &self.triangles {

@@ -9,7 +9,6 @@
 //! surface whose enclosed volume is negative is wound inward and is turned whole.
 
 use super::Surface;
-use std::collections::HashMap;
 
 /// What [`Surface::orient`] changed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -21,38 +20,54 @@ pub struct Orientation {
 }
 
 impl Surface {
+    /// Each vertex's id among the distinct positions: vertices at one position share one.
+    pub(super) fn welded(&self) -> Vec<u32> {
+        let bits = |i: u32| {
+            let p = self.vertices[i as usize];
+            [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]
+        };
+        let mut order: Vec<u32> = (0..self.vertices.len() as u32).collect();
+        order.sort_unstable_by_key(|&i| bits(i));
+        let mut weld = vec![0u32; order.len()];
+        let mut id = 0u32;
+        for (k, &i) in order.iter().enumerate() {
+            if k > 0 && bits(i) != bits(order[k - 1]) {
+                id += 1;
+            }
+            weld[i as usize] = id;
+        }
+        weld
+    }
+
+    /// Every edge of every triangle, sorted: the (low, high) welded ids as one key, and the
+    /// triangle (shifted left by one) with whether it runs the edge from low to high.
+    pub(super) fn edges(&self, weld: &[u32]) -> Vec<(u64, u32)> {
+        let mut edges: Vec<(u64, u32)> = Vec::with_capacity(3 * self.triangles.len());
+        for (i, t) in self.triangles.iter().enumerate() {
+            for k in 0..3 {
+                let (a, b) = (weld[t[k]], weld[t[(k + 1) % 3]]);
+                let key = (u64::from(a.min(b)) << 32) | u64::from(a.max(b));
+                edges.push((key, ((i as u32) << 1) | u32::from(a < b)));
+            }
+        }
+        edges.sort_unstable();
+        edges
+    }
+
     /// Winds every triangle as most of its edge-connected patch is wound, then the whole surface
     /// outward (see the module's text). Edges used by more than two triangles join nothing.
     pub fn orient(&mut self) -> Orientation {
         let n = self.triangles.len();
         // Vertices at one position are one: seams split in the vertex list still join.
-        let mut ids: HashMap<[u64; 3], u32> = HashMap::with_capacity(self.vertices.len());
-        let weld: Vec<u32> = self
-            .vertices
-            .iter()
-            .map(|p| {
-                let next = ids.len() as u32;
-                *ids.entry([p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]).or_insert(next)
-            })
-            .collect();
-        drop(ids);
-        // Each edge of each triangle: (low, high) welded ids as one key, and the triangle with
-        // whether it runs the edge from low to high.
-        let mut edges: Vec<(u64, u32)> = Vec::with_capacity(3 * n);
-        for (i, t) in self.triangles.iter().enumerate() {
-            for k in 0..3 {
-                let (a, b) = (weld[t[k]], weld[t[(k + 1) % 3]]);
-                if a != b {
-                    let key = (u64::from(a.min(b)) << 32) | u64::from(a.max(b));
-                    edges.push((key, ((i as u32) << 1) | u32::from(a < b)));
-                }
-            }
-        }
-        edges.sort_unstable();
+        let edges = self.edges(&self.welded());
         // Neighbours across manifold edges, with whether the pair runs its edge the same way
-        // (then one of the two is turned against the other), in compressed rows.
+        // (then one of the two is turned against the other), in compressed rows. (An edge
+        // whose ends are at one position joins nothing.)
         let mut pairs: Vec<(u32, u32, bool)> = Vec::with_capacity(3 * n / 2);
         for group in edges.chunk_by(|x, y| x.0 == y.0) {
+            if group[0].0 >> 32 == group[0].0 & 0xffff_ffff {
+                continue;
+            }
             if let [(_, p), (_, q)] = group {
                 let same = (p & 1) == (q & 1);
                 pairs.push((p >> 1, q >> 1, same));

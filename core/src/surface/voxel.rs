@@ -248,43 +248,84 @@ impl Embedding {
                 }
             }
         }
-        let best_in = |p: &Vector3<f64>, ring: usize| -> Option<(u32, [f64; 4])> {
-            let b = bucket_of(p);
+        // Each tet's corners and bounding box, side by side (no lookups through the vertices).
+        let corners: Vec<[Vector3<f64>; 4]> = tets.iter().map(|t| t.map(|i| v[i])).collect();
+        let boxes: Vec<(Vector3<f64>, Vector3<f64>)> = corners
+            .iter()
+            .map(|c| {
+                (
+                    c[0].inf(&c[1]).inf(&c[2]).inf(&c[3]),
+                    c[0].sup(&c[1]).sup(&c[2]).sup(&c[3]),
+                )
+            })
+            .collect();
+        // The tet of ring 0 that contains `p`, trying only the tets whose box does (a tet that
+        // contains it is one of them, and the others have a negative weight): most points.
+        let containing = |p: &Vector3<f64>| -> Option<(u32, [f64; 4])> {
             let mut best: Option<(u32, [f64; 4], f64)> = None;
-            for z in b[2].saturating_sub(ring)..=(b[2] + ring).min(dims[2] - 1) {
-                for y in b[1].saturating_sub(ring)..=(b[1] + ring).min(dims[1] - 1) {
-                    for x in b[0].saturating_sub(ring)..=(b[0] + ring).min(dims[0] - 1) {
-                        for &t in &buckets[flat([x, y, z])] {
-                            let w = crate::mesh::tet_barycentric(p, tets[t as usize].map(|i| v[i]));
-                            let worst = w.iter().copied().fold(f64::INFINITY, f64::min);
-                            if best.is_none_or(|(_, _, m)| worst > m) {
-                                best = Some((t, w, worst));
+            for &t in &buckets[flat(bucket_of(p))] {
+                let (lo, hi) = &boxes[t as usize];
+                if (0..3).any(|a| p[a] < lo[a] || p[a] > hi[a]) {
+                    continue;
+                }
+                let w = crate::mesh::tet_barycentric(p, corners[t as usize]);
+                let worst = w.iter().copied().fold(f64::INFINITY, f64::min);
+                if best.is_none_or(|(_, _, m)| worst > m) {
+                    best = Some((t, w, worst));
+                }
+            }
+            best.filter(|b| b.2 >= -1e-9).map(|(t, w, _)| (t, w))
+        };
+        // The best tet of the buckets within `ring` of p's, each tried once (a tet lies in
+        // several buckets): `seen[t] == stamp` once tried, the stamp new for each search.
+        let best_in =
+            |p: &Vector3<f64>, ring: usize, seen: &mut Vec<u32>, stamp: &mut u32| -> Option<(u32, [f64; 4])> {
+                *stamp += 1;
+                let b = bucket_of(p);
+                let mut best: Option<(u32, [f64; 4], f64)> = None;
+                for z in b[2].saturating_sub(ring)..=(b[2] + ring).min(dims[2] - 1) {
+                    for y in b[1].saturating_sub(ring)..=(b[1] + ring).min(dims[1] - 1) {
+                        for x in b[0].saturating_sub(ring)..=(b[0] + ring).min(dims[0] - 1) {
+                            for &t in &buckets[flat([x, y, z])] {
+                                if std::mem::replace(&mut seen[t as usize], *stamp) == *stamp {
+                                    continue;
+                                }
+                                let w = crate::mesh::tet_barycentric(p, corners[t as usize]);
+                                let worst = w.iter().copied().fold(f64::INFINITY, f64::min);
+                                if best.is_none_or(|(_, _, m)| worst > m) {
+                                    best = Some((t, w, worst));
+                                }
                             }
                         }
                     }
                 }
-            }
-            best.map(|(t, w, _)| (t, w))
-        };
+                best.map(|(t, w, _)| (t, w))
+            };
         let found: Vec<(u32, [f64; 4])> = points
             .par_iter()
-            .map(|p| {
-                // Grow the search until some tet is found; a point inside is found in ring 0.
-                let mut ring = 0;
-                loop {
-                    if let Some((t, w)) = best_in(p, ring) {
-                        if w.iter().all(|&x| x >= -1e-9) || ring >= dims.max() {
+            .map_init(
+                || (vec![0u32; tets.len()], 0u32),
+                |(seen, stamp), p| {
+                    if let Some(found) = containing(p) {
+                        return found;
+                    }
+                    // Grow the search until some tet is found; a point inside is found in ring 0.
+                    let mut ring = 0;
+                    loop {
+                        if let Some((t, w)) = best_in(p, ring, seen, stamp) {
+                            if w.iter().all(|&x| x >= -1e-9) || ring >= dims.max() {
+                                return (t, w);
+                            }
+                            // Outside every tet of these buckets: look one ring further, once.
+                            if let Some(further) = best_in(p, ring + 1, seen, stamp) {
+                                return further;
+                            }
                             return (t, w);
                         }
-                        // Outside every tet of these buckets: look one ring further, once.
-                        if let Some(further) = best_in(p, ring + 1) {
-                            return further;
-                        }
-                        return (t, w);
+                        ring += 1;
                     }
-                    ring += 1;
-                }
-            })
+                },
+            )
             .collect();
         Self {
             tet: found.iter().map(|f| f.0).collect(),
