@@ -63,6 +63,10 @@ pub struct EmbeddedSurface {
     /// Twice the enclosed volume over the area [m]: a slab's thickness, a third of a sphere's
     /// diameter (the size of its thinnest parts, on average).
     pub mean_thickness: f64,
+    /// The triangles `~/stress_markers` draws: the surface's, or at most
+    /// [`MAX_MARKER_TRIANGLES`] of it with its vertices clustered (see
+    /// [`Surface::drawn_triangles`]); `~/surface` has every triangle.
+    pub marker_triangles: Vec<[usize; 3]>,
     /// Edges of the surface used by one triangle (0 for a closed surface).
     pub open_edges: usize,
     /// The grid cell edge used [m], and the small pieces dropped (count, volume [m³]).
@@ -194,6 +198,12 @@ impl EmbeddedSurface {
         if self.unused_vertices > 0 {
             text += &format!("; {} vertices no triangle uses left out", self.unused_vertices);
         }
+        if self.marker_triangles.len() < self.surface.triangles().len() {
+            text += &format!(
+                "; ~/stress_markers draws it with {} triangles (its vertices clustered; ~/surface has all)",
+                self.marker_triangles.len()
+            );
+        }
         for w in self.warnings() {
             text += &format!("; warning: {w}");
         }
@@ -208,6 +218,11 @@ pub struct BuiltMesh {
     pub fixed: Vec<usize>,
     pub surface: Option<EmbeddedSurface>,
 }
+
+/// Most triangles of a user's surface `~/stress_markers` draws: a marker point is 40 bytes
+/// with its colour, so 2M triangles made 240 MB a message, and the node published at 1/40 of
+/// real time.
+pub const MAX_MARKER_TRIANGLES: usize = 100_000;
 
 /// Largest coordinate of a placed surface [m], as every other position.
 pub const MAX_PLACED: f64 = 1e4;
@@ -892,12 +907,14 @@ impl MeshSpec {
         let (area, surface_volume) = (surface.area(), surface.enclosed_volume());
         let unused_vertices = surface.unused_vertices();
         let mesh_volume = v.mesh.total_volume();
+        let marker_triangles = surface.drawn_triangles(MAX_MARKER_TRIANGLES, cell / 4.0);
         Ok((
             v.mesh,
             EmbeddedSurface {
                 mesh_volume,
                 surface_volume,
                 mean_thickness: 2.0 * surface_volume / area,
+                marker_triangles,
                 surface,
                 embedding,
                 contact_points,

@@ -232,7 +232,7 @@ impl Session {
     ) -> MarkerArray {
         let drawn: Vec<Drawn> = (0..self.objects.len())
             .map(|k| match (&carried[k], &self.objects[k].surface) {
-                (Some((x, stress)), Some(s)) => (x.as_slice(), stress.as_slice(), s.surface.triangles().to_vec()),
+                (Some((x, stress)), Some(s)) => (x.as_slice(), stress.as_slice(), s.marker_triangles.clone()),
                 _ => (
                     self.sim.positions(),
                     von_mises,

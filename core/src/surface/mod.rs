@@ -232,6 +232,46 @@ impl Surface {
         Ok(points)
     }
 
+    /// At most `budget` triangles that draw the surface (on the same vertices): all of them
+    /// if there are no more, else the surface with its vertices clustered on a grid (each
+    /// triangle's corners moved to the first vertex of their grid cell; triangles that
+    /// collapse, and repeats, dropped), the grid's spacing `spacing` doubled until they fit.
+    pub fn drawn_triangles(&self, budget: usize, spacing: f64) -> Vec<[usize; 3]> {
+        if self.triangles.len() <= budget {
+            return self.triangles.clone();
+        }
+        let (lo, _) = self.bounds();
+        let mut h = spacing.max(1e-9);
+        loop {
+            let key = |i: u32| {
+                let c = ((self.vertices[i as usize] - lo) / h).map(|c| c.floor().clamp(0.0, 2e9) as u64);
+                [c.x, c.y, c.z]
+            };
+            let mut order: Vec<u32> = (0..self.vertices.len() as u32).collect();
+            order.sort_by_key(|&i| (key(i), i));
+            let mut first = vec![0usize; self.vertices.len()];
+            let mut head = 0;
+            for (k, &i) in order.iter().enumerate() {
+                if k == 0 || key(i) != key(order[k - 1]) {
+                    head = i as usize;
+                }
+                first[i as usize] = head;
+            }
+            let mut drawn: Vec<[usize; 3]> = self
+                .triangles
+                .iter()
+                .map(|t| t.map(|v| first[v]))
+                .filter(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2])
+                .collect();
+            drawn.sort_unstable();
+            drawn.dedup();
+            if drawn.len() <= budget {
+                return drawn;
+            }
+            h *= 2.0;
+        }
+    }
+
     /// The surface moved by `f` (vertex by vertex; what [`Surface::new`] left out stays out).
     pub fn mapped(&self, f: impl Fn(&Vector3<f64>) -> Vector3<f64>) -> Result<Self, SurfaceError> {
         let mut s = Self::new(self.vertices.iter().map(f).collect(), self.triangles.clone())?;
@@ -353,6 +393,38 @@ mod tests {
             Surface::new(v, vec![[2, 3, 4]]),
             Err(SurfaceError::NonFinite { index: 2, .. })
         ));
+    }
+
+    #[test]
+    fn a_fine_surface_is_drawn_with_at_most_the_budget_of_triangles() {
+        // A unit square of 100 × 100 quads (20,000 triangles): all of them within a budget of
+        // 20,000; at most 1,000 beyond, on its own vertices, still spanning the square (its
+        // corners are first of their grid cells, so they stay).
+        let n = 100;
+        let v: Vec<Vector3<f64>> = (0..=n)
+            .flat_map(|j| (0..=n).map(move |i| Vector3::new(i as f64 / n as f64, j as f64 / n as f64, 0.0)))
+            .collect();
+        let at = |i: usize, j: usize| i + (n + 1) * j;
+        let t: Vec<[usize; 3]> = (0..n)
+            .flat_map(|j| {
+                (0..n).flat_map(move |i| {
+                    [
+                        [at(i, j), at(i + 1, j), at(i + 1, j + 1)],
+                        [at(i, j), at(i + 1, j + 1), at(i, j + 1)],
+                    ]
+                })
+            })
+            .collect();
+        let s = Surface::new(v, t).unwrap();
+        assert_eq!(s.drawn_triangles(20_000, 0.01), s.triangles());
+        let d = s.drawn_triangles(1000, 0.01);
+        assert!(!d.is_empty() && d.len() <= 1000, "{}", d.len());
+        let used: Vec<&Vector3<f64>> = d.iter().flatten().map(|&i| &s.vertices()[i]).collect();
+        let hi = used.iter().fold(Vector3::zeros(), |m, p| m.sup(p));
+        assert!(
+            used.iter().any(|p| p.x == 0.0 && p.y == 0.0) && hi.x > 0.9 && hi.y > 0.9,
+            "{hi:?}"
+        );
     }
 
     #[test]
