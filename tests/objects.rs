@@ -309,3 +309,31 @@ fn the_grasp_example_picks_one_of_two_objects_and_the_other_stays() {
         "table {table} N, firm weight {w_firm}"
     );
 }
+
+/// Objects that start inside one another cannot be parted by contact (they stayed merged, with
+/// no `a|b` contact and no word): refused, naming the pair and the depth. Side by side, or
+/// touching face to face, they are taken.
+#[test]
+fn objects_that_start_inside_one_another_are_refused_with_the_pair_and_depth() {
+    // firm moved to y from -4 to 0 cm: 2 cm into soft (y from -6 to -2 cm).
+    let e = Scene::from_params(&params(&["firm.mesh.box_origin:=[-0.025, -0.04, 0.0]"]))
+        .unwrap()
+        .simulation(None)
+        .unwrap_err()
+        .to_string();
+    // The deepest boundary vertex of one inside the other: soft's face y = -2 cm at mid-height,
+    // 2 cm from firm's faces y = -4 cm and z = 0 (exact for boxes, to round-off).
+    assert!(
+        e.contains("start inside one another") && e.contains("'soft'") && e.contains("'firm'"),
+        "{e}"
+    );
+    assert!(
+        e.contains("up to 2.000e-2 m deep") && e.contains("mesh.box_origin"),
+        "{e}"
+    );
+    // Touching along y = -2 cm: one block resting against the other.
+    Scene::from_params(&params(&["firm.mesh.box_origin:=[-0.025, -0.02, 0.0]"]))
+        .unwrap()
+        .simulation(None)
+        .unwrap();
+}

@@ -55,8 +55,8 @@ pub use body::step::{Energy, Stage, StepInput, StepReport};
 pub use body::{ENERGY_GROWTH_LIMIT, MAX_CARRIED_WEIGHT, Pieces, Simulation, Split, StaticReport, StaticSolver};
 pub use contact::{
     CarriedPoints, Collider, ColliderError, ColliderGroup, ColliderLoad, ConvexHull, DEPTH_WINDOW,
-    MAX_COLLIDER_DISTANCE, MAX_COLLIDER_NAME, MAX_COLLIDER_SIZE, MAX_COLLIDERS, MAX_STAMP_LEAD, MAX_WAYPOINTS,
-    PairLoad, STREAM_SMOOTHING, Shape, ShapeKind,
+    MAX_COLLIDER_DISTANCE, MAX_COLLIDER_NAME, MAX_COLLIDER_SIZE, MAX_COLLIDERS, MAX_STAMP_LEAD, MAX_WAYPOINTS, Overlap,
+    PairLoad, STREAM_SMOOTHING, Shape, ShapeKind, overlaps,
 };
 pub use element::RestElement;
 pub use material::{Material, MaterialError, hooke};

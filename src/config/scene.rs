@@ -571,6 +571,19 @@ impl Scene {
             key: key.into(),
             message,
         };
+        // Objects that start inside one another stay merged (contact cannot part them).
+        if let Some(o) = ductile_core::overlaps(&built.mesh, &built.tet_object).first() {
+            let (inner, outer) = (&self.objects[o.inner].name, &self.objects[o.outer].name);
+            return Err(invalid(
+                "objects",
+                format!(
+                    "'{inner}' and '{outer}' start inside one another: {} boundary vertices of '{inner}' are inside \
+                     '{outer}', up to {:.3e} m deep; move them apart ({inner}.mesh.position, or {inner}.mesh.box_origin for a \
+                     box) so that contact can act between them",
+                    o.vertices, o.depth
+                ),
+            ));
+        }
         let mut sim =
             Simulation::new(built.mesh, &built.fixed, self.sim).map_err(|e| invalid("mesh", e.to_string()))?;
         if self.named() {

@@ -17,12 +17,14 @@
 //! interval behind; a new collider appears at its pose at once. A collider's velocity is the
 //! change of its pose over the step.
 
+mod overlap;
 mod shape;
 mod touching;
 
 use crate::params::ContactParams;
 use crate::spring::VertexSpring;
 use nalgebra::{Isometry3, Matrix3, Vector3};
+pub use overlap::{Overlap, overlaps};
 pub use shape::{ConvexHull, Shape, ShapeKind};
 use shape::{Penetration, RigidShape, TriangleBvh};
 pub(crate) use touching::BodyView;

@@ -186,6 +186,27 @@ impl Shape {
     }
 }
 
+/// The distance from each of `points` to the triangles (`vertices`, `faces`), through parry's
+/// tree of them; `None` if parry refuses the triangles.
+pub(crate) fn distances_to_triangles(
+    vertices: &[Vector3<f64>],
+    faces: &[[usize; 3]],
+    points: &[Vector3<f64>],
+) -> Option<Vec<f64>> {
+    use parry3d_f64::query::PointQuery;
+    let mesh = parry3d_f64::shape::TriMesh::new(
+        vertices.iter().map(to_parry).collect(),
+        faces.iter().map(|f| f.map(|v| v as u32)).collect(),
+    )
+    .ok()?;
+    Some(
+        points
+            .iter()
+            .map(|p| mesh.distance_to_local_point(to_parry(p), false))
+            .collect(),
+    )
+}
+
 fn to_parry(v: &Vector3<f64>) -> Vector {
     Vector::new(v.x, v.y, v.z)
 }
