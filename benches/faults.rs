@@ -16,7 +16,12 @@
 //! - `.vtu` files of `ductile render`: a damaged grid of a box, drawn when accepted;
 //! - surface files: the bunny as OBJ, binary STL, binary PLY, and ASCII STL and PLY written
 //!   here, damaged (a tenth of the cases each: meshing is the costly part); an accepted one is
-//!   meshed (10 cells across, at most 200,000 tets) and its vertices embedded.
+//!   meshed (10 cells across, at most 200,000 tets) and its vertices embedded;
+//! - surface geometry as scanners and exporters get it wrong: the bunny as a PLY with stray and
+//!   sentinel vertices (FLT_MAX, 1e6 m, NaN: used or not), triangles turned (some, or all),
+//!   a thin slab or a flat sheet added, or squashed flat, imported as the node imports it
+//!   (placed, wound, meshed, embedded): accepted ones must carry every vertex and contact point
+//!   within `MAX_CARRIED_WEIGHT`, at finite positions.
 //!
 //! `cargo bench --bench faults` (env `DUCTILE_FAULT_CASES`, default 100,000 per decoder).
 //! Prints cases, clean errors and accepted inputs per decoder, and the failures (panics, or a
@@ -99,6 +104,119 @@ impl Tally {
             Err(_) => self.failures.push(format!("case {}: panicked", self.cases)),
         }
     }
+}
+
+/// The bunny's surface as an ASCII PLY with one generated fault of geometry (see the module's
+/// text).
+fn wrong_geometry(bunny: &ductile_core::surface::Surface, rng: &mut Rng) -> String {
+    let mut v: Vec<[f64; 3]> = bunny.vertices().iter().map(|p| [p.x, p.y, p.z]).collect();
+    let mut t: Vec<[usize; 3]> = bunny.triangles().to_vec();
+    let far = [f32::MAX as f64, -(f32::MAX as f64), 1e6, 1e3, f64::NAN, 1e-30];
+    let n = bunny.vertices().len();
+    match rng.below(7) {
+        0 | 1 => {
+            // Stray vertices, some used by a triangle with two of the bunny's.
+            for _ in 0..1 + rng.below(4) {
+                let c = far[rng.below(far.len())];
+                v.push([c, c * (rng.below(3) as f64 - 1.0), 0.5]);
+                if rng.below(3) == 0 {
+                    t.push([v.len() - 1, rng.below(n), rng.below(n)]);
+                }
+            }
+        }
+        2 => {
+            // Some triangles turned (one to all).
+            for _ in 0..1 + rng.below(t.len()) {
+                let k = rng.below(t.len());
+                t[k].swap(1, 2);
+            }
+        }
+        3 => t.iter_mut().for_each(|x| x.swap(1, 2)),
+        4 | 5 => {
+            // A box 1 m across of 1 µm to 1 cm thickness (a thin slab), or of none (a flat
+            // sheet), beside the bunny, wound either way.
+            let thick = [0.0, 1e-6, 1e-4, 1e-2][rng.below(4)];
+            let base = v.len();
+            for i in 0..8usize {
+                let b = |a: usize| ((i >> a) & 1) as f64;
+                v.push([b(0), b(1), 1.0 + thick * b(2)]);
+            }
+            let quads = [
+                [0, 2, 3, 1],
+                [4, 5, 7, 6],
+                [0, 1, 5, 4],
+                [2, 6, 7, 3],
+                [0, 4, 6, 2],
+                [1, 3, 7, 5],
+            ];
+            let turn = rng.below(2) == 0;
+            for q in quads {
+                for tri in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
+                    let tri = if turn { [tri[0], tri[2], tri[1]] } else { tri };
+                    t.push(tri.map(|i| base + i));
+                }
+            }
+        }
+        _ => {
+            // Squashed toward a plane (to flat).
+            let s = [0.0, 1e-9, 1e-6, 1e-3][rng.below(4)];
+            v.iter_mut().for_each(|p| p[2] *= s);
+        }
+    }
+    let mut text = format!(
+        "ply\nformat ascii 1.0\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\n\
+         element face {}\nproperty list uchar int vertex_indices\nend_header\n",
+        v.len(),
+        t.len()
+    );
+    for p in &v {
+        text += &format!("{} {} {}\n", p[0], p[1], p[2]);
+    }
+    for x in &t {
+        text += &format!("3 {} {} {}\n", x[0], x[1], x[2]);
+    }
+    text
+}
+
+/// `path` imported as the node imports a surface (the bunny's scale, automatic cells, nothing
+/// fixed): `Ok(false)` refused, `Ok(true)` accepted and carried within bounds, `Err` otherwise.
+fn import_checked(path: &Path) -> Result<bool, String> {
+    let mut p = Params::defaults();
+    for o in [
+        format!("mesh.file:={}", path.display()),
+        "mesh.scale:=0.05".into(),
+        "mesh.fixed_box_min:=[]".into(),
+        "mesh.fixed_box_max:=[]".into(),
+    ] {
+        p.apply_override(&o).map_err(|e| e.to_string())?;
+    }
+    let scene = ductile::config::Scene::from_params(&p).map_err(|e| e.to_string())?;
+    let Ok(built) = scene.objects[0].mesh.build(None) else {
+        return Ok(false);
+    };
+    let s = built.surface.ok_or("no surface")?;
+    let bounded = |w: &[f64; 4]| {
+        w.iter()
+            .all(|x| x.is_finite() && x.abs() <= ductile_core::MAX_CARRIED_WEIGHT)
+    };
+    if !s
+        .embedding
+        .weights
+        .iter()
+        .chain(&s.contact_embedding.weights)
+        .all(bounded)
+    {
+        return Err(format!("carried beyond MAX_CARRIED_WEIGHT: {}", s.summary()));
+    }
+    let (x, _) = s.carried(
+        &built.mesh,
+        built.mesh.vertices(),
+        &vec![0.0; built.mesh.num_vertices()],
+    );
+    if !x.iter().all(|p| p.iter().all(|c| c.is_finite() && c.abs() <= 1e4)) {
+        return Err(format!("a carried vertex not finite or beyond 1e4 m: {}", s.summary()));
+    }
+    Ok(true)
 }
 
 fn main() {
@@ -290,6 +408,16 @@ fn main() {
         }
         all.push((*name, t, start.elapsed().as_secs_f64()));
     }
+
+    std::fs::create_dir_all(&dir).unwrap();
+    let (mut t, start) = (Tally::default(), Instant::now());
+    for k in 0..cases / 10 {
+        let text = wrong_geometry(&bunny, &mut rng);
+        std::fs::write(dir.join("wrong.ply"), &text).unwrap();
+        t.run(|| import_checked(&dir.join("wrong.ply")).map_err(|e| format!("case {k}: {e}")));
+    }
+    std::fs::remove_dir_all(&dir).ok();
+    all.push(("surface geometry", t, start.elapsed().as_secs_f64()));
 
     // Parameter files.
     let yaml = std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("config/default.yaml")).unwrap();
