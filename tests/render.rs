@@ -104,6 +104,18 @@ fn a_cube_seen_face_on_fills_its_square_in_the_colour_of_its_stress() {
     assert!(text > 50, "{text} label pixels");
 }
 
+/// A vertex no triangle uses (a stray point 1 km away) is not drawn, and does not frame the
+/// picture: it is the cube's alone, pixel for pixel (it was once framed on the stray point,
+/// and the cube shrank to nothing).
+#[test]
+fn a_stray_vertex_does_not_frame_the_picture() {
+    let mut stray = cube(0.5);
+    stray.positions.push(Vector3::new(0.0, 1000.0, 1000.0));
+    stray.von_mises.push(0.5);
+    let (a, b) = (render(&cube(0.5), &face_on()).unwrap(), render(&stray, &face_on()).unwrap());
+    assert!(a.data() == b.data());
+}
+
 #[test]
 fn colliders_are_drawn_translucent_over_the_object() {
     let view = face_on();
