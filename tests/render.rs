@@ -112,7 +112,10 @@ fn a_stray_vertex_does_not_frame_the_picture() {
     let mut stray = cube(0.5);
     stray.positions.push(Vector3::new(0.0, 1000.0, 1000.0));
     stray.von_mises.push(0.5);
-    let (a, b) = (render(&cube(0.5), &face_on()).unwrap(), render(&stray, &face_on()).unwrap());
+    let (a, b) = (
+        render(&cube(0.5), &face_on()).unwrap(),
+        render(&stray, &face_on()).unwrap(),
+    );
     assert!(a.data() == b.data());
 }
 

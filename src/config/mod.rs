@@ -4,13 +4,12 @@
 
 mod params;
 mod scene;
+mod surface;
 mod table;
 
 pub use params::PARAMS;
-pub use scene::{
-    AUTO_CELLS_ACROSS, BuiltMesh, BuiltScene, EmbeddedSurface, MeshSpec, ObjectSpec, Scene, object_params, sim_params,
-    static_colliders,
-};
+pub use scene::{BuiltMesh, BuiltScene, MeshSpec, ObjectSpec, Scene, object_params, sim_params, static_colliders};
+pub use surface::{AUTO_CELLS_ACROSS, EmbeddedSurface, MAX_CONTACT_SAMPLES, MAX_MARKER_TRIANGLES, MAX_PLACED};
 pub use table::{Init, Kind, MAX_OBJECTS, ParamSpec, Target, default_text, markdown_table, number_text, per_object};
 
 use nalgebra::Vector3;
