@@ -31,24 +31,18 @@
 #![allow(clippy::needless_range_loop)]
 
 mod body;
-mod coarse;
 mod contact;
-mod coupled;
 mod element;
-mod lanes;
+mod io;
+pub mod linalg;
 mod material;
 mod mesh;
-mod meshio;
 mod model;
-mod par;
 mod params;
 mod plasticity;
-mod solver;
-mod sparse;
 mod spring;
 mod stress;
 pub mod surface;
-mod surfaceio;
 pub mod topology;
 
 pub use body::step::{Energy, Stage, StepInput, StepReport};
@@ -59,23 +53,14 @@ pub use contact::{
     PairLoad, STREAM_SMOOTHING, Shape, ShapeKind, overlaps,
 };
 pub use element::RestElement;
+pub use io::mesh::{MeshFileError, load_mesh, parse_gmsh, parse_tetgen};
+pub use io::surface::{MAX_SURFACE_BYTES, is_surface_file, load_surface, parse_surface};
+pub use linalg::par::on_workers;
+pub use linalg::solver::{CgOutcome, CgParams, CgStop, DirectError};
 pub use material::{Material, MaterialError, hooke};
 pub use mesh::{LoadedMesh, MeshError, TET_FACES, TetMesh, boundary_faces, signed_volume};
-pub use meshio::{MeshFileError, load_mesh, parse_gmsh, parse_tetgen};
 pub use model::{ModelKind, Tangent, extract_rotation};
-pub use par::on_workers;
 pub use params::{ContactParams, Fracture, Integrator, NewtonParams, ObjectParams, Rayleigh, SimError, SimParams};
 pub use plasticity::{Plasticity, from_voigt, to_voigt};
-pub use solver::{CgOutcome, CgParams, CgStop, DirectError};
 pub use spring::VertexSpring;
 pub use stress::{TetStress, von_mises};
-pub use surfaceio::{MAX_SURFACE_BYTES, is_surface_file, load_surface, parse_surface};
-
-/// Sparse matrices and solvers, for tests and tools that work on the assembled operator.
-pub mod linalg {
-    pub use crate::body::{POSITION_ROUND_OFF, SINGLE_PRECISION_MIN_TOLERANCE, SINGLE_PRECISION_TOLERANCE_FACTOR};
-    pub use crate::coarse::CoarseSpace;
-    pub use crate::coupled::CoupledRows;
-    pub use crate::solver::{CgWorkspace, CholeskyFactor, ExtraBlock, ShiftedOperator, cholesky_solve, norm, pcg};
-    pub use crate::sparse::{BlockCsr, DofMap};
-}

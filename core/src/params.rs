@@ -1,9 +1,9 @@
 //! Everything a [`crate::Simulation`] needs besides its mesh, and the errors of the core.
 
+use crate::linalg::solver::{CgOutcome, CgParams, DirectError};
 use crate::material::{Material, MaterialError};
 use crate::model::ModelKind;
 use crate::plasticity::Plasticity;
-use crate::solver::{CgOutcome, CgParams, DirectError};
 use nalgebra::Vector3;
 
 /// Time integrator (`solver.integrator`).

@@ -2,9 +2,9 @@
 
 use super::step::{Stage, StepReport, VertexSpring, notify};
 use super::{Simulation, external_force};
+use crate::linalg::sparse::as_vec3;
 use crate::model::Tangent;
 use crate::params::SimError;
-use crate::sparse::as_vec3;
 use nalgebra::Vector3;
 
 /// Monitors explicit integration: the mechanical energy `KE + Ψ` may not exceed

@@ -104,7 +104,7 @@ impl Simulation {
         // sqrt(2/3)·‖deviator‖_F (equality when the other two are equal, as in tension).
         let world: Vec<(Matrix3<f64>, f64)> = (0..nt)
             .into_par_iter()
-            .with_min_len(crate::par::min_len(nt, 256))
+            .with_min_len(crate::linalg::par::min_len(nt, 256))
             .map(|t| {
                 let (_, sigma, s) = self.tet_local_strain_stress(t, rot);
                 let w = s.r * sigma * s.r.transpose();
@@ -123,7 +123,7 @@ impl Simulation {
         };
         let passed: Vec<usize> = (0..nv)
             .into_par_iter()
-            .with_min_len(crate::par::min_len(nv, 256))
+            .with_min_len(crate::linalg::par::min_len(nv, 256))
             .filter(|&v| may_crack(v))
             .collect();
         if passed.is_empty() {

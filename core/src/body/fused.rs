@@ -1,6 +1,6 @@
 //! The corotated element pass: per tet the rotation of the polar decomposition, the rotated
 //! shape gradients `c_a = R·b_a` of the warped refill and, in the same pass, the elastic nodal
-//! forces and energy. Four tets go through it at once, one per lane of [`crate::lanes::L`]; it
+//! forces and energy. Four tets go through it at once, one per lane of [`crate::linalg::lanes::L`]; it
 //! is compiled for AVX2 as well and picks that at run time.
 //!
 //! The rotation solve is that of [`crate::extract_rotation`], lane by lane: Newton on
@@ -10,7 +10,7 @@
 
 use super::ByObject;
 use crate::element::RestElement;
-use crate::lanes::{
+use crate::linalg::lanes::{
     L, LANES, M3, Mask, Q, V3, and, m3, mat_mul, mat_mul_t, mat_t_mul, mat_vec, not, or, quat_conj, quat_matrix,
     quat_mul, quat_normalize,
 };

@@ -2,11 +2,12 @@
 
 use super::step::{Stage, StepReport, VertexSpring, notify};
 use super::{Simulation, external_force};
-use crate::coarse::CoarseSpace;
+use crate::linalg::coarse::CoarseSpace;
+use crate::linalg::operator::{ExtraBlock, ShiftedOperator};
+use crate::linalg::solver::{AUTO_TWO_LEVEL_MIN_VERTICES, CgStop, pcg};
+use crate::linalg::sparse::{as_vec3, as_vec3_mut};
 use crate::model::Tangent;
 use crate::params::SimError;
-use crate::solver::{AUTO_TWO_LEVEL_MIN_VERTICES, CgStop, ExtraBlock, ShiftedOperator, pcg};
-use crate::sparse::{as_vec3, as_vec3_mut};
 
 /// The implicit step stores its operator in single precision when CG is asked for a relative
 /// residual of at least this. f32 rounding (6e-8 relative per entry, and of the vector) perturbs

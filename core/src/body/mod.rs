@@ -29,10 +29,10 @@ pub use statics::{StaticReport, StaticSolver};
 
 use crate::contact::{CarriedPoints, Collider, ColliderError, ColliderLoad, Contacts, Shape};
 use crate::element::RestElement;
+use crate::linalg::solver::CgWorkspace;
+use crate::linalg::sparse::{BlockCsr, DofMap};
 use crate::mesh::TetMesh;
 use crate::params::{ObjectParams, SimError, SimParams};
-use crate::solver::CgWorkspace;
-use crate::sparse::{BlockCsr, DofMap};
 use explicit::ExplicitMonitor;
 use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3};
 use stages::Incidence;
@@ -214,7 +214,7 @@ struct Workspace {
     /// Spring force per vertex (explicit step).
     spring_forces: Vec<Vector3<f64>>,
     /// Spring blocks outside the stiffness pattern (implicit step).
-    extra: Vec<crate::solver::ExtraBlock>,
+    extra: Vec<crate::linalg::operator::ExtraBlock>,
 }
 
 impl Workspace {

@@ -5,11 +5,11 @@ use super::fused::{self, Inputs, Outputs, Rotations, Start};
 use super::step::{Energy, Stage, notify};
 use super::{ByObject, Simulation};
 use crate::element::add_rotated_block;
-use crate::lanes::LANES;
+use crate::linalg::lanes::LANES;
+use crate::linalg::par;
+use crate::linalg::sparse::{BlockCsr, NO_SLOT, as_vec3, as_vec3_mut, chunked_sum};
 use crate::model::{ModelKind, Tangent, TetState, piola, strain, tangent_blocks};
-use crate::par;
 use crate::plasticity::{from_voigt, to_voigt};
-use crate::sparse::{BlockCsr, NO_SLOT, as_vec3, as_vec3_mut, chunked_sum};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rayon::prelude::*;
 

@@ -1,10 +1,11 @@
 //! Static equilibrium by Newton–Raphson with a line search.
 
 use super::{Simulation, external_force};
+use crate::linalg::operator::ShiftedOperator;
+use crate::linalg::solver::{CgParams, CgStop, cholesky_solve, norm, pcg};
+use crate::linalg::sparse::{as_vec3, as_vec3_mut, dot};
 use crate::model::{ModelKind, Tangent};
 use crate::params::SimError;
-use crate::solver::{CgParams, CgStop, ShiftedOperator, cholesky_solve, norm, pcg};
-use crate::sparse::{as_vec3, as_vec3_mut, dot};
 use nalgebra::Vector3;
 
 /// What a static solve did.

@@ -2,8 +2,8 @@
 
 use super::{Simulation, Split};
 use crate::contact::BodyView;
+use crate::linalg::solver::CgOutcome;
 use crate::params::{Integrator, SimError};
-use crate::solver::CgOutcome;
 pub use crate::spring::VertexSpring;
 use nalgebra::Vector3;
 

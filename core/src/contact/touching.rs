@@ -22,8 +22,8 @@
 
 use super::SLIP_SPEED;
 use super::shape::TriangleBvh;
+use crate::linalg::par;
 use crate::model::fit_rotation;
-use crate::par;
 use crate::params::ContactParams;
 use crate::spring::VertexSpring;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};

@@ -4,7 +4,7 @@
 //! elements only contribute to physical groups. Nodes used by no tet are dropped, and the
 //! remaining nodes are numbered in ascending file-id order.
 
-use super::mesh::{LoadedMesh, MeshError, TetMesh, signed_volume};
+use crate::mesh::{LoadedMesh, MeshError, TetMesh, signed_volume};
 use nalgebra::Vector3;
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::{Path, PathBuf};

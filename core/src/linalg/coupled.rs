@@ -16,8 +16,8 @@
 //! preconditioner stays symmetric positive definite (a principal submatrix of an SPD matrix is
 //! SPD). `S` is a layer of surface vertices, so its factor is cheap next to the step.
 
-use crate::solver::ShiftedOperator;
-use crate::sparse::{as_vec3, as_vec3_mut};
+use crate::linalg::operator::ShiftedOperator;
+use crate::linalg::sparse::{as_vec3, as_vec3_mut};
 use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
 use nalgebra::{Matrix3, Vector3};
@@ -72,7 +72,7 @@ impl CoupledRows {
         self.factor = None;
         self.age = 0;
         self.baseline = None;
-        crate::par::sequential_faer();
+        crate::linalg::par::sequential_faer();
         let local = |g: u32| rows.binary_search(&g).ok().map(|l| l as u32);
         // Lower blocks (r, c), r ≥ c: the element blocks between coupled rows (K symmetric:
         // block (r, c) is the transpose of row c's block at column r), the mass, and the

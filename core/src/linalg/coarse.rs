@@ -16,9 +16,9 @@
 //! reference-frame sums (`Rᵀ(a × b) = Rᵀa × Rᵀb`), and the correction of a vertex is
 //! `R_I·t + (R_I·w) × d′_i`, one cross product per vertex.
 
+use crate::linalg::par;
+use crate::linalg::sparse::{BlockCsr, CHUNK, as_vec3, as_vec3_mut, dot};
 use crate::model::fit_rotation;
-use crate::par;
-use crate::sparse::{BlockCsr, CHUNK, as_vec3, as_vec3_mut, dot};
 use nalgebra::{Matrix3, SMatrix, UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
@@ -57,7 +57,7 @@ pub struct CoarseSpace {
     /// The coarse correction per aggregate in the world frame, `(R_I·t, R_I·w)`.
     world: Vec<[Vector3<f64>; 2]>,
     /// The restriction summed in the CG update pass, in pieces: per chunk of
-    /// [`crate::sparse::CHUNK`] entries of `r`, one slot per aggregate the chunk's rows belong
+    /// [`crate::linalg::sparse::CHUNK`] entries of `r`, one slot per aggregate the chunk's rows belong
     /// to (slots `chunk_ptr[c]..chunk_ptr[c + 1]`, of aggregates `slot_agg`), and per row its
     /// slot within its chunk.
     chunk_ptr: Vec<usize>,
@@ -72,7 +72,7 @@ impl CoarseSpace {
     /// unaggregated row (deterministic); aggregates below a quarter of the target size join a
     /// neighbour.
     pub fn new(k: &BlockCsr) -> Self {
-        crate::par::sequential_faer();
+        crate::linalg::par::sequential_faer();
         let n = k.num_rows();
         const NONE: u32 = u32::MAX;
         let mut agg_of = vec![NONE; n];
@@ -363,7 +363,7 @@ impl CoarseSpace {
     }
 
     /// `z += R·P·A_c⁻¹·Pᵀ·Rᵀ·r` (`z` unchanged when not factorised); returns `r·z`, summed
-    /// as [`crate::sparse::dot`] sums it.
+    /// as [`crate::linalg::sparse::dot`] sums it.
     pub fn apply_add(&mut self, r: &[f64], z: &mut [f64]) -> f64 {
         if !self.is_factored() {
             return dot(r, z);

@@ -6,7 +6,7 @@
 //! [`PAR_MIN`] items the iterator is never split, so it runs whole on the calling thread; above,
 //! rayon splits it into pieces of at least the loop's grain. The results do not depend on the
 //! split: each item is written by one closure call, and sums go through fixed chunks
-//! ([`crate::sparse::chunked_sum`]).
+//! ([`crate::linalg::sparse::chunked_sum`]).
 
 /// Below this many items a loop runs on the calling thread.
 pub(crate) const PAR_MIN: usize = 2048;

@@ -4,7 +4,7 @@
 //! Determinism: every reduction sums fixed-size chunks in a fixed order, and assembly gathers
 //! per row in a fixed order, so results are bitwise identical for any thread count.
 
-use crate::par;
+use crate::linalg::par;
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
 
@@ -98,7 +98,7 @@ impl BlockCsr {
     pub fn from_tets(tets: &[[usize; 4]], dofs: &DofMap) -> (Self, Vec<[u32; 16]>) {
         let n = dofs.num_rows();
         // Each row's columns from the tets around its vertex, sorted, into one buffer.
-        let (start, star) = super::mesh::vertex_incidence(tets, dofs.row_of.len());
+        let (start, star) = crate::mesh::vertex_incidence(tets, dofs.row_of.len());
         let mut row_ptr = Vec::with_capacity(n + 1);
         let mut cols: Vec<u32> = Vec::with_capacity(n * 16);
         let mut diag = Vec::with_capacity(n);

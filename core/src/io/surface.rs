@@ -6,7 +6,7 @@
 //! Every count a file declares is checked against the bytes it has before anything is
 //! allocated by it.
 
-use crate::meshio::MeshFileError;
+use super::mesh::MeshFileError;
 use crate::surface::Surface;
 use nalgebra::Vector3;
 use std::path::Path;
