@@ -458,11 +458,12 @@ fn dispatch(command: Command) -> Result<()> {
             }
             // A frame is a whole .vtu: more than this many is a disk full, not a series.
             const MAX_FRAMES: u64 = 100_000;
-            if steps / every + 2 > MAX_FRAMES {
+            // The first, one every `every` steps, and the last.
+            let frames = 1 + steps.div_ceil(every);
+            if frames > MAX_FRAMES {
                 bail!(
-                    "--steps {steps} --every {every} writes {} frames, more than {MAX_FRAMES}: choose --every {} or more",
-                    steps / every + 2,
-                    steps.div_ceil(MAX_FRAMES - 2)
+                    "--steps {steps} --every {every} writes {frames} frames, more than {MAX_FRAMES}: choose --every {} or more",
+                    steps.div_ceil(MAX_FRAMES - 1)
                 );
             }
             let (mut sim, surface) = build(&scene)?;

@@ -376,7 +376,14 @@ impl Scene {
             message,
         };
         // Objects that start inside one another stay merged (contact cannot part them).
-        if let Some(o) = ductile_core::overlaps(&built.mesh, &built.tet_object).first() {
+        // A body meshed from a surface stands out of it by up to √3/2 of a cell (a kept cell's
+        // corner), and two surfaces that touch may have bodies that overlap by that much.
+        let allowance: Vec<f64> = built
+            .surfaces
+            .iter()
+            .map(|s| s.as_ref().map_or(0.0, |s| s.cell * 3f64.sqrt() / 2.0))
+            .collect();
+        if let Some(o) = ductile_core::overlaps(&built.mesh, &built.tet_object, &allowance).first() {
             let (inner, outer) = (&self.objects[o.inner].name, &self.objects[o.outer].name);
             return Err(invalid(
                 "objects",

@@ -239,6 +239,9 @@ impl MeshSpec {
             ));
         }
         let orientation = surface.orient();
+        // The file's vertices no triangle uses (the reduction below leaves out more, counted
+        // as uncarried).
+        let unused_vertices = surface.unused_vertices();
         let (lo, hi) = surface.bounds();
         let cell = if m.resolution > 0.0 {
             m.resolution
@@ -318,7 +321,6 @@ impl MeshSpec {
         };
         let open_edges = surface.open_edges();
         let (area, surface_volume) = (surface.area(), surface.enclosed_volume());
-        let unused_vertices = surface.unused_vertices();
         let mesh_volume = v.mesh.total_volume();
         let marker_triangles = surface.drawn_triangles(MAX_MARKER_TRIANGLES, cell / 4.0);
         Ok((

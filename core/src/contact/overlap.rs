@@ -24,8 +24,10 @@ pub struct Overlap {
 pub const OVERLAP_TOLERANCE: f64 = 1e-6;
 
 /// The overlaps between the objects of `mesh` (`tet_object[t]`: the object of tet `t`), each
-/// ordered pair once.
-pub fn overlaps(mesh: &TetMesh, tet_object: &[u32]) -> Vec<Overlap> {
+/// ordered pair once. `allowance[k]` is how far object `k`'s body may stand out of what it
+/// stands for [m] (a body of grid cells meshed from a surface, up to √3/2 of a cell): a vertex
+/// counts when it is deeper than [`OVERLAP_TOLERANCE`] and both objects' allowances.
+pub fn overlaps(mesh: &TetMesh, tet_object: &[u32], allowance: &[f64]) -> Vec<Overlap> {
     let objects = tet_object.iter().max().map_or(0, |&m| m as usize + 1);
     if objects < 2 || tet_object.len() != mesh.num_tets() {
         return Vec::new();
@@ -92,7 +94,11 @@ pub fn overlaps(mesh: &TetMesh, tet_object: &[u32]) -> Vec<Overlap> {
             let Some(depths) = distances_to_triangles(mb.vertices(), faces_b, &inside) else {
                 continue;
             };
-            let deep: Vec<f64> = depths.into_iter().filter(|&d| d > OVERLAP_TOLERANCE).collect();
+            let allowed = |k: usize| allowance.get(k).copied().unwrap_or(0.0);
+            let deep: Vec<f64> = depths
+                .into_iter()
+                .filter(|&d| d > OVERLAP_TOLERANCE + allowed(a) + allowed(b))
+                .collect();
             if !deep.is_empty() {
                 found.push(Overlap {
                     inner: a,
@@ -122,19 +128,23 @@ mod tests {
         // Beside, and resting against the first box's face x = 1: no overlap.
         for x in [1.5, 1.0] {
             let (m, o) = two_boxes(x);
-            assert!(overlaps(&m, &o).is_empty(), "x = {x}");
+            assert!(overlaps(&m, &o, &[]).is_empty(), "x = {x}");
         }
         // Sunk 0.25 m into it through the face x = 1: the second box's 3 × 3 face vertices at
         // x = 0.75 are inside the first, the deepest (the face's centre) 0.25 m from its face
-        // x = 1, the others 0.2 m from its faces y, z = 0 or 1; and the first box's vertex
+        // x = 1, the others 0.2 m from its faces y = 0, y = 1, z = 0 or z = 1; and the first box's vertex
         // (1, 0.5, 0.5) is 0.25 m inside the second. Exact for boxes, to round-off.
         let (m, o) = two_boxes(0.75);
-        let found = overlaps(&m, &o);
+        // Allowed 0.1 m each (bodies of cells standing out of their surfaces), 0.25 m is
+        // still an overlap; allowed 0.13 m each, it is not.
+        assert!(overlaps(&m, &o, &[0.13, 0.13]).is_empty());
+        let found = overlaps(&m, &o, &[0.1, 0.1]);
         let inner = found
             .iter()
             .find(|f| f.inner == 1)
             .expect("the second box is inside the first");
-        assert_eq!((inner.outer, inner.vertices), (0, 9));
+        // Of its 9 face vertices only the centre is deeper than 0.1 + 0.1 m.
+        assert_eq!((inner.outer, inner.vertices), (0, 1));
         assert!((inner.depth - 0.25).abs() < 1e-12, "{inner:?}");
         let other = found
             .iter()
