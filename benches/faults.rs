@@ -137,24 +137,12 @@ fn wrong_geometry(bunny: &ductile_core::surface::Surface, rng: &mut Rng) -> Stri
             // sheet), beside the bunny, wound either way.
             let thick = [0.0, 1e-6, 1e-4, 1e-2][rng.below(4)];
             let base = v.len();
-            for i in 0..8usize {
-                let b = |a: usize| ((i >> a) & 1) as f64;
-                v.push([b(0), b(1), 1.0 + thick * b(2)]);
-            }
-            let quads = [
-                [0, 2, 3, 1],
-                [4, 5, 7, 6],
-                [0, 1, 5, 4],
-                [2, 6, 7, 3],
-                [0, 4, 6, 2],
-                [1, 3, 7, 5],
-            ];
+            let slab = ductile_core::surface::Surface::cuboid(Vector3::z(), Vector3::new(1.0, 1.0, thick));
+            v.extend(slab.vertices().iter().map(|p| [p.x, p.y, p.z]));
             let turn = rng.below(2) == 0;
-            for q in quads {
-                for tri in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
-                    let tri = if turn { [tri[0], tri[2], tri[1]] } else { tri };
-                    t.push(tri.map(|i| base + i));
-                }
+            for tri in slab.triangles() {
+                let tri = if turn { [tri[0], tri[2], tri[1]] } else { *tri };
+                t.push(tri.map(|i| base + i));
             }
         }
         _ => {

@@ -4,26 +4,13 @@
 use ductile::render::{Picture, Solid, SolidKind, View, render};
 use nalgebra::{Isometry3, Vector3};
 
-/// The unit cube's surface, outward, with every vertex at `stress`.
+/// The unit cube's surface, outward ([`ductile_core::surface::Surface::cuboid`]), with every
+/// vertex at `stress`.
 fn cube(stress: f64) -> Picture {
-    let positions: Vec<Vector3<f64>> = (0..8)
-        .map(|i| Vector3::new((i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64))
-        .collect();
-    let quads = [
-        [0, 2, 3, 1],
-        [4, 5, 7, 6],
-        [0, 1, 5, 4],
-        [2, 6, 7, 3],
-        [0, 4, 6, 2],
-        [1, 3, 7, 5],
-    ];
-    let triangles = quads
-        .iter()
-        .flat_map(|[a, b, c, d]| [[*a, *b, *c], [*a, *c, *d]])
-        .collect();
+    let s = ductile_core::surface::Surface::cuboid(Vector3::zeros(), Vector3::repeat(1.0));
     Picture {
-        positions,
-        triangles,
+        positions: s.vertices().to_vec(),
+        triangles: s.triangles().to_vec(),
         von_mises: vec![stress; 8],
         colliders: vec![],
     }

@@ -295,30 +295,21 @@ fn every_object_of_data_surfaces_loads_and_simulates() {
     }
 }
 
-/// An OBJ of boxes (min corner, size [m]), each as 12 outward triangles, then `extra` lines.
+/// An OBJ of boxes (min corner, size [m]), each as 12 outward triangles
+/// ([`Surface::cuboid`]), those numbered in `turned` wound the other way, then `extra` lines.
 fn boxes_obj(boxes: &[([f64; 3], [f64; 3])], turned: &[usize], extra: &str) -> String {
     let mut text = String::new();
     let mut face = 0;
     for (k, (lo, size)) in boxes.iter().enumerate() {
-        for i in 0..8 {
-            let c: Vec<f64> = (0..3).map(|a| lo[a] + size[a] * ((i >> a) & 1) as f64).collect();
-            text += &format!("v {} {} {}\n", c[0], c[1], c[2]);
+        let b = ductile_core::surface::Surface::cuboid(Vector3::from(*lo), Vector3::from(*size));
+        for c in b.vertices() {
+            text += &format!("v {} {} {}\n", c.x, c.y, c.z);
         }
-        let quads = [
-            [0, 2, 3, 1],
-            [4, 5, 7, 6],
-            [0, 1, 5, 4],
-            [2, 6, 7, 3],
-            [0, 4, 6, 2],
-            [1, 3, 7, 5],
-        ];
-        for q in quads {
-            for t in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
-                let t = if turned.contains(&face) { [t[0], t[2], t[1]] } else { t };
-                let [a, b, c] = t.map(|i| 8 * k + i + 1);
-                text += &format!("f {a} {b} {c}\n");
-                face += 1;
-            }
+        for t in b.triangles() {
+            let t = if turned.contains(&face) { [t[0], t[2], t[1]] } else { *t };
+            let [a, b, c] = t.map(|i| 8 * k + i + 1);
+            text += &format!("f {a} {b} {c}\n");
+            face += 1;
         }
     }
     text + extra

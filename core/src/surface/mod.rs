@@ -111,6 +111,33 @@ impl Surface {
         })
     }
 
+    /// The surface of the box from `lo` of `size` [m]: its 8 corners (corner `i` at `lo + size`
+    /// along the axes whose bit is set in `i`) and 12 triangles, wound outward.
+    pub fn cuboid(lo: Vector3<f64>, size: Vector3<f64>) -> Self {
+        let vertices = (0..8)
+            .map(|i| lo + Vector3::from_fn(|a, _| size[a] * ((i >> a) & 1) as f64))
+            .collect();
+        // Each face as a quad, counter-clockwise seen from outside: z = 0, z = 1, y = 0, y = 1,
+        // x = 0, x = 1.
+        const QUADS: [[usize; 4]; 6] = [
+            [0, 2, 3, 1],
+            [4, 5, 7, 6],
+            [0, 1, 5, 4],
+            [2, 6, 7, 3],
+            [0, 4, 6, 2],
+            [1, 3, 7, 5],
+        ];
+        let triangles = QUADS
+            .iter()
+            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+            .collect();
+        Self {
+            vertices,
+            triangles,
+            unused: 0,
+        }
+    }
+
     /// Vertices of the input that no triangle used, left out by [`Surface::new`].
     pub fn unused_vertices(&self) -> usize {
         self.unused
@@ -286,22 +313,7 @@ mod tests {
 
     /// The unit cube's surface, outward, as 12 triangles.
     pub(super) fn cube() -> Surface {
-        let v: Vec<Vector3<f64>> = (0..8)
-            .map(|i| Vector3::new((i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64))
-            .collect();
-        let quads = [
-            [0, 2, 3, 1], // z = 0, normal -z
-            [4, 5, 7, 6], // z = 1
-            [0, 1, 5, 4], // y = 0
-            [2, 6, 7, 3], // y = 1
-            [0, 4, 6, 2], // x = 0
-            [1, 3, 7, 5], // x = 1
-        ];
-        let t = quads
-            .iter()
-            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
-            .collect();
-        Surface::new(v, t).unwrap()
+        Surface::cuboid(Vector3::zeros(), Vector3::repeat(1.0))
     }
 
     #[test]
