@@ -57,6 +57,9 @@ fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_
         p.cg.tolerance = 1e-6;
         p.cg.max_iterations = 1000;
         p.cg.two_level = two_level;
+        if std::env::var("DUCTILE_BENCH_PRECOND").is_ok_and(|v| v == "factored") {
+            p.cg.preconditioner = ductile_core::Preconditioner::Factored;
+        }
         if two_level {
             p.cg.two_level_min_vertices = 0;
         }

@@ -56,7 +56,7 @@ pub use element::RestElement;
 pub use io::mesh::{MeshFileError, load_mesh, parse_gmsh, parse_tetgen};
 pub use io::surface::{MAX_SURFACE_BYTES, is_surface_file, load_surface, parse_surface};
 pub use linalg::par::on_workers;
-pub use linalg::solver::{CgOutcome, CgParams, CgStop, DirectError};
+pub use linalg::solver::{CgOutcome, CgParams, CgStop, DirectError, Preconditioner, PreconditionerUse};
 pub use material::{Material, MaterialError, hooke};
 pub use mesh::{LoadedMesh, MeshError, TET_FACES, TetMesh, boundary_faces, signed_volume};
 pub use model::{ModelKind, Tangent, extract_rotation};

@@ -1,15 +1,16 @@
 //! Same inputs → bit-identical results, whatever the thread count: every parallel sum runs in
 //! a fixed order. The mesh is large enough (12,960 tets, 9,261 free dofs) for every stage and
-//! vector kernel to take its parallel path, with and without the two-level coarse correction;
+//! vector kernel to take its parallel path, with block-Jacobi, the two-level coarse correction and
+//! the factored preconditioner;
 //! and two blocks pressed into each other, whose self-contact check (1,204 surface vertices, ten
 //! pieces of 128: past the eight from which it runs in parallel) does too.
 
 mod common;
 use ductile_core::StepInput;
-use ductile_core::{SimParams, Simulation, TetMesh};
+use ductile_core::{Preconditioner, SimParams, Simulation, TetMesh};
 use nalgebra::Vector3;
 
-fn run(threads: usize, two_level: bool) -> (Vec<Vector3<f64>>, Vec<usize>) {
+fn run(threads: usize, preconditioner: Choice) -> (Vec<Vector3<f64>>, Vec<usize>) {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| {
         let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::new(1.0, 0.1, 0.1), [60, 6, 6]).unwrap();
@@ -18,8 +19,11 @@ fn run(threads: usize, two_level: bool) -> (Vec<Vector3<f64>>, Vec<usize>) {
             damping: ductile_core::Rayleigh::NONE,
             ..SimParams::default()
         };
-        p.cg.two_level = two_level;
+        p.cg.two_level = preconditioner == Choice::TwoLevel;
         p.cg.two_level_min_vertices = 1000;
+        if preconditioner == Choice::Factored {
+            p.cg.preconditioner = Preconditioner::Factored;
+        }
         let mut sim = Simulation::new(mesh, &clamp, p).unwrap();
         let mut push = vec![Vector3::zeros(); sim.positions().len()];
         push[sim.positions().len() - 1] = Vector3::new(0.0, 0.5, 0.0);
@@ -36,6 +40,14 @@ fn run(threads: usize, two_level: bool) -> (Vec<Vector3<f64>>, Vec<usize>) {
     })
 }
 
+/// The preconditioners the step can use.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Choice {
+    BlockJacobi,
+    TwoLevel,
+    Factored,
+}
+
 /// Whether two sets of positions are the same to the bit.
 fn bit_identical(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> bool {
     a.len() == b.len()
@@ -46,16 +58,16 @@ fn bit_identical(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> bool {
 
 #[test]
 fn results_are_bit_identical_on_one_and_two_threads() {
-    for two_level in [false, true] {
-        let (a, ia) = run(1, two_level);
-        let (b, ib) = run(2, two_level);
-        assert_eq!(ia, ib, "two_level {two_level}: CG iteration counts differ");
+    for choice in [Choice::BlockJacobi, Choice::TwoLevel, Choice::Factored] {
+        let (a, ia) = run(1, choice);
+        let (b, ib) = run(2, choice);
+        assert_eq!(ia, ib, "{choice:?}: CG iteration counts differ");
         assert!(
             bit_identical(&a, &b),
-            "two_level {two_level}: positions differ between 1 and 2 threads"
+            "{choice:?}: positions differ between 1 and 2 threads"
         );
-        let (c, _) = run(2, two_level);
-        assert_eq!(b, c, "two_level {two_level}: two runs on two threads differ");
+        let (c, _) = run(2, choice);
+        assert_eq!(b, c, "{choice:?}: two runs on two threads differ");
     }
 }
 

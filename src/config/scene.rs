@@ -6,8 +6,8 @@ use super::{ConfigError, Params};
 use crate::msgs::{self, Point, Pose, Quaternion, SolidPrimitive};
 use ductile_core::{
     CarriedPoints, CgParams, Collider, ContactParams, Fracture, Integrator, LoadedMesh, Material, ModelKind,
-    NewtonParams, ObjectParams, Plasticity, Rayleigh, ShapeKind, SimParams, Simulation, TetMesh, is_surface_file,
-    load_mesh,
+    NewtonParams, ObjectParams, Plasticity, Preconditioner, Rayleigh, ShapeKind, SimParams, Simulation, TetMesh,
+    is_surface_file, load_mesh,
 };
 use nalgebra::{Quaternion as NaQuaternion, UnitQuaternion, Vector3};
 use std::collections::BTreeMap;
@@ -266,6 +266,8 @@ pub fn sim_params(p: &Params) -> Result<SimParams, ConfigError> {
             max_iterations: p.i64("solver.cg_max_iterations")? as usize,
             two_level: p.bool("solver.two_level")?,
             two_level_above: p.i64("solver.two_level_above")? as usize,
+            preconditioner: Preconditioner::parse(p.string("solver.preconditioner")?)
+                .ok_or_else(|| invalid("solver.preconditioner", "unknown preconditioner".into()))?,
             ..CgParams::default()
         },
         newton: NewtonParams {

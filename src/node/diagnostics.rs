@@ -12,6 +12,11 @@ pub(super) struct Stats {
     pub(super) step_ms: Vec<f64>,
     pub(super) cg_iterations: Vec<usize>,
     pub(super) cg_capped: u64,
+    /// The last step's preconditioner, the steps that factored one (a cost of their own), and
+    /// the last of them.
+    pub(super) preconditioner: &'static str,
+    pub(super) factors_made: u64,
+    pub(super) factor_made_at_step: Option<u64>,
     pub(super) window_sim: f64,
     pub(super) rejected: BTreeMap<&'static str, u64>,
     pub(super) last_rejection: String,
@@ -127,6 +132,14 @@ impl Runner {
             kv("cg_iterations_mean", format!("{cg_mean:.2}")),
             kv("cg_iterations_max", cg.iter().max().copied().unwrap_or(0).to_string()),
             kv("cg_capped_steps", self.stats.cg_capped.to_string()),
+            kv("preconditioner", self.stats.preconditioner.to_string()),
+            kv("preconditioner_factored_steps", self.stats.factors_made.to_string()),
+            kv(
+                "preconditioner_factored_at_step",
+                self.stats
+                    .factor_made_at_step
+                    .map_or_else(String::new, |s| s.to_string()),
+            ),
             kv("real_time_factor", format!("{rtf:.4}")),
             kv("real_time_factor_target", format!("{target}")),
             kv("kinetic_energy_J", format!("{:.6e}", self.last_energy.kinetic)),

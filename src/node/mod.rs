@@ -28,6 +28,7 @@ use crate::session::ClockMode;
 use crate::session::{self, Applied, NonFiniteOutput, Session};
 use crate::topics::{NodeTopic as Io, Topic, scene_topics, topic_index};
 use diagnostics::Stats;
+use ductile_core::PreconditionerUse;
 use parameters::{ParameterServers, to_ros};
 use ros2_client::dds::rustdds::mio1;
 use ros2_client::log::LogLevel;
@@ -327,6 +328,19 @@ impl Runner {
             .stats
             .contacts_dropped
             .saturating_add(stepped.report.contacts_dropped as u64);
+        if let Some(p) = stepped.report.preconditioner {
+            self.stats.preconditioner = match p {
+                PreconditionerUse::BlockJacobi => "block_jacobi",
+                PreconditionerUse::TwoLevel => "block_jacobi+coarse",
+                PreconditionerUse::Factored { made, .. } => {
+                    if made {
+                        self.stats.factors_made += 1;
+                        self.stats.factor_made_at_step = Some(self.stats.steps);
+                    }
+                    "factored"
+                }
+            };
+        }
         if let Some(cg) = stepped.report.cg {
             self.stats.cg_iterations.push(cg.iterations);
             if !cg.converged() {

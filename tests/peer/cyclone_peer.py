@@ -422,6 +422,9 @@ def run(domain, fqn, live_port):
     for key in ("step_time_median_ms", "cg_iterations_mean", "real_time_factor", "kinetic_energy_J"):
         if not math.isfinite(float(v[key])):
             fail(f"diagnostics {key} = {v[key]}")
+    if v.get("preconditioner") != "block_jacobi" or v.get("preconditioner_factored_steps") != "0":
+        fail(f"diagnostics preconditioner {v.get('preconditioner')!r}, "
+             f"factored steps {v.get('preconditioner_factored_steps')!r}")
 
     ma = wait("stress markers", lambda: take_last(markers))
     m = ma.markers[0]

@@ -1,10 +1,11 @@
 //! Backward Euler: one linear solve per step with the warped stiffness.
 
 use super::step::{Stage, StepReport, VertexSpring, notify};
-use super::{Simulation, external_force};
+use super::{ByObject, Simulation, external_force};
 use crate::linalg::coarse::CoarseSpace;
+use crate::linalg::factored::{FactoredPreconditioner, shear_of};
 use crate::linalg::operator::{ExtraBlock, ShiftedOperator};
-use crate::linalg::solver::{AUTO_TWO_LEVEL_MIN_VERTICES, CgStop, pcg};
+use crate::linalg::solver::{AUTO_TWO_LEVEL_MIN_VERTICES, CgStop, Preconditioner, PreconditionerUse, pcg};
 use crate::linalg::sparse::{as_vec3, as_vec3_mut};
 use crate::model::Tangent;
 use crate::params::SimError;
@@ -150,7 +151,13 @@ impl Simulation {
         } else {
             a_m * self.body.min_free_mass
         };
-        self.prepare_coarse(by_object.then_some(&damped_mass[..]), a_m, b_k);
+        let made = self.prepare_factored(by_object.then_some(&damped_mass[..]), a_m, b_k, single);
+        let factored = made.is_some();
+        if factored {
+            self.ws.cg.coarse = None;
+        } else {
+            self.prepare_coarse(by_object.then_some(&damped_mass[..]), a_m, b_k);
+        }
         let mass = if by_object { &damped_mass } else { &self.body.mass_free };
         let extra = std::mem::take(&mut self.ws.extra);
         let op = ShiftedOperator {
@@ -161,7 +168,9 @@ impl Simulation {
             extra: &extra,
         };
         // Block-Jacobi, with both sides of every self-contact coupling solved together.
-        op.prepare(&mut self.ws.cg);
+        if !factored {
+            op.prepare(&mut self.ws.cg);
+        }
         let mut cg = self.params.cg;
         // Forced or switched on by itself: the coarse correction is in use when prepared.
         cg.two_level = self.ws.cg.coarse.is_some();
@@ -216,11 +225,59 @@ impl Simulation {
         s.time += h;
         s.steps += 1;
         notify(observe, Stage::Update);
+        let preconditioner = match (made, &self.ws.cg.factored, self.ws.cg.coarse.is_some()) {
+            (Some(made), Some(f), _) => PreconditionerUse::Factored {
+                made,
+                nonzeros: f.nonzeros(),
+            },
+            (_, _, true) => PreconditionerUse::TwoLevel,
+            _ => PreconditionerUse::BlockJacobi,
+        };
         Ok(StepReport {
             cg: Some(outcome),
+            preconditioner: Some(preconditioner),
             energy,
             ..StepReport::default()
         })
+    }
+
+    /// Sets up the prefactored scalar preconditioner when the parameters ask for it, made again
+    /// when what it is made from changed (time step, damping, materials, mesh); returns whether
+    /// the step uses it. `damped_mass`, when given, is the mass term in place of the free masses,
+    /// and `ws.damp_beta` the tets' stiffness scales.
+    fn prepare_factored(&mut self, damped_mass: Option<&[f64]>, a: f64, b: f64, single: bool) -> Option<bool> {
+        let by_object = ByObject::new(&self.params, &self.objects, &self.tet_object, &self.body.object);
+        let ws = &mut self.ws;
+        ws.cg.factored_on = false;
+        if self.params.cg.preconditioner != Preconditioner::Factored {
+            ws.cg.factored = None;
+            return None;
+        }
+        let key = &mut ws.factor_key;
+        key.single = single;
+        key.diagonal.clear();
+        key.diagonal
+            .extend(damped_mass.unwrap_or(&self.body.mass_free).iter().map(|m| a * m));
+        let uniform = by_object.uniform().map(|o| o.material.lame());
+        let scale = if damped_mass.is_some() { &ws.damp_beta[..] } else { &[] };
+        key.shear.clear();
+        key.shear.extend((0..self.body.mesh.num_tets()).map(|t| {
+            let (lambda, mu) = uniform.unwrap_or_else(|| by_object.tet(t).material.lame());
+            b * shear_of(lambda, mu) * scale.get(t).copied().unwrap_or(1.0)
+        }));
+        let made = ws.cg.factored.as_ref().is_none_or(|f| f.key != *key);
+        if made {
+            let (tets, row_of, rest) = (self.body.mesh.tets(), &self.body.dofs.row_of, &self.body.rest);
+            ws.cg.factored = FactoredPreconditioner::new(
+                key.clone(),
+                tets.iter().map(|t| t.map(|v| row_of[v])),
+                |t| rest[t].grads,
+                |t| rest[t].volume,
+            )
+            .ok();
+        }
+        ws.cg.factored_on = ws.cg.factored.is_some();
+        ws.cg.factored_on.then_some(made)
     }
 
     /// Sets up the coarse correction of the implicit step's CG (meshes with at least

@@ -215,6 +215,8 @@ struct Workspace {
     spring_forces: Vec<Vector3<f64>>,
     /// Spring blocks outside the stiffness pattern (implicit step).
     extra: Vec<crate::linalg::operator::ExtraBlock>,
+    /// What the factored preconditioner would be made from at this step.
+    factor_key: crate::linalg::factored::FactorKey,
 }
 
 impl Workspace {
@@ -741,6 +743,7 @@ impl Simulation {
         // where they are used; the coarse space and the coupled rows' factor belong to the old
         // pattern.
         ws.cg.coarse = None;
+        ws.cg.factored = None;
         ws.two_level_auto = None;
         ws.cg.coupled = Default::default();
         ws.extra.clear();

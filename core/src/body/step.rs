@@ -98,6 +98,8 @@ pub struct StepReport {
     pub time: f64,
     /// Linear solve outcome (implicit only). A capped solve is applied as it stands.
     pub cg: Option<CgOutcome>,
+    /// The preconditioner of that solve.
+    pub preconditioner: Option<crate::PreconditionerUse>,
     /// Energies at the start of the step.
     pub energy: Energy,
     /// The contact springs that acted during the step (one per contact point).

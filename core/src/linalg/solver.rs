@@ -38,6 +38,33 @@ pub struct CgParams {
     /// it at the same solve time on one thread and 5–20% more on two); at 110 iterations
     /// (12,960 tets, 5 ms step) the correction cuts them to 30 and halves the solve.
     pub two_level_above: usize,
+    /// Which preconditioner the implicit step uses (`solver.preconditioner`).
+    pub preconditioner: Preconditioner,
+}
+
+/// The implicit step's preconditioner.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Preconditioner {
+    /// Block-Jacobi, with the coarse correction when it is on (see [`CgParams::two_level`]).
+    #[default]
+    BlockJacobi,
+    /// The prefactored scalar preconditioner (see [`crate::linalg::FactoredPreconditioner`]).
+    Factored,
+}
+
+impl Preconditioner {
+    pub const ALL: [Preconditioner; 2] = [Preconditioner::BlockJacobi, Preconditioner::Factored];
+
+    pub fn parse(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|p| p.name() == s)
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::BlockJacobi => "block_jacobi",
+            Self::Factored => "factored",
+        }
+    }
 }
 
 /// Fewest free vertices on which the coarse correction switches itself on (see
@@ -53,8 +80,24 @@ impl Default for CgParams {
             absolute_floor: 0.0,
             two_level_min_vertices: 6000,
             two_level_above: 40,
+            preconditioner: Preconditioner::default(),
         }
     }
+}
+
+/// The preconditioner of an implicit step's solve.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PreconditionerUse {
+    BlockJacobi,
+    /// Block-Jacobi with the two-level coarse correction.
+    TwoLevel,
+    /// The prefactored scalar preconditioner; `made` when this step factored it (a cost
+    /// of its own: see [`crate::linalg::FactoredPreconditioner`]), with the factor's stored
+    /// entries.
+    Factored {
+        made: bool,
+        nonzeros: usize,
+    },
 }
 
 /// Why CG stopped.
@@ -106,6 +149,10 @@ pub struct CgWorkspace {
     pub coarse: Option<crate::linalg::coarse::CoarseSpace>,
     /// The rows self-contact couples, solved together in place of their 3×3 blocks (when in use).
     pub coupled: crate::linalg::coupled::CoupledRows,
+    /// The prefactored scalar preconditioner, used in place of all the others when
+    /// `factored_on`.
+    pub factored: Option<crate::linalg::factored::FactoredPreconditioner>,
+    pub factored_on: bool,
 }
 
 /// Solves `A·x = b` by block-Jacobi preconditioned CG, starting from the given `x` (warm
@@ -142,8 +189,13 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
         precond,
         coarse,
         coupled,
+        factored,
+        factored_on,
     } = ws;
     let single = op.k.is_single();
+    if let Some(f) = factored.as_mut().filter(|_| *factored_on) {
+        return pcg_factored(op, b, bnorm, x, params, f, (r, z, p, ap, x32));
+    }
     // The coarse correction applies when the parameters ask for it and it has been set up.
     let mut coarse = coarse.as_mut().filter(|c| params.two_level && c.is_factored());
     // r = b − A·x
@@ -217,6 +269,83 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
         relative_residual: rr.sqrt() / bnorm,
         stop,
     }
+}
+
+/// [`pcg`] preconditioned by the factored scalar preconditioner alone.
+fn pcg_factored(
+    op: &ShiftedOperator,
+    b: &[f64],
+    bnorm: f64,
+    x: &mut [f64],
+    params: &CgParams,
+    f: &mut crate::linalg::factored::FactoredPreconditioner,
+    (r, z, p, ap, x32): (&mut [f64], &mut [f64], &mut [f64], &mut [f64], &mut Vec<[f32; 4]>),
+) -> CgOutcome {
+    let single = op.k.is_single();
+    op.apply(x, ap, x32);
+    r.iter_mut().zip(b).zip(ap.iter()).for_each(|((r, b), a)| *r = b - a);
+    let mut rr = dot(r, r);
+    let mut rz = f.apply(r, z);
+    p.copy_from_slice(z);
+    let target = (params.tolerance * bnorm).max(params.absolute_floor);
+    let mut it = 0;
+    let stop = loop {
+        if rr.sqrt() <= target {
+            break CgStop::Converged;
+        }
+        if it >= params.max_iterations {
+            break CgStop::MaxIterations;
+        }
+        let pap = op.apply_dot(p, ap, x32, it > 0 && single);
+        if !pap.is_finite() {
+            break CgStop::NonFinite;
+        }
+        if pap <= 0.0 {
+            break CgStop::NegativeCurvature;
+        }
+        let alpha = rz / pap;
+        rr = xr_pass(alpha, x, r, p, ap);
+        it += 1;
+        if rr.sqrt() <= target {
+            continue;
+        }
+        let rz_new = f.apply(r, z);
+        let beta = rz_new / rz;
+        rz = rz_new;
+        if !beta.is_finite() {
+            break CgStop::NonFinite;
+        }
+        axpby_into(p, z, beta, if single { Some(&mut x32[..]) } else { None }, None);
+    };
+    CgOutcome {
+        iterations: it,
+        relative_residual: rr.sqrt() / bnorm,
+        stop,
+    }
+}
+
+/// `x += α·p`, `r −= α·Ap`; returns `r·r`.
+fn xr_pass(alpha: f64, x: &mut [f64], r: &mut [f64], p: &[f64], ap: &[f64]) -> f64 {
+    let n = x.len();
+    let parts: Vec<f64> = x
+        .par_chunks_mut(CHUNK)
+        .zip(r.par_chunks_mut(CHUNK))
+        .enumerate()
+        .with_min_len(par::min_len_from(n, VECTOR_PARALLEL_MIN, 1))
+        .map(|(c, (x, r))| {
+            let (off, len) = (c * CHUNK, x.len());
+            for (x, p) in x.iter_mut().zip(&p[off..off + len]) {
+                *x += alpha * p;
+            }
+            let mut rr = 0.0;
+            for (r, ap) in r.iter_mut().zip(&ap[off..off + len]) {
+                *r -= alpha * ap;
+                rr += *r * *r;
+            }
+            rr
+        })
+        .collect();
+    parts.iter().sum()
 }
 
 /// `z = P⁻¹·r`; returns `(r·r, r·z)`.
