@@ -17,6 +17,8 @@ pub(super) struct Stats {
     pub(super) preconditioner: &'static str,
     pub(super) factors_made: u64,
     pub(super) factor_made_at_step: Option<u64>,
+    /// The largest linearisation residual of the steps in this window (0 = none reported).
+    pub(super) linearization_residual_max: f64,
     pub(super) window_sim: f64,
     pub(super) rejected: BTreeMap<&'static str, u64>,
     pub(super) last_rejection: String,
@@ -63,6 +65,7 @@ impl Runner {
         } else {
             cg.iter().sum::<usize>() as f64 / cg.len() as f64
         };
+        let residual_max = std::mem::take(&mut self.stats.linearization_residual_max);
         let rtf = sim_dt / wall;
         let target = self.settings.real_time_factor;
         let rejected_total: u64 = self.stats.rejected.values().sum();
@@ -132,6 +135,7 @@ impl Runner {
             kv("cg_iterations_mean", format!("{cg_mean:.2}")),
             kv("cg_iterations_max", cg.iter().max().copied().unwrap_or(0).to_string()),
             kv("cg_capped_steps", self.stats.cg_capped.to_string()),
+            kv("linearization_residual_max", format!("{residual_max:.3e}")),
             kv("preconditioner", self.stats.preconditioner.to_string()),
             kv("preconditioner_factored_steps", self.stats.factors_made.to_string()),
             kv(

@@ -328,6 +328,9 @@ impl Runner {
             .stats
             .contacts_dropped
             .saturating_add(stepped.report.contacts_dropped as u64);
+        if let Some(r) = stepped.report.linearization_residual.filter(|r| r.is_finite()) {
+            self.stats.linearization_residual_max = self.stats.linearization_residual_max.max(r);
+        }
         if let Some(p) = stepped.report.preconditioner {
             self.stats.preconditioner = match p {
                 PreconditionerUse::BlockJacobi => "block_jacobi",

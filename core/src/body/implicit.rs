@@ -6,7 +6,7 @@ use crate::linalg::coarse::CoarseSpace;
 use crate::linalg::factored::{FactoredPreconditioner, shear_of};
 use crate::linalg::operator::{ExtraBlock, ShiftedOperator};
 use crate::linalg::solver::{AUTO_TWO_LEVEL_MIN_VERTICES, CgStop, Preconditioner, PreconditionerUse, pcg};
-use crate::linalg::sparse::{as_vec3, as_vec3_mut};
+use crate::linalg::sparse::{as_vec3, as_vec3_mut, chunked_sum};
 use crate::model::Tangent;
 use crate::params::SimError;
 
@@ -65,6 +65,11 @@ impl Simulation {
         }
         self.refill(Tangent::Warped, single, if by_object { &scale } else { &[] });
         self.ws.damp_beta = scale;
+        let linearization = if by_object {
+            None
+        } else {
+            self.linearization_residual(h)
+        };
         if by_object {
             let (body, ws) = (&self.body, &mut self.ws);
             ws.damped_mass.clear();
@@ -215,6 +220,10 @@ impl Simulation {
             ws.q_prev_valid = false;
             return Err(SimError::Solve(outcome));
         }
+        // What the next step's residual of this one needs: the elastic forces at the start, the
+        // right-hand side's size.
+        ws.lin_forces.clone_from(&ws.forces);
+        ws.lin_rhs_norm = crate::linalg::solver::norm(&ws.rhs);
         let dv = as_vec3(&ws.dv);
         let s = &mut self.state;
         for (r, &vi) in self.body.dofs.vertex_of.iter().enumerate() {
@@ -224,6 +233,7 @@ impl Simulation {
         }
         s.time += h;
         s.steps += 1;
+        self.ws.lin_step = Some(s.steps);
         notify(observe, Stage::Update);
         let preconditioner = match (made, &self.ws.cg.factored, self.ws.cg.coarse.is_some()) {
             (Some(made), Some(f), _) => PreconditionerUse::Factored {
@@ -236,9 +246,43 @@ impl Simulation {
         Ok(StepReport {
             cg: Some(outcome),
             preconditioner: Some(preconditioner),
+            linearization_residual: linearization,
             energy,
             ..StepReport::default()
         })
+    }
+
+    /// The backward-Euler residual the last implicit step left by linearising the elastic forces,
+    /// relative to that step's right-hand side (the measure of CG's tolerance): with `Δx` the
+    /// step's displacement `h·v`, `h·‖f_el(x + Δx) − f_el(x) − K(x + Δx)·Δx‖ / ‖b‖`, from this
+    /// step's element pass and refill (before any spring joins the matrix). To leading order it
+    /// is the residual of the exact backward-Euler equation (the step used `K(x)`, which differs
+    /// from `K(x + Δx)` by O(Δx)): second order in `Δx` for an exact tangent, first order for
+    /// the warped one. With stiffness damping, the change of `K` in `β·K·v` is not in it. `None` when the state was not left by an
+    /// implicit step just before (the first step, after `set_state`, a reset, a parameter
+    /// change, an explicit step, a fracture), and with per-object damping.
+    fn linearization_residual(&mut self, h: f64) -> Option<f64> {
+        let (body, ws) = (&self.body, &mut self.ws);
+        if ws.lin_step != Some(self.state.steps) || ws.lin_forces.len() != ws.forces.len() || ws.lin_rhs_norm <= 0.0 {
+            return None;
+        }
+        let n = body.dofs.num_rows();
+        ws.lin_dx.resize(3 * n, 0.0);
+        ws.lin_kdx.resize(3 * n, 0.0);
+        for (d, &v) in as_vec3_mut(&mut ws.lin_dx).iter_mut().zip(&body.dofs.vertex_of) {
+            *d = self.state.v[v as usize] * h;
+        }
+        self.k
+            .mul_shifted(&ws.lin_dx, &mut ws.lin_kdx, 0.0, &body.mass_free, 1.0, &mut ws.x32);
+        let kdx = as_vec3(&ws.lin_kdx);
+        let sum = chunked_sum(n, |rows| {
+            rows.map(|r| {
+                let v = body.dofs.vertex_of[r] as usize;
+                (ws.forces[v] - ws.lin_forces[v] - kdx[r]).norm_squared()
+            })
+            .sum()
+        });
+        Some(h * sum.sqrt() / ws.lin_rhs_norm)
     }
 
     /// Sets up the prefactored scalar preconditioner when the parameters ask for it, made again

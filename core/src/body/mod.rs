@@ -217,11 +217,21 @@ struct Workspace {
     extra: Vec<crate::linalg::operator::ExtraBlock>,
     /// What the factored preconditioner would be made from at this step.
     factor_key: crate::linalg::factored::FactorKey,
+    /// The linearisation residual of the last implicit step (see
+    /// `Simulation::linearization_residual`): the elastic forces at its start, its
+    /// right-hand side's norm, the step count it left (`None`: no such step just before), and
+    /// scratch for `Δx` and `K·Δx`.
+    lin_forces: Vec<Vector3<f64>>,
+    lin_rhs_norm: f64,
+    lin_step: Option<u64>,
+    lin_dx: Vec<f64>,
+    lin_kdx: Vec<f64>,
 }
 
 impl Workspace {
     /// Forgets the warm starts of the velocity increment.
     fn clear_increments(&mut self) {
+        self.lin_step = None;
         self.dv.fill(0.0);
         self.dv_prev.fill(0.0);
         self.dv_prev2.fill(0.0);
@@ -370,6 +380,7 @@ impl Simulation {
             self.refresh_mass();
         }
         self.state.monitor = ExplicitMonitor::default();
+        self.ws.lin_step = None;
         Ok(())
     }
 

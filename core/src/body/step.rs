@@ -100,6 +100,10 @@ pub struct StepReport {
     pub cg: Option<CgOutcome>,
     /// The preconditioner of that solve.
     pub preconditioner: Option<crate::PreconditionerUse>,
+    /// The backward-Euler residual the previous step left by linearising the elastic forces,
+    /// relative to its right-hand side (CG's measure), from this step's element pass; `None`
+    /// when the previous step was not an implicit one on this state (see the README's method).
+    pub linearization_residual: Option<f64>,
     /// Energies at the start of the step.
     pub energy: Energy,
     /// The contact springs that acted during the step (one per contact point).

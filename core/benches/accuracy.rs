@@ -1,0 +1,138 @@
+//! Accuracy of the implicit step against a reference, per CG tolerance and time step, on the
+//! benchmark cantilever (1.0×0.1×0.1 m clamped at x = 0, gravity −z, E = 1 MPa, ν = 0.3,
+//! ρ = 1000 kg/m³, no damping, from rest; r1 30×3×3 cells = 1,620 tets, r2 60×6×6 = 12,960,
+//! r3 90×9×9 = 43,740).
+//!
+//! The reference is the same mesh at h = 0.1 ms with CG 1e-10. Each run simulates 1 s and
+//! samples the tip's mean z every millisecond; printed: the largest tip error over the second
+//! relative to the reference's peak deflection, the first-mode period (from the tip's
+//! crossings of its mean), CG iterations per step and the median ms per step. The default
+//! `solver.cg_tolerance` is the loosest whose tip error stays within 10% of the
+//! tolerance-1e-10 run's at the same time step.
+//!
+//! `cargo bench -p ductile-core --bench accuracy` (env `DUCTILE_BENCH_ONLY=0|1|2` one grid,
+//! default 0 and 1; `DUCTILE_BENCH_H` the time steps to try, comma-separated, default 0.001;
+//! `DUCTILE_BENCH_TOLERANCES`, default 1e-10,1e-6,1e-5,1e-4,1e-3).
+
+mod common;
+
+use common::Samples;
+use ductile_core::{SimParams, Simulation, StepInput, TetMesh};
+use nalgebra::Vector3;
+use std::time::Instant;
+
+const GRIDS: [[usize; 3]; 3] = [[30, 3, 3], [60, 6, 6], [90, 9, 9]];
+const DURATION: f64 = 1.0;
+const SAMPLE: f64 = 1e-3;
+
+struct Run {
+    /// The tip's mean z at every `SAMPLE` of simulated time (the first at `SAMPLE`).
+    tip: Vec<f64>,
+    iterations: f64,
+    median_ms: f64,
+}
+
+fn run(cells: [usize; 3], h: f64, tolerance: f64) -> Run {
+    let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::new(1.0, 0.1, 0.1), cells).unwrap();
+    let clamp: Vec<usize> = (0..mesh.num_vertices())
+        .filter(|&i| mesh.vertices()[i].x.abs() < 1e-9)
+        .collect();
+    let tip: Vec<usize> = (0..mesh.num_vertices())
+        .filter(|&i| (mesh.vertices()[i].x - 1.0).abs() < 1e-9)
+        .collect();
+    let mut p = SimParams {
+        damping: ductile_core::Rayleigh::NONE,
+        ..SimParams::default()
+    };
+    p.time_step = h;
+    p.cg.tolerance = tolerance;
+    p.cg.max_iterations = 10_000;
+    let mut sim = Simulation::new(mesh, &clamp, p).unwrap();
+    let steps = (DURATION / h).round() as usize;
+    let every = (SAMPLE / h).round() as usize;
+    let (mut out, mut iterations, mut ms) = (Vec::new(), 0, Vec::with_capacity(steps));
+    for k in 1..=steps {
+        let t = Instant::now();
+        let r = sim.step(&StepInput::default()).unwrap();
+        ms.push(t.elapsed().as_secs_f64() * 1e3);
+        iterations += r.cg.unwrap().iterations;
+        if k % every == 0 {
+            out.push(tip.iter().map(|&v| sim.positions()[v].z).sum::<f64>() / tip.len() as f64);
+        }
+    }
+    Run {
+        tip: out,
+        iterations: iterations as f64 / steps as f64,
+        median_ms: Samples::new(ms).median(),
+    }
+}
+
+/// The period of the tip's swing: twice the mean time between its crossings of its mean.
+fn period(tip: &[f64]) -> f64 {
+    let mean = tip.iter().sum::<f64>() / tip.len() as f64;
+    let crossings: Vec<f64> = tip
+        .windows(2)
+        .enumerate()
+        .filter(|(_, w)| (w[0] - mean) * (w[1] - mean) < 0.0)
+        .map(|(i, w)| (i as f64 + 1.0 + (w[0] - mean) / (w[0] - w[1])) * SAMPLE)
+        .collect();
+    if crossings.len() < 2 {
+        return f64::NAN;
+    }
+    2.0 * (crossings[crossings.len() - 1] - crossings[0]) / (crossings.len() - 1) as f64
+}
+
+fn list(var: &str, default: &str) -> Vec<f64> {
+    std::env::var(var)
+        .unwrap_or_else(|_| default.into())
+        .split(',')
+        .map(|s| s.trim().parse().expect("a number"))
+        .collect()
+}
+
+fn main() {
+    let grids: Vec<usize> = match std::env::var("DUCTILE_BENCH_ONLY").ok().and_then(|s| s.parse().ok()) {
+        Some(g) => vec![usize::min(g, 2)],
+        None => vec![0, 1],
+    };
+    let steps = list("DUCTILE_BENCH_H", "0.001");
+    let tolerances = list("DUCTILE_BENCH_TOLERANCES", "1e-10,1e-6,1e-5,1e-4,1e-3");
+    println!("tip error over {DURATION} s relative to the peak deflection, against h = 0.1 ms, CG 1e-10");
+    for g in grids {
+        let cells = GRIDS[g];
+        let reference = run(cells, 1e-4, 1e-10);
+        let z0 = 0.1;
+        let peak = reference.tip.iter().map(|z| z0 - z).fold(0.0, f64::max);
+        println!(
+            "r{} ({} tets): reference peak deflection {:.3} mm, period {:.4} s",
+            g + 1,
+            6 * cells.iter().product::<usize>(),
+            peak * 1e3,
+            period(&reference.tip)
+        );
+        println!(
+            "{:>8} {:>8} {:>12} {:>10} {:>8} {:>9}",
+            "h [s]", "CG tol", "tip error", "period", "CG it", "ms/step"
+        );
+        for &h in &steps {
+            for &tol in &tolerances {
+                let r = run(cells, h, tol);
+                let error = r
+                    .tip
+                    .iter()
+                    .zip(&reference.tip)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                println!(
+                    "{:>8.4} {:>8.0e} {:>11.4}% {:>10.4} {:>8.1} {:>9.3}",
+                    h,
+                    tol,
+                    100.0 * error / peak,
+                    period(&r.tip),
+                    r.iterations,
+                    r.median_ms
+                );
+            }
+        }
+    }
+}
