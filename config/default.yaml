@@ -47,10 +47,11 @@
       model: corotated              # corotated | linear | stvk
       integrator: implicit_euler    # implicit_euler | explicit_euler
       time_step: 0.001              # [s] fixed step h
-      cg_tolerance: 1.0e-6          # relative residual of the implicit step's CG
+      cg_tolerance: 1.0e-4          # relative residual of the implicit step's CG
       cg_max_iterations: 200        # CG iteration cap per step
       two_level: false              # coarse correction for CG on meshes of >= 6000 free vertices
       two_level_above: 40           # turn it on by itself after 5 steps over this many CG iterations (0 = never)
+      preconditioner: block_jacobi  # block_jacobi | factored (the rotation-free stiffness, factored once)
       newton_tolerance: 1.0e-8      # relative residual of nonlinear statics
       newton_max_iterations: 50     # Newton iteration cap (statics)
 

@@ -52,7 +52,10 @@ fn the_residual_is_of_the_order_of_the_tangent() {
     let at = |model, h: f64| residuals(model, h, 0.1).last().copied().flatten().unwrap();
     for (model, lo, hi) in [(ModelKind::Stvk, 3.0, 5.0), (ModelKind::Corotated, 1.6, 2.5)] {
         let (coarse, fine) = (at(model, 2e-3), at(model, 1e-3));
-        assert!(coarse > 1e-9, "{model:?}: a bending beam's forces are not linear: {coarse:.3e}");
+        assert!(
+            coarse > 1e-9,
+            "{model:?}: a bending beam's forces are not linear: {coarse:.3e}"
+        );
         let ratio = coarse / fine;
         assert!(
             (lo..=hi).contains(&ratio),

@@ -74,7 +74,7 @@ pub const AUTO_TWO_LEVEL_MIN_VERTICES: usize = 500;
 impl Default for CgParams {
     fn default() -> Self {
         Self {
-            tolerance: 1e-6,
+            tolerance: 1e-4,
             max_iterations: 200,
             two_level: false,
             absolute_floor: 0.0,
