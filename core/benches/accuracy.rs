@@ -108,7 +108,8 @@ fn main() {
     for g in grids {
         let cells = GRIDS[g];
         let reference = run(cells, 1e-4, 1e-10);
-        let z0 = 0.1;
+        // The tip starts at rest at mid-height of the section, z = 0.05 m.
+        let z0 = 0.05;
         let peak = reference.tip.iter().map(|z| z0 - z).fold(0.0, f64::max);
         println!(
             "r{} ({} tets): reference peak deflection {:.3} mm, period {:.4} s",

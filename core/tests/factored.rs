@@ -126,7 +126,8 @@ fn factored_steps_follow_the_reference_in_fewer_iterations() {
     let (reference, _, _) = tip_history(beam_params(1e-10, Preconditioner::BlockJacobi), steps);
     let (jacobi, jacobi_its, _) = tip_history(beam_params(1e-6, Preconditioner::BlockJacobi), steps);
     let (factored, factored_its, used) = tip_history(beam_params(1e-6, Preconditioner::Factored), steps);
-    let z0 = 0.1;
+    // The tip starts at rest at mid-height of the section, z = 0.05 m.
+    let z0 = 0.05;
     let peak = reference.iter().map(|z| z0 - z).fold(0.0, f64::max);
     let departure = |run: &[f64]| {
         run.iter()
