@@ -1,5 +1,5 @@
 //! Implicit corotated step on the reference beam workload (1.0×0.1×0.1 m, clamped at x = 0,
-//! gravity −z, E = 1 MPa, ν = 0.3, ρ = 1000 kg/m³, h = 1 ms, CG relative residual 1e-6, no
+//! gravity −z, E = 1 MPa, ν = 0.3, ρ = 1000 kg/m³, h = 1 ms, CG at the default tolerance (1e-4), no
 //! damping) at three resolutions, on one and two threads.
 //!
 //! Prints the median ms/step with the spread (p10–p90, the machine's noise), CG iterations per
@@ -8,7 +8,7 @@
 //!
 //! `cargo bench -p ductile-core --bench implicit_step` (env `DUCTILE_BENCH_STEPS`, default 200 measured steps
 //! after 20 warm-up steps; `DUCTILE_BENCH_ONLY=0|1|2` runs one grid (time step `DUCTILE_BENCH_H` s, default 1e-3), on `DUCTILE_BENCH_THREADS` threads (default 1), with `DUCTILE_BENCH_TWO_LEVEL=1`
-//! the two-level correction).
+//! the two-level correction, with `DUCTILE_BENCH_PRECOND=factored` the factored preconditioner).
 
 mod common;
 
@@ -54,7 +54,6 @@ fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_
             .ok()
             .and_then(|s| s.parse().ok())
             .unwrap_or(1e-3);
-        p.cg.tolerance = 1e-6;
         p.cg.max_iterations = 1000;
         p.cg.two_level = two_level;
         if std::env::var("DUCTILE_BENCH_PRECOND").is_ok_and(|v| v == "factored") {
@@ -182,7 +181,8 @@ fn main() {
         return;
     }
     println!(
-        "implicit corotated step, beam 1.0x0.1x0.1 m, h = 1 ms, CG 1e-6; {warmup} warm-up + {steps} measured steps"
+        "implicit corotated step, beam 1.0x0.1x0.1 m, h = 1 ms, CG {:e}; {warmup} warm-up + {steps} measured steps",
+        ductile_core::CgParams::default().tolerance
     );
     println!(
         "{:>7} {:>3} {:>9} {:>17} {:>6} | {:>8} {:>8} {:>8} {:>8} {:>8} | {:>8} {:>8}",

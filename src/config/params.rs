@@ -255,7 +255,7 @@ pub static PARAMS: &[ParamSpec] = &[
         "solver.preconditioner",
         Str("block_jacobi"),
         Simulation,
-        "the implicit step's CG preconditioner: block_jacobi (with the coarse correction when it is on), or factored: the rotation-free part of the stiffness with the mass, factored once (made again when the time step, damping or material change, or the mesh breaks); fewer iterations (the 43,740-tet benchmark beam: 11 against 31) but each costs 5.7 times as much, slower on every benchmark measured",
+        "the implicit step's CG preconditioner: block_jacobi (with the coarse correction when it is on), or factored: the rotation-free part of the stiffness with the mass, factored once (made again when the time step, damping or material change, or the mesh breaks); fewer iterations (the 43,740-tet benchmark beam at CG 1e-6: 11 against 31) but each costs 5.7 times as much, slower on every benchmark measured",
     )
     .choices(&["block_jacobi", "factored"])
     .runtime(),
