@@ -210,19 +210,10 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
     let target = (params.tolerance * bnorm).max(params.absolute_floor);
     let mut it = 0;
     let stop = loop {
-        if rr.sqrt() <= target {
-            break CgStop::Converged;
-        }
-        if it >= params.max_iterations {
-            break CgStop::MaxIterations;
-        }
-        let pap = op.apply_dot(p, ap, x32, it > 0 && single);
-        if !pap.is_finite() {
-            break CgStop::NonFinite;
-        }
-        if pap <= 0.0 {
-            break CgStop::NegativeCurvature;
-        }
+        let pap = match curvature(rr.sqrt() <= target, it, params, op, (p, ap, x32)) {
+            Ok(pap) => pap,
+            Err(stop) => break stop,
+        };
         let alpha = rz / pap;
         let split = coarse.is_some() && rayon::current_num_threads() > 1;
         let (rr_new, mut rz_new, mut coarse_rz) = match coarse.as_deref_mut() {
@@ -290,19 +281,10 @@ fn pcg_factored(
     let target = (params.tolerance * bnorm).max(params.absolute_floor);
     let mut it = 0;
     let stop = loop {
-        if rr.sqrt() <= target {
-            break CgStop::Converged;
-        }
-        if it >= params.max_iterations {
-            break CgStop::MaxIterations;
-        }
-        let pap = op.apply_dot(p, ap, x32, it > 0 && single);
-        if !pap.is_finite() {
-            break CgStop::NonFinite;
-        }
-        if pap <= 0.0 {
-            break CgStop::NegativeCurvature;
-        }
+        let pap = match curvature(rr.sqrt() <= target, it, params, op, (p, ap, x32)) {
+            Ok(pap) => pap,
+            Err(stop) => break stop,
+        };
         let alpha = rz / pap;
         rr = xr_pass(alpha, x, r, p, ap);
         it += 1;
@@ -322,6 +304,32 @@ fn pcg_factored(
         relative_residual: rr.sqrt() / bnorm,
         stop,
     }
+}
+
+/// The checks that open a CG iteration: converged, at the cap, or `pᵀA·p` (into `ap = A·p`)
+/// not finite or not positive; else `pᵀA·p`.
+fn curvature(
+    converged: bool,
+    it: usize,
+    params: &CgParams,
+    op: &ShiftedOperator,
+    (p, ap, x32): (&[f64], &mut [f64], &mut Vec<[f32; 4]>),
+) -> Result<f64, CgStop> {
+    if converged {
+        return Err(CgStop::Converged);
+    }
+    if it >= params.max_iterations {
+        return Err(CgStop::MaxIterations);
+    }
+    // After the first iteration `p` has been rounded to single precision as it was formed.
+    let pap = op.apply_dot(p, ap, x32, it > 0 && op.k.is_single());
+    if !pap.is_finite() {
+        return Err(CgStop::NonFinite);
+    }
+    if pap <= 0.0 {
+        return Err(CgStop::NegativeCurvature);
+    }
+    Ok(pap)
 }
 
 /// `x += α·p`, `r −= α·Ap`; returns `r·r`.
