@@ -1,6 +1,6 @@
 //! Sparse matrices and solvers, for tests and tools that work on the assembled operator.
 //! Layers, each using only those before it: `par`, `lanes` → `sparse` → `operator` →
-//! `coarse`, `coupled` → `solver`.
+//! `coarse`, `coupled`, `factored` → `solver`.
 
 pub(crate) mod coarse;
 pub(crate) mod coupled;
