@@ -83,3 +83,20 @@ fn a_residual_is_reported_only_after_an_implicit_step_on_the_same_state() {
     sim.reset();
     assert_eq!(step(&mut sim), None, "after a reset");
 }
+
+/// A static solve, and a change of an object's parameters, leave a state no implicit step left:
+/// the next step reports no residual. A body at rest (its right-hand side round-off) reads 0.
+#[test]
+fn a_static_solve_or_an_object_change_leaves_no_residual() {
+    let mut sim = common::clamped_beam(Vector3::new(0.5, 0.05, 0.05), [10, 2, 2]);
+    let step = |sim: &mut Simulation| sim.step(&StepInput::default()).unwrap().linearization_residual;
+    step(&mut sim);
+    assert!(step(&mut sim).is_some());
+    sim.solve_static(&[], ductile_core::StaticSolver::Direct).unwrap();
+    assert_eq!(step(&mut sim), None, "after a static solve");
+    // At the static equilibrium the body stays at rest: what the step leaves is round-off.
+    let at_rest = step(&mut sim).expect("a residual after an implicit step");
+    assert!(at_rest <= 1e-6, "at rest: {at_rest:.3e}");
+    sim.set_objects(&vec![0; sim.mesh().num_tets()]).unwrap();
+    assert_eq!(step(&mut sim), None, "after set_objects");
+}

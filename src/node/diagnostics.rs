@@ -136,7 +136,15 @@ impl Runner {
             kv("cg_iterations_max", cg.iter().max().copied().unwrap_or(0).to_string()),
             kv("cg_capped_steps", self.stats.cg_capped.to_string()),
             kv("linearization_residual_max", format!("{residual_max:.3e}")),
-            kv("preconditioner", self.stats.preconditioner.to_string()),
+            kv(
+                "preconditioner",
+                if self.stats.preconditioner.is_empty() {
+                    "none"
+                } else {
+                    self.stats.preconditioner
+                }
+                .to_string(),
+            ),
             kv("preconditioner_factored_steps", self.stats.factors_made.to_string()),
             kv(
                 "preconditioner_factored_at_step",

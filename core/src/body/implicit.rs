@@ -224,6 +224,7 @@ impl Simulation {
         // right-hand side's size.
         ws.lin_forces.clone_from(&ws.forces);
         ws.lin_rhs_norm = crate::linalg::solver::norm(&ws.rhs);
+        ws.lin_floor = cg.absolute_floor;
         let dv = as_vec3(&ws.dv);
         let s = &mut self.state;
         for (r, &vi) in self.body.dofs.vertex_of.iter().enumerate() {
@@ -258,9 +259,12 @@ impl Simulation {
     /// step's element pass and refill (before any spring joins the matrix). To leading order it
     /// is the residual of the exact backward-Euler equation (the step used `K(x)`, which differs
     /// from `K(x + Δx)` by O(Δx)): second order in `Δx` for an exact tangent, first order for
-    /// the warped one. With stiffness damping, the change of `K` in `β·K·v` is not in it. `None` when the state was not left by an
-    /// implicit step just before (the first step, after `set_state`, a reset, a parameter
-    /// change, an explicit step, a fracture), and with per-object damping.
+    /// the warped one. With stiffness damping, the change of `K` in `β·K·v` is not in it; with
+    /// plasticity, `f_el(x + Δx)` carries the plastic flow of the new step, which counts in it.
+    /// 0 when it is below the floor at which the step's CG stopped. `None` when the state was not left by an
+    /// implicit step just before (the first step, after `set_state`, a reset, a static solve, a
+    /// change of the parameters or of an object's, an explicit step, a fracture), and with
+    /// per-object damping.
     fn linearization_residual(&mut self, h: f64) -> Option<f64> {
         let (body, ws) = (&self.body, &mut self.ws);
         if ws.lin_step != Some(self.state.steps) || ws.lin_forces.len() != ws.forces.len() || ws.lin_rhs_norm <= 0.0 {
@@ -282,7 +286,14 @@ impl Simulation {
             })
             .sum()
         });
-        Some(h * sum.sqrt() / ws.lin_rhs_norm)
+        // Below the floor at which the step's CG stopped, the residual moves no vertex by more
+        // than round-off (a body at rest, whose right-hand side is round-off itself).
+        let residual = h * sum.sqrt();
+        Some(if residual <= ws.lin_floor {
+            0.0
+        } else {
+            residual / ws.lin_rhs_norm
+        })
     }
 
     /// Sets up the prefactored scalar preconditioner when the parameters ask for it, made again

@@ -223,6 +223,8 @@ struct Workspace {
     /// scratch for `Δx` and `K·Δx`.
     lin_forces: Vec<Vector3<f64>>,
     lin_rhs_norm: f64,
+    /// The residual below which that step's CG stopped refining (`CgParams::absolute_floor`).
+    lin_floor: f64,
     lin_step: Option<u64>,
     lin_dx: Vec<f64>,
     lin_kdx: Vec<f64>,
@@ -451,6 +453,7 @@ impl Simulation {
         if !self.objects.is_empty() {
             self.refresh_mass();
         }
+        self.ws.lin_step = None;
         Ok(())
     }
 
@@ -471,6 +474,7 @@ impl Simulation {
             o.applied_to(&self.params).validate()?;
         }
         self.objects = objects.to_vec();
+        self.ws.lin_step = None;
         self.refresh_mass();
         self.state.monitor = ExplicitMonitor::default();
         Ok(())

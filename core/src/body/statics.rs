@@ -119,6 +119,7 @@ impl Simulation {
             return Err(SimError::NonFinite("static solve"));
         }
         self.state.v.fill(Vector3::zeros());
+        self.ws.lin_step = None;
         Ok(report)
     }
 
@@ -157,8 +158,10 @@ impl Simulation {
             extra: &[],
         };
         op.prepare(&mut self.ws.cg);
+        // Block-Jacobi alone: a coarse space or a factored preconditioner, if any, was built for
+        // the implicit step's operator.
+        self.ws.cg.factored_on = false;
         let mut dx = vec![0.0; res.len()];
-        // Block-Jacobi alone: a coarse space, if any, was built for the implicit step's operator.
         let cg = CgParams {
             tolerance: (self.params.newton.tolerance * 0.1).min(self.params.cg.tolerance),
             max_iterations: self.params.cg.max_iterations.max(20 * res.len()),
