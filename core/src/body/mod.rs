@@ -16,10 +16,12 @@ mod explicit;
 mod fracture;
 mod fused;
 mod implicit;
+mod objects;
 mod queries;
 mod stages;
 mod statics;
 pub(crate) mod step;
+mod workspace;
 
 pub use explicit::ENERGY_GROWTH_LIMIT;
 pub use fracture::Split;
@@ -29,14 +31,15 @@ pub use statics::{StaticReport, StaticSolver};
 
 use crate::contact::{CarriedPoints, Collider, ColliderError, ColliderLoad, Contacts, Shape};
 use crate::element::RestElement;
-use crate::linalg::solver::CgWorkspace;
 use crate::linalg::sparse::{BlockCsr, DofMap};
 use crate::mesh::TetMesh;
 use crate::params::{ObjectParams, SimError, SimParams};
 use explicit::ExplicitMonitor;
-use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+pub(crate) use objects::ByObject;
 use stages::Incidence;
 use step::VertexSpring;
+use workspace::Workspace;
 
 /// What the body is: fixed between fractures.
 #[derive(Debug, Clone)]
@@ -163,84 +166,6 @@ impl State {
     }
 }
 
-/// Reusable scratch space (no allocation per step after the first). The rotation and
-/// velocity-increment histories are the warm starts of the next step.
-#[derive(Debug, Default, Clone)]
-struct Workspace {
-    forces: Vec<Vector3<f64>>,
-    /// Per tet: nodal forces `V·P·b_a` (force stage), four tets per entry.
-    pv: Vec<fused::CornerLanes>,
-    /// Per tet: the rotation of the previous time step (rotation prediction).
-    q_prev: Vec<UnitQuaternion<f64>>,
-    q_prev_valid: bool,
-    /// Per tet: rotated gradients `c_a = R·b_a` (warped refill), four tets per entry.
-    c: Vec<fused::CornerLanes>,
-    /// Per tet: full tangent blocks (exact-tangent refill only).
-    blocks: Vec<[[Matrix3<f64>; 4]; 4]>,
-    tet_energy: Vec<f64>,
-    rot: Vec<Matrix3<f64>>,
-    /// The positions and model `rot` (and `c`) were computed for.
-    rot_at: Vec<Vector3<f64>>,
-    rot_model: Option<crate::model::ModelKind>,
-    vel: Vec<f64>,
-    kv: Vec<f64>,
-    rhs: Vec<f64>,
-    dv: Vec<f64>,
-    dv_prev: Vec<f64>,
-    dv_prev2: Vec<f64>,
-    cg: CgWorkspace,
-    last_cg_iterations: usize,
-    /// The operator scalings `(a, b)` at which a slow block-Jacobi solve switched the coarse
-    /// correction on (see [`crate::CgParams::two_level_above`]).
-    two_level_auto: Option<(f64, f64)>,
-    /// Consecutive slow block-Jacobi solves so far.
-    slow_solves: usize,
-    /// Implicit steps since the velocity-increment history was last cleared.
-    warm_steps: usize,
-    x32: Vec<[f32; 4]>,
-    /// Free-vertex positions (coarse-space set-up).
-    xf: Vec<Vector3<f64>>,
-    /// The implicit step's mass term `(1 + h·α_i)·m_i` per free row, when the objects' damping
-    /// differs.
-    damped_mass: Vec<f64>,
-    /// Per-object damping of the step: `α` per vertex, `β` per tet (or the tet's stiffness
-    /// scale made from it).
-    damp_alpha: Vec<f64>,
-    damp_beta: Vec<f64>,
-    backup_x: Vec<Vector3<f64>>,
-    backup_v: Vec<Vector3<f64>>,
-    /// Plastic strains at the start of the step (restored when the step is refused).
-    backup_plastic: Vec<[f64; 6]>,
-    /// Spring force per vertex (explicit step).
-    spring_forces: Vec<Vector3<f64>>,
-    /// Spring blocks outside the stiffness pattern (implicit step).
-    extra: Vec<crate::linalg::operator::ExtraBlock>,
-    /// What the factored preconditioner would be made from at this step.
-    factor_key: crate::linalg::factored::FactorKey,
-    /// The linearisation residual of the last implicit step (see
-    /// `Simulation::linearization_residual`): the elastic forces at its start, its
-    /// right-hand side's norm, the step count it left (`None`: no such step just before), and
-    /// scratch for `Δx` and `K·Δx`.
-    lin_forces: Vec<Vector3<f64>>,
-    lin_rhs_norm: f64,
-    /// The residual below which that step's CG stopped refining (`CgParams::absolute_floor`).
-    lin_floor: f64,
-    lin_step: Option<u64>,
-    lin_dx: Vec<f64>,
-    lin_kdx: Vec<f64>,
-}
-
-impl Workspace {
-    /// Forgets the warm starts of the velocity increment.
-    fn clear_increments(&mut self) {
-        self.lin_step = None;
-        self.dv.fill(0.0);
-        self.dv_prev.fill(0.0);
-        self.dv_prev2.fill(0.0);
-        self.warm_steps = 0;
-    }
-}
-
 /// Largest magnitude of a weight of a carried point. A point inside its tet has weights in
 /// [0, 1]; one outside (a user's surface sticks out of the grid cells kept by their centres by
 /// up to half a cell diagonal) has negative ones, about −d/H for a distance d outside a face of
@@ -251,65 +176,6 @@ pub const MAX_CARRIED_WEIGHT: f64 = 6.0;
 /// Weights summing to 1 (within 1e-9), each finite and within ±[`MAX_CARRIED_WEIGHT`].
 fn barycentric(w: &[f64; 4]) -> bool {
     w.iter().all(|x| x.is_finite() && x.abs() <= MAX_CARRIED_WEIGHT) && (w.iter().sum::<f64>() - 1.0).abs() <= 1e-9
-}
-
-/// The parameters of each tet's and each vertex's object.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct ByObject<'a> {
-    scene: ObjectParams,
-    own: &'a [ObjectParams],
-    tet_object: &'a [u32],
-    vertex_object: &'a [u32],
-}
-
-impl<'a> ByObject<'a> {
-    fn new(scene: &SimParams, own: &'a [ObjectParams], tet_object: &'a [u32], vertex_object: &'a [u32]) -> Self {
-        ByObject {
-            scene: ObjectParams::of(scene),
-            own,
-            tet_object,
-            vertex_object,
-        }
-    }
-
-    fn of(&self, label: Option<&u32>) -> &ObjectParams {
-        match self.own.get(label.copied().unwrap_or(0) as usize) {
-            Some(o) => o,
-            None => &self.scene,
-        }
-    }
-
-    /// The parameters of tet `t`'s object.
-    pub(crate) fn tet(&self, t: usize) -> &ObjectParams {
-        if self.own.is_empty() {
-            &self.scene
-        } else {
-            self.of(self.tet_object.get(t))
-        }
-    }
-
-    /// The parameters of vertex `v`'s object.
-    pub(crate) fn vertex(&self, v: usize) -> &ObjectParams {
-        if self.own.is_empty() {
-            &self.scene
-        } else {
-            self.of(self.vertex_object.get(v))
-        }
-    }
-
-    /// Whether any object has `f`.
-    /// The parameters of every tet and vertex, when all share the scene's.
-    pub(crate) fn uniform(&self) -> Option<&ObjectParams> {
-        self.own.is_empty().then_some(&self.scene)
-    }
-
-    pub(crate) fn any(&self, f: impl Fn(&ObjectParams) -> bool) -> bool {
-        if self.own.is_empty() {
-            f(&self.scene)
-        } else {
-            self.own.iter().any(f)
-        }
-    }
 }
 
 /// A deformable tet-mesh body with its colliders and its simulation state.
