@@ -19,8 +19,7 @@
 mod common;
 
 use common::Samples;
-use ductile_core::{SimParams, Simulation, StepInput, TetMesh};
-use nalgebra::Vector3;
+use ductile_core::StepInput;
 use std::time::Instant;
 
 const GRIDS: [[usize; 3]; 3] = [[30, 3, 3], [60, 6, 6], [90, 9, 9]];
@@ -38,21 +37,11 @@ struct Run {
 }
 
 fn run(cells: [usize; 3], h: f64, tolerance: f64) -> Run {
-    let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::new(1.0, 0.1, 0.1), cells).unwrap();
-    let clamp: Vec<usize> = (0..mesh.num_vertices())
-        .filter(|&i| mesh.vertices()[i].x.abs() < 1e-9)
-        .collect();
-    let tip: Vec<usize> = (0..mesh.num_vertices())
-        .filter(|&i| (mesh.vertices()[i].x - 1.0).abs() < 1e-9)
-        .collect();
-    let mut p = SimParams {
-        damping: ductile_core::Rayleigh::NONE,
-        ..SimParams::default()
-    };
+    let mut p = common::undamped();
     p.time_step = h;
     p.cg.tolerance = tolerance;
     p.cg.max_iterations = 10_000;
-    let mut sim = Simulation::new(mesh, &clamp, p).unwrap();
+    let (mut sim, tip) = common::cantilever(cells, p);
     let steps = (DURATION / h).round() as usize;
     let every = (SAMPLE / h).round() as usize;
     assert!(

@@ -13,8 +13,7 @@
 mod common;
 
 use common::Samples;
-use ductile_core::{SimParams, Simulation, Stage, StepInput, TetMesh};
-use nalgebra::Vector3;
+use ductile_core::{Stage, StepInput};
 use std::cell::Cell;
 use std::time::{Duration, Instant};
 
@@ -42,14 +41,7 @@ fn run(cells: [usize; 3], threads: usize, warmup: usize, steps: usize) -> Row {
 fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_level: bool) -> Row {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| {
-        let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::new(1.0, 0.1, 0.1), cells).unwrap();
-        let clamp: Vec<usize> = (0..mesh.num_vertices())
-            .filter(|&i| mesh.vertices()[i].x.abs() < 1e-9)
-            .collect();
-        let mut p = SimParams {
-            damping: ductile_core::Rayleigh::NONE,
-            ..SimParams::default()
-        };
+        let mut p = common::undamped();
         p.time_step = std::env::var("DUCTILE_BENCH_H")
             .ok()
             .and_then(|s| s.parse().ok())
@@ -62,8 +54,8 @@ fn run_with(cells: [usize; 3], threads: usize, warmup: usize, steps: usize, two_
         if two_level {
             p.cg.two_level_min_vertices = 0;
         }
-        let tets = mesh.num_tets();
-        let mut sim = Simulation::new(mesh, &clamp, p).unwrap();
+        let (mut sim, _) = common::cantilever(cells, p);
+        let tets = sim.mesh().num_tets();
         for _ in 0..warmup {
             sim.step(&StepInput::default()).unwrap();
         }

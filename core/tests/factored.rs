@@ -4,7 +4,7 @@
 
 mod common;
 use ductile_core::linalg::{FactorKey, FactoredPreconditioner};
-use ductile_core::{Preconditioner, PreconditionerUse, SimParams, Simulation, StepInput, TetMesh};
+use ductile_core::{Preconditioner, PreconditionerUse, SimParams, Simulation, StepInput};
 use nalgebra::{DMatrix, DVector, Vector3};
 
 /// `P = diag(key.diagonal) + Σ_t key.shear[t]·V_t (b_a·b_b)` over the free rows, dense,
@@ -89,10 +89,9 @@ fn the_factor_solves_its_scalar_matrix() {
 /// The 1,620-tet benchmark beam (1.0 × 0.1 × 0.1 m, h = 1 ms, from rest under gravity, no
 /// damping) for `steps` steps: the tip's mean z per step and the CG iterations.
 fn tip_history(p: SimParams, steps: usize) -> (Vec<f64>, Vec<usize>, Vec<PreconditionerUse>) {
-    let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::new(1.0, 0.1, 0.1), [30, 3, 3]).unwrap();
-    let clamp = common::on_plane(&mesh, 0, 0.0);
-    let tip = common::on_plane(&mesh, 0, 1.0);
-    let mut sim = Simulation::new(mesh, &clamp, p).unwrap();
+    let mut sim = common::clamped_beam(Vector3::new(1.0, 0.1, 0.1), [30, 3, 3]);
+    sim.set_params(p).unwrap();
+    let tip = common::on_plane(sim.mesh(), 0, 1.0);
     let (mut z, mut its, mut used) = (Vec::new(), Vec::new(), Vec::new());
     for _ in 0..steps {
         let r = sim.step(&StepInput::default()).unwrap();

@@ -5,23 +5,19 @@
 //! step just left.
 
 mod common;
-use ductile_core::{ModelKind, SimParams, Simulation, StepInput, TetMesh};
+use ductile_core::{ModelKind, Simulation, StepInput};
 use nalgebra::Vector3;
 
 /// The benchmark cantilever (1.0 × 0.1 × 0.1 m, 30×3×3 cells, no damping, CG 1e-10 in double
 /// precision) falling from rest under gravity: the residuals of the steps up to `t` [s].
 fn residuals(model: ModelKind, h: f64, t: f64) -> Vec<Option<f64>> {
-    let mesh = TetMesh::generate_box(Vector3::zeros(), Vector3::new(1.0, 0.1, 0.1), [30, 3, 3]).unwrap();
-    let clamp = common::on_plane(&mesh, 0, 0.0);
-    let mut p = SimParams {
-        damping: ductile_core::Rayleigh::NONE,
-        model,
-        ..SimParams::default()
-    };
+    let mut sim = common::clamped_beam(Vector3::new(1.0, 0.1, 0.1), [30, 3, 3]);
+    let mut p = *sim.params();
+    p.model = model;
     p.time_step = h;
     p.cg.tolerance = 1e-10;
     p.cg.max_iterations = 10_000;
-    let mut sim = Simulation::new(mesh, &clamp, p).unwrap();
+    sim.set_params(p).unwrap();
     (0..(t / h).round() as usize)
         .map(|_| sim.step(&StepInput::default()).unwrap().linearization_residual)
         .collect()

@@ -41,3 +41,25 @@ impl Samples {
 pub fn spread(v: Vec<f64>) -> (f64, f64, f64) {
     Samples::new(v).spread()
 }
+
+/// The benchmark cantilever: a 1.0×0.1×0.1 m box of `cells` hex cells (6 tets each) clamped at
+/// x = 0, with `p`; and its tip vertices (x = 1 m).
+pub fn cantilever(cells: [usize; 3], p: ductile_core::SimParams) -> (ductile_core::Simulation, Vec<usize>) {
+    let size = nalgebra::Vector3::new(1.0, 0.1, 0.1);
+    let mesh = ductile_core::TetMesh::generate_box(nalgebra::Vector3::zeros(), size, cells).unwrap();
+    let at = |x: f64| -> Vec<usize> {
+        (0..mesh.num_vertices())
+            .filter(|&i| (mesh.vertices()[i].x - x).abs() < 1e-9)
+            .collect()
+    };
+    let (clamp, tip) = (at(0.0), at(1.0));
+    (ductile_core::Simulation::new(mesh, &clamp, p).unwrap(), tip)
+}
+
+/// The parameters of the benchmark cantilever: the defaults with no damping.
+pub fn undamped() -> ductile_core::SimParams {
+    ductile_core::SimParams {
+        damping: ductile_core::Rayleigh::NONE,
+        ..ductile_core::SimParams::default()
+    }
+}

@@ -303,7 +303,6 @@ impl Simulation {
     fn prepare_factored(&mut self, damped_mass: Option<&[f64]>, a: f64, b: f64, single: bool) -> Option<bool> {
         let by_object = ByObject::new(&self.params, &self.objects, &self.tet_object, &self.body.object);
         let ws = &mut self.ws;
-        ws.cg.factored_on = false;
         if self.params.cg.preconditioner != Preconditioner::Factored {
             ws.cg.factored = None;
             return None;
@@ -331,8 +330,7 @@ impl Simulation {
             )
             .ok();
         }
-        ws.cg.factored_on = ws.cg.factored.is_some();
-        ws.cg.factored_on.then_some(made)
+        ws.cg.factored.is_some().then_some(made)
     }
 
     /// Sets up the coarse correction of the implicit step's CG (meshes with at least

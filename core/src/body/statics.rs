@@ -158,14 +158,14 @@ impl Simulation {
             extra: &[],
         };
         op.prepare(&mut self.ws.cg);
+        let mut dx = vec![0.0; res.len()];
         // Block-Jacobi alone: a coarse space or a factored preconditioner, if any, was built for
         // the implicit step's operator.
-        self.ws.cg.factored_on = false;
-        let mut dx = vec![0.0; res.len()];
         let cg = CgParams {
             tolerance: (self.params.newton.tolerance * 0.1).min(self.params.cg.tolerance),
             max_iterations: self.params.cg.max_iterations.max(20 * res.len()),
             two_level: false,
+            preconditioner: crate::linalg::solver::Preconditioner::BlockJacobi,
             ..self.params.cg
         };
         let out = pcg(&op, res, &mut dx, &cg, &mut self.ws.cg);

@@ -149,10 +149,9 @@ pub struct CgWorkspace {
     pub coarse: Option<crate::linalg::coarse::CoarseSpace>,
     /// The rows self-contact couples, solved together in place of their 3×3 blocks (when in use).
     pub coupled: crate::linalg::coupled::CoupledRows,
-    /// The prefactored scalar preconditioner, used in place of all the others when
-    /// `factored_on`.
+    /// The prefactored scalar preconditioner, used in place of all the others when the
+    /// parameters ask for it (`CgParams::preconditioner`).
     pub factored: Option<crate::linalg::factored::FactoredPreconditioner>,
-    pub factored_on: bool,
 }
 
 /// Solves `A·x = b` by block-Jacobi preconditioned CG, starting from the given `x` (warm
@@ -190,10 +189,12 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
         coarse,
         coupled,
         factored,
-        factored_on,
     } = ws;
     let single = op.k.is_single();
-    if let Some(f) = factored.as_mut().filter(|_| *factored_on) {
+    if let Some(f) = factored
+        .as_mut()
+        .filter(|_| params.preconditioner == Preconditioner::Factored)
+    {
         return pcg_factored(op, b, bnorm, x, params, f, (r, z, p, ap, x32));
     }
     // The coarse correction applies when the parameters ask for it and it has been set up.
@@ -248,12 +249,9 @@ pub fn pcg(op: &ShiftedOperator, b: &[f64], x: &mut [f64], params: &CgParams, ws
         }
         it += 1;
         rr = rr_new;
-        let beta = rz_new / rz;
-        rz = rz_new;
-        if !beta.is_finite() {
-            break CgStop::NonFinite;
+        if let Err(stop) = next_direction(&mut rz, rz_new, (p, z, x32), single, correct) {
+            break stop;
         }
-        axpby_into(p, z, beta, if single { Some(&mut x32[..]) } else { None }, correct);
     };
     CgOutcome {
         iterations: it,
@@ -292,12 +290,9 @@ fn pcg_factored(
             continue;
         }
         let rz_new = f.apply(r, z);
-        let beta = rz_new / rz;
-        rz = rz_new;
-        if !beta.is_finite() {
-            break CgStop::NonFinite;
+        if let Err(stop) = next_direction(&mut rz, rz_new, (p, z, x32), single, None) {
+            break stop;
         }
-        axpby_into(p, z, beta, if single { Some(&mut x32[..]) } else { None }, None);
     };
     CgOutcome {
         iterations: it,
@@ -330,6 +325,24 @@ fn curvature(
         return Err(CgStop::NegativeCurvature);
     }
     Ok(pap)
+}
+
+/// The next search direction `p = z + β·p` with `β = r·z_new / r·z` (and `r·z` moved on),
+/// rounded into `x32` in single precision; `correct` adds the coarse correction to `z` first.
+fn next_direction(
+    rz: &mut f64,
+    rz_new: f64,
+    (p, z, x32): (&mut [f64], &[f64], &mut Vec<[f32; 4]>),
+    single: bool,
+    correct: Option<&CoarseSpace>,
+) -> Result<(), CgStop> {
+    let beta = rz_new / *rz;
+    *rz = rz_new;
+    if !beta.is_finite() {
+        return Err(CgStop::NonFinite);
+    }
+    axpby_into(p, z, beta, if single { Some(&mut x32[..]) } else { None }, correct);
+    Ok(())
 }
 
 /// `x += α·p`, `r −= α·Ap`; returns `r·r`.
